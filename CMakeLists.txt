@@ -1,0 +1,84 @@
+cmake_minimum_required(VERSION 3.25)
+project(posewatch VERSION 0.1.0 LANGUAGES CXX)
+
+# posewatch: online monitoring of neural 3D human pose-and-shape estimators.
+# One static library per module (folder = module = namespace = target), dependencies from Debian packages.
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(POSEWATCH_BUILD_TESTS "Build the gtest suites" ON)
+option(POSEWATCH_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(POSEWATCH_WITH_TORCH "Build the learning module (ATOM, segmenter) with LibTorch" ON)
+option(POSEWATCH_USE_TCMALLOC "Link the CLI against tcmalloc when present (faster training)" ON)
+
+set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(PosewatchHelpers)
+include(GNUInstallDirs)
+
+find_package(Threads REQUIRED)
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d videoio)
+# Debian's libzip CMake config references the zipcmp tools it does not ship; use pkg-config.
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(CLI11 REQUIRED)
+if(POSEWATCH_WITH_TORCH)
+  find_package(Torch REQUIRED)
+endif()
+
+configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/posewatch/base/version.h @ONLY)
+
+if(POSEWATCH_BUILD_TESTS)
+  enable_testing()
+  find_package(GTest REQUIRED)
+  include(GoogleTest)
+endif()
+if(POSEWATCH_BUILD_BENCHMARKS)
+  find_package(benchmark REQUIRED)
+endif()
+
+# The data flow, in order: base/io -> data -> body -> geometry -> render -> metrics -> synth -> monitors
+# -> learn -> eval -> report. A module folder that does not exist yet is skipped.
+set(POSEWATCH_MODULES base io body geometry render metrics data synth monitors learn eval report)
+foreach(module IN LISTS POSEWATCH_MODULES)
+  if(module STREQUAL "learn" AND NOT POSEWATCH_WITH_TORCH)
+    continue()
+  endif()
+  if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${module}/CMakeLists.txt)
+    add_subdirectory(src/${module})
+  endif()
+endforeach()
+
+add_subdirectory(apps/posewatch)
+
+if(POSEWATCH_BUILD_TESTS)
+  foreach(module IN LISTS POSEWATCH_MODULES ITEMS cli)
+    if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${module}/CMakeLists.txt AND (TARGET posewatch_${module} OR module STREQUAL "cli"))
+      add_subdirectory(tests/${module})
+    endif()
+  endforeach()
+endif()
+if(POSEWATCH_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
+  add_subdirectory(bench)
+endif()
+
+# Installation: `cmake --install build --prefix P` gives a package that find_package(posewatch) consumes.
+install(DIRECTORY include/posewatch DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(FILES ${CMAKE_BINARY_DIR}/generated/posewatch/base/version.h
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/posewatch/base)
+install(EXPORT posewatchTargets NAMESPACE posewatch:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch)
+include(CMakePackageConfigHelpers)
+configure_package_config_file(cmake/posewatchConfig.cmake.in ${CMAKE_BINARY_DIR}/posewatchConfig.cmake
+                              INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch)
+write_basic_package_version_file(${CMAKE_BINARY_DIR}/posewatchConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_BINARY_DIR}/posewatchConfig.cmake ${CMAKE_BINARY_DIR}/posewatchConfigVersion.cmake
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch)

@@ -1,0 +1,19 @@
+# The CLI: build/bin/posewatch. Each subcommand is one file in commands/ that registers itself.
+# Commands of modules that are not built (e.g. learn without LibTorch) are left out of the list.
+set(POSEWATCH_CLI_SOURCES
+  main.cc
+  commands/demo_command.cc
+)
+set(POSEWATCH_CLI_DEPS posewatch::base CLI11::CLI11)
+
+add_executable(posewatch_cli ${POSEWATCH_CLI_SOURCES})
+set_target_properties(posewatch_cli PROPERTIES OUTPUT_NAME posewatch)
+target_link_libraries(posewatch_cli PRIVATE ${POSEWATCH_CLI_DEPS})
+target_compile_options(posewatch_cli PRIVATE -Wall -Wextra -Wno-unused-parameter)
+if(POSEWATCH_USE_TCMALLOC)
+  find_library(POSEWATCH_TCMALLOC NAMES tcmalloc_minimal libtcmalloc_minimal.so.4)
+  if(POSEWATCH_TCMALLOC)
+    target_link_libraries(posewatch_cli PRIVATE ${POSEWATCH_TCMALLOC})
+  endif()
+endif()
+install(TARGETS posewatch_cli RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})

@@ -1,0 +1,45 @@
+# posewatch_add_module(NAME SOURCES a.cc b.cc DEPS posewatch::base Eigen3::Eigen ...)
+#   Builds the static library posewatch_<NAME> with the alias posewatch::<NAME>, public headers in include/.
+function(posewatch_add_module name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(posewatch_${name} STATIC ${ARG_SOURCES})
+  add_library(posewatch::${name} ALIAS posewatch_${name})
+  target_include_directories(posewatch_${name}
+    PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+           $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>
+           $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+    PRIVATE ${PROJECT_SOURCE_DIR}/src)
+  target_link_libraries(posewatch_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
+  target_compile_options(posewatch_${name} PRIVATE -Wall -Wextra -Wno-unused-parameter)
+  set_target_properties(posewatch_${name} PROPERTIES EXPORT_NAME ${name} OUTPUT_NAME posewatch_${name})
+  install(TARGETS posewatch_${name} EXPORT posewatchTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+endfunction()
+
+# posewatch_add_test(MODULE SOURCES a_test.cc ... DEPS ...)
+#   One gtest executable per module (<MODULE>_test), each test case registered with ctest, label = MODULE.
+#   Tests run with the source tree's tests/data as POSEWATCH_TEST_DATA.
+function(posewatch_add_test module)
+  cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS" ${ARGN})
+  if(NOT ARG_TIMEOUT)
+    set(ARG_TIMEOUT 600)
+  endif()
+  add_executable(${module}_test ${ARG_SOURCES})
+  target_link_libraries(${module}_test PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
+  target_include_directories(${module}_test PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(${module}_test PRIVATE
+    POSEWATCH_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
+    POSEWATCH_CLI_PATH="$<TARGET_FILE:posewatch_cli>")
+  set_target_properties(${module}_test PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
+  gtest_discover_tests(${module}_test
+    DISCOVERY_MODE PRE_TEST
+    PROPERTIES LABELS ${module} TIMEOUT ${ARG_TIMEOUT}
+    WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+endfunction()
+
+# posewatch_add_benchmark(NAME SOURCES a.cc DEPS ...) -> build/bin/bench_<NAME>
+function(posewatch_add_benchmark name)
+  cmake_parse_arguments(ARG "" "" "SOURCES;DEPS" ${ARGN})
+  add_executable(bench_${name} ${ARG_SOURCES})
+  target_link_libraries(bench_${name} PRIVATE ${ARG_DEPS} benchmark::benchmark)
+  target_include_directories(bench_${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
+endfunction()

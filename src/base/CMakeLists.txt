@@ -1,0 +1,3 @@
+posewatch_add_module(base
+  SOURCES status.cc logging.cc progress.cc file.cc rng.cc threads.cc
+  DEPS Threads::Threads)

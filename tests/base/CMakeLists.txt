@@ -1,0 +1,1 @@
+posewatch_add_test(base SOURCES base_test.cc DEPS posewatch::base)
