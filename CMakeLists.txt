@@ -46,9 +46,9 @@ if(POSEWATCH_BUILD_BENCHMARKS)
   find_package(benchmark REQUIRED)
 endif()
 
-# The data flow, in order: base/io -> data -> body -> geometry -> render -> metrics -> synth -> monitors
-# -> learn -> eval -> report. A module folder that does not exist yet is skipped.
-set(POSEWATCH_MODULES base io body geometry render metrics data synth monitors learn eval report)
+# Modules in dependency order (a module may depend only on modules before it). A module folder that does not
+# exist yet, or whose posewatch:: dependencies are not built, is skipped with a warning.
+set(POSEWATCH_MODULES base io geometry body render metrics data synth monitors learn eval report)
 foreach(module IN LISTS POSEWATCH_MODULES)
   if(module STREQUAL "learn" AND NOT POSEWATCH_WITH_TORCH)
     continue()

@@ -1,11 +1,12 @@
 # The CLI: build/bin/posewatch. Each subcommand is one file in commands/ that registers itself.
-# Commands of modules that are not built (e.g. learn without LibTorch) are left out of the list.
-set(POSEWATCH_CLI_SOURCES
-  main.cc
-  commands/demo_command.cc
-)
+# Add a command with posewatch_cli_command(commands/<name>_command.cc DEPS posewatch::<module> ...): it is built
+# only when the modules it needs are (e.g. the learn commands need LibTorch).
+set(POSEWATCH_CLI_SOURCES main.cc)
 set(POSEWATCH_CLI_DEPS posewatch::base CLI11::CLI11)
 
+posewatch_cli_command(commands/demo_command.cc DEPS posewatch::base)
+
+list(REMOVE_DUPLICATES POSEWATCH_CLI_DEPS)
 add_executable(posewatch_cli ${POSEWATCH_CLI_SOURCES})
 set_target_properties(posewatch_cli PROPERTIES OUTPUT_NAME posewatch)
 target_link_libraries(posewatch_cli PRIVATE ${POSEWATCH_CLI_DEPS})
