@@ -5,6 +5,7 @@ set(POSEWATCH_CLI_SOURCES main.cc)
 set(POSEWATCH_CLI_DEPS posewatch::base CLI11::CLI11)
 
 posewatch_cli_command(commands/demo_command.cc DEPS posewatch::base)
+posewatch_cli_command(commands/losses_command.cc DEPS posewatch::data posewatch::io)
 
 list(REMOVE_DUPLICATES POSEWATCH_CLI_DEPS)
 add_executable(posewatch_cli ${POSEWATCH_CLI_SOURCES})

@@ -114,6 +114,7 @@ class Dataset {
   base::Status CheckImagesExist() const;
 
  private:
+  friend struct PredictionLoader;
   struct PredictionStore;
   DatasetSpec spec_;
   std::vector<Sample> samples_;

@@ -18,7 +18,9 @@
 
 #include "posewatch/base/status.h"
 #include "posewatch/body/body_model.h"
+#include "posewatch/base/progress.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/metrics/losses.h"
 #include "posewatch/render/rasterizer.h"
 
 namespace posewatch::data {
@@ -47,12 +49,14 @@ class LossComputer {
   /// Ground-truth vertices of a sample (body model at the GT pose and shape); kFailedPrecondition without SMPL GT.
   base::StatusOr<geometry::Points3f> GroundTruthVertices(const Sample& sample) const;
 
-  /// All four losses. `gt_mask` is the original-resolution GT silhouette (empty Mat = no mask GT);
+  /// All four losses. When `confusion` is given and the sample has a GT mask, the pixel counts of the
+  /// uncropped prediction against it are added (GraphCMR's dataset-level mask accuracy / F1). `gt_mask` is the original-resolution GT silhouette (empty Mat = no mask GT);
   /// `gt_vertices` may be nullptr (computed from the sample when it has SMPL GT). Errors: kInvalidArgument when the
   /// predicted vertex count differs from the model's (the message names both counts).
   base::StatusOr<TrueLosses> Compute(const Sample& sample, const geometry::Points3f& pred_vertices,
                                      const geometry::WeakPerspectiveCamera& pred_camera, const cv::Mat& gt_mask,
-                                     const geometry::Points3f* gt_vertices = nullptr) const;
+                                     const geometry::Points3f* gt_vertices = nullptr,
+                                     metrics::MaskConfusion* confusion = nullptr) const;
 
   /// Mask IoU alone, with the GT mask already cropped into the crop frame (crop_size x crop_size, nearest):
   /// the cheap variant used on the fly by ATOM's augmentation. Agrees with Compute's IoU up to uncrop resampling.
@@ -65,5 +69,21 @@ class LossComputer {
   const body::BodyModel* model_;
   Options options_;
 };
+
+/// Losses of every sample of a dataset with predictions, in dataset order.
+struct DatasetLosses {
+  std::vector<TrueLosses> per_sample;      ///< [N]
+  metrics::MaskConfusion mask_confusion;   ///< summed over samples with a GT mask (GraphCMR's LSP accuracy / F1)
+  int64_t samples_with_mask = 0;
+};
+struct DatasetLossOptions {
+  LossComputer::Options losses;
+  /// Called after each sample; returning false cancels (kCancelled). Default: none.
+  base::ProgressCallback progress;
+  /// Worker threads; 0 = base::NumThreads(). Results do not depend on it.
+  int threads = 0;
+};
+/// Errors: kFailedPrecondition without predictions; any image/mask/prediction read error with its path.
+base::StatusOr<DatasetLosses> ComputeDatasetLosses(const Dataset& dataset, const DatasetLossOptions& options = {});
 
 }  // namespace posewatch::data

@@ -1,0 +1,80 @@
+// `posewatch losses` — the ground-truth losses of every estimator output of a dataset (GraphCMR definitions).
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "../command.h"
+#include "posewatch/data/dataset.h"
+#include "posewatch/data/true_losses.h"
+#include "posewatch/io/csv.h"
+
+namespace posewatch::cli {
+namespace {
+
+double Mean(const std::vector<data::TrueLosses>& v, double data::TrueLosses::*field, int64_t* count) {
+  double sum = 0;
+  *count = 0;
+  for (const auto& l : v) {
+    if (std::isfinite(l.*field)) {
+      sum += l.*field;
+      ++*count;
+    }
+  }
+  return *count > 0 ? sum / static_cast<double>(*count) : std::nan("");
+}
+
+class LossesCommand : public Command {
+ public:
+  std::string name() const override { return "losses"; }
+  std::string help() const override {
+    return "Compute the true losses (Mask IoU, MPJPE, REC, shape error) of each estimator output of a dataset";
+  }
+  void Configure(CLI::App& app) override {
+    app.add_option("--data", data_, "Dataset directory or posewatch.json")->required();
+    app.add_option("--out", out_, "Output CSV: index, mask_iou, mpjpe_mm, rec_mm, shape_mm (empty = no GT)")
+        ->required();
+  }
+  base::Status Run(const GlobalFlags& global) override {
+    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(data_));
+    base::ConsoleProgressBar bar(ProgressOptions(global));
+    data::DatasetLossOptions options;
+    options.progress = bar.Callback();
+    POSEWATCH_ASSIGN_OR_RETURN(data::DatasetLosses losses, data::ComputeDatasetLosses(ds, options));
+    bar.Finish();
+    io::CsvTable table({"index", "mask_iou", "mpjpe_mm", "rec_mm", "shape_mm"}, out_);
+    for (int64_t i = 0; i < ds.size(); ++i) {
+      const auto& l = losses.per_sample[static_cast<size_t>(i)];
+      POSEWATCH_RETURN_IF_ERROR(table.AddRowDoubles({double(i), l.mask_iou, l.mpjpe_mm, l.rec_mm, l.shape_mm}));
+    }
+    POSEWATCH_RETURN_IF_ERROR(io::WriteCsv(out_, table));
+    // Summary on stdout: per-loss means over samples that have the ground truth.
+    std::printf("dataset %s: %lld samples -> %s\n", ds.spec().name.c_str(), static_cast<long long>(ds.size()),
+                out_.c_str());
+    struct Field { const char* name; double data::TrueLosses::*ptr; const char* unit; };
+    for (const Field f : {Field{"mask_iou", &data::TrueLosses::mask_iou, ""},
+                          Field{"mpjpe_mm", &data::TrueLosses::mpjpe_mm, " mm"},
+                          Field{"rec_mm", &data::TrueLosses::rec_mm, " mm"},
+                          Field{"shape_mm", &data::TrueLosses::shape_mm, " mm"}}) {
+      int64_t count = 0;
+      const double m = Mean(losses.per_sample, f.ptr, &count);
+      if (count > 0) {
+        std::printf("  %-9s mean %.4g%s over %lld samples\n", f.name, m, f.unit, static_cast<long long>(count));
+      } else {
+        std::printf("  %-9s no ground truth\n", f.name);
+      }
+    }
+    if (losses.samples_with_mask > 0) {
+      std::printf("  GraphCMR dataset-level mask accuracy %.4f, mean F1 (person/background) %.4f\n",
+                  losses.mask_confusion.Accuracy(), losses.mask_confusion.MeanF1());
+    }
+    return base::Status::Ok();
+  }
+
+ private:
+  std::string data_;
+  std::string out_;
+};
+
+}  // namespace
+POSEWATCH_REGISTER_COMMAND(LossesCommand)
+}  // namespace posewatch::cli
