@@ -1,0 +1,133 @@
+// posewatch/monitors/suite.h — the online entry point: all monitors of a configuration, run on one frame.
+//
+// A MonitorSuite is created once from Options (which built-in monitors, their parameters, the body model, a
+// segmentation source, extra monitors such as ATOM, reject thresholds) and is immutable afterwards. Each
+// camera stream owns a StreamState (TimeM's memory). Evaluate prepares the frame once (FramePreparer), runs
+// every monitor in order and returns a FrameVerdict.
+//
+//   monitors::MonitorSuite::Options o;
+//   o.body_model = dataset.body_model_ptr();
+//   o.monitors = {"canny", "time"};
+//   o.reject.push_back({"canny", 0.8});                     // reject when canny badness > 0.8
+//   POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, monitors::MonitorSuite::Create(o));
+//   monitors::StreamState stream;
+//   monitors::FrameVerdict v = suite.Evaluate(frame, &stream);
+//   if (v.decision == monitors::Decision::kReject) drop(frame);   // v.decision_reason says why
+//
+// Evaluate never throws: an empty or off-image silhouette, a NaN or negative camera, an image of unexpected
+// size, an unknown person id all come back as outputs with valid = false and a reason.
+//
+// Thread-safety: a MonitorSuite is immutable; Evaluate is const and may be called concurrently from several
+// threads provided each call has its own StreamState (one per stream; frames of one stream in order, from one
+// thread at a time). Copies of a suite share its monitors (shared_ptr<const Monitor>).
+#pragma once
+
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+#include "posewatch/base/status.h"
+#include "posewatch/body/body_model.h"
+#include "posewatch/monitors/canny_monitor.h"
+#include "posewatch/monitors/feature_monitor.h"
+#include "posewatch/monitors/frame_prep.h"
+#include "posewatch/monitors/monitor.h"
+#include "posewatch/monitors/seg_monitor.h"
+#include "posewatch/monitors/segmentation.h"
+#include "posewatch/monitors/time_monitor.h"
+
+namespace posewatch::monitors {
+
+/// Names of the built-in monitors, in the suite's default order.
+inline constexpr std::string_view kBuiltinMonitorNames[] = {"feature", "canny", "time", "seg"};
+
+/// A rejection rule: the frame is rejected when monitor `monitor`'s badness exceeds `max_badness`.
+struct RejectRule {
+  /// Name of a monitor of the suite (built-in or extra).
+  std::string monitor;
+  /// Largest accepted badness (strict: badness > max_badness rejects). Finite.
+  double max_badness = 0.0;
+  /// A frame this monitor cannot judge (valid = false) is rejected when true. Default true: a safety
+  /// filter that cannot check an output should not pass it.
+  bool reject_if_invalid = true;
+};
+
+enum class Decision : uint8_t {
+  kNoThreshold,  ///< no reject rule configured
+  kAccept,
+  kReject,
+};
+std::string_view ToString(Decision decision);
+
+/// Everything the suite says about one frame.
+struct FrameVerdict {
+  /// One output per monitor, in suite order (built-ins in Options::monitors order, then extra monitors).
+  std::vector<MonitorOutput> outputs;
+  /// The shared preparation's checks: PreparedFrame::valid() and its reason ("" when valid).
+  bool frame_valid = false;
+  std::string frame_reason;
+  double prepare_ms = 0.0;
+  /// Preparation plus all monitors, wall time.
+  double total_ms = 0.0;
+  Decision decision = Decision::kNoThreshold;
+  /// Which rules rejected the frame, e.g. "canny badness 0.91 > 0.8; time invalid (unknown person id ...)".
+  std::string decision_reason;
+
+  /// The output of monitor `name`, or nullptr.
+  const MonitorOutput* Find(std::string_view name) const;
+};
+
+class MonitorSuite {
+ public:
+  struct Options {
+    /// The body model of the monitored estimator (faces for the silhouette, the "h36m" regressor). Required.
+    std::shared_ptr<const body::BodyModel> body_model;
+    /// Built-in monitors to run, from kBuiltinMonitorNames, in this order, no duplicates. May be empty (only
+    /// extra monitors). Default {"feature", "canny", "time"} ("seg" needs a segmentation source).
+    std::vector<std::string> monitors = {"feature", "canny", "time"};
+    FramePreparer::Options prepare;
+    FeatureMonitor::Options feature;
+    CannyMonitor::Options canny;
+    TimeMonitor::Options time;
+    SegIouMonitor::Options seg;
+    /// Where SegIoU's person masks come from; required when "seg" is listed.
+    std::shared_ptr<const SegmentationSource> segmentation;
+    /// Monitors built elsewhere (ATOM from the learn module, user monitors), run after the built-ins. Names
+    /// must be unique across the suite.
+    std::vector<std::shared_ptr<const Monitor>> extra_monitors;
+    /// Reject rules; empty = every verdict is kNoThreshold. Each must name a monitor of the suite.
+    std::vector<RejectRule> reject;
+    /// Validates everything except the body model's regressor (checked by Create).
+    base::Status Validate() const;
+  };
+
+  /// Errors: kInvalidArgument naming the field (unknown or duplicate monitor name, "seg" without a
+  /// segmentation source, null body model or extra monitor, reject rule naming no monitor or with a
+  /// non-finite threshold, any sub-Options' error, the body model lacking the regressor).
+  static base::StatusOr<MonitorSuite> Create(Options options);
+
+  /// Prepares the frame and runs every monitor. `state` may be nullptr (stateful monitors then return
+  /// valid = false). Never throws.
+  FrameVerdict Evaluate(const Frame& frame, StreamState* state) const noexcept;
+  /// As above, also returning the prepared frame in `prepared` (reused buffers; must not be null).
+  FrameVerdict Evaluate(const Frame& frame, StreamState* state, PreparedFrame* prepared) const noexcept;
+
+  /// Monitor names in output order.
+  std::vector<std::string> monitor_names() const;
+  const std::vector<std::shared_ptr<const Monitor>>& monitors() const { return monitors_; }
+  const FramePreparer& preparer() const { return preparer_; }
+  const Options& options() const { return options_; }
+
+ private:
+  MonitorSuite(Options options, FramePreparer preparer, std::vector<std::shared_ptr<const Monitor>> monitors)
+      : options_(std::move(options)), preparer_(std::move(preparer)), monitors_(std::move(monitors)) {}
+  void Decide(FrameVerdict* verdict) const;
+
+  Options options_;
+  FramePreparer preparer_;
+  std::vector<std::shared_ptr<const Monitor>> monitors_;
+};
+
+}  // namespace posewatch::monitors

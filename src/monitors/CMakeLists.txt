@@ -1,0 +1,15 @@
+# monitors: frame preparation, FeatureM, CannyM, TimeM, SegIoU with precomputed masks, MonitorSuite, dataset
+# scoring. OpenCV (imgproc, features2d, imgcodecs); no LibTorch (learned monitors plug in from `learn`).
+posewatch_add_module(monitors
+  SOURCES
+    monitor_util.cc
+    frame_prep.cc
+    canny_monitor.cc
+    feature_monitor.cc
+    time_monitor.cc
+    segmentation.cc
+    seg_monitor.cc
+    suite.cc
+    score.cc
+  DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::data
+       opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs)

@@ -1,0 +1,163 @@
+#include "posewatch/monitors/feature_monitor.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <cstring>
+#include <cmath>
+#include <limits>
+#include <sstream>
+#include <stdexcept>
+
+#include "monitors/monitor_util.h"
+
+namespace posewatch::monitors {
+namespace {
+
+inline int Popcount64(uint64_t x) { return __builtin_popcountll(x); }
+
+/// Hamming distance of two descriptor rows of `bytes` bytes.
+inline int Hamming(const uint8_t* a, const uint8_t* b, int bytes) {
+  int d = 0;
+  int k = 0;
+  for (; k + 8 <= bytes; k += 8) {
+    uint64_t x, y;
+    std::memcpy(&x, a + k, 8);
+    std::memcpy(&y, b + k, 8);
+    d += Popcount64(x ^ y);
+  }
+  for (; k < bytes; ++k) d += Popcount64(static_cast<uint64_t>(a[k] ^ b[k]));
+  return d;
+}
+
+}  // namespace
+
+double FeatureMatchCounts::fraction() const {
+  return silhouette_keypoints == 0 ? kNaN
+                                   : static_cast<double>(inliers) / static_cast<double>(silhouette_keypoints);
+}
+
+base::Status FeatureMonitor::Options::Validate() const {
+  POSEWATCH_RETURN_IF_ERROR(canny.Validate().WithContext("FeatureMonitor::Options.canny"));
+  auto bad = [](const std::string& field, const std::string& expected, double found) {
+    std::ostringstream msg;
+    msg << "FeatureMonitor::Options." << field << ": expected " << expected << ", found " << found;
+    return base::InvalidArgumentError(msg.str());
+  };
+  if (!(ratio > 0.0 && ratio <= 1.0)) return bad("ratio", "a value in (0, 1]", ratio);
+  if (!(max_distance_px > 0.0 && max_distance_px <= 10000.0)) {
+    return bad("max_distance_px", "a value in (0, 10000]", max_distance_px);
+  }
+  if (orb_features < 1 || orb_features > 100000) return bad("orb_features", "an integer in [1, 100000]", orb_features);
+  if (!(orb_scale_factor > 1.0 && orb_scale_factor <= 4.0)) {
+    return bad("orb_scale_factor", "a value in (1, 4]", orb_scale_factor);
+  }
+  if (orb_levels < 1 || orb_levels > 16) return bad("orb_levels", "an integer in [1, 16]", orb_levels);
+  if (orb_patch_size < 3 || orb_patch_size > 255) return bad("orb_patch_size", "an integer in [3, 255]", orb_patch_size);
+  if (orb_fast_threshold < 1 || orb_fast_threshold > 255) {
+    return bad("orb_fast_threshold", "an integer in [1, 255]", orb_fast_threshold);
+  }
+  if (border_pad_px < 0 || border_pad_px > 255) return bad("border_pad_px", "an integer in [0, 255]", border_pad_px);
+  if (name.empty()) return base::InvalidArgumentError("FeatureMonitor::Options.name: expected a non-empty name");
+  return base::Status::Ok();
+}
+
+FeatureMonitor::FeatureMonitor(Options options) : options_(std::move(options)) {
+  const base::Status s = options_.Validate();
+  if (!s.ok()) throw std::invalid_argument(s.ToString());
+}
+
+base::StatusOr<FeatureMonitor> FeatureMonitor::Create(Options options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  return FeatureMonitor(std::move(options));
+}
+
+FeatureMatchCounts FeatureMonitor::CountInliers(const std::vector<cv::KeyPoint>& silhouette_keypoints,
+                                                const cv::Mat& silhouette_descriptors,
+                                                const std::vector<cv::KeyPoint>& image_keypoints,
+                                                const cv::Mat& image_descriptors, double ratio,
+                                                double max_distance_px) {
+  FeatureMatchCounts counts;
+  counts.silhouette_keypoints = static_cast<int64_t>(silhouette_keypoints.size());
+  counts.image_keypoints = static_cast<int64_t>(image_keypoints.size());
+  if (silhouette_keypoints.empty() || image_keypoints.empty()) return counts;
+  const bool sil_ok = silhouette_descriptors.depth() == CV_8U && silhouette_descriptors.channels() == 1 &&
+                      silhouette_descriptors.rows == counts.silhouette_keypoints;
+  const bool img_ok = image_descriptors.depth() == CV_8U && image_descriptors.channels() == 1 &&
+                      image_descriptors.rows == counts.image_keypoints;
+  if (!sil_ok || !img_ok || silhouette_descriptors.cols != image_descriptors.cols) {
+    std::ostringstream msg;
+    msg << "FeatureMonitor::CountInliers: expected CV_8UC1 descriptors with one row per keypoint and equal width, "
+        << "found silhouette " << silhouette_descriptors.rows << "x" << silhouette_descriptors.cols << " for "
+        << counts.silhouette_keypoints << " keypoints, image " << image_descriptors.rows << "x"
+        << image_descriptors.cols << " for " << counts.image_keypoints << " keypoints";
+    throw std::invalid_argument(msg.str());
+  }
+  const int bytes = silhouette_descriptors.cols;
+  const double max_d2 = max_distance_px * max_distance_px;
+  for (int i = 0; i < silhouette_descriptors.rows; ++i) {
+    const uint8_t* q = silhouette_descriptors.ptr<uint8_t>(i);
+    int best = std::numeric_limits<int>::max(), second = std::numeric_limits<int>::max();
+    int best_j = -1;
+    for (int j = 0; j < image_descriptors.rows; ++j) {
+      const int d = Hamming(q, image_descriptors.ptr<uint8_t>(j), bytes);
+      if (d < best) {
+        second = best;
+        best = d;
+        best_j = j;
+      } else if (d < second) {
+        second = d;
+      }
+    }
+    const bool ratio_ok = image_descriptors.rows == 1 || static_cast<double>(best) < ratio * second;
+    if (!ratio_ok) continue;
+    const cv::Point2f dp = silhouette_keypoints[static_cast<size_t>(i)].pt - image_keypoints[static_cast<size_t>(best_j)].pt;
+    if (static_cast<double>(dp.x) * dp.x + static_cast<double>(dp.y) * dp.y < max_d2) ++counts.inliers;
+  }
+  return counts;
+}
+
+FeatureMatchCounts FeatureMonitor::Match(const cv::Mat& grey, const cv::Mat& silhouette) const {
+  if (grey.type() != CV_8UC1 || silhouette.type() != CV_8UC1 || grey.size() != silhouette.size() || grey.empty()) {
+    std::ostringstream msg;
+    msg << "FeatureMonitor::Match: expected two non-empty CV_8UC1 images of the same size, found grey " << grey.cols
+        << "x" << grey.rows << " and silhouette " << silhouette.cols << "x" << silhouette.rows;
+    throw std::invalid_argument(msg.str());
+  }
+  thread_local cv::Mat binary, edges, padded, sil_desc, img_desc;
+  thread_local std::vector<cv::KeyPoint> sil_kps, img_kps;
+  const CannyOptions& c = options_.canny;
+  const int pad = options_.border_pad_px;
+  cv::Ptr<cv::ORB> orb =
+      cv::ORB::create(options_.orb_features, static_cast<float>(options_.orb_scale_factor), options_.orb_levels,
+                      options_.orb_patch_size, 0, 2, cv::ORB::HARRIS_SCORE, options_.orb_patch_size,
+                      options_.orb_fast_threshold);
+  auto detect = [&](const cv::Mat& edge_src, std::vector<cv::KeyPoint>& kps, cv::Mat& desc) {
+    cv::Canny(edge_src, edges, c.low, c.high, c.aperture, c.l2_gradient);
+    if (pad > 0) cv::copyMakeBorder(edges, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT, cv::Scalar(0));
+    kps.clear();
+    orb->detectAndCompute(pad > 0 ? padded : edges, cv::noArray(), kps, desc);
+    for (cv::KeyPoint& kp : kps) kp.pt -= cv::Point2f(static_cast<float>(pad), static_cast<float>(pad));
+  };
+  cv::compare(silhouette, 0, binary, cv::CMP_GT);
+  detect(binary, sil_kps, sil_desc);
+  detect(grey, img_kps, img_desc);
+  return CountInliers(sil_kps, sil_desc, img_kps, img_desc, options_.ratio, options_.max_distance_px);
+}
+
+MonitorOutput FeatureMonitor::Evaluate(const PreparedFrame& frame, StreamState*) const noexcept {
+  return internal::Fenced(options_.name, [&]() -> MonitorOutput {
+    const std::string missing = internal::MissingInputs(frame, true, true, false, false);
+    if (!missing.empty()) return internal::InvalidOutput(options_.name, missing);
+    const FeatureMatchCounts counts = Match(frame.crop_grey, frame.silhouette);
+    if (counts.silhouette_keypoints == 0) {
+      return internal::InvalidOutput(options_.name, "no ORB keypoint on the silhouette's contours");
+    }
+    MonitorOutput out;
+    out.valid = true;
+    out.score = counts.fraction();
+    out.badness = 1.0 - out.score;
+    return out;
+  });
+}
+
+}  // namespace posewatch::monitors

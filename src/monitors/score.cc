@@ -1,0 +1,180 @@
+#include "posewatch/monitors/score.h"
+
+#include <atomic>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <mutex>
+
+#include "posewatch/base/file.h"
+#include "posewatch/base/progress.h"
+#include "posewatch/base/threads.h"
+
+namespace posewatch::monitors {
+namespace {
+
+void AppendNumber(std::string* out, double v, const char* format) {
+  if (std::isnan(v)) return;  // empty cell
+  char buf[64];
+  std::snprintf(buf, sizeof(buf), format, v);
+  *out += buf;
+}
+
+}  // namespace
+
+base::Status ScoreOptions::Validate() const {
+  if (threads < 0 || threads > 4096) {
+    return base::InvalidArgumentError("ScoreOptions.threads: expected an integer in [0, 4096], found " +
+                                      std::to_string(threads));
+  }
+  return base::Status::Ok();
+}
+
+std::string ScoreTable::ToCsv() const {
+  static const char* kSuffixes[] = {"_badness", "_valid", "_ms", "_pred_mask_iou", "_pred_mpjpe_mm", "_pred_rec_mm",
+                                    "_pred_shape_mm"};
+  std::string csv = "index";
+  for (const std::string& m : monitors) {
+    for (const char* s : kSuffixes) csv += "," + m + s;
+  }
+  csv += "\n";
+  csv.reserve(csv.size() * (rows.size() + 1));
+  for (const ScoreRow& row : rows) {
+    csv += std::to_string(row.index);
+    for (size_t k = 0; k < monitors.size(); ++k) {
+      const MonitorOutput* o = k < row.outputs.size() ? &row.outputs[k] : nullptr;
+      if (o == nullptr) {
+        csv += ",,0,,,,,";
+        continue;
+      }
+      csv += ",";
+      AppendNumber(&csv, o->valid ? o->badness : kNaN, "%.9g");
+      csv += o->valid ? ",1," : ",0,";
+      AppendNumber(&csv, o->time_ms, "%.4f");
+      csv += ",";
+      AppendNumber(&csv, o->predicted.mask_iou, "%.9g");
+      csv += ",";
+      AppendNumber(&csv, o->predicted.mpjpe_mm, "%.9g");
+      csv += ",";
+      AppendNumber(&csv, o->predicted.rec_mm, "%.9g");
+      csv += ",";
+      AppendNumber(&csv, o->predicted.shape_mm, "%.9g");
+    }
+    csv += "\n";
+  }
+  return csv;
+}
+
+base::Status ScoreTable::WriteCsv(const std::string& path) const { return base::WriteFileAtomically(path, ToCsv()); }
+
+std::vector<std::string> ScoreTable::InvalidSummary() const {
+  std::vector<std::string> lines;
+  for (size_t k = 0; k < monitors.size(); ++k) {
+    std::map<std::string, int64_t> reasons;
+    int64_t invalid = 0;
+    for (const ScoreRow& row : rows) {
+      if (k < row.outputs.size() && !row.outputs[k].valid) {
+        ++invalid;
+        ++reasons[row.outputs[k].reason];
+      }
+    }
+    if (invalid == 0) continue;
+    auto top = reasons.begin();
+    for (auto it = reasons.begin(); it != reasons.end(); ++it) {
+      if (it->second > top->second) top = it;
+    }
+    lines.push_back(monitors[k] + ": " + std::to_string(invalid) + " of " + std::to_string(rows.size()) +
+                    " invalid (most often: " + top->first + ")");
+  }
+  return lines;
+}
+
+base::StatusOr<Frame> FrameFromSample(const data::Dataset& dataset, int64_t i) {
+  const data::Sample& s = dataset.sample(i);
+  POSEWATCH_ASSIGN_OR_RETURN(data::Prediction pred, dataset.prediction(i));
+  POSEWATCH_ASSIGN_OR_RETURN(cv::Mat image, dataset.LoadImage(i));
+  Frame frame;
+  frame.image = std::move(image);
+  frame.crop = s.crop;
+  frame.pred_vertices = std::move(pred.vertices);
+  frame.pred_camera = pred.camera;
+  frame.pred_rotmat = std::move(pred.rotmat);
+  frame.pred_betas = std::move(pred.betas);
+  frame.person_id = s.seq_id;
+  frame.index = i;
+  frame.image_name = s.imgname;
+  return frame;
+}
+
+base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const MonitorSuite& suite,
+                                        const ScoreOptions& options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  if (!dataset.has_predictions()) {
+    return base::FailedPreconditionError("score: dataset '" + dataset.spec().name +
+                                         "' has no predictions (predictions.npz) to monitor");
+  }
+  if (options.check_images) POSEWATCH_RETURN_IF_ERROR(dataset.CheckImagesExist());
+
+  ScoreTable table;
+  table.monitors = suite.monitor_names();
+  const int64_t n = dataset.size();
+  table.rows.resize(static_cast<size_t>(n));
+
+  // Sequences: runs of equal seq_id >= 0 in sequence order; a sample without a sequence is alone.
+  const std::vector<int64_t> order = dataset.SequenceOrder();
+  std::vector<std::pair<size_t, size_t>> groups;  // [begin, end) into order
+  for (size_t b = 0; b < order.size();) {
+    size_t e = b + 1;
+    const int64_t seq = dataset.sample(order[b]).seq_id;
+    if (seq >= 0) {
+      while (e < order.size() && dataset.sample(order[e]).seq_id == seq) ++e;
+    }
+    groups.emplace_back(b, e);
+    b = e;
+  }
+
+  std::atomic<int64_t> done{0};
+  std::atomic<bool> stop{false};
+  std::mutex error_mutex;
+  base::Status first_error;
+  std::mutex progress_mutex;
+  const std::string stage = "score " + dataset.spec().name;
+  const int64_t report_every = std::max<int64_t>(1, n / 1000);
+
+  base::ParallelFor(
+      static_cast<int64_t>(groups.size()),
+      [&](int64_t g) {
+        StreamState state;
+        PreparedFrame prepared;
+        for (size_t k = groups[static_cast<size_t>(g)].first; k < groups[static_cast<size_t>(g)].second; ++k) {
+          if (stop.load(std::memory_order_relaxed)) return;
+          const int64_t i = order[k];
+          base::StatusOr<Frame> frame = FrameFromSample(dataset, i);
+          if (!frame.ok()) {
+            std::lock_guard<std::mutex> lock(error_mutex);
+            if (first_error.ok()) first_error = frame.status().WithContext("score: sample " + std::to_string(i));
+            stop.store(true);
+            return;
+          }
+          FrameVerdict verdict = suite.Evaluate(*frame, &state, &prepared);
+          ScoreRow& row = table.rows[static_cast<size_t>(i)];
+          row.index = i;
+          row.outputs = std::move(verdict.outputs);
+          row.frame_reason = std::move(verdict.frame_reason);
+          const int64_t d = done.fetch_add(1) + 1;
+          if (options.progress && (d % report_every == 0 || d == n)) {
+            std::lock_guard<std::mutex> lock(progress_mutex);
+            if (!options.progress({stage, d, n, ""})) stop.store(true);
+          }
+          if (base::CancellationRequested()) stop.store(true);
+        }
+      },
+      options.threads);
+
+  if (!first_error.ok()) return first_error;
+  if (stop.load()) return base::CancelledError("score: cancelled after " + std::to_string(done.load()) + " of " +
+                                               std::to_string(n) + " samples");
+  return table;
+}
+
+}  // namespace posewatch::monitors

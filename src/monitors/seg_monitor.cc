@@ -1,0 +1,213 @@
+#include "posewatch/monitors/seg_monitor.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <stdexcept>
+#include <vector>
+
+#include "monitors/monitor_util.h"
+
+namespace posewatch::monitors {
+namespace {
+
+/// Largest label value handled (dense per-label counters).
+constexpr int64_t kMaxLabel = int64_t{1} << 20;
+
+struct LabelCounts {
+  std::vector<int64_t> crop;    // pixels of the label in the crop (crop pixels)
+  std::vector<int64_t> inter;   // of which covered by the silhouette
+  std::vector<int64_t> full;    // pixels of the label in the whole layer (layer pixels)
+  std::vector<int64_t> window;  // pixels of the label inside the crop window (layer pixels)
+  void Resize(size_t n) {
+    crop.assign(n, 0);
+    inter.assign(n, 0);
+    full.assign(n, 0);
+    window.assign(n, 0);
+  }
+};
+
+inline int64_t LabelAt(const cv::Mat& layer, int r, int c) {
+  switch (layer.depth()) {
+    case CV_8U:
+      return layer.ptr<uint8_t>(r)[c];
+    case CV_16U:
+      return layer.ptr<uint16_t>(r)[c];
+    default:
+      return layer.ptr<int32_t>(r)[c];
+  }
+}
+
+}  // namespace
+
+double DiceCoefficient(const cv::Mat& a, const cv::Mat& b) {
+  if (a.type() != CV_8UC1 || b.type() != CV_8UC1 || a.size() != b.size()) {
+    throw std::invalid_argument("DiceCoefficient: expected two CV_8UC1 masks of the same size");
+  }
+  int64_t na = 0, nb = 0, both = 0;
+  for (int r = 0; r < a.rows; ++r) {
+    const uint8_t* pa = a.ptr<uint8_t>(r);
+    const uint8_t* pb = b.ptr<uint8_t>(r);
+    for (int c = 0; c < a.cols; ++c) {
+      const bool ia = pa[c] != 0, ib = pb[c] != 0;
+      na += ia;
+      nb += ib;
+      both += ia && ib;
+    }
+  }
+  if (na + nb == 0) return kNaN;
+  return 2.0 * static_cast<double>(both) / static_cast<double>(na + nb);
+}
+
+double DiceToIoU(double dice) { return std::isnan(dice) ? kNaN : dice / (2.0 - dice); }
+
+base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMasks& masks,
+                                      const geometry::CropWindow& window, bool count_outside) {
+  if (silhouette.type() != CV_8UC1 || silhouette.empty() || silhouette.rows != silhouette.cols) {
+    return base::InvalidArgumentError("BestPersonDice: expected a square CV_8UC1 silhouette, found " +
+                                      std::to_string(silhouette.cols) + "x" + std::to_string(silhouette.rows) +
+                                      " type " + std::to_string(silhouette.type()));
+  }
+  const int crop = silhouette.cols;
+  const int64_t sil_area = cv::countNonZero(silhouette);
+  double best = 0.0;
+  if (masks.layers.empty()) return best;
+  const cv::Size size = masks.layers.front().size();
+  // Nearest-neighbour sampling maps from crop pixels into the layer (kOriginal only).
+  std::vector<int> col_src, row_src;
+  geometry::CropWindow::Bounds bounds;
+  double outside_scale = 0.0;
+  if (masks.space == MaskSpace::kOriginal) {
+    if (!window.IsValid()) return base::InvalidArgumentError("BestPersonDice: the crop window is not valid");
+    bounds = window.PixelBounds(crop);
+    if (bounds.width() <= 0 || bounds.height() <= 0) {
+      return base::InvalidArgumentError("BestPersonDice: the crop window has no pixels");
+    }
+    col_src.resize(static_cast<size_t>(crop));
+    row_src.resize(static_cast<size_t>(crop));
+    for (int i = 0; i < crop; ++i) {
+      col_src[static_cast<size_t>(i)] =
+          bounds.x0 + static_cast<int>(std::floor((i + 0.5) * bounds.width() / static_cast<double>(crop)));
+      row_src[static_cast<size_t>(i)] =
+          bounds.y0 + static_cast<int>(std::floor((i + 0.5) * bounds.height() / static_cast<double>(crop)));
+    }
+    outside_scale = (static_cast<double>(crop) / bounds.width()) * (static_cast<double>(crop) / bounds.height());
+  }
+  LabelCounts counts;
+  for (size_t li = 0; li < masks.layers.size(); ++li) {
+    const cv::Mat& layer = masks.layers[li];
+    const std::string where = "BestPersonDice: layer " + std::to_string(li);
+    if (layer.channels() != 1 || (layer.depth() != CV_8U && layer.depth() != CV_16U && layer.depth() != CV_32S)) {
+      return base::InvalidArgumentError(where + ": expected CV_8UC1, CV_16UC1 or CV_32SC1, found type " +
+                                        std::to_string(layer.type()));
+    }
+    if (layer.size() != size) {
+      return base::InvalidArgumentError(where + ": size differs from layer 0");
+    }
+    if (masks.space == MaskSpace::kCrop && layer.size() != silhouette.size()) {
+      return base::InvalidArgumentError(where + ": crop-space layer is " + std::to_string(layer.cols) + "x" +
+                                        std::to_string(layer.rows) + ", expected " + std::to_string(crop) + "x" +
+                                        std::to_string(crop));
+    }
+    double min_label = 0.0, max_label = 0.0;
+    cv::minMaxLoc(layer, &min_label, &max_label);
+    if (min_label < 0) return base::InvalidArgumentError(where + ": negative label");
+    if (max_label >= static_cast<double>(kMaxLabel)) {
+      return base::InvalidArgumentError(where + ": labels must be < 2^20, found " + std::to_string(max_label));
+    }
+    if (max_label == 0) continue;  // nobody in this layer
+    counts.Resize(static_cast<size_t>(max_label) + 1);
+    // In-crop counts and intersections.
+    for (int r = 0; r < crop; ++r) {
+      const uint8_t* sil = silhouette.ptr<uint8_t>(r);
+      for (int c = 0; c < crop; ++c) {
+        int64_t label = 0;
+        if (masks.space == MaskSpace::kCrop) {
+          label = LabelAt(layer, r, c);
+        } else {
+          const int y = row_src[static_cast<size_t>(r)], x = col_src[static_cast<size_t>(c)];
+          if (y >= 0 && y < layer.rows && x >= 0 && x < layer.cols) label = LabelAt(layer, y, x);
+        }
+        if (label == 0) continue;
+        ++counts.crop[static_cast<size_t>(label)];
+        if (sil[c] != 0) ++counts.inter[static_cast<size_t>(label)];
+      }
+    }
+    // Whole-layer and in-window counts (original space), for the pixels outside the crop window.
+    const bool outside = masks.space == MaskSpace::kOriginal && count_outside;
+    if (outside) {
+      const int wx0 = std::max(bounds.x0, 0), wx1 = std::min(bounds.x1, layer.cols);
+      const int wy0 = std::max(bounds.y0, 0), wy1 = std::min(bounds.y1, layer.rows);
+      for (int r = 0; r < layer.rows; ++r) {
+        const bool row_in = r >= wy0 && r < wy1;
+        for (int c = 0; c < layer.cols; ++c) {
+          const int64_t label = LabelAt(layer, r, c);
+          if (label == 0) continue;
+          ++counts.full[static_cast<size_t>(label)];
+          if (row_in && c >= wx0 && c < wx1) ++counts.window[static_cast<size_t>(label)];
+        }
+      }
+    }
+    for (size_t label = 1; label < counts.crop.size(); ++label) {
+      double area = static_cast<double>(counts.crop[label]);
+      if (outside) area += static_cast<double>(counts.full[label] - counts.window[label]) * outside_scale;
+      const double denom = static_cast<double>(sil_area) + area;
+      if (area <= 0.0 || denom <= 0.0) continue;  // label absent (or entirely outside without counting it)
+      best = std::max(best, 2.0 * static_cast<double>(counts.inter[label]) / denom);
+    }
+  }
+  return best;
+}
+
+base::Status SegIouMonitor::Options::Validate() const {
+  if (name.empty()) return base::InvalidArgumentError("SegIouMonitor::Options.name: expected a non-empty name");
+  return base::Status::Ok();
+}
+
+SegIouMonitor::SegIouMonitor(std::shared_ptr<const SegmentationSource> source, Options options)
+    : source_(std::move(source)), options_(std::move(options)) {
+  if (source_ == nullptr) throw std::invalid_argument("SegIouMonitor: segmentation source is null");
+  const base::Status s = options_.Validate();
+  if (!s.ok()) throw std::invalid_argument(s.ToString());
+}
+
+base::StatusOr<SegIouMonitor> SegIouMonitor::Create(std::shared_ptr<const SegmentationSource> source,
+                                                    Options options) {
+  if (source == nullptr) return base::InvalidArgumentError("SegIouMonitor: segmentation source is null");
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  return SegIouMonitor(std::move(source), std::move(options));
+}
+
+MonitorOutput SegIouMonitor::Evaluate(const PreparedFrame& frame, StreamState*) const noexcept {
+  return internal::Fenced(options_.name, [&]() -> MonitorOutput {
+    const std::string missing = internal::MissingInputs(frame, false, true, false, true);
+    if (!missing.empty()) return internal::InvalidOutput(options_.name, missing);
+    base::StatusOr<PersonMasks> masks = source_->Segment(frame);
+    if (!masks.ok()) {
+      return internal::InvalidOutput(options_.name, "segmentation " + source_->name() + ": " + masks.status().ToString());
+    }
+    if (masks->space == MaskSpace::kOriginal && !frame.frame->image.empty()) {
+      for (const cv::Mat& layer : masks->layers) {
+        if (layer.size() != frame.frame->image.size()) {
+          return internal::InvalidOutput(
+              options_.name, "segmentation " + source_->name() + ": mask is " + std::to_string(layer.cols) + "x" +
+                                 std::to_string(layer.rows) + ", image is " + std::to_string(frame.frame->image.cols) +
+                                 "x" + std::to_string(frame.frame->image.rows));
+        }
+      }
+    }
+    base::StatusOr<double> dice =
+        BestPersonDice(frame.silhouette, *masks, frame.frame->crop, options_.count_mask_outside_crop);
+    if (!dice.ok()) return internal::InvalidOutput(options_.name, dice.status().ToString());
+    MonitorOutput out;
+    out.valid = true;
+    out.score = *dice;
+    out.badness = 1.0 - *dice;
+    out.predicted.mask_iou = DiceToIoU(*dice);
+    return out;
+  });
+}
+
+}  // namespace posewatch::monitors

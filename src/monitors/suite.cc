@@ -1,0 +1,207 @@
+#include "posewatch/monitors/suite.h"
+
+#include <algorithm>
+#include <cmath>
+#include <exception>
+#include <set>
+#include <sstream>
+
+#include "monitors/monitor_util.h"
+
+namespace posewatch::monitors {
+namespace {
+
+/// Scratch buffers kept in a stream's state so that Evaluate does not reallocate images per frame.
+class ScratchState : public MonitorState {
+ public:
+  PreparedFrame prepared;
+};
+constexpr const char* kScratchSlot = "__suite_scratch";
+
+bool IsBuiltin(const std::string& name) {
+  return std::find(std::begin(kBuiltinMonitorNames), std::end(kBuiltinMonitorNames), name) !=
+         std::end(kBuiltinMonitorNames);
+}
+
+}  // namespace
+
+std::string_view ToString(Decision decision) {
+  switch (decision) {
+    case Decision::kNoThreshold:
+      return "no_threshold";
+    case Decision::kAccept:
+      return "accept";
+    case Decision::kReject:
+      return "reject";
+  }
+  return "?";
+}
+
+const MonitorOutput* FrameVerdict::Find(std::string_view name) const {
+  for (const MonitorOutput& o : outputs) {
+    if (o.monitor == name) return &o;
+  }
+  return nullptr;
+}
+
+base::Status MonitorSuite::Options::Validate() const {
+  if (body_model == nullptr) return base::InvalidArgumentError("MonitorSuite::Options.body_model: is null");
+  std::set<std::string> names;
+  for (const std::string& m : monitors) {
+    if (!IsBuiltin(m)) {
+      return base::InvalidArgumentError("MonitorSuite::Options.monitors: unknown monitor '" + m +
+                                        "' (built-in: feature, canny, time, seg; others go in extra_monitors)");
+    }
+    if (!names.insert(m).second) {
+      return base::InvalidArgumentError("MonitorSuite::Options.monitors: '" + m + "' is listed twice");
+    }
+  }
+  POSEWATCH_RETURN_IF_ERROR(prepare.Validate().WithContext("MonitorSuite::Options.prepare"));
+  auto listed = [&](const char* m) { return names.count(m) > 0; };
+  if (listed("feature")) POSEWATCH_RETURN_IF_ERROR(feature.Validate().WithContext("MonitorSuite::Options.feature"));
+  if (listed("canny")) POSEWATCH_RETURN_IF_ERROR(canny.Validate().WithContext("MonitorSuite::Options.canny"));
+  if (listed("time")) POSEWATCH_RETURN_IF_ERROR(time.Validate().WithContext("MonitorSuite::Options.time"));
+  if (listed("seg")) {
+    POSEWATCH_RETURN_IF_ERROR(seg.Validate().WithContext("MonitorSuite::Options.seg"));
+    if (segmentation == nullptr) {
+      return base::InvalidArgumentError(
+          "MonitorSuite::Options.segmentation: monitor 'seg' is listed but no segmentation source is given");
+    }
+  }
+  // Output names: the built-ins' configured names, then the extras'.
+  std::set<std::string> out_names;
+  for (const std::string& m : monitors) {
+    const std::string n = m == "feature" ? feature.name : m == "canny" ? canny.name : m == "time" ? time.name : seg.name;
+    if (!out_names.insert(n).second) {
+      return base::InvalidArgumentError("MonitorSuite::Options: two monitors are named '" + n + "'");
+    }
+  }
+  for (size_t i = 0; i < extra_monitors.size(); ++i) {
+    if (extra_monitors[i] == nullptr) {
+      return base::InvalidArgumentError("MonitorSuite::Options.extra_monitors[" + std::to_string(i) + "]: is null");
+    }
+    const std::string n = extra_monitors[i]->name();
+    if (n.empty() || !out_names.insert(n).second) {
+      return base::InvalidArgumentError("MonitorSuite::Options.extra_monitors[" + std::to_string(i) +
+                                        "]: name '" + n + "' is empty or already used");
+    }
+  }
+  for (size_t i = 0; i < reject.size(); ++i) {
+    const RejectRule& r = reject[i];
+    if (out_names.count(r.monitor) == 0) {
+      return base::InvalidArgumentError("MonitorSuite::Options.reject[" + std::to_string(i) + "]: monitor '" +
+                                        r.monitor + "' is not in the suite");
+    }
+    if (!std::isfinite(r.max_badness)) {
+      std::ostringstream msg;
+      msg << "MonitorSuite::Options.reject[" << i << "].max_badness: expected a finite value, found "
+          << r.max_badness;
+      return base::InvalidArgumentError(msg.str());
+    }
+  }
+  return base::Status::Ok();
+}
+
+base::StatusOr<MonitorSuite> MonitorSuite::Create(Options options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  POSEWATCH_ASSIGN_OR_RETURN(FramePreparer preparer, FramePreparer::Create(options.body_model, options.prepare));
+  std::vector<std::shared_ptr<const Monitor>> monitors;
+  for (const std::string& m : options.monitors) {
+    if (m == "feature") {
+      POSEWATCH_ASSIGN_OR_RETURN(FeatureMonitor f, FeatureMonitor::Create(options.feature));
+      monitors.push_back(std::make_shared<const FeatureMonitor>(std::move(f)));
+    } else if (m == "canny") {
+      POSEWATCH_ASSIGN_OR_RETURN(CannyMonitor c, CannyMonitor::Create(options.canny));
+      monitors.push_back(std::make_shared<const CannyMonitor>(std::move(c)));
+    } else if (m == "time") {
+      POSEWATCH_ASSIGN_OR_RETURN(TimeMonitor t, TimeMonitor::Create(options.time));
+      monitors.push_back(std::make_shared<const TimeMonitor>(std::move(t)));
+    } else if (m == "seg") {
+      POSEWATCH_ASSIGN_OR_RETURN(SegIouMonitor s, SegIouMonitor::Create(options.segmentation, options.seg));
+      monitors.push_back(std::make_shared<const SegIouMonitor>(std::move(s)));
+    }
+  }
+  for (const auto& extra : options.extra_monitors) monitors.push_back(extra);
+  return MonitorSuite(std::move(options), std::move(preparer), std::move(monitors));
+}
+
+std::vector<std::string> MonitorSuite::monitor_names() const {
+  std::vector<std::string> names;
+  names.reserve(monitors_.size());
+  for (const auto& m : monitors_) names.push_back(m->name());
+  return names;
+}
+
+FrameVerdict MonitorSuite::Evaluate(const Frame& frame, StreamState* state) const noexcept {
+  if (state != nullptr) {
+    try {
+      ScratchState& scratch =
+          state->Get<ScratchState>(kScratchSlot, [] { return std::make_unique<ScratchState>(); });
+      return Evaluate(frame, state, &scratch.prepared);
+    } catch (...) {
+      // Fall through to a local buffer (allocation failure of the slot).
+    }
+  }
+  PreparedFrame prepared;
+  return Evaluate(frame, state, &prepared);
+}
+
+FrameVerdict MonitorSuite::Evaluate(const Frame& frame, StreamState* state, PreparedFrame* prepared) const noexcept {
+  internal::Stopwatch watch;
+  FrameVerdict verdict;
+  try {
+    preparer_.Prepare(frame, prepared);
+    verdict.frame_valid = prepared->valid();
+    verdict.frame_reason = prepared->reason;
+    verdict.prepare_ms = prepared->prepare_ms;
+    verdict.outputs.reserve(monitors_.size());
+    for (const auto& monitor : monitors_) {
+      MonitorOutput out;
+      try {
+        out = monitor->Evaluate(*prepared, state);
+      } catch (const std::exception& e) {  // an extra monitor that broke its noexcept promise
+        out = internal::InvalidOutput(monitor->name(), std::string("internal error: ") + e.what());
+      } catch (...) {
+        out = internal::InvalidOutput(monitor->name(), "internal error: unknown exception");
+      }
+      if (out.monitor.empty()) out.monitor = monitor->name();
+      if (!out.valid) out.badness = kNaN;
+      verdict.outputs.push_back(std::move(out));
+    }
+    Decide(&verdict);
+  } catch (const std::exception& e) {
+    verdict.frame_valid = false;
+    verdict.frame_reason = std::string("internal error: ") + e.what();
+  } catch (...) {
+    verdict.frame_valid = false;
+    verdict.frame_reason = "internal error";
+  }
+  verdict.total_ms = watch.ElapsedMs();
+  return verdict;
+}
+
+void MonitorSuite::Decide(FrameVerdict* verdict) const {
+  if (options_.reject.empty()) {
+    verdict->decision = Decision::kNoThreshold;
+    return;
+  }
+  verdict->decision = Decision::kAccept;
+  for (const RejectRule& rule : options_.reject) {
+    const MonitorOutput* out = verdict->Find(rule.monitor);
+    if (out == nullptr) continue;  // cannot happen: Validate checked the names
+    std::ostringstream why;
+    if (!out->valid) {
+      if (!rule.reject_if_invalid) continue;
+      why << rule.monitor << " invalid (" << out->reason << ")";
+    } else if (out->badness > rule.max_badness) {
+      why << rule.monitor << " badness " << out->badness << " > " << rule.max_badness;
+    } else {
+      continue;
+    }
+    verdict->decision = Decision::kReject;
+    if (!verdict->decision_reason.empty()) verdict->decision_reason += "; ";
+    verdict->decision_reason += why.str();
+  }
+}
+
+}  // namespace posewatch::monitors
