@@ -59,6 +59,8 @@ enum class DType {
 
 /// "float32", "bytes", ...
 std::string_view ToString(DType dtype);
+/// Inverse of ToString. Errors: kInvalidArgument naming the unknown name.
+base::StatusOr<DType> DTypeFromString(std::string_view name);
 /// True for the bool/int/uint/float kinds.
 bool IsNumeric(DType dtype);
 
@@ -85,10 +87,14 @@ class NpyArray {
 
   /// Numeric values converted to the requested type (bool -> 0/1, float16 widened). Errors: kInvalidArgument
   /// for string dtypes. Integers wider than the target are converted with static_cast semantics.
+  /// ToInt64 of a float array: each value must be integral and within int64 (else kInvalidArgument naming
+  /// the first offending element) — a float index or count is accepted, 2.5 or NaN is not.
   base::StatusOr<std::vector<float>> ToFloat32() const;
   base::StatusOr<std::vector<double>> ToFloat64() const;
   base::StatusOr<std::vector<int64_t>> ToInt64() const;
-  /// Elements of a kBytes or kUnicode array as UTF-8 with trailing NUL padding removed.
+  /// Elements of a kBytes or kUnicode array as UTF-8 with trailing NUL padding removed. kBytes elements are
+  /// returned as stored (no transcoding). Errors: kInvalidArgument for numeric dtypes, kDataLoss for a
+  /// unicode element holding a value that is not a code point (a surrogate or above U+10FFFF).
   base::StatusOr<std::vector<std::string>> ToStrings() const;
 
   static NpyArray FromFloat32(std::vector<int64_t> shape, const float* values);
@@ -98,7 +104,8 @@ class NpyArray {
   static NpyArray FromUInt8(std::vector<int64_t> shape, const uint8_t* values);
   static NpyArray FromBool(std::vector<int64_t> shape, const bool* values);
   /// A 1-d string array. `unicode` = true writes `<U<n>` (Python 3 style), false writes `|S<n>`;
-  /// n = the longest string's length (in code points / bytes), at least 1.
+  /// n = the longest string's length (in code points / bytes), at least 1. Input is UTF-8; with
+  /// unicode = true each ill-formed UTF-8 sequence becomes U+FFFD.
   static NpyArray FromStrings(const std::vector<std::string>& values, bool unicode = true);
 
   /// Internal: used by the parser. Takes ownership of C-ordered native-endian bytes.
@@ -127,11 +134,16 @@ struct NpyLimits {
 /// Parses the bytes of a .npy file. `context` (a path, "file.npz:key") prefixes every error message.
 base::StatusOr<NpyArray> ParseNpy(std::string_view bytes, const std::string& context,
                                   const NpyLimits& limits = {});
-/// Serialises as .npy format 1.0 (2.0 when the header needs it), little-endian, C order.
+/// Serialises as .npy format 1.0 (2.0 when the header needs it), little-endian, C order. The bytes are
+/// identical to what numpy 1.24's `np.save` writes for the same C-contiguous little-endian array (same header
+/// text, growth padding and 64-byte alignment). Thread-safe.
 std::string SerializeNpy(const NpyArray& array);
 
+/// Reads an .npy file; the payload is read straight into the array after the header's sizes have been
+/// checked against the file's size. Errors as listed at the top; kNotFound for a missing file,
+/// kInvalidArgument for a directory. Thread-safe.
 base::StatusOr<NpyArray> ReadNpy(const std::string& path, const NpyLimits& limits = {});
-/// Atomic write (temp + rename).
+/// Atomic write (temp + rename). Errors: kNotFound (directory missing), kInternal (I/O). Thread-safe.
 base::Status WriteNpy(const std::string& path, const NpyArray& array);
 
 /// A numeric array converted to T, with its shape. Elements are C-ordered: element (i,j,k) of shape
@@ -149,6 +161,9 @@ struct Array {
 /// found [100,24,3]".
 base::Status CheckShape(const std::vector<int64_t>& found, const std::vector<int64_t>& expected,
                         const std::string& context);
+/// True when `found` has the rank of `expected` and equal extents where `expected` is not -1.
+/// Throws std::invalid_argument when `expected` holds an extent below -1 (a caller bug, not a data error).
+bool ShapeMatches(const std::vector<int64_t>& found, const std::vector<int64_t>& expected);
 /// "[N,24,4]" style formatting (-1 printed as N / ?).
 std::string ShapeToString(const std::vector<int64_t>& shape);
 
@@ -167,6 +182,9 @@ class NpzReader {
   base::StatusOr<NpyArray> Read(const std::string& key) const;
 
   /// Typed accessors: read `key`, check the dtype kind and the shape (`expected`, -1 = any), convert.
+  /// GetFloat32 / GetFloat64 / GetInt64 accept any numeric dtype (see NpyArray::ToInt64 for floats);
+  /// a string array or a shape mismatch gives kInvalidArgument, e.g.
+  /// "data.npz: key 'S': expected float array of shape [N,24,4], found int64 [100,24,3]".
   base::StatusOr<Array<float>> GetFloat32(const std::string& key, const std::vector<int64_t>& expected) const;
   base::StatusOr<Array<double>> GetFloat64(const std::string& key, const std::vector<int64_t>& expected) const;
   base::StatusOr<Array<int64_t>> GetInt64(const std::string& key, const std::vector<int64_t>& expected) const;
@@ -187,7 +205,10 @@ class NpzWriter {
   /// Adds or replaces a member. `key` must be non-empty and contain no '/'.
   void Add(const std::string& key, NpyArray array);
   bool Has(const std::string& key) const;
-  /// Writes atomically. compressed = false matches numpy.savez, true matches numpy.savez_compressed.
+  /// The archive's bytes, as Write would store them. Errors: kInvalidArgument (bad key), kInternal (libzip).
+  base::StatusOr<std::string> Serialize(bool compressed = false) const;
+  /// Writes atomically. compressed = false matches numpy.savez, true matches numpy.savez_compressed
+  /// (deflate at zlib level 6). Members are named "<key>.npy", dated 1980-01-01 00:00 like numpy's.
   /// Output is deterministic: members in insertion order, fixed timestamps, so the same arrays give the
   /// same bytes. Errors: kInvalidArgument (bad key), kNotFound (missing directory), kInternal (libzip).
   base::Status Write(const std::string& path, bool compressed = false) const;
