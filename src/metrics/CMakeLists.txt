@@ -1,0 +1,3 @@
+posewatch_add_module(metrics
+  SOURCES losses.cc
+  DEPS posewatch::geometry Eigen3::Eigen)
