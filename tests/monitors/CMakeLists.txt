@@ -1,0 +1,8 @@
+posewatch_add_test(monitors
+  SOURCES
+    time_monitor_test.cc
+    edge_monitors_test.cc
+    seg_monitor_test.cc
+    frame_prep_test.cc
+    suite_test.cc
+  DEPS posewatch::monitors opencv_imgproc opencv_imgcodecs)

@@ -1,0 +1,284 @@
+// MonitorSuite: configuration checks, decisions, pluggable monitors, and the robustness contract — every
+// bad-frame kind comes back as a verdict with reasons, never an exception.
+#include <gtest/gtest.h>
+
+#include <atomic>
+#include <cmath>
+
+#include "monitors/monitors_test_util.h"
+#include "posewatch/base/threads.h"
+#include "posewatch/monitors/suite.h"
+
+namespace posewatch::monitors {
+namespace {
+
+using testing::SquareFrame;
+using testing::SquareModel;
+
+/// Masks that match the square frame's silhouette exactly.
+class SquareMasks : public SegmentationSource {
+ public:
+  std::string name() const override { return "square"; }
+  base::StatusOr<PersonMasks> Segment(const PreparedFrame&) const override {
+    cv::Mat m = cv::Mat::zeros(224, 224, CV_8UC1);
+    m(cv::Rect(56, 56, 112, 112)).setTo(255);
+    return PersonMasks{MaskSpace::kOriginal, {m}};
+  }
+};
+
+/// An extra monitor (as ATOM will be) that predicts losses from the silhouette area.
+class AreaMonitor : public Monitor {
+ public:
+  std::string name() const override { return "atom"; }
+  MonitorOutput Evaluate(const PreparedFrame& f, StreamState*) const noexcept override {
+    MonitorOutput o;
+    o.valid = f.silhouette_ok;
+    o.reason = o.valid ? "" : "no silhouette";
+    o.score = o.badness = o.valid ? 1.0 / static_cast<double>(f.silhouette_area) : kNaN;
+    o.predicted.mpjpe_mm = 42.0;
+    return o;
+  }
+};
+
+/// An extra monitor that cannot judge and forgets to set badness to NaN.
+class InvalidMonitor : public Monitor {
+ public:
+  std::string name() const override { return "broken"; }
+  MonitorOutput Evaluate(const PreparedFrame&, StreamState*) const noexcept override {
+    MonitorOutput o;
+    o.monitor = "broken";
+    o.reason = "returned invalid on purpose";
+    o.badness = 0.5;
+    return o;
+  }
+};
+
+MonitorSuite::Options AllBuiltins() {
+  MonitorSuite::Options o;
+  o.body_model = SquareModel();
+  o.monitors = {"feature", "canny", "time", "seg"};
+  o.segmentation = std::make_shared<SquareMasks>();
+  return o;
+}
+
+MonitorSuite MakeSuite(MonitorSuite::Options o) {
+  auto s = MonitorSuite::Create(std::move(o));
+  if (!s.ok()) throw std::logic_error(s.status().ToString());
+  return std::move(s).value();
+}
+
+TEST(MonitorSuite, ValidFrameIsJudgedByEveryMonitor) {
+  MonitorSuite::Options o = AllBuiltins();
+  o.extra_monitors.push_back(std::make_shared<AreaMonitor>());
+  MonitorSuite suite = MakeSuite(o);
+  EXPECT_EQ(suite.monitor_names(), (std::vector<std::string>{"feature", "canny", "time", "seg", "atom"}));
+  StreamState stream;
+  Frame f = SquareFrame();
+  FrameVerdict v = suite.Evaluate(f, &stream);
+  EXPECT_TRUE(v.frame_valid) << v.frame_reason;
+  ASSERT_EQ(v.outputs.size(), 5u);
+  for (const MonitorOutput& out : v.outputs) {
+    EXPECT_TRUE(out.valid) << out.monitor << ": " << out.reason;
+    EXPECT_TRUE(std::isfinite(out.badness)) << out.monitor;
+    EXPECT_GE(out.time_ms, 0.0);
+  }
+  EXPECT_GT(v.Find("canny")->score, 0.99);                 // the square is drawn exactly under the silhouette
+  EXPECT_DOUBLE_EQ(v.Find("seg")->score, 1.0);
+  EXPECT_EQ(v.Find("time")->score, 0.0);                   // first sighting
+  EXPECT_DOUBLE_EQ(v.Find("atom")->predicted.mpjpe_mm, 42.0);
+  EXPECT_EQ(v.Find("nope"), nullptr);
+  EXPECT_EQ(v.decision, Decision::kNoThreshold);
+  EXPECT_GE(v.total_ms, v.prepare_ms);
+}
+
+TEST(MonitorSuite, EveryBadFrameKindGivesAReasonedVerdict) {
+  struct Case {
+    const char* name;
+    void (*mutate)(Frame&);
+    // Which of feature, canny, time, seg must be invalid.
+    bool invalid[4];
+  };
+  const Case cases[] = {
+      {"empty silhouette (s below the far plane)", [](Frame& f) { f.pred_camera.s = 0.3; }, {1, 1, 0, 1}},
+      {"off-image silhouette", [](Frame& f) { f.pred_camera.tx = 5.0; }, {1, 1, 0, 1}},
+      {"NaN camera", [](Frame& f) { f.pred_camera.s = NAN; }, {1, 1, 0, 1}},
+      {"negative camera", [](Frame& f) { f.pred_camera.s = -0.8; }, {1, 1, 0, 1}},
+      {"NaN vertices", [](Frame& f) { f.pred_vertices(0, 0) = NAN; }, {1, 1, 1, 1}},
+      {"vertex count of another model", [](Frame& f) { f.pred_vertices = geometry::Points3f::Zero(6890, 3); },
+       {1, 1, 1, 1}},
+      {"crop window off the image", [](Frame& f) { f.crop.center_px = Eigen::Vector2d(-900, 50); }, {1, 1, 0, 1}},
+      {"NaN crop window", [](Frame& f) { f.crop.scale = NAN; }, {1, 1, 0, 1}},
+      {"no image", [](Frame& f) { f.image = cv::Mat(); }, {1, 1, 0, 0}},
+      {"image of unexpected size", [](Frame& f) { f.image = cv::Mat::zeros(100, 150, CV_8UC3); }, {1, 1, 0, 1}},
+      {"16-bit image", [](Frame& f) { f.image = cv::Mat::zeros(224, 224, CV_16UC3); }, {1, 1, 0, 0}},
+      {"unknown person id", [](Frame& f) { f.person_id = -1; }, {0, 0, 1, 0}},
+      {"no betas", [](Frame& f) { f.pred_betas.reset(); }, {0, 0, 1, 0}},
+  };
+  MonitorSuite::Options o = AllBuiltins();
+  o.prepare.expected_image_size = cv::Size(224, 224);
+  MonitorSuite suite = MakeSuite(o);
+  const char* names[] = {"feature", "canny", "time", "seg"};
+  for (const Case& c : cases) {
+    StreamState stream;
+    Frame f = SquareFrame();
+    c.mutate(f);
+    FrameVerdict v;
+    EXPECT_NO_THROW(v = suite.Evaluate(f, &stream)) << c.name;
+    ASSERT_EQ(v.outputs.size(), 4u) << c.name;
+    for (int k = 0; k < 4; ++k) {
+      const MonitorOutput& out = v.outputs[static_cast<size_t>(k)];
+      EXPECT_EQ(out.monitor, names[k]);
+      if (c.invalid[k]) {
+        EXPECT_FALSE(out.valid) << c.name << " / " << names[k];
+        EXPECT_FALSE(out.reason.empty()) << c.name << " / " << names[k];
+        EXPECT_TRUE(std::isnan(out.badness)) << c.name << " / " << names[k];
+      } else {
+        EXPECT_TRUE(out.valid) << c.name << " / " << names[k] << ": " << out.reason;
+      }
+    }
+    const bool frame_checks_fail = std::string(c.name) != "unknown person id" && std::string(c.name) != "no betas";
+    EXPECT_EQ(v.frame_valid, !frame_checks_fail) << c.name;
+    EXPECT_EQ(v.frame_reason.empty(), !frame_checks_fail) << c.name << ": " << v.frame_reason;
+  }
+}
+
+TEST(MonitorSuite, ReasonsNameTheFailedInput) {
+  MonitorSuite suite = MakeSuite(AllBuiltins());
+  StreamState stream;
+  Frame f = SquareFrame();
+  f.pred_camera.s = -0.8;
+  FrameVerdict v = suite.Evaluate(f, &stream);
+  EXPECT_NE(v.Find("canny")->reason.find("s=-0.8"), std::string::npos) << v.Find("canny")->reason;
+  EXPECT_NE(v.frame_reason.find("s=-0.8 <= 0"), std::string::npos) << v.frame_reason;
+}
+
+TEST(MonitorSuite, InvalidExtraMonitorOutputGetsNaNBadness) {
+  MonitorSuite::Options o;
+  o.body_model = SquareModel();
+  o.monitors = {};
+  o.extra_monitors = {std::make_shared<InvalidMonitor>()};
+  MonitorSuite suite = MakeSuite(o);
+  Frame f = SquareFrame();
+  FrameVerdict v = suite.Evaluate(f, nullptr);
+  ASSERT_EQ(v.outputs.size(), 1u);
+  EXPECT_FALSE(v.outputs[0].valid);
+  EXPECT_TRUE(std::isnan(v.outputs[0].badness));
+}
+
+TEST(MonitorSuite, RejectsAboveThresholdAndExplainsWhy) {
+  MonitorSuite::Options o;
+  o.body_model = SquareModel();
+  o.monitors = {"canny"};
+  o.reject.push_back({"canny", 0.5, true});
+  MonitorSuite suite = MakeSuite(o);
+  Frame good = SquareFrame();
+  EXPECT_EQ(suite.Evaluate(good, nullptr).decision, Decision::kAccept);
+  Frame bad = SquareFrame();
+  bad.image.setTo(cv::Scalar(40, 40, 40));
+  cv::rectangle(bad.image, cv::Rect(10, 10, 60, 60), cv::Scalar(200, 200, 200), cv::FILLED);
+  FrameVerdict v = suite.Evaluate(bad, nullptr);
+  EXPECT_EQ(v.decision, Decision::kReject);
+  EXPECT_NE(v.decision_reason.find("canny badness"), std::string::npos) << v.decision_reason;
+}
+
+TEST(MonitorSuite, InvalidOutputRejectsOnlyWhenTheRuleSaysSo) {
+  MonitorSuite::Options o;
+  o.body_model = SquareModel();
+  o.monitors = {"time"};
+  o.reject.push_back({"time", 1.0, true});
+  Frame f = SquareFrame();
+  f.person_id = -1;
+  StreamState s1, s2;
+  FrameVerdict v = MakeSuite(o).Evaluate(f, &s1);
+  EXPECT_EQ(v.decision, Decision::kReject);
+  EXPECT_NE(v.decision_reason.find("time invalid"), std::string::npos) << v.decision_reason;
+  o.reject[0].reject_if_invalid = false;
+  EXPECT_EQ(MakeSuite(o).Evaluate(f, &s2).decision, Decision::kAccept);
+}
+
+TEST(MonitorSuite, StatefulMonitorWithoutStateIsInvalid) {
+  MonitorSuite suite = MakeSuite(AllBuiltins());
+  Frame f = SquareFrame();
+  FrameVerdict v = suite.Evaluate(f, nullptr);
+  EXPECT_FALSE(v.Find("time")->valid);
+  EXPECT_TRUE(v.Find("canny")->valid);
+}
+
+TEST(MonitorSuite, TimeSeesTheStreamsHistory) {
+  MonitorSuite suite = MakeSuite(AllBuiltins());
+  StreamState stream;
+  Frame f = SquareFrame();
+  EXPECT_EQ(suite.Evaluate(f, &stream).Find("time")->score, 0.0);
+  f.pred_betas = std::vector<float>{1.1f, -0.2f};  // shape changed by 1 -> L_sc = 1
+  EXPECT_NEAR(suite.Evaluate(f, &stream).Find("time")->score, 1.0, 1e-6);
+}
+
+TEST(MonitorSuite, ConcurrentStreamsGiveTheSameResultsAsSequential) {
+  MonitorSuite suite = MakeSuite(AllBuiltins());
+  constexpr int kStreams = 4, kFrames = 6;
+  auto frame_of = [](int stream, int t) {
+    Frame f = SquareFrame();
+    f.pred_camera.tx = 0.02 * t - 0.01 * stream;
+    f.pred_betas = std::vector<float>{0.1f * t, 0.05f * stream};
+    return f;
+  };
+  std::vector<double> sequential, parallel(kStreams * kFrames * 4, -1.0);
+  for (int s = 0; s < kStreams; ++s) {
+    StreamState state;
+    for (int t = 0; t < kFrames; ++t) {
+      Frame f = frame_of(s, t);
+      for (const MonitorOutput& o : suite.Evaluate(f, &state).outputs) sequential.push_back(o.badness);
+    }
+  }
+  base::ParallelFor(
+      kStreams,
+      [&](int64_t s) {
+        StreamState state;
+        for (int t = 0; t < kFrames; ++t) {
+          Frame f = frame_of(static_cast<int>(s), t);
+          const FrameVerdict v = suite.Evaluate(f, &state);
+          for (int k = 0; k < 4; ++k) parallel[static_cast<size_t>((s * kFrames + t) * 4 + k)] = v.outputs[k].badness;
+        }
+      },
+      kStreams);
+  EXPECT_EQ(parallel, sequential);
+}
+
+TEST(MonitorSuiteOptions, RejectsBadConfigurations) {
+  using C = base::StatusCode;
+  auto code = [](auto mutate) {
+    MonitorSuite::Options o = AllBuiltins();
+    mutate(o);
+    return MonitorSuite::Create(o).status().code();
+  };
+  EXPECT_TRUE(MonitorSuite::Create(AllBuiltins()).ok());
+  EXPECT_EQ(code([](auto& o) { o.body_model.reset(); }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.monitors.push_back("atom"); }), C::kInvalidArgument);  // not built-in
+  EXPECT_EQ(code([](auto& o) { o.monitors.push_back("canny"); }), C::kInvalidArgument);  // duplicate
+  EXPECT_EQ(code([](auto& o) { o.segmentation.reset(); }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.extra_monitors.push_back(nullptr); }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.extra_monitors.push_back(std::make_shared<AreaMonitor>()); o.canny.name = "atom"; }),
+            C::kInvalidArgument);  // name clash
+  EXPECT_EQ(code([](auto& o) { o.reject.push_back({"atom", 0.5, true}); }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.reject.push_back({"canny", NAN, true}); }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.time.history = 0; }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.feature.ratio = 3; }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.canny.dilation_px = 2; }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.prepare.crop_size = 1; }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.prepare.regressor = "missing"; }), C::kInvalidArgument);
+  // Options of monitors that are not listed are not checked.
+  MonitorSuite::Options o = AllBuiltins();
+  o.monitors = {"canny"};
+  o.segmentation.reset();
+  o.time.history = 0;
+  EXPECT_TRUE(MonitorSuite::Create(o).ok());
+}
+
+TEST(Decision, HasStableNames) {
+  EXPECT_EQ(ToString(Decision::kAccept), "accept");
+  EXPECT_EQ(ToString(Decision::kReject), "reject");
+  EXPECT_EQ(ToString(Decision::kNoThreshold), "no_threshold");
+}
+
+}  // namespace
+}  // namespace posewatch::monitors
