@@ -155,6 +155,7 @@ class BodyModel {
     std::vector<int32_t> cols;
     std::vector<float> values;
   };
+  static SparseRows MakeSparseRows(const geometry::MatrixXfR& m);
 
   BodyModelData data_;
   bool posedirs_zero_ = true;

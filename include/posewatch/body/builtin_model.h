@@ -44,7 +44,7 @@ struct ShapeComponentInfo {
 /// The 10 shape components, in beta order.
 inline constexpr std::array<ShapeComponentInfo, kBuiltinNumBetas> kBuiltinShapeComponents = {{
     {"stature", "+7.5 cm standing height (uniform scale about the pelvis, +4.4%)"},
-    {"girth", "heavier build: torso and limb cross-sections +8%, belly forward"},
+    {"girth", "heavier build: torso and limb cross-sections +6%, belly forward"},
     {"shoulder_width", "+2 cm per shoulder: broader upper chest, arms moved outwards"},
     {"hip_width", "+1.5 cm per hip: wider pelvis and buttocks, legs moved outwards"},
     {"leg_proportion", "legs +2.5 cm longer, torso and neck 2.5 cm shorter (same stature)"},
