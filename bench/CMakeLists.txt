@@ -2,3 +2,15 @@
 if(TARGET posewatch_io)
   posewatch_add_benchmark(io SOURCES io_bench.cc DEPS posewatch::io)
 endif()
+# render: rasterizer (silhouette, face ids, fillConvexPoly comparison), crop/uncrop; metrics: per-sample losses.
+if(TARGET posewatch_render)
+  posewatch_add_benchmark(render SOURCES render_bench.cc DEPS posewatch::render opencv_imgproc)
+endif()
+if(TARGET posewatch_metrics)
+  posewatch_add_benchmark(metrics SOURCES metrics_bench.cc DEPS posewatch::metrics)
+endif()
+
+# eval: correlations, AURC and a whole EvaluateMonitor with the default 1000 bootstrap replicates.
+if(TARGET posewatch_eval)
+  posewatch_add_benchmark(eval SOURCES eval_bench.cc DEPS posewatch::eval)
+endif()

@@ -8,6 +8,7 @@
 #include "posewatch/base/logging.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/eval/failure_detection.h"
+#include "eval/weighted_correlations.h"
 
 namespace posewatch::eval {
 
@@ -213,17 +214,20 @@ base::StatusOr<LossEvaluation> EvaluateLoss(LossKind kind, const std::vector<dou
     bo.confidence = options.confidence;
     bo.seed = base::Mix64(options.seed ^ (0x9E3779B97F4A7C15ULL * (static_cast<uint64_t>(kind) + 1)));
     bo.threads = options.threads;
-    POSEWATCH_ASSIGN_OR_RETURN(
-        std::vector<Interval> ci,
-        BootstrapCI(e.num_used, 3,
-                    [&](const std::vector<int64_t>& idx, double* out) {
-                      const std::vector<double> t = Take(truth_oriented, idx);
-                      out[0] = Pearson(Take(p.pearson_score, idx), t);
-                      const std::vector<double> s = Take(p.score, idx);
-                      out[1] = Spearman(s, t);
-                      out[2] = KendallTauB(s, t);
-                    },
-                    bo));
+    // Sorted once; each replicate is then a multiplicity vector (see weighted_correlations.h).
+    const internal::WeightedCorrelations wc(p.pearson_score, p.score, truth_oriented);
+    POSEWATCH_ASSIGN_OR_RETURN(std::vector<Interval> ci,
+                               BootstrapCI(e.num_used, 3,
+                                           [&](const std::vector<int64_t>& idx, double* out) {
+                                             std::vector<int32_t> counts(idx.size(), 0);
+                                             for (int64_t i : idx) ++counts[static_cast<size_t>(i)];
+                                             wc.Compute(counts, out);
+                                           },
+                                           bo));
+    // Keep the point estimates of the exact functions (identical up to summation order).
+    ci[0].estimate = e.pearson.estimate;
+    ci[1].estimate = e.spearman.estimate;
+    ci[2].estimate = e.kendall.estimate;
     e.pearson = ci[0];
     e.spearman = ci[1];
     e.kendall = ci[2];

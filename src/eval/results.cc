@@ -490,7 +490,7 @@ Table RejectionTable(const EvaluationResults& r, const Layout& layout) {
         row.cells.push_back(NumberCell(e ? e->rejection.worst_improvement_pct : kNaN, dec, "%"));
       }
     }
-    row.cells.push_back(compete ? NumberCell(OverallTimeMs(r, name), 3) : TextCell("—"));
+    row.cells.push_back(compete ? NumberCell(OverallTimeMs(r, name), 2) : TextCell("—"));
     t.rows.push_back(std::move(row));
   };
   for (const std::string& name : layout.main) add_row(name, layout.Display(name), true);

@@ -211,7 +211,12 @@ RejectionResult RejectionImprovement(const std::vector<double>& loss, LossKind k
   r.mean_after = static_cast<double>(sum_kept / kept);
   r.worst_before = HigherIsWorse(kind) ? worst_all : -worst_all;
   r.worst_after = HigherIsWorse(kind) ? worst_kept : -worst_kept;
-  auto pct = [](double num, double den) { return den != 0.0 ? num / den * 100.0 : kNaN; };
+  // A worst case that starts at 0 (an IoU of 0: an empty silhouette) has no relative change: report +inf for an
+  // improvement from 0, 0 for none.
+  auto pct = [](double num, double den) {
+    if (den != 0.0) return num / den * 100.0;
+    return num == 0.0 ? 0.0 : (num > 0 ? kInf : -kInf);
+  };
   if (HigherIsWorse(kind)) {
     r.avg_improvement_pct = pct(r.mean_before - r.mean_after, r.mean_before);
     r.worst_improvement_pct = pct(r.worst_before - r.worst_after, r.worst_before);

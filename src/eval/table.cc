@@ -97,8 +97,13 @@ std::string FormatNumber(double value, int decimals) {
 
 TableCell NumberCell(double value, int decimals, const std::string& suffix) {
   TableCell cell;
-  if (!std::isfinite(value)) {
-    cell.text = FormatNumber(value, decimals);
+  if (std::isnan(value)) {
+    cell.text = "n/a";
+    return cell;
+  }
+  if (std::isinf(value)) {  // comparable (an improvement from 0 is the best possible), shown as a symbol
+    cell.value = value;
+    cell.text = std::string(value > 0 ? "∞" : "−∞") + suffix;
     return cell;
   }
   const std::string shown = FormatNumber(value, decimals);

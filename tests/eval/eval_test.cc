@@ -21,6 +21,7 @@
 #include "posewatch/eval/selective.h"
 #include "posewatch/eval/table.h"
 #include "posewatch/eval/thresholds.h"
+#include "eval/weighted_correlations.h"
 
 namespace posewatch::eval {
 namespace {
@@ -232,6 +233,42 @@ TEST(Bootstrap, IntervalContainsEstimateAndIsDeterministicForASeed) {
   EXPECT_NE(a->lo, d->lo);
 }
 
+TEST(Bootstrap, MultiplicityFormMatchesTheExpandedResample) {
+  // The bootstrap path computes the three correlations from multiplicities; it must equal the plain functions
+  // on the expanded resample, ties and +inf ("unjudged = worst") included.
+  base::Rng rng(21);
+  const int n = 300;
+  std::vector<double> px(n), rx(n), y(n);
+  for (int i = 0; i < n; ++i) {
+    rx[i] = std::floor(rng.Uniform(0, 30));
+    y[i] = std::floor(rx[i] / 3 + rng.Uniform(0, 6));
+    px[i] = rx[i];
+  }
+  rx[5] = rx[17] = kInf;
+  px[5] = px[17] = 29.0;  // the Pearson stand-in for +inf
+  const internal::WeightedCorrelations wc(px, rx, y);
+  for (int rep = 0; rep < 20; ++rep) {
+    base::Rng r = rng.Fork(static_cast<uint64_t>(rep));
+    std::vector<int64_t> idx(n);
+    std::vector<int32_t> counts(n, 0);
+    for (auto& i : idx) {
+      i = static_cast<int64_t>(r.UniformInt(uint64_t{n}));
+      ++counts[static_cast<size_t>(i)];
+    }
+    double out[3];
+    wc.Compute(counts, out);
+    const std::vector<double> ty = Take(y, idx);
+    EXPECT_NEAR(out[0], Pearson(Take(px, idx), ty), 1e-12);
+    EXPECT_NEAR(out[1], Spearman(Take(rx, idx), ty), 1e-12);
+    EXPECT_NEAR(out[2], KendallTauB(Take(rx, idx), ty), 1e-12);
+  }
+  std::vector<int32_t> two(n, 0);
+  two[0] = 2;
+  double out[3];
+  wc.Compute(two, out);
+  EXPECT_TRUE(std::isnan(out[0]) && std::isnan(out[1]) && std::isnan(out[2]));
+}
+
 TEST(Bootstrap, NaNEstimateGivesNaNInterval) {
   const std::vector<double> c(10, 1.0), y = Iota(10);
   BootstrapOptions o;
@@ -428,6 +465,18 @@ TEST(Rejection, ConstantMonitorGetsTheExpectationOfRandomRejection) {
   const double e_max = 80.0 + 8.0 / 45.0 * 90.0 + 1.0 / 45.0 * 80.0;
   EXPECT_NEAR(r.worst_after, e_max, 1e-9);
   EXPECT_NEAR(r.worst_improvement_pct, (100.0 - e_max), 1e-9);
+}
+
+TEST(Rejection, MinimumIouOfZeroImprovesToInfinityNotNaN) {
+  // An empty silhouette (IoU 0) is the minimum: the relative change of the minimum is unbounded.
+  const std::vector<double> iou = {0.0, 0.5, 0.6, 0.7, 0.8};
+  const RejectionResult r = RejectionImprovement(iou, LossKind::kMaskIoU, Negated(iou), 0.2);
+  EXPECT_DOUBLE_EQ(r.worst_after, 0.5);
+  EXPECT_EQ(r.worst_improvement_pct, kInf);
+  const RejectionResult none = RejectionImprovement({0.0, 0.0, 0.5}, LossKind::kMaskIoU, {1, 2, 3}, 0.2);
+  EXPECT_DOUBLE_EQ(none.worst_improvement_pct, 0.0);  // the minimum stays 0
+  EXPECT_EQ(NumberCell(kInf, 1, "%").text, "∞%");
+  EXPECT_EQ(NumberCell(kInf, 1).value, kInf);
 }
 
 TEST(Rejection, ZeroFractionChangesNothingAndBadFractionThrows) {
@@ -875,7 +924,7 @@ TEST(Results, MarkdownMarksTheBestMonitorAndLaysOutThePaperTables) {
   EXPECT_EQ(tables[2].columns[3].FullName(), "studio: Mask IoU min ↑");
   EXPECT_NE(md.find("oracle (reject by true loss)"), std::string::npos);
   EXPECT_EQ(md.find("| oracle (reject by true loss) | **"), std::string::npos);
-  EXPECT_NE(md.find("**8.600**"), std::string::npos);  // fastest monitor
+  EXPECT_NE(md.find("**8.60**"), std::string::npos);  // fastest monitor
   EXPECT_NE(md.find("calibrated rejection thresholds"), std::string::npos);
   EXPECT_NE(md.find("Spearman"), std::string::npos);
   TableOptions no_ablation;

@@ -61,11 +61,13 @@ struct RejectionResult {
   double mean_after = kNaN;   ///< expected over random order within tie groups
   double worst_before = kNaN;  ///< max for errors, min for Mask IoU
   double worst_after = kNaN;   ///< expected over random order within tie groups
-  /// Errors: (mean_before − mean_after) / mean_before · 100 (the paper's "avg ↓").
-  /// Mask IoU: (mean_after − mean_before) / mean_before · 100 ("avg ↑"). NaN when the denominator is 0.
+  /// Errors: (mean_before − mean_after) / mean_before · 100 (the paper's "avg ↓"); NaN without samples.
+  /// Mask IoU: (mean_after − mean_before) / mean_before · 100 ("avg ↑"). When the denominator is 0: 0 if
+  /// nothing changed, else ±inf (shown "∞").
   double avg_improvement_pct = kNaN;
-  /// Errors: (max_before − max_after) / max_before · 100 ("max ↓").
-  /// Mask IoU: (min_after − min_before) / min_before · 100 ("min ↑"). NaN when the denominator is 0.
+  /// Errors: (max_before − max_after) / max_before · 100 ("max ↓"). Denominator 0 as for the mean.
+  /// Mask IoU: (min_after − min_before) / min_before · 100 ("min ↑"). Denominator 0 (a sample with IoU 0, e.g.
+  /// an empty silhouette, which real data usually has): 0 if the minimum stays 0, else +inf.
   double worst_improvement_pct = kNaN;
 };
 

@@ -69,6 +69,7 @@ struct Table {
 /// "n/a" for NaN, else fixed with `decimals` digits. Negative zero prints as "0.00".
 std::string FormatNumber(double value, int decimals);
 /// A cell showing `value` with `decimals` digits (value rounded to match), `suffix` appended (e.g. "%").
+/// NaN shows "n/a" (no suffix, not comparable); ±inf shows "∞" / "−∞" with the suffix and stays comparable.
 TableCell NumberCell(double value, int decimals, const std::string& suffix = "");
 /// A cell showing "estimate [lo, hi]" (or "estimate" when the interval is NaN); the value is the estimate.
 TableCell IntervalCell(double estimate, double lo, double hi, int decimals);
