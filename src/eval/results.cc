@@ -468,7 +468,8 @@ Table RejectionTable(const EvaluationResults& r, const Layout& layout) {
   t.title = std::string("Table III — % improvement after rejecting the ") + pct + " % of outputs each monitor rates worst";
   t.note = "Errors: avg ↓ = (mean before − mean after) / mean before · 100, max ↓ likewise with the maximum; "
            "Mask IoU: avg ↑ = (mean after − mean before) / mean before · 100, min ↑ likewise with the minimum. "
-           "Higher = better. Ties in a monitor's badness are resolved by expectation over a random order. "
+           "Higher = better; ∞: the worst value before rejection was 0 (an IoU of 0, e.g. an empty silhouette) "
+           "and rejection raised it. Ties in a monitor's badness are resolved by expectation over a random order. "
            "Unjudged outputs: policy '" + std::string(ToString(r.options.invalid_policy)) +
            "'. The oracle rejects by the true loss (upper bound, not ranked). Time: mean wall time per "
            "prediction over all datasets, excluding shared preparation.";
@@ -633,7 +634,7 @@ Table ThresholdTable(const DatasetEvaluation& d, const Layout& layout) {
       if (!e) continue;
       for (const ThresholdReport& rep : e->thresholds) {
         const CalibratedThreshold& c = rep.calibration;
-        TableRow row{layout.Display(name), {}, false};
+        TableRow row{layout.Display(name), {}, true};  // no column competes (Better::kNone)
         row.cells.push_back(TextCell(Str(k)));
         row.cells.push_back(TextCell(c.rule.Describe() + (c.achievable ? "" : " (not met)")));
         row.cells.push_back(TextCell(FormatNumber(c.threshold, 4)));

@@ -1,0 +1,1 @@
+posewatch_add_test(report SOURCES report_test.cc DEPS posewatch::report)
