@@ -6,6 +6,10 @@ set(POSEWATCH_CLI_DEPS posewatch::base CLI11::CLI11)
 
 posewatch_cli_command(commands/demo_command.cc DEPS posewatch::base)
 posewatch_cli_command(commands/losses_command.cc DEPS posewatch::data posewatch::io)
+posewatch_cli_command(commands/score_command.cc DEPS posewatch::monitors posewatch::data)
+posewatch_cli_command(commands/synth_command.cc DEPS posewatch::synth)
+posewatch_cli_command(commands/body_command.cc DEPS posewatch::body posewatch::io posewatch::render opencv_imgcodecs)
+posewatch_cli_command(commands/evaluate_command.cc DEPS posewatch::pipeline posewatch::eval posewatch::io)
 
 list(REMOVE_DUPLICATES POSEWATCH_CLI_DEPS)
 add_executable(posewatch_cli ${POSEWATCH_CLI_SOURCES})

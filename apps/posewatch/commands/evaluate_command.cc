@@ -1,0 +1,129 @@
+// `posewatch evaluate` — Tables I–III and the extended metrics, the HTML report.
+#include <iostream>
+#include <set>
+#include <sstream>
+
+#include "../command.h"
+#include "posewatch/eval/loss_kind.h"
+#include "posewatch/io/csv.h"
+#include "posewatch/pipeline/naming.h"
+#include "posewatch/pipeline/study.h"
+
+namespace posewatch::cli {
+namespace {
+
+std::vector<std::string> SplitComma(const std::string& s) {
+  std::vector<std::string> out;
+  std::stringstream ss(s);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
+}
+
+class EvaluateCommand : public Command {
+ public:
+  std::string name() const override { return "evaluate"; }
+  std::string help() const override {
+    return "Evaluate monitors against the true losses: Tables I-III, rank metrics, failure detection, "
+           "risk-coverage, calibrated thresholds, and the HTML report";
+  }
+  void Configure(CLI::App& app) override {
+    app.add_option("--data", data_, "Dataset directory or posewatch.json (repeat: one column group each)")
+        ->required();
+    app.add_option("--scores", scores_,
+                   "Score CSV(s) from `posewatch score`, one argument per --data in the same order "
+                   "(several files of one dataset: comma-separated)")
+        ->required();
+    app.add_option("--losses", losses_,
+                   "Optional `posewatch losses` CSV per --data (default: compute the true losses)");
+    app.add_option("--out", out_, "Report folder: index.html, tables.md, results.json, CSVs")->required();
+    app.add_option("--reject-fraction", reject_fraction_, "Fraction each monitor rejects in Table III")
+        ->check(CLI::Range(0.0, 0.99))
+        ->capture_default_str();
+    app.add_option("--mpjpe-fail-mm", mpjpe_fail_mm_, "MPJPE above which an output is a failure")
+        ->capture_default_str();
+    app.add_option("--iou-fail", iou_fail_, "Mask IoU below which an output is a failure")
+        ->check(CLI::Range(0.0, 1.0))
+        ->capture_default_str();
+    app.add_option("--bootstrap", bootstrap_, "Bootstrap replicates for the 95 % intervals (0 = none)")
+        ->check(CLI::Range(0, 100000))
+        ->capture_default_str();
+    app.add_option("--seed", seed_, "Bootstrap seed")->capture_default_str();
+    app.add_option("--invalid", invalid_, "How unjudged outputs are ranked: worst|best|exclude")
+        ->capture_default_str();
+    app.add_option("--gallery", gallery_, "Thumbnails per gallery row (0 = no gallery)")
+        ->check(CLI::Range(0, 64))
+        ->capture_default_str();
+    app.add_option("--gallery-monitor", gallery_monitor_, "Monitor whose rejection the gallery shows")
+        ->capture_default_str();
+    app.add_flag("--no-report", no_report_, "Write results.json, tables.md and CSVs only");
+  }
+  base::Status Run(const GlobalFlags& global) override {
+    if (scores_.size() != data_.size()) {
+      return base::InvalidArgumentError("--scores: expected one argument per --data (" + std::to_string(data_.size()) +
+                                        "), found " + std::to_string(scores_.size()));
+    }
+    if (!losses_.empty() && losses_.size() != data_.size()) {
+      return base::InvalidArgumentError("--losses: expected none or one per --data (" + std::to_string(data_.size()) +
+                                        "), found " + std::to_string(losses_.size()));
+    }
+    std::vector<pipeline::StudyInput> inputs;
+    std::set<std::string> monitor_names;
+    for (size_t i = 0; i < data_.size(); ++i) {
+      pipeline::StudyInput in;
+      in.data = data_[i];
+      in.scores = SplitComma(scores_[i]);
+      if (!losses_.empty()) in.losses = losses_[i];
+      for (const auto& path : in.scores) {
+        POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable t, io::ReadCsv(path));
+        for (const auto& c : t.columns()) {
+          if (c.size() > 8 && c.compare(c.size() - 8, 8, "_badness") == 0) monitor_names.insert(c.substr(0, c.size() - 8));
+        }
+      }
+      inputs.push_back(std::move(in));
+    }
+    pipeline::StudyOptions o;
+    o.out_dir = out_;
+    o.evaluate.reject_fraction = reject_fraction_;
+    o.evaluate.failure_thresholds[eval::LossKind::kMpjpe] = mpjpe_fail_mm_;
+    o.evaluate.failure_thresholds[eval::LossKind::kMaskIoU] = iou_fail_;
+    o.evaluate.bootstrap_replicates = bootstrap_;
+    o.evaluate.seed = seed_;
+    POSEWATCH_ASSIGN_OR_RETURN(o.evaluate.invalid_policy, eval::InvalidPolicyFromString(invalid_));
+    o.tables = pipeline::PaperTableLayout({monitor_names.begin(), monitor_names.end()});
+    o.write_report = !no_report_;
+    o.gallery_size = gallery_;
+    o.gallery_monitor = gallery_monitor_;
+    for (size_t i = 0; i < data_.size(); ++i) o.run_info.push_back({"data " + std::to_string(i + 1), data_[i]});
+    o.run_info.push_back({"bootstrap", std::to_string(bootstrap_) + " replicates, seed " + std::to_string(seed_)});
+    base::ConsoleProgressBar bar(ProgressOptions(global));
+    o.progress = bar.Callback();
+    POSEWATCH_ASSIGN_OR_RETURN(pipeline::StudyResult r, pipeline::RunStudy(inputs, o));
+    bar.Finish();
+    eval::TableOptions brief = o.tables;
+    brief.extended = false;
+    std::cout << r.results.TablesMarkdown(brief) << "\n";
+    std::cout << "results: " << r.results_json_path << "\ntables:  " << r.tables_path << "\n";
+    if (!r.report_path.empty()) std::cout << "report:  " << r.report_path << "\n";
+    return base::Status::Ok();
+  }
+
+ private:
+  std::vector<std::string> data_, scores_, losses_;
+  std::string out_;
+  double reject_fraction_ = 0.2;
+  double mpjpe_fail_mm_ = 150.0;
+  double iou_fail_ = 0.5;
+  int bootstrap_ = 1000;
+  uint64_t seed_ = 20200920;
+  std::string invalid_ = "worst";
+  int gallery_ = 8;
+  std::string gallery_monitor_ = "atom";
+  bool no_report_ = false;
+};
+
+}  // namespace
+POSEWATCH_REGISTER_COMMAND(EvaluateCommand)
+}  // namespace posewatch::cli

@@ -1,0 +1,86 @@
+// posewatch/pipeline/study.h — the paper's evaluation study over several datasets (`posewatch evaluate`).
+//
+// For each dataset (a column group of the paper's tables: LSP, UP-3D, H36M, PedX; here studio, street, ...):
+// open it, take the true losses (computed, or read from a `posewatch losses` CSV), read one or more
+// `posewatch score` CSVs (every `<m>_badness` column is a monitor m), keep the test samples (the last 40 % by
+// sequence for in-distribution data, every sample of an out-of-distribution set), evaluate every monitor and
+// the oracle, and write results.json, tables.md, per-sample CSVs and the HTML report into the output folder.
+//
+//   pipeline::StudyOptions o;
+//   o.out_dir = "out/demo/report";
+//   std::vector<pipeline::StudyInput> in = {{"out/demo/studio", {"out/demo/scores_studio.csv"}, ""}};
+//   POSEWATCH_ASSIGN_OR_RETURN(pipeline::StudyResult r, pipeline::RunStudy(in, o));
+//   std::cout << r.tables_markdown;
+//
+// Thread-safety: RunStudy uses base::ParallelFor internally; call it from one thread.
+#pragma once
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "posewatch/base/progress.h"
+#include "posewatch/base/status.h"
+#include "posewatch/data/dataset.h"
+#include "posewatch/eval/evaluate.h"
+#include "posewatch/eval/results.h"
+
+namespace posewatch::pipeline {
+
+struct StudyInput {
+  /// Dataset directory or posewatch.json.
+  std::string data;
+  /// One or more score CSVs of this dataset (columns merge; a monitor name may appear in only one file).
+  std::vector<std::string> scores;
+  /// Optional `posewatch losses` CSV; "" = compute the true losses now.
+  std::string losses;
+};
+
+/// Per-sample arrays of one dataset, as the study uses them.
+struct StudyDataset {
+  std::string name;
+  bool in_distribution = true;
+  std::vector<data::Split> split;                   ///< [N]
+  std::vector<int64_t> test_indices;                ///< the samples evaluated
+  std::vector<int64_t> validation_indices;          ///< for threshold calibration ("" for OOD sets)
+  eval::LossArrays losses;                          ///< [N] all samples
+  std::vector<eval::MonitorArrays> monitors;        ///< [N] all samples
+};
+
+struct StudyOptions {
+  /// Output folder (created if missing). Required.
+  std::string out_dir;
+  eval::EvaluateOptions evaluate;
+  eval::TableOptions tables;
+  data::SplitOptions split;
+  /// Write index.html with its figures (false: only results.json, tables.md and CSVs). Default true.
+  bool write_report = true;
+  /// Thumbnails per row of the Fig. 3-style gallery (worst outputs before / after rejection). Default 8.
+  int gallery_size = 8;
+  /// Monitor whose rejection the gallery shows. Default "atom" (falls back to the first monitor present).
+  std::string gallery_monitor = "atom";
+  /// What was run, for the report header: (label, value) pairs in order (data, seeds, versions, timings, ...).
+  std::vector<std::pair<std::string, std::string>> run_info;
+  std::string title = "posewatch evaluation";
+  base::ProgressCallback progress;
+  base::Status Validate() const;
+};
+
+struct StudyResult {
+  eval::EvaluationResults results;
+  std::string tables_markdown;
+  std::string results_json_path;
+  std::string tables_path;
+  std::string report_path;  ///< "" when write_report is false
+};
+
+/// Loads one dataset's true losses and monitor outputs. Errors name the file and column: a score CSV whose row
+/// count or index column disagrees with the dataset (kInvalidArgument), a monitor present in two score files,
+/// missing files (kNotFound).
+base::StatusOr<StudyDataset> LoadStudyDataset(const StudyInput& input, const data::Dataset& dataset,
+                                              const StudyOptions& options);
+
+/// The whole study. Errors: any of LoadStudyDataset's, eval's, or an output write error.
+base::StatusOr<StudyResult> RunStudy(const std::vector<StudyInput>& inputs, const StudyOptions& options);
+
+}  // namespace posewatch::pipeline

@@ -1,0 +1,201 @@
+#include "report_writer.h"
+
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cmath>
+#include <cstdio>
+
+#include "posewatch/base/file.h"
+#include "posewatch/base/logging.h"
+#include "posewatch/render/crop_image.h"
+#include "posewatch/render/rasterizer.h"
+#include "posewatch/report/evaluation_report.h"
+#include "posewatch/report/html.h"
+
+namespace posewatch::pipeline::internal {
+using base::Status;
+using base::StatusOr;
+
+namespace {
+
+constexpr int kThumbPx = 160;
+
+std::string FormatLoss(eval::LossKind kind, double v) {
+  char buf[64];
+  if (!std::isfinite(v)) return std::string(eval::DisplayName(kind)) + " n/a";
+  if (kind == eval::LossKind::kMaskIoU) {
+    std::snprintf(buf, sizeof(buf), "Mask IoU %.2f", v);
+  } else {
+    std::snprintf(buf, sizeof(buf), "%s %.0f mm", std::string(eval::DisplayName(kind)).c_str(), v);
+  }
+  return buf;
+}
+
+// The crop the estimator saw with its predicted silhouette overlaid (translucent fill + outline).
+StatusOr<cv::Mat> Thumbnail(const data::Dataset& ds, int64_t i) {
+  POSEWATCH_ASSIGN_OR_RETURN(cv::Mat image, ds.LoadImage(i));
+  POSEWATCH_ASSIGN_OR_RETURN(data::Prediction pred, ds.prediction(i));
+  cv::Mat crop = render::CropImage(image, ds.sample(i).crop, geometry::kDefaultCropSize);
+  if (crop.empty()) crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC3);
+  cv::Mat sil = cv::Mat::zeros(crop.rows, crop.cols, CV_8UC1);
+  if (pred.camera.IsUsable()) {
+    StatusOr<cv::Mat> s = render::RenderSilhouetteWeak(pred.vertices, ds.body_model().faces(), pred.camera,
+                                                       geometry::kDefaultCropSize);
+    if (s.ok()) sil = *s;
+  }
+  cv::Mat overlay = crop.clone();
+  overlay.setTo(cv::Scalar(40, 200, 255), sil);  // BGR orange-yellow
+  cv::Mat out;
+  cv::addWeighted(crop, 0.6, overlay, 0.4, 0.0, out);
+  std::vector<std::vector<cv::Point>> contours;
+  cv::findContours(sil, contours, cv::RETR_EXTERNAL, cv::CHAIN_APPROX_NONE);
+  cv::drawContours(out, contours, -1, cv::Scalar(0, 140, 255), 1, cv::LINE_AA);
+  cv::resize(out, out, cv::Size(kThumbPx, kThumbPx), 0, 0, cv::INTER_AREA);
+  return out;
+}
+
+Status WritePng(const std::string& path, const cv::Mat& image) {
+  POSEWATCH_ASSIGN_OR_RETURN(base::AtomicFile file, base::AtomicFile::Create(path));
+  try {
+    if (!cv::imwrite(file.temp_path(), image, {cv::IMWRITE_PNG_COMPRESSION, 6})) {
+      return base::InternalError(path + ": cv::imwrite failed");
+    }
+  } catch (const cv::Exception& e) {
+    return base::InternalError(path + ": cv::imwrite failed: " + e.what());
+  }
+  return file.Commit();
+}
+
+std::string SafeName(const std::string& name) {
+  std::string s;
+  for (char c : name) s += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+  return s.empty() ? "dataset" : s;
+}
+
+std::vector<double> Select(const std::vector<double>& v, const std::vector<int64_t>& idx) {
+  std::vector<double> out;
+  out.reserve(idx.size());
+  for (int64_t i : idx) out.push_back(v[static_cast<size_t>(i)]);
+  return out;
+}
+
+const eval::MonitorArrays* FindMonitor(const StudyDataset& sd, const std::string& name) {
+  for (const auto& m : sd.monitors) {
+    if (m.name == name) return &m;
+  }
+  return nullptr;
+}
+
+std::string DisplayName(const eval::TableOptions& t, const std::string& name) {
+  auto it = t.display_names.find(name);
+  return it == t.display_names.end() ? name : it->second;
+}
+
+// The loss a dataset is judged by first (the paper: Mask IoU on LSP/PedX, MPJPE on H36M, shape on UP-3D).
+eval::LossKind PrimaryLoss(const StudyDataset& sd) {
+  if (sd.losses.values.count(eval::LossKind::kMaskIoU)) return eval::LossKind::kMaskIoU;
+  if (sd.losses.values.count(eval::LossKind::kMpjpe)) return eval::LossKind::kMpjpe;
+  return sd.losses.values.begin()->first;
+}
+
+Status AddDatasetFigures(report::ReportBuilder& page, const StudyDataset& sd, const data::Dataset& ds,
+                         const StudyOptions& options) {
+  page.AddSection(sd.name + ": predicted vs true loss, rejection");
+  page.AddParagraph(std::to_string(sd.test_indices.size()) + " evaluated samples (" +
+                    (sd.in_distribution ? "the test split, last 40 % by sequence" :
+                                          "all samples: out-of-distribution set") + ").");
+  // Scatter plots for every monitor that predicts a loss.
+  for (const auto& m : sd.monitors) {
+    for (const auto& [kind, pred] : m.predicted) {
+      auto truth = sd.losses.values.find(kind);
+      if (truth == sd.losses.values.end()) continue;
+      const std::string title = DisplayName(options.tables, m.name) + ", " + sd.name;
+      StatusOr<std::string> svg =
+          report::PredictedVsTrueSvg(Select(truth->second, sd.test_indices), Select(pred, sd.test_indices), kind, title);
+      if (!svg.ok()) continue;
+      POSEWATCH_RETURN_IF_ERROR(page.AddFigure(*svg, "Predicted vs true " + std::string(eval::DisplayName(kind)) +
+                                                         " of " + title + " (test samples; the line is y = x)."));
+    }
+  }
+  // Histograms before/after rejection by the gallery monitor.
+  const eval::MonitorArrays* gm = FindMonitor(sd, options.gallery_monitor);
+  if (gm == nullptr && !sd.monitors.empty()) gm = &sd.monitors.front();
+  if (gm == nullptr) return Status::Ok();
+  const std::string gname = DisplayName(options.tables, gm->name);
+  for (const auto& [kind, truth] : sd.losses.values) {
+    std::vector<double> score = gm->ScoreFor(kind);
+    if (!gm->valid.empty()) {
+      for (size_t i = 0; i < score.size(); ++i) {
+        if (!gm->valid[i]) score[i] = std::nan("");  // unjudged: rejected first, as the evaluation does
+      }
+    }
+    const std::vector<double> test_score = Select(score, sd.test_indices);
+    const std::vector<uint8_t> kept = eval::KeptMask(test_score, options.evaluate.reject_fraction);
+    StatusOr<std::string> svg = report::RejectionHistogramSvg(Select(truth, sd.test_indices), kept, kind,
+                                                              gname + ", " + sd.name);
+    if (svg.ok()) {
+      char frac[32];
+      std::snprintf(frac, sizeof(frac), "%.0f %%", 100 * options.evaluate.reject_fraction);
+      POSEWATCH_RETURN_IF_ERROR(page.AddFigure(*svg, "True " + std::string(eval::DisplayName(kind)) +
+                                                         " of all test samples and of those kept after " + gname +
+                                                         " rejects its worst " + frac + "."));
+    }
+  }
+  // The Fig. 3-style gallery: worst outputs before and after rejection.
+  if (options.gallery_size <= 0) return Status::Ok();
+  const eval::LossKind kind = PrimaryLoss(sd);
+  const std::vector<double> truth = Select(sd.losses.values.at(kind), sd.test_indices);
+  std::vector<double> score = Select(gm->ScoreFor(kind), sd.test_indices);
+  if (!gm->valid.empty()) {
+    for (size_t j = 0; j < sd.test_indices.size(); ++j) {
+      if (!gm->valid[static_cast<size_t>(sd.test_indices[j])]) score[j] = std::nan("");
+    }
+  }
+  const std::vector<uint8_t> kept = eval::KeptMask(score, options.evaluate.reject_fraction);
+  const std::string thumbs_dir = options.out_dir + "/thumbs";
+  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(thumbs_dir));
+  for (int pass = 0; pass < 2; ++pass) {
+    const std::vector<int64_t> worst =
+        eval::WorstIndices(truth, kind, options.gallery_size, pass == 0 ? std::vector<uint8_t>{} : kept);
+    std::vector<report::GalleryImage> images;
+    for (int64_t j : worst) {
+      const int64_t i = sd.test_indices[static_cast<size_t>(j)];
+      StatusOr<cv::Mat> thumb = Thumbnail(ds, i);
+      if (!thumb.ok()) {
+        POSEWATCH_LOG(kWarning) << "report: no thumbnail for " << sd.name << " sample " << i << ": "
+                                << thumb.status().message();
+        continue;
+      }
+      char rel[128];
+      std::snprintf(rel, sizeof(rel), "thumbs/%s_%06lld.png", SafeName(sd.name).c_str(), static_cast<long long>(i));
+      POSEWATCH_RETURN_IF_ERROR(WritePng(options.out_dir + "/" + rel, *thumb));
+      images.push_back({rel, FormatLoss(kind, truth[static_cast<size_t>(j)]) + " (#" + std::to_string(i) + ")"});
+    }
+    const std::string title =
+        pass == 0 ? "Worst " + std::to_string(images.size()) + " outputs on " + sd.name + " by true " +
+                        std::string(eval::DisplayName(kind)) + ", before monitoring"
+                  : "Worst " + std::to_string(images.size()) + " outputs kept after " + gname + " rejects its worst " +
+                        std::to_string(static_cast<int>(std::lround(100 * options.evaluate.reject_fraction))) + " %";
+    if (!images.empty()) POSEWATCH_RETURN_IF_ERROR(page.AddGallery(title, std::move(images)));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
+StatusOr<std::string> WriteReport(const eval::EvaluationResults& results, const std::vector<StudyDataset>& studies,
+                                  const std::vector<const data::Dataset*>& datasets, const StudyOptions& options) {
+  report::ReportBuilder page(options.title);
+  for (const auto& [k, v] : options.run_info) page.AddRunInfo(k, v);
+  for (const auto& [k, v] : report::MachineInfo()) page.AddRunInfo(k, v);
+  POSEWATCH_RETURN_IF_ERROR(report::AddEvaluation(page, results, options.tables));
+  for (size_t d = 0; d < studies.size(); ++d) {
+    POSEWATCH_RETURN_IF_ERROR(AddDatasetFigures(page, studies[d], *datasets[d], options));
+  }
+  const std::string path = options.out_dir + "/index.html";
+  POSEWATCH_RETURN_IF_ERROR(page.Write(path));
+  return path;
+}
+
+}  // namespace posewatch::pipeline::internal

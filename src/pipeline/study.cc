@@ -1,0 +1,283 @@
+#include "posewatch/pipeline/study.h"
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <set>
+
+#include "posewatch/base/file.h"
+#include "posewatch/base/logging.h"
+#include "posewatch/data/true_losses.h"
+#include "posewatch/io/csv.h"
+#include "report_writer.h"
+
+namespace posewatch::pipeline {
+using base::Status;
+using base::StatusOr;
+
+Status StudyOptions::Validate() const {
+  if (out_dir.empty()) return base::InvalidArgumentError("study: out_dir is empty");
+  if (gallery_size < 0 || gallery_size > 64) {
+    return base::InvalidArgumentError("study: gallery_size must be in [0, 64], found " + std::to_string(gallery_size));
+  }
+  POSEWATCH_RETURN_IF_ERROR(evaluate.Validate());
+  POSEWATCH_RETURN_IF_ERROR(tables.Validate());
+  POSEWATCH_RETURN_IF_ERROR(split.Validate());
+  return Status::Ok();
+}
+
+namespace {
+
+constexpr const char* kBadnessSuffix = "_badness";
+
+struct PredColumn {
+  eval::LossKind kind;
+  const char* suffix;
+};
+constexpr PredColumn kPredColumns[] = {{eval::LossKind::kMaskIoU, "_pred_mask_iou"},
+                                       {eval::LossKind::kMpjpe, "_pred_mpjpe_mm"},
+                                       {eval::LossKind::kRec, "_pred_rec_mm"},
+                                       {eval::LossKind::kShape, "_pred_shape_mm"}};
+
+bool AllNaN(const std::vector<double>& v) {
+  return std::none_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
+}
+
+Status ReadScores(const std::string& path, int64_t n, std::vector<eval::MonitorArrays>* monitors,
+                  std::set<std::string>* seen) {
+  POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable table, io::ReadCsv(path));
+  if (table.num_rows() != n) {
+    return base::InvalidArgumentError(path + ": has " + std::to_string(table.num_rows()) +
+                                      " rows, the dataset has " + std::to_string(n) +
+                                      " samples (scores from another dataset?)");
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> index, table.GetColumnDouble("index"));
+  for (int64_t i = 0; i < n; ++i) {
+    if (index[static_cast<size_t>(i)] != static_cast<double>(i)) {
+      return base::InvalidArgumentError(path + ": row " + std::to_string(i + 1) + ": column 'index' is " +
+                                        io::FormatCsvDouble(index[static_cast<size_t>(i)]) + ", expected " +
+                                        std::to_string(i) + " (rows must be in dataset index order)");
+    }
+  }
+  int found = 0;
+  for (const std::string& col : table.columns()) {
+    if (col.size() <= std::string(kBadnessSuffix).size() ||
+        col.compare(col.size() - 8, 8, kBadnessSuffix) != 0) {
+      continue;
+    }
+    const std::string name = col.substr(0, col.size() - 8);
+    if (!seen->insert(name).second) {
+      return base::InvalidArgumentError(path + ": monitor '" + name + "' appears in more than one score file");
+    }
+    eval::MonitorArrays m;
+    m.name = name;
+    POSEWATCH_ASSIGN_OR_RETURN(m.badness, table.GetColumnDouble(col));
+    if (table.ColumnIndex(name + "_valid").ok()) {
+      POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> v, table.GetColumnDouble(name + "_valid"));
+      m.valid.resize(v.size());
+      for (size_t i = 0; i < v.size(); ++i) m.valid[i] = v[i] != 0 && std::isfinite(v[i]) ? 1 : 0;
+    }
+    if (table.ColumnIndex(name + "_ms").ok()) {
+      POSEWATCH_ASSIGN_OR_RETURN(m.time_ms, table.GetColumnDouble(name + "_ms"));
+    }
+    for (const PredColumn& p : kPredColumns) {
+      if (!table.ColumnIndex(name + p.suffix).ok()) continue;
+      POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> v, table.GetColumnDouble(name + p.suffix));
+      if (!AllNaN(v)) m.predicted[p.kind] = std::move(v);
+    }
+    monitors->push_back(std::move(m));
+    ++found;
+  }
+  if (found == 0) {
+    return base::InvalidArgumentError(path + ": no '<monitor>_badness' column; is this a `posewatch score` CSV?");
+  }
+  return Status::Ok();
+}
+
+template <typename T>
+std::vector<T> Select(const std::vector<T>& v, const std::vector<int64_t>& idx) {
+  std::vector<T> out;
+  if (v.empty()) return out;
+  out.reserve(idx.size());
+  for (int64_t i : idx) out.push_back(v[static_cast<size_t>(i)]);
+  return out;
+}
+
+eval::LossArrays SelectLosses(const eval::LossArrays& all, const std::vector<int64_t>& idx) {
+  eval::LossArrays out;
+  for (const auto& [k, v] : all.values) out.values[k] = Select(v, idx);
+  return out;
+}
+
+std::vector<eval::MonitorArrays> SelectMonitors(const std::vector<eval::MonitorArrays>& all,
+                                                const std::vector<int64_t>& idx) {
+  std::vector<eval::MonitorArrays> out;
+  for (const auto& m : all) {
+    eval::MonitorArrays s;
+    s.name = m.name;
+    s.badness = Select(m.badness, idx);
+    s.valid = Select(m.valid, idx);
+    s.time_ms = Select(m.time_ms, idx);
+    for (const auto& [k, v] : m.predicted) s.predicted[k] = Select(v, idx);
+    out.push_back(std::move(s));
+  }
+  return out;
+}
+
+Status WritePerSampleCsv(const std::string& path, const StudyDataset& sd) {
+  std::vector<std::string> cols = {"index", "split", "evaluated"};
+  for (eval::LossKind k : eval::kAllLossKinds) {
+    if (sd.losses.values.count(k)) cols.push_back("true_" + std::string(eval::ToString(k)));
+  }
+  for (const auto& m : sd.monitors) cols.push_back(m.name + "_badness");
+  io::CsvTable table(cols, path);
+  std::vector<char> evaluated(sd.split.size(), 0);
+  for (int64_t i : sd.test_indices) evaluated[static_cast<size_t>(i)] = 1;
+  for (size_t i = 0; i < sd.split.size(); ++i) {
+    std::vector<std::string> row = {std::to_string(i), std::string(data::ToString(sd.split[i])),
+                                    evaluated[i] ? "1" : "0"};
+    for (eval::LossKind k : eval::kAllLossKinds) {
+      auto it = sd.losses.values.find(k);
+      if (it != sd.losses.values.end()) row.push_back(io::FormatCsvDouble(it->second[i]));
+    }
+    for (const auto& m : sd.monitors) row.push_back(io::FormatCsvDouble(m.badness[i]));
+    POSEWATCH_RETURN_IF_ERROR(table.AddRow(std::move(row)));
+  }
+  return io::WriteCsv(path, table);
+}
+
+std::string SafeName(const std::string& name) {
+  std::string s;
+  for (char c : name) s += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+  return s.empty() ? "dataset" : s;
+}
+
+}  // namespace
+
+StatusOr<StudyDataset> LoadStudyDataset(const StudyInput& input, const data::Dataset& dataset,
+                                        const StudyOptions& options) {
+  StudyDataset sd;
+  sd.name = dataset.spec().name;
+  sd.in_distribution = dataset.spec().in_distribution;
+  const int64_t n = dataset.size();
+  if (n == 0) return base::InvalidArgumentError(input.data + ": dataset has no samples");
+
+  // True losses.
+  std::vector<data::TrueLosses> per_sample;
+  if (!input.losses.empty()) {
+    POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable t, io::ReadCsv(input.losses));
+    if (t.num_rows() != n) {
+      return base::InvalidArgumentError(input.losses + ": has " + std::to_string(t.num_rows()) +
+                                        " rows, the dataset has " + std::to_string(n) + " samples");
+    }
+    per_sample.resize(static_cast<size_t>(n));
+    const std::pair<const char*, double data::TrueLosses::*> cols[] = {{"mask_iou", &data::TrueLosses::mask_iou},
+                                                                       {"mpjpe_mm", &data::TrueLosses::mpjpe_mm},
+                                                                       {"rec_mm", &data::TrueLosses::rec_mm},
+                                                                       {"shape_mm", &data::TrueLosses::shape_mm}};
+    for (const auto& [col, field] : cols) {
+      POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> v, t.GetColumnDouble(col));
+      for (int64_t i = 0; i < n; ++i) per_sample[static_cast<size_t>(i)].*field = v[static_cast<size_t>(i)];
+    }
+  } else {
+    data::DatasetLossOptions lo;
+    lo.progress = options.progress;
+    POSEWATCH_ASSIGN_OR_RETURN(data::DatasetLosses dl, data::ComputeDatasetLosses(dataset, lo));
+    per_sample = std::move(dl.per_sample);
+  }
+  std::vector<double> iou(n), mpjpe(n), rec(n), shape(n);
+  for (int64_t i = 0; i < n; ++i) {
+    const auto& l = per_sample[static_cast<size_t>(i)];
+    iou[i] = l.mask_iou;
+    mpjpe[i] = l.mpjpe_mm;
+    rec[i] = l.rec_mm;
+    shape[i] = l.shape_mm;
+  }
+  if (!AllNaN(iou)) sd.losses.values[eval::LossKind::kMaskIoU] = std::move(iou);
+  if (!AllNaN(mpjpe)) sd.losses.values[eval::LossKind::kMpjpe] = std::move(mpjpe);
+  if (!AllNaN(rec)) sd.losses.values[eval::LossKind::kRec] = std::move(rec);
+  if (!AllNaN(shape)) sd.losses.values[eval::LossKind::kShape] = std::move(shape);
+  if (sd.losses.values.empty()) {
+    return base::InvalidArgumentError(input.data + ": no sample has any ground-truth loss to evaluate against");
+  }
+
+  // Monitor outputs.
+  if (input.scores.empty()) return base::InvalidArgumentError(input.data + ": no score file given");
+  std::set<std::string> seen;
+  for (const std::string& path : input.scores) POSEWATCH_RETURN_IF_ERROR(ReadScores(path, n, &sd.monitors, &seen));
+
+  // Which samples are evaluated.
+  sd.split = data::SplitBySequence(dataset, options.split);
+  for (int64_t i = 0; i < n; ++i) {
+    const data::Split s = sd.split[static_cast<size_t>(i)];
+    if (!sd.in_distribution || s == data::Split::kTest) sd.test_indices.push_back(i);
+    if (sd.in_distribution && s == data::Split::kValidation) sd.validation_indices.push_back(i);
+  }
+  if (sd.test_indices.empty()) return base::InvalidArgumentError(input.data + ": the test split is empty");
+  return sd;
+}
+
+StatusOr<StudyResult> RunStudy(const std::vector<StudyInput>& inputs, const StudyOptions& options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  if (inputs.empty()) return base::InvalidArgumentError("study: no dataset given");
+  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(options.out_dir));
+
+  std::vector<data::Dataset> datasets;
+  std::vector<StudyDataset> studies;
+  std::set<std::string> names;
+  for (const StudyInput& in : inputs) {
+    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(in.data));
+    POSEWATCH_ASSIGN_OR_RETURN(StudyDataset sd, LoadStudyDataset(in, ds, options));
+    if (!names.insert(sd.name).second) {
+      return base::InvalidArgumentError("study: two datasets are named '" + sd.name +
+                                        "'; give them distinct folder names or \"name\" keys");
+    }
+    datasets.push_back(std::move(ds));
+    studies.push_back(std::move(sd));
+  }
+
+  // Thresholds are calibrated on in-distribution validation data; an out-of-distribution set is judged with
+  // the thresholds of the first in-distribution set (one does not get to calibrate on the deployment domain).
+  const StudyDataset* calibration = nullptr;
+  for (const auto& sd : studies) {
+    if (sd.in_distribution && !sd.validation_indices.empty()) {
+      calibration = &sd;
+      break;
+    }
+  }
+  StudyResult result;
+  result.results.options = options.evaluate;
+  for (const StudyDataset& sd : studies) {
+    const eval::LossArrays test_losses = SelectLosses(sd.losses, sd.test_indices);
+    const auto test_monitors = SelectMonitors(sd.monitors, sd.test_indices);
+    eval::LossArrays val_losses;
+    std::vector<eval::MonitorArrays> val_monitors;
+    const StudyDataset* cal = sd.in_distribution ? &sd : calibration;
+    if (cal != nullptr && !cal->validation_indices.empty()) {
+      val_losses = SelectLosses(cal->losses, cal->validation_indices);
+      val_monitors = SelectMonitors(cal->monitors, cal->validation_indices);
+    }
+    POSEWATCH_ASSIGN_OR_RETURN(
+        eval::DatasetEvaluation de,
+        eval::EvaluateDataset(sd.name, test_losses, test_monitors, options.evaluate,
+                              val_monitors.empty() ? nullptr : &val_losses,
+                              val_monitors.empty() ? nullptr : &val_monitors));
+    result.results.datasets.push_back(std::move(de));
+    POSEWATCH_RETURN_IF_ERROR(
+        WritePerSampleCsv(options.out_dir + "/per_sample_" + SafeName(sd.name) + ".csv", sd));
+  }
+
+  result.results_json_path = options.out_dir + "/results.json";
+  POSEWATCH_RETURN_IF_ERROR(result.results.WriteJson(result.results_json_path));
+  result.tables_markdown = result.results.TablesMarkdown(options.tables);
+  result.tables_path = options.out_dir + "/tables.md";
+  POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(result.tables_path, result.tables_markdown));
+  if (options.write_report) {
+    std::vector<const data::Dataset*> ds_ptrs;
+    for (const auto& d : datasets) ds_ptrs.push_back(&d);
+    POSEWATCH_ASSIGN_OR_RETURN(result.report_path, internal::WriteReport(result.results, studies, ds_ptrs, options));
+  }
+  return result;
+}
+
+}  // namespace posewatch::pipeline
