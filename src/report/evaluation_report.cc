@@ -133,6 +133,18 @@ base::StatusOr<std::string> RejectionHistogramSvg(const std::vector<double>& tru
   return HistogramSvg({all, after}, o);
 }
 
+std::vector<GalleryImage> WorstOutputsGallery(const std::vector<double>& true_loss, eval::LossKind kind,
+                                              int64_t count, const std::function<std::string(int64_t)>& path_of,
+                                              const std::vector<uint8_t>& mask) {
+  std::vector<GalleryImage> images;
+  for (int64_t i : eval::WorstIndices(true_loss, kind, count, mask)) {
+    const double v = true_loss[static_cast<size_t>(i)];
+    const std::string value = eval::HigherIsWorse(kind) ? eval::FormatNumber(v, 1) + " mm" : eval::FormatNumber(v, 2);
+    images.push_back({path_of(i), std::string(eval::DisplayName(kind)) + " " + value});
+  }
+  return images;
+}
+
 base::Status AddEvaluation(ReportBuilder& page, const eval::EvaluationResults& results,
                            const eval::TableOptions& layout) {
   POSEWATCH_RETURN_IF_ERROR(layout.Validate());

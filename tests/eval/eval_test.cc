@@ -867,6 +867,34 @@ TEST(Results, JsonRoundTripKeepsEveryKeyAndValue) {
   EXPECT_TRUE(std::isnan(back->datasets[0].monitors[2].losses[0].auroc));
 }
 
+TEST(Results, JsonKeepsInfinitiesAndNaNApart) {
+  EvaluationResults r;
+  DatasetEvaluation d;
+  d.name = "street";
+  MonitorEvaluation m;
+  m.name = "seg";
+  LossEvaluation l;
+  l.kind = LossKind::kMaskIoU;
+  l.rejection.worst_improvement_pct = kInf;
+  ThresholdReport t;
+  t.calibration.threshold = -kInf;
+  l.thresholds.push_back(t);
+  m.losses.push_back(l);
+  d.monitors.push_back(m);
+  r.datasets.push_back(d);
+  const nlohmann::json j = r.ToJson();
+  const nlohmann::json& jl = j["datasets"][0]["monitors"][0]["losses"]["mask_iou"];
+  EXPECT_EQ(jl["rejection"]["worst_improvement_pct"], "inf");
+  EXPECT_EQ(jl["thresholds"][0]["threshold"], "-inf");
+  EXPECT_TRUE(jl["auroc"].is_null());
+  auto back = EvaluationResults::FromJson(j);
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  const LossEvaluation& bl = back->datasets[0].monitors[0].losses[0];
+  EXPECT_EQ(bl.rejection.worst_improvement_pct, kInf);
+  EXPECT_EQ(bl.thresholds[0].calibration.threshold, -kInf);
+  EXPECT_TRUE(std::isnan(bl.auroc));
+}
+
 TEST(Results, FromJsonNamesThePathOfAMissingOrMistypedKey) {
   nlohmann::json j = MakeResults(false).ToJson();
   j["datasets"][1]["monitors"][0]["losses"]["mpjpe"].erase("aupr");

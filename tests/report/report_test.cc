@@ -413,6 +413,20 @@ TEST(EvaluationReport, AddEvaluationAddsTablesAndTwoFiguresPerLoss) {
   EXPECT_NE(html.find("id=\"selective-studio\""), std::string::npos);
 }
 
+TEST(EvaluationReport, WorstOutputsGalleryListsTheWorstKeptSamplesWithTheirLoss) {
+  const std::vector<double> iou = {0.9, 0.05, 0.5, kNaN, 0.3};
+  auto path = [](int64_t i) { return "thumbs/" + std::to_string(i) + ".png"; };
+  const auto before = WorstOutputsGallery(iou, eval::LossKind::kMaskIoU, 2, path);
+  ASSERT_EQ(before.size(), 2u);
+  EXPECT_EQ(before[0].path, "thumbs/1.png");
+  EXPECT_EQ(before[0].caption, "Mask IoU 0.05");
+  EXPECT_EQ(before[1].path, "thumbs/4.png");
+  const auto after = WorstOutputsGallery(iou, eval::LossKind::kMaskIoU, 2, path, {1, 0, 1, 1, 0});
+  ASSERT_EQ(after.size(), 2u);
+  EXPECT_EQ(after[0].path, "thumbs/2.png");
+  EXPECT_EQ(WorstOutputsGallery({120.04}, eval::LossKind::kMpjpe, 5, path)[0].caption, "MPJPE 120.0 mm");
+}
+
 TEST(EvaluationReport, ScatterAndHistogramHelpers) {
   auto sc = PredictedVsTrueSvg({0.2, 0.5, 0.9}, {0.3, 0.4, kNaN}, eval::LossKind::kMaskIoU, "ATOM");
   ASSERT_TRUE(sc.ok());

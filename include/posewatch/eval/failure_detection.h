@@ -30,8 +30,8 @@ double Auroc(const std::vector<double>& score, const std::vector<uint8_t>& posit
 double Aupr(const std::vector<double>& score, const std::vector<uint8_t>& positive);
 
 /// False positive rate at the first (highest) threshold whose true positive rate reaches `tpr`
-/// (predicted positive = score >= threshold; no interpolation between thresholds). `tpr` in (0, 1].
-/// 0 for a perfect ranking.
+/// (predicted positive = score >= threshold; no interpolation between thresholds). `tpr` in (0, 1], else
+/// std::invalid_argument. 0 for a perfect ranking.
 double FprAtTpr(const std::vector<double>& score, const std::vector<uint8_t>& positive, double tpr = 0.95);
 
 }  // namespace posewatch::eval

@@ -12,7 +12,7 @@
 // JSON layout ("schema": "posewatch.eval.results/1"): {"schema", "options": {...}, "datasets": [{"name",
 // "num_samples", "oracle": M, "monitors": [M, ...]}]} with M = {"name", "num_samples", "num_valid",
 // "mean_time_ms", "losses": {"<loss>": {...every LossEvaluation field...}}}; NaN is written as null and read
-// back as NaN; ±inf thresholds are written as the strings "inf" / "-inf".
+// back as NaN; ±inf (thresholds, an improvement from a zero minimum) are written as the strings "inf" / "-inf".
 //
 // Thread-safety: a value type.
 #pragma once

@@ -11,6 +11,8 @@
 // Thread-safety: pure functions (AddEvaluation mutates only the builder it is given).
 #pragma once
 
+#include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -42,6 +44,14 @@ base::StatusOr<std::string> PredictedVsTrueSvg(const std::vector<double>& true_l
 base::StatusOr<std::string> RejectionHistogramSvg(const std::vector<double>& true_loss,
                                                   const std::vector<uint8_t>& kept, eval::LossKind kind,
                                                   const std::string& title);
+
+/// The thumbnails of the `count` outputs with the worst true loss among those with mask[i] != 0 (empty = all),
+/// worst first, each captioned "<loss> <value>" — the paper's Fig. 3: call it with an empty mask ("before") and
+/// with eval::KeptMask(score, 0.2) ("after ATOM rejection"). `path_of(i)` gives sample i's PNG path relative to
+/// the page (the caller writes the thumbnails). Samples with a NaN loss are skipped.
+std::vector<GalleryImage> WorstOutputsGallery(const std::vector<double>& true_loss, eval::LossKind kind,
+                                              int64_t count, const std::function<std::string(int64_t)>& path_of,
+                                              const std::vector<uint8_t>& mask = {});
 
 /// Adds to `page`: a "Tables" section with results.Tables(layout), then per dataset a section with the
 /// risk–coverage and sparsification figures of each of its losses (main monitors of `layout`).
