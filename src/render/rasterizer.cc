@@ -68,8 +68,16 @@ inline int64_t CeilDiv(int64_t n, int64_t d) {  // d > 0
   return n >= 0 ? (n + d - 1) / d : -((-n) / d);
 }
 
-// Classifies and snaps one vertex. Returns false for NaN input.
-inline bool PrepareVertex(double x, double y, double z, const Limits& lim, int64_t i, Scratch& s) {
+// Round to nearest, ties to even (exactly std::nearbyint in the default rounding mode) for |v| < 2^51,
+// without the libm call that baseline x86-64 makes for nearbyint.
+inline double RoundHalfEven(double v) {
+  constexpr double kMagic = 6755399441055744.0;  // 1.5 * 2^52
+  return (v + kMagic) - kMagic;
+}
+
+// Classifies and snaps one vertex; inv_z is 1/z (computed by the caller, who usually needs it anyway).
+// Returns false for NaN input.
+inline bool PrepareVertex(double x, double y, double z, double inv_z, const Limits& lim, int64_t i, Scratch& s) {
   if (std::isnan(x) || std::isnan(y) || std::isnan(z)) return false;
   uint8_t code = 0;
   int32_t fx = 0, fy = 0;
@@ -78,8 +86,8 @@ inline bool PrepareVertex(double x, double y, double z, const Limits& lim, int64
   } else {
     if (!(z > lim.z_near && z < lim.z_far)) code |= kCodeClipZ;
     if (std::abs(x) <= kGuardPx && std::abs(y) <= kGuardPx) {
-      fx = static_cast<int32_t>(std::nearbyint(x * kSub));
-      fy = static_cast<int32_t>(std::nearbyint(y * kSub));
+      fx = static_cast<int32_t>(RoundHalfEven(x * kSub));
+      fy = static_cast<int32_t>(RoundHalfEven(y * kSub));
     } else {
       code |= kCodeGuard;
     }
@@ -88,7 +96,7 @@ inline bool PrepareVertex(double x, double y, double z, const Limits& lim, int64
   s.fixed_xy[2 * i + 1] = fy;
   s.code[i] = code;
   s.depth[i] = static_cast<float>(z);
-  s.inv_z[i] = static_cast<float>(1.0 / z);
+  s.inv_z[i] = static_cast<float>(inv_z);
   return true;
 }
 
@@ -100,6 +108,7 @@ struct MaskWriter {
   uint8_t* row = nullptr;
   void BeginRow(int64_t r) { row = data + static_cast<size_t>(r) * step; }
   void Set(int64_t c, float /*z*/) { row[c] = 255; }
+  void Or(int64_t c, uint8_t m) { row[c] |= m; }
   void Fill(int64_t c0, int64_t n) { std::memset(row + c0, 255, static_cast<size_t>(n)); }
   void SetFace(int32_t) {}
 };
@@ -124,8 +133,18 @@ struct FaceWriter {
     }
   }
   void Fill(int64_t, int64_t) {}
+  void Or(int64_t, uint8_t) {}
   void SetFace(int32_t f) { face = f; }
 };
+
+inline int64_t Min3(int64_t a, int64_t b, int64_t c) {
+  const int64_t m = a < b ? a : b;
+  return m < c ? m : c;
+}
+inline int64_t Max3(int64_t a, int64_t b, int64_t c) {
+  const int64_t m = a > b ? a : b;
+  return m > c ? m : c;
+}
 
 // Depth at a pixel from its exact edge values (barycentric numerators); identical whatever the scan strategy.
 inline double DepthAt(int64_t e0, int64_t e1, int64_t e2, float iz0, float iz1, float iz2, double inv_area) {
@@ -135,21 +154,18 @@ inline double DepthAt(int64_t e0, int64_t e1, int64_t e2, float iz0, float iz1, 
 }
 
 // The exact path. kClip: apply the per-pixel (near, far) test.
+// Inlined into the face loop: a call per face costs a prologue/epilogue of register spills that is a
+// measurable share of a 1-pixel triangle.
+#if defined(__GNUC__)
+#define POSEWATCH_ALWAYS_INLINE inline __attribute__((always_inline))
+#else
+#define POSEWATCH_ALWAYS_INLINE inline
+#endif
 template <bool kClip, class Writer>
-inline void RasterFixed(int64_t x0, int64_t y0, int64_t x1, int64_t y1, int64_t x2, int64_t y2, float iz0,
-                        float iz1, float iz2, const Limits& lim, Writer& w) {
-  int64_t area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
-  if (area == 0) return;
-  if (area < 0) {  // two-sided: orient every triangle to positive area
-    std::swap(x1, x2);
-    std::swap(y1, y2);
-    std::swap(iz1, iz2);
-    area = -area;
-  }
-  const int64_t min_x = std::min(x0, std::min(x1, x2));
-  const int64_t max_x = std::max(x0, std::max(x1, x2));
-  const int64_t min_y = std::min(y0, std::min(y1, y2));
-  const int64_t max_y = std::max(y0, std::max(y1, y2));
+POSEWATCH_ALWAYS_INLINE void RasterFixed(int64_t x0, int64_t y0, int64_t x1, int64_t y1, int64_t x2, int64_t y2,
+                                         float iz0, float iz1, float iz2, const Limits& lim, Writer& w) {
+  const int64_t min_x = Min3(x0, x1, x2), max_x = Max3(x0, x1, x2);
+  const int64_t min_y = Min3(y0, y1, y2), max_y = Max3(y0, y1, y2);
   // Pixel c has its centre at c*256 + 128; keep the centres inside [min, max]. >> floors (two's complement).
   int64_t c_lo = (min_x - kHalf + kSub - 1) >> kSubBits;
   int64_t c_hi = (max_x - kHalf) >> kSubBits;
@@ -160,6 +176,21 @@ inline void RasterFixed(int64_t x0, int64_t y0, int64_t x1, int64_t y1, int64_t 
   c_hi = std::min<int64_t>(c_hi, lim.width - 1);
   r_hi = std::min<int64_t>(r_hi, lim.height - 1);
   if (c_lo > c_hi || r_lo > r_hi) return;
+
+  int64_t area = (x1 - x0) * (y2 - y0) - (y1 - y0) * (x2 - x0);
+  if (area == 0) return;
+  {  // two-sided: orient every triangle to positive area (conditional moves: the winding is unpredictable)
+    const bool neg = area < 0;
+    const int64_t tx1 = x1, ty1 = y1;
+    const float tz1 = iz1;
+    x1 = neg ? x2 : x1;
+    y1 = neg ? y2 : y1;
+    iz1 = neg ? iz2 : iz1;
+    x2 = neg ? tx1 : x2;
+    y2 = neg ? ty1 : y2;
+    iz2 = neg ? tz1 : iz2;
+    area = neg ? -area : area;
+  }
 
   const int64_t px = c_lo * kSub + kHalf;
   const int64_t py = r_lo * kSub + kHalf;
@@ -179,13 +210,13 @@ inline void RasterFixed(int64_t x0, int64_t y0, int64_t x1, int64_t y1, int64_t 
       int64_t e0 = e0_row, e1 = e1_row, e2 = e2_row;
       w.BeginRow(r);
       for (int64_t c = c_lo; c <= c_hi; ++c) {
-        if ((e0 | e1 | e2) >= 0) {
-          if constexpr (kNeedDepth) {
+        if constexpr (kNeedDepth) {
+          if ((e0 | e1 | e2) >= 0) {
             const double z = DepthAt(e0, e1, e2, iz0, iz1, iz2, inv_area);
             if (!kClip || (z > lim.z_near && z < lim.z_far)) w.Set(c, static_cast<float>(z));
-          } else {
-            w.Set(c, 0.0f);
           }
+        } else {
+          w.Or(c, static_cast<uint8_t>(~((e0 | e1 | e2) >> 63)));  // 0xff inside, 0 outside: no branch
         }
         e0 += a0;
         e1 += a1;
@@ -288,6 +319,23 @@ struct CameraSource {
   }
 };
 
+// One vectorisable pass (unsigned compare catches negatives too), then the message for the first bad face.
+Status CheckFaceIndices(const int32_t* faces, int64_t num_faces, int64_t num_vertices) {
+  const uint32_t nv = static_cast<uint32_t>(std::min<int64_t>(num_vertices, INT32_MAX));
+  uint32_t bad = 0;
+  for (int64_t k = 0; k < 3 * num_faces; ++k) bad |= static_cast<uint32_t>(static_cast<uint32_t>(faces[k]) >= nv);
+  if (bad == 0) return Status::Ok();
+  for (int64_t f = 0; f < num_faces; ++f) {
+    const int32_t* t = faces + 3 * f;
+    if (static_cast<uint32_t>(t[0]) >= nv || static_cast<uint32_t>(t[1]) >= nv || static_cast<uint32_t>(t[2]) >= nv) {
+      return base::InvalidArgumentError("face " + std::to_string(f) + " = (" + std::to_string(t[0]) + ", " +
+                                        std::to_string(t[1]) + ", " + std::to_string(t[2]) +
+                                        ") has a vertex index outside [0, " + std::to_string(num_vertices) + ")");
+    }
+  }
+  return Status::Ok();
+}
+
 template <class Writer, class Source>
 Status RasterizeFaces(const Scratch& s, int64_t num_vertices, const int32_t* faces, int64_t num_faces,
                       const Limits& lim, const Source& source, Writer& w) {
@@ -295,16 +343,9 @@ Status RasterizeFaces(const Scratch& s, int64_t num_vertices, const int32_t* fac
   const uint8_t* code = s.code.data();
   const float* inv_z = s.inv_z.data();
   const float* depth = s.depth.data();
-  const uint64_t nv = static_cast<uint64_t>(num_vertices);
+  POSEWATCH_RETURN_IF_ERROR(CheckFaceIndices(faces, num_faces, num_vertices));
   for (int64_t f = 0; f < num_faces; ++f) {
     const int32_t i0 = faces[3 * f], i1 = faces[3 * f + 1], i2 = faces[3 * f + 2];
-    if (static_cast<uint64_t>(static_cast<int64_t>(i0)) >= nv ||
-        static_cast<uint64_t>(static_cast<int64_t>(i1)) >= nv ||
-        static_cast<uint64_t>(static_cast<int64_t>(i2)) >= nv) {
-      return base::InvalidArgumentError("face " + std::to_string(f) + " = (" + std::to_string(i0) + ", " +
-                                        std::to_string(i1) + ", " + std::to_string(i2) +
-                                        ") has a vertex index outside [0, " + std::to_string(num_vertices) + ")");
-    }
     if constexpr (Writer::kDepth) w.SetFace(static_cast<int32_t>(f));
     const uint8_t c = code[i0] | code[i1] | code[i2];
     if (c == 0) {
@@ -361,13 +402,13 @@ Status PrepareFromCamera(const geometry::Points3f& vertices_m, const geometry::P
     const double xc = r00 * X + r01 * Y + r02 * Z + tx;
     const double yc = r10 * X + r11 * Y + r12 * Z + ty;
     const double zc = r20 * X + r21 * Y + r22 * Z + tz;
+    const double iz = 1.0 / zc;
     double x = 0.0, y = 0.0;
     if (zc > 0.0) {
-      const double iz = 1.0 / zc;
       x = camera.fx * xc * iz + camera.cx;
       y = camera.fy * yc * iz + camera.cy;
     }
-    if (!PrepareVertex(x, y, zc, lim, i, s)) {
+    if (!PrepareVertex(x, y, zc, iz, lim, i, s)) {
       return base::InvalidArgumentError("vertex " + std::to_string(i) + " projects to NaN");
     }
   }
@@ -384,7 +425,7 @@ Status PrepareFromScreen(const ScreenMesh& mesh, const Limits& lim, Scratch& s) 
   s.Reserve(mesh.num_vertices);
   for (int64_t i = 0; i < mesh.num_vertices; ++i) {
     const double x = mesh.xy_px[2 * i], y = mesh.xy_px[2 * i + 1], z = mesh.depth_m[i];
-    if (!PrepareVertex(x, y, z, lim, i, s)) {
+    if (!PrepareVertex(x, y, z, 1.0 / z, lim, i, s)) {
       return base::InvalidArgumentError("ScreenMesh: vertex " + std::to_string(i) + " has a NaN coordinate (x = " +
                                         std::to_string(x) + ", y = " + std::to_string(y) +
                                         ", depth = " + std::to_string(z) + ")");
@@ -440,8 +481,11 @@ Status RasterOptions::Validate() const {
 
 FaceIdBuffer FaceIdBuffer::Cleared(int width, int height) {
   FaceIdBuffer b;
-  b.face_id = cv::Mat(height, width, CV_32SC1, cv::Scalar(-1));
-  b.depth_m = cv::Mat(height, width, CV_32FC1, cv::Scalar(std::numeric_limits<float>::infinity()));
+  b.face_id.create(height, width, CV_32SC1);
+  b.depth_m.create(height, width, CV_32FC1);
+  // cv::Mat's Scalar fill is a slow generic loop; these are plain continuous buffers.
+  std::fill_n(b.face_id.ptr<int32_t>(), b.face_id.total(), -1);
+  std::fill_n(b.depth_m.ptr<float>(), b.depth_m.total(), std::numeric_limits<float>::infinity());
   return b;
 }
 
