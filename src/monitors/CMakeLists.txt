@@ -11,5 +11,6 @@ posewatch_add_module(monitors
     seg_monitor.cc
     suite.cc
     score.cc
+    registry.cc
   DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::data
        opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs)

@@ -5,23 +5,12 @@
 #include <cstdio>
 #include <map>
 #include <mutex>
+#include <stdexcept>
 
-#include "posewatch/base/file.h"
 #include "posewatch/base/progress.h"
 #include "posewatch/base/threads.h"
 
 namespace posewatch::monitors {
-namespace {
-
-void AppendNumber(std::string* out, double v, const char* format) {
-  if (std::isnan(v)) return;  // empty cell
-  char buf[64];
-  std::snprintf(buf, sizeof(buf), format, v);
-  *out += buf;
-}
-
-}  // namespace
-
 base::Status ScoreOptions::Validate() const {
   if (threads < 0 || threads > 4096) {
     return base::InvalidArgumentError("ScoreOptions.threads: expected an integer in [0, 4096], found " +
@@ -30,42 +19,36 @@ base::Status ScoreOptions::Validate() const {
   return base::Status::Ok();
 }
 
-std::string ScoreTable::ToCsv() const {
+io::CsvTable ScoreTable::ToCsvTable() const {
   static const char* kSuffixes[] = {"_badness", "_valid", "_ms", "_pred_mask_iou", "_pred_mpjpe_mm", "_pred_rec_mm",
                                     "_pred_shape_mm"};
-  std::string csv = "index";
+  std::vector<std::string> columns = {"index"};
   for (const std::string& m : monitors) {
-    for (const char* s : kSuffixes) csv += "," + m + s;
+    for (const char* s : kSuffixes) columns.push_back(m + s);
   }
-  csv += "\n";
-  csv.reserve(csv.size() * (rows.size() + 1));
+  io::CsvTable table(std::move(columns));
+  std::vector<std::string> cells;
   for (const ScoreRow& row : rows) {
-    csv += std::to_string(row.index);
+    cells.clear();
+    cells.push_back(std::to_string(row.index));
     for (size_t k = 0; k < monitors.size(); ++k) {
       const MonitorOutput* o = k < row.outputs.size() ? &row.outputs[k] : nullptr;
-      if (o == nullptr) {
-        csv += ",,0,,,,,";
-        continue;
-      }
-      csv += ",";
-      AppendNumber(&csv, o->valid ? o->badness : kNaN, "%.9g");
-      csv += o->valid ? ",1," : ",0,";
-      AppendNumber(&csv, o->time_ms, "%.4f");
-      csv += ",";
-      AppendNumber(&csv, o->predicted.mask_iou, "%.9g");
-      csv += ",";
-      AppendNumber(&csv, o->predicted.mpjpe_mm, "%.9g");
-      csv += ",";
-      AppendNumber(&csv, o->predicted.rec_mm, "%.9g");
-      csv += ",";
-      AppendNumber(&csv, o->predicted.shape_mm, "%.9g");
+      const bool valid = o != nullptr && o->valid;
+      cells.push_back(io::FormatCsvDouble(valid ? o->badness : kNaN));
+      cells.push_back(valid ? "1" : "0");
+      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->time_ms : kNaN));
+      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.mask_iou : kNaN));
+      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.mpjpe_mm : kNaN));
+      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.rec_mm : kNaN));
+      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.shape_mm : kNaN));
     }
-    csv += "\n";
+    base::Status s = table.AddRow(cells);
+    if (!s.ok()) throw std::logic_error(s.ToString());  // widths are equal by construction
   }
-  return csv;
+  return table;
 }
 
-base::Status ScoreTable::WriteCsv(const std::string& path) const { return base::WriteFileAtomically(path, ToCsv()); }
+base::Status ScoreTable::WriteCsv(const std::string& path) const { return io::WriteCsv(path, ToCsvTable()); }
 
 std::vector<std::string> ScoreTable::InvalidSummary() const {
   std::vector<std::string> lines;

@@ -5,4 +5,5 @@ posewatch_add_test(monitors
     seg_monitor_test.cc
     frame_prep_test.cc
     suite_test.cc
-  DEPS posewatch::monitors opencv_imgproc opencv_imgcodecs)
+    score_test.cc
+  DEPS posewatch::monitors posewatch::data posewatch::io opencv_imgproc opencv_imgcodecs)

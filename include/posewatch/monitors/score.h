@@ -8,12 +8,13 @@
 //   POSEWATCH_ASSIGN_OR_RETURN(monitors::ScoreTable table, monitors::ScoreDataset(dataset, suite, {}));
 //   POSEWATCH_RETURN_IF_ERROR(table.WriteCsv("out/scores_studio.csv"));
 //
-// CSV layout (ScoreTable::ToCsv): a header row, then one row per sample in index order:
+// CSV layout (ScoreTable::ToCsvTable, written with io::WriteCsv): a header row, then one row per sample in
+// index order:
 //   index, then per monitor m (suite order): m_badness, m_valid, m_ms, m_pred_mask_iou, m_pred_mpjpe_mm,
 //   m_pred_rec_mm, m_pred_shape_mm
-// badness and predictions are written with 9 significant digits, NaN as an empty cell; valid is 1 or 0; ms
-// (wall time of that monitor, milliseconds, excluding the shared preparation) with 4 decimals. All four
-// prediction columns are present for every monitor (empty where the monitor does not predict that loss).
+// Numbers use io::FormatCsvDouble (9 significant digits); NaN — an invalid output's badness, a loss the monitor
+// does not predict — is an empty cell; valid is 1 or 0; ms is the wall time of that monitor in milliseconds,
+// excluding the shared preparation. All four prediction columns are present for every monitor.
 //
 // Thread-safety: ScoreDataset uses base::ParallelFor internally; call it from one thread.
 #pragma once
@@ -25,6 +26,7 @@
 #include "posewatch/base/progress.h"
 #include "posewatch/base/status.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/io/csv.h"
 #include "posewatch/monitors/monitor.h"
 #include "posewatch/monitors/suite.h"
 
@@ -51,9 +53,9 @@ struct ScoreTable {
   std::vector<std::string> monitors;  ///< monitor names, suite order
   std::vector<ScoreRow> rows;         ///< dataset index order, one per sample
 
-  /// The CSV text described in the file comment.
-  std::string ToCsv() const;
-  /// Writes ToCsv() atomically. Errors: those of base::WriteFileAtomically.
+  /// The CSV table described in the file comment.
+  io::CsvTable ToCsvTable() const;
+  /// Writes ToCsvTable() atomically. Errors: those of io::WriteCsv.
   base::Status WriteCsv(const std::string& path) const;
   /// Per monitor, the number of invalid rows and the most frequent reason, e.g.
   /// "time: 12 of 400 invalid (most often: unknown person id (person_id < 0))". For logs.

@@ -1,0 +1,184 @@
+// `posewatch score` — run the monitors over every sample of a dataset and write one CSV row per sample.
+//
+//   posewatch score --data out/demo/studio --monitors feature,canny,time,seg --seg-masks masks/ --out scores.csv
+//
+// Extending: BuildSuiteFromFlags() below turns the flags into a MonitorSuite. Built-in monitors are configured
+// here; any other name in --monitors (e.g. "atom") and --seg-model go through the factories of
+// posewatch/monitors/registry.h, which the learn module registers (LibTorch builds). Adding a learned monitor
+// therefore needs no change to this file unless it needs a flag of its own: add the flag to ScoreFlags and pass
+// it in MakeExtraMonitor().
+#include <opencv2/core.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+
+#include "../command.h"
+#include "posewatch/base/logging.h"
+#include "posewatch/base/threads.h"
+#include "posewatch/data/dataset.h"
+#include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/score.h"
+#include "posewatch/monitors/segmentation.h"
+#include "posewatch/monitors/suite.h"
+
+namespace posewatch::cli {
+namespace {
+
+/// Everything `posewatch score` can be told.
+struct ScoreFlags {
+  std::string data;
+  std::string out;
+  std::vector<std::string> monitors = {"feature", "canny", "time"};
+  std::string seg_masks;                 ///< directory of PNGs or an .npz (precomputed masks)
+  std::string seg_mask_space = "original";
+  std::string seg_model;                 ///< model file for the registered "model" segmentation factory
+  std::string atom;                      ///< ATOM weights for the registered "atom" monitor factory
+  int time_history = monitors::TimeMonitor::Options{}.history;
+  std::string time_shape_average = "paper_half";
+};
+
+bool IsBuiltin(const std::string& name) {
+  return std::find(std::begin(monitors::kBuiltinMonitorNames), std::end(monitors::kBuiltinMonitorNames), name) !=
+         std::end(monitors::kBuiltinMonitorNames);
+}
+
+/// The segmentation source SegIoU uses: precomputed masks, or a registered model factory (learn module).
+base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> MakeSegmentation(
+    const ScoreFlags& flags, const data::Dataset& dataset) {
+  if (!flags.seg_masks.empty()) {
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::MaskSpace space, monitors::MaskSpaceFromString(flags.seg_mask_space));
+    return monitors::OpenPrecomputedMasks(flags.seg_masks, space);
+  }
+  if (!flags.seg_model.empty()) {
+    monitors::FactoryArgs args;
+    args.model_path = flags.seg_model;
+    args.body_model = dataset.body_model_ptr();
+    return monitors::MakeRegisteredSegmentation("model", args);
+  }
+  return base::InvalidArgumentError("--monitors: 'seg' needs --seg-masks PATH or --seg-model FILE");
+}
+
+/// A monitor that is not built in (e.g. "atom"), from its registered factory.
+base::StatusOr<std::shared_ptr<const monitors::Monitor>> MakeExtraMonitor(const std::string& name,
+                                                                          const ScoreFlags& flags,
+                                                                          const data::Dataset& dataset) {
+  monitors::FactoryArgs args;
+  args.body_model = dataset.body_model_ptr();
+  if (name == "atom") {
+    if (flags.atom.empty()) return base::InvalidArgumentError("--monitors: 'atom' needs --atom FILE");
+    args.model_path = flags.atom;
+  }
+  return monitors::MakeRegisteredMonitor(name, args);
+}
+
+/// Flags -> suite. The one place that decides which monitors run and how they are configured.
+base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& flags, const data::Dataset& dataset) {
+  monitors::MonitorSuite::Options o;
+  o.body_model = dataset.body_model_ptr();
+  o.monitors.clear();
+  for (const std::string& name : flags.monitors) {
+    if (name.empty()) continue;
+    if (std::count(flags.monitors.begin(), flags.monitors.end(), name) > 1) {
+      return base::InvalidArgumentError("--monitors: '" + name + "' is listed twice");
+    }
+    if (IsBuiltin(name)) {
+      o.monitors.push_back(name);
+    } else {
+      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor(name, flags, dataset));
+      o.extra_monitors.push_back(std::move(m));
+    }
+  }
+  if (o.monitors.empty() && o.extra_monitors.empty()) {
+    return base::InvalidArgumentError("--monitors: expected at least one of feature, canny, time, seg, atom");
+  }
+  const bool seg = std::find(o.monitors.begin(), o.monitors.end(), "seg") != o.monitors.end();
+  if (seg) {
+    POSEWATCH_ASSIGN_OR_RETURN(o.segmentation, MakeSegmentation(flags, dataset));
+  } else if (!flags.seg_masks.empty() || !flags.seg_model.empty()) {
+    POSEWATCH_LOG(kWarning) << "--seg-masks / --seg-model given but 'seg' is not in --monitors; ignored";
+  }
+  if (!flags.atom.empty() && std::find(flags.monitors.begin(), flags.monitors.end(), "atom") == flags.monitors.end()) {
+    POSEWATCH_LOG(kWarning) << "--atom given but 'atom' is not in --monitors; ignored";
+  }
+  o.time.history = flags.time_history;
+  POSEWATCH_ASSIGN_OR_RETURN(o.time.shape_average, monitors::ShapeAverageFromString(flags.time_shape_average));
+  return monitors::MonitorSuite::Create(std::move(o));
+}
+
+class ScoreCommand : public Command {
+ public:
+  std::string name() const override { return "score"; }
+  std::string help() const override {
+    return "Run the monitors on every sample of a dataset (in sequence order) and write a per-sample CSV";
+  }
+  void Configure(CLI::App& app) override {
+    app.add_option("--data", f_.data, "Dataset directory or posewatch.json")->required();
+    app.add_option("--out", f_.out,
+                   "Output CSV: index, then per monitor <m>_badness, <m>_valid, <m>_ms, <m>_pred_mask_iou, "
+                   "<m>_pred_mpjpe_mm, <m>_pred_rec_mm, <m>_pred_shape_mm")
+        ->required();
+    app.add_option("--monitors", f_.monitors,
+                   "Comma-separated monitors: feature, canny, time, seg (needs --seg-masks or --seg-model), "
+                   "atom (needs --atom)")
+        ->delimiter(',')
+        ->capture_default_str();
+    auto* masks = app.add_option("--seg-masks", f_.seg_masks,
+                                 "Precomputed person masks for seg: a directory of PNGs (one per image, named like "
+                                 "the image; binary or instance-labelled) or an .npz with 'masks' [K,H,W]");
+    app.add_option("--seg-mask-space", f_.seg_mask_space,
+                   "Grid of the precomputed masks: original (full image) or crop (the 224 crop)")
+        ->check(CLI::IsMember({"original", "crop"}))
+        ->capture_default_str();
+    auto* model = app.add_option("--seg-model", f_.seg_model,
+                                 "Segmentation model file for seg (TorchScript or posewatch's segmenter; LibTorch "
+                                 "builds)");
+    masks->excludes(model);
+    app.add_option("--atom", f_.atom, "ATOM model file for the atom monitor (LibTorch builds)");
+    app.add_option("--time-history", f_.time_history, "TimeM history length h (frames)")
+        ->check(CLI::Range(1, 1000))
+        ->capture_default_str();
+    app.add_option("--time-shape-average", f_.time_shape_average,
+                   "TimeM shape average: paper_half (the paper's (new + avg) / 2) or cumulative_mean")
+        ->check(CLI::IsMember({"paper_half", "cumulative_mean"}))
+        ->capture_default_str();
+  }
+
+  base::Status Run(const GlobalFlags& global) override {
+    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(f_.data));
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, BuildSuiteFromFlags(f_, ds));
+    // Sequences run in parallel on posewatch's threads; keep OpenCV from starting its own on top.
+    if (base::NumThreads() > 1) cv::setNumThreads(1);
+    base::ConsoleProgressBar bar(ProgressOptions(global));
+    monitors::ScoreOptions options;
+    options.progress = bar.Callback();
+    base::StatusOr<monitors::ScoreTable> table = monitors::ScoreDataset(ds, suite, options);
+    bar.Finish();
+    if (!table.ok()) return table.status();
+    POSEWATCH_RETURN_IF_ERROR(table->WriteCsv(f_.out));
+    for (const std::string& line : table->InvalidSummary()) POSEWATCH_LOG(kInfo) << line;
+
+    std::printf("dataset %s: %lld samples -> %s\n", ds.spec().name.c_str(), static_cast<long long>(ds.size()),
+                f_.out.c_str());
+    for (size_t k = 0; k < table->monitors.size(); ++k) {
+      int64_t valid = 0;
+      double ms = 0.0;
+      for (const monitors::ScoreRow& row : table->rows) {
+        valid += row.outputs[k].valid;
+        ms += row.outputs[k].time_ms;
+      }
+      const double n = static_cast<double>(std::max<size_t>(1, table->rows.size()));
+      std::printf("  %-8s valid %lld/%zu  mean %.3f ms/frame\n", table->monitors[k].c_str(),
+                  static_cast<long long>(valid), table->rows.size(), ms / n);
+    }
+    return base::Status::Ok();
+  }
+
+ private:
+  ScoreFlags f_;
+};
+
+}  // namespace
+POSEWATCH_REGISTER_COMMAND(ScoreCommand)
+}  // namespace posewatch::cli
