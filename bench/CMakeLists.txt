@@ -14,11 +14,3 @@ endif()
 if(TARGET posewatch_eval)
   posewatch_add_benchmark(eval SOURCES eval_bench.cc DEPS posewatch::eval)
 endif()
-
-# render: rasterizer (silhouette, face ids, fillConvexPoly comparison), crop/uncrop; metrics: per-sample losses.
-if(TARGET posewatch_render)
-  posewatch_add_benchmark(render SOURCES render_bench.cc DEPS posewatch::render opencv_imgproc)
-endif()
-if(TARGET posewatch_metrics)
-  posewatch_add_benchmark(metrics SOURCES metrics_bench.cc DEPS posewatch::metrics)
-endif()
