@@ -13,20 +13,42 @@
 namespace posewatch::monitors {
 namespace {
 
-inline int Popcount64(uint64_t x) { return __builtin_popcountll(x); }
+// The Hamming kernel is built twice on x86-64 Linux with GCC: with the POPCNT instruction and without, chosen
+// at load time (ifunc). Without POPCNT, __builtin_popcountll is a libgcc call, 6x slower on ORB descriptors.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+#define POSEWATCH_POPCNT_CLONES __attribute__((target_clones("popcnt", "default")))
+#else
+#define POSEWATCH_POPCNT_CLONES
+#endif
 
-/// Hamming distance of two descriptor rows of `bytes` bytes.
-inline int Hamming(const uint8_t* a, const uint8_t* b, int bytes) {
-  int d = 0;
-  int k = 0;
-  for (; k + 8 <= bytes; k += 8) {
-    uint64_t x, y;
-    std::memcpy(&x, a + k, 8);
-    std::memcpy(&y, b + k, 8);
-    d += Popcount64(x ^ y);
+/// The two smallest Hamming distances from descriptor `q` to the `n` rows of `rows` (`bytes` each, row stride
+/// `step`), and the row of the smallest (ties: the lower row). best/second stay INT_MAX when n < 1 / n < 2.
+POSEWATCH_POPCNT_CLONES
+void BestTwoHamming(const uint8_t* q, const uint8_t* rows, int n, size_t step, int bytes, int* best_out,
+                    int* second_out, int* best_row_out) {
+  int best = std::numeric_limits<int>::max(), second = std::numeric_limits<int>::max(), best_row = -1;
+  for (int j = 0; j < n; ++j) {
+    const uint8_t* r = rows + static_cast<size_t>(j) * step;
+    int d = 0;
+    int k = 0;
+    for (; k + 8 <= bytes; k += 8) {
+      uint64_t x, y;
+      std::memcpy(&x, q + k, 8);
+      std::memcpy(&y, r + k, 8);
+      d += __builtin_popcountll(x ^ y);
+    }
+    for (; k < bytes; ++k) d += __builtin_popcount(static_cast<unsigned>(q[k] ^ r[k]));
+    if (d < best) {
+      second = best;
+      best = d;
+      best_row = j;
+    } else if (d < second) {
+      second = d;
+    }
   }
-  for (; k < bytes; ++k) d += Popcount64(static_cast<uint64_t>(a[k] ^ b[k]));
-  return d;
+  *best_out = best;
+  *second_out = second;
+  *best_row_out = best_row;
 }
 
 }  // namespace
@@ -95,19 +117,9 @@ FeatureMatchCounts FeatureMonitor::CountInliers(const std::vector<cv::KeyPoint>&
   const int bytes = silhouette_descriptors.cols;
   const double max_d2 = max_distance_px * max_distance_px;
   for (int i = 0; i < silhouette_descriptors.rows; ++i) {
-    const uint8_t* q = silhouette_descriptors.ptr<uint8_t>(i);
-    int best = std::numeric_limits<int>::max(), second = std::numeric_limits<int>::max();
-    int best_j = -1;
-    for (int j = 0; j < image_descriptors.rows; ++j) {
-      const int d = Hamming(q, image_descriptors.ptr<uint8_t>(j), bytes);
-      if (d < best) {
-        second = best;
-        best = d;
-        best_j = j;
-      } else if (d < second) {
-        second = d;
-      }
-    }
+    int best = 0, second = 0, best_j = -1;
+    BestTwoHamming(silhouette_descriptors.ptr<uint8_t>(i), image_descriptors.ptr<uint8_t>(0), image_descriptors.rows,
+                   image_descriptors.step[0], bytes, &best, &second, &best_j);
     const bool ratio_ok = image_descriptors.rows == 1 || static_cast<double>(best) < ratio * second;
     if (!ratio_ok) continue;
     const cv::Point2f dp = silhouette_keypoints[static_cast<size_t>(i)].pt - image_keypoints[static_cast<size_t>(best_j)].pt;
