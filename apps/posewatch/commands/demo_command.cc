@@ -1,13 +1,81 @@
-// `posewatch demo` — the main job on the embedded default data.
+// `posewatch demo` — the paper's whole study on the embedded synthetic benchmark, in one command.
 //
-// Until the evaluation stage lands this prints the plan and exits 0 (see issue: Evaluation, the report, and
-// `make demo`). The stages are listed so that a user sees what the full demo will do.
+// The demo is a thin orchestrator over the CLI's own subcommands, run as child processes of the same binary,
+// so every stage is exactly what a user would type (each stage's command line is printed and recorded):
+//   1. synth: studio (in-distribution) and street (out-of-distribution) splits, and a segmenter training set
+//      drawn from the `train` background pool with other seeds;
+//   2. train-segmenter: the built-in person segmenter (SegIoU's mask source);
+//   3. train: ATOM and its ablations noAug, noMask, noJoint on the studio split's first 50 % (+10 % validation);
+//   4. score: every monitor on every split;
+//   5. evaluate: Tables I–III, the extended metrics and the HTML report.
+// A stage whose outputs exist and whose command line is unchanged is reused (its stamp in OUT/.stages/);
+// --force recomputes everything. A build without LibTorch skips the learned stages and says so.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <iostream>
+#include <sstream>
 
 #include "../command.h"
+#include "posewatch/base/file.h"
+#include "posewatch/base/logging.h"
+#include "posewatch/base/progress.h"
 
 namespace posewatch::cli {
 namespace {
+namespace fs = std::filesystem;
+
+struct Preset {
+  int studio_sequences, studio_frames;
+  int street_sequences, street_frames;
+  int seg_sequences, seg_frames;  // per domain
+  std::string backbone;
+  int input_size;
+  int atom_epochs;
+  int seg_epochs;
+};
+
+// quick: sized so that the whole demo takes about 15 minutes on a 2-core laptop-class CPU.
+const Preset kQuick = {60, 20, 20, 20, 25, 16, "resnet18", 128, 8, 6};
+// full: the paper's scale (ResNet-50 at 224 px, larger splits), for a bigger machine or a GPU.
+const Preset kFull = {250, 20, 100, 20, 150, 20, "resnet50", 224, 30, 20};
+
+std::string Quote(const std::string& s) {
+  if (s.find_first_of(" \t\"'\\$`") == std::string::npos) return s;
+  std::string q = "'";
+  for (char c : s) q += (c == '\'') ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string SelfPath() {
+  std::error_code ec;
+  fs::path p = fs::read_symlink("/proc/self/exe", ec);
+  return ec ? std::string("posewatch") : p.string();
+}
+
+bool HasCommand(const std::string& name) {
+  for (const auto& f : CommandRegistry()) {
+    if (f()->name() == name) return true;
+  }
+  return false;
+}
+
+struct Stage {
+  std::string name;
+  std::vector<std::string> args;     // after the program name
+  std::vector<std::string> outputs;  // must all exist for the stage to be reused
+  std::string skipped_reason;        // non-empty: not run
+};
+
+struct StageTime {
+  std::string name;
+  std::string what;  // "ran", "reused", "skipped: ..."
+  double seconds = 0;
+};
 
 class DemoCommand : public Command {
  public:
@@ -18,22 +86,173 @@ class DemoCommand : public Command {
   void Configure(CLI::App& app) override {
     app.add_option("--out", out_, "Output directory")->capture_default_str();
     app.add_flag("--force", force_, "Recompute every stage even when its outputs exist");
+    app.add_option("--preset", preset_, "quick (this machine, ~15 min) or full (the paper's scale: bigger machine/GPU)")
+        ->check(CLI::IsMember({"quick", "full"}))
+        ->capture_default_str();
+    app.add_option("--seed", seed_, "Base seed of every stage")->capture_default_str();
+    app.add_flag("--dry-run", dry_run_, "Print the stages' command lines without running them");
   }
-  base::Status Run(const GlobalFlags&) override {
-    std::cout << "posewatch demo (output: " << out_ << ")\n"
-              << "Stages:\n"
-              << "  1. generate studio and street splits and a segmenter training set\n"
-              << "  2. train the person segmenter\n"
-              << "  3. train ATOM and its ablations (noAug, noMask, noJoint)\n"
-              << "  4. score every monitor on every split\n"
-              << "  5. evaluate (Tables I-III and more) and write the report\n"
-              << "The stages are not implemented in this build yet; nothing was written.\n";
+
+  base::Status Run(const GlobalFlags& global) override {
+    const Preset& p = preset_ == "full" ? kFull : kQuick;
+    POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/.stages"));
+    POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/models"));
+    const bool learned = HasCommand("train") && HasCommand("train-segmenter");
+    const std::string no_torch = "this build has no LibTorch (learn module); ATOM and the segmenter are skipped";
+    const std::string o = out_;
+    auto seed = [&](int k) { return std::to_string(seed_ * 1000 + k); };
+    std::vector<Stage> stages;
+    auto synth = [&](const std::string& name, const std::string& domain, int seqs, int frames, int k,
+                     const std::string& pool) {
+      stages.push_back({"synth " + name,
+                        {"synth", "--domain", domain, "--sequences", std::to_string(seqs), "--frames",
+                         std::to_string(frames), "--seed", seed(k), "--bg-pool", pool, "--out", o + "/" + name,
+                         "--force"},
+                        {o + "/" + name + "/dataset.npz", o + "/" + name + "/predictions.npz"},
+                        ""});
+    };
+    synth("studio", "studio", p.studio_sequences, p.studio_frames, 1, "eval");
+    synth("street", "street", p.street_sequences, p.street_frames, 2, "eval");
+    synth("segtrain_studio", "studio", p.seg_sequences, p.seg_frames, 101, "train");
+    synth("segtrain_street", "street", p.seg_sequences, p.seg_frames, 102, "train");
+    const std::string seg_model = o + "/models/segmenter.pt";
+    stages.push_back({"train-segmenter",
+                      {"train-segmenter", "--data", o + "/segtrain_studio", "--data", o + "/segtrain_street", "--out",
+                       seg_model, "--epochs", std::to_string(p.seg_epochs), "--seed", seed(3)},
+                      {seg_model},
+                      learned ? "" : no_torch});
+    const std::vector<std::pair<std::string, std::string>> atoms = {
+        {"atom", "none"}, {"atom_noaug", "noAug"}, {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}};
+    for (const auto& [mname, ablation] : atoms) {
+      const std::string path = o + "/models/" + mname + ".pt";
+      stages.push_back({"train " + mname,
+                        {"train", "--data", o + "/studio", "--out", path, "--backbone", p.backbone, "--input-size",
+                         std::to_string(p.input_size), "--epochs", std::to_string(p.atom_epochs), "--ablation",
+                         ablation, "--seed", seed(4)},
+                        {path},
+                        learned ? "" : no_torch});
+    }
+    for (const std::string split : {"studio", "street"}) {
+      std::vector<std::string> args = {"score", "--data", o + "/" + split, "--out", o + "/scores_" + split + ".csv"};
+      if (learned) {
+        args.insert(args.end(), {"--monitors", "feature,canny,time,seg,atom", "--seg-model", seg_model});
+        for (const auto& [mname, ablation] : atoms) {
+          args.insert(args.end(), {"--atom", mname == "atom" ? o + "/models/atom.pt"
+                                                             : mname + "=" + o + "/models/" + mname + ".pt"});
+        }
+      } else {
+        args.insert(args.end(), {"--monitors", "feature,canny,time"});
+      }
+      stages.push_back({"score " + split, args, {o + "/scores_" + split + ".csv"}, ""});
+    }
+    stages.push_back({"evaluate",
+                      {"evaluate", "--data", o + "/studio", "--data", o + "/street", "--scores",
+                       o + "/scores_studio.csv", "--scores", o + "/scores_street.csv", "--out", o + "/report"},
+                      {o + "/report/index.html", o + "/report/tables.md", o + "/report/results.json"},
+                      ""});
+
+    std::cerr << "posewatch demo: preset " << preset_ << ", output " << out_ << "\n";
+    if (!learned) std::cerr << "posewatch demo: note: " << no_torch << "\n";
+    const std::string self = SelfPath();
+    std::vector<StageTime> times;
+    bool force_rest = force_;
+    for (const Stage& st : stages) {
+      std::string line = Quote(self);
+      if (global.threads > 0) line += " --threads " + std::to_string(global.threads);
+      if (global.quiet) line += " --quiet";
+      for (const auto& a : st.args) line += " " + Quote(a);
+      if (!st.skipped_reason.empty()) {
+        times.push_back({st.name, "skipped (" + st.skipped_reason + ")", 0});
+        continue;
+      }
+      const std::string stamp = out_ + "/.stages/" + StampName(st.name);
+      if (dry_run_) {
+        std::cout << line << "\n";
+        continue;
+      }
+      bool outputs_exist = true;
+      for (const auto& f : st.outputs) outputs_exist = outputs_exist && base::PathExists(f);
+      auto old = base::ReadFileToString(stamp);
+      if (!force_rest && outputs_exist && old.ok() && *old == line + "\n") {
+        std::cerr << "posewatch demo: [" << st.name << "] reused (outputs exist; --force recomputes)\n";
+        times.push_back({st.name, "reused", 0});
+        continue;
+      }
+      force_rest = true;  // everything after a recomputed stage depends on it
+      std::cerr << "posewatch demo: [" << st.name << "] " << line << "\n";
+      const auto t0 = std::chrono::steady_clock::now();
+      // Evaluate's stdout (Tables I-III) is the demo's result; other stages' stdout goes to stderr.
+      const bool keep_stdout = st.name == "evaluate";
+      POSEWATCH_RETURN_IF_ERROR(RunChild(self, global, st.args, keep_stdout).WithContext("stage '" + st.name + "'"));
+      const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+      POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(stamp, line + "\n"));
+      times.push_back({st.name, "ran", s});
+    }
+    if (dry_run_) return base::Status::Ok();
+    if (!learned) {
+      // The evaluate stage printed the tables; say again what is missing.
+      std::cout << "\nNote: " << no_torch << ".\n";
+    }
+    std::cout << "\nReport: " << out_ << "/report/index.html (tables.md and results.json beside it)\n\n";
+    std::cout << "| stage | status | time |\n|---|---|---|\n";
+    double total = 0;
+    for (const auto& t : times) {
+      total += t.seconds;
+      std::cout << "| " << t.name << " | " << t.what << " | " << base::FormatDuration(t.seconds) << " |\n";
+    }
+    std::cout << "| total | | " << base::FormatDuration(total) << " |\n";
     return base::Status::Ok();
   }
 
  private:
+  static std::string StampName(const std::string& stage) {
+    std::string s;
+    for (char c : stage) s += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
+    return s + ".cmd";
+  }
+
+  static base::Status RunChild(const std::string& self, const GlobalFlags& global,
+                               const std::vector<std::string>& args, bool keep_stdout) {
+    std::vector<std::string> argv_s = {self};
+    if (global.threads > 0) argv_s.insert(argv_s.end(), {"--threads", std::to_string(global.threads)});
+    if (global.quiet) argv_s.push_back("--quiet");
+    argv_s.insert(argv_s.end(), {"--log-level", global.log_level});
+    argv_s.insert(argv_s.end(), args.begin(), args.end());
+    std::vector<char*> argv;
+    for (auto& a : argv_s) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    std::fflush(stdout);
+    std::fflush(stderr);
+    const pid_t pid = fork();
+    if (pid < 0) return base::InternalError("fork failed");
+    if (pid == 0) {
+      if (!keep_stdout) dup2(STDERR_FILENO, STDOUT_FILENO);
+      execv(self.c_str(), argv.data());
+      std::perror("posewatch demo: exec");
+      _exit(127);
+    }
+    int status = 0;
+    while (waitpid(pid, &status, 0) < 0) {
+      if (errno != EINTR) return base::InternalError("waitpid failed");
+    }
+    if (base::CancellationRequested() || (WIFEXITED(status) && WEXITSTATUS(status) == 130) ||
+        (WIFSIGNALED(status) && WTERMSIG(status) == SIGINT)) {
+      return base::CancelledError("interrupted; rerun `posewatch demo` to continue where it stopped");
+    }
+    if (!WIFEXITED(status) || WEXITSTATUS(status) != 0) {
+      return base::InternalError("the command failed with " +
+                                 (WIFEXITED(status) ? "exit code " + std::to_string(WEXITSTATUS(status))
+                                                    : "signal " + std::to_string(WTERMSIG(status))) +
+                                 " (its error is printed above)");
+    }
+    return base::Status::Ok();
+  }
+
   std::string out_ = "out/demo";
   bool force_ = false;
+  std::string preset_ = "quick";
+  uint64_t seed_ = 1;
+  bool dry_run_ = false;
 };
 
 }  // namespace
