@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <thread>
 #include <vector>
 
 #include "posewatch/base/rng.h"
@@ -622,6 +623,31 @@ TEST(RasterizeSilhouette, RejectsNaNScreenVertexAndWrongBuffers) {
   FaceIdBuffer b;
   EXPECT_EQ(RasterizeFaceIds(m.View(), {}, &b).code(), base::StatusCode::kInvalidArgument);
   EXPECT_TRUE(RasterizeSilhouette(m.View(), {}, &mask).ok());
+}
+
+TEST(RenderSilhouette, ConcurrentCallsGiveTheSerialResults) {
+  // Each thread has its own scratch; meshes of different sizes make a shared buffer visible.
+  std::vector<SoupMesh> meshes;
+  std::vector<cv::Mat> serial;
+  for (int t = 0; t < 4; ++t) {
+    meshes.push_back(RandomSoup(100 + t, 100 + 150 * t, 96, 80, true));
+    serial.push_back(Rasterize(meshes.back(), 96, 80));
+  }
+  std::vector<int64_t> diffs(4, -1);
+  std::vector<std::thread> threads;
+  for (int t = 0; t < 4; ++t) {
+    threads.emplace_back([&, t] {
+      int64_t d = 0;
+      for (int rep = 0; rep < 20; ++rep) {
+        cv::Mat mask(80, 96, CV_8UC1, cv::Scalar(0));
+        if (!RasterizeSilhouette(meshes[t].View(), {}, &mask).ok()) d += 1000000;
+        d += CountDiff(mask, serial[t]);
+      }
+      diffs[t] = d;
+    });
+  }
+  for (auto& th : threads) th.join();
+  for (int t = 0; t < 4; ++t) EXPECT_EQ(diffs[t], 0) << "thread " << t;
 }
 
 TEST(RenderSilhouette, EmptyMeshGivesEmptyMask) {

@@ -33,7 +33,7 @@
 // screen coordinate or depth (screen-space routines), a face index outside [0, V), width or height outside
 // [1, 32767], invalid RasterOptions, a wrong output buffer type or size. An empty silhouette is not an error.
 //
-// Speed: about 0.1–0.3 ms on one core for a 6 890-vertex / 13 776-face body at 224 x 224 (bench/render_bench.cc).
+// Speed: about 0.2 ms on one core for a 6 890-vertex / 13 776-face body at 224 x 224 (bench/render_bench.cc).
 // No heap allocation per call besides the returned images (per-thread scratch is reused).
 // Thread-safety: every function is thread-safe (scratch buffers are thread_local).
 #pragma once
@@ -63,7 +63,7 @@ struct RasterOptions {
 /// A mesh already projected to the screen, for the low-level routines. All pointers borrowed.
 struct ScreenMesh {
   const float* xy_px = nullptr;    ///< [V,2] float32 row-major: x (column direction), y (row direction), px
-  const float* depth_m = nullptr;  ///< [V] float32 camera-frame depth z, metres (> 0 in front of the camera)
+  const float* depth_m = nullptr;  ///< [V] float32 camera-frame depth z, metres (> 0 in front); required
   int64_t num_vertices = 0;
   const int32_t* faces = nullptr;  ///< [F,3] int32 row-major vertex indices
   int64_t num_faces = 0;
@@ -85,8 +85,9 @@ base::StatusOr<cv::Mat> RenderSilhouette(const geometry::Points3f& vertices_m, c
                                          const RasterOptions& options = {});
 
 /// GraphCMR's silhouette in the crop: RenderSilhouette with camera.ToPerspective(5000, crop_size), crop_size
-/// x crop_size. A finite camera with s <= 0 renders (empty, as GraphCMR's would); a non-finite camera is
-/// kInvalidArgument.
+/// x crop_size. s = 0 renders empty (the mesh is at infinite depth). s < 0 puts the mesh behind the camera
+/// (tz < 0) and goes through the same rule, which for a body-sized mesh is empty unless s < -200. A
+/// non-finite camera is kInvalidArgument.
 base::StatusOr<cv::Mat> RenderSilhouetteWeak(const geometry::Points3f& vertices_m, const geometry::Faces& faces,
                                              const geometry::WeakPerspectiveCamera& camera,
                                              int crop_size = geometry::kDefaultCropSize,
