@@ -1,0 +1,139 @@
+// posewatch/synth/generate.h — generating a synthetic split directory, and contact sheets of one.
+//
+//   synth::SynthOptions opt;
+//   opt.domain = synth::Domain::kStreet;
+//   opt.sequences = 50;
+//   opt.frames = 10;
+//   opt.seed = 7;
+//   opt.progress = bar.Callback();
+//   POSEWATCH_ASSIGN_OR_RETURN(synth::SynthSummary summary, synth::GenerateSplit(opt, "out/street"));
+//   std::cerr << summary.BriefReport();
+//
+// The directory layout and keys are those of include/posewatch/data/dataset.h, so data::Dataset::Open reads it
+// like real data:
+//   DIR/dataset.npz      imgname (N,) <U, center (N,2) f8, scale (N,) f8, S (N,24,4) f8, part (N,24,3) f8,
+//                        pose (N,72) f8, shape (N,B) f8, has_smpl (N,) f8 (all 1), maskname (N,) <U,
+//                        seq_id (N,) i8, frame (N,) i8, difficulty_<factor> (N,) f8 for each HiddenFactors field
+//                        plus difficulty_total (the estimator's combined D), failure_mode (N,) <U ("none", ...)
+//   DIR/predictions.npz  pred_vertices (N,V,3) f4, pred_camera (N,3) f4, pred_rotmat (N,24,3,3) f4,
+//                        pred_betas (N,B) f4, pred_pose (N,72) f4
+//   DIR/images/sSSSSS_fFFF.png   scene images (8-bit RGB PNG, ~330 KB at 640x480); DIR/masks/sSSSSS_fFFF.png GT
+//                        silhouettes (1-bit PNG; cv::imread gives 0 / 255)
+//   DIR/meta.json        generator version, domain, in_distribution, seed, options, background sources, body
+//                        model, estimator name and options, failure counts
+// Samples are ordered by sequence, then frame (row i = seq * frames + frame; only the last sequence may be short). B = min(10, model betas).
+// Determinism: the same options (threads excluded) give byte-identical dataset.npz, predictions.npz, meta.json
+// and images — every sequence draws from base::Rng(seed-derived).Fork(sequence), independent of scheduling.
+// Memory: the predictions are held until the end, about N * V * 12 bytes (60 KB per sample for the built-in
+// model).
+//
+// Thread-safety: GenerateSplit may be called concurrently for different directories.
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <map>
+#include <optional>
+#include <string>
+
+#include "posewatch/base/progress.h"
+#include "posewatch/base/status.h"
+#include "posewatch/synth/background.h"
+#include "posewatch/synth/estimator.h"
+#include "posewatch/synth/scene.h"
+
+namespace posewatch::synth {
+
+struct SynthOptions {
+  /// Which domain to generate. Default kStudio.
+  Domain domain = Domain::kStudio;
+  /// Number of sequences (person tracks), >= 1. Default 20.
+  int sequences = 20;
+  /// Frames per sequence at 10 fps, in [1, 10000]. Default 10 (1 s tracks).
+  int frames = 10;
+  /// If > 0: exactly this many samples; `sequences` is then ignored and becomes ceil(samples / frames), the
+  /// last sequence being cut short. Default 0 (sequences x frames).
+  int64_t samples = 0;
+  /// Seed of everything random. Default 0.
+  uint64_t seed = 0;
+  /// "builtin" (the openly licensed posewatch-body) or a path to an SMPL-layout .npz with a J_regressor_h36m.
+  std::string body_model = "builtin";
+  /// Background pool. Default kEval (evaluation splits must not share backgrounds with segmenter training data;
+  /// generate that with kTrain).
+  BackgroundPool bg_pool = BackgroundPool::kEval;
+  /// Image size, px; 0 = the domain's default (studio 640x480, street 768x576).
+  int image_width = 0;
+  int image_height = 0;
+  /// Scene parameters; unset = SceneOptions::ForDomain(domain) (with image_width/height applied).
+  std::optional<SceneOptions> scene;
+  BackgroundOptions backgrounds;
+  SimGraphCmrOptions estimator;
+  /// Overwrite the outputs in a non-empty directory. Default false (kAlreadyExists). Only posewatch's own
+  /// outputs (dataset.npz, predictions.npz, meta.json, images/, masks/) are removed; other files stay.
+  bool force = false;
+  /// Worker threads; 0 = base::NumThreads(). Results do not depend on it.
+  int threads = 0;
+  /// Called after every finished sample (from worker threads, serialised by the callee); returning false
+  /// cancels: the call returns kCancelled, the images written so far are removed, no dataset.npz is written.
+  base::ProgressCallback progress;
+
+  /// Number of sequences and of samples that will be generated.
+  int NumSequences() const;
+  int64_t NumSamples() const;
+  /// The scene options in force (scene, or the domain defaults, with the image size applied).
+  SceneOptions EffectiveScene() const;
+  /// kInvalidArgument naming the field, the valid range and the value found (also checks the nested options).
+  base::Status Validate() const;
+};
+
+struct SynthSummary {
+  Domain domain = Domain::kStudio;
+  int64_t samples = 0;
+  int sequences = 0;
+  int frames = 0;
+  std::string out_dir;
+  std::string backgrounds;  ///< BackgroundLibrary::Describe()
+  bool real_backgrounds = false;
+  std::map<std::string, int64_t> failure_counts;  ///< per FailureMode name, including "none"
+  std::map<std::string, int64_t> motion_counts;   ///< sequences per MotionType name
+  double seconds_total = 0.0;
+  double seconds_writing = 0.0;  ///< writing dataset.npz / predictions.npz / meta.json
+  double samples_per_second = 0.0;
+
+  /// Two lines: what was written, where, how fast.
+  std::string BriefReport() const;
+  /// BriefReport plus failure and motion counts.
+  std::string FullReport() const;
+};
+
+/// Generates one split into `out_dir` (created if missing). Errors: Validate(); kAlreadyExists (non-empty
+/// directory without force); kNotFound / kInvalidArgument / kDataLoss from the body model file; kUnavailable
+/// (backgrounds missing and fallback disabled); kCancelled; kInternal (I/O).
+base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const std::string& out_dir);
+
+struct ContactSheetOptions {
+  /// Samples shown, >= 1. Default 12 (evenly spread over the split, in sequence order).
+  int max_samples = 12;
+  /// Columns of the sheet; each sample is a row of 3 panels (image, GT silhouette, predicted silhouette over the
+  /// image). Default 2 samples per row.
+  int samples_per_row = 2;
+  /// Panel height, px (16..1024). Default 180.
+  int panel_height = 180;
+  /// Body model used to render the predicted silhouettes; "" = the one named in meta.json ("builtin" otherwise).
+  std::string body_model;
+  base::Status Validate() const;
+};
+
+/// Draws a contact sheet of a split directory: for each shown sample its image (the person box drawn), the GT
+/// silhouette, and the predicted silhouette (rendered with GraphCMR's camera in the crop and uncropped) overlaid
+/// in colour on the image (green = agreement, red = predicted only, blue = GT only), labelled with the sample's
+/// MPJPE, mask IoU and failure mode. Returns CV_8UC3 BGR. Errors: kNotFound (no dataset.npz / predictions.npz /
+/// images), kDataLoss, kInvalidArgument.
+base::StatusOr<cv::Mat> DrawContactSheet(const std::string& split_dir, const ContactSheetOptions& options = {});
+
+/// Convenience: DrawContactSheet then a deterministic PNG write (atomic).
+base::Status WriteContactSheet(const std::string& split_dir, const std::string& png_path,
+                               const ContactSheetOptions& options = {});
+
+}  // namespace posewatch::synth

@@ -1,0 +1,365 @@
+#include "posewatch/synth/estimator.h"
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+#include "posewatch/body/joint_sets.h"
+
+namespace posewatch::synth {
+namespace {
+
+constexpr double kPi = 3.14159265358979323846;
+
+// How strongly each SMPL joint's local rotation is perturbed (distal joints more; GraphCMR's per-joint errors
+// grow along the kinematic chain). Index = SMPL joint; 0 (global) uses global_rotation_sigma_rad.
+constexpr std::array<double, 24> kDistalWeight = {0.0, 0.8, 0.8, 0.5, 1.0, 1.0, 0.4, 1.2, 1.2, 0.4, 0.6, 0.6,
+                                                  0.6, 0.5, 0.5, 0.8, 0.9, 0.9, 1.2, 1.2, 1.3, 1.3, 0.8, 0.8};
+
+// Left/right pairs of the SMPL tree.
+constexpr std::array<std::array<int, 2>, 4> kLegPairs = {{{1, 2}, {4, 5}, {7, 8}, {10, 11}}};
+constexpr std::array<std::array<int, 2>, 5> kArmPairs = {{{13, 14}, {16, 17}, {18, 19}, {20, 21}, {22, 23}}};
+
+Eigen::Matrix3d Exp(const Eigen::Vector3d& w) { return body::AxisAngleToMatrix(w); }
+
+Eigen::Vector3d NormalVec(base::Rng& rng) { return Eigen::Vector3d(rng.Normal(), rng.Normal(), rng.Normal()); }
+
+// Rotation taking unit vector a to unit vector b (shortest arc).
+Eigen::Matrix3d RotationBetween(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const Eigen::Vector3d axis = a.cross(b);
+  const double s = axis.norm(), c = a.dot(b);
+  if (s < 1e-9) return Eigen::Matrix3d::Identity();  // parallel (anti-parallel cannot arise: z mirror keeps x,y)
+  return Exp(axis / s * std::atan2(s, c));
+}
+
+struct Burst {
+  FailureMode mode = FailureMode::kNone;
+  int remaining = 0;
+  // Parameters kept for the burst's duration.
+  double yaw = kPi;
+  int swap = 0;      // 0 legs, 1 arms, 2 both
+  int limb = 1;      // depth_flip: 1/2 hips, 16/17 shoulders
+  double blend = 1.0;
+  double scale_log = 0.0;
+  Eigen::Vector2d shift = Eigen::Vector2d::Zero();
+  std::vector<double> beta_offset;
+};
+
+class SimState : public EstimatorState {
+ public:
+  double sequence_multiplier = 1.0;
+  bool started = false;
+  std::array<Eigen::Vector3d, 24> rot_ar{};
+  std::vector<double> beta_ar;
+  Eigen::Vector3d cam_ar = Eigen::Vector3d::Zero();
+  Burst burst;
+};
+
+// One AR(1) step of a unit-variance process.
+double ArStep(double x, double rho, base::Rng& rng) { return rho * x + std::sqrt(1.0 - rho * rho) * rng.Normal(); }
+
+}  // namespace
+
+std::string_view ToString(FailureMode mode) {
+  switch (mode) {
+    case FailureMode::kNone: return "none";
+    case FailureMode::kFlipYaw: return "flip_yaw";
+    case FailureMode::kLimbSwap: return "limb_swap";
+    case FailureMode::kDepthFlip: return "depth_flip";
+    case FailureMode::kMeanPose: return "mean_pose";
+    case FailureMode::kMisalign: return "misalign";
+    case FailureMode::kWrongShape: return "wrong_shape";
+  }
+  return "unknown";
+}
+
+base::StatusOr<FailureMode> FailureModeFromString(std::string_view name) {
+  for (int i = 0; i < kNumFailureModes; ++i) {
+    const auto m = static_cast<FailureMode>(i);
+    if (name == ToString(m)) return m;
+  }
+  return base::InvalidArgumentError("unknown failure mode '" + std::string(name) +
+                                    "'; expected one of none, flip_yaw, limb_swap, depth_flip, mean_pose, misalign, "
+                                    "wrong_shape");
+}
+
+base::Status SimGraphCmrOptions::Validate() const {
+  auto check = [](const char* name, double v, double lo, double hi, bool lo_open) -> base::Status {
+    const bool ok = (lo_open ? v > lo : v >= lo) && v <= hi && std::isfinite(v);
+    if (!ok) {
+      return base::InvalidArgumentError(std::string("SimGraphCmrOptions.") + name + ": expected a value in " +
+                                        (lo_open ? "(" : "[") + std::to_string(lo) + ", " + std::to_string(hi) +
+                                        "], found " + std::to_string(v));
+    }
+    return base::Status::Ok();
+  };
+  const double big = 1e6;
+  POSEWATCH_RETURN_IF_ERROR(check("reference_height_px", reference_height_px, 0.0, big, true));
+  POSEWATCH_RETURN_IF_ERROR(check("weight_small", weight_small, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("weight_occlusion", weight_occlusion, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("weight_truncation", weight_truncation, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("reference_contrast", reference_contrast, 0.0, 1.0, true));
+  POSEWATCH_RETURN_IF_ERROR(check("weight_contrast", weight_contrast, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("weight_clutter", weight_clutter, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("weight_blur", weight_blur, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("weight_atypicality", weight_atypicality, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("error_growth", error_growth, 0.0, big, false));
+  POSEWATCH_RETURN_IF_ERROR(check("sequence_sigma", sequence_sigma, 0.0, 3.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("joint_rotation_sigma_rad", joint_rotation_sigma_rad, 0.0, kPi, false));
+  POSEWATCH_RETURN_IF_ERROR(check("global_rotation_sigma_rad", global_rotation_sigma_rad, 0.0, kPi, false));
+  POSEWATCH_RETURN_IF_ERROR(check("betas_sigma", betas_sigma, 0.0, 10.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("camera_scale_sigma", camera_scale_sigma, 0.0, 2.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("camera_translation_sigma_m", camera_translation_sigma_m, 0.0, 2.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("vertex_noise_m", vertex_noise_m, 0.0, 0.5, false));
+  POSEWATCH_RETURN_IF_ERROR(check("temporal_correlation", temporal_correlation, 0.0, 0.999, false));
+  POSEWATCH_RETURN_IF_ERROR(check("correlated_fraction", correlated_fraction, 0.0, 1.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("failure_base_rate", failure_base_rate, 0.0, 1.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("failure_growth", failure_growth, 0.0, 20.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("max_hazard", max_hazard, 0.0, 1.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("mean_burst_frames", mean_burst_frames, 1.0, 1000.0, false));
+  if (camera_fit_stride < 1) {
+    return base::InvalidArgumentError("SimGraphCmrOptions.camera_fit_stride: expected >= 1, found " +
+                                      std::to_string(camera_fit_stride));
+  }
+  return base::Status::Ok();
+}
+
+base::StatusOr<std::unique_ptr<SimGraphCmr>> SimGraphCmr::Create(const body::BodyModel& model,
+                                                                  const SimGraphCmrOptions& options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  return std::unique_ptr<SimGraphCmr>(new SimGraphCmr(model, options));
+}
+
+double SimGraphCmr::Difficulty(const HiddenFactors& f) const {
+  const SimGraphCmrOptions& o = options_;
+  const double h = std::max(1.0, f.height_px);
+  double d = o.weight_small * std::max(0.0, std::log(o.reference_height_px / h));
+  d += o.weight_occlusion * f.occlusion + o.weight_truncation * f.truncation;
+  d += o.weight_contrast * std::max(0.0, 1.0 - f.contrast / o.reference_contrast);
+  d += o.weight_clutter * f.clutter;
+  d += o.weight_blur * f.blur_px * 100.0 / h;
+  d += o.weight_atypicality * f.atypicality;
+  return std::max(0.0, d);
+}
+
+std::unique_ptr<EstimatorState> SimGraphCmr::NewSequence(base::Rng& rng) const {
+  auto s = std::make_unique<SimState>();
+  s->sequence_multiplier = std::exp(rng.Normal(0.0, options_.sequence_sigma));
+  s->beta_ar.assign(static_cast<size_t>(model_->num_betas()), 0.0);
+  return s;
+}
+
+base::StatusOr<EstimatorOutput> SimGraphCmr::Predict(const FrameTruth& truth, const HiddenFactors& f,
+                                                     EstimatorState* state_base, base::Rng& rng) const {
+  auto* state = dynamic_cast<SimState*>(state_base);
+  if (state == nullptr) {
+    return base::InvalidArgumentError("SimGraphCmr::Predict: state is null or was created by another estimator");
+  }
+  if (truth.vertices_m.rows() != model_->num_vertices()) {
+    return base::InvalidArgumentError("SimGraphCmr::Predict: truth has " + std::to_string(truth.vertices_m.rows()) +
+                                      " vertices, the body model " + std::to_string(model_->num_vertices()));
+  }
+  const SimGraphCmrOptions& o = options_;
+  EstimatorOutput out;
+  out.difficulty = Difficulty(f) * state->sequence_multiplier;
+  const double m = 1.0 + o.error_growth * out.difficulty;
+  const double rho = o.temporal_correlation;
+  const double wc = std::sqrt(o.correlated_fraction), wi = std::sqrt(1.0 - o.correlated_fraction);
+
+  // Temporal processes: initialise from the stationary distribution on the first frame.
+  const int nb = static_cast<int>(truth.betas.size());
+  if (!state->started) {
+    for (auto& v : state->rot_ar) v = NormalVec(rng);
+    for (double& b : state->beta_ar) b = rng.Normal();
+    state->cam_ar = NormalVec(rng);
+    state->started = true;
+  } else {
+    for (auto& v : state->rot_ar)
+      for (int k = 0; k < 3; ++k) v[k] = ArStep(v[k], rho, rng);
+    for (double& b : state->beta_ar) b = ArStep(b, rho, rng);
+    for (int k = 0; k < 3; ++k) state->cam_ar[k] = ArStep(state->cam_ar[k], rho, rng);
+  }
+
+  // Failure bursts.
+  Burst& burst = state->burst;
+  if (burst.remaining > 0) {
+    --burst.remaining;
+  } else {
+    burst.mode = FailureMode::kNone;
+    const double hazard = std::min(o.max_hazard, o.failure_base_rate * std::exp(o.failure_growth * out.difficulty));
+    if (rng.Bernoulli(hazard)) {
+      const double small = std::max(0.0, std::log(o.reference_height_px / std::max(1.0, f.height_px)));
+      const double low_contrast = std::max(0.0, 1.0 - f.contrast / o.reference_contrast);
+      const double blur_rel = f.blur_px * 100.0 / std::max(1.0, f.height_px);
+      const std::array<double, 6> w = {
+          1.0 + 2.0 * small + 1.0 * low_contrast,              // flip_yaw
+          1.0 + 2.0 * f.atypicality + 1.0 * small,             // limb_swap
+          0.8 + 2.0 * f.atypicality,                           // depth_flip
+          0.5 + 4.0 * f.occlusion + 4.0 * f.truncation + 0.5 * blur_rel,  // mean_pose
+          0.6 + 4.0 * f.truncation + 2.0 * f.clutter + 2.0 * f.occlusion,  // misalign
+          0.5 + 2.0 * f.occlusion + 1.0 * small,               // wrong_shape
+      };
+      double total = 0.0;
+      for (double x : w) total += x;
+      double u = rng.Uniform() * total;
+      int k = 0;
+      while (k < 5 && u >= w[static_cast<size_t>(k)]) u -= w[static_cast<size_t>(k++)];
+      burst.mode = static_cast<FailureMode>(k + 1);
+      // Burst length 1 + Geometric with mean mean_burst_frames.
+      const double p_end = 1.0 / o.mean_burst_frames;
+      int len = 1;
+      while (len < 50 && !rng.Bernoulli(p_end)) ++len;
+      burst.remaining = len - 1;
+      burst.yaw = kPi + rng.Normal(0.0, 0.2);
+      burst.swap = rng.Bernoulli(0.6) ? 0 : (rng.Bernoulli(0.6) ? 1 : 2);
+      burst.blend = rng.Uniform(0.7, 1.0);
+      burst.scale_log = (rng.Bernoulli(0.5) ? 1.0 : -1.0) * rng.Uniform(0.2, 0.45) * (rng.Bernoulli(0.6) ? 1.0 : 0.0);
+      const double ang = rng.Uniform(0.0, 2 * kPi), mag = rng.Uniform(0.15, 0.45);
+      burst.shift = burst.scale_log == 0.0 || rng.Bernoulli(0.5) ? Eigen::Vector2d(mag * std::cos(ang), mag * std::sin(ang))
+                                                                 : Eigen::Vector2d::Zero();
+      burst.beta_offset.assign(static_cast<size_t>(nb), 0.0);
+      const int changed = static_cast<int>(rng.UniformInt(1, 3));
+      for (int c = 0; c < changed && nb > 0; ++c) {
+        const int idx = c == 0 ? static_cast<int>(rng.UniformInt(static_cast<uint64_t>(std::min(nb, 2))))
+                               : static_cast<int>(rng.UniformInt(static_cast<uint64_t>(nb)));
+        burst.beta_offset[static_cast<size_t>(idx)] += (rng.Bernoulli(0.5) ? 1.0 : -1.0) * rng.Uniform(1.8, 3.2);
+      }
+      burst.limb = -1;  // chosen per frame below (the limb with the most depth)
+    }
+  }
+  out.failure = burst.mode;
+
+  // Continuous rotation errors.
+  body::RotationSet rot = truth.rotations;
+  for (int j = 0; j < 24; ++j) {
+    const double sigma = (j == 0 ? o.global_rotation_sigma_rad : o.joint_rotation_sigma_rad * kDistalWeight[static_cast<size_t>(j)]) * m;
+    const Eigen::Vector3d e = sigma * (wc * state->rot_ar[static_cast<size_t>(j)] + wi * NormalVec(rng));
+    rot[static_cast<size_t>(j)] = (Exp(e) * rot[static_cast<size_t>(j)].cast<double>()).cast<float>();
+  }
+  std::vector<float> betas(truth.betas);
+  for (int k = 0; k < nb; ++k) {
+    betas[static_cast<size_t>(k)] += static_cast<float>(o.betas_sigma * m *
+                                                        (wc * state->beta_ar[static_cast<size_t>(k)] + wi * rng.Normal()));
+  }
+
+  // Discrete failures.
+  const Eigen::Matrix3d mirror = Eigen::Vector3d(-1, 1, 1).asDiagonal();
+  auto swap_pairs = [&](const auto& pairs) {
+    for (const auto& p : pairs) {
+      const Eigen::Matrix3d l = rot[static_cast<size_t>(p[0])].template cast<double>();
+      const Eigen::Matrix3d r = rot[static_cast<size_t>(p[1])].template cast<double>();
+      rot[static_cast<size_t>(p[0])] = (mirror * r * mirror).cast<float>();
+      rot[static_cast<size_t>(p[1])] = (mirror * l * mirror).cast<float>();
+    }
+  };
+  switch (burst.mode) {
+    case FailureMode::kNone:
+      break;
+    case FailureMode::kFlipYaw: {
+      const Eigen::Matrix3d r0 = rot[0].cast<double>();
+      const Eigen::Vector3d up = r0.col(1);  // the body's vertical axis in the camera frame
+      rot[0] = (Exp(up * (burst.yaw + rng.Normal(0.0, 0.05))) * r0).cast<float>();
+      break;
+    }
+    case FailureMode::kLimbSwap:
+      if (burst.swap != 1) swap_pairs(kLegPairs);
+      if (burst.swap != 0) swap_pairs(kArmPairs);
+      break;
+    case FailureMode::kDepthFlip: {
+      // Global rotations of the chain and the rest bones of the shaped model.
+      const geometry::Points3f rest = model_->RestJoints(truth.betas.data(), nb);
+      std::array<Eigen::Matrix3d, 24> g;
+      const auto& parents = model_->data().parents;
+      for (int j = 0; j < 24; ++j) {
+        const int p = parents[static_cast<size_t>(j)];
+        g[static_cast<size_t>(j)] = p < 0 ? rot[0].cast<double>() : Eigen::Matrix3d(g[static_cast<size_t>(p)] * rot[static_cast<size_t>(j)].cast<double>());
+      }
+      // Limb roots and their child joints: hips -> knees, shoulders -> elbows.
+      const std::array<std::array<int, 2>, 4> limbs = {{{1, 4}, {2, 5}, {16, 18}, {17, 19}}};
+      int best = 0;
+      double best_z = -1.0;
+      std::array<Eigen::Vector3d, 4> bones;
+      for (int k = 0; k < 4; ++k) {
+        const int j = limbs[static_cast<size_t>(k)][0], c = limbs[static_cast<size_t>(k)][1];
+        const Eigen::Vector3d bone = (rest.row(c) - rest.row(j)).transpose().cast<double>();
+        bones[static_cast<size_t>(k)] = g[static_cast<size_t>(j)] * bone;
+        const double z = std::abs(bones[static_cast<size_t>(k)].normalized().z());
+        if (burst.limb == j || (burst.limb < 0 && z > best_z)) {
+          best = k;
+          best_z = burst.limb == j ? 2.0 : z;
+        }
+      }
+      const int j = limbs[static_cast<size_t>(best)][0];
+      burst.limb = j;
+      Eigen::Vector3d b = bones[static_cast<size_t>(best)].normalized();
+      Eigen::Vector3d b2(b.x(), b.y(), -b.z());
+      if (std::abs(b.z()) < 0.35) {  // little depth to flip: swing the limb through depth instead
+        b2 = Eigen::Vector3d(b.x(), b.y(), b.z() >= 0 ? -0.6 : 0.6).normalized();
+      }
+      const Eigen::Matrix3d q = RotationBetween(b, b2.normalized());
+      const Eigen::Matrix3d gp = g[static_cast<size_t>(parents[static_cast<size_t>(j)])];
+      rot[static_cast<size_t>(j)] = (gp.transpose() * q * gp * rot[static_cast<size_t>(j)].cast<double>()).cast<float>();
+      break;
+    }
+    case FailureMode::kMeanPose: {
+      PoseAngles mean{};
+      mean[16].abduction = mean[17].abduction = 0.25;
+      mean[18].flexion = mean[19].flexion = 0.3;
+      mean[4].flexion = mean[5].flexion = 0.1;
+      const body::RotationSet mr = AnglesToRotations(mean);
+      for (size_t j = 1; j < 24; ++j) {
+        const Eigen::Matrix3d r = rot[j].cast<double>();
+        const Eigen::Vector3d w = body::MatrixToAxisAngle(Eigen::Matrix3d(mr[j].cast<double>() * r.transpose()));
+        rot[j] = (Exp(burst.blend * w) * r).cast<float>();
+      }
+      for (float& b : betas) b *= static_cast<float>(1.0 - burst.blend);
+      break;
+    }
+    case FailureMode::kMisalign:
+      break;  // applied to the camera below
+    case FailureMode::kWrongShape:
+      for (int k = 0; k < nb; ++k) betas[static_cast<size_t>(k)] += static_cast<float>(burst.beta_offset[static_cast<size_t>(k)]);
+      break;
+  }
+  for (float& b : betas) b = std::max(-5.f, std::min(5.f, b));
+
+  // Re-orthonormalise through axis-angle (pred_pose is the axis-angle of pred_rotmat exactly).
+  body::RotationsToPose(rot, out.pose.data());
+  out.rotmat = body::PoseToRotations(out.pose.data());
+  out.betas = betas;
+  body::BodyOutput bo;
+  POSEWATCH_RETURN_IF_ERROR(model_->Forward(out.rotmat, out.betas.data(), nb, &bo));
+  out.vertices = std::move(bo.vertices);
+  if (o.vertex_noise_m > 0.0) {
+    const float s = static_cast<float>(o.vertex_noise_m);
+    for (int v = 0; v < out.vertices.rows(); ++v)
+      for (int k = 0; k < 3; ++k) out.vertices(v, k) += s * static_cast<float>(rng.Normal());
+  }
+
+  // Camera: fit to the predicted mesh as the true scene camera sees it, in crop coordinates; then perturb.
+  const int stride = o.camera_fit_stride;
+  const int n_fit = (static_cast<int>(out.vertices.rows()) + stride - 1) / stride;
+  geometry::Points3f X(n_fit, 3);
+  for (int i = 0; i < n_fit; ++i) X.row(i) = out.vertices.row(i * stride);
+  const geometry::Points2f uv = truth.camera.Project(X);
+  geometry::Points2f uv_crop(n_fit, 2);
+  for (int i = 0; i < n_fit; ++i) {
+    const Eigen::Vector2d q = truth.crop.ToCrop(Eigen::Vector2d(uv(i, 0), uv(i, 1)));
+    uv_crop(i, 0) = static_cast<float>(q.x());
+    uv_crop(i, 1) = static_cast<float>(q.y());
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(geometry::WeakPerspectiveCamera cam, geometry::FitWeakPerspective(X, uv_crop));
+  const Eigen::Vector3d e_cam = wc * state->cam_ar + wi * NormalVec(rng);
+  cam.s *= std::exp(o.camera_scale_sigma * m * e_cam.x());
+  cam.tx += o.camera_translation_sigma_m * m * e_cam.y();
+  cam.ty += o.camera_translation_sigma_m * m * e_cam.z();
+  if (burst.mode == FailureMode::kMisalign) {
+    cam.s *= std::exp(burst.scale_log);
+    cam.tx += burst.shift.x();
+    cam.ty += burst.shift.y();
+  }
+  out.camera = cam;
+  return out;
+}
+
+}  // namespace posewatch::synth

@@ -1,0 +1,614 @@
+#include "posewatch/synth/generate.h"
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iomanip>
+#include <memory>
+#include <mutex>
+#include <sstream>
+
+#include "posewatch/base/file.h"
+#include "posewatch/base/logging.h"
+#include "posewatch/base/threads.h"
+#include "posewatch/base/version.h"
+#include "posewatch/body/joint_sets.h"
+#include "posewatch/io/npy.h"
+#include "posewatch/metrics/losses.h"
+#include "posewatch/render/crop_image.h"
+#include "posewatch/render/rasterizer.h"
+#include "synth/fast_png.h"
+
+namespace posewatch::synth {
+namespace fs = std::filesystem;
+namespace {
+
+constexpr const char* kOutputs[] = {"dataset.npz", "predictions.npz", "meta.json"};
+
+std::string SampleName(int seq, int frame) {
+  char buf[32];
+  std::snprintf(buf, sizeof(buf), "s%05d_f%03d.png", seq, frame);
+  return buf;
+}
+
+// Temporary file + rename (atomic against interruption) but without fsync: thousands of small images per
+// split would otherwise be bound by the disk's flush latency, not by generation.
+base::Status WriteBytes(const std::string& path, const char* data, size_t size) {
+  POSEWATCH_ASSIGN_OR_RETURN(base::AtomicFile file, base::AtomicFile::Create(path));
+  {
+    std::ofstream out(file.temp_path(), std::ios::binary | std::ios::trunc);
+    out.write(data, static_cast<std::streamsize>(size));
+    out.close();
+    if (!out) return base::InternalError(path + ": cannot write file");
+  }
+  return file.Commit();
+}
+
+// Scene images: the fast deterministic encoder (fast_png.h).
+base::Status WriteImagePng(const std::string& path, const cv::Mat& bgr) {
+  POSEWATCH_ASSIGN_OR_RETURN(std::string bytes, internal::EncodePngFast(bgr));
+  return WriteBytes(path, bytes.data(), bytes.size());
+}
+
+// Masks and sheets through OpenCV: `bilevel` writes a 1-bit PNG (0/255 masks read back exactly as 0/255).
+base::Status WriteOpenCvPng(const std::string& path, const cv::Mat& image, bool bilevel) {
+  std::vector<uchar> bytes;
+  try {
+    std::vector<int> params = {cv::IMWRITE_PNG_COMPRESSION, bilevel ? 1 : 9};
+    if (bilevel) params.insert(params.end(), {cv::IMWRITE_PNG_BILEVEL, 1});
+    if (!cv::imencode(".png", image, bytes, params)) return base::InternalError(path + ": PNG encoding failed");
+  } catch (const cv::Exception& e) {
+    return base::InternalError(path + ": PNG encoding failed: " + e.what());
+  }
+  return WriteBytes(path, reinterpret_cast<const char*>(bytes.data()), bytes.size());
+}
+
+bool DirectoryHasEntries(const std::string& dir) {
+  std::error_code ec;
+  if (!fs::is_directory(dir, ec)) return false;
+  return fs::directory_iterator(dir, ec) != fs::directory_iterator();
+}
+
+nlohmann::json SceneJson(const SceneOptions& s) {
+  return {{"domain", std::string(ToString(s.domain))},
+          {"image_width", s.image_width},
+          {"image_height", s.image_height},
+          {"person_height_px", {s.min_person_height_px, s.max_person_height_px}},
+          {"focal_fraction", {s.min_focal_fraction, s.max_focal_fraction}},
+          {"pitch_deg", {s.min_pitch_deg, s.max_pitch_deg}},
+          {"camera_height_m", {s.min_camera_height_m, s.max_camera_height_m}},
+          {"occluder_probability", s.occluder_probability},
+          {"max_occluder_height_fraction", s.max_occluder_height_fraction},
+          {"other_person_probability", s.other_person_probability},
+          {"truncation_probability", s.truncation_probability},
+          {"blur_px", {s.min_blur_px, s.max_blur_px}},
+          {"haze", {s.min_haze, s.max_haze}},
+          {"noise_sigma", {s.min_noise_sigma, s.max_noise_sigma}},
+          {"ambient", {s.min_ambient, s.max_ambient}},
+          {"diffuse", {s.min_diffuse, s.max_diffuse}},
+          {"betas_stddev", s.betas_stddev},
+          {"atypical_pose_probability", s.atypical_pose_probability}};
+}
+
+nlohmann::json EstimatorJson(const SimGraphCmrOptions& o) {
+  return {{"reference_height_px", o.reference_height_px},
+          {"weight_small", o.weight_small},
+          {"weight_occlusion", o.weight_occlusion},
+          {"weight_truncation", o.weight_truncation},
+          {"reference_contrast", o.reference_contrast},
+          {"weight_contrast", o.weight_contrast},
+          {"weight_clutter", o.weight_clutter},
+          {"weight_blur", o.weight_blur},
+          {"weight_atypicality", o.weight_atypicality},
+          {"error_growth", o.error_growth},
+          {"sequence_sigma", o.sequence_sigma},
+          {"joint_rotation_sigma_rad", o.joint_rotation_sigma_rad},
+          {"global_rotation_sigma_rad", o.global_rotation_sigma_rad},
+          {"betas_sigma", o.betas_sigma},
+          {"camera_scale_sigma", o.camera_scale_sigma},
+          {"camera_translation_sigma_m", o.camera_translation_sigma_m},
+          {"vertex_noise_m", o.vertex_noise_m},
+          {"temporal_correlation", o.temporal_correlation},
+          {"correlated_fraction", o.correlated_fraction},
+          {"failure_base_rate", o.failure_base_rate},
+          {"failure_growth", o.failure_growth},
+          {"max_hazard", o.max_hazard},
+          {"mean_burst_frames", o.mean_burst_frames},
+          {"camera_fit_stride", o.camera_fit_stride}};
+}
+
+// Everything one sample contributes to the two npz files.
+struct SampleRecord {
+  std::array<float, 72> pose{};
+  std::vector<float> betas;
+  Eigen::Matrix<float, 24, 4, Eigen::RowMajor> S;
+  Eigen::Matrix<float, 24, 3, Eigen::RowMajor> part;
+  Eigen::Vector2d center = Eigen::Vector2d::Zero();
+  double scale = 0.0;
+  std::array<double, 7> factors{};
+  double difficulty = 0.0;
+  FailureMode failure = FailureMode::kNone;
+  // predictions
+  geometry::Points3f pred_vertices;
+  std::array<float, 3> camera{};
+  std::array<float, 216> rotmat{};
+  std::array<float, 72> pred_pose{};
+  std::vector<float> pred_betas;
+};
+
+}  // namespace
+
+SceneOptions SynthOptions::EffectiveScene() const {
+  SceneOptions s = scene.has_value() ? *scene : SceneOptions::ForDomain(domain);
+  s.domain = domain;
+  if (image_width > 0) s.image_width = image_width;
+  if (image_height > 0) s.image_height = image_height;
+  return s;
+}
+
+int SynthOptions::NumSequences() const {
+  return samples > 0 ? static_cast<int>((samples + frames - 1) / std::max(1, frames)) : sequences;
+}
+
+int64_t SynthOptions::NumSamples() const { return samples > 0 ? samples : static_cast<int64_t>(sequences) * frames; }
+
+base::Status SynthOptions::Validate() const {
+  if (samples < 0 || samples > int64_t{1} << 31) {
+    return base::InvalidArgumentError("SynthOptions.samples: expected a value in [0, 2^31] (0 = sequences x frames), found " +
+                                      std::to_string(samples));
+  }
+  if (samples == 0 && (sequences < 1 || sequences > 10000000)) {
+    return base::InvalidArgumentError("SynthOptions.sequences: expected >= 1, found " + std::to_string(sequences));
+  }
+  if (frames < 1 || frames > 10000) {
+    return base::InvalidArgumentError("SynthOptions.frames: expected a value in [1, 10000], found " +
+                                      std::to_string(frames));
+  }
+  if (image_width < 0 || image_height < 0) {
+    return base::InvalidArgumentError("SynthOptions.image_width/image_height: expected >= 0 (0 = domain default), found " +
+                                      std::to_string(image_width) + "x" + std::to_string(image_height));
+  }
+  if (threads < 0) {
+    return base::InvalidArgumentError("SynthOptions.threads: expected >= 0, found " + std::to_string(threads));
+  }
+  if (body_model.empty()) {
+    return base::InvalidArgumentError("SynthOptions.body_model: expected \"builtin\" or a path, found an empty string");
+  }
+  if (scene.has_value() && scene->domain != domain) {
+    return base::InvalidArgumentError(std::string("SynthOptions.scene.domain (") + std::string(ToString(scene->domain)) +
+                                      ") differs from SynthOptions.domain (" + std::string(ToString(domain)) + ")");
+  }
+  POSEWATCH_RETURN_IF_ERROR(EffectiveScene().Validate());
+  POSEWATCH_RETURN_IF_ERROR(backgrounds.Validate());
+  return estimator.Validate();
+}
+
+std::string SynthSummary::BriefReport() const {
+  std::ostringstream os;
+  os << "synth " << ToString(domain) << ": " << samples << " samples (" << sequences << " sequences x " << frames
+     << " frames) in " << out_dir << "\n";
+  os << std::fixed << std::setprecision(1) << "  " << seconds_total << " s, " << samples_per_second
+     << " samples/s; backgrounds: " << backgrounds << "\n";
+  return os.str();
+}
+
+std::string SynthSummary::FullReport() const {
+  std::ostringstream os;
+  os << BriefReport() << "  failure modes:";
+  for (const auto& [name, n] : failure_counts) {
+    os << " " << name << " " << n << std::fixed << std::setprecision(1) << " (" << (100.0 * n / std::max<int64_t>(1, samples))
+       << "%)";
+  }
+  os << "\n  motions (sequences):";
+  for (const auto& [name, n] : motion_counts) os << " " << name << " " << n;
+  os << "\n";
+  return os.str();
+}
+
+base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const std::string& out_dir) {
+  const auto t_start = std::chrono::steady_clock::now();
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  if (out_dir.empty()) return base::InvalidArgumentError("GenerateSplit: empty output directory");
+  if (base::PathExists(out_dir) && !fs::is_directory(out_dir)) {
+    return base::InvalidArgumentError(out_dir + ": exists and is not a directory");
+  }
+  if (DirectoryHasEntries(out_dir)) {
+    if (!options.force) {
+      return base::AlreadyExistsError(out_dir + ": directory is not empty; refusing to overwrite (use --force)");
+    }
+    std::error_code ec;
+    for (const char* f : kOutputs) fs::remove(fs::path(out_dir) / f, ec);
+    fs::remove_all(fs::path(out_dir) / "images", ec);
+    fs::remove_all(fs::path(out_dir) / "masks", ec);
+  }
+  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/images"));
+  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/masks"));
+
+  // Body model.
+  std::shared_ptr<const body::BodyModel> model;
+  std::string body_model_meta = "builtin";
+  if (options.body_model == "builtin" || options.body_model == "posewatch-body") {
+    model = std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
+  } else {
+    POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(options.body_model));
+    model = std::make_shared<const body::BodyModel>(std::move(loaded));
+    std::error_code ec;
+    body_model_meta = fs::absolute(options.body_model, ec).lexically_normal().string();
+    if (ec) body_model_meta = options.body_model;
+  }
+  if (!model->HasRegressor("h36m")) {
+    return base::FailedPreconditionError(options.body_model +
+                                         ": body model has no J_regressor_h36m; add it to the .npz (GraphCMR's "
+                                         "J_regressor_h36m.npy) to generate ground-truth joints");
+  }
+
+  POSEWATCH_ASSIGN_OR_RETURN(BackgroundLibrary backgrounds, BackgroundLibrary::Create(options.backgrounds, options.bg_pool));
+  POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<SimGraphCmr> estimator, SimGraphCmr::Create(*model, options.estimator));
+  const SceneOptions scene_options = options.EffectiveScene();
+  const bool real = scene_options.domain == Domain::kStudio ? backgrounds.studio_source() == BackgroundSource::kReal
+                                                             : backgrounds.street_source() == BackgroundSource::kReal;
+  POSEWATCH_LOG(kInfo) << "synth " << ToString(options.domain) << ": " << options.NumSamples() << " samples ("
+                       << options.NumSequences() << " sequences of " << options.frames << " frames), seed " << options.seed << ", backgrounds: " << backgrounds.Describe();
+
+  const int K = options.NumSequences(), F = options.frames;
+  const int64_t N = options.NumSamples();
+  std::vector<SampleRecord> records(static_cast<size_t>(N));
+  std::vector<MotionType> motions(static_cast<size_t>(K));
+  // Domain-salted root: the same seed gives unrelated studio and street splits.
+  const base::Rng root(base::Mix64(options.seed) ^ (options.domain == Domain::kStudio ? 0x51ULL : 0x57ULL));
+
+  std::atomic<bool> stop{false};
+  std::atomic<int64_t> done{0};
+  std::mutex mutex;  // guards first_error and the progress callback
+  base::Status first_error;
+  const std::string stage = std::string("synth ") + std::string(ToString(options.domain));
+  auto fail = [&](const base::Status& s) {
+    std::lock_guard<std::mutex> lock(mutex);
+    if (first_error.ok()) first_error = s;
+    stop = true;
+  };
+
+  // Work order: street sequences sorted by their first video frame (decoding then reads forwards); the
+  // results do not depend on the order.
+  std::vector<int64_t> order(static_cast<size_t>(K));
+  for (int i = 0; i < K; ++i) order[static_cast<size_t>(i)] = i;
+  if (scene_options.domain == Domain::kStreet) {
+    std::vector<int> start(static_cast<size_t>(K));
+    for (int i = 0; i < K; ++i) {
+      start[static_cast<size_t>(i)] =
+          SequenceScene::StreetStartFrame(backgrounds, scene_options, F, root.Fork(static_cast<uint64_t>(i)).Fork(0));
+    }
+    std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) {
+      return start[static_cast<size_t>(a)] < start[static_cast<size_t>(b)];
+    });
+  }
+
+  base::ParallelFor(
+      K,
+      [&](int64_t work_index) {
+        if (stop) return;
+        const int64_t seq = order[static_cast<size_t>(work_index)];
+        const base::Rng seq_rng = root.Fork(static_cast<uint64_t>(seq));
+        auto scene = SequenceScene::Create(*model, backgrounds, scene_options, F, seq_rng.Fork(0));
+        if (!scene.ok()) return fail(scene.status());
+        motions[static_cast<size_t>(seq)] = scene->info().motion;
+        base::Rng est_rng = seq_rng.Fork(1);
+        std::unique_ptr<EstimatorState> state = estimator->NewSequence(est_rng);
+        const int frames_here = static_cast<int>(std::min<int64_t>(F, N - seq * F));
+        for (int f = 0; f < frames_here && !stop; ++f) {
+          auto frame = scene->Render(f);
+          if (!frame.ok()) return fail(frame.status());
+          base::Rng frame_rng = seq_rng.Fork(1000 + static_cast<uint64_t>(f));
+          auto pred = estimator->Predict(frame->truth, frame->factors, state.get(), frame_rng);
+          if (!pred.ok()) return fail(pred.status());
+          const std::string name = SampleName(static_cast<int>(seq), f);
+          base::Status s = WriteImagePng(out_dir + "/images/" + name, frame->image);
+          if (s.ok()) s = WriteOpenCvPng(out_dir + "/masks/" + name, frame->mask, /*bilevel=*/true);
+          if (!s.ok()) return fail(s);
+
+          SampleRecord& r = records[static_cast<size_t>(seq * F + f)];
+          const FrameTruth& t = frame->truth;
+          r.pose = t.pose;
+          r.betas = t.betas;
+          r.S = t.S;
+          r.part = t.part;
+          r.center = t.crop.center_px;
+          r.scale = t.crop.scale;
+          r.factors = FactorValues(frame->factors);
+          r.difficulty = pred->difficulty;
+          r.failure = pred->failure;
+          r.pred_vertices = std::move(pred->vertices);
+          r.camera = {static_cast<float>(pred->camera.s), static_cast<float>(pred->camera.tx),
+                      static_cast<float>(pred->camera.ty)};
+          for (int j = 0; j < 24; ++j)
+            for (int a = 0; a < 3; ++a)
+              for (int b = 0; b < 3; ++b) r.rotmat[static_cast<size_t>((j * 3 + a) * 3 + b)] = pred->rotmat[static_cast<size_t>(j)](a, b);
+          r.pred_pose = pred->pose;
+          r.pred_betas = pred->betas;
+
+          const int64_t d = ++done;
+          if (options.progress || base::CancellationRequested()) {
+            std::lock_guard<std::mutex> lock(mutex);
+            if (base::CancellationRequested() ||
+                !base::ReportProgress(options.progress, {stage, d, N, ""})) {
+              stop = true;
+              if (first_error.ok()) first_error = base::CancelledError(stage + ": cancelled after " + std::to_string(d) + " samples");
+            }
+          }
+        }
+      },
+      options.threads);
+
+  if (!first_error.ok()) {
+    std::error_code ec;
+    fs::remove_all(fs::path(out_dir) / "images", ec);
+    fs::remove_all(fs::path(out_dir) / "masks", ec);
+    return first_error;
+  }
+
+  // Assemble the arrays.
+  const auto t_write = std::chrono::steady_clock::now();
+  const int B = static_cast<int>(records[0].betas.size());
+  const int V = model->num_vertices();
+  std::vector<std::string> imgname(static_cast<size_t>(N)), maskname(static_cast<size_t>(N)), failure(static_cast<size_t>(N));
+  std::vector<double> center(static_cast<size_t>(2 * N)), scale(static_cast<size_t>(N)), S(static_cast<size_t>(N * 96)),
+      part(static_cast<size_t>(N * 72)), pose(static_cast<size_t>(N * 72)), shape(static_cast<size_t>(N * B)),
+      has_smpl(static_cast<size_t>(N), 1.0), total(static_cast<size_t>(N));
+  std::vector<int64_t> seq_id(static_cast<size_t>(N)), frame_id(static_cast<size_t>(N));
+  std::vector<std::vector<double>> factors(kHiddenFactorNames.size(), std::vector<double>(static_cast<size_t>(N)));
+  std::vector<float> pred_vertices(static_cast<size_t>(N) * V * 3), pred_camera(static_cast<size_t>(N * 3)),
+      pred_rotmat(static_cast<size_t>(N * 216)), pred_betas(static_cast<size_t>(N * B)), pred_pose(static_cast<size_t>(N * 72));
+  SynthSummary summary;
+  for (int i = 0; i < kNumFailureModes; ++i) summary.failure_counts[std::string(ToString(static_cast<FailureMode>(i)))] = 0;
+  for (int64_t i = 0; i < N; ++i) {
+    const SampleRecord& r = records[static_cast<size_t>(i)];
+    const int seq = static_cast<int>(i / F), fr = static_cast<int>(i % F);
+    const std::string name = SampleName(seq, fr);
+    imgname[static_cast<size_t>(i)] = "images/" + name;
+    maskname[static_cast<size_t>(i)] = "masks/" + name;
+    failure[static_cast<size_t>(i)] = std::string(ToString(r.failure));
+    ++summary.failure_counts[failure[static_cast<size_t>(i)]];
+    seq_id[static_cast<size_t>(i)] = seq;
+    frame_id[static_cast<size_t>(i)] = fr;
+    center[static_cast<size_t>(2 * i)] = r.center.x();
+    center[static_cast<size_t>(2 * i + 1)] = r.center.y();
+    scale[static_cast<size_t>(i)] = r.scale;
+    for (int k = 0; k < 96; ++k) S[static_cast<size_t>(i * 96 + k)] = r.S.data()[k];
+    for (int k = 0; k < 72; ++k) part[static_cast<size_t>(i * 72 + k)] = r.part.data()[k];
+    for (int k = 0; k < 72; ++k) pose[static_cast<size_t>(i * 72 + k)] = r.pose[static_cast<size_t>(k)];
+    for (int k = 0; k < B; ++k) shape[static_cast<size_t>(i * B + k)] = r.betas[static_cast<size_t>(k)];
+    for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) factors[k][static_cast<size_t>(i)] = r.factors[k];
+    total[static_cast<size_t>(i)] = r.difficulty;
+    std::copy_n(r.pred_vertices.data(), static_cast<size_t>(V) * 3, pred_vertices.data() + static_cast<size_t>(i) * V * 3);
+    std::copy_n(r.camera.data(), 3, pred_camera.data() + i * 3);
+    std::copy_n(r.rotmat.data(), 216, pred_rotmat.data() + i * 216);
+    std::copy_n(r.pred_pose.data(), 72, pred_pose.data() + i * 72);
+    std::copy_n(r.pred_betas.data(), B, pred_betas.data() + i * B);
+  }
+  records.clear();
+  records.shrink_to_fit();
+
+  io::NpzWriter ds;
+  ds.Add("imgname", io::NpyArray::FromStrings(imgname));
+  ds.Add("center", io::NpyArray::FromFloat64({N, 2}, center.data()));
+  ds.Add("scale", io::NpyArray::FromFloat64({N}, scale.data()));
+  ds.Add("S", io::NpyArray::FromFloat64({N, 24, 4}, S.data()));
+  ds.Add("part", io::NpyArray::FromFloat64({N, 24, 3}, part.data()));
+  ds.Add("pose", io::NpyArray::FromFloat64({N, 72}, pose.data()));
+  ds.Add("shape", io::NpyArray::FromFloat64({N, B}, shape.data()));
+  ds.Add("has_smpl", io::NpyArray::FromFloat64({N}, has_smpl.data()));
+  ds.Add("maskname", io::NpyArray::FromStrings(maskname));
+  ds.Add("seq_id", io::NpyArray::FromInt64({N}, seq_id.data()));
+  ds.Add("frame", io::NpyArray::FromInt64({N}, frame_id.data()));
+  for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) {
+    ds.Add(std::string("difficulty_") + kHiddenFactorNames[k], io::NpyArray::FromFloat64({N}, factors[k].data()));
+  }
+  ds.Add("difficulty_total", io::NpyArray::FromFloat64({N}, total.data()));
+  ds.Add("failure_mode", io::NpyArray::FromStrings(failure));
+
+  io::NpzWriter pr;
+  pr.Add("pred_vertices", io::NpyArray::FromFloat32({N, V, 3}, pred_vertices.data()));
+  pr.Add("pred_camera", io::NpyArray::FromFloat32({N, 3}, pred_camera.data()));
+  pr.Add("pred_rotmat", io::NpyArray::FromFloat32({N, 24, 3, 3}, pred_rotmat.data()));
+  pr.Add("pred_betas", io::NpyArray::FromFloat32({N, B}, pred_betas.data()));
+  pr.Add("pred_pose", io::NpyArray::FromFloat32({N, 72}, pred_pose.data()));
+
+  for (int i = 0; i < K; ++i) ++summary.motion_counts[std::string(ToString(motions[static_cast<size_t>(i)]))];
+  nlohmann::json meta = {
+      {"generator", "posewatch synth"},
+      {"version", POSEWATCH_VERSION},
+      {"domain", std::string(ToString(options.domain))},
+      {"in_distribution", options.domain == Domain::kStudio},
+      {"seed", options.seed},
+      {"sequences", K},
+      {"frames", F},
+      {"samples", N},
+      {"fps", 10},
+      {"bg_pool", std::string(ToString(options.bg_pool))},
+      {"backgrounds", backgrounds.Describe()},
+      {"real_backgrounds", real},
+      {"body_model", body_model_meta},
+      {"body_model_name", model->name()},
+      {"num_vertices", V},
+      {"estimator", estimator->name()},
+      {"estimator_options", EstimatorJson(options.estimator)},
+      {"scene_options", SceneJson(scene_options)},
+      {"failure_counts", summary.failure_counts},
+      {"motion_counts", summary.motion_counts},
+      {"hidden_factors", std::vector<std::string>(kHiddenFactorNames.begin(), kHiddenFactorNames.end())},
+  };
+  // predictions first, dataset.npz last: a directory with dataset.npz is complete.
+  POSEWATCH_RETURN_IF_ERROR(pr.Write(out_dir + "/predictions.npz", /*compressed=*/false));
+  POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(out_dir + "/meta.json", meta.dump(2) + "\n"));
+  POSEWATCH_RETURN_IF_ERROR(ds.Write(out_dir + "/dataset.npz", /*compressed=*/false));
+
+  const auto t_end = std::chrono::steady_clock::now();
+  summary.domain = options.domain;
+  summary.samples = N;
+  summary.sequences = K;
+  summary.frames = F;
+  summary.out_dir = out_dir;
+  summary.backgrounds = backgrounds.Describe();
+  summary.real_backgrounds = real;
+  summary.seconds_total = std::chrono::duration<double>(t_end - t_start).count();
+  summary.seconds_writing = std::chrono::duration<double>(t_end - t_write).count();
+  summary.samples_per_second = N / std::max(1e-9, summary.seconds_total);
+  return summary;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Contact sheets.
+
+base::Status ContactSheetOptions::Validate() const {
+  if (max_samples < 1) return base::InvalidArgumentError("ContactSheetOptions.max_samples: expected >= 1, found " + std::to_string(max_samples));
+  if (samples_per_row < 1) {
+    return base::InvalidArgumentError("ContactSheetOptions.samples_per_row: expected >= 1, found " + std::to_string(samples_per_row));
+  }
+  if (panel_height < 16 || panel_height > 1024) {
+    return base::InvalidArgumentError("ContactSheetOptions.panel_height: expected a value in [16, 1024], found " +
+                                      std::to_string(panel_height));
+  }
+  return base::Status::Ok();
+}
+
+base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSheetOptions& options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  POSEWATCH_ASSIGN_OR_RETURN(io::NpzReader ds, io::NpzReader::Open(dir + "/dataset.npz"));
+  POSEWATCH_ASSIGN_OR_RETURN(io::NpzReader pr, io::NpzReader::Open(dir + "/predictions.npz"));
+  POSEWATCH_ASSIGN_OR_RETURN(std::vector<std::string> imgname, ds.GetStrings("imgname", {-1}));
+  const int64_t n = static_cast<int64_t>(imgname.size());
+  if (n == 0) return base::InvalidArgumentError(dir + "/dataset.npz: no samples");
+  POSEWATCH_ASSIGN_OR_RETURN(std::vector<std::string> maskname, ds.GetStrings("maskname", {n}));
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> center, ds.GetFloat64("center", {n, 2}));
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> scale, ds.GetFloat64("scale", {n}));
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> S, ds.GetFloat32("S", {n, 24, 4}));
+  std::vector<std::string> failure(static_cast<size_t>(n), "");
+  if (ds.Has("failure_mode")) { POSEWATCH_ASSIGN_OR_RETURN(failure, ds.GetStrings("failure_mode", {n})); }
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> cams, pr.GetFloat32("pred_camera", {n, 3}));
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> verts, pr.GetFloat32("pred_vertices", {n, -1, 3}));
+
+  std::string model_name = options.body_model;
+  std::string domain;
+  if (base::PathExists(dir + "/meta.json")) {
+    POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(dir + "/meta.json"));
+    try {
+      const auto meta = nlohmann::json::parse(text);
+      if (model_name.empty() && meta.contains("body_model")) model_name = meta["body_model"].get<std::string>();
+      if (meta.contains("domain")) domain = meta["domain"].get<std::string>();
+    } catch (const std::exception& e) {
+      return base::DataLossError(dir + "/meta.json: not valid JSON: " + e.what());
+    }
+  }
+  if (model_name.empty()) model_name = "builtin";
+  std::shared_ptr<const body::BodyModel> model;
+  if (model_name == "builtin" || model_name == "posewatch-body") {
+    model = std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
+  } else {
+    POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(model_name));
+    model = std::make_shared<const body::BodyModel>(std::move(loaded));
+  }
+  const int64_t V = verts.dim(1);
+  if (V != model->num_vertices()) {
+    return base::InvalidArgumentError(dir + "/predictions.npz: pred_vertices has " + std::to_string(V) +
+                                      " vertices, the body model '" + model_name + "' has " +
+                                      std::to_string(model->num_vertices()));
+  }
+
+  const int shown = static_cast<int>(std::min<int64_t>(options.max_samples, n));
+  const int per_row = std::min(options.samples_per_row, shown);
+  const int rows = (shown + per_row - 1) / per_row;
+  const int ph = options.panel_height;
+  int pw = 0;
+  std::vector<cv::Mat> tiles;
+  for (int k = 0; k < shown; ++k) {
+    const int64_t i = shown == 1 ? 0 : static_cast<int64_t>(k) * (n - 1) / (shown - 1);
+    const std::string img_path = dir + "/" + imgname[static_cast<size_t>(i)];
+    const std::string mask_path = dir + "/" + maskname[static_cast<size_t>(i)];
+    cv::Mat image = cv::imread(img_path, cv::IMREAD_COLOR);
+    if (image.empty()) return base::NotFoundError(img_path + ": cannot read image listed in 'imgname'");
+    cv::Mat gt = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
+    if (gt.empty()) return base::NotFoundError(mask_path + ": cannot read mask listed in 'maskname'");
+    geometry::Points3f pv = Eigen::Map<const geometry::Points3f>(verts.data.data() + i * V * 3, V, 3);
+    geometry::WeakPerspectiveCamera cam{cams.data[static_cast<size_t>(3 * i)], cams.data[static_cast<size_t>(3 * i + 1)],
+                                        cams.data[static_cast<size_t>(3 * i + 2)]};
+    geometry::CropWindow win;
+    win.center_px = Eigen::Vector2d(center.data[static_cast<size_t>(2 * i)], center.data[static_cast<size_t>(2 * i + 1)]);
+    win.scale = scale.data[static_cast<size_t>(i)];
+    cv::Mat pred_full = cv::Mat::zeros(image.rows, image.cols, CV_8UC1);
+    if (cam.IsFinite() && win.IsValid()) {
+      POSEWATCH_ASSIGN_OR_RETURN(cv::Mat sil, render::RenderSilhouetteWeak(pv, model->faces(), cam));
+      cv::Mat full = render::UncropMask(sil, win, image.cols, image.rows);
+      if (!full.empty()) pred_full = full;
+    }
+    const double iou = metrics::MaskIoU(pred_full.ptr<uint8_t>(), gt.ptr<uint8_t>(), static_cast<int64_t>(gt.total()));
+    POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j17, model->Regress("h36m", pv));
+    metrics::GtJoints24 s24;
+    std::copy_n(S.data.data() + i * 96, 96, s24.data());
+    const metrics::JointLosses jl = metrics::ComputeJointLosses(j17, s24);
+
+    // Panels: image with box, GT silhouette, overlay.
+    cv::Mat boxed = image.clone();
+    const double h = 200.0 * win.scale;
+    cv::rectangle(boxed, cv::Rect(static_cast<int>(win.center_px.x() - h / 2), static_cast<int>(win.center_px.y() - h / 2),
+                                  static_cast<int>(h), static_cast<int>(h)),
+                  cv::Scalar(0, 255, 255), 2);
+    cv::Mat gt_bgr;
+    cv::cvtColor(gt, gt_bgr, cv::COLOR_GRAY2BGR);
+    cv::Mat overlay = image.clone();
+    for (int r = 0; r < image.rows; ++r) {
+      const uint8_t* g = gt.ptr<uint8_t>(r);
+      const uint8_t* p = pred_full.ptr<uint8_t>(r);
+      cv::Vec3b* o = overlay.ptr<cv::Vec3b>(r);
+      for (int c = 0; c < image.cols; ++c) {
+        if (!g[c] && !p[c]) continue;
+        const cv::Vec3b tint = (g[c] && p[c]) ? cv::Vec3b(0, 220, 0) : (p[c] ? cv::Vec3b(0, 0, 255) : cv::Vec3b(255, 80, 0));
+        for (int k2 = 0; k2 < 3; ++k2) o[c][k2] = static_cast<uint8_t>((o[c][k2] + tint[k2]) / 2);
+      }
+    }
+    const int w = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.cols) * ph / image.rows)));
+    pw = w;
+    cv::Mat tile(ph + 22, 3 * w + 4, CV_8UC3, cv::Scalar(32, 32, 32));
+    int x = 0;
+    for (const cv::Mat* panel : {&boxed, &gt_bgr, &overlay}) {
+      cv::Mat small;
+      cv::resize(*panel, small, cv::Size(w, ph), 0, 0, cv::INTER_AREA);
+      small.copyTo(tile(cv::Rect(x, 0, w, ph)));
+      x += w + 2;
+    }
+    std::ostringstream label;
+    label << "#" << i << "  MPJPE " << std::fixed << std::setprecision(0) << jl.mpjpe_mm << " mm  IoU "
+          << std::setprecision(2) << iou << "  " << failure[static_cast<size_t>(i)];
+    cv::putText(tile, label.str(), cv::Point(4, ph + 16), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+                failure[static_cast<size_t>(i)] == "none" || failure[static_cast<size_t>(i)].empty() ? cv::Scalar(230, 230, 230)
+                                                                                                  : cv::Scalar(80, 80, 255),
+                1, cv::LINE_AA);
+    tiles.push_back(tile);
+  }
+  const int tw = tiles[0].cols, th = tiles[0].rows;
+  const int header = 24;
+  cv::Mat sheet(header + rows * (th + 4), per_row * (tw + 6), CV_8UC3, cv::Scalar(16, 16, 16));
+  std::string title = "posewatch synth " + domain + "  (" + std::to_string(n) +
+                      " samples)  panels: image + box | GT mask | predicted mask (green ok, red pred only, blue GT only)";
+  cv::putText(sheet, title, cv::Point(6, 17), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
+  for (size_t k = 0; k < tiles.size(); ++k) {
+    const int r = static_cast<int>(k) / per_row, c = static_cast<int>(k) % per_row;
+    tiles[k].copyTo(sheet(cv::Rect(c * (tw + 6), header + r * (th + 4), tw, th)));
+  }
+  (void)pw;
+  return sheet;
+}
+
+base::Status WriteContactSheet(const std::string& split_dir, const std::string& png_path,
+                               const ContactSheetOptions& options) {
+  POSEWATCH_ASSIGN_OR_RETURN(cv::Mat sheet, DrawContactSheet(split_dir, options));
+  return WriteOpenCvPng(png_path, sheet, /*bilevel=*/false);
+}
+
+}  // namespace posewatch::synth
