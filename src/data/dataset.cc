@@ -715,18 +715,16 @@ StatusOr<Prediction> Dataset::prediction(int64_t i) const {
 namespace {
 
 StatusOr<cv::Mat> ReadPng(const std::string& path, int flags, const char* what, const char* key) {
+  if (!base::PathExists(path)) {  // checked first: OpenCV would also log a warning of its own
+    return base::NotFoundError(path + ": " + what + " listed in '" + key + "' does not exist");
+  }
   cv::Mat img;
   try {
     img = cv::imread(path, flags);
   } catch (const cv::Exception& e) {
     return base::DataLossError(path + ": cannot decode " + what + ": " + e.what());
   }
-  if (img.empty()) {
-    if (!base::PathExists(path)) {
-      return base::NotFoundError(path + ": " + what + " listed in '" + key + "' does not exist");
-    }
-    return base::DataLossError(path + ": cannot decode " + what);
-  }
+  if (img.empty()) return base::DataLossError(path + ": cannot decode " + what);
   return img;
 }
 

@@ -1,10 +1,18 @@
 // `posewatch losses` — the ground-truth losses of every estimator output of a dataset (GraphCMR definitions).
+//
+//   posewatch losses --data out/demo/studio --out losses.csv
+//   posewatch losses --data h36m_p2.json --out h36m_losses.csv
+//   posewatch losses --data h36m_valid_protocol2.npz --predictions graphcmr_h36m.npz
+//       --body-model SMPL_NEUTRAL.npz --regressor J_regressor_h36m.npy --out h36m_losses.csv   (one line)
+//
+// CSV: one row per sample, columns index, mask_iou, mpjpe_mm, rec_mm, shape_mm; an empty cell where the
+// sample lacks that ground truth. stdout: a summary (means, and GraphCMR's LSP mask accuracy / F1).
 #include <cmath>
 #include <cstdio>
-#include <iostream>
 
 #include "../command.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/data/dataset_flags.h"
 #include "posewatch/data/true_losses.h"
 #include "posewatch/io/csv.h"
 
@@ -30,12 +38,15 @@ class LossesCommand : public Command {
     return "Compute the true losses (Mask IoU, MPJPE, REC, shape error) of each estimator output of a dataset";
   }
   void Configure(CLI::App& app) override {
-    app.add_option("--data", data_, "Dataset directory or posewatch.json")->required();
+    app.add_option("--data", data_,
+                   "Dataset: a synthetic split directory, a posewatch.json, or a GraphCMR/SPIN dataset .npz")
+        ->required();
     app.add_option("--out", out_, "Output CSV: index, mask_iou, mpjpe_mm, rec_mm, shape_mm (empty = no GT)")
         ->required();
+    data::AddDatasetOverrideFlags(app, &overrides_);
   }
   base::Status Run(const GlobalFlags& global) override {
-    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(data_));
+    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(data_, overrides_));
     base::ConsoleProgressBar bar(ProgressOptions(global));
     data::DatasetLossOptions options;
     options.progress = bar.Callback();
@@ -48,9 +59,14 @@ class LossesCommand : public Command {
     }
     POSEWATCH_RETURN_IF_ERROR(io::WriteCsv(out_, table));
     // Summary on stdout: per-loss means over samples that have the ground truth.
-    std::printf("dataset %s: %lld samples -> %s\n", ds.spec().name.c_str(), static_cast<long long>(ds.size()),
-                out_.c_str());
-    struct Field { const char* name; double data::TrueLosses::*ptr; const char* unit; };
+    std::printf("dataset %s: %lld samples, mesh %s, body model %s (%d vertices) -> %s\n", ds.spec().name.c_str(),
+                static_cast<long long>(ds.size()), std::string(data::ToString(ds.mesh_source())).c_str(),
+                ds.body_model().name().c_str(), ds.body_model().num_vertices(), out_.c_str());
+    struct Field {
+      const char* name;
+      double data::TrueLosses::*ptr;
+      const char* unit;
+    };
     for (const Field f : {Field{"mask_iou", &data::TrueLosses::mask_iou, ""},
                           Field{"mpjpe_mm", &data::TrueLosses::mpjpe_mm, " mm"},
                           Field{"rec_mm", &data::TrueLosses::rec_mm, " mm"},
@@ -64,8 +80,11 @@ class LossesCommand : public Command {
       }
     }
     if (losses.samples_with_mask > 0) {
-      std::printf("  GraphCMR dataset-level mask accuracy %.4f, mean F1 (person/background) %.4f\n",
-                  losses.mask_confusion.Accuracy(), losses.mask_confusion.MeanF1());
+      const metrics::MaskConfusion& c = losses.mask_confusion;
+      std::printf("  GraphCMR mask evaluation over %lld images: accuracy %.4f, F1 %.4f (person %.4f, background "
+                  "%.4f)\n",
+                  static_cast<long long>(losses.samples_with_mask), c.Accuracy(), c.MeanF1(), c.PersonF1(),
+                  c.BackgroundF1());
     }
     return base::Status::Ok();
   }
@@ -73,6 +92,7 @@ class LossesCommand : public Command {
  private:
   std::string data_;
   std::string out_;
+  data::DatasetOverrides overrides_;
 };
 
 }  // namespace
