@@ -19,3 +19,8 @@ endif()
 if(TARGET posewatch_monitors)
   posewatch_add_benchmark(monitors SOURCES monitors_bench.cc DEPS posewatch::monitors opencv_imgproc)
 endif()
+
+# data: opening a 110 000-sample dataset file, reading per-batch prediction folders, one sample's true losses.
+if(TARGET posewatch_data)
+  posewatch_add_benchmark(data SOURCES data_bench.cc DEPS posewatch::data posewatch::body posewatch::io)
+endif()
