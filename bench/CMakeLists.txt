@@ -15,6 +15,12 @@ if(TARGET posewatch_eval)
   posewatch_add_benchmark(eval SOURCES eval_bench.cc DEPS posewatch::eval)
 endif()
 
+# body: forward pass (built-in and random SMPL-sized models, with and without pose blend shapes), regression,
+# generating the built-in model.
+if(TARGET posewatch_body)
+  posewatch_add_benchmark(body SOURCES body_bench.cc DEPS posewatch::body)
+endif()
+
 # monitors: frame preparation, CannyM, FeatureM, TimeM, SegIoU and the whole classical suite at 224 x 224.
 if(TARGET posewatch_monitors)
   posewatch_add_benchmark(monitors SOURCES monitors_bench.cc DEPS posewatch::monitors opencv_imgproc)

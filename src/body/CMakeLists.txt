@@ -8,4 +8,5 @@ posewatch_add_module(body
     mesh_topology.cc
     surface_nets.cc
     builtin_model.cc
+    poses.cc
   DEPS posewatch::base posewatch::io Eigen3::Eigen)

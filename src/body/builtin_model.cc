@@ -341,13 +341,14 @@ std::vector<ShapeComponent> MakeShapeComponents(const std::vector<Vector3d>& s) 
     c.d1[9] = 0.06;
     c.d1[6] = 0.03;
   }
-  {  // 3 hip width: wider pelvis, hips out, knees and feet out a little less.
+  {  // 3 hip width: pelvis 10% wider (1.6 cm per side at its widest), the hip joints with it (10% of their
+     // 8 cm offset), knees and feet out a little less.
     ShapeComponent& c = comps[3];
-    c.d1[0] = 0.09;
+    c.d1[0] = 0.10;
     c.d1[3] = 0.03;
-    SetSym(c, 1, {0.015, 0.0, 0.0});
-    SetSym(c, 4, {0.008, 0.0, 0.0});
-    for (int p : {7, 10, kLeftToe}) SetSym(c, p, {0.005, 0.0, 0.0});
+    SetSym(c, 1, {0.10 * s[1].x(), 0.0, 0.0});
+    SetSym(c, 4, {0.005, 0.0, 0.0});
+    for (int p : {7, 10, kLeftToe}) SetSym(c, p, {0.003, 0.0, 0.0});
   }
   {  // 4 leg proportion: legs 2.5 cm longer, everything above the pelvis 2.5 cm lower at the crown.
     ShapeComponent& c = comps[4];

@@ -46,7 +46,7 @@ inline constexpr std::array<ShapeComponentInfo, kBuiltinNumBetas> kBuiltinShapeC
     {"stature", "+7.5 cm standing height (uniform scale about the pelvis, +4.4%)"},
     {"girth", "heavier build: torso and limb cross-sections +6%, belly forward"},
     {"shoulder_width", "+2 cm per shoulder: broader upper chest, arms moved outwards"},
-    {"hip_width", "+1.5 cm per hip: wider pelvis and buttocks, legs moved outwards"},
+    {"hip_width", "pelvis and buttocks 10% wider (+1.6 cm per side), hip joints +0.8 cm outwards, legs with them"},
     {"leg_proportion", "legs +2.5 cm longer, torso and neck 2.5 cm shorter (same stature)"},
     {"arm_length", "+2.5 cm arm length (upper arm, forearm and hand in proportion)"},
     {"head_size", "head +6% in every direction"},

@@ -31,7 +31,7 @@ Eigen::Matrix<typename Derived::Scalar, 3, 3> AxisAngleToMatrix(const Eigen::Mat
 
 /// Axis-angle vector (theta in [0, pi]) of a rotation matrix `R`. `R` must be a rotation to the accuracy of
 /// its scalar type; for arbitrary matrices call ProjectToSO3 first. At theta = pi either sign of the axis is
-/// a correct answer; the one returned has its largest-magnitude component positive.
+/// a correct answer; within round-off of pi the one returned has its largest-magnitude component positive.
 template <typename Derived>
 Eigen::Matrix<typename Derived::Scalar, 3, 1> MatrixToAxisAngle(const Eigen::MatrixBase<Derived>& R);
 
@@ -74,6 +74,9 @@ template <typename T>
 struct RotationEps {
   /// Below this angle the Taylor series is used in AxisAngleToMatrix.
   static constexpr T kSmallAngle = std::is_same<T, float>::value ? T(3e-3) : T(1e-4);
+  /// Below this sin(theta) (theta within it of pi) the axis sign is not taken from the antisymmetric part:
+  /// about ten times the round-off of a rotation matrix's entries.
+  static constexpr T kSinPiSign = std::is_same<T, float>::value ? T(1e-6) : T(1e-14);
 };
 }  // namespace internal
 
@@ -121,10 +124,12 @@ Eigen::Matrix<typename Derived::Scalar, 3, 1> MatrixToAxisAngle(const Eigen::Mat
   const T n = axis.norm();
   if (!(n > T(0))) return Eigen::Matrix<T, 3, 1>::Zero();  // not a rotation; nothing sensible to return
   axis /= n;
-  // Fix the sign with the antisymmetric part (sin(theta) * axis) when it carries information.
-  if (axis.dot(w) < T(0)) axis = -axis;
-  if (s < T(1e-6) * T(std::is_same<T, float>::value ? 1e3 : 1)) {
-    // theta == pi up to round-off: both signs are valid; make the largest component positive.
+  // The sign comes from the antisymmetric part w = 2 sin(theta) axis while |w| stands clear of the round-off
+  // in R's entries; closer to pi both signs give the same rotation to that accuracy, and the largest
+  // component is made positive so that the result is deterministic.
+  if (s > internal::RotationEps<T>::kSinPiSign) {
+    if (axis.dot(w) < T(0)) axis = -axis;
+  } else {
     int m = 0;
     axis.cwiseAbs().maxCoeff(&m);
     if (axis(m) < T(0)) axis = -axis;
