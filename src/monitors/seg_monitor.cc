@@ -64,22 +64,29 @@ double DiceCoefficient(const cv::Mat& a, const cv::Mat& b) {
 double DiceToIoU(double dice) { return std::isnan(dice) ? kNaN : dice / (2.0 - dice); }
 
 base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMasks& masks,
-                                      const geometry::CropWindow& window, bool count_outside) {
+                                      const geometry::CropWindow& window, bool count_outside, cv::Size image_size) {
   if (silhouette.type() != CV_8UC1 || silhouette.empty() || silhouette.rows != silhouette.cols) {
     return base::InvalidArgumentError("BestPersonDice: expected a square CV_8UC1 silhouette, found " +
                                       std::to_string(silhouette.cols) + "x" + std::to_string(silhouette.rows) +
                                       " type " + std::to_string(silhouette.type()));
   }
   const int crop = silhouette.cols;
-  const int64_t sil_area = cv::countNonZero(silhouette);
   double best = 0.0;
   if (masks.layers.empty()) return best;
   const cv::Size size = masks.layers.front().size();
-  // Nearest-neighbour sampling maps from crop pixels into the layer (kOriginal only).
+  const bool original = masks.space == MaskSpace::kOriginal;
+  if (original && image_size.area() == 0) image_size = size;
+  if (original && size != image_size) {
+    return base::InvalidArgumentError("BestPersonDice: masks are " + std::to_string(size.width) + "x" +
+                                      std::to_string(size.height) + ", the image is " +
+                                      std::to_string(image_size.width) + "x" + std::to_string(image_size.height));
+  }
+  // Where each crop pixel comes from in the original image (nearest neighbour), when that is known.
+  const bool know_image = image_size.area() > 0;
   std::vector<int> col_src, row_src;
   geometry::CropWindow::Bounds bounds;
   double outside_scale = 0.0;
-  if (masks.space == MaskSpace::kOriginal) {
+  if (original || know_image) {
     if (!window.IsValid()) return base::InvalidArgumentError("BestPersonDice: the crop window is not valid");
     bounds = window.PixelBounds(crop);
     if (bounds.width() <= 0 || bounds.height() <= 0) {
@@ -95,6 +102,17 @@ base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMas
     }
     outside_scale = (static_cast<double>(crop) / bounds.width()) * (static_cast<double>(crop) / bounds.height());
   }
+  auto in_image = [&](int r, int c) {
+    if (!know_image) return true;
+    const int y = row_src[static_cast<size_t>(r)], x = col_src[static_cast<size_t>(c)];
+    return y >= 0 && y < image_size.height && x >= 0 && x < image_size.width;
+  };
+  // The silhouette's area over the comparable pixels.
+  int64_t sil_area = 0;
+  for (int r = 0; r < crop; ++r) {
+    const uint8_t* sil = silhouette.ptr<uint8_t>(r);
+    for (int c = 0; c < crop; ++c) sil_area += sil[c] != 0 && in_image(r, c);
+  }
   LabelCounts counts;
   for (size_t li = 0; li < masks.layers.size(); ++li) {
     const cv::Mat& layer = masks.layers[li];
@@ -106,7 +124,7 @@ base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMas
     if (layer.size() != size) {
       return base::InvalidArgumentError(where + ": size differs from layer 0");
     }
-    if (masks.space == MaskSpace::kCrop && layer.size() != silhouette.size()) {
+    if (!original && layer.size() != silhouette.size()) {
       return base::InvalidArgumentError(where + ": crop-space layer is " + std::to_string(layer.cols) + "x" +
                                         std::to_string(layer.rows) + ", expected " + std::to_string(crop) + "x" +
                                         std::to_string(crop));
@@ -119,24 +137,20 @@ base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMas
     }
     if (max_label == 0) continue;  // nobody in this layer
     counts.Resize(static_cast<size_t>(max_label) + 1);
-    // In-crop counts and intersections.
+    // In-crop counts and intersections, over the comparable pixels.
     for (int r = 0; r < crop; ++r) {
       const uint8_t* sil = silhouette.ptr<uint8_t>(r);
       for (int c = 0; c < crop; ++c) {
-        int64_t label = 0;
-        if (masks.space == MaskSpace::kCrop) {
-          label = LabelAt(layer, r, c);
-        } else {
-          const int y = row_src[static_cast<size_t>(r)], x = col_src[static_cast<size_t>(c)];
-          if (y >= 0 && y < layer.rows && x >= 0 && x < layer.cols) label = LabelAt(layer, y, x);
-        }
+        if (!in_image(r, c)) continue;
+        const int64_t label = original ? LabelAt(layer, row_src[static_cast<size_t>(r)], col_src[static_cast<size_t>(c)])
+                                       : LabelAt(layer, r, c);
         if (label == 0) continue;
         ++counts.crop[static_cast<size_t>(label)];
         if (sil[c] != 0) ++counts.inter[static_cast<size_t>(label)];
       }
     }
     // Whole-layer and in-window counts (original space), for the pixels outside the crop window.
-    const bool outside = masks.space == MaskSpace::kOriginal && count_outside;
+    const bool outside = original && count_outside;
     if (outside) {
       const int wx0 = std::max(bounds.x0, 0), wx1 = std::min(bounds.x1, layer.cols);
       const int wy0 = std::max(bounds.y0, 0), wy1 = std::min(bounds.y1, layer.rows);
@@ -198,8 +212,8 @@ MonitorOutput SegIouMonitor::Evaluate(const PreparedFrame& frame, StreamState*) 
         }
       }
     }
-    base::StatusOr<double> dice =
-        BestPersonDice(frame.silhouette, *masks, frame.frame->crop, options_.count_mask_outside_crop);
+    base::StatusOr<double> dice = BestPersonDice(frame.silhouette, *masks, frame.frame->crop,
+                                                 options_.count_mask_outside_crop, frame.frame->image.size());
     if (!dice.ok()) return internal::InvalidOutput(options_.name, dice.status().ToString());
     MonitorOutput out;
     out.valid = true;

@@ -117,6 +117,26 @@ TEST(BestPersonDice, CountsPersonPixelsOutsideTheCropWhenAsked) {
   EXPECT_DOUBLE_EQ(*whole, 2.0 * 7400 / (7400 + 12400));
 }
 
+TEST(BestPersonDice, IgnoresCropPixelsOutsideTheImage) {
+  // The window [88, 312) x [0, 224) runs past the right border of a 224 x 224 image: crop column c samples
+  // image column 88 + c, so columns c >= 136 are GraphCMR's zero padding.
+  geometry::CropWindow window;
+  window.center_px = Eigen::Vector2d(200, 112);
+  window.scale = 224.0 / 200.0;
+  ASSERT_EQ(window.PixelBounds(224).x0, 88);
+  cv::Mat sil = Rect({224, 224}, {100, 50, 80, 100});  // crop columns 100..179, 44 of them in the padding
+  // The person's mask is exactly the in-image part of the silhouette: image columns 188..223.
+  PersonMasks masks{MaskSpace::kOriginal, {Rect({224, 224}, {188, 50, 36, 100})}};
+  auto d = BestPersonDice(sil, masks, window, true);
+  ASSERT_TRUE(d.ok()) << d.status().ToString();
+  EXPECT_DOUBLE_EQ(*d, 1.0);
+  // Crop-space masks: the padding is known only when the image size is given.
+  cv::Mat crop_mask = Rect({224, 224}, {100, 50, 36, 100});
+  PersonMasks crop_masks{MaskSpace::kCrop, {crop_mask}};
+  EXPECT_DOUBLE_EQ(*BestPersonDice(sil, crop_masks, window, true, cv::Size(224, 224)), 1.0);
+  EXPECT_DOUBLE_EQ(*BestPersonDice(sil, crop_masks, window, true), 2.0 * 3600 / (8000 + 3600));
+}
+
 TEST(BestPersonDice, RejectsMalformedLayers) {
   cv::Mat sil = Rect({224, 224}, {50, 50, 40, 100});
   PersonMasks wrong_type{MaskSpace::kCrop, {cv::Mat::zeros(224, 224, CV_32FC1)}};

@@ -10,6 +10,7 @@
 #include <cmath>
 #include <filesystem>
 #include <numeric>
+#include <optional>
 
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/true_losses.h"
@@ -56,20 +57,58 @@ TEST(SpearmanHelper, MatchesHandComputedValues) {
   EXPECT_NEAR(Spearman({1, 2, 3, 4}, {2, 1, 4, 3}), 0.6, 1e-12);
 }
 
+fs::path SplitDir() { return fs::temp_directory_path() / ("posewatch_monitors_studio_" + std::to_string(::getpid())); }
+
+/// Removes the split when the test program ends.
+class SplitCleanup : public ::testing::Environment {
+ public:
+  void TearDown() override {
+    std::error_code ec;
+    fs::remove_all(SplitDir(), ec);
+  }
+};
+const auto* const kCleanup = ::testing::AddGlobalTestEnvironment(new SplitCleanup);
+
+/// The studio split (generated once per test program) and its true losses.
+struct StudioSplit {
+  std::optional<data::Dataset> dataset;
+  data::DatasetLosses losses;
+  std::string error;
+  StudioSplit() {
+    fs::remove_all(SplitDir());
+    synth::SynthOptions gen;
+    gen.domain = synth::Domain::kStudio;
+    gen.sequences = 80;
+    gen.frames = 3;
+    gen.seed = 1;
+    auto summary = synth::GenerateSplit(gen, SplitDir().string());
+    if (!summary.ok()) {
+      error = summary.status().ToString();
+      return;
+    }
+    auto ds = data::Dataset::Open(SplitDir().string());
+    if (!ds.ok()) {
+      error = ds.status().ToString();
+      return;
+    }
+    auto l = data::ComputeDatasetLosses(*ds);
+    if (!l.ok()) {
+      error = l.status().ToString();
+      return;
+    }
+    dataset.emplace(std::move(ds).value());
+    losses = std::move(l).value();
+  }
+};
+const StudioSplit& Studio() {
+  static const StudioSplit split;
+  return split;
+}
+
 TEST(ClassicalMonitors, BadnessIsNotInvertedOnAStudioSplit) {
-  const fs::path dir = fs::temp_directory_path() / ("posewatch_monitors_studio_" + std::to_string(::getpid()));
-  fs::remove_all(dir);
-  synth::SynthOptions gen;
-  gen.domain = synth::Domain::kStudio;
-  gen.sequences = 80;
-  gen.frames = 3;
-  gen.seed = 1;
-  auto summary = synth::GenerateSplit(gen, dir.string());
-  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
-  auto ds = data::Dataset::Open(dir.string());
-  ASSERT_TRUE(ds.ok()) << ds.status().ToString();
-  auto losses = data::ComputeDatasetLosses(*ds);
-  ASSERT_TRUE(losses.ok()) << losses.status().ToString();
+  ASSERT_TRUE(Studio().dataset.has_value()) << Studio().error;
+  const data::Dataset* ds = &*Studio().dataset;
+  const data::DatasetLosses* losses = &Studio().losses;
 
   MonitorSuite::Options o;
   o.body_model = ds->body_model_ptr();
@@ -78,7 +117,6 @@ TEST(ClassicalMonitors, BadnessIsNotInvertedOnAStudioSplit) {
   ASSERT_TRUE(suite.ok()) << suite.status().ToString();
   auto table = ScoreDataset(*ds, *suite);
   ASSERT_TRUE(table.ok()) << table.status().ToString();
-
   for (size_t k = 0; k < table->monitors.size(); ++k) {
     std::vector<double> badness, mpjpe, mask_error;
     for (const ScoreRow& row : table->rows) {
@@ -98,7 +136,44 @@ TEST(ClassicalMonitors, BadnessIsNotInvertedOnAStudioSplit) {
     EXPECT_GT(rho_mpjpe, -0.1) << name << ": badness ranks MPJPE the wrong way round";
     EXPECT_GT(rho_mask, -0.1) << name << ": badness ranks the mask error the wrong way round";
   }
-  fs::remove_all(dir);
+}
+
+// With the ground-truth silhouettes standing in for the segmenter, SegIoU's Dice-derived IoU, computed in the
+// crop, must reproduce the true mask IoU, computed by data::LossComputer at the original resolution: this ties
+// the crop mapping, the padding rule and the out-of-crop area term to GraphCMR's evaluation.
+TEST(SegIouMonitor, PredictsTheTrueMaskIouFromGroundTruthMasks) {
+  ASSERT_TRUE(Studio().dataset.has_value()) << Studio().error;
+  const data::Dataset& ds = *Studio().dataset;
+  auto masks = OpenPrecomputedMasks((SplitDir() / "masks").string());
+  ASSERT_TRUE(masks.ok()) << masks.status().ToString();
+  MonitorSuite::Options o;
+  o.body_model = ds.body_model_ptr();
+  o.monitors = {"seg"};
+  o.segmentation = *masks;
+  auto suite = MonitorSuite::Create(o);
+  ASSERT_TRUE(suite.ok()) << suite.status().ToString();
+  auto table = ScoreDataset(ds, *suite);
+  ASSERT_TRUE(table.ok()) << table.status().ToString();
+  double sum_error = 0.0, max_error = 0.0;
+  int64_t n = 0;
+  for (const ScoreRow& row : table->rows) {
+    const double truth = Studio().losses.per_sample[static_cast<size_t>(row.index)].mask_iou;
+    const MonitorOutput& out = row.outputs[0];
+    if (!out.valid) {
+      EXPECT_NE(out.reason.find("silhouette"), std::string::npos) << row.index << ": " << out.reason;
+      EXPECT_EQ(truth, 0.0) << row.index;  // an empty silhouette has IoU 0
+      continue;
+    }
+    const double error = std::abs(out.predicted.mask_iou - truth);
+    sum_error += error;
+    max_error = std::max(max_error, error);
+    ++n;
+  }
+  ASSERT_GT(n, 200);
+  std::printf("seg vs true mask IoU over %lld samples: mean |error| %.4f, max %.4f\n", static_cast<long long>(n),
+              sum_error / static_cast<double>(n), max_error);
+  EXPECT_LT(sum_error / static_cast<double>(n), 0.01);
+  EXPECT_LT(max_error, 0.05);
 }
 
 }  // namespace

@@ -41,11 +41,16 @@ double DiceToIoU(double dice);
 /// The best Dice over the people of `masks` against `silhouette` (CV_8UC1 crop_size x crop_size, nonzero =
 /// covered). kOriginal layers are mapped into the crop through `window` (CropWindow::PixelBounds(crop_size),
 /// nearest neighbour: crop pixel (r, c) samples window pixel (floor((r + 0.5) h / crop), floor((c + 0.5) w /
-/// crop)), zero outside the layer). `count_outside` adds each person's pixels outside the window to its area,
-/// scaled by (crop/w)(crop/h). Returns 0 when there is nobody; kInvalidArgument for layers of a wrong type,
-/// differing sizes, or kCrop layers not of the silhouette's size.
+/// crop))). Crop pixels that sample outside the original image (GraphCMR's zero padding) are left out of both
+/// |M_p| and |M_m|: nothing can be compared there, and the true mask IoU (uncropped to the image) ignores them
+/// too. The image is `image_size`, or for kOriginal layers the layers' size when image_size is 0x0; for kCrop
+/// layers with image_size 0x0 every crop pixel counts. `count_outside` adds each person's pixels outside the
+/// window to its area, scaled by (crop/w)(crop/h) (kOriginal only). Returns 0 when there is nobody (or the
+/// silhouette lies wholly outside the image); kInvalidArgument for layers of a wrong type, differing sizes,
+/// kCrop layers not of the silhouette's size, or kOriginal layers not of image_size.
 base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMasks& masks,
-                                      const geometry::CropWindow& window, bool count_outside);
+                                      const geometry::CropWindow& window, bool count_outside,
+                                      cv::Size image_size = cv::Size());
 
 class SegIouMonitor : public Monitor {
  public:
