@@ -66,6 +66,19 @@ PersonMasks PersonMasksFromProbability(const cv::Mat& probability, double thresh
   return masks;
 }
 
+PersonMasks PersonMasksFromProbability(const std::vector<cv::Mat>& instance_probabilities, double threshold,
+                                       MaskSpace space) {
+  PersonMasks masks;
+  masks.space = space;
+  for (const cv::Mat& p : instance_probabilities) {
+    if (p.empty()) continue;
+    cv::Mat layer;
+    cv::compare(p, threshold, layer, cv::CMP_GE);
+    masks.layers.push_back(std::move(layer));
+  }
+  return masks;
+}
+
 // ----------------------------------------------------------------------------------------------------------
 // PngMaskSource
 

@@ -159,6 +159,16 @@ TEST(PersonMasksFromProbability, ThresholdsIntoOnePerson) {
   EXPECT_EQ(cv::countNonZero(m.layers[0]), 2);
 }
 
+TEST(PersonMasksFromProbability, GivesOneLayerPerInstance) {
+  cv::Mat a = cv::Mat::zeros(224, 224, CV_32FC1), b = cv::Mat::zeros(224, 224, CV_32FC1);
+  a(cv::Rect(50, 50, 40, 100)).setTo(0.9f);
+  b(cv::Rect(60, 50, 40, 100)).setTo(0.8f);  // overlaps a: two layers keep both people
+  PersonMasks m = PersonMasksFromProbability(std::vector<cv::Mat>{a, cv::Mat(), b}, 0.5, MaskSpace::kCrop);
+  ASSERT_EQ(m.layers.size(), 2u);
+  cv::Mat sil = Rect({224, 224}, {60, 50, 40, 100});
+  EXPECT_DOUBLE_EQ(*BestPersonDice(sil, m, IdentityWindow(), true), 1.0);
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // SegIouMonitor with a fixed source.
 

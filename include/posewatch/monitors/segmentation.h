@@ -10,6 +10,16 @@
 //   POSEWATCH_ASSIGN_OR_RETURN(auto masks, monitors::OpenPrecomputedMasks("out/maskrcnn_png"));
 //   suite_options.segmentation = masks;
 //
+// Contract for model-based sources (implemented in `learn`, registered as the "model" segmentation factory of
+// registry.h for `posewatch score --seg-model FILE`):
+//   input   RGB float32 [1,3,H,W], values in [0,1] (no mean/std normalisation unless the model file says so),
+//           H x W = the PreparedFrame's crop (crop_rgb, 224 x 224: results in MaskSpace::kCrop) or the whole
+//           image (Frame::image converted BGR -> RGB: results in MaskSpace::kOriginal);
+//   output  either a person probability [1,1,H,W] -> PersonMasksFromProbability(p, 0.5, space), one layer; or
+//           instance masks / probabilities [K,H,W] (K >= 0 detected people) -> PersonMasksFromProbability(
+//           {p_1..p_K}, 0.5, space), one layer per person (instances may overlap).
+//   Exceptions from LibTorch are caught inside Segment and returned as kInternal with the model path.
+//
 // Result representation (`PersonMasks`): a list of label layers. In each layer, 0 is background and every
 // distinct nonzero value is one person. A binary mask per person is a layer with a single nonzero value; an
 // instance-labelled PNG is one layer holding all people; overlapping instance masks are several layers.
@@ -54,6 +64,10 @@ struct PersonMasks {
 /// Turns a person-probability map (CV_32FC1, values in [0,1]) into a single-person layer: pixels with
 /// probability >= threshold are the person. For segmenters that output one semantic "person" channel.
 PersonMasks PersonMasksFromProbability(const cv::Mat& probability, double threshold, MaskSpace space);
+/// One layer per person from K per-instance probability maps (each CV_32FC1 in [0,1], same size): pixels
+/// >= threshold belong to that person. Empty maps are skipped. For instance-segmentation outputs [K,H,W].
+PersonMasks PersonMasksFromProbability(const std::vector<cv::Mat>& instance_probabilities, double threshold,
+                                       MaskSpace space);
 
 /// A source of person masks, one call per frame.
 class SegmentationSource {
