@@ -73,6 +73,22 @@ void BM_ForwardSmplSizedDensePosedirs(benchmark::State& state) {
 }
 BENCHMARK(BM_ForwardSmplSizedDensePosedirs)->Unit(benchmark::kMicrosecond);
 
+// Per-sample time of ForwardBatch over 64 samples (pose blend shapes as one matrix product per 16 samples).
+void BM_ForwardBatchSmplSizedDensePosedirs(benchmark::State& state) {
+  static const body::BodyModel model = RandomSmplSizedModel(true);
+  const std::vector<float> pose = body::NamedPose("walk").value();
+  const int n = 64;
+  const std::vector<body::RotationSet> R(n, body::PoseToRotations(pose.data()));
+  const std::vector<float> betas(static_cast<size_t>(n * model.num_betas()), 0.3f);
+  std::vector<body::BodyOutput> outs(n);
+  for (auto _ : state) {
+    benchmark::DoNotOptimize(model.ForwardBatch(R.data(), n, betas.data(), model.num_betas(), outs.data()));
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * n);
+}
+BENCHMARK(BM_ForwardBatchSmplSizedDensePosedirs)->Unit(benchmark::kMillisecond);
+
 void BM_PoseToRotations(benchmark::State& state) {
   const std::vector<float> pose = body::NamedPose("run").value();
   for (auto _ : state) benchmark::DoNotOptimize(body::PoseToRotations(pose.data()));

@@ -224,8 +224,8 @@ std::vector<std::string> BodyModel::RegressorNames() const {
   return names;  // std::map keeps them sorted
 }
 
-base::Status BodyModel::Forward(const RotationSet& rotations, const float* betas, int num_betas_given,
-                                BodyOutput* out) const {
+base::Status BodyModel::CheckForwardInput(const RotationSet& rotations, const float* betas, int num_betas_given,
+                                          const void* out) const {
   if (out == nullptr) return base::InvalidArgumentError("BodyModel::Forward: expected a non-null output, found null");
   const int B = num_betas();
   if (num_betas_given < 0 || num_betas_given > B) {
@@ -248,6 +248,63 @@ base::Status BodyModel::Forward(const RotationSet& rotations, const float* betas
                                         std::to_string(k));
     }
   }
+  return base::Status::Ok();
+}
+
+namespace {
+// Step 4's pose feature: (R_k - I) flattened row-major for joints 1..23.
+void PoseFeature(const RotationSet& rotations, float* feature) {
+  for (int k = 1; k < 24; ++k) {
+    const Eigen::Matrix3f& R = rotations[static_cast<size_t>(k)];
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) feature[9 * (k - 1) + 3 * r + c] = R(r, c) - (r == c ? 1.f : 0.f);
+    }
+  }
+}
+}  // namespace
+
+base::Status BodyModel::Forward(const RotationSet& rotations, const float* betas, int num_betas_given,
+                                BodyOutput* out) const {
+  POSEWATCH_RETURN_IF_ERROR(CheckForwardInput(rotations, betas, num_betas_given, out));
+  ForwardUnchecked(rotations, betas, num_betas_given, nullptr, out);
+  return base::Status::Ok();
+}
+
+base::Status BodyModel::ForwardBatch(const RotationSet* rotations, int64_t n, const float* betas, int num_betas_given,
+                                     BodyOutput* outs) const {
+  if (n < 0 || (n > 0 && (rotations == nullptr || outs == nullptr))) {
+    return base::InvalidArgumentError("BodyModel::ForwardBatch: expected n >= 0 and non-null rotations and outputs, "
+                                      "found n = " + std::to_string(n));
+  }
+  for (int64_t i = 0; i < n; ++i) {
+    const base::Status s = CheckForwardInput(rotations[i], betas == nullptr ? nullptr : betas + i * num_betas_given,
+                                             num_betas_given, outs + i);
+    if (!s.ok()) return s.WithContext("BodyModel::ForwardBatch: sample " + std::to_string(i));
+  }
+  const auto beta_ptr = [&](int64_t i) { return num_betas_given > 0 ? betas + i * num_betas_given : nullptr; };
+  if (posedirs_zero_) {
+    for (int64_t i = 0; i < n; ++i) ForwardUnchecked(rotations[i], beta_ptr(i), num_betas_given, nullptr, outs + i);
+    return base::Status::Ok();
+  }
+  // Pose blend shapes of a block of samples in one matrix product: posedirs is read once per block.
+  constexpr int64_t kBlock = 16;
+  const int64_t V = num_vertices();
+  Eigen::MatrixXf features(kNumPoseFeatures, kBlock);
+  Eigen::MatrixXf offsets(3 * V, kBlock);
+  for (int64_t start = 0; start < n; start += kBlock) {
+    const int64_t m = std::min(kBlock, n - start);
+    for (int64_t j = 0; j < m; ++j) PoseFeature(rotations[start + j], features.col(j).data());
+    offsets.leftCols(m).noalias() = data_.posedirs * features.leftCols(m);
+    for (int64_t j = 0; j < m; ++j) {
+      ForwardUnchecked(rotations[start + j], beta_ptr(start + j), num_betas_given, offsets.col(j).data(),
+                       outs + start + j);
+    }
+  }
+  return base::Status::Ok();
+}
+
+void BodyModel::ForwardUnchecked(const RotationSet& rotations, const float* betas, int num_betas_given,
+                                 const float* pose_offsets, BodyOutput* out) const {
   const int64_t V = num_vertices();
   if (out->vertices.rows() != V) out->vertices.resize(V, 3);
   if (out->joints.rows() != 24) out->joints.resize(24, 3);
@@ -264,16 +321,15 @@ base::Status BodyModel::Forward(const RotationSet& rotations, const float* betas
   } else {
     v = vt;
   }
-  // 4. Pose blend shapes.
+  // 4. Pose blend shapes (precomputed by ForwardBatch, or one matrix-vector product here).
   if (!posedirs_zero_) {
-    Eigen::Matrix<float, kNumPoseFeatures, 1> feature;
-    for (int k = 1; k < 24; ++k) {
-      const Eigen::Matrix3f& R = rotations[static_cast<size_t>(k)];
-      for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) feature(9 * (k - 1) + 3 * r + c) = R(r, c) - (r == c ? 1.f : 0.f);
-      }
+    if (pose_offsets != nullptr) {
+      v += Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, 1>>(pose_offsets, 3 * V);
+    } else {
+      Eigen::Matrix<float, kNumPoseFeatures, 1> feature;
+      PoseFeature(rotations, feature.data());
+      v.noalias() += data_.posedirs * feature;
     }
-    v.noalias() += data_.posedirs * feature;
   }
   // 5-6. Kinematic chain and skinning transforms A_k = [R_w | t_w - R_w J_k], stored 3x4 row-major.
   std::array<Eigen::Matrix3f, 24> Rw;
@@ -318,7 +374,6 @@ base::Status BodyModel::Forward(const RotationSet& rotations, const float* betas
     p[1] = M[4] * x + M[5] * y + M[6] * z + M[7];
     p[2] = M[8] * x + M[9] * y + M[10] * z + M[11];
   }
-  return base::Status::Ok();
 }
 
 base::StatusOr<BodyOutput> BodyModel::ForwardAxisAngle(const std::vector<float>& pose72,

@@ -228,6 +228,52 @@ TEST(BodyModelForward, ForwardAxisAngleMatchesForwardAndChecksItsInput) {
   EXPECT_EQ(m.ForwardAxisAngle(pose, {}).status().code(), base::StatusCode::kInvalidArgument);
 }
 
+TEST(BodyModelForward, ForwardBatchMatchesForwardPerSampleWithAndWithoutPosedirs) {
+  BodyModelData d = TinyModelData();
+  base::Rng rng(12);
+  d.posedirs.resize(3 * 50, kNumPoseFeatures);
+  for (int64_t i = 0; i < d.posedirs.size(); ++i) d.posedirs.data()[i] = static_cast<float>(rng.Normal(0.0, 0.01));
+  const BodyModel dense = BodyModel::FromData(d).value();
+  const BodyModel sparse = TinyModel();
+  const int n = 37;  // more than two blocks of 16
+  std::vector<RotationSet> R(n);
+  std::vector<float> betas(2 * n);
+  for (int i = 0; i < n; ++i) {
+    std::vector<float> pose(72);
+    for (float& p : pose) p = static_cast<float>(rng.Uniform(-1.0, 1.0));
+    R[static_cast<size_t>(i)] = PoseToRotations(pose.data());
+    betas[static_cast<size_t>(2 * i)] = static_cast<float>(rng.Normal());
+    betas[static_cast<size_t>(2 * i + 1)] = static_cast<float>(rng.Normal());
+  }
+  for (const BodyModel* m : {&dense, &sparse}) {
+    std::vector<BodyOutput> batch(n);
+    ASSERT_TRUE(m->ForwardBatch(R.data(), n, betas.data(), 2, batch.data()).ok());
+    for (int i = 0; i < n; ++i) {
+      BodyOutput one;
+      ASSERT_TRUE(m->Forward(R[static_cast<size_t>(i)], betas.data() + 2 * i, 2, &one).ok());
+      if (m->posedirs_are_zero()) {
+        EXPECT_EQ(batch[static_cast<size_t>(i)].vertices, one.vertices) << i;
+      } else {
+        EXPECT_LT((batch[static_cast<size_t>(i)].vertices - one.vertices).cwiseAbs().maxCoeff(), 1e-6f) << i;
+      }
+      EXPECT_EQ(batch[static_cast<size_t>(i)].joints, one.joints) << i;
+    }
+  }
+}
+
+TEST(BodyModelForward, ForwardBatchRejectsAnInvalidSampleBeforeWritingAnything) {
+  const BodyModel m = TinyModel();
+  std::vector<RotationSet> R(5, IdentityRotations());
+  R[3][2](0, 0) = std::numeric_limits<float>::quiet_NaN();
+  std::vector<BodyOutput> outs(5);
+  const base::Status s = m.ForwardBatch(R.data(), 5, nullptr, 0, outs.data());
+  EXPECT_EQ(s.code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("sample 3"), std::string::npos) << s.message();
+  EXPECT_EQ(outs[0].vertices.rows(), 0) << "nothing written";
+  EXPECT_TRUE(m.ForwardBatch(nullptr, 0, nullptr, 0, nullptr).ok());
+  EXPECT_EQ(m.ForwardBatch(R.data(), -1, nullptr, 0, outs.data()).code(), base::StatusCode::kInvalidArgument);
+}
+
 TEST(BodyModelRegress, AppliesTheNamedRegressorAndReportsUnknownNames) {
   BodyModel m = TinyModel();
   ASSERT_TRUE(m.HasRegressor("pair"));

@@ -129,6 +129,14 @@ class BodyModel {
   base::Status Forward(const RotationSet& rotations, const float* betas, int num_betas_given,
                        BodyOutput* out) const;
 
+  /// Forward pass of `n` samples: rotations[i], betas[i * num_betas_given ...] (row-major [n, num_betas_given];
+  /// may be null when num_betas_given == 0) -> outs[i]. The same results as Forward per sample; with non-zero
+  /// posedirs the pose blend shapes of blocks of 16 samples are one matrix product (posedirs, 17 MB for SMPL,
+  /// is read once per block instead of once per sample), which may round differently in the last bit.
+  /// Errors: those of Forward, with the sample index; nothing is written unless every sample is valid.
+  base::Status ForwardBatch(const RotationSet* rotations, int64_t n, const float* betas, int num_betas_given,
+                            BodyOutput* outs) const;
+
   /// Forward pass from an SMPL axis-angle pose (72 floats, joint-major, radians) and betas (size <= num_betas()).
   /// Errors: kInvalidArgument (pose size != 72, too many betas, non-finite values).
   base::StatusOr<BodyOutput> ForwardAxisAngle(const std::vector<float>& pose72, const std::vector<float>& betas) const;
@@ -149,6 +157,11 @@ class BodyModel {
  private:
   BodyModel() = default;
   void Precompute();
+  base::Status CheckForwardInput(const RotationSet& rotations, const float* betas, int num_betas_given,
+                                 const void* out) const;
+  // Steps 1-7 on validated input; `pose_offsets` [3V] replaces posedirs * feature when non-null.
+  void ForwardUnchecked(const RotationSet& rotations, const float* betas, int num_betas_given,
+                        const float* pose_offsets, BodyOutput* out) const;
 
   struct SparseRows {  // CSR: row r has entries [offsets[r], offsets[r+1])
     std::vector<int32_t> offsets;
