@@ -6,6 +6,7 @@
 //   posewatch body info --model SMPL_NEUTRAL.npz
 //   posewatch body render-sheet --out docs/body_model.png
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <cmath>
 #include <iomanip>
@@ -138,51 +139,70 @@ base::Status RunForward(const std::string& model_path, const std::vector<std::st
 }
 
 // ---- render-sheet -------------------------------------------------------------------------------------------
-// Flat-shaded drawing of a posed mesh into a cell of `sheet`, fitted to the cell, seen from the front rotated
-// by `yaw` about the vertical axis. Colours by body part when the model has part labels.
-base::Status DrawFigure(const body::BodyModel& model, const geometry::Points3f& vertices, double yaw,
-                        const std::string& label, const cv::Rect& cell, cv::Mat* sheet) {
-  geometry::PinholeCamera cam;
-  cam.R = Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal() * body::AxisAngleToMatrix(Eigen::Vector3d(0.0, yaw, 0.0));
-  const double distance = 25.0;  // nearly orthographic
-  Eigen::Vector3d lo = Eigen::Vector3d::Constant(1e9), hi = -lo;
-  for (int64_t v = 0; v < vertices.rows(); ++v) {
-    const Eigen::Vector3d p = cam.R * vertices.row(v).cast<double>().transpose();
-    lo = lo.cwiseMin(p);
-    hi = hi.cwiseMax(p);
+// One figure of the sheet: a posed mesh seen from the front turned by `yaw` about the vertical axis.
+struct Figure {
+  geometry::Points3f vertices;
+  double yaw = 0.0;
+  std::string label;
+  cv::Rect cell;
+  int group = 0;  // figures of a group share one scale, so that sizes compare
+};
+
+constexpr int kLabelPx = 18;
+
+Eigen::Matrix3d FigureRotation(double yaw) {
+  // Model frame (y up, facing +z) -> camera (y down, looking at the front).
+  return Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal() * body::AxisAngleToMatrix(Eigen::Vector3d(0.0, yaw, 0.0));
+}
+
+void Bounds(const Figure& f, Eigen::Vector3d* lo, Eigen::Vector3d* hi) {
+  const Eigen::Matrix3d R = FigureRotation(f.yaw);
+  *lo = Eigen::Vector3d::Constant(1e9);
+  *hi = -*lo;
+  for (int64_t v = 0; v < f.vertices.rows(); ++v) {
+    const Eigen::Vector3d p = R * f.vertices.row(v).cast<double>().transpose();
+    *lo = lo->cwiseMin(p);
+    *hi = hi->cwiseMax(p);
   }
-  const double margin = 0.1;
-  const double label_px = 22.0;
-  const double f = (1.0 - 2 * margin) * std::min(cell.width / (hi.x() - lo.x()), (cell.height - label_px) / (hi.y() - lo.y()));
-  cam.fx = cam.fy = f * distance;
-  cam.t = Eigen::Vector3d(-0.5 * (lo.x() + hi.x()), -0.5 * (lo.y() + hi.y()), distance);
-  cam.cx = 0.5 * cell.width;
-  cam.cy = 0.5 * (cell.height - label_px);
+}
+
+// Flat-shaded drawing at `px_per_m`, centred horizontally, feet on the cell's baseline; colours by body part when
+// the model has part labels.
+base::Status DrawFigure(const body::BodyModel& model, const Figure& fig, double px_per_m, cv::Mat* sheet) {
+  Eigen::Vector3d lo, hi;
+  Bounds(fig, &lo, &hi);
+  const double distance = 30.0;  // nearly orthographic
+  geometry::PinholeCamera cam;
+  cam.R = FigureRotation(fig.yaw);
+  cam.fx = cam.fy = px_per_m * distance;
+  cam.t = Eigen::Vector3d(0.0, 0.0, distance - 0.5 * (lo.z() + hi.z()));
+  const int height = fig.cell.height - kLabelPx;
+  cam.cx = 0.5 * fig.cell.width - px_per_m * 0.5 * (lo.x() + hi.x());
+  cam.cy = (height - 6.0) - px_per_m * hi.y();
   POSEWATCH_ASSIGN_OR_RETURN(render::FaceIdBuffer ids,
-                             render::RenderFaceIds(vertices, model.faces(), cam, cell.width, cell.height - static_cast<int>(label_px)));
+                             render::RenderFaceIds(fig.vertices, model.faces(), cam, fig.cell.width, height));
   static const cv::Vec3d kPartColour[body::kNumBodyParts] = {
       {205, 215, 240}, {215, 215, 215}, {170, 200, 255}, {255, 200, 170}, {170, 235, 200}, {240, 205, 235}};  // BGR
-  const Eigen::Vector3d light = Eigen::Vector3d(-0.35, -0.45, -0.82).normalized();  // towards the camera, from top-left
+  const Eigen::Vector3d light = Eigen::Vector3d(-0.35, -0.45, -0.82).normalized();  // from the camera's top-left
   const auto& faces = model.faces();
   const auto& parts = model.data().face_parts;
-  cv::Mat roi = (*sheet)(cell);
+  cv::Mat roi = (*sheet)(fig.cell);
   for (int r = 0; r < ids.face_id.rows; ++r) {
     for (int c = 0; c < ids.face_id.cols; ++c) {
       const int face = ids.face_id.at<int>(r, c);
       if (face < 0) continue;
-      const Eigen::Vector3d a = cam.ToCamera(vertices.row(faces(face, 0)).cast<double>().transpose());
-      const Eigen::Vector3d b = cam.ToCamera(vertices.row(faces(face, 1)).cast<double>().transpose());
-      const Eigen::Vector3d d = cam.ToCamera(vertices.row(faces(face, 2)).cast<double>().transpose());
-      const Eigen::Vector3d n = (b - a).cross(d - a).normalized();
-      const double shade = 0.25 + 0.75 * std::abs(n.dot(light));
+      const Eigen::Vector3d a = cam.ToCamera(fig.vertices.row(faces(face, 0)).cast<double>().transpose());
+      const Eigen::Vector3d b = cam.ToCamera(fig.vertices.row(faces(face, 1)).cast<double>().transpose());
+      const Eigen::Vector3d d = cam.ToCamera(fig.vertices.row(faces(face, 2)).cast<double>().transpose());
+      const double shade = 0.25 + 0.75 * std::abs((b - a).cross(d - a).normalized().dot(light));
       const cv::Vec3d base = parts.empty() ? kPartColour[1] : kPartColour[parts[static_cast<size_t>(face)]];
       roi.at<cv::Vec3b>(r, c) = cv::Vec3b(cv::saturate_cast<uchar>(base[0] * shade),
                                           cv::saturate_cast<uchar>(base[1] * shade),
                                           cv::saturate_cast<uchar>(base[2] * shade));
     }
   }
-  cv::putText(roi, label, cv::Point(4, cell.height - 7), cv::FONT_HERSHEY_SIMPLEX, 0.38, cv::Scalar(235, 235, 235), 1,
-              cv::LINE_AA);
+  cv::putText(roi, fig.label, cv::Point(3, fig.cell.height - 6), cv::FONT_HERSHEY_SIMPLEX, 0.32,
+              cv::Scalar(235, 235, 235), 1, cv::LINE_AA);
   return base::Status::Ok();
 }
 
@@ -190,19 +210,18 @@ base::Status RunRenderSheet(const std::string& model_path, const std::string& ou
   POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel model, body::BodyModel::Load(model_path));
   const std::vector<std::string> poses = body::NamedPoseNames();
   const int cols = static_cast<int>(poses.size());
-  // Rows 0-1: the named poses from the front and from the front-left. Rows 2-3: beta_k = -3 and +3 for the
-  // first 10 shape components (relaxed pose), 10 figures per row.
+  // Rows 0-1 (group 0): the named poses from the front and from the front-left. Rows 2-3 (group 1): beta_k = -3
+  // and +3 for the first 10 shape components in the relaxed pose, 10 figures per row, at one common scale.
   const int num_shapes = 2 * std::min(model.num_betas(), 10);
   constexpr int kShapesPerRow = 10;
   const int shape_rows = (num_shapes + kShapesPerRow - 1) / kShapesPerRow;
-  cv::Mat sheet((2 + shape_rows) * cell_h, cols * cell_w, CV_8UC3, cv::Scalar(48, 44, 40));
+  std::vector<Figure> figures;
   for (int c = 0; c < cols; ++c) {
     POSEWATCH_ASSIGN_OR_RETURN(std::vector<float> pose, body::NamedPose(poses[static_cast<size_t>(c)]));
     POSEWATCH_ASSIGN_OR_RETURN(body::BodyOutput out, model.ForwardAxisAngle(pose, {}));
-    POSEWATCH_RETURN_IF_ERROR(DrawFigure(model, out.vertices, 0.0, poses[static_cast<size_t>(c)],
-                                         cv::Rect(c * cell_w, 0, cell_w, cell_h), &sheet));
-    POSEWATCH_RETURN_IF_ERROR(DrawFigure(model, out.vertices, -0.9, poses[static_cast<size_t>(c)] + " (3/4)",
-                                         cv::Rect(c * cell_w, cell_h, cell_w, cell_h), &sheet));
+    figures.push_back({out.vertices, 0.0, poses[static_cast<size_t>(c)], cv::Rect(c * cell_w, 0, cell_w, cell_h), 0});
+    figures.push_back({out.vertices, -0.9, poses[static_cast<size_t>(c)] + " (3/4)",
+                       cv::Rect(c * cell_w, cell_h, cell_w, cell_h), 0});
   }
   POSEWATCH_ASSIGN_OR_RETURN(std::vector<float> relaxed, body::NamedPose("relaxed"));
   const int shape_w = cols * cell_w / kShapesPerRow;
@@ -215,10 +234,18 @@ base::Status RunRenderSheet(const std::string& model_path, const std::string& ou
     const std::string name = static_cast<size_t>(k) < model.data().shape_component_names.size()
                                  ? model.data().shape_component_names[static_cast<size_t>(k)]
                                  : "beta" + std::to_string(k);
-    const std::string label = name.substr(0, 12) + (value < 0 ? " -3" : " +3");
-    const cv::Rect cell((s % kShapesPerRow) * shape_w, (2 + s / kShapesPerRow) * cell_h, shape_w, cell_h);
-    POSEWATCH_RETURN_IF_ERROR(DrawFigure(model, out.vertices, 0.0, label, cell, &sheet));
+    figures.push_back({out.vertices, 0.0, name + (value < 0 ? " -3" : " +3"),
+                       cv::Rect((s % kShapesPerRow) * shape_w, (2 + s / kShapesPerRow) * cell_h, shape_w, cell_h), 1});
   }
+  std::array<double, 2> scale = {1e9, 1e9};  // px per metre: the largest at which every figure of the group fits
+  for (const Figure& f : figures) {
+    Eigen::Vector3d lo, hi;
+    Bounds(f, &lo, &hi);
+    const double fit = std::min(0.92 * f.cell.width / (hi.x() - lo.x()), (f.cell.height - kLabelPx - 10.0) / (hi.y() - lo.y()));
+    scale[static_cast<size_t>(f.group)] = std::min(scale[static_cast<size_t>(f.group)], fit);
+  }
+  cv::Mat sheet((2 + shape_rows) * cell_h, cols * cell_w, CV_8UC3, cv::Scalar(48, 44, 40));
+  for (const Figure& f : figures) POSEWATCH_RETURN_IF_ERROR(DrawFigure(model, f, scale[static_cast<size_t>(f.group)], &sheet));
   std::vector<uchar> png;
   try {
     if (!cv::imencode(".png", sheet, png, {cv::IMWRITE_PNG_COMPRESSION, 9})) {
@@ -310,7 +337,7 @@ class BodyCommand : public Command {
   std::string export_out_, forward_out_, sheet_out_, params_;
   std::string model_ = "builtin";
   std::vector<std::string> regressors_;
-  int cell_w_ = 170, cell_h_ = 260;
+  int cell_w_ = 150, cell_h_ = 240;
 };
 
 }  // namespace
