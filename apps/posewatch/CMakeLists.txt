@@ -10,6 +10,8 @@ posewatch_cli_command(commands/score_command.cc DEPS posewatch::monitors posewat
 posewatch_cli_command(commands/synth_command.cc DEPS posewatch::synth)
 posewatch_cli_command(commands/body_command.cc DEPS posewatch::body posewatch::io posewatch::render opencv_imgcodecs)
 posewatch_cli_command(commands/evaluate_command.cc DEPS posewatch::pipeline posewatch::eval posewatch::io)
+posewatch_cli_command(commands/train_command.cc DEPS posewatch::learn posewatch::data)
+posewatch_cli_command(commands/train_segmenter_command.cc DEPS posewatch::learn posewatch::synth posewatch::data)
 
 list(REMOVE_DUPLICATES POSEWATCH_CLI_DEPS)
 add_executable(posewatch_cli ${POSEWATCH_CLI_SOURCES})

@@ -1,0 +1,162 @@
+// `posewatch train` — train ATOM (paper §IV) on a dataset split, with mesh augmentation, checkpoints and resume.
+//
+//   posewatch train --data out/demo/studio --out out/demo/atom.pt
+//   posewatch train --data out/demo/studio --out out/demo/atom_noaug.pt --ablation noAug
+//   posewatch train --data out/demo/studio --out atom.pt --preset full --device cuda     # ResNet-50 at 224
+//   posewatch train --data out/demo/studio --out atom.pt --resume                        # after Ctrl-C
+//
+// Writes MODEL (the model file), MODEL's stem + ".train.json" (the training summary, per-epoch table included) and,
+// while running, MODEL + ".ckpt" (removed when training finishes). The per-epoch table goes to stdout.
+// This file also registers the learn module's monitor and segmentation factories (learn/registry.h), so that
+// `posewatch score --monitors ...,atom --atom FILE` and `--seg-model FILE` work in LibTorch builds.
+#include <filesystem>
+#include <iostream>
+
+#include "../command.h"
+#include "posewatch/base/file.h"
+#include "posewatch/base/logging.h"
+#include "posewatch/data/dataset.h"
+#include "posewatch/data/dataset_flags.h"
+#include "posewatch/learn/atom_training.h"
+#include "posewatch/learn/registry.h"
+#include "posewatch/learn/torch_runtime.h"
+
+namespace posewatch::cli {
+namespace {
+
+const bool kLearnFactoriesRegistered = learn::RegisterLearnFactories();
+
+/// MODEL.pt -> MODEL.train.json (beside the model).
+std::string SummaryPath(const std::string& model_path) {
+  std::filesystem::path p(model_path);
+  return (p.parent_path() / (p.stem().string() + ".train.json")).string();
+}
+
+class TrainCommand : public Command {
+ public:
+  std::string name() const override { return "train"; }
+  std::string help() const override {
+    return "Train ATOM, the learned monitor (ResNet on grey crop + predicted silhouette, joints and camera -> the four "
+           "losses), with mesh augmentation";
+  }
+  void Configure(CLI::App& app) override {
+    const learn::AtomTrainingOptions d;
+    app.add_option("--data", data_, "Dataset directory, posewatch.json or dataset .npz (with predictions)")
+        ->required();
+    data::AddDatasetOverrideFlags(app, &overrides_);
+    app.add_option("--out", out_, "Model file to write (atomically); the summary goes to <stem>.train.json beside it")
+        ->required();
+    app.add_option("--preset", preset_, "cpu: ResNet-18 at 128 px (default); full: ResNet-50 at 224 px, as the paper")
+        ->check(CLI::IsMember({"cpu", "full"}))
+        ->capture_default_str();
+    backbone_opt_ = app.add_option("--backbone", backbone_, "resnet18, resnet34 or resnet50 (default: the preset's)")
+                        ->check(CLI::IsMember({"resnet18", "resnet34", "resnet50"}));
+    input_opt_ = app.add_option("--input-size", input_size_,
+                                "Network input side in px, a multiple of 32 (default: the preset's; 128 / 224)")
+                     ->check(CLI::Range(32, 512));
+    epochs_opt_ = app.add_option("--epochs", epochs_, "Maximum epochs (default: the preset's; 8 / 30)")
+                      ->check(CLI::Range(1, 10000));
+    app.add_option("--batch", batch_, "Batch size")->check(CLI::Range(2, 4096))->capture_default_str();
+    app.add_option("--lr", lr_, "Initial learning rate of Adam (cosine schedule)")
+        ->check(CLI::Range(1e-7, 1.0))
+        ->capture_default_str();
+    app.add_option("--ablation", ablation_, "none, noAug (no augmentation), noJoint (no joints), noMask (no silhouette)")
+        ->check(CLI::IsMember({"none", "noAug", "noJoint", "noMask"}))
+        ->capture_default_str();
+    app.add_option("--seed", seed_, "Seed of initialisation, batch order and augmentation")->capture_default_str();
+    app.add_option("--aug-prob", aug_prob_, "Probability of perturbing a training sample per epoch (paper: 0.6)")
+        ->check(CLI::Range(0.0, 1.0))
+        ->capture_default_str();
+    patience_opt_ = app.add_option("--patience", patience_,
+                                   "Early stopping: epochs without validation improvement (0 = off)")
+                        ->check(CLI::Range(0, 1000));
+    app.add_option("--time-budget", time_budget_s_,
+                   "Stop after the epoch that passes this many seconds of training (0 = none)")
+        ->check(CLI::Range(0.0, 1e9))
+        ->capture_default_str();
+    app.add_option("--max-train-samples", max_train_, "Use at most this many training samples (0 = all)")
+        ->check(CLI::Range(int64_t{0}, int64_t{1} << 40))
+        ->capture_default_str();
+    app.add_flag("--resume", resume_, "Continue from MODEL.ckpt if it exists (same data and options)");
+    app.add_option("--device", device_, "cpu, cuda or cuda:N (CUDA needs a CUDA build of LibTorch)")
+        ->capture_default_str();
+  }
+
+  base::Status Run(const GlobalFlags& global) override {
+    const int threads = learn::ConfigureTorchThreads();
+    POSEWATCH_RETURN_IF_ERROR(learn::CheckDevice(device_));
+    learn::AtomTrainingOptions o =
+        preset_ == "full" ? learn::AtomTrainingOptions::PaperPreset() : learn::AtomTrainingOptions{};
+    learn::TrainOptions& t = o.train;
+    if (backbone_opt_->count() > 0) {
+      POSEWATCH_ASSIGN_OR_RETURN(t.architecture.backbone, learn::BackboneFromString(backbone_));
+    }
+    if (input_opt_->count() > 0) t.architecture.input_size = input_size_;
+    if (epochs_opt_->count() > 0) t.epochs = epochs_;
+    if (patience_opt_->count() > 0) t.early_stopping_patience = patience_;
+    t.batch_size = batch_;
+    t.learning_rate = lr_;
+    t.seed = seed_;
+    t.augmentation.probability = aug_prob_;
+    t.max_train_seconds = time_budget_s_;
+    o.max_train_samples = max_train_;
+    o.device = device_;
+    POSEWATCH_ASSIGN_OR_RETURN(learn::Ablation ablation, learn::AblationFromString(ablation_));
+    learn::ApplyAblation(ablation, &t);
+    t.checkpoint_path = out_ + ".ckpt";
+    t.resume = resume_;
+    POSEWATCH_RETURN_IF_ERROR(o.Validate());
+    const std::filesystem::path parent = std::filesystem::path(out_).parent_path();
+    if (!parent.empty()) POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(parent.string()));
+    if (!resume_ && base::PathExists(t.checkpoint_path)) {
+      POSEWATCH_LOG(kWarning) << t.checkpoint_path << " exists from an interrupted run; starting over "
+                              << "(use --resume to continue it)";
+    }
+
+    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(data_, overrides_));
+    base::ConsoleProgressBar bar(ProgressOptions(global));
+    t.progress = bar.Callback();
+    POSEWATCH_LOG(kInfo) << "training ATOM (" << learn::ToString(t.architecture.backbone) << " at "
+                         << t.architecture.input_size << " px, ablation " << learn::ToString(ablation) << ") on "
+                         << ds.spec().name << " (" << ds.size() << " samples), " << threads << " threads, " << device_;
+    base::StatusOr<learn::AtomTrainingResult> result = learn::TrainAtom(ds, o);
+    bar.Finish();
+    if (!result.ok()) return result.status();
+    POSEWATCH_RETURN_IF_ERROR(result->model.Save(out_));
+    const std::string summary_path = SummaryPath(out_);
+    POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(summary_path, result->summary.ToJson()));
+    std::cout << result->summary.FullReport();
+    std::cout << "samples: " << result->train_samples << " train, " << result->validation_samples << " validation, "
+              << result->skipped_samples << " skipped; cache " << result->cache_seconds << " s; augmentation "
+              << result->augment_ms_per_example << " ms per perturbed example\n";
+    std::cout << "model written to " << out_ << ", summary to " << summary_path << "\n";
+    return base::Status::Ok();
+  }
+
+ private:
+  std::string data_;
+  data::DatasetOverrides overrides_;
+  std::string out_;
+  std::string preset_ = "cpu";
+  std::string backbone_ = "resnet18";
+  int input_size_ = 128;
+  int epochs_ = 8;
+  int batch_ = learn::TrainOptions{}.batch_size;
+  double lr_ = learn::TrainOptions{}.learning_rate;
+  std::string ablation_ = "none";
+  uint64_t seed_ = 0;
+  double aug_prob_ = learn::AugmentOptions{}.probability;
+  int patience_ = 4;
+  double time_budget_s_ = 0.0;
+  int64_t max_train_ = 0;
+  bool resume_ = false;
+  std::string device_ = "cpu";
+  CLI::Option* backbone_opt_ = nullptr;
+  CLI::Option* input_opt_ = nullptr;
+  CLI::Option* epochs_opt_ = nullptr;
+  CLI::Option* patience_opt_ = nullptr;
+};
+
+}  // namespace
+POSEWATCH_REGISTER_COMMAND(TrainCommand)
+}  // namespace posewatch::cli

@@ -1,0 +1,198 @@
+// posewatch/learn/atom_trainer.h — the ATOM training loop (paper §IV): Adam, a cosine learning-rate schedule,
+// masked MSE on standardised targets, early stopping and best-checkpoint selection on validation correlation,
+// atomic per-epoch checkpoints, exact resume, clean cancellation.
+//
+// The loop reads examples through `AtomExampleSource`, so it trains on anything that yields (input, true loss)
+// pairs: the dataset source with on-the-fly mesh augmentation (learn/atom_training.h) or a test's synthetic
+// tensors.
+//
+//   learn::TrainOptions options;                          // CPU defaults: ResNet-18 at 128 px
+//   options.checkpoint_path = "out/atom.pt.ckpt";
+//   POSEWATCH_ASSIGN_OR_RETURN(learn::AtomModel model, learn::AtomModel::Create(options.architecture, options.seed));
+//   POSEWATCH_ASSIGN_OR_RETURN(learn::TrainSummary summary,
+//                              learn::TrainOnExamples(train_source, validation_source, options, &model));
+//   std::cerr << summary.FullReport();
+//
+// Determinism: the same seed, sources, options and thread count give bit-identical weights. The batch order of
+// epoch e is a permutation drawn from base::Rng(seed).Fork(e); whether example i is augmented in epoch e, and its
+// noise, come from the stream ExampleRng(seed, e, i), so the worker threads that prepare examples never change the
+// result. A run resumed from a checkpoint (taken at an epoch end or at a cancelled step) ends with the weights
+// of the uninterrupted run.
+//
+// Thread-safety: TrainOnExamples is reentrant for distinct models; sources must allow concurrent Get calls.
+#pragma once
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "posewatch/base/progress.h"
+#include "posewatch/base/rng.h"
+#include "posewatch/base/status.h"
+#include "posewatch/learn/atom_model.h"
+
+namespace posewatch::learn {
+
+/// The paper's ablations (§V-B), by the paper's names.
+enum class Ablation { kNone, kNoAug, kNoJoint, kNoMask };
+/// "none", "noAug", "noJoint", "noMask".
+std::string_view ToString(Ablation ablation);
+/// Parses the names above (case-insensitive). Errors: kInvalidArgument naming the value and the choices.
+base::StatusOr<Ablation> AblationFromString(std::string_view name);
+
+/// One training pair: the packed network input and its true losses (raw units; NaN where the sample has no
+/// ground truth for a loss — that target is left out of the loss for this example).
+struct AtomExample {
+  PackedInput input;
+  TargetVector targets = NaNTargets();
+  bool augmented = false;  ///< the source perturbed the mesh for this example
+};
+
+/// Where training examples come from. Implementations must be safe for concurrent Get calls.
+class AtomExampleSource {
+ public:
+  virtual ~AtomExampleSource() = default;
+  /// Number of examples (dataset samples) in this split.
+  virtual int64_t size() const = 0;
+  /// Fills example i in [0, size()). With `augment` the source perturbs the sample, drawing all its noise from
+  /// `rng` (a stream unique to (seed, epoch, i)); without it the result must not depend on rng.
+  virtual base::Status Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const = 0;
+};
+
+/// The stream that decides augmentation of example i in epoch e (first draw: Bernoulli(probability)) and then
+/// feeds the source's noise.
+base::Rng ExampleRng(uint64_t seed, int epoch, int64_t index);
+
+/// Mesh augmentation (paper §IV-3): with `probability` per training example and epoch, Gaussian noise is added
+/// to the predicted pose and shape parameters, the body model re-run, the silhouette re-rendered, the joints
+/// recomputed and all four true losses recomputed against the sample's ground truth.
+struct AugmentOptions {
+  /// Probability that a training example is perturbed in an epoch. Range [0, 1]. Default 0.6 (the paper's
+  /// reported model, §IV-3).
+  double probability = 0.6;
+  /// Standard deviation of the axis-angle noise added to each body joint's rotation (joints 1..23), radians.
+  /// Range [0, 1]. Default 0.12: moves a wrist by ~5-10 cm, the size of a typical estimator error, so augmented
+  /// losses cover the dataset's range instead of piling up beyond it.
+  double pose_sigma_rad = 0.12;
+  /// Standard deviation of the axis-angle noise on the global orientation (joint 0), radians. Range [0, 1].
+  /// Default 0.08: a global tilt changes MPJPE little after pelvis centring but moves the silhouette.
+  double global_sigma_rad = 0.08;
+  /// Standard deviation of the noise added to each shape coefficient (betas, unit variance in SMPL). Range
+  /// [0, 3]. Default 0.5.
+  double betas_sigma = 0.5;
+  /// When true each perturbed example also draws a strength u ~ U(0, 1) that scales all three sigmas, so the
+  /// augmented losses spread from the original value to the full noise level rather than sitting at one
+  /// distance. Default true (the paper does not say; fixed-sigma noise is `random_strength = false`).
+  bool random_strength = true;
+  base::Status Validate() const;
+};
+
+struct TrainOptions {
+  /// The network to train. Defaults: the CPU default (ResNet-18 at 128 px). Ablations set use_mask/use_joints.
+  AtomArchitecture architecture;
+  /// Paper name of the run; kNoAug turns augmentation off, kNoJoint / kNoMask clear the architecture flags
+  /// (ApplyAblation does both). Recorded in the model file.
+  Ablation ablation = Ablation::kNone;
+  AugmentOptions augmentation;
+  /// Passes over the training split. Range [1, 10000]. Default 8: ~1000 samples x 8 epochs of ResNet-18 at 128 px
+  /// is about 2 minutes on 2 cores.
+  int epochs = 8;
+  /// Examples per optimisation step. Range [2, 4096] (BatchNorm needs 2). Default 32. A final partial batch of
+  /// one example is dropped.
+  int batch_size = 32;
+  /// Adam's initial learning rate. Range (0, 1]. Default 1e-3 (Adam's usual value; the paper does not say).
+  double learning_rate = 1e-3;
+  /// Decoupled L2 weight decay added by Adam. Range [0, 1). Default 1e-4.
+  double weight_decay = 1e-4;
+  /// The cosine schedule decays the learning rate from learning_rate to learning_rate * final_lr_fraction over
+  /// `epochs`. Range [0, 1]; 1 = constant. Default 0.05.
+  double final_lr_fraction = 0.05;
+  /// Stop when the validation score has not improved for this many epochs. 0 = never stop early. Range [0, 1000].
+  /// Default 4.
+  int early_stopping_patience = 4;
+  /// Stop after the first epoch that ends beyond this many seconds of training (0 = no budget). A run cut by the
+  /// budget depends on the machine's speed; one that is not cut is deterministic. Range [0, inf). Default 0.
+  double max_train_seconds = 0.0;
+  /// Targets whose validation Pearson correlations are averaged into the selection score. Empty = every target
+  /// that has at least 3 finite validation values and non-zero variance. Default empty.
+  std::vector<Target> selection_targets;
+  /// The seed of initialisation, batch order and augmentation noise. Default 0.
+  uint64_t seed = 0;
+  /// Threads that prepare (augment) the next batch while the network trains on the current one. 0 = automatic
+  /// (max(1, base::NumThreads() / 2)). Range [0, 256]. Results do not depend on it.
+  int prepare_threads = 0;
+  /// Batch size for validation inference. Range [1, 4096]. Default 64.
+  int eval_batch_size = 64;
+  /// Where the checkpoint is written atomically after every epoch (and on cancellation). "" = no checkpoints.
+  std::string checkpoint_path;
+  /// Continue from checkpoint_path when it exists (its recorded options must match; kFailedPrecondition names
+  /// the first differing field). A missing checkpoint starts from scratch.
+  bool resume = false;
+  /// Remove the checkpoint after a run that finished (not cancelled). Default true (checkpoints of a ResNet-18
+  /// hold the weights three times over, ~130 MB).
+  bool remove_checkpoint_when_done = true;
+  /// Called after every step ("train epoch 3/8", done/total examples, "loss 0.41 val r 0.55 64 img/s") and after
+  /// validation. Returning false, or base::CancellationRequested(), stops at the next step: the checkpoint is
+  /// saved and the call returns kCancelled.
+  base::ProgressCallback progress;
+
+  base::Status Validate() const;
+  /// The options as a JSON object text (progress omitted) — stored in the model file and the checkpoint.
+  std::string ToJson() const;
+};
+
+/// Applies an ablation to options: kNoAug clears augmentation, kNoJoint / kNoMask clear the architecture flags.
+void ApplyAblation(Ablation ablation, TrainOptions* options);
+
+/// One row of the per-epoch table.
+struct EpochRecord {
+  int epoch = 0;                   ///< 1-based
+  double learning_rate = 0.0;
+  double train_loss = 0.0;         ///< mean masked MSE over the epoch's steps (standardised units)
+  double validation_loss = 0.0;    ///< masked MSE on the validation split (standardised units)
+  TargetVector validation_pearson = NaNTargets();  ///< per target; NaN where not computable
+  double validation_score = 0.0;   ///< mean of the selected Pearson correlations
+  double augmented_fraction = 0.0; ///< share of the epoch's examples that were perturbed
+  double images_per_s = 0.0;       ///< training throughput (examples per second of training steps)
+  double seconds = 0.0;            ///< wall time of the epoch including validation
+  bool best = false;               ///< the selected checkpoint so far
+};
+
+/// What a training run did (Ceres-style summary).
+struct TrainSummary {
+  std::vector<EpochRecord> epochs;
+  int best_epoch = 0;                  ///< 1-based epoch whose weights the model holds (0 = none)
+  double best_validation_score = 0.0;
+  /// "completed", "early_stopping", "time_budget", "cancelled".
+  std::string stop_reason;
+  int64_t train_examples = 0;
+  int64_t validation_examples = 0;
+  double total_seconds = 0.0;
+  bool resumed = false;                ///< the run continued from a checkpoint
+
+  /// One line: epochs, best epoch and score, stop reason, time.
+  std::string BriefReport() const;
+  /// The per-epoch table plus the brief report.
+  std::string FullReport() const;
+  /// JSON object text with every field and the table.
+  std::string ToJson() const;
+  static base::StatusOr<TrainSummary> FromJson(const std::string& json_text);
+};
+
+/// Pearson correlation of the finite pairs (NaN when fewer than 3 pairs or a variance is zero).
+double PearsonCorrelation(const std::vector<double>& a, const std::vector<double>& b);
+
+/// Trains `model` (which fixes the architecture; options.architecture must equal it) on `train`, selecting the
+/// best epoch on `validation`. Sets model->mutable_info().target_stats from the training split's unaugmented
+/// targets and the training options/summary JSON. On return the model holds the best epoch's weights.
+/// Errors: kInvalidArgument (options, architecture mismatch, empty split, an example of the wrong size),
+/// kFailedPrecondition (a checkpoint of a different run), kDataLoss (corrupt checkpoint), kCancelled (stopped; the
+/// checkpoint is saved and the model holds the best weights so far), errors of the sources.
+base::StatusOr<TrainSummary> TrainOnExamples(const AtomExampleSource& train, const AtomExampleSource& validation,
+                                             const TrainOptions& options, AtomModel* model);
+
+/// Runs the model on every example of `source` (unaugmented); returns predictions in raw units, in order.
+base::StatusOr<std::vector<TargetVector>> PredictExamples(const AtomModel& model, const AtomExampleSource& source,
+                                                          int batch_size = 64);
+
+}  // namespace posewatch::learn

@@ -1,0 +1,119 @@
+#include "posewatch/learn/atom_monitor.h"
+
+#include <chrono>
+#include <cmath>
+#include <sstream>
+
+#include "posewatch/learn/torch_runtime.h"
+
+namespace posewatch::learn {
+namespace {
+
+monitors::MonitorOutput Invalid(const std::string& name, std::string reason) {
+  monitors::MonitorOutput out;
+  out.monitor = name;
+  out.valid = false;
+  out.reason = std::move(reason);
+  return out;
+}
+
+}  // namespace
+
+base::Status AtomMonitor::Options::Validate() const {
+  for (int t = 0; t < kNumTargets; ++t) {
+    if (!std::isfinite(weights[t])) {
+      return base::InvalidArgumentError("AtomMonitor::Options.weights[" + std::string(ToString(static_cast<Target>(t))) +
+                                        "] is not finite");
+    }
+  }
+  if (name.empty()) return base::InvalidArgumentError("AtomMonitor::Options.name: expected a name, found ''");
+  return CheckDevice(device).code() == base::StatusCode::kInvalidArgument ? CheckDevice(device) : base::Status::Ok();
+}
+
+base::StatusOr<std::unique_ptr<AtomMonitor>> AtomMonitor::Create(std::shared_ptr<const AtomModel> model,
+                                                                 Options options) {
+  if (model == nullptr) return base::InvalidArgumentError("AtomMonitor::Create: model is null");
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  EnsureTorchThreadsConfigured();
+  return std::unique_ptr<AtomMonitor>(new AtomMonitor(std::move(model), std::move(options)));
+}
+
+base::StatusOr<std::unique_ptr<AtomMonitor>> AtomMonitor::Load(const std::string& path, Options options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(path, {options.device}));
+  return Create(std::make_shared<const AtomModel>(std::move(model)), std::move(options));
+}
+
+double AtomMonitor::Badness(const TargetVector& p) const {
+  bool weighted = false;
+  for (double w : options_.weights) weighted = weighted || w != 0.0;
+  const int iou = static_cast<int>(Target::kMaskIou);
+  if (!weighted) {
+    const int t = static_cast<int>(options_.badness_target);
+    return t == iou ? 1.0 - p[t] : p[t];
+  }
+  const TargetStats& st = model_->info().target_stats;
+  double sum = 0.0;
+  for (int t = 0; t < kNumTargets; ++t) {
+    if (options_.weights[t] == 0.0) continue;
+    double z = (p[t] - st.mean[t]) / st.stddev[t];
+    if (t == iou) z = -z;
+    sum += options_.weights[t] * z;
+  }
+  return sum;
+}
+
+monitors::MonitorOutput AtomMonitor::Evaluate(const monitors::PreparedFrame& frame,
+                                              monitors::StreamState* /*state*/) const noexcept {
+  const auto start = std::chrono::steady_clock::now();
+  monitors::MonitorOutput out;
+  try {
+    const bool camera_finite = frame.frame != nullptr && frame.frame->pred_camera.IsFinite();
+    if (!frame.has_image || !frame.crop_ok || !frame.mesh_ok || !camera_finite || frame.crop_grey.empty()) {
+      std::string reason = frame.reason;
+      if (reason.empty()) reason = "the frame lacks a grey crop, a valid mesh or a finite camera";
+      out = Invalid(options_.name, reason);
+    } else {
+      const geometry::WeakPerspectiveCamera& cam = frame.frame->pred_camera;
+      AtomInput in;
+      in.crop_grey = frame.crop_grey;
+      in.silhouette = frame.silhouette;
+      in.joints_h36m = frame.joints_h36m;
+      in.camera = {static_cast<float>(cam.s), static_cast<float>(cam.tx), static_cast<float>(cam.ty)};
+      std::unique_lock<std::mutex> lock(inference_mutex_, std::defer_lock);
+      if (options_.serialize_inference) lock.lock();
+      base::StatusOr<std::vector<TargetVector>> pred = model_->Predict({in});
+      if (lock.owns_lock()) lock.unlock();
+      if (!pred.ok()) {
+        out = Invalid(options_.name, pred.status().message());
+      } else {
+        const TargetVector& p = (*pred)[0];
+        out.monitor = options_.name;
+        out.valid = true;
+        out.predicted.mask_iou = p[static_cast<int>(Target::kMaskIou)];
+        out.predicted.mpjpe_mm = p[static_cast<int>(Target::kMpjpe)];
+        out.predicted.rec_mm = p[static_cast<int>(Target::kRec)];
+        out.predicted.shape_mm = p[static_cast<int>(Target::kShape)];
+        out.badness = Badness(p);
+        bool weighted = false;
+        for (double w : options_.weights) weighted = weighted || w != 0.0;
+        out.score = weighted ? monitors::kNaN : p[static_cast<int>(options_.badness_target)];
+        if (!std::isfinite(out.badness)) {
+          out = Invalid(options_.name, "the network's prediction is not finite");
+        }
+      }
+    }
+  } catch (const std::exception& e) {
+    out = Invalid(options_.name, std::string("internal error: ") + e.what());
+  } catch (...) {
+    out = Invalid(options_.name, "internal error: unknown exception");
+  }
+  if (!out.valid) {
+    out.badness = monitors::kNaN;
+    out.score = monitors::kNaN;
+  }
+  out.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  return out;
+}
+
+}  // namespace posewatch::learn

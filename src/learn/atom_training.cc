@@ -1,0 +1,344 @@
+#include "posewatch/learn/atom_training.h"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <atomic>
+#include <chrono>
+#include <cmath>
+#include <mutex>
+
+#include "posewatch/base/logging.h"
+#include "posewatch/base/threads.h"
+#include "posewatch/body/joint_sets.h"
+#include "posewatch/body/rotation.h"
+#include "posewatch/render/rasterizer.h"
+#include "learn/masks.h"
+#include "posewatch/learn/torch_runtime.h"
+
+namespace posewatch::learn {
+namespace {
+
+using internal::CropIoU;
+using internal::CropMaskNearest;
+using Clock = std::chrono::steady_clock;
+
+std::vector<int64_t> EvenlySpaced(const std::vector<int64_t>& indices, int64_t max_count) {
+  if (max_count <= 0 || static_cast<int64_t>(indices.size()) <= max_count) return indices;
+  std::vector<int64_t> out;
+  const double step = static_cast<double>(indices.size()) / static_cast<double>(max_count);
+  for (int64_t k = 0; k < max_count; ++k) out.push_back(indices[static_cast<size_t>(std::floor(k * step))]);
+  return out;
+}
+
+}  // namespace
+
+std::vector<int64_t> SplitIndices(const std::vector<data::Split>& split, data::Split which) {
+  std::vector<int64_t> out;
+  for (size_t i = 0; i < split.size(); ++i) {
+    if (split[i] == which) out.push_back(static_cast<int64_t>(i));
+  }
+  return out;
+}
+
+AtomTrainingOptions AtomTrainingOptions::PaperPreset() {
+  AtomTrainingOptions o;
+  o.train.architecture.backbone = Backbone::kResNet50;
+  o.train.architecture.input_size = 224;
+  o.train.architecture.head_hidden = {512, 128};
+  o.train.epochs = 30;
+  o.train.early_stopping_patience = 6;
+  return o;
+}
+
+base::Status AtomTrainingOptions::Validate() const {
+  POSEWATCH_RETURN_IF_ERROR(train.Validate());
+  POSEWATCH_RETURN_IF_ERROR(split.Validate());
+  if (max_train_samples < 0) {
+    return base::InvalidArgumentError("AtomTrainingOptions.max_train_samples: expected >= 0, found " +
+                                      std::to_string(max_train_samples));
+  }
+  if (max_validation_samples < 0) {
+    return base::InvalidArgumentError("AtomTrainingOptions.max_validation_samples: expected >= 0, found " +
+                                      std::to_string(max_validation_samples));
+  }
+  POSEWATCH_RETURN_IF_ERROR(CheckDevice(device));
+  if (cache_threads < 0 || cache_threads > 256) {
+    return base::InvalidArgumentError("AtomTrainingOptions.cache_threads: expected [0, 256], found " +
+                                      std::to_string(cache_threads));
+  }
+  return base::Status::Ok();
+}
+
+base::StatusOr<std::unique_ptr<DatasetExampleSource>> DatasetExampleSource::Create(
+    const data::Dataset& dataset, const std::vector<int64_t>& indices, const AtomArchitecture& architecture,
+    const AugmentOptions& augmentation, int threads, const base::ProgressCallback& progress,
+    const std::string& stage) {
+  POSEWATCH_RETURN_IF_ERROR(architecture.Validate());
+  POSEWATCH_RETURN_IF_ERROR(augmentation.Validate());
+  if (!dataset.has_predictions()) {
+    return base::FailedPreconditionError(dataset.spec().dataset_npz + ": the dataset has no predictions to train on");
+  }
+  std::unique_ptr<DatasetExampleSource> src(new DatasetExampleSource());
+  src->dataset_ = &dataset;
+  src->architecture_ = architecture;
+  src->augmentation_ = augmentation;
+  POSEWATCH_ASSIGN_OR_RETURN(data::LossComputer losses, data::LossComputer::ForDataset(dataset));
+  src->losses_ = std::make_unique<data::LossComputer>(std::move(losses));
+  const body::BodyModel& model = dataset.body_model();
+  if (!src->losses_->has_regressor()) {
+    return base::FailedPreconditionError("body model '" + model.name() +
+                                         "' has no 'h36m' regressor: ATOM's joint input needs one (--regressor)");
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(monitors::FramePreparer prep,
+                             monitors::FramePreparer::Create(model, monitors::FramePreparer::Options{}));
+
+  const int64_t n = static_cast<int64_t>(indices.size());
+  std::vector<CachedSample> cache(static_cast<size_t>(n));
+  std::vector<base::Status> errors(static_cast<size_t>(n));
+  std::vector<char> usable(static_cast<size_t>(n), 0);
+  std::atomic<int64_t> done{0};
+  std::atomic<bool> cancelled{false};
+  std::mutex progress_mutex;
+  DatasetExampleSource* self = src.get();
+
+  base::ParallelFor(
+      n,
+      [&](int64_t k) {
+        if (cancelled.load()) return;
+        const int64_t i = indices[static_cast<size_t>(k)];
+        CachedSample& c = cache[static_cast<size_t>(k)];
+        base::Status& err = errors[static_cast<size_t>(k)];
+        const data::Sample& sample = dataset.sample(i);
+        c.index = i;
+        base::StatusOr<data::Prediction> pred = dataset.prediction(i);
+        if (!pred.ok()) {
+          err = pred.status();
+          return;
+        }
+        base::StatusOr<cv::Mat> image = dataset.LoadImage(i);
+        if (!image.ok()) {
+          err = image.status();
+          return;
+        }
+        monitors::Frame frame;
+        frame.image = *image;
+        frame.crop = sample.crop;
+        frame.pred_vertices = pred->vertices;
+        frame.pred_camera = pred->camera;
+        frame.index = i;
+        monitors::PreparedFrame pf;
+        prep.Prepare(frame, &pf);
+        if (!pf.has_image || !pf.crop_ok || !pf.mesh_ok || !pred->camera.IsFinite()) {
+          POSEWATCH_LOG(kDebug) << "ATOM training: sample " << i << " skipped: " << pf.reason;
+        } else {
+          c.camera = pred->camera;
+          if (!sample.maskname.empty()) {
+            base::StatusOr<cv::Mat> mask = dataset.LoadMask(i);
+            if (!mask.ok()) {
+              err = mask.status();
+              return;
+            }
+            CropMaskNearest(*mask, sample.crop, pf.crop_size, &c.gt_mask_crop, &c.gt_outside_crop_px);
+          }
+          if (sample.has_smpl) {
+            base::StatusOr<geometry::Points3f> gt = self->losses_->GroundTruthVertices(sample);
+            if (!gt.ok()) {
+              err = gt.status();
+              return;
+            }
+            c.gt_vertices = std::move(gt).value();
+          }
+          if (pred->rotmat) {
+            c.can_augment = true;
+            c.pred_rotmat = *pred->rotmat;
+            if (pred->betas) c.pred_betas = *pred->betas;
+            if (static_cast<int>(c.pred_betas.size()) > model.num_betas()) c.pred_betas.resize(model.num_betas());
+            body::BodyOutput body;
+            err = model.Forward(c.pred_rotmat, c.pred_betas.data(), static_cast<int>(c.pred_betas.size()), &body);
+            if (!err.ok()) return;
+            geometry::Points3f residual = pred->vertices - body.vertices;
+            if (residual.cwiseAbs().maxCoeff() > 1e-7f) c.residual = std::move(residual);
+          }
+          AtomInput in;
+          in.crop_grey = pf.crop_grey;
+          in.silhouette = pf.silhouette;
+          in.joints_h36m = pf.joints_h36m;
+          in.camera = {static_cast<float>(c.camera.s), static_cast<float>(c.camera.tx),
+                       static_cast<float>(c.camera.ty)};
+          err = PackInput(in, architecture.input_size, architecture.use_mask, &c.input);
+          if (!err.ok()) return;
+          // Labels through the same function augmentation uses (cache[k] is complete except for targets).
+          base::StatusOr<MeshLabels> labels = self->LabelCached(c, pred->vertices);
+          if (!labels.ok()) {
+            err = labels.status();
+            return;
+          }
+          c.targets = labels->targets;
+          usable[static_cast<size_t>(k)] = 1;
+        }
+        const int64_t d = done.fetch_add(1) + 1;
+        if (progress) {
+          std::lock_guard<std::mutex> lock(progress_mutex);
+          if (!progress({stage, d, n, ""})) cancelled.store(true);
+        }
+      },
+      threads);
+  if (cancelled.load()) return base::CancelledError("ATOM training: cancelled while preparing samples");
+  for (int64_t k = 0; k < n; ++k) {
+    if (!errors[static_cast<size_t>(k)].ok()) {
+      return errors[static_cast<size_t>(k)].WithContext("ATOM training: sample " +
+                                                        std::to_string(indices[static_cast<size_t>(k)]));
+    }
+  }
+  for (int64_t k = 0; k < n; ++k) {
+    if (usable[static_cast<size_t>(k)]) {
+      src->cache_.push_back(std::move(cache[static_cast<size_t>(k)]));
+    } else {
+      ++src->skipped_;
+    }
+  }
+  return src;
+}
+
+base::StatusOr<MeshLabels> DatasetExampleSource::LabelMesh(int64_t i, const geometry::Points3f& vertices) const {
+  if (i < 0 || i >= size()) return base::OutOfRangeError("LabelMesh: index " + std::to_string(i) + " out of range");
+  return LabelCached(cache_[static_cast<size_t>(i)], vertices);
+}
+
+base::StatusOr<MeshLabels> DatasetExampleSource::LabelCached(const CachedSample& c,
+                                                             const geometry::Points3f& vertices) const {
+  const body::BodyModel& model = dataset_->body_model();
+  const data::Sample& sample = dataset_->sample(c.index);
+  const int crop = losses_->options().crop_size;
+  MeshLabels out;
+  if (c.camera.IsUsable()) {
+    POSEWATCH_ASSIGN_OR_RETURN(out.silhouette, render::RenderSilhouetteWeak(vertices, model.faces(), c.camera, crop,
+                                                                            losses_->options().raster));
+  } else {
+    out.silhouette = cv::Mat::zeros(crop, crop, CV_8UC1);
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j17, model.Regress(losses_->options().regressor, vertices));
+  const Eigen::RowVector3f pelvis = j17.row(body::kH36mPelvis);
+  out.joints_h36m = j17.rowwise() - pelvis;
+  POSEWATCH_ASSIGN_OR_RETURN(data::TrueLosses l,
+                             losses_->Compute(sample, vertices, c.camera, cv::Mat(),
+                                              c.gt_vertices.rows() > 0 ? &c.gt_vertices : nullptr));
+  out.targets[static_cast<int>(Target::kMpjpe)] = l.mpjpe_mm;
+  out.targets[static_cast<int>(Target::kRec)] = l.rec_mm;
+  out.targets[static_cast<int>(Target::kShape)] = l.shape_mm;
+  if (!c.gt_mask_crop.empty()) {
+    out.targets[static_cast<int>(Target::kMaskIou)] = CropIoU(out.silhouette, c.gt_mask_crop, c.gt_outside_crop_px);
+  }
+  return out;
+}
+
+base::StatusOr<geometry::Points3f> DatasetExampleSource::PerturbMesh(int64_t i, double strength,
+                                                                     base::Rng& rng) const {
+  if (i < 0 || i >= size()) return base::OutOfRangeError("PerturbMesh: index " + std::to_string(i) + " out of range");
+  const CachedSample& c = cache_[static_cast<size_t>(i)];
+  if (!c.can_augment) {
+    return base::FailedPreconditionError("sample " + std::to_string(c.index) +
+                                         " has no pred_rotmat: its mesh cannot be perturbed");
+  }
+  body::RotationSet rot = c.pred_rotmat;
+  for (int k = 0; k < body::kNumSmplJoints; ++k) {
+    const double sigma = strength * (k == 0 ? augmentation_.global_sigma_rad : augmentation_.pose_sigma_rad);
+    const Eigen::Vector3d n(rng.Normal(), rng.Normal(), rng.Normal());
+    rot[static_cast<size_t>(k)] =
+        rot[static_cast<size_t>(k)] * body::AxisAngleToMatrix(Eigen::Vector3d(sigma * n)).cast<float>();
+  }
+  std::vector<float> betas = c.pred_betas;
+  for (float& b : betas) b = static_cast<float>(b + strength * augmentation_.betas_sigma * rng.Normal());
+  body::BodyOutput out;
+  POSEWATCH_RETURN_IF_ERROR(
+      dataset_->body_model().Forward(rot, betas.data(), static_cast<int>(betas.size()), &out));
+  if (c.residual.rows() > 0) out.vertices += c.residual;
+  return std::move(out.vertices);
+}
+
+base::Status DatasetExampleSource::Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const {
+  if (i < 0 || i >= size()) return base::OutOfRangeError("DatasetExampleSource: index " + std::to_string(i));
+  const CachedSample& c = cache_[static_cast<size_t>(i)];
+  if (!augment || !c.can_augment) {
+    out->input = c.input;
+    out->targets = c.targets;
+    out->augmented = false;
+    return base::Status::Ok();
+  }
+  const Clock::time_point t0 = Clock::now();
+  const double strength = augmentation_.random_strength ? rng.Uniform() : 1.0;
+  POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f vertices, PerturbMesh(i, strength, rng));
+  POSEWATCH_ASSIGN_OR_RETURN(MeshLabels labels, LabelCached(c, vertices));
+  out->input = c.input;
+  POSEWATCH_RETURN_IF_ERROR(PackMesh(labels.silhouette, labels.joints_h36m,
+                                     {static_cast<float>(c.camera.s), static_cast<float>(c.camera.tx),
+                                      static_cast<float>(c.camera.ty)},
+                                     &out->input));
+  out->targets = labels.targets;
+  out->augmented = true;
+  augment_ns_.fetch_add(std::chrono::duration_cast<std::chrono::nanoseconds>(Clock::now() - t0).count());
+  augment_count_.fetch_add(1);
+  return base::Status::Ok();
+}
+
+double DatasetExampleSource::MeanAugmentMs() const {
+  const int64_t n = augment_count_.load();
+  return n > 0 ? 1e-6 * static_cast<double>(augment_ns_.load()) / static_cast<double>(n) : 0.0;
+}
+
+base::StatusOr<AtomTrainingResult> TrainAtom(const data::Dataset& dataset, const AtomTrainingOptions& options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  const Clock::time_point t0 = Clock::now();
+  const std::vector<data::Split> split = data::SplitBySequence(dataset, options.split);
+  const std::vector<int64_t> train_idx =
+      EvenlySpaced(SplitIndices(split, data::Split::kTrain), options.max_train_samples);
+  const std::vector<int64_t> val_idx =
+      EvenlySpaced(SplitIndices(split, data::Split::kValidation), options.max_validation_samples);
+  const TrainOptions& to = options.train;
+  POSEWATCH_ASSIGN_OR_RETURN(
+      std::unique_ptr<DatasetExampleSource> train,
+      DatasetExampleSource::Create(dataset, train_idx, to.architecture, to.augmentation, options.cache_threads,
+                                   to.progress, "prepare train samples"));
+  POSEWATCH_ASSIGN_OR_RETURN(
+      std::unique_ptr<DatasetExampleSource> validation,
+      DatasetExampleSource::Create(dataset, val_idx, to.architecture, to.augmentation, options.cache_threads,
+                                   to.progress, "prepare validation samples"));
+  if (train->size() < 2 || validation->size() < 3) {
+    return base::FailedPreconditionError(
+        dataset.spec().dataset_npz + ": too few usable samples to train ATOM: " + std::to_string(train->size()) +
+        " training (need >= 2) and " + std::to_string(validation->size()) + " validation (need >= 3) of " +
+        std::to_string(dataset.size()) + " (" + std::to_string(train->skipped() + validation->skipped()) +
+        " could not be prepared)");
+  }
+  const double cache_seconds = std::chrono::duration<double>(Clock::now() - t0).count();
+  POSEWATCH_LOG(kInfo) << "ATOM training: " << train->size() << " training and " << validation->size()
+                       << " validation samples prepared in " << cache_seconds << " s ("
+                       << train->skipped() + validation->skipped() << " skipped)";
+
+  POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Create(to.architecture, to.seed));
+  POSEWATCH_RETURN_IF_ERROR(model.ToDevice(options.device));
+  AtomModelInfo& info = model.mutable_info();
+  info.crop_size = train->loss_computer().options().crop_size;
+  info.regressor = train->loss_computer().options().regressor;
+  info.body_model = dataset.spec().body_model;
+  info.body_model_vertices = dataset.body_model().num_vertices();
+  info.ablation = std::string(ToString(to.ablation));
+  info.dataset_name = dataset.spec().name;
+  info.dataset_path = dataset.spec().dataset_npz;
+  info.dataset_size = dataset.size();
+  info.split.resize(split.size());
+  for (size_t i = 0; i < split.size(); ++i) info.split[i] = static_cast<uint8_t>(split[i]);
+
+  base::StatusOr<TrainSummary> summary = TrainOnExamples(*train, *validation, to, &model);
+  if (!summary.ok()) return summary.status();
+  AtomTrainingResult result{std::move(model), std::move(summary).value()};
+  result.train_samples = train->size();
+  result.validation_samples = validation->size();
+  result.skipped_samples = train->skipped() + validation->skipped();
+  result.cache_seconds = cache_seconds;
+  result.augment_ms_per_example = train->MeanAugmentMs();
+  return result;
+}
+
+}  // namespace posewatch::learn

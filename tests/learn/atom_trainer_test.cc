@@ -1,0 +1,376 @@
+// Tests of the ATOM training loop on synthetic examples (learn/atom_trainer.h).
+#include "posewatch/learn/atom_trainer.h"
+
+#include <gtest/gtest.h>
+
+#include <filesystem>
+
+#include "learn/toy_examples.h"
+#include "posewatch/base/file.h"
+
+namespace posewatch::learn {
+namespace {
+
+namespace fs = std::filesystem;
+using base::StatusCode;
+using testing::ToyExampleSource;
+
+std::string TempPath(const std::string& name) {
+  const fs::path dir = fs::temp_directory_path() / ("posewatch_trainer_test_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  return (dir / name).string();
+}
+
+// A small, fast configuration: a narrow ResNet-18 (base width 16) at 32 px, batch 8.
+TrainOptions SmallOptions() {
+  TrainOptions o;
+  o.architecture.input_size = 32;
+  o.architecture.base_width = 16;
+  o.architecture.head_hidden = {32};
+  o.epochs = 3;
+  o.batch_size = 8;
+  o.learning_rate = 2e-3;
+  o.early_stopping_patience = 0;
+  o.seed = 17;
+  o.augmentation.probability = 0.5;
+  return o;
+}
+
+double MseOnSource(const AtomModel& model, const AtomExampleSource& source) {
+  auto pred = PredictExamples(model, source, 16);
+  EXPECT_TRUE(pred.ok());
+  double sq = 0.0;
+  int n = 0;
+  base::Rng rng(0);
+  for (int64_t i = 0; i < source.size(); ++i) {
+    AtomExample ex;
+    EXPECT_TRUE(source.Get(i, false, rng, &ex).ok());
+    for (int t = 0; t < kNumTargets; ++t) {
+      if (!std::isfinite(ex.targets[t])) continue;
+      const double d = ((*pred)[i][t] - ex.targets[t]) / model.info().target_stats.stddev[t];
+      sq += d * d;
+      ++n;
+    }
+  }
+  return sq / n;
+}
+
+
+TEST(TrainOptions, DefaultsAreValid) { EXPECT_TRUE(TrainOptions{}.Validate().ok()); }
+
+TEST(TrainOptions, EachRangeIsChecked) {
+  auto code = [](auto mutate) {
+    TrainOptions o;
+    mutate(o);
+    return o.Validate().code();
+  };
+  EXPECT_EQ(code([](TrainOptions& o) { o.epochs = 0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.batch_size = 1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.learning_rate = 0.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.weight_decay = -1e-3; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.final_lr_fraction = 1.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.early_stopping_patience = -1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.max_train_seconds = -1.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.prepare_threads = -1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.eval_batch_size = 0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.resume = true; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.probability = 1.1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.pose_sigma_rad = -0.1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.betas_sigma = 4.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.architecture.input_size = 33; }), StatusCode::kInvalidArgument);
+  // An ablation name without its effect is inconsistent.
+  EXPECT_EQ(code([](TrainOptions& o) { o.ablation = Ablation::kNoMask; }), StatusCode::kInvalidArgument);
+}
+
+TEST(ApplyAblation, SetsThePapersSwitches) {
+  TrainOptions o;
+  ApplyAblation(Ablation::kNoAug, &o);
+  EXPECT_EQ(o.augmentation.probability, 0.0);
+  EXPECT_TRUE(o.Validate().ok());
+  TrainOptions m;
+  ApplyAblation(Ablation::kNoMask, &m);
+  EXPECT_FALSE(m.architecture.use_mask);
+  EXPECT_TRUE(m.Validate().ok());
+  TrainOptions j;
+  ApplyAblation(Ablation::kNoJoint, &j);
+  EXPECT_FALSE(j.architecture.use_joints);
+  EXPECT_TRUE(j.Validate().ok());
+  EXPECT_EQ(*AblationFromString("noaug"), Ablation::kNoAug);
+  EXPECT_EQ(ToString(Ablation::kNoJoint), "noJoint");
+  EXPECT_EQ(AblationFromString("dropout").status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(PearsonCorrelation, KnownAnswers) {
+  EXPECT_NEAR(PearsonCorrelation({1, 2, 3, 4}, {2, 4, 6, 8}), 1.0, 1e-12);
+  EXPECT_NEAR(PearsonCorrelation({1, 2, 3, 4}, {8, 6, 4, 2}), -1.0, 1e-12);
+  // r of (0,1,2) with (0,2,1): cov = 0.5*... by hand: mean 1, 1; sum (x-1)(y-1) = (-1)(-1) + 0 + (1)(0) = 1;
+  // sum (x-1)^2 = 2, sum (y-1)^2 = 2 -> r = 0.5.
+  EXPECT_NEAR(PearsonCorrelation({0, 1, 2}, {0, 2, 1}), 0.5, 1e-12);
+  EXPECT_TRUE(std::isnan(PearsonCorrelation({1, 2}, {1, 2})));
+  EXPECT_TRUE(std::isnan(PearsonCorrelation({1, 1, 1}, {1, 2, 3})));
+  // Non-finite pairs are skipped.
+  EXPECT_NEAR(PearsonCorrelation({1, 2, std::nan(""), 3}, {1, 2, 5, 3}), 1.0, 1e-12);
+}
+
+TEST(ExampleRng, StreamsDependOnSeedEpochAndIndexOnly) {
+  EXPECT_EQ(ExampleRng(1, 2, 3).NextU64(), ExampleRng(1, 2, 3).NextU64());
+  EXPECT_NE(ExampleRng(1, 2, 3).NextU64(), ExampleRng(1, 2, 4).NextU64());
+  EXPECT_NE(ExampleRng(1, 2, 3).NextU64(), ExampleRng(1, 3, 3).NextU64());
+  EXPECT_NE(ExampleRng(1, 2, 3).NextU64(), ExampleRng(2, 2, 3).NextU64());
+}
+
+TEST(TrainOnExamples, ShortRunLowersTrainingLoss) {
+  TrainOptions o = SmallOptions();
+  o.epochs = 4;
+  ToyExampleSource train(48, 32, 2, 0), val(16, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(model.ok());
+  // Target statistics are set by training; measure the untrained error with the same statistics afterwards.
+  auto untrained = model->Clone();
+  ASSERT_TRUE(untrained.ok());
+  auto summary = TrainOnExamples(train, val, o, &*model);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  ASSERT_EQ(summary->epochs.size(), 4u);
+  untrained->mutable_info().target_stats = model->info().target_stats;
+  const double before = MseOnSource(*untrained, train);
+  const double after = MseOnSource(*model, train);
+  EXPECT_LT(after, 0.8 * before) << "before " << before << " after " << after;
+  EXPECT_LT(summary->epochs.back().train_loss, summary->epochs.front().train_loss);
+  EXPECT_EQ(summary->stop_reason, "completed");
+  EXPECT_GE(summary->best_epoch, 1);
+  EXPECT_TRUE(summary->epochs[summary->best_epoch - 1].best);
+  // The stored statistics are those of the unaugmented training targets: IoU = level/255 with levels in [20, 235].
+  EXPECT_GT(model->info().target_stats.mean[0], 0.2);
+  EXPECT_LT(model->info().target_stats.mean[0], 0.8);
+  EXPECT_FALSE(model->info().training_summary_json.empty());
+  EXPECT_FALSE(model->info().training_options_json.empty());
+}
+
+TEST(TrainOnExamples, SameSeedGivesIdenticalWeightsWhateverThePrepareThreads) {
+  TrainOptions o = SmallOptions();
+  o.epochs = 2;
+  ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
+  std::vector<std::vector<TargetVector>> results;
+  for (int threads : {1, 3}) {
+    o.prepare_threads = threads;
+    auto model = AtomModel::Create(o.architecture, o.seed);
+    ASSERT_TRUE(model.ok());
+    ASSERT_TRUE(TrainOnExamples(train, val, o, &*model).ok());
+    auto pred = PredictExamples(*model, val);
+    ASSERT_TRUE(pred.ok());
+    results.push_back(*pred);
+  }
+  EXPECT_EQ(results[0], results[1]);
+}
+
+TEST(TrainOnExamples, AugmentsAboutTheRequestedFraction) {
+  TrainOptions o = SmallOptions();
+  o.epochs = 2;
+  o.augmentation.probability = 0.6;
+  ToyExampleSource train(80, 32, 2, 0), val(8, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(model.ok());
+  auto summary = TrainOnExamples(train, val, o, &*model);
+  ASSERT_TRUE(summary.ok());
+  for (const EpochRecord& r : summary->epochs) {
+    EXPECT_GT(r.augmented_fraction, 0.4);
+    EXPECT_LT(r.augmented_fraction, 0.8);
+  }
+  EXPECT_EQ(train.augment_calls(), static_cast<int64_t>(std::lround(
+                                       (summary->epochs[0].augmented_fraction + summary->epochs[1].augmented_fraction) *
+                                       80)));
+}
+
+TEST(TrainOnExamples, NoAugNeverAsksForAugmentation) {
+  TrainOptions o = SmallOptions();
+  o.epochs = 1;
+  ApplyAblation(Ablation::kNoAug, &o);
+  ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(model.ok());
+  auto summary = TrainOnExamples(train, val, o, &*model);
+  ASSERT_TRUE(summary.ok());
+  EXPECT_EQ(train.augment_calls(), 0);
+  EXPECT_EQ(summary->epochs[0].augmented_fraction, 0.0);
+}
+
+TEST(TrainOnExamples, MissingTargetIsLeftOutAndGetsUnitStats) {
+  TrainOptions o = SmallOptions();
+  o.epochs = 1;
+  ToyExampleSource train(24, 32, 2, 0, /*with_shape=*/false), val(8, 32, 2, 1000, false);
+  auto model = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(model.ok());
+  auto summary = TrainOnExamples(train, val, o, &*model);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_TRUE(std::isfinite(summary->epochs[0].train_loss));
+  EXPECT_EQ(model->info().target_stats.mean[3], 0.0);
+  EXPECT_EQ(model->info().target_stats.stddev[3], 1.0);
+  EXPECT_TRUE(std::isnan(summary->epochs[0].validation_pearson[3]));
+  EXPECT_TRUE(std::isfinite(summary->epochs[0].validation_pearson[1]));
+}
+
+TEST(TrainOnExamples, ArchitectureMismatchIsInvalidArgument) {
+  TrainOptions o = SmallOptions();
+  ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
+  AtomArchitecture other = o.architecture;
+  other.input_size = 64;
+  auto model = AtomModel::Create(other, 1);
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(TrainOnExamples(train, val, o, &*model).status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(TrainOnExamples, WrongExampleSizeIsInvalidArgument) {
+  TrainOptions o = SmallOptions();
+  o.epochs = 1;
+  ToyExampleSource train(24, 64, 2, 0), val(8, 64, 2, 1000);  // 64 px examples for a 32 px model
+  auto model = AtomModel::Create(o.architecture, 1);
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(TrainOnExamples(train, val, o, &*model).status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(TrainOnExamples, TimeBudgetStopsAfterTheFirstEpoch) {
+  TrainOptions o = SmallOptions();
+  o.max_train_seconds = 1e-9;
+  ToyExampleSource train(16, 32, 2, 0), val(8, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, 1);
+  ASSERT_TRUE(model.ok());
+  auto summary = TrainOnExamples(train, val, o, &*model);
+  ASSERT_TRUE(summary.ok());
+  EXPECT_EQ(summary->epochs.size(), 1u);
+  EXPECT_EQ(summary->stop_reason, "time_budget");
+}
+
+TEST(TrainOnExamples, EarlyStoppingWhenTheValidationScoreNeverImproves) {
+  // Validation targets all missing: the score is constant, so it improves only in epoch 1.
+  class NoTargets : public ToyExampleSource {
+   public:
+    using ToyExampleSource::ToyExampleSource;
+    base::Status Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const override {
+      POSEWATCH_RETURN_IF_ERROR(ToyExampleSource::Get(i, augment, rng, out));
+      out->targets = NaNTargets();
+      return base::Status::Ok();
+    }
+  };
+  TrainOptions o = SmallOptions();
+  o.epochs = 10;
+  o.early_stopping_patience = 2;
+  ToyExampleSource train(16, 32, 2, 0);
+  NoTargets val(8, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, 1);
+  ASSERT_TRUE(model.ok());
+  auto summary = TrainOnExamples(train, val, o, &*model);
+  ASSERT_TRUE(summary.ok());
+  EXPECT_EQ(summary->stop_reason, "early_stopping");
+  EXPECT_EQ(summary->epochs.size(), 3u);
+  EXPECT_EQ(summary->best_epoch, 1);
+}
+
+class TrainResume : public ::testing::TestWithParam<int> {};
+
+// Cancels after `cancel_after` training steps (the run has 3 epochs of 3 steps), resumes, and compares with an
+// uninterrupted run: the weights must be bit-identical.
+TEST_P(TrainResume, ResumedRunEndsWhereTheUninterruptedRunEnds) {
+  const int cancel_after = GetParam();
+  TrainOptions o = SmallOptions();
+  o.epochs = 3;
+  ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
+
+  auto reference = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(reference.ok());
+  auto ref_summary = TrainOnExamples(train, val, o, &*reference);
+  ASSERT_TRUE(ref_summary.ok());
+  auto ref_pred = PredictExamples(*reference, val);
+  ASSERT_TRUE(ref_pred.ok());
+
+  TrainOptions interrupted = o;
+  interrupted.checkpoint_path = TempPath("resume_" + std::to_string(cancel_after) + ".ckpt");
+  fs::remove(interrupted.checkpoint_path);
+  int steps = 0;
+  interrupted.progress = [&](const base::ProgressUpdate& u) {
+    if (u.stage.find("validated") != std::string::npos) return true;
+    return ++steps < cancel_after;
+  };
+  auto first = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(first.ok());
+  auto cancelled = TrainOnExamples(train, val, interrupted, &*first);
+  ASSERT_EQ(cancelled.status().code(), StatusCode::kCancelled) << cancelled.status().ToString();
+  ASSERT_TRUE(fs::exists(interrupted.checkpoint_path));
+
+  TrainOptions resumed = o;
+  resumed.checkpoint_path = interrupted.checkpoint_path;
+  resumed.resume = true;
+  auto second = AtomModel::Create(o.architecture, /*seed=*/999);  // different init: the checkpoint must win
+  ASSERT_TRUE(second.ok());
+  auto summary = TrainOnExamples(train, val, resumed, &*second);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
+  EXPECT_TRUE(summary->resumed);
+  ASSERT_EQ(summary->epochs.size(), ref_summary->epochs.size());
+  for (size_t e = 0; e < summary->epochs.size(); ++e) {
+    EXPECT_EQ(summary->epochs[e].train_loss, ref_summary->epochs[e].train_loss) << "epoch " << e + 1;
+    EXPECT_EQ(summary->epochs[e].validation_score, ref_summary->epochs[e].validation_score) << "epoch " << e + 1;
+  }
+  auto pred = PredictExamples(*second, val);
+  ASSERT_TRUE(pred.ok());
+  EXPECT_EQ(*pred, *ref_pred);
+  EXPECT_FALSE(fs::exists(resumed.checkpoint_path)) << "a finished run removes its checkpoint";
+}
+
+// Mid-epoch (step 2 of epoch 2) and right at an epoch's end (step 3).
+INSTANTIATE_TEST_SUITE_P(CancelPoints, TrainResume, ::testing::Values(5, 3));
+
+TEST(TrainOnExamples, ResumeWithDifferentOptionsIsFailedPrecondition) {
+  TrainOptions o = SmallOptions();
+  o.epochs = 2;
+  o.checkpoint_path = TempPath("mismatch.ckpt");
+  fs::remove(o.checkpoint_path);
+  int steps = 0;
+  o.progress = [&](const base::ProgressUpdate&) { return ++steps < 2; };
+  ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(model.ok());
+  ASSERT_EQ(TrainOnExamples(train, val, o, &*model).status().code(), StatusCode::kCancelled);
+  TrainOptions other = o;
+  other.progress = nullptr;
+  other.resume = true;
+  other.learning_rate = 5e-3;
+  auto status = TrainOnExamples(train, val, other, &*model).status();
+  EXPECT_EQ(status.code(), StatusCode::kFailedPrecondition);
+  EXPECT_NE(status.message().find("learning_rate"), std::string::npos) << status.message();
+}
+
+TEST(TrainOnExamples, ResumeFromGarbageCheckpointIsDataLoss) {
+  TrainOptions o = SmallOptions();
+  o.checkpoint_path = TempPath("garbage.ckpt");
+  ASSERT_TRUE(base::WriteFileAtomically(o.checkpoint_path, "garbage").ok());
+  o.resume = true;
+  ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, o.seed);
+  ASSERT_TRUE(model.ok());
+  EXPECT_EQ(TrainOnExamples(train, val, o, &*model).status().code(), StatusCode::kDataLoss);
+}
+
+TEST(TrainSummary, JsonRoundTripsAndReportsListEveryEpoch) {
+  TrainSummary s;
+  EpochRecord r;
+  r.epoch = 1;
+  r.train_loss = 0.5;
+  r.validation_pearson = {0.1, 0.2, std::nan(""), 0.4};
+  r.best = true;
+  s.epochs = {r, r};
+  s.epochs[1].epoch = 2;
+  s.epochs[1].best = false;
+  s.best_epoch = 1;
+  s.best_validation_score = 0.3;
+  s.stop_reason = "completed";
+  auto back = TrainSummary::FromJson(s.ToJson());
+  ASSERT_TRUE(back.ok());
+  EXPECT_EQ(back->ToJson(), s.ToJson());
+  EXPECT_TRUE(std::isnan(back->epochs[0].validation_pearson[2]));
+  const std::string report = s.FullReport();
+  EXPECT_NE(report.find("    1  "), std::string::npos) << report;
+  EXPECT_NE(report.find("    2  "), std::string::npos) << report;
+  EXPECT_NE(report.find("best epoch 1"), std::string::npos) << report;
+}
+
+}  // namespace
+}  // namespace posewatch::learn
