@@ -182,12 +182,13 @@ base::StatusOr<EstimatorOutput> SimGraphCmr::Predict(const FrameTruth& truth, co
 
   // Failure bursts.
   Burst& burst = state->burst;
-  if (burst.remaining > 0) {
+  if (burst.remaining > 0 && !o.forced_failure.has_value()) {
     --burst.remaining;
   } else {
     burst.mode = FailureMode::kNone;
     const double hazard = std::min(o.max_hazard, o.failure_base_rate * std::exp(o.failure_growth * out.difficulty));
-    if (rng.Bernoulli(hazard)) {
+    const bool forced = o.forced_failure.has_value();
+    if (forced ? *o.forced_failure != FailureMode::kNone : rng.Bernoulli(hazard)) {
       const double small = std::max(0.0, std::log(o.reference_height_px / std::max(1.0, f.height_px)));
       const double low_contrast = std::max(0.0, 1.0 - f.contrast / o.reference_contrast);
       const double blur_rel = f.blur_px * 100.0 / std::max(1.0, f.height_px);
@@ -204,7 +205,7 @@ base::StatusOr<EstimatorOutput> SimGraphCmr::Predict(const FrameTruth& truth, co
       double u = rng.Uniform() * total;
       int k = 0;
       while (k < 5 && u >= w[static_cast<size_t>(k)]) u -= w[static_cast<size_t>(k++)];
-      burst.mode = static_cast<FailureMode>(k + 1);
+      burst.mode = forced ? *o.forced_failure : static_cast<FailureMode>(k + 1);
       // Burst length 1 + Geometric with mean mean_burst_frames.
       const double p_end = 1.0 / o.mean_burst_frames;
       int len = 1;

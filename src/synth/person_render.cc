@@ -235,15 +235,17 @@ base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, c
     return layer;
   }
   const cv::Rect& roi = layer.roi;
-  std::vector<float> xy(static_cast<size_t>(2 * V));
+  // Coverage and nearest faces through the rasterizer's own camera path, so that the coverage is bit-identical
+  // to render::RenderSilhouette of the same mesh and camera (the ground-truth mask).
+  POSEWATCH_ASSIGN_OR_RETURN(render::FaceIdBuffer full_ids,
+                             render::RenderFaceIds(vertices_m, faces, camera, width, height, raster));
+  render::FaceIdBuffer ids;
+  ids.face_id = full_ids.face_id(roi);
+  std::vector<float> xy(static_cast<size_t>(2 * V));  // ROI-relative screen positions for the shading
   for (int v = 0; v < V; ++v) {
-    // roi.x > 0 only when every vertex is at x >= roi.x, so the subtraction is exact in float.
     xy[static_cast<size_t>(2 * v)] = uv(v, 0) - static_cast<float>(roi.x);
     xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(roi.y);
   }
-  render::ScreenMesh mesh{xy.data(), depth.data(), V, faces.data(), F};
-  render::FaceIdBuffer ids = render::FaceIdBuffer::Cleared(roi.width, roi.height);
-  POSEWATCH_RETURN_IF_ERROR(render::RasterizeFaceIds(mesh, raster, &ids));
 
   // Per-vertex normals (area-weighted) in the camera frame, and Lambertian shading.
   std::vector<Eigen::Vector3f> normals(static_cast<size_t>(V), Eigen::Vector3f::Zero());

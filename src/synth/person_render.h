@@ -1,9 +1,9 @@
 // src/synth/person_render.h — private: a person's appearance (skin, hair, clothing with procedural textures)
 // and its shaded, anti-aliased rendering into a scene image.
 //
-// Rendering: the mesh is rasterized with render::RasterizeFaceIds inside the person's bounding box only (the
-// screen coordinates are shifted by the integer box origin, which keeps the rasterizer's 1/256-pixel rounding
-// exact, so the coverage equals a full-image render); each covered pixel gets the barycentric interpolation of
+// Rendering: the mesh is rasterized with render::RenderFaceIds (the same camera path as render::RenderSilhouette,
+// so the coverage is bit-identical to the ground-truth mask); inside the person's bounding box each covered
+// pixel gets the barycentric interpolation of
 // per-vertex Lambertian shading (ambient + one directional light, per-vertex normals) and of per-vertex
 // texture coordinates (template-space stripes and noise), times the face's garment colour.
 // Compositing: boundary pixels get a partial alpha from a 3x3 coverage average (anti-aliasing); an optional

@@ -368,9 +368,10 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
   double u_f, v_f;
   if (info.starts_truncated) {
     const int side = static_cast<int>(cam_rng.UniformInt(street ? 2 : 3));
-    const double half_w = 0.15 * h_px;
-    if (side == 0) u_f = Uniform(cam_rng, -half_w, half_w * 0.6);
-    else if (side == 1) u_f = W + Uniform(cam_rng, -half_w * 0.6, half_w);
+    // The body's centre line just inside the border: typically 10-60 % of the silhouette is cut off.
+    const double body_w = 0.28 * h_px;
+    if (side == 0) u_f = Uniform(cam_rng, 0.2 * body_w, 0.55 * body_w);
+    else if (side == 1) u_f = W - Uniform(cam_rng, 0.2 * body_w, 0.55 * body_w);
     else u_f = Uniform(cam_rng, 0.25 * W, 0.75 * W);
     if (side == 2) {
       v_f = H + Uniform(cam_rng, 0.05, 0.35) * h_px;  // feet below the image (close person, legs cut off)
@@ -409,7 +410,8 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
       const ApproxBox b = ApproxActorBox(a, st.R_cw, st.focal, st.cx, st.cy, f / kFps);
       if (b.depth < 1.2) return false;
       if (info.starts_truncated) {
-        if (b.x < -0.1 * W || b.x > 1.1 * W || b.head_y > 0.9 * H) return false;
+        const double body_w = 0.28 * std::max(1.0, b.feet_y - b.head_y);
+        if (b.x < 0.15 * body_w || b.x > W - 0.15 * body_w || b.head_y > 0.8 * H || b.head_y < -0.1 * H) return false;
       } else {
         const double margin = 0.05 * W;
         if (b.x < margin || b.x > W - margin || b.head_y < -0.02 * H || b.feet_y > 1.04 * H) return false;

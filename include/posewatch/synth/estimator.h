@@ -48,6 +48,7 @@
 #include <array>
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -118,23 +119,23 @@ struct SimGraphCmrOptions {
   double weight_clutter = 1.0;
   /// Weight of blur relative to size (blur px per 100 px of person). Default 0.2.
   double weight_blur = 0.2;
-  /// Weight of pose atypicality. Default 0.5.
-  double weight_atypicality = 0.5;
+  /// Weight of pose atypicality. Default 0.35.
+  double weight_atypicality = 0.35;
   /// Error scale growth: m = 1 + error_growth * D. Default 1.0.
   double error_growth = 1.0;
   /// Log-normal spread of a per-sequence difficulty multiplier. Default 0.3.
   double sequence_sigma = 0.3;
   // --- continuous errors ------------------------------------------------------------------------------------
-  /// Per-axis rotation noise of a body joint at m = 1, rad (times the joint's distal weight). Default 0.07.
-  double joint_rotation_sigma_rad = 0.07;
-  /// Per-axis noise of the global orientation at m = 1, rad. Default 0.06.
-  double global_rotation_sigma_rad = 0.06;
+  /// Per-axis rotation noise of a body joint at m = 1, rad (times the joint's distal weight). Default 0.06.
+  double joint_rotation_sigma_rad = 0.06;
+  /// Per-axis noise of the global orientation at m = 1, rad. Default 0.05.
+  double global_rotation_sigma_rad = 0.05;
   /// Noise of each beta at m = 1. Default 0.3.
   double betas_sigma = 0.3;
-  /// Log-scale noise of the camera scale at m = 1. Default 0.03.
-  double camera_scale_sigma = 0.03;
-  /// Noise of the camera translation tx, ty at m = 1, m. Default 0.012.
-  double camera_translation_sigma_m = 0.012;
+  /// Log-scale noise of the camera scale at m = 1. Default 0.02.
+  double camera_scale_sigma = 0.02;
+  /// Noise of the camera translation tx, ty at m = 1, m. Default 0.008.
+  double camera_translation_sigma_m = 0.008;
   /// Non-parametric per-vertex noise, m (not scaled by m). Default 0.004.
   double vertex_noise_m = 0.004;
   /// AR(1) correlation of the correlated error part from one frame (0.1 s) to the next, [0,1). Default 0.8.
@@ -142,14 +143,17 @@ struct SimGraphCmrOptions {
   /// Share of the error variance that is temporally correlated, [0,1]. Default 0.6.
   double correlated_fraction = 0.6;
   // --- failures ---------------------------------------------------------------------------------------------
-  /// Hazard of a failure burst starting at D = 0, per frame, [0,1]. Default 0.012.
-  double failure_base_rate = 0.012;
-  /// Growth of the hazard with D (hazard = base * exp(growth * D)). Default 1.5.
-  double failure_growth = 1.5;
+  /// Hazard of a failure burst starting at D = 0, per frame, [0,1]. Default 0.008.
+  double failure_base_rate = 0.008;
+  /// Growth of the hazard with D (hazard = base * exp(growth * D)). Default 1.35.
+  double failure_growth = 1.35;
   /// Upper bound of the hazard, [0,1]. Default 0.5.
   double max_hazard = 0.5;
   /// Mean burst length in frames (>= 1). Default 2.5.
   double mean_burst_frames = 2.5;
+  /// Testing and demonstration aid: when set, every frame is in a burst of this mode (kNone: never fails).
+  /// Default unset (failures follow the hazard model).
+  std::optional<FailureMode> forced_failure;
   /// Every n-th vertex enters the camera fit (>= 1). Default 4 (the fit is exact linear least squares; the
   /// subsample changes it negligibly and saves time).
   int camera_fit_stride = 4;

@@ -1,0 +1,120 @@
+// `posewatch synth` — generate a synthetic benchmark split, or draw a contact sheet of one.
+//
+//   posewatch synth --domain street --sequences 50 --frames 10 --seed 1 --out out/street
+//   posewatch synth --preview out/street --out docs/synth_street.png
+#include <iostream>
+#include <memory>
+
+#include "../command.h"
+#include "posewatch/base/progress.h"
+#include "posewatch/synth/generate.h"
+
+namespace posewatch::cli {
+namespace {
+
+class SynthCommand : public Command {
+ public:
+  std::string name() const override { return "synth"; }
+  std::string help() const override {
+    return "Generate a synthetic pedestrian split (images, GT, sim-graphcmr predictions), or --preview a contact "
+           "sheet of one";
+  }
+  void Configure(CLI::App& app) override {
+    app.add_option("--out", out_,
+                   "Output directory of the split (must be empty unless --force); with --preview: the sheet PNG")
+        ->required();
+    app.add_option("--preview", preview_, "Draw a contact sheet of this split directory into --out (PNG)");
+    auto* domain = app.add_option("--domain", domain_, "studio (in-distribution) or street (out-of-distribution)")
+                       ->check(CLI::IsMember({"studio", "street"}))
+                       ->capture_default_str();
+    auto* seqs = app.add_option("--sequences", sequences_, "Number of sequences (person tracks)")
+                     ->check(CLI::Range(1, 10000000))
+                     ->capture_default_str();
+    auto* frames = app.add_option("--frames", frames_, "Frames per sequence (10 fps)")
+                       ->check(CLI::Range(1, 10000))
+                       ->capture_default_str();
+    auto* samples = app.add_option("--samples", samples_,
+                                   "Exactly this many samples (sequences = ceil(samples / frames)); overrides --sequences")
+                        ->check(CLI::Range(int64_t{1}, int64_t{1} << 31));
+    auto* seed = app.add_option("--seed", seed_, "Random seed (same seed and options = identical files)")
+                     ->capture_default_str();
+    auto* model = app.add_option("--body-model", body_model_,
+                                 "builtin, or an SMPL-layout .npz (with J_regressor_h36m)")
+                      ->capture_default_str();
+    auto* pool = app.add_option("--bg-pool", bg_pool_,
+                                "Background pool: eval (evaluation splits) or train (segmenter training data)")
+                     ->check(CLI::IsMember({"train", "eval"}))
+                     ->capture_default_str();
+    auto* w = app.add_option("--image-width", width_, "Image width in px (default: studio 640, street 768)")
+                  ->check(CLI::Range(64, 4096));
+    auto* h = app.add_option("--image-height", height_, "Image height in px (default: studio 480, street 576)")
+                  ->check(CLI::Range(64, 4096));
+    auto* procedural = app.add_flag("--procedural-backgrounds", procedural_,
+                                    "Use procedural backgrounds even when opencv-doc's photos and video are installed");
+    auto* data_dir = app.add_option("--background-dir", background_dir_,
+                                    "Directory with the opencv-doc photos and vtest.avi")
+                         ->capture_default_str();
+    auto* force = app.add_flag("--force", force_, "Overwrite the outputs in a non-empty --out directory");
+    app.add_option("--preview-samples", preview_samples_, "Samples on the contact sheet")
+        ->check(CLI::Range(1, 200))
+        ->capture_default_str();
+    for (CLI::Option* o : {domain, seqs, frames, samples, seed, model, pool, w, h, procedural, data_dir, force}) {
+      o->excludes("--preview");
+    }
+  }
+
+  base::Status Run(const GlobalFlags& global) override {
+    if (!preview_.empty()) {
+      synth::ContactSheetOptions sheet;
+      sheet.max_samples = preview_samples_;
+      POSEWATCH_RETURN_IF_ERROR(synth::WriteContactSheet(preview_, out_, sheet));
+      std::cout << "contact sheet of " << preview_ << " written to " << out_ << "\n";
+      return base::Status::Ok();
+    }
+    synth::SynthOptions o;
+    POSEWATCH_ASSIGN_OR_RETURN(o.domain, synth::DomainFromString(domain_));
+    POSEWATCH_ASSIGN_OR_RETURN(o.bg_pool, synth::BackgroundPoolFromString(bg_pool_));
+    o.sequences = sequences_;
+    o.frames = frames_;
+    o.samples = samples_;
+    o.seed = seed_;
+    o.body_model = body_model_;
+    o.image_width = width_;
+    o.image_height = height_;
+    o.force = force_;
+    o.threads = global.threads;
+    o.backgrounds.data_dir = background_dir_;
+    o.backgrounds.force_procedural = procedural_;
+    base::ConsoleProgressBar bar(ProgressOptions(global));
+    o.progress = bar.Callback();
+    base::StatusOr<synth::SynthSummary> summary = synth::GenerateSplit(o, out_);
+    bar.Finish();
+    if (!summary.ok()) return summary.status();
+    std::cout << summary->FullReport();
+    if (!summary->real_backgrounds) {
+      std::cout << "note: procedural backgrounds were used; " << synth::BackgroundLibrary::InstallHint() << "\n";
+    }
+    return base::Status::Ok();
+  }
+
+ private:
+  std::string out_;
+  std::string preview_;
+  std::string domain_ = "studio";
+  int sequences_ = 20;
+  int frames_ = 10;
+  int64_t samples_ = 0;
+  uint64_t seed_ = 0;
+  std::string body_model_ = "builtin";
+  std::string bg_pool_ = "eval";
+  int width_ = 0;
+  int height_ = 0;
+  bool procedural_ = false;
+  std::string background_dir_ = synth::kOpenCvDocDataDir;
+  bool force_ = false;
+  int preview_samples_ = 12;
+};
+
+}  // namespace
+POSEWATCH_REGISTER_COMMAND(SynthCommand)
+}  // namespace posewatch::cli
