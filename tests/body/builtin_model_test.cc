@@ -34,7 +34,11 @@ TEST(BuiltinModelOptions, DefaultsAreValidAndEachRangeIsChecked) {
   o = {};
   o.relax_iterations = -1;
   EXPECT_EQ(o.Validate().code(), base::StatusCode::kInvalidArgument);
+  o.relax_iterations = 101;
+  EXPECT_EQ(o.Validate().code(), base::StatusCode::kInvalidArgument);
   o = {};
+  o.weight_diffusion_iterations = -1;
+  EXPECT_EQ(o.Validate().code(), base::StatusCode::kInvalidArgument);
   o.weight_diffusion_iterations = 501;
   const base::Status s = o.Validate();
   EXPECT_EQ(s.code(), base::StatusCode::kInvalidArgument);

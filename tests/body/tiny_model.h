@@ -1,8 +1,11 @@
 // A tiny SMPL-tree body model built in code, for known-answer tests of the forward pass and the loader.
 #pragma once
 
+#include <gtest/gtest.h>
+
 #include <algorithm>
 #include <cmath>
+#include <stdexcept>
 #include <string>
 
 #include "posewatch/body/body_model.h"
