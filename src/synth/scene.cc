@@ -386,12 +386,17 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
       v_f = std::min(H - 4.0, st.cy + 0.5 * h_px + Uniform(cam_rng, -0.08, 0.08) * H);
     }
   }
-  const double z_c = st.focal * subject.stature_m / h_px;
-  const Eigen::Vector3d feet_c(z_c * (u_f - st.cx) / st.focal, z_c * (v_f - st.cy) / st.focal, z_c);
-  double pitch;
+  double pitch = 0.0;
+  double z_c = st.focal * subject.stature_m / h_px;
   if (street) {
+    // Elevated camera: sample the pitch first; a standing person seen from above looks shorter by the cosine of
+    // the ray's depression angle, so the distance is shortened accordingly to keep the sampled height.
     pitch = Deg(Uniform(cam_rng, options.min_pitch_deg, options.max_pitch_deg));
-  } else {
+    const double depression = pitch + std::atan((v_f - st.cy) / st.focal);
+    z_c *= std::max(0.2, std::cos(depression));
+  }
+  const Eigen::Vector3d feet_c(z_c * (u_f - st.cx) / st.focal, z_c * (v_f - st.cy) / st.focal, z_c);
+  if (!street) {
     // Chest-height camera: the pitch that puts the ground (through the feet) at the sampled height.
     const double cam_h = Uniform(cam_rng, options.min_camera_height_m, options.max_camera_height_m);
     const double a = (v_f - st.cy) / st.focal;
