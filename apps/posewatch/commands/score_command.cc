@@ -34,7 +34,9 @@ struct ScoreFlags {
   std::string seg_masks;                 ///< directory of PNGs or an .npz (precomputed masks)
   std::string seg_mask_space = "original";
   std::string seg_model;                 ///< model file for the registered "model" segmentation factory
-  std::string atom;                      ///< ATOM weights for the registered "atom" monitor factory
+  /// ATOM models for the registered "atom" factory: "FILE" (monitor "atom") or "NAME=FILE" (monitor NAME, e.g.
+  /// "atom_noaug=noaug.pt" for the ablations of Table II). Each one runs; "atom" in --monitors is optional.
+  std::vector<std::string> atom;
   int time_history = monitors::TimeMonitor::Options{}.history;
   std::string time_shape_average = "paper_half";
 };
@@ -60,16 +62,39 @@ base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> MakeSegmenta
   return base::InvalidArgumentError("--monitors: 'seg' needs --seg-masks PATH or --seg-model FILE");
 }
 
+/// A monitor under another name: lets one factory (e.g. ATOM's) provide several monitors of a suite
+/// ("atom", "atom_noaug", ...). Evaluate delegates and renames the output.
+class RenamedMonitor : public monitors::Monitor {
+ public:
+  RenamedMonitor(std::shared_ptr<const monitors::Monitor> inner, std::string name)
+      : inner_(std::move(inner)), name_(std::move(name)) {}
+  std::string name() const override { return name_; }
+  monitors::MonitorOutput Evaluate(const monitors::PreparedFrame& frame,
+                                   monitors::StreamState* state) const noexcept override {
+    monitors::MonitorOutput out = inner_->Evaluate(frame, state);
+    out.monitor = name_;
+    return out;
+  }
+
+ private:
+  std::shared_ptr<const monitors::Monitor> inner_;
+  std::string name_;
+};
+
+/// "FILE" -> ("atom", FILE); "NAME=FILE" -> (NAME, FILE).
+std::pair<std::string, std::string> SplitAtomFlag(const std::string& flag) {
+  const size_t eq = flag.find('=');
+  if (eq == std::string::npos || eq == 0) return {"atom", flag};
+  return {flag.substr(0, eq), flag.substr(eq + 1)};
+}
+
 /// A monitor that is not built in (e.g. "atom"), from its registered factory.
 base::StatusOr<std::shared_ptr<const monitors::Monitor>> MakeExtraMonitor(const std::string& name,
-                                                                          const ScoreFlags& flags,
+                                                                          const std::string& model_path,
                                                                           const data::Dataset& dataset) {
   monitors::FactoryArgs args;
   args.body_model = dataset.body_model_ptr();
-  if (name == "atom") {
-    if (flags.atom.empty()) return base::InvalidArgumentError("--monitors: 'atom' needs --atom FILE");
-    args.model_path = flags.atom;
-  }
+  args.model_path = model_path;
   return monitors::MakeRegisteredMonitor(name, args);
 }
 
@@ -85,10 +110,25 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
     }
     if (IsBuiltin(name)) {
       o.monitors.push_back(name);
+    } else if (name == "atom") {
+      if (flags.atom.empty()) return base::InvalidArgumentError("--monitors: 'atom' needs --atom FILE");
     } else {
-      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor(name, flags, dataset));
+      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor(name, "", dataset));
       o.extra_monitors.push_back(std::move(m));
     }
+  }
+  std::vector<std::string> atom_names;
+  for (const std::string& flag : flags.atom) {
+    const auto [name, path] = SplitAtomFlag(flag);
+    if (path.empty()) return base::InvalidArgumentError("--atom '" + flag + "': expected FILE or NAME=FILE");
+    if (IsBuiltin(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
+      return base::InvalidArgumentError("--atom '" + flag + "': monitor name '" + name +
+                                        "' is already used; give each model its own NAME=FILE");
+    }
+    atom_names.push_back(name);
+    POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor("atom", path, dataset));
+    if (name != m->name()) m = std::make_shared<RenamedMonitor>(std::move(m), name);
+    o.extra_monitors.push_back(std::move(m));
   }
   if (o.monitors.empty() && o.extra_monitors.empty()) {
     return base::InvalidArgumentError("--monitors: expected at least one of feature, canny, time, seg, atom");
@@ -98,9 +138,6 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
     POSEWATCH_ASSIGN_OR_RETURN(o.segmentation, MakeSegmentation(flags, dataset));
   } else if (!flags.seg_masks.empty() || !flags.seg_model.empty()) {
     POSEWATCH_LOG(kWarning) << "--seg-masks / --seg-model given but 'seg' is not in --monitors; ignored";
-  }
-  if (!flags.atom.empty() && std::find(flags.monitors.begin(), flags.monitors.end(), "atom") == flags.monitors.end()) {
-    POSEWATCH_LOG(kWarning) << "--atom given but 'atom' is not in --monitors; ignored";
   }
   o.time.history = flags.time_history;
   POSEWATCH_ASSIGN_OR_RETURN(o.time.shape_average, monitors::ShapeAverageFromString(flags.time_shape_average));
@@ -135,7 +172,9 @@ class ScoreCommand : public Command {
                                  "Segmentation model file for seg (TorchScript or posewatch's segmenter; LibTorch "
                                  "builds)");
     masks->excludes(model);
-    app.add_option("--atom", f_.atom, "ATOM model file for the atom monitor (LibTorch builds)");
+    app.add_option("--atom", f_.atom,
+                   "ATOM model: FILE (monitor 'atom') or NAME=FILE (e.g. atom_noaug=noaug.pt); repeatable; "
+                   "LibTorch builds");
     app.add_option("--time-history", f_.time_history, "TimeM history length h (frames)")
         ->check(CLI::Range(1, 1000))
         ->capture_default_str();
