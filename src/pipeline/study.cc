@@ -226,7 +226,7 @@ StatusOr<StudyResult> RunStudy(const std::vector<StudyInput>& inputs, const Stud
   std::vector<StudyDataset> studies;
   std::set<std::string> names;
   for (const StudyInput& in : inputs) {
-    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(in.data));
+    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(in.data, in.overrides));
     POSEWATCH_ASSIGN_OR_RETURN(StudyDataset sd, LoadStudyDataset(in, ds, options));
     if (!names.insert(sd.name).second) {
       return base::InvalidArgumentError("study: two datasets are named '" + sd.name +

@@ -4,6 +4,7 @@
 #include <sstream>
 
 #include "../command.h"
+#include "posewatch/data/dataset_flags.h"
 #include "posewatch/eval/loss_kind.h"
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/naming.h"
@@ -39,6 +40,7 @@ class EvaluateCommand : public Command {
     app.add_option("--losses", losses_,
                    "Optional `posewatch losses` CSV per --data (default: compute the true losses)");
     app.add_option("--out", out_, "Report folder: index.html, tables.md, results.json, CSVs")->required();
+    data::AddDatasetOverrideFlags(app, &overrides_);
     app.add_option("--reject-fraction", reject_fraction_, "Fraction each monitor rejects in Table III")
         ->check(CLI::Range(0.0, 0.99))
         ->capture_default_str();
@@ -76,6 +78,7 @@ class EvaluateCommand : public Command {
       in.data = data_[i];
       in.scores = SplitComma(scores_[i]);
       if (!losses_.empty()) in.losses = losses_[i];
+      in.overrides = overrides_;  // applies to every --data
       for (const auto& path : in.scores) {
         POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable t, io::ReadCsv(path));
         for (const auto& c : t.columns()) {
@@ -122,6 +125,7 @@ class EvaluateCommand : public Command {
   int gallery_ = 8;
   std::string gallery_monitor_ = "atom";
   bool no_report_ = false;
+  data::DatasetOverrides overrides_;
 };
 
 }  // namespace

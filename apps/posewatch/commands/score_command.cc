@@ -18,6 +18,7 @@
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/data/dataset_flags.h"
 #include "posewatch/monitors/registry.h"
 #include "posewatch/monitors/score.h"
 #include "posewatch/monitors/segmentation.h"
@@ -152,6 +153,7 @@ class ScoreCommand : public Command {
   }
   void Configure(CLI::App& app) override {
     app.add_option("--data", f_.data, "Dataset directory or posewatch.json")->required();
+    data::AddDatasetOverrideFlags(app, &overrides_);
     app.add_option("--out", f_.out,
                    "Output CSV: index, then per monitor <m>_badness, <m>_valid, <m>_ms, <m>_pred_mask_iou, "
                    "<m>_pred_mpjpe_mm, <m>_pred_rec_mm, <m>_pred_shape_mm")
@@ -185,7 +187,7 @@ class ScoreCommand : public Command {
   }
 
   base::Status Run(const GlobalFlags& global) override {
-    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(f_.data));
+    POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(f_.data, overrides_));
     POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, BuildSuiteFromFlags(f_, ds));
     // Sequences run in parallel on posewatch's threads; keep OpenCV from starting its own on top.
     if (base::NumThreads() > 1) cv::setNumThreads(1);
@@ -216,6 +218,7 @@ class ScoreCommand : public Command {
 
  private:
   ScoreFlags f_;
+  data::DatasetOverrides overrides_;
 };
 
 }  // namespace

@@ -34,6 +34,8 @@ struct StudyInput {
   std::vector<std::string> scores;
   /// Optional `posewatch losses` CSV; "" = compute the true losses now.
   std::string losses;
+  /// Flag overrides of the dataset description (--body-model, --regressor, --predictions, ...).
+  data::DatasetOverrides overrides;
 };
 
 /// Per-sample arrays of one dataset, as the study uses them.
