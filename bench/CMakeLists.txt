@@ -30,3 +30,9 @@ endif()
 if(TARGET posewatch_data)
   posewatch_add_benchmark(data SOURCES data_bench.cc DEPS posewatch::data posewatch::body posewatch::io)
 endif()
+
+# synth: whole split generation (samples/s at the default resolutions, 1 and 2 threads), one rendered frame, one
+# sim-graphcmr prediction, and the scene-image PNG encoder against OpenCV's.
+if(TARGET posewatch_synth)
+  posewatch_add_benchmark(synth SOURCES synth_bench.cc DEPS posewatch::synth opencv_imgcodecs)
+endif()
