@@ -11,6 +11,7 @@ posewatch_add_module(synth
     estimator.cc
     generate.cc
     fast_png.cc
+    statistics.cc
   DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::metrics
        Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio
   PRIVATE_DEPS nlohmann_json::nlohmann_json ZLIB::ZLIB)

@@ -607,6 +607,10 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
   return sheet;
 }
 
+base::Status WritePng(const std::string& path, const cv::Mat& image) {
+  return WriteOpenCvPng(path, image, /*bilevel=*/false);
+}
+
 base::Status WriteContactSheet(const std::string& split_dir, const std::string& png_path,
                                const ContactSheetOptions& options) {
   POSEWATCH_ASSIGN_OR_RETURN(cv::Mat sheet, DrawContactSheet(split_dir, options));

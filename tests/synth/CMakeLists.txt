@@ -10,6 +10,7 @@ posewatch_add_test(synth
     estimator_test.cc
     generate_test.cc
     statistics_test.cc
+    statistics_api_test.cc
     synth_cli_test.cc
   DEPS posewatch::synth posewatch::data posewatch::render posewatch::metrics posewatch::io posewatch::body
        nlohmann_json::nlohmann_json opencv_imgcodecs)

@@ -2,12 +2,14 @@
 //
 //   posewatch synth --domain street --sequences 50 --frames 10 --seed 1 --out out/street
 //   posewatch synth --preview out/street --out docs/synth_street.png
+//   posewatch synth --stats out/studio out/street --out docs/synth_errors.png   # table on stdout
 #include <iostream>
 #include <memory>
 
 #include "../command.h"
 #include "posewatch/base/progress.h"
 #include "posewatch/synth/generate.h"
+#include "posewatch/synth/statistics.h"
 
 namespace posewatch::cli {
 namespace {
@@ -23,7 +25,12 @@ class SynthCommand : public Command {
     app.add_option("--out", out_,
                    "Output directory of the split (must be empty unless --force); with --preview: the sheet PNG")
         ->required();
-    app.add_option("--preview", preview_, "Draw a contact sheet of this split directory into --out (PNG)");
+    auto* preview = app.add_option("--preview", preview_, "Draw a contact sheet of this split directory into --out (PNG)");
+    auto* stats = app.add_option("--stats", stats_,
+                                 "Error statistics of these split directories: a markdown table on stdout and "
+                                 "MPJPE / mask IoU histograms into --out (PNG)")
+                      ->expected(1, 16);
+    preview->excludes(stats);
     auto* domain = app.add_option("--domain", domain_, "studio (in-distribution) or street (out-of-distribution)")
                        ->check(CLI::IsMember({"studio", "street"}))
                        ->capture_default_str();
@@ -60,10 +67,23 @@ class SynthCommand : public Command {
         ->capture_default_str();
     for (CLI::Option* o : {domain, seqs, frames, samples, seed, model, pool, w, h, procedural, data_dir, force}) {
       o->excludes("--preview");
+      o->excludes("--stats");
     }
   }
 
   base::Status Run(const GlobalFlags& global) override {
+    if (!stats_.empty()) {
+      std::vector<synth::SplitStatistics> splits;
+      for (const std::string& dir : stats_) {
+        POSEWATCH_ASSIGN_OR_RETURN(synth::SplitStatistics s, synth::ComputeSplitStatistics(dir));
+        splits.push_back(std::move(s));
+      }
+      std::cout << synth::StatisticsTableMarkdown(splits);
+      POSEWATCH_ASSIGN_OR_RETURN(cv::Mat png, synth::DrawErrorHistograms(splits));
+      POSEWATCH_RETURN_IF_ERROR(synth::WritePng(out_, png));
+      std::cout << "histograms written to " << out_ << "\n";
+      return base::Status::Ok();
+    }
     if (!preview_.empty()) {
       synth::ContactSheetOptions sheet;
       sheet.max_samples = preview_samples_;
@@ -100,6 +120,7 @@ class SynthCommand : public Command {
  private:
   std::string out_;
   std::string preview_;
+  std::vector<std::string> stats_;
   std::string domain_ = "studio";
   int sequences_ = 20;
   int frames_ = 10;

@@ -123,13 +123,14 @@ struct SimGraphCmrOptions {
   double weight_atypicality = 0.35;
   /// Error scale growth: m = 1 + error_growth * D. Default 1.0.
   double error_growth = 1.0;
-  /// Log-normal spread of a per-sequence difficulty multiplier. Default 0.3.
-  double sequence_sigma = 0.3;
+  /// Log-normal spread of a per-sequence difficulty multiplier (some people are hard to estimate for reasons no
+  /// scene factor captures; this makes the tail heavy). Default 0.4.
+  double sequence_sigma = 0.4;
   // --- continuous errors ------------------------------------------------------------------------------------
-  /// Per-axis rotation noise of a body joint at m = 1, rad (times the joint's distal weight). Default 0.06.
-  double joint_rotation_sigma_rad = 0.06;
-  /// Per-axis noise of the global orientation at m = 1, rad. Default 0.05.
-  double global_rotation_sigma_rad = 0.05;
+  /// Per-axis rotation noise of a body joint at m = 1, rad (times the joint's distal weight). Default 0.065.
+  double joint_rotation_sigma_rad = 0.065;
+  /// Per-axis noise of the global orientation at m = 1, rad. Default 0.055.
+  double global_rotation_sigma_rad = 0.055;
   /// Noise of each beta at m = 1. Default 0.3.
   double betas_sigma = 0.3;
   /// Log-scale noise of the camera scale at m = 1. Default 0.02.

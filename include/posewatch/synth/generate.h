@@ -132,6 +132,10 @@ struct ContactSheetOptions {
 /// images), kDataLoss, kInvalidArgument.
 base::StatusOr<cv::Mat> DrawContactSheet(const std::string& split_dir, const ContactSheetOptions& options = {});
 
+/// Writes an 8-bit image (1 or 3 channels, BGR) as PNG through OpenCV at compression level 9: deterministic bytes,
+/// temporary file + rename. Errors: kInternal (encoding or I/O), kNotFound (missing directory).
+base::Status WritePng(const std::string& path, const cv::Mat& image);
+
 /// Convenience: DrawContactSheet then a deterministic PNG write (atomic).
 base::Status WriteContactSheet(const std::string& split_dir, const std::string& png_path,
                                const ContactSheetOptions& options = {});

@@ -1,0 +1,56 @@
+// posewatch/synth/statistics.h — error statistics of a generated split: GraphCMR's per-sample losses of the
+// sim-graphcmr predictions, failure rates, histograms (the README's calibration figures).
+//
+//   POSEWATCH_ASSIGN_OR_RETURN(auto studio, synth::ComputeSplitStatistics("out/studio"));
+//   POSEWATCH_ASSIGN_OR_RETURN(auto street, synth::ComputeSplitStatistics("out/street"));
+//   std::cout << synth::StatisticsTableMarkdown({studio, street});
+//   POSEWATCH_ASSIGN_OR_RETURN(cv::Mat png, synth::DrawErrorHistograms({studio, street}));
+//
+// Losses follow graphcmr-conventions.md §5 (MPJPE and reconstruction error over the 14 evaluation joints of the
+// body model's H36M regressor, mask IoU of the weak-perspective silhouette rendered in the 224 crop and uncropped
+// against the GT mask at original resolution). They are computed directly from the split's files with the
+// metrics and render modules, independently of the data module.
+//
+// Thread-safety: pure functions (ComputeSplitStatistics uses base::ParallelFor internally).
+#pragma once
+
+#include <opencv2/core.hpp>
+
+#include <map>
+#include <string>
+#include <vector>
+
+#include "posewatch/base/status.h"
+
+namespace posewatch::synth {
+
+struct SplitStatistics {
+  std::string dir;
+  std::string domain;                 ///< from meta.json ("" if absent)
+  std::vector<double> mpjpe_mm;       ///< [N]
+  std::vector<double> rec_mm;         ///< [N] reconstruction error (PA-MPJPE)
+  std::vector<double> mask_iou;       ///< [N] (NaN where both silhouettes are empty)
+  std::vector<std::string> failure;   ///< [N] failure_mode ("" when the split has none)
+  std::map<std::string, int64_t> failure_counts;
+
+  int64_t size() const { return static_cast<int64_t>(mpjpe_mm.size()); }
+  /// q-quantile (nearest rank) of a loss vector, NaNs ignored; NaN for no data.
+  static double Quantile(const std::vector<double>& values, double q);
+  /// Fraction of samples whose failure mode is not "none".
+  double FailureRate() const;
+};
+
+/// Reads dataset.npz, predictions.npz, meta.json and the masks of a split directory and computes the losses.
+/// `body_model` "" = the one in meta.json. Errors: kNotFound / kDataLoss / kInvalidArgument naming the file.
+base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& split_dir, const std::string& body_model = "");
+
+/// A markdown table: per split, N, MPJPE / REC quantiles (50/90/99 %), median mask IoU and the rate of each
+/// failure mode.
+std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits);
+
+/// Histograms of MPJPE (0-400 mm, last bin = overflow) and mask IoU (0-1), one colour per split, with a legend
+/// and medians marked. CV_8UC3, width x height px (>= 320 x 200). Errors: kInvalidArgument (no splits, bad size).
+base::StatusOr<cv::Mat> DrawErrorHistograms(const std::vector<SplitStatistics>& splits, int width = 900,
+                                            int height = 320);
+
+}  // namespace posewatch::synth

@@ -1,0 +1,240 @@
+#include "posewatch/synth/statistics.h"
+
+#include <nlohmann/json.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <iomanip>
+#include <limits>
+#include <memory>
+#include <mutex>
+#include <sstream>
+
+#include "posewatch/base/file.h"
+#include "posewatch/base/threads.h"
+#include "posewatch/body/body_model.h"
+#include "posewatch/geometry/camera.h"
+#include "posewatch/io/npy.h"
+#include "posewatch/metrics/losses.h"
+#include "posewatch/render/crop_image.h"
+#include "posewatch/render/rasterizer.h"
+#include "posewatch/synth/estimator.h"
+
+namespace posewatch::synth {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+base::StatusOr<std::shared_ptr<const body::BodyModel>> ModelFor(const std::string& name) {
+  if (name.empty() || name == "builtin" || name == "posewatch-body") {
+    return std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(name));
+  return std::shared_ptr<const body::BodyModel>(std::make_shared<const body::BodyModel>(std::move(loaded)));
+}
+
+}  // namespace
+
+double SplitStatistics::Quantile(const std::vector<double>& values, double q) {
+  std::vector<double> v;
+  v.reserve(values.size());
+  for (double x : values) {
+    if (!std::isnan(x)) v.push_back(x);
+  }
+  if (v.empty()) return kNaN;
+  std::sort(v.begin(), v.end());
+  const double pos = std::min(1.0, std::max(0.0, q)) * static_cast<double>(v.size() - 1);
+  return v[static_cast<size_t>(std::lround(pos))];
+}
+
+double SplitStatistics::FailureRate() const {
+  if (failure.empty()) return kNaN;
+  int64_t failed = 0;
+  for (const std::string& f : failure) failed += (f != "none");
+  return static_cast<double>(failed) / static_cast<double>(failure.size());
+}
+
+base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, const std::string& body_model) {
+  SplitStatistics st;
+  st.dir = dir;
+  std::string model_name = body_model;
+  if (base::PathExists(dir + "/meta.json")) {
+    POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(dir + "/meta.json"));
+    try {
+      const auto meta = nlohmann::json::parse(text);
+      if (meta.contains("domain") && meta["domain"].is_string()) st.domain = meta["domain"].get<std::string>();
+      if (model_name.empty() && meta.contains("body_model") && meta["body_model"].is_string()) {
+        model_name = meta["body_model"].get<std::string>();
+      }
+    } catch (const std::exception& e) {
+      return base::DataLossError(dir + "/meta.json: not valid JSON: " + e.what());
+    }
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model, ModelFor(model_name));
+  POSEWATCH_ASSIGN_OR_RETURN(io::NpzReader ds, io::NpzReader::Open(dir + "/dataset.npz"));
+  POSEWATCH_ASSIGN_OR_RETURN(io::NpzReader pr, io::NpzReader::Open(dir + "/predictions.npz"));
+  POSEWATCH_ASSIGN_OR_RETURN(std::vector<std::string> maskname, ds.GetStrings("maskname", {-1}));
+  const int64_t n = static_cast<int64_t>(maskname.size());
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> center, ds.GetFloat64("center", {n, 2}));
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> scale, ds.GetFloat64("scale", {n}));
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> S, ds.GetFloat32("S", {n, 24, 4}));
+  if (ds.Has("failure_mode")) { POSEWATCH_ASSIGN_OR_RETURN(st.failure, ds.GetStrings("failure_mode", {n})); }
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> cams, pr.GetFloat32("pred_camera", {n, 3}));
+  const int64_t V = model->num_vertices();
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> verts, pr.GetFloat32("pred_vertices", {n, V, 3}));
+
+  st.mpjpe_mm.assign(static_cast<size_t>(n), kNaN);
+  st.rec_mm.assign(static_cast<size_t>(n), kNaN);
+  st.mask_iou.assign(static_cast<size_t>(n), kNaN);
+  std::mutex mutex;
+  base::Status first_error;
+  base::ParallelFor(n, [&](int64_t i) {
+    auto fail = [&](base::Status s) {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (first_error.ok()) first_error = std::move(s);
+    };
+    const geometry::Points3f pv = Eigen::Map<const geometry::Points3f>(verts.data.data() + i * V * 3, V, 3);
+    auto j17 = model->Regress("h36m", pv);
+    if (!j17.ok()) return fail(j17.status());
+    metrics::GtJoints24 s24;
+    std::copy_n(S.data.data() + i * 96, 96, s24.data());
+    const metrics::JointLosses jl = metrics::ComputeJointLosses(*j17, s24);
+    st.mpjpe_mm[static_cast<size_t>(i)] = jl.mpjpe_mm;
+    st.rec_mm[static_cast<size_t>(i)] = jl.rec_mm;
+    const std::string mask_path = dir + "/" + maskname[static_cast<size_t>(i)];
+    const cv::Mat gt = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
+    if (gt.empty()) return fail(base::NotFoundError(mask_path + ": cannot read mask listed in 'maskname'"));
+    const geometry::WeakPerspectiveCamera cam{cams.data[static_cast<size_t>(3 * i)],
+                                              cams.data[static_cast<size_t>(3 * i + 1)],
+                                              cams.data[static_cast<size_t>(3 * i + 2)]};
+    geometry::CropWindow win;
+    win.center_px = Eigen::Vector2d(center.data[static_cast<size_t>(2 * i)], center.data[static_cast<size_t>(2 * i + 1)]);
+    win.scale = scale.data[static_cast<size_t>(i)];
+    cv::Mat pred = cv::Mat::zeros(gt.rows, gt.cols, CV_8UC1);
+    if (cam.IsFinite() && win.IsValid()) {
+      auto sil = render::RenderSilhouetteWeak(pv, model->faces(), cam);
+      if (!sil.ok()) return fail(sil.status());
+      const cv::Mat full = render::UncropMask(*sil, win, gt.cols, gt.rows);
+      if (!full.empty()) pred = full;
+    }
+    st.mask_iou[static_cast<size_t>(i)] =
+        metrics::MaskIoU(pred.ptr<uint8_t>(), gt.ptr<uint8_t>(), static_cast<int64_t>(gt.total()));
+  });
+  if (!first_error.ok()) return first_error;
+  for (const std::string& f : st.failure) ++st.failure_counts[f];
+  return st;
+}
+
+std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits) {
+  std::ostringstream os;
+  os << "| split | N | MPJPE median / q90 / q99 (mm) | REC median (mm) | mask IoU median | failures |";
+  std::vector<std::string> modes;
+  for (int m = 1; m < kNumFailureModes; ++m) modes.emplace_back(ToString(static_cast<FailureMode>(m)));
+  for (const std::string& m : modes) os << " " << m << " |";
+  os << "\n|---|---|---|---|---|---|";
+  for (size_t k = 0; k < modes.size(); ++k) os << "---|";
+  os << "\n";
+  os << std::fixed;
+  for (const SplitStatistics& s : splits) {
+    const std::string name = s.domain.empty() ? s.dir : s.domain;
+    os << "| " << name << " | " << s.size() << " | " << std::setprecision(0)
+       << SplitStatistics::Quantile(s.mpjpe_mm, 0.5) << " / " << SplitStatistics::Quantile(s.mpjpe_mm, 0.9) << " / "
+       << SplitStatistics::Quantile(s.mpjpe_mm, 0.99) << " | " << SplitStatistics::Quantile(s.rec_mm, 0.5) << " | "
+       << std::setprecision(2) << SplitStatistics::Quantile(s.mask_iou, 0.5) << " | " << std::setprecision(1)
+       << 100.0 * s.FailureRate() << " % |";
+    for (const std::string& m : modes) {
+      const auto it = s.failure_counts.find(m);
+      const double c = it == s.failure_counts.end() ? 0.0 : static_cast<double>(it->second);
+      os << " " << std::setprecision(1) << 100.0 * c / std::max<int64_t>(1, s.size()) << " % |";
+    }
+    os << "\n";
+  }
+  return os.str();
+}
+
+base::StatusOr<cv::Mat> DrawErrorHistograms(const std::vector<SplitStatistics>& splits, int width, int height) {
+  if (splits.empty()) return base::InvalidArgumentError("DrawErrorHistograms: no splits given");
+  if (width < 320 || height < 200 || width > 8192 || height > 8192) {
+    return base::InvalidArgumentError("DrawErrorHistograms: size must be within 320x200 .. 8192x8192, found " +
+                                      std::to_string(width) + "x" + std::to_string(height));
+  }
+  static const cv::Scalar kColours[] = {cv::Scalar(200, 120, 40), cv::Scalar(40, 130, 240), cv::Scalar(60, 170, 60),
+                                        cv::Scalar(160, 60, 160)};
+  cv::Mat img(height, width, CV_8UC3, cv::Scalar(255, 255, 255));
+  const int panel_w = width / 2;
+  struct Panel {
+    const char* title;
+    double lo, hi;
+    int bins;
+    bool overflow;
+    std::vector<double> SplitStatistics::*values;
+    const char* unit;
+  };
+  const Panel panels[2] = {{"MPJPE (mm)", 0.0, 400.0, 40, true, &SplitStatistics::mpjpe_mm, "mm"},
+                           {"mask IoU", 0.0, 1.0, 40, false, &SplitStatistics::mask_iou, ""}};
+  for (int p = 0; p < 2; ++p) {
+    const Panel& P = panels[p];
+    const int x0 = p * panel_w + 50, x1 = (p + 1) * panel_w - 15, y0 = 30, y1 = height - 40;
+    // Normalised histograms.
+    std::vector<std::vector<double>> hist(splits.size(), std::vector<double>(static_cast<size_t>(P.bins), 0.0));
+    double ymax = 0.0;
+    for (size_t s = 0; s < splits.size(); ++s) {
+      const std::vector<double>& v = splits[s].*(P.values);
+      int64_t used = 0;
+      for (double x : v) {
+        if (std::isnan(x)) continue;
+        int b = static_cast<int>(std::floor((x - P.lo) / (P.hi - P.lo) * P.bins));
+        if (b >= P.bins) b = P.bins - 1;  // overflow bin (MPJPE) / IoU = 1
+        b = std::max(0, b);
+        hist[s][static_cast<size_t>(b)] += 1.0;
+        ++used;
+      }
+      for (double& h : hist[s]) {
+        h /= std::max<int64_t>(1, used);
+        ymax = std::max(ymax, h);
+      }
+    }
+    ymax = std::max(ymax, 1e-9) * 1.1;
+    cv::rectangle(img, cv::Point(x0, y0), cv::Point(x1, y1), cv::Scalar(0, 0, 0), 1);
+    const double bw = static_cast<double>(x1 - x0) / P.bins;
+    for (size_t s = 0; s < splits.size(); ++s) {
+      const cv::Scalar col = kColours[s % 4];
+      cv::Mat layer = img.clone();
+      for (int b = 0; b < P.bins; ++b) {
+        const int bx0 = x0 + static_cast<int>(b * bw), bx1 = x0 + static_cast<int>((b + 1) * bw);
+        const int by = y1 - static_cast<int>(hist[s][static_cast<size_t>(b)] / ymax * (y1 - y0));
+        cv::rectangle(layer, cv::Point(bx0, by), cv::Point(bx1, y1), col, cv::FILLED);
+      }
+      cv::addWeighted(layer, 0.45, img, 0.55, 0.0, img);
+      // Median marker.
+      const double med = SplitStatistics::Quantile(splits[s].*(P.values), 0.5);
+      if (!std::isnan(med)) {
+        const int mx = x0 + static_cast<int>((std::min(P.hi, med) - P.lo) / (P.hi - P.lo) * (x1 - x0));
+        cv::line(img, cv::Point(mx, y0), cv::Point(mx, y1), col, 2, cv::LINE_AA);
+      }
+      std::ostringstream legend;
+      legend << (splits[s].domain.empty() ? splits[s].dir : splits[s].domain) << " (N=" << splits[s].size()
+             << ", median " << std::fixed << std::setprecision(P.overflow ? 0 : 2) << med << (P.overflow ? " mm)" : ")");
+      cv::putText(img, legend.str(), cv::Point(x0 + 8, y0 + 18 + 18 * static_cast<int>(s)), cv::FONT_HERSHEY_SIMPLEX,
+                  0.45, col, 1, cv::LINE_AA);
+    }
+    cv::putText(img, P.title, cv::Point(x0 + (x1 - x0) / 2 - 40, y0 - 10), cv::FONT_HERSHEY_SIMPLEX, 0.5,
+                cv::Scalar(0, 0, 0), 1, cv::LINE_AA);
+    for (int t = 0; t <= 4; ++t) {
+      const double v = P.lo + (P.hi - P.lo) * t / 4.0;
+      const int tx = x0 + (x1 - x0) * t / 4;
+      cv::line(img, cv::Point(tx, y1), cv::Point(tx, y1 + 4), cv::Scalar(0, 0, 0), 1);
+      std::ostringstream label;
+      label << std::fixed << std::setprecision(P.overflow ? 0 : 2) << v << (P.overflow && t == 4 ? "+" : "");
+      cv::putText(img, label.str(), cv::Point(tx - 12, y1 + 18), cv::FONT_HERSHEY_SIMPLEX, 0.4, cv::Scalar(0, 0, 0), 1,
+                  cv::LINE_AA);
+    }
+    cv::putText(img, "fraction", cv::Point(p * panel_w + 4, y0 + 10), cv::FONT_HERSHEY_SIMPLEX, 0.35,
+                cv::Scalar(80, 80, 80), 1, cv::LINE_AA);
+  }
+  return img;
+}
+
+}  // namespace posewatch::synth
