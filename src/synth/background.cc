@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <cmath>
 #include <deque>
+#include <mutex>
 #include <sstream>
 
 #include "posewatch/base/file.h"
@@ -159,31 +160,41 @@ cv::Mat ProceduralStreet(int width, int height, uint64_t seed, int t) {
   return img;
 }
 
-// Video decoding with a per-thread reader that moves forwards: seeking in vtest.avi decodes from the previous
+// Video decoding with one shared reader that moves forwards: seeking in vtest.avi decodes from the previous
 // keyframe (tens of frames), so consecutive requests for nearby clips (GenerateSplit processes street
-// sequences in order of their start frame) read on instead of seeking again. Recently decoded frames are kept
-// for clips that overlap. Decoding is exact either way (the same frame gives the same pixels).
+// sequences in order of their start frame, from all worker threads) read on instead of seeking again, and every
+// frame is decoded once. Recently decoded frames are kept for clips that overlap or arrive slightly out of
+// order. Decoding is exact either way (the same frame gives the same pixels, whatever the path).
 struct VideoReaderCache {
+  std::mutex mutex;
   std::string path;
   cv::VideoCapture capture;
-  int next_frame = -1;                       // index the capture reads next; -1 = not open
+  int next_frame = -1;                         // index the capture reads next; -1 = not open
   std::deque<std::pair<int, cv::Mat>> recent;  // (frame index, frame), increasing
 };
-constexpr size_t kRecentFrames = 24;
-constexpr int kMaxReadAhead = 48;
+constexpr size_t kRecentFrames = 48;
+constexpr int kMaxReadAhead = 64;
+
+VideoReaderCache& SharedVideoCache() {
+  static VideoReaderCache cache;
+  return cache;
+}
 
 base::Status DecodeVideoRange(const std::string& path, int lo, int hi, std::vector<cv::Mat>* out) {
-  thread_local VideoReaderCache cache;
+  VideoReaderCache& cache = SharedVideoCache();
+  std::lock_guard<std::mutex> lock(cache.mutex);
   out->clear();
   try {
     if (cache.path != path) {
-      cache = VideoReaderCache{};
+      cache.capture.release();
+      cache.next_frame = -1;
+      cache.recent.clear();
       cache.path = path;
     }
     for (int f = lo; f <= hi; ++f) {
       auto it = std::find_if(cache.recent.begin(), cache.recent.end(), [f](const auto& e) { return e.first == f; });
       if (it != cache.recent.end()) {
-        out->push_back(it->second.clone());
+        out->push_back(it->second);  // shared, read-only (callers copy before drawing)
         continue;
       }
       if (cache.next_frame < 0 || f < cache.next_frame || f - cache.next_frame > kMaxReadAhead) {
@@ -207,7 +218,7 @@ base::Status DecodeVideoRange(const std::string& path, int lo, int hi, std::vect
         cache.recent.emplace_back(cache.next_frame++, frame);
         if (cache.recent.size() > kRecentFrames) cache.recent.pop_front();
       }
-      out->push_back(cache.recent.back().second.clone());
+      out->push_back(cache.recent.back().second);
     }
   } catch (const cv::Exception& e) {
     cache.next_frame = -1;
@@ -397,7 +408,7 @@ base::StatusOr<std::vector<cv::Mat>> BackgroundLibrary::StreetFrames(int start, 
       f = resized;
     }
   }
-  for (int k = 0; k < count; ++k) frames.push_back(decoded[static_cast<size_t>(index(k) - lo)].clone());
+  for (int k = 0; k < count; ++k) frames.push_back(decoded[static_cast<size_t>(index(k) - lo)]);  // shared, read-only
   return frames;
 }
 

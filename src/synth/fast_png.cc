@@ -6,7 +6,6 @@
 #include <array>
 #include <cstring>
 #include <memory>
-#include <queue>
 #include <vector>
 
 namespace posewatch::synth::internal {
@@ -16,80 +15,99 @@ namespace {
 // A literal-only deflate encoder (RFC 1951 dynamic-Huffman blocks without LZ77 matches). It produces what zlib
 // produces with Z_HUFFMAN_ONLY, with a tighter inner loop: one table lookup and a 64-bit bit buffer per byte.
 
+// Writes bits least-significant first into a caller-provided buffer that is large enough (no bounds checks in
+// the inner loop; EncodePngFast sizes it for the worst case of 15 bits per byte).
 class BitWriter {
  public:
-  explicit BitWriter(std::string* out) : out_(out) {}
-  // Appends the low `n` bits of `bits` (n <= 32), least significant first.
+  explicit BitWriter(uint8_t* out) : begin_(out), out_(out) {}
+  // Appends the low `n` bits of `bits` (n <= 32).
   void Put(uint64_t bits, int n) {
     acc_ |= bits << fill_;
     fill_ += n;
     if (fill_ >= 32) {
       const uint32_t w = static_cast<uint32_t>(acc_);
-      char b[4] = {static_cast<char>(w), static_cast<char>(w >> 8), static_cast<char>(w >> 16), static_cast<char>(w >> 24)};
-      out_->append(b, 4);
+      out_[0] = static_cast<uint8_t>(w);
+      out_[1] = static_cast<uint8_t>(w >> 8);
+      out_[2] = static_cast<uint8_t>(w >> 16);
+      out_[3] = static_cast<uint8_t>(w >> 24);
+      out_ += 4;
       acc_ >>= 32;
       fill_ -= 32;
     }
   }
-  // Pads to a byte boundary and flushes.
-  void Finish() {
+  // Pads to a byte boundary and flushes; returns the number of bytes written.
+  size_t Finish() {
     while (fill_ > 0) {
-      out_->push_back(static_cast<char>(acc_ & 0xFF));
+      *out_++ = static_cast<uint8_t>(acc_ & 0xFF);
       acc_ >>= 8;
       fill_ = fill_ > 8 ? fill_ - 8 : 0;
     }
+    return static_cast<size_t>(out_ - begin_);
   }
 
  private:
-  std::string* out_;
+  uint8_t* begin_;
+  uint8_t* out_;
   uint64_t acc_ = 0;
   int fill_ = 0;
 };
 
-// Huffman code lengths for `freq` (symbols with freq 0 get length 0), limited to `max_len` bits by repeatedly
-// flattening the distribution (halving counts, keeping used symbols at >= 1) until the tree fits. At least two
-// symbols must be used (callers guarantee it).
-std::vector<uint8_t> CodeLengths(std::vector<uint64_t> freq, int max_len) {
+// Huffman code lengths for `freq` (symbols with freq 0 get length 0), limited to `max_len` bits. The optimal
+// unrestricted lengths come from the usual two-queue construction; over-long codes are then shortened with the
+// counting method of JPEG's Annex K.3 (move pairs of the deepest leaves up, a shorter leaf down), and the
+// lengths are handed back to the symbols in order of frequency. At least two symbols must be used.
+std::vector<uint8_t> CodeLengths(const std::vector<uint64_t>& freq, int max_len) {
   const int n = static_cast<int>(freq.size());
+  std::vector<int> used;
+  for (int s = 0; s < n; ++s) {
+    if (freq[static_cast<size_t>(s)] > 0) used.push_back(s);
+  }
+  // Most frequent first; ties by symbol for determinism.
+  std::sort(used.begin(), used.end(), [&](int a, int b) {
+    return freq[static_cast<size_t>(a)] != freq[static_cast<size_t>(b)] ? freq[static_cast<size_t>(a)] > freq[static_cast<size_t>(b)]
+                                                                        : a < b;
+  });
+  const int m = static_cast<int>(used.size());
   std::vector<uint8_t> len(static_cast<size_t>(n), 0);
-  for (;;) {
-    // Standard Huffman construction with a min-heap over (weight, node).
-    struct Node {
-      uint64_t w;
-      int id;
-    };
-    auto cmp = [](const Node& a, const Node& b) { return a.w != b.w ? a.w > b.w : a.id > b.id; };
-    std::priority_queue<Node, std::vector<Node>, decltype(cmp)> heap(cmp);
-    std::vector<int> parent(static_cast<size_t>(2 * n), -1);
-    int next = n;
-    for (int s = 0; s < n; ++s) {
-      if (freq[static_cast<size_t>(s)] > 0) heap.push({freq[static_cast<size_t>(s)], s});
-    }
-    while (heap.size() > 1) {
-      const Node a = heap.top();
-      heap.pop();
-      const Node b = heap.top();
-      heap.pop();
-      parent[static_cast<size_t>(a.id)] = next;
-      parent[static_cast<size_t>(b.id)] = next;
-      heap.push({a.w + b.w, next++});
-    }
-    int longest = 0;
-    for (int s = 0; s < n; ++s) {
-      if (freq[static_cast<size_t>(s)] == 0) {
-        len[static_cast<size_t>(s)] = 0;
-        continue;
-      }
-      int d = 0;
-      for (int p = parent[static_cast<size_t>(s)]; p >= 0; p = parent[static_cast<size_t>(p)]) ++d;
-      len[static_cast<size_t>(s)] = static_cast<uint8_t>(d);
-      longest = std::max(longest, d);
-    }
-    if (longest <= max_len) return len;
-    for (auto& f : freq) {
-      if (f > 0) f = std::max<uint64_t>(1, f >> 1);
+  if (m == 0) return len;
+  if (m == 1) {
+    len[static_cast<size_t>(used[0])] = 1;
+    return len;
+  }
+  // Two-queue Huffman over the leaves in increasing weight (reverse of `used`).
+  std::vector<uint64_t> weight(static_cast<size_t>(2 * m));
+  std::vector<int> parent(static_cast<size_t>(2 * m), -1);
+  for (int i = 0; i < m; ++i) weight[static_cast<size_t>(i)] = freq[static_cast<size_t>(used[static_cast<size_t>(m - 1 - i)])];
+  int leaf = 0, inner = m, next = m;
+  auto take = [&]() {
+    if (leaf < m && (inner >= next || weight[static_cast<size_t>(leaf)] <= weight[static_cast<size_t>(inner)])) return leaf++;
+    return inner++;
+  };
+  while (next < 2 * m - 1) {
+    const int a = take(), b = take();
+    weight[static_cast<size_t>(next)] = weight[static_cast<size_t>(a)] + weight[static_cast<size_t>(b)];
+    parent[static_cast<size_t>(a)] = parent[static_cast<size_t>(b)] = next++;
+  }
+  std::vector<int> depth(static_cast<size_t>(2 * m - 1), 0);
+  for (int v = 2 * m - 3; v >= 0; --v) depth[static_cast<size_t>(v)] = depth[static_cast<size_t>(parent[static_cast<size_t>(v)])] + 1;
+  std::vector<int> count(64, 0);
+  for (int i = 0; i < m; ++i) ++count[static_cast<size_t>(std::min(63, depth[static_cast<size_t>(i)]))];
+  for (int i = 63; i > max_len; --i) {
+    while (count[static_cast<size_t>(i)] > 0) {
+      int j = i - 2;
+      while (j > 0 && count[static_cast<size_t>(j)] == 0) --j;
+      count[static_cast<size_t>(i)] -= 2;      // two leaves of depth i ...
+      count[static_cast<size_t>(i - 1)] += 1;  // ... one moves up to replace their parent,
+      count[static_cast<size_t>(j + 1)] += 2;  // the other hangs with a former leaf of depth j below it
+      count[static_cast<size_t>(j)] -= 1;
     }
   }
+  // Shortest lengths to the most frequent symbols.
+  int k = 0;
+  for (int l = 1; l <= max_len; ++l) {
+    for (int c = 0; c < count[static_cast<size_t>(l)]; ++c) len[static_cast<size_t>(used[static_cast<size_t>(k++)])] = static_cast<uint8_t>(l);
+  }
+  return len;
 }
 
 // Canonical codes (RFC 1951 §3.2.2), bit-reversed for the LSB-first stream.
@@ -223,13 +241,17 @@ base::StatusOr<std::string> EncodePngFast(const cv::Mat& bgr) {
     const size_t pos = OpenChunk(&out, "IDAT");
     out.push_back(static_cast<char>(0x78));  // zlib header: deflate, 32 KiB window, no dictionary
     out.push_back(static_cast<char>(0x01));
-    BitWriter bw(&out);
+    // Worst case: 15 bits per byte, plus a header of < 200 bytes per block.
     constexpr size_t kBlock = size_t{128} << 10;  // statistics are re-fitted every 128 KiB
+    const size_t capacity = raw_size * 2 + (raw_size / kBlock + 1) * 256 + 64;
+    std::unique_ptr<uint8_t[]> z(new uint8_t[capacity]);
+    BitWriter bw(z.get());
     for (size_t off = 0; off < raw_size; off += kBlock) {
       const size_t n = std::min(kBlock, raw_size - off);
       WriteBlock(raw.get() + off, n, off + n == raw_size, &bw);
     }
-    bw.Finish();
+    const size_t zsize = bw.Finish();
+    out.append(reinterpret_cast<const char*>(z.get()), zsize);
     const uLong adler = adler32(adler32(0L, Z_NULL, 0), raw.get(), static_cast<uInt>(raw_size));
     PutU32(&out, static_cast<uint32_t>(adler));
     CloseChunk(&out, pos);

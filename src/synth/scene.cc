@@ -38,37 +38,43 @@ Eigen::Matrix3d CameraFromWorld(double pitch) {
   return r;
 }
 
-// A fixed field of standard normal noise, tiled over images for sensor noise (sizes are coprime, so the
-// pattern does not visibly repeat).
+// A fixed field of standard normal noise in 1/32 units (int16, 3 channels), tiled over images for sensor noise.
+constexpr int kNoiseTileSize = 1024;
 const cv::Mat& NoiseTile() {
   static const cv::Mat tile = [] {
-    cv::Mat t(509, 521, CV_32FC1);
+    cv::Mat t(kNoiseTileSize, kNoiseTileSize, CV_16SC3);
     base::Rng rng(0x5EED5EEDULL);
-    for (int r = 0; r < t.rows; ++r)
-      for (int c = 0; c < t.cols; ++c) t.at<float>(r, c) = static_cast<float>(rng.Normal());
+    for (int r = 0; r < t.rows; ++r) {
+      int16_t* p = t.ptr<int16_t>(r);
+      for (int c = 0; c < 3 * t.cols; ++c) p[c] = static_cast<int16_t>(std::lround(32.0 * rng.Normal()));
+    }
     return t;
   }();
   return tile;
 }
 
+// Adds N(0, sigma^2) noise (8-bit levels) per pixel and channel from the tile at a random offset. Integer
+// arithmetic in a simple loop the compiler vectorises: delta = round(t * k / 4096) with t = 32 N, k = 128 sigma.
 void AddSensorNoise(cv::Mat* image, double sigma, base::Rng& rng) {
   if (sigma <= 0.0) return;
   const cv::Mat& tile = NoiseTile();
-  int off_r[3], off_c[3];
-  for (int k = 0; k < 3; ++k) {
-    off_r[k] = static_cast<int>(rng.UniformInt(static_cast<uint64_t>(tile.rows)));
-    off_c[k] = static_cast<int>(rng.UniformInt(static_cast<uint64_t>(tile.cols)));
-  }
-  const float s = static_cast<float>(sigma);
-  for (int r = 0; r < image->rows; ++r) {
-    cv::Vec3b* p = image->ptr<cv::Vec3b>(r);
-    const float* t[3];
-    for (int k = 0; k < 3; ++k) t[k] = tile.ptr<float>((r + off_r[k]) % tile.rows);
-    int cc[3] = {off_c[0] % tile.cols, off_c[1] % tile.cols, off_c[2] % tile.cols};
-    for (int c = 0; c < image->cols; ++c) {
-      for (int k = 0; k < 3; ++k) {
-        p[c][k] = cv::saturate_cast<uint8_t>(p[c][k] + s * t[k][cc[k]]);
-        if (++cc[k] == tile.cols) cc[k] = 0;
+  const int k = static_cast<int>(std::lround(sigma * 128.0));
+  const int W = image->cols, H = image->rows;
+  const int ox = W <= kNoiseTileSize ? static_cast<int>(rng.UniformInt(static_cast<uint64_t>(kNoiseTileSize - W + 1))) : 0;
+  const int oy = static_cast<int>(rng.UniformInt(static_cast<uint64_t>(kNoiseTileSize)));
+  for (int r = 0; r < H; ++r) {
+    uint8_t* p = image->ptr<uint8_t>(r);
+    const int16_t* t = tile.ptr<int16_t>((r + oy) % kNoiseTileSize);
+    if (W <= kNoiseTileSize) {
+      const int16_t* tt = t + 3 * ox;
+      for (int i = 0; i < 3 * W; ++i) {
+        const int v = p[i] + ((tt[i] * k + 2048) >> 12);
+        p[i] = static_cast<uint8_t>(v < 0 ? 0 : (v > 255 ? 255 : v));
+      }
+    } else {  // images wider than the tile: wrap the columns
+      for (int i = 0; i < 3 * W; ++i) {
+        const int v = p[i] + ((t[i % (3 * kNoiseTileSize)] * k + 2048) >> 12);
+        p[i] = static_cast<uint8_t>(v < 0 ? 0 : (v > 255 ? 255 : v));
       }
     }
   }

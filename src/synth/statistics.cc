@@ -217,7 +217,9 @@ base::StatusOr<cv::Mat> DrawErrorHistograms(const std::vector<SplitStatistics>& 
       std::ostringstream legend;
       legend << (splits[s].domain.empty() ? splits[s].dir : splits[s].domain) << " (N=" << splits[s].size()
              << ", median " << std::fixed << std::setprecision(P.overflow ? 0 : 2) << med << (P.overflow ? " mm)" : ")");
-      cv::putText(img, legend.str(), cv::Point(x0 + 8, y0 + 18 + 18 * static_cast<int>(s)), cv::FONT_HERSHEY_SIMPLEX,
+      // Legend away from the bulk of the data: top right for errors, top left for IoU.
+      const int lx = p == 0 ? x1 - 245 : x0 + 8;
+      cv::putText(img, legend.str(), cv::Point(lx, y0 + 18 + 18 * static_cast<int>(s)), cv::FONT_HERSHEY_SIMPLEX,
                   0.45, col, 1, cv::LINE_AA);
     }
     cv::putText(img, P.title, cv::Point(x0 + (x1 - x0) / 2 - 40, y0 - 10), cv::FONT_HERSHEY_SIMPLEX, 0.5,

@@ -11,6 +11,7 @@ posewatch_add_test(synth
     generate_test.cc
     statistics_test.cc
     statistics_api_test.cc
+    fast_png_test.cc
     synth_cli_test.cc
   DEPS posewatch::synth posewatch::data posewatch::render posewatch::metrics posewatch::io posewatch::body
        nlohmann_json::nlohmann_json opencv_imgcodecs)

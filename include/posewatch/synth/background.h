@@ -22,7 +22,7 @@
 //   POSEWATCH_ASSIGN_OR_RETURN(auto frames, lib.StreetFrames(start, 10, 768, 576, rng));
 //
 // Thread-safety: a BackgroundLibrary is immutable after Create; all const methods may run concurrently
-// (StreetFrames keeps one forward-reading video decoder per thread, with the last 24 frames).
+// (StreetFrames shares one forward-reading video decoder, with the last 48 frames, behind a mutex).
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -107,7 +107,8 @@ class BackgroundLibrary {
   /// the pool play forwards then backwards).
   int SampleStreetStart(int num_frames, base::Rng& rng) const;
   /// `count` consecutive street frames from `start` (see SampleStreetStart), each width x height CV_8UC3 BGR
-  /// (resized from 768x576 when the size differs). With procedural backgrounds, `rng` seeds the scene (its
+  /// (resized from 768x576 when the size differs). The Mats may share pixels with each other and with the
+  /// decoder's cache: treat them as read-only (clone before drawing). With procedural backgrounds, `rng` seeds the scene (its
   /// figures move from frame to frame); with the video it is unused. Errors: kDataLoss when the video cannot
   /// be read at the requested frames.
   base::StatusOr<std::vector<cv::Mat>> StreetFrames(int start, int count, int width, int height,
