@@ -31,6 +31,12 @@ if(TARGET posewatch_data)
   posewatch_add_benchmark(data SOURCES data_bench.cc DEPS posewatch::data posewatch::body posewatch::io)
 endif()
 
+# learn: ATOM inference latency (batch 1, packing included), training-step throughput, one augmented example, and
+# the built-in segmenter (LibTorch builds).
+if(TARGET posewatch_learn AND TARGET posewatch_synth)
+  posewatch_add_benchmark(learn SOURCES learn_bench.cc DEPS posewatch::learn posewatch::synth opencv_imgproc)
+endif()
+
 # synth: whole split generation (samples/s at the default resolutions, 1 and 2 threads), one rendered frame, one
 # sim-graphcmr prediction, and the scene-image PNG encoder against OpenCV's.
 if(TARGET posewatch_synth)

@@ -1,0 +1,168 @@
+// bench_learn: ATOM inference latency (batch 1, input preparation included), ATOM training throughput, the cost of
+// one mesh-augmented training example, and the built-in segmenter.
+//
+//   build/bin/bench_learn                                  # all; LibTorch threads = POSEWATCH_THREADS or all cores
+//   build/bin/bench_learn --benchmark_filter=AtomInference
+//
+// Goals (README "Performance"): ResNet-18 at 128 px <= 6 ms per frame including input preparation on the 2-core
+// development machine; augmentation well below the network's cost per training example.
+#include <benchmark/benchmark.h>
+#include <opencv2/imgproc.hpp>
+
+#include <filesystem>
+#include <memory>
+#include <unistd.h>
+
+#include "learn/atom_net.h"
+#include "posewatch/base/rng.h"
+#include "posewatch/base/threads.h"
+#include "posewatch/data/dataset.h"
+#include "posewatch/learn/atom_model.h"
+#include "posewatch/learn/atom_training.h"
+#include "posewatch/learn/segmenter.h"
+#include "posewatch/learn/torch_runtime.h"
+#include "posewatch/synth/generate.h"
+
+namespace posewatch::learn {
+namespace {
+
+AtomInput MakeInput(uint64_t seed) {
+  base::Rng rng(seed);
+  AtomInput in;
+  in.crop_grey = cv::Mat(224, 224, CV_8UC1);
+  for (int r = 0; r < 224; ++r) {
+    for (int c = 0; c < 224; ++c) in.crop_grey.at<uint8_t>(r, c) = static_cast<uint8_t>(rng.UniformInt(256));
+  }
+  in.silhouette = cv::Mat::zeros(224, 224, CV_8UC1);
+  cv::ellipse(in.silhouette, {112, 112}, {40, 95}, 0, 0, 360, cv::Scalar(255), -1);
+  in.joints_h36m = geometry::Points3f::Random(17, 3) * 0.5f;
+  in.camera = {0.9f, 0.01f, 0.2f};
+  return in;
+}
+
+// Args: backbone (0 = 18, 1 = 34, 2 = 50), input size.
+void BM_AtomInference(benchmark::State& state) {
+  ConfigureTorchThreads();
+  AtomArchitecture a;
+  a.backbone = static_cast<Backbone>(state.range(0));
+  a.input_size = static_cast<int>(state.range(1));
+  auto model = AtomModel::Create(a, 1);
+  if (!model.ok()) {
+    state.SkipWithError(model.status().ToString().c_str());
+    return;
+  }
+  const std::vector<AtomInput> in = {MakeInput(1)};
+  for (int i = 0; i < 3; ++i) benchmark::DoNotOptimize(model->Predict(in));  // warm-up (allocator, primitives)
+  for (auto _ : state) {
+    auto out = model->Predict(in);
+    benchmark::DoNotOptimize(out);
+  }
+  state.SetLabel(std::string(ToString(a.backbone)) + " @" + std::to_string(a.input_size) + " px, " +
+                 std::to_string(at::get_num_threads()) + " threads");
+}
+BENCHMARK(BM_AtomInference)->Args({0, 128})->Args({0, 224})->Args({2, 224})->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+// One optimisation step (forward, masked MSE, backward, AdamW) on a batch. Args: backbone, input size, batch.
+void BM_AtomTrainStep(benchmark::State& state) {
+  ConfigureTorchThreads();
+  AtomArchitecture a;
+  a.backbone = static_cast<Backbone>(state.range(0));
+  a.input_size = static_cast<int>(state.range(1));
+  const int64_t b = state.range(2);
+  torch::manual_seed(1);
+  internal::AtomNet net(a);
+  net->train();
+  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
+  torch::Tensor images = torch::rand({b, 2, a.input_size, a.input_size});
+  torch::Tensor vec = torch::randn({b, kNumVectorInputs});
+  torch::Tensor target = torch::randn({b, kNumTargets});
+  auto step = [&] {
+    opt.zero_grad();
+    torch::Tensor loss = (net->forward(images, vec) - target).pow(2).mean();
+    loss.backward();
+    opt.step();
+    return loss.item<float>();
+  };
+  step();
+  for (auto _ : state) benchmark::DoNotOptimize(step());
+  state.SetItemsProcessed(state.iterations() * b);  // items/s = training images per second
+  state.SetLabel(std::string(ToString(a.backbone)) + " @" + std::to_string(a.input_size) + " px, batch " +
+                 std::to_string(b));
+}
+BENCHMARK(BM_AtomTrainStep)->Args({0, 128, 32})->Args({2, 224, 8})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// A small studio split at the default image size (generated once, procedural backgrounds).
+const data::Dataset& BenchSplit() {
+  static std::unique_ptr<data::Dataset> ds = [] {
+    namespace fs = std::filesystem;
+    const fs::path dir = fs::temp_directory_path() / ("posewatch_bench_learn_" + std::to_string(::getpid()));
+    fs::remove_all(dir);
+    synth::SynthOptions o;
+    o.sequences = 2;
+    o.frames = 8;
+    o.seed = 9;
+    o.backgrounds.force_procedural = true;
+    auto s = synth::GenerateSplit(o, dir.string());
+    if (!s.ok()) throw std::runtime_error(s.status().ToString());
+    auto opened = data::Dataset::Open(dir.string());
+    if (!opened.ok()) throw std::runtime_error(opened.status().ToString());
+    return std::make_unique<data::Dataset>(std::move(opened).value());
+  }();
+  return *ds;
+}
+
+// One perturbed training example: noise on pose and shape, body model, residual, silhouette, joints, four labels,
+// repacking at 128 px. Single-threaded; compare with the per-image cost of BM_AtomTrainStep.
+void BM_AugmentExample(benchmark::State& state) {
+  const data::Dataset& ds = BenchSplit();
+  std::vector<int64_t> idx;
+  for (int64_t i = 0; i < ds.size(); ++i) idx.push_back(i);
+  auto src = DatasetExampleSource::Create(ds, idx, AtomArchitecture{}, AugmentOptions{}, 1);
+  if (!src.ok() || (*src)->size() == 0) {
+    state.SkipWithError("could not build the example source");
+    return;
+  }
+  int64_t k = 0;
+  AtomExample ex;
+  for (auto _ : state) {
+    base::Rng rng = ExampleRng(1, 0, k);
+    benchmark::DoNotOptimize((*src)->Get(k % (*src)->size(), /*augment=*/true, rng, &ex));
+    ++k;
+  }
+  state.SetItemsProcessed(state.iterations());
+  state.SetLabel(std::to_string(ds.body_model().num_vertices()) + " vertices");
+}
+BENCHMARK(BM_AugmentExample)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The built-in segmenter on one 224 RGB crop (resize in and out included).
+void BM_SegmenterInference(benchmark::State& state) {
+  ConfigureTorchThreads();
+  SegmenterArchitecture a;
+  a.input_size = static_cast<int>(state.range(0));
+  auto model = SegmenterModel::Create(a, 1);
+  if (!model.ok()) {
+    state.SkipWithError(model.status().ToString().c_str());
+    return;
+  }
+  cv::Mat crop(224, 224, CV_8UC3);
+  cv::randu(crop, 0, 255);
+  const std::vector<cv::Mat> in = {crop};
+  for (int i = 0; i < 3; ++i) benchmark::DoNotOptimize(model->PersonProbability(in));
+  for (auto _ : state) benchmark::DoNotOptimize(model->PersonProbability(in));
+  state.SetLabel(std::to_string(a.input_size) + " px, " + std::to_string(model->NumParameters()) + " parameters");
+}
+BENCHMARK(BM_SegmenterInference)->Arg(96)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+}  // namespace posewatch::learn
+
+int main(int argc, char** argv) {
+  // As the CLI does: glibc malloc's trimming churn slows LibTorch training 2-3x.
+  posewatch::base::TuneMalloc();
+  ::benchmark::Initialize(&argc, argv);
+  if (::benchmark::ReportUnrecognizedArguments(argc, argv)) return 1;
+  ::benchmark::RunSpecifiedBenchmarks();
+  ::benchmark::Shutdown();
+  return 0;
+}
