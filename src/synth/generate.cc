@@ -151,7 +151,14 @@ SceneOptions SynthOptions::EffectiveScene() const {
   SceneOptions s = scene.has_value() ? *scene : SceneOptions::ForDomain(domain);
   s.domain = domain;
   if (image_width > 0) s.image_width = image_width;
-  if (image_height > 0) s.image_height = image_height;
+  if (image_height > 0) {
+    if (!scene.has_value()) {  // the domain's person sizes are for its default image height: keep the proportion
+      const double f = static_cast<double>(image_height) / s.image_height;
+      s.min_person_height_px *= f;
+      s.max_person_height_px *= f;
+    }
+    s.image_height = image_height;
+  }
   return s;
 }
 

@@ -258,3 +258,22 @@ TEST(ContactSheet, ShowsTheRequestedSamplesInRowsOfPanels) {
 
 }  // namespace
 }  // namespace posewatch::synth
+
+namespace posewatch::synth {
+namespace {
+
+TEST(SynthOptions, SmallerImagesKeepTheDomainsPersonProportions) {
+  SynthOptions o;
+  o.image_width = 320;
+  o.image_height = 240;
+  const SceneOptions s = o.EffectiveScene();
+  EXPECT_EQ(s.image_width, 320);
+  EXPECT_EQ(s.image_height, 240);
+  EXPECT_DOUBLE_EQ(s.min_person_height_px, 90.0);
+  EXPECT_DOUBLE_EQ(s.max_person_height_px, 200.0);
+  o.scene = SceneOptions::Studio();  // an explicit scene is taken as it is
+  EXPECT_DOUBLE_EQ(o.EffectiveScene().max_person_height_px, 400.0);
+}
+
+}  // namespace
+}  // namespace posewatch::synth

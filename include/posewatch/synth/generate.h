@@ -62,7 +62,8 @@ struct SynthOptions {
   /// Background pool. Default kEval (evaluation splits must not share backgrounds with segmenter training data;
   /// generate that with kTrain).
   BackgroundPool bg_pool = BackgroundPool::kEval;
-  /// Image size, px; 0 = the domain's default (studio 640x480, street 768x576).
+  /// Image size, px; 0 = the domain's default (studio 640x480, street 768x576). Without an explicit `scene`, the
+  /// domain's person heights scale with image_height (a 320x240 studio split has 90-200 px people).
   int image_width = 0;
   int image_height = 0;
   /// Scene parameters; unset = SceneOptions::ForDomain(domain) (with image_width/height applied).
