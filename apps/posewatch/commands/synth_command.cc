@@ -65,6 +65,9 @@ class SynthCommand : public Command {
     app.add_option("--preview-samples", preview_samples_, "Samples on the contact sheet")
         ->check(CLI::Range(1, 200))
         ->capture_default_str();
+    app.add_option("--preview-height", preview_height_, "Panel height of the contact sheet, px")
+        ->check(CLI::Range(16, 1024))
+        ->capture_default_str();
     for (CLI::Option* o : {domain, seqs, frames, samples, seed, model, pool, w, h, procedural, data_dir, force}) {
       o->excludes("--preview");
       o->excludes("--stats");
@@ -87,6 +90,7 @@ class SynthCommand : public Command {
     if (!preview_.empty()) {
       synth::ContactSheetOptions sheet;
       sheet.max_samples = preview_samples_;
+      sheet.panel_height = preview_height_;
       POSEWATCH_RETURN_IF_ERROR(synth::WriteContactSheet(preview_, out_, sheet));
       std::cout << "contact sheet of " << preview_ << " written to " << out_ << "\n";
       return base::Status::Ok();
@@ -134,6 +138,7 @@ class SynthCommand : public Command {
   std::string background_dir_ = synth::kOpenCvDocDataDir;
   bool force_ = false;
   int preview_samples_ = 12;
+  int preview_height_ = 180;
 };
 
 }  // namespace
