@@ -228,19 +228,11 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
   if (base::PathExists(out_dir) && !fs::is_directory(out_dir)) {
     return base::InvalidArgumentError(out_dir + ": exists and is not a directory");
   }
-  if (DirectoryHasEntries(out_dir)) {
-    if (!options.force) {
-      return base::AlreadyExistsError(out_dir + ": directory is not empty; refusing to overwrite (use --force)");
-    }
-    std::error_code ec;
-    for (const char* f : kOutputs) fs::remove(fs::path(out_dir) / f, ec);
-    fs::remove_all(fs::path(out_dir) / "images", ec);
-    fs::remove_all(fs::path(out_dir) / "masks", ec);
+  const bool non_empty = DirectoryHasEntries(out_dir);
+  if (non_empty && !options.force) {
+    return base::AlreadyExistsError(out_dir + ": directory is not empty; refusing to overwrite (use --force)");
   }
-  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/images"));
-  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/masks"));
-
-  // Body model.
+  // Body model, backgrounds and estimator first: nothing in out_dir is touched when they fail.
   std::shared_ptr<const body::BodyModel> model;
   std::string body_model_meta = "builtin";
   if (options.body_model == "builtin" || options.body_model == "posewatch-body") {
@@ -260,6 +252,14 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
 
   POSEWATCH_ASSIGN_OR_RETURN(BackgroundLibrary backgrounds, BackgroundLibrary::Create(options.backgrounds, options.bg_pool));
   POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<SimGraphCmr> estimator, SimGraphCmr::Create(*model, options.estimator));
+  if (non_empty) {  // --force: remove posewatch's own outputs only
+    std::error_code ec;
+    for (const char* f : kOutputs) fs::remove(fs::path(out_dir) / f, ec);
+    fs::remove_all(fs::path(out_dir) / "images", ec);
+    fs::remove_all(fs::path(out_dir) / "masks", ec);
+  }
+  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/images"));
+  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/masks"));
   const SceneOptions scene_options = options.EffectiveScene();
   const bool real = scene_options.domain == Domain::kStudio ? backgrounds.studio_source() == BackgroundSource::kReal
                                                              : backgrounds.street_source() == BackgroundSource::kReal;

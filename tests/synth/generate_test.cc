@@ -277,3 +277,26 @@ TEST(SynthOptions, SmallerImagesKeepTheDomainsPersonProportions) {
 
 }  // namespace
 }  // namespace posewatch::synth
+
+namespace posewatch::synth {
+namespace {
+
+TEST(GenerateSplit, TakesAnSmplLayoutModelFileAndRecordsItsAbsolutePath) {
+  const std::string model_dir = testing::FreshTempDir("model");
+  const std::string model_path = model_dir + "/body.npz";
+  ASSERT_TRUE(body::BodyModel::Builtin().SaveNpz(model_path).ok());
+  SynthOptions o = testing::SmallSplit(Domain::kStudio, 1, 2, 12);
+  o.body_model = model_path;
+  const std::string dir = testing::FreshTempDir("model_split");
+  ASSERT_TRUE(GenerateSplit(o, dir).ok());
+  const auto meta = nlohmann::json::parse(base::ReadFileToString(dir + "/meta.json").value());
+  EXPECT_EQ(meta["body_model"], std::filesystem::absolute(model_path).lexically_normal().string());
+  auto ds = data::Dataset::Open(dir);
+  ASSERT_TRUE(ds.ok()) << ds.status().ToString();
+  EXPECT_EQ(ds->body_model().num_vertices(), body::BodyModel::Builtin().num_vertices());
+  o.body_model = model_dir + "/missing.npz";
+  EXPECT_EQ(GenerateSplit(o, testing::FreshTempDir("model_missing")).status().code(), base::StatusCode::kNotFound);
+}
+
+}  // namespace
+}  // namespace posewatch::synth
