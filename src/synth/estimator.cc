@@ -53,6 +53,7 @@ class SimState : public EstimatorState {
   std::vector<double> beta_ar;
   Eigen::Vector3d cam_ar = Eigen::Vector3d::Zero();
   Burst burst;
+  FailureMode last_mode = FailureMode::kNone;  // mode of the previous burst in this sequence
 };
 
 // One AR(1) step of a unit-variance process.
@@ -117,6 +118,7 @@ base::Status SimGraphCmrOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(check("failure_growth", failure_growth, 0.0, 20.0, false));
   POSEWATCH_RETURN_IF_ERROR(check("max_hazard", max_hazard, 0.0, 1.0, false));
   POSEWATCH_RETURN_IF_ERROR(check("mean_burst_frames", mean_burst_frames, 1.0, 1000.0, false));
+  POSEWATCH_RETURN_IF_ERROR(check("mode_persistence", mode_persistence, 0.0, 1.0, false));
   if (camera_fit_stride < 1) {
     return base::InvalidArgumentError("SimGraphCmrOptions.camera_fit_stride: expected >= 1, found " +
                                       std::to_string(camera_fit_stride));
@@ -206,6 +208,10 @@ base::StatusOr<EstimatorOutput> SimGraphCmr::Predict(const FrameTruth& truth, co
       int k = 0;
       while (k < 5 && u >= w[static_cast<size_t>(k)]) u -= w[static_cast<size_t>(k++)];
       burst.mode = forced ? *o.forced_failure : static_cast<FailureMode>(k + 1);
+      if (!forced && state->last_mode != FailureMode::kNone && rng.Bernoulli(o.mode_persistence)) {
+        burst.mode = state->last_mode;
+      }
+      state->last_mode = burst.mode;
       // Burst length 1 + Geometric with mean mean_burst_frames.
       const double p_end = 1.0 / o.mean_burst_frames;
       int len = 1;

@@ -121,6 +121,7 @@ nlohmann::json EstimatorJson(const SimGraphCmrOptions& o) {
           {"failure_growth", o.failure_growth},
           {"max_hazard", o.max_hazard},
           {"mean_burst_frames", o.mean_burst_frames},
+          {"mode_persistence", o.mode_persistence},
           {"camera_fit_stride", o.camera_fit_stride},
           {"forced_failure", o.forced_failure.has_value() ? nlohmann::json(std::string(ToString(*o.forced_failure)))
                                                          : nlohmann::json(nullptr)}};

@@ -64,6 +64,7 @@ TEST(SimGraphCmrOptions, DefaultsAreValidAndEachConstraintIsChecked) {
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.correlated_fraction = 1.5; }), kInvalid);
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.failure_base_rate = -0.1; }), kInvalid);
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.mean_burst_frames = 0.5; }), kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.mode_persistence = 1.5; }), kInvalid);
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.camera_fit_stride = 0; }), kInvalid);
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.vertex_noise_m = std::nan(""); }), kInvalid);
 }
@@ -209,13 +210,17 @@ TEST(SimGraphCmr, FailuresComeInBurstsAndErrorsAreCorrelatedInTime) {
   auto state = est->NewSequence(rng);
   const RenderedFrame& fr = Frames()[0];
   int bursts = 0, failed = 0;
+  std::vector<FailureMode> burst_modes;
   FailureMode prev = FailureMode::kNone;
   std::vector<double> err;  // global orientation error about one axis, in failure-free frames
   for (int i = 0; i < 3000; ++i) {
     const EstimatorOutput out = est->Predict(fr.truth, fr.factors, state.get(), rng).value();
     if (out.failure != FailureMode::kNone) {
       ++failed;
-      if (prev != out.failure) ++bursts;
+      if (prev != out.failure) {
+        ++bursts;
+        burst_modes.push_back(out.failure);
+      }
     }
     prev = out.failure;
     const Eigen::Matrix3d d = out.rotmat[0].cast<double>() * fr.truth.rotations[0].cast<double>().transpose();
@@ -223,6 +228,10 @@ TEST(SimGraphCmr, FailuresComeInBurstsAndErrorsAreCorrelatedInTime) {
   }
   ASSERT_GT(bursts, 20);
   EXPECT_GT(static_cast<double>(failed) / bursts, 1.8) << "mean burst length (default 2.5)";
+  int repeats = 0;
+  for (size_t i = 1; i < burst_modes.size(); ++i) repeats += burst_modes[i] == burst_modes[i - 1];
+  EXPECT_GT(static_cast<double>(repeats) / static_cast<double>(burst_modes.size() - 1), o.mode_persistence - 0.15)
+      << "a sequence's bursts tend to repeat its mode";
   double num = 0, den = 0, mean = 0;
   int n = 0;
   for (double e : err) if (!std::isnan(e)) { mean += e; ++n; }

@@ -28,8 +28,9 @@
 //       camera error              s <- s * exp(sigma_scale * m * n), (tx, ty) += sigma_translation * m * n
 //       vertex noise              pred_vertices += N(0, sigma_vertex^2) per coordinate (GraphCMR's graph CNN)
 //  3. Discrete failures: a burst starts at a frame with hazard min(max_hazard, base_rate * exp(growth * D)) and
-//     lasts 1 + Geometric frames (mean `mean_burst_frames`), keeping its parameters; the mode is drawn with
-//     weights that depend on the factors:
+//     lasts 1 + Geometric frames (mean `mean_burst_frames`), keeping its parameters; the mode repeats the
+//     sequence's previous one with probability `mode_persistence`, else it is drawn with weights that depend on
+//     the factors:
 //       flip_yaw     body turned by ~180 deg about its vertical axis  (small, low-contrast people)
 //       limb_swap    left/right legs and/or arms exchanged             (atypical poses, small people)
 //       depth_flip   a limb mirrored in depth about its root joint     (atypical poses)
@@ -152,6 +153,9 @@ struct SimGraphCmrOptions {
   double max_hazard = 0.5;
   /// Mean burst length in frames (>= 1). Default 2.5.
   double mean_burst_frames = 2.5;
+  /// Probability that a new burst in a sequence repeats the mode of the sequence's previous burst, [0,1]: the
+  /// same hard input tends to fool a network the same way. Default 0.6.
+  double mode_persistence = 0.6;
   /// Testing and demonstration aid: when set, every frame is in a burst of this mode (kNone: never fails).
   /// Default unset (failures follow the hazard model).
   std::optional<FailureMode> forced_failure;
