@@ -80,6 +80,38 @@ void AddSensorNoise(cv::Mat* image, double sigma, base::Rng& rng) {
   }
 }
 
+// A soft contact shadow on the ground around a standing person's ground point (street: the ground plane is the
+// real one of the video): the ground disc of radius `radius_m` projected into the image, darkened by up to
+// `strength` with a smooth falloff. Drawn on the background before the person is composited.
+void DrawContactShadow(cv::Mat* image, const Eigen::Matrix3d& R_cw, double f, double cx, double cy,
+                       const Eigen::Vector3d& ground_w, double radius_m, double strength) {
+  const Eigen::Vector3d c = R_cw * ground_w;
+  if (c.z() < 0.5) return;
+  auto project = [&](const Eigen::Vector3d& p_w) {
+    const Eigen::Vector3d p = R_cw * p_w;
+    return Eigen::Vector2d(f * p.x() / p.z() + cx, f * p.y() / p.z() + cy);
+  };
+  const Eigen::Vector2d centre = project(ground_w);
+  const double ax = 0.5 * (project(ground_w + Eigen::Vector3d(radius_m, 0, 0)) -
+                           project(ground_w - Eigen::Vector3d(radius_m, 0, 0))).norm();
+  const double ay = 0.5 * (project(ground_w + Eigen::Vector3d(0, 0, radius_m)) -
+                           project(ground_w - Eigen::Vector3d(0, 0, radius_m))).norm();
+  if (!(ax > 0.5 && ay > 0.25)) return;
+  const int x0 = std::max(0, static_cast<int>(centre.x() - ax) - 1), x1 = std::min(image->cols, static_cast<int>(centre.x() + ax) + 2);
+  const int y0 = std::max(0, static_cast<int>(centre.y() - ay) - 1), y1 = std::min(image->rows, static_cast<int>(centre.y() + ay) + 2);
+  for (int y = y0; y < y1; ++y) {
+    cv::Vec3b* p = image->ptr<cv::Vec3b>(y);
+    const double dy = (y + 0.5 - centre.y()) / ay;
+    for (int x = x0; x < x1; ++x) {
+      const double dx = (x + 0.5 - centre.x()) / ax;
+      const double r2 = dx * dx + dy * dy;
+      if (r2 >= 1.0) continue;
+      const double k = 1.0 - strength * (1.0 - r2) * (1.0 - r2);
+      for (int ch = 0; ch < 3; ++ch) p[x][ch] = static_cast<uint8_t>(p[x][ch] * k);
+    }
+  }
+}
+
 double Uniform(base::Rng& rng, double lo, double hi) { return lo >= hi ? lo : rng.Uniform(lo, hi); }
 
 // Minimal rotation that turns `ray` (unit, camera frame) onto the optical axis (0, 0, 1).
@@ -122,8 +154,8 @@ SceneOptions SceneOptions::Street() {
   o.max_occluder_height_fraction = 0.6;
   o.other_person_probability = 0.2;
   o.truncation_probability = 0.2;
-  o.min_blur_px = 0.6;
-  o.max_blur_px = 2.0;
+  o.min_blur_px = 0.5;
+  o.max_blur_px = 1.5;
   o.min_haze = 0.1;
   o.max_haze = 0.35;
   o.min_noise_sigma = 2.0;
@@ -195,6 +227,7 @@ struct PosedActor {
   std::array<float, 72> pose{};
   body::BodyOutput body;
   Eigen::Vector3d translation = Eigen::Vector3d::Zero();
+  Eigen::Vector3d ground_w = Eigen::Vector3d::Zero();  // ground point under the pelvis, world frame
 };
 
 }  // namespace
@@ -237,6 +270,7 @@ base::Status SequenceScene::State::Pose(const body::BodyModel& model, const Acto
   const Eigen::Vector3d ground_w = actor.ground0_w + Eigen::Vector3d(m.ground_xz_m.x(), 0.0, m.ground_xz_m.y());
   const Eigen::Vector3d pelvis_w = ground_w - Eigen::Vector3d(0.0, d_max, 0.0);
   out->translation = R_cw * pelvis_w - j0.transpose().cast<double>();
+  out->ground_w = ground_w;
   return base::Status::Ok();
 }
 
@@ -296,6 +330,33 @@ void DrawShadedRect(cv::Mat* colour, cv::Mat* mask, const cv::Rect& r, const cv:
       m[x] = 255;
     }
   }
+}
+
+// A box seen slightly from above: the shaded front face, a lighter top face (depth `top_fraction` of the
+// front's height) and a darker side face, with dark edges. Colour and mask layers.
+void DrawBox(cv::Mat* colour, cv::Mat* mask, const cv::Rect& front, const cv::Scalar& base, double top_fraction,
+             base::Rng& rng) {
+  const int depth = std::max(2, static_cast<int>(top_fraction * front.height));
+  const int shift = static_cast<int>(depth * rng.Uniform(-0.8, 0.8));
+  const std::vector<cv::Point> top = {{front.x, front.y},
+                                      {front.x + front.width, front.y},
+                                      {front.x + front.width + shift, front.y - depth},
+                                      {front.x + shift, front.y - depth}};
+  const int side_x = shift >= 0 ? front.x + front.width : front.x;
+  const std::vector<cv::Point> side = {{side_x, front.y},
+                                       {side_x + shift, front.y - depth},
+                                       {side_x + shift, front.y + front.height - depth},
+                                       {side_x, front.y + front.height}};
+  cv::fillConvexPoly(*colour, top, base * 1.2, cv::LINE_AA);
+  cv::fillConvexPoly(*mask, top, cv::Scalar(255));
+  if (shift != 0) {
+    cv::fillConvexPoly(*colour, side, base * 0.65, cv::LINE_AA);
+    cv::fillConvexPoly(*mask, side, cv::Scalar(255));
+  }
+  DrawShadedRect(colour, mask, front, base, rng, false);
+  const cv::Scalar edge = base * 0.45;
+  cv::polylines(*colour, std::vector<std::vector<cv::Point>>{top}, true, edge, 1, cv::LINE_AA);
+  cv::rectangle(*colour, front, edge, 1, cv::LINE_AA);
 }
 
 void DrawPlant(cv::Mat* colour, cv::Mat* mask, const cv::Point& base_pt, double size, base::Rng& rng) {
@@ -507,9 +568,9 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
         const cv::Scalar col = occ_rng.Bernoulli(0.5)
                                    ? cv::Scalar(occ_rng.Uniform(40, 90), occ_rng.Uniform(70, 130), occ_rng.Uniform(110, 180))
                                    : cv::Scalar::all(occ_rng.Uniform(50, 200));
-        DrawShadedRect(&st.occluders.colour, &st.occluders.mask,
-                       cv::Rect(static_cast<int>(cx - half), top, static_cast<int>(2 * half), std::max(1, bottom - top)),
-                       col, occ_rng, false);
+        DrawBox(&st.occluders.colour, &st.occluders.mask,
+                cv::Rect(static_cast<int>(cx - half), top, static_cast<int>(2 * half), std::max(1, bottom - top)), col,
+                street ? occ_rng.Uniform(0.15, 0.35) : occ_rng.Uniform(0.04, 0.12), occ_rng);
       }
     }
   }
@@ -606,6 +667,8 @@ base::StatusOr<RenderedFrame> SequenceScene::Render(int frame) const {
   if (!layer.roi.empty()) layer.coverage.copyTo(out.mask(layer.roi));
   const cv::Mat& background = st.background_frames[st.background_frames.size() == 1 ? 0 : static_cast<size_t>(frame)];
   out.image = background.clone();
+  const bool street = options_.domain == Domain::kStreet;
+  if (street) DrawContactShadow(&out.image, st.R_cw, st.focal, st.cx, st.cy, posed.ground_w, 0.35, 0.45);
   const double blur = options_.max_blur_px > 0 ? info_.blur_px * (1.0 + rng.Normal(0.0, 0.05)) : 0.0;
   internal::CompositePerson(layer, std::max(0.0, blur), info_.haze, &out.image);
 
@@ -616,7 +679,9 @@ base::StatusOr<RenderedFrame> SequenceScene::Render(int frame) const {
     PosedActor other;
     POSEWATCH_RETURN_IF_ERROR(st.Pose(model, st.other, t, &other, nullptr));
     geometry::PinholeCamera cam = truth.camera;
+    cam.R = Eigen::Matrix3d::Identity();  // its mesh is in scene-camera orientation (no crop rotation)
     cam.t = other.translation;
+    if (street) DrawContactShadow(&out.image, st.R_cw, st.focal, st.cx, st.cy, other.ground_w, 0.35, 0.45);
     POSEWATCH_ASSIGN_OR_RETURN(internal::PersonLayer ol,
                                internal::RenderPerson(other.body.vertices, model.faces(), cam, W, H,
                                                       st.other.appearance, st.light, options_.raster));

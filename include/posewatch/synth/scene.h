@@ -90,8 +90,8 @@ struct SceneOptions {
   /// Probability that a sequence starts at the image border so that the person is cut off, [0,1].
   /// Studio 0.08, street 0.2.
   double truncation_probability = 0.08;
-  /// Gaussian blur of the person (defocus, motion), px sigma, >= 0. Studio 0-0.8, street 0.6-2.0. Running adds
-  /// up to 50 % more.
+  /// Gaussian blur of the person (defocus, motion), px sigma, >= 0. Studio 0-0.8, street 0.5-1.5 (on people a
+  /// third the size). Running adds up to 50 % more.
   double min_blur_px = 0.0;
   double max_blur_px = 0.8;
   /// Haze: the person's colours pulled towards the background, [0,1). Studio 0-0.05, street 0.1-0.35
