@@ -535,7 +535,6 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
   const int per_row = std::min(options.samples_per_row, shown);
   const int rows = (shown + per_row - 1) / per_row;
   const int ph = options.panel_height;
-  int pw = 0;
   std::vector<cv::Mat> tiles;
   for (int k = 0; k < shown; ++k) {
     const int64_t i = shown == 1 ? 0 : static_cast<int64_t>(k) * (n - 1) / (shown - 1);
@@ -552,9 +551,10 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
     win.center_px = Eigen::Vector2d(center.data[static_cast<size_t>(2 * i)], center.data[static_cast<size_t>(2 * i + 1)]);
     win.scale = scale.data[static_cast<size_t>(i)];
     cv::Mat pred_full = cv::Mat::zeros(image.rows, image.cols, CV_8UC1);
+    cv::Mat pred_crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC1);
     if (cam.IsFinite() && win.IsValid()) {
-      POSEWATCH_ASSIGN_OR_RETURN(cv::Mat sil, render::RenderSilhouetteWeak(pv, model->faces(), cam));
-      cv::Mat full = render::UncropMask(sil, win, image.cols, image.rows);
+      POSEWATCH_ASSIGN_OR_RETURN(pred_crop, render::RenderSilhouetteWeak(pv, model->faces(), cam));
+      cv::Mat full = render::UncropMask(pred_crop, win, image.cols, image.rows);
       if (!full.empty()) pred_full = full;
     }
     const double iou = metrics::MaskIoU(pred_full.ptr<uint8_t>(), gt.ptr<uint8_t>(), static_cast<int64_t>(gt.total()));
@@ -563,34 +563,40 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
     std::copy_n(S.data.data() + i * 96, 96, s24.data());
     const metrics::JointLosses jl = metrics::ComputeJointLosses(j17, s24);
 
-    // Panels: image with box, GT silhouette, overlay.
+    // Panels: the image with the person box; the GT silhouette and the network's 224 crop (what the estimator
+    // sees) with the GT and predicted silhouettes, both zoomed on the box.
     cv::Mat boxed = image.clone();
     const double h = 200.0 * win.scale;
     cv::rectangle(boxed, cv::Rect(static_cast<int>(win.center_px.x() - h / 2), static_cast<int>(win.center_px.y() - h / 2),
                                   static_cast<int>(h), static_cast<int>(h)),
                   cv::Scalar(0, 255, 255), 2);
-    cv::Mat gt_bgr;
-    cv::cvtColor(gt, gt_bgr, cv::COLOR_GRAY2BGR);
-    cv::Mat overlay = image.clone();
-    for (int r = 0; r < image.rows; ++r) {
-      const uint8_t* g = gt.ptr<uint8_t>(r);
-      const uint8_t* p = pred_full.ptr<uint8_t>(r);
+    cv::Mat crop = render::CropImage(image, win), gt_crop = render::CropImage(gt, win);
+    if (crop.empty() || gt_crop.empty()) {
+      crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC3);
+      gt_crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC1);
+    }
+    cv::Mat gt_bin = gt_crop > 127, gt_bgr;
+    cv::cvtColor(gt_bin, gt_bgr, cv::COLOR_GRAY2BGR);
+    cv::Mat overlay = crop.clone();
+    for (int r = 0; r < overlay.rows; ++r) {
+      const uint8_t* g = gt_bin.ptr<uint8_t>(r);
+      const uint8_t* p = pred_crop.ptr<uint8_t>(r);
       cv::Vec3b* o = overlay.ptr<cv::Vec3b>(r);
-      for (int c = 0; c < image.cols; ++c) {
+      for (int c = 0; c < overlay.cols; ++c) {
         if (!g[c] && !p[c]) continue;
         const cv::Vec3b tint = (g[c] && p[c]) ? cv::Vec3b(0, 220, 0) : (p[c] ? cv::Vec3b(0, 0, 255) : cv::Vec3b(255, 80, 0));
         for (int k2 = 0; k2 < 3; ++k2) o[c][k2] = static_cast<uint8_t>((o[c][k2] + tint[k2]) / 2);
       }
     }
     const int w = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.cols) * ph / image.rows)));
-    pw = w;
-    cv::Mat tile(ph + 22, 3 * w + 4, CV_8UC3, cv::Scalar(32, 32, 32));
+    cv::Mat tile(ph + 22, w + 2 * ph + 4, CV_8UC3, cv::Scalar(32, 32, 32));
     int x = 0;
     for (const cv::Mat* panel : {&boxed, &gt_bgr, &overlay}) {
+      const int pw = panel == &boxed ? w : ph;
       cv::Mat small;
-      cv::resize(*panel, small, cv::Size(w, ph), 0, 0, cv::INTER_AREA);
-      small.copyTo(tile(cv::Rect(x, 0, w, ph)));
-      x += w + 2;
+      cv::resize(*panel, small, cv::Size(pw, ph), 0, 0, panel == &boxed ? cv::INTER_AREA : cv::INTER_LINEAR);
+      small.copyTo(tile(cv::Rect(x, 0, pw, ph)));
+      x += pw + 2;
     }
     std::ostringstream label;
     label << "#" << i << "  MPJPE " << std::fixed << std::setprecision(0) << jl.mpjpe_mm << " mm  IoU "
@@ -605,13 +611,12 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
   const int header = 24;
   cv::Mat sheet(header + rows * (th + 4), per_row * (tw + 6), CV_8UC3, cv::Scalar(16, 16, 16));
   std::string title = "posewatch synth " + domain + "  (" + std::to_string(n) +
-                      " samples)  panels: image + box | GT mask | predicted mask (green ok, red pred only, blue GT only)";
+                      " samples): image + box | GT mask | crop: green both, red predicted, blue GT";
   cv::putText(sheet, title, cv::Point(6, 17), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   for (size_t k = 0; k < tiles.size(); ++k) {
     const int r = static_cast<int>(k) / per_row, c = static_cast<int>(k) % per_row;
     tiles[k].copyTo(sheet(cv::Rect(c * (tw + 6), header + r * (th + 4), tw, th)));
   }
-  (void)pw;
   return sheet;
 }
 

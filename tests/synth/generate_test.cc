@@ -246,7 +246,7 @@ TEST(ContactSheet, ShowsTheRequestedSamplesInRowsOfPanels) {
   auto sheet = DrawContactSheet(dir, o);
   ASSERT_TRUE(sheet.ok()) << sheet.status().ToString();
   const int panel_w = static_cast<int>(std::lround(640.0 * 90 / 480));
-  EXPECT_EQ(sheet->cols, 2 * (3 * panel_w + 4 + 6));
+  EXPECT_EQ(sheet->cols, 2 * (panel_w + 2 * 90 + 4 + 6));
   EXPECT_EQ(sheet->rows, 24 + 2 * (90 + 22 + 4));
   EXPECT_EQ(DrawContactSheet(FreshTempDir("empty")).status().code(), base::StatusCode::kNotFound);
   o.panel_height = 4;

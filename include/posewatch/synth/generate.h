@@ -116,8 +116,8 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
 struct ContactSheetOptions {
   /// Samples shown, >= 1. Default 12 (evenly spread over the split, in sequence order).
   int max_samples = 12;
-  /// Columns of the sheet; each sample is a row of 3 panels (image, GT silhouette, predicted silhouette over the
-  /// image). Default 2 samples per row.
+  /// Samples side by side on one row of the sheet (each is 3 panels: image, GT silhouette, crop with overlay).
+  /// Default 2.
   int samples_per_row = 2;
   /// Panel height, px (16..1024). Default 180.
   int panel_height = 180;
@@ -126,11 +126,12 @@ struct ContactSheetOptions {
   base::Status Validate() const;
 };
 
-/// Draws a contact sheet of a split directory: for each shown sample its image (the person box drawn), the GT
-/// silhouette, and the predicted silhouette (rendered with GraphCMR's camera in the crop and uncropped) overlaid
-/// in colour on the image (green = agreement, red = predicted only, blue = GT only), labelled with the sample's
-/// MPJPE, mask IoU and failure mode. Returns CV_8UC3 BGR. Errors: kNotFound (no dataset.npz / predictions.npz /
-/// images), kDataLoss, kInvalidArgument.
+/// Draws a contact sheet of a split directory: for each shown sample its image with the person box, the GT
+/// silhouette zoomed on the box, and the network's 224 crop (render::CropImage: what the estimator sees) with the
+/// GT and the predicted silhouette (GraphCMR's camera in the crop) overlaid in colour (green = both, red =
+/// predicted only, blue = GT only), labelled with the sample's MPJPE, mask IoU (at original resolution) and
+/// failure mode. Returns CV_8UC3 BGR. Errors: kNotFound (no dataset.npz / predictions.npz / images), kDataLoss,
+/// kInvalidArgument.
 base::StatusOr<cv::Mat> DrawContactSheet(const std::string& split_dir, const ContactSheetOptions& options = {});
 
 /// Writes an 8-bit image (1 or 3 channels, BGR) as PNG through OpenCV at compression level 9: deterministic bytes,
