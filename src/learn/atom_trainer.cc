@@ -1,6 +1,7 @@
 #include "posewatch/learn/atom_trainer.h"
 
 #include <nlohmann/json.hpp>
+#include <opencv2/imgproc.hpp>
 
 #include <algorithm>
 #include <atomic>
@@ -26,6 +27,7 @@ using Clock = std::chrono::steady_clock;
 
 constexpr uint64_t kExampleStreamSalt = 0x41544f4d41554721ULL;  // "ATOMAUG!"
 constexpr uint64_t kOrderStreamSalt = 0x41544f4d4f524452ULL;    // "ATOMORDR"
+constexpr uint64_t kImageStream = 0x494d4147u;  // "IMAG": photometric augmentation, independent of the mesh's
 constexpr const char* kCheckpointFormat = "posewatch-atom-checkpoint";
 
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
@@ -377,12 +379,56 @@ base::Status AugmentOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(range("pose_sigma_rad", pose_sigma_rad, 0.0, 1.0));
   POSEWATCH_RETURN_IF_ERROR(range("global_sigma_rad", global_sigma_rad, 0.0, 1.0));
   POSEWATCH_RETURN_IF_ERROR(range("betas_sigma", betas_sigma, 0.0, 3.0));
+  POSEWATCH_RETURN_IF_ERROR(range("camera_scale_sigma", camera_scale_sigma, 0.0, 1.0));
+  POSEWATCH_RETURN_IF_ERROR(range("camera_translation_sigma", camera_translation_sigma, 0.0, 1.0));
   return base::Status::Ok();
+}
+
+base::Status ImageAugmentOptions::Validate() const {
+  auto range = [](const char* name, double v, double lo, double hi, bool open_lo = false) -> base::Status {
+    if (!(v <= hi && (open_lo ? v > lo : v >= lo))) {
+      std::ostringstream os;
+      os << "ImageAugmentOptions." << name << ": expected a value in " << (open_lo ? "(" : "[") << lo << ", " << hi
+         << "], found " << v;
+      return base::InvalidArgumentError(os.str());
+    }
+    return base::Status::Ok();
+  };
+  POSEWATCH_RETURN_IF_ERROR(range("probability", probability, 0.0, 1.0));
+  POSEWATCH_RETURN_IF_ERROR(range("min_scale", min_scale, 0.0, 1.0, true));
+  POSEWATCH_RETURN_IF_ERROR(range("contrast", contrast, 0.0, 0.999));
+  POSEWATCH_RETURN_IF_ERROR(range("brightness", brightness, 0.0, 1.0));
+  POSEWATCH_RETURN_IF_ERROR(range("noise_max", noise_max, 0.0, 64.0));
+  return base::Status::Ok();
+}
+
+void AugmentImage(const ImageAugmentOptions& o, base::Rng& rng, PackedInput* input) {
+  const int s = input->size;
+  if (s < 2 || input->pixels.size() < static_cast<size_t>(s) * s) return;
+  cv::Mat grey(s, s, CV_8UC1, input->pixels.data());
+  const double scale = rng.Uniform(o.min_scale, 1.0);
+  const double contrast = 1.0 + o.contrast * rng.Uniform(-1.0, 1.0);
+  const double brightness = 255.0 * o.brightness * rng.Uniform(-1.0, 1.0);
+  const double noise = o.noise_max * rng.Uniform();
+  const int small = std::max(2, static_cast<int>(std::lround(s * scale)));
+  if (small < s) {
+    cv::Mat low;
+    cv::resize(grey, low, cv::Size(small, small), 0, 0, cv::INTER_AREA);
+    cv::resize(low, grey, cv::Size(s, s), 0, 0, cv::INTER_LINEAR);
+  }
+  const double mean = cv::mean(grey)[0];
+  base::Rng noise_rng = rng.Fork(1);
+  for (int k = 0; k < s * s; ++k) {
+    double v = (grey.data[k] - mean) * contrast + mean + brightness;
+    if (noise > 0.0) v += noise * noise_rng.Normal();
+    grey.data[k] = static_cast<uint8_t>(std::clamp(std::lround(v), 0L, 255L));
+  }
 }
 
 base::Status TrainOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(architecture.Validate());
   POSEWATCH_RETURN_IF_ERROR(augmentation.Validate());
+  POSEWATCH_RETURN_IF_ERROR(image_augmentation.Validate());
   auto fail = [](const std::string& field, const std::string& expected, double found) {
     std::ostringstream os;
     os << "TrainOptions." << field << ": expected " << expected << ", found " << found;
@@ -434,7 +480,14 @@ std::string TrainOptions::ToJson() const {
                        {"pose_sigma_rad", augmentation.pose_sigma_rad},
                        {"global_sigma_rad", augmentation.global_sigma_rad},
                        {"betas_sigma", augmentation.betas_sigma},
-                       {"random_strength", augmentation.random_strength}};
+                       {"random_strength", augmentation.random_strength},
+                       {"camera_scale_sigma", augmentation.camera_scale_sigma},
+                       {"camera_translation_sigma", augmentation.camera_translation_sigma}};
+  j["image_augmentation"] = {{"probability", image_augmentation.probability},
+                             {"min_scale", image_augmentation.min_scale},
+                             {"contrast", image_augmentation.contrast},
+                             {"brightness", image_augmentation.brightness},
+                             {"noise_max", image_augmentation.noise_max}};
   j["epochs"] = epochs;
   j["batch_size"] = batch_size;
   j["learning_rate"] = learning_rate;
@@ -667,6 +720,12 @@ base::StatusOr<TrainSummary> TrainOnExamples(const AtomExampleSource& train, con
             const bool augment = rng.Bernoulli(options.augmentation.probability) &&
                                  options.augmentation.probability > 0.0;
             st[k] = train.Get(index, augment, rng, &ex[k]);
+            if (st[k].ok() && options.image_augmentation.probability > 0.0) {
+              base::Rng image_rng = ExampleRng(options.seed, epoch, index).Fork(kImageStream);
+              if (image_rng.Bernoulli(options.image_augmentation.probability)) {
+                AugmentImage(options.image_augmentation, image_rng, &ex[k].input);
+              }
+            }
           },
           prepare_threads);
       std::vector<const PackedInput*> inputs;
@@ -807,8 +866,12 @@ base::StatusOr<TrainSummary> TrainOnExamples(const AtomExampleSource& train, con
         state.since_best += 1;
       }
       state.history.push_back(rec);
-      POSEWATCH_LOG(kDebug) << "ATOM epoch " << rec.epoch << ": train loss " << rec.train_loss << ", val score "
-                            << rec.validation_score;
+      POSEWATCH_LOG(kInfo) << "ATOM epoch " << rec.epoch << "/" << options.epochs << ": train loss "
+                           << FormatR(rec.train_loss) << ", validation r (iou, mpjpe, rec, shape) "
+                           << FormatR(v.pearson[0]) << " " << FormatR(v.pearson[1]) << " " << FormatR(v.pearson[2])
+                           << " " << FormatR(v.pearson[3]) << ", score " << FormatR(v.score)
+                           << (rec.best ? " (best)" : "") << ", " << std::fixed << std::setprecision(1)
+                           << rec.images_per_s << " img/s, " << rec.seconds << " s";
       state.epoch += 1;
       state.step = 0;
       state.loss_sum = 0.0;

@@ -206,14 +206,29 @@ base::StatusOr<MeshLabels> DatasetExampleSource::LabelMesh(int64_t i, const geom
   return LabelCached(cache_[static_cast<size_t>(i)], vertices);
 }
 
+geometry::WeakPerspectiveCamera DatasetExampleSource::PerturbCamera(const geometry::WeakPerspectiveCamera& camera,
+                                                                    double strength, base::Rng& rng) const {
+  geometry::WeakPerspectiveCamera out = camera;
+  const double ns = rng.Normal(), nx = rng.Normal(), ny = rng.Normal();
+  out.s = camera.s * std::exp(strength * augmentation_.camera_scale_sigma * ns);
+  out.tx = camera.tx + strength * augmentation_.camera_translation_sigma * nx;
+  out.ty = camera.ty + strength * augmentation_.camera_translation_sigma * ny;
+  return out;
+}
+
 base::StatusOr<MeshLabels> DatasetExampleSource::LabelCached(const CachedSample& c,
                                                              const geometry::Points3f& vertices) const {
+  return LabelCached(c, vertices, c.camera);
+}
+
+base::StatusOr<MeshLabels> DatasetExampleSource::LabelCached(const CachedSample& c, const geometry::Points3f& vertices,
+                                                             const geometry::WeakPerspectiveCamera& camera) const {
   const body::BodyModel& model = dataset_->body_model();
   const data::Sample& sample = dataset_->sample(c.index);
   const int crop = losses_->options().crop_size;
   MeshLabels out;
-  if (c.camera.IsUsable()) {
-    POSEWATCH_ASSIGN_OR_RETURN(out.silhouette, render::RenderSilhouetteWeak(vertices, model.faces(), c.camera, crop,
+  if (camera.IsUsable()) {
+    POSEWATCH_ASSIGN_OR_RETURN(out.silhouette, render::RenderSilhouetteWeak(vertices, model.faces(), camera, crop,
                                                                             losses_->options().raster));
   } else {
     out.silhouette = cv::Mat::zeros(crop, crop, CV_8UC1);
@@ -222,7 +237,7 @@ base::StatusOr<MeshLabels> DatasetExampleSource::LabelCached(const CachedSample&
   const Eigen::RowVector3f pelvis = j17.row(body::kH36mPelvis);
   out.joints_h36m = j17.rowwise() - pelvis;
   POSEWATCH_ASSIGN_OR_RETURN(data::TrueLosses l,
-                             losses_->Compute(sample, vertices, c.camera, cv::Mat(),
+                             losses_->Compute(sample, vertices, camera, cv::Mat(),
                                               c.gt_vertices.rows() > 0 ? &c.gt_vertices : nullptr));
   out.targets[static_cast<int>(Target::kMpjpe)] = l.mpjpe_mm;
   out.targets[static_cast<int>(Target::kRec)] = l.rec_mm;
@@ -269,11 +284,12 @@ base::Status DatasetExampleSource::Get(int64_t i, bool augment, base::Rng& rng, 
   const Clock::time_point t0 = Clock::now();
   const double strength = augmentation_.random_strength ? rng.Uniform() : 1.0;
   POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f vertices, PerturbMesh(i, strength, rng));
-  POSEWATCH_ASSIGN_OR_RETURN(MeshLabels labels, LabelCached(c, vertices));
+  const geometry::WeakPerspectiveCamera camera = PerturbCamera(c.camera, strength, rng);
+  POSEWATCH_ASSIGN_OR_RETURN(MeshLabels labels, LabelCached(c, vertices, camera));
   out->input = c.input;
   POSEWATCH_RETURN_IF_ERROR(PackMesh(labels.silhouette, labels.joints_h36m,
-                                     {static_cast<float>(c.camera.s), static_cast<float>(c.camera.tx),
-                                      static_cast<float>(c.camera.ty)},
+                                     {static_cast<float>(camera.s), static_cast<float>(camera.tx),
+                                      static_cast<float>(camera.ty)},
                                      &out->input));
   out->targets = labels.targets;
   out->augmented = true;

@@ -579,7 +579,12 @@ base::StatusOr<SegmenterTrainResult> TrainSegmenter(const std::vector<const data
       rec.seconds = Seconds(te, Clock::now());
       summary.epochs.push_back(rec);
       std::ostringstream detail;
-      for (const auto& [name, iou] : rec.heldout_iou) detail << name << " IoU " << std::setprecision(3) << iou << " ";
+      for (const auto& [name, iou] : rec.heldout_iou) {
+        detail << name << " IoU " << std::fixed << std::setprecision(3) << iou << " ";
+      }
+      POSEWATCH_LOG(kInfo) << "segmenter epoch " << rec.epoch << "/" << options.epochs << ": train loss "
+                           << std::fixed << std::setprecision(4) << rec.train_loss << ", held-out " << detail.str()
+                           << std::setprecision(1) << rec.images_per_s << " img/s, " << rec.seconds << " s";
       base::ReportProgress(options.progress, {stage + " evaluated", n, n, detail.str()});
     }
   } catch (const std::exception& e) {

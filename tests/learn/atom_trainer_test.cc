@@ -33,6 +33,7 @@ TrainOptions SmallOptions() {
   o.early_stopping_patience = 0;
   o.seed = 17;
   o.augmentation.probability = 0.5;
+  o.image_augmentation.probability = 0.0;  // the toy's labels depend on the grey level
   return o;
 }
 
@@ -77,6 +78,13 @@ TEST(TrainOptions, EachRangeIsChecked) {
   EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.probability = 1.1; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.pose_sigma_rad = -0.1; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.betas_sigma = 4.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.camera_scale_sigma = -0.1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.camera_translation_sigma = 2.0; }),
+            StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.probability = -0.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.min_scale = 0.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.contrast = 1.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.noise_max = 100.0; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.architecture.input_size = 33; }), StatusCode::kInvalidArgument);
   // An ablation name without its effect is inconsistent.
   EXPECT_EQ(code([](TrainOptions& o) { o.ablation = Ablation::kNoMask; }), StatusCode::kInvalidArgument);
@@ -98,6 +106,50 @@ TEST(ApplyAblation, SetsThePapersSwitches) {
   EXPECT_EQ(*AblationFromString("noaug"), Ablation::kNoAug);
   EXPECT_EQ(ToString(Ablation::kNoJoint), "noJoint");
   EXPECT_EQ(AblationFromString("dropout").status().code(), StatusCode::kInvalidArgument);
+}
+
+PackedInput Ramp(int s) {
+  PackedInput p;
+  p.size = s;
+  p.channels = 2;
+  p.pixels.resize(2u * s * s);
+  for (int k = 0; k < s * s; ++k) {
+    p.pixels[k] = static_cast<uint8_t>(40 + (k % s) * 4);
+    p.pixels[s * s + k] = 255;
+  }
+  return p;
+}
+
+TEST(AugmentImage, IdentitySettingsLeaveTheCropUnchanged) {
+  ImageAugmentOptions o;
+  o.min_scale = 1.0;
+  o.contrast = 0.0;
+  o.brightness = 0.0;
+  o.noise_max = 0.0;
+  PackedInput p = Ramp(32);
+  const PackedInput before = p;
+  base::Rng rng(1);
+  AugmentImage(o, rng, &p);
+  EXPECT_EQ(p.pixels, before.pixels);
+}
+
+TEST(AugmentImage, BrightnessShiftsTheGreyChannelOnlyAndIsDeterministic) {
+  ImageAugmentOptions o;
+  o.min_scale = 1.0;
+  o.contrast = 0.0;
+  o.noise_max = 0.0;
+  o.brightness = 0.1;
+  PackedInput a = Ramp(32), b = Ramp(32);
+  base::Rng ra(7), rb(7);
+  AugmentImage(o, ra, &a);
+  AugmentImage(o, rb, &b);
+  EXPECT_EQ(a.pixels, b.pixels);
+  const PackedInput before = Ramp(32);
+  // A constant offset: every grey pixel moved by the same amount (the ramp stays inside [0, 255]).
+  const int d = int(a.pixels[0]) - int(before.pixels[0]);
+  EXPECT_NE(d, 0);
+  for (int k = 0; k < 32 * 32; ++k) EXPECT_EQ(int(a.pixels[k]) - int(before.pixels[k]), d) << k;
+  for (int k = 32 * 32; k < 2 * 32 * 32; ++k) EXPECT_EQ(a.pixels[k], 255) << "the silhouette is untouched";
 }
 
 TEST(PearsonCorrelation, KnownAnswers) {
@@ -149,6 +201,7 @@ TEST(TrainOnExamples, ShortRunLowersTrainingLoss) {
 TEST(TrainOnExamples, SameSeedGivesIdenticalWeightsWhateverThePrepareThreads) {
   TrainOptions o = SmallOptions();
   o.epochs = 2;
+  o.image_augmentation.probability = 0.5;  // both augmentations draw from per-example streams
   ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
   std::vector<std::vector<TargetVector>> results;
   for (int threads : {1, 3}) {

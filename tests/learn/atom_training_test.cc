@@ -85,6 +85,8 @@ TEST(DatasetExampleSource, ZeroNoisePerturbationReproducesTheOriginalLabels) {
   zero.pose_sigma_rad = 0.0;
   zero.global_sigma_rad = 0.0;
   zero.betas_sigma = 0.0;
+  zero.camera_scale_sigma = 0.0;
+  zero.camera_translation_sigma = 0.0;
   auto src = MakeSource(zero);
   ASSERT_NE(src, nullptr);
   for (int64_t i = 0; i < src->size(); ++i) {
@@ -119,6 +121,29 @@ TEST(DatasetExampleSource, PerturbationChangesTheMeshAndUsuallyWorsensIt) {
   }
   EXPECT_GT(mpjpe_after, mpjpe_before);
   EXPECT_GT(changed_iou, src->size() / 2);
+}
+
+TEST(DatasetExampleSource, CameraOnlyPerturbationChangesTheIoUButNotThe3dErrors) {
+  AugmentOptions cam;
+  cam.pose_sigma_rad = 0.0;
+  cam.global_sigma_rad = 0.0;
+  cam.betas_sigma = 0.0;
+  cam.random_strength = false;
+  cam.camera_scale_sigma = 0.2;
+  cam.camera_translation_sigma = 0.2;
+  auto src = MakeSource(cam);
+  ASSERT_NE(src, nullptr);
+  int iou_changed = 0;
+  for (int64_t i = 0; i < src->size(); ++i) {
+    base::Rng rng(50 + i);
+    AtomExample ex;
+    ASSERT_TRUE(src->Get(i, true, rng, &ex).ok());
+    const CachedSample& c = src->cached(i);
+    for (int t = 1; t < kNumTargets; ++t) EXPECT_NEAR(ex.targets[t], c.targets[t], 1e-3) << i << " " << t;
+    iou_changed += std::abs(ex.targets[0] - c.targets[0]) > 1e-3;
+    EXPECT_NE(ex.input.vector[kNumJointValues], c.input.vector[kNumJointValues]) << "the camera input moves too";
+  }
+  EXPECT_GT(iou_changed, src->size() / 2);
 }
 
 TEST(DatasetExampleSource, PerturbationIsAFunctionOfTheStream) {

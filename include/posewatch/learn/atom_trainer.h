@@ -84,8 +84,37 @@ struct AugmentOptions {
   /// augmented losses spread from the original value to the full noise level rather than sitting at one
   /// distance. Default true (the paper does not say; fixed-sigma noise is `random_strength = false`).
   bool random_strength = true;
+  /// Standard deviation of the log of the camera scale factor: s <- s * exp(n * sigma). Range [0, 1]. Default
+  /// 0.05 (an extension of the paper, which perturbs pose and shape only): a misplaced or mis-sized silhouette
+  /// changes the IoU label but not the 3D errors, which teaches the network to compare the silhouette with the
+  /// image instead of judging the pose alone.
+  double camera_scale_sigma = 0.05;
+  /// Standard deviation of the noise on the camera translation (tx, ty), metres (model units before scaling;
+  /// 0.05 m moves the silhouette by ~5 px in the 224 crop at s = 0.9). Range [0, 1]. Default 0.05.
+  double camera_translation_sigma = 0.05;
   base::Status Validate() const;
 };
+
+/// Photometric augmentation of the grey crop (an extension of the paper): the out-of-distribution domain has small,
+/// blurred, low-contrast people, whose upsampled crops look unlike the studio's. With `probability` per training
+/// example and epoch (its own stream, independent of mesh augmentation): the crop is downsampled by a factor
+/// u ~ U(min_scale, 1) and upsampled back, then contrast and brightness are jittered and Gaussian noise added.
+struct ImageAugmentOptions {
+  /// Range [0, 1]. Default 0.5. 0 turns it off.
+  double probability = 0.5;
+  /// Smallest resolution factor. Range (0, 1]. Default 0.3 (a 60 px person's crop seen from a 200 px one).
+  double min_scale = 0.3;
+  /// Contrast factor drawn from [1 - contrast, 1 + contrast]. Range [0, 1). Default 0.35.
+  double contrast = 0.35;
+  /// Brightness offset drawn from [-brightness, brightness] x 255. Range [0, 1]. Default 0.1.
+  double brightness = 0.1;
+  /// Largest standard deviation of the added noise, grey levels. Range [0, 64]. Default 6.
+  double noise_max = 6.0;
+  base::Status Validate() const;
+};
+
+/// Applies the photometric augmentation to the grey channel of `input` with the noise of `rng` (deterministic).
+void AugmentImage(const ImageAugmentOptions& options, base::Rng& rng, PackedInput* input);
 
 struct TrainOptions {
   /// The network to train. Defaults: the CPU default (ResNet-18 at 128 px). Ablations set use_mask/use_joints.
@@ -94,6 +123,9 @@ struct TrainOptions {
   /// (ApplyAblation does both). Recorded in the model file.
   Ablation ablation = Ablation::kNone;
   AugmentOptions augmentation;
+  /// Photometric augmentation of the grey crop (ablation-independent: noAug keeps it, so that the ablation measures
+  /// the paper's mesh augmentation alone).
+  ImageAugmentOptions image_augmentation;
   /// Passes over the training split. Range [1, 10000]. Default 8: ~1000 samples x 8 epochs of ResNet-18 at 128 px
   /// is about 2 minutes on 2 cores.
   int epochs = 8;

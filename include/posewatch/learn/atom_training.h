@@ -24,9 +24,10 @@
 //     the uncrop resampling, ~0.01 IoU).
 //  4. Augmentation (with probability options.train.augmentation.probability per sample and epoch, noise from the
 //     trainer's per-(epoch, sample) stream): local joint rotations R_k <- R_k Exp(n_k), n_k ~ N(0, sigma^2 I),
-//     betas += N(0, sigma_b^2); the body model is re-run and the residual added back; the silhouette re-rendered
-//     (render::RenderSilhouetteWeak, the prediction's camera), the joints regressed, and the four labels
-//     recomputed with LabelMesh. Samples without pred_rotmat are never perturbed.
+//     betas += N(0, sigma_b^2); the body model is re-run and the residual added back; the camera's scale and
+//     translation are jittered (our extension, AugmentOptions::camera_*); the silhouette is re-rendered
+//     (render::RenderSilhouetteWeak), the joints regressed, and the four labels recomputed. Samples without
+//     pred_rotmat are never perturbed.
 //
 // Thread-safety: TrainAtom may run concurrently for different datasets; DatasetExampleSource::Get is thread-safe.
 #pragma once
@@ -111,6 +112,9 @@ class DatasetExampleSource : public AtomExampleSource {
   /// The mesh of cached sample i perturbed with the noise of `rng` (the residual added back). `strength` (0..1)
   /// scales the sigmas; rng is not advanced for a strength draw (callers draw it).
   base::StatusOr<geometry::Points3f> PerturbMesh(int64_t i, double strength, base::Rng& rng) const;
+  /// The camera perturbed with the noise of `rng` (AugmentOptions::camera_*; three draws).
+  geometry::WeakPerspectiveCamera PerturbCamera(const geometry::WeakPerspectiveCamera& camera, double strength,
+                                                base::Rng& rng) const;
 
   const CachedSample& cached(int64_t i) const { return cache_.at(static_cast<size_t>(i)); }
   /// The loss computer of the dataset (crop size, regressor, raster options in use).
@@ -122,6 +126,8 @@ class DatasetExampleSource : public AtomExampleSource {
  private:
   DatasetExampleSource() = default;
   base::StatusOr<MeshLabels> LabelCached(const CachedSample& c, const geometry::Points3f& vertices) const;
+  base::StatusOr<MeshLabels> LabelCached(const CachedSample& c, const geometry::Points3f& vertices,
+                                         const geometry::WeakPerspectiveCamera& camera) const;
   const data::Dataset* dataset_ = nullptr;
   std::unique_ptr<data::LossComputer> losses_;
   AtomArchitecture architecture_;
