@@ -196,3 +196,23 @@ TEST(SceneRender, PerfectEstimatorSilhouetteMatchesTheMask) {
 
 }  // namespace
 }  // namespace posewatch::synth
+
+#include "posewatch/base/threads.h"
+
+namespace posewatch::synth {
+namespace {
+
+TEST(SceneRender, ConcurrentRenderingGivesTheSerialResults) {
+  const BackgroundLibrary bg = testing::ProceduralBackgrounds();
+  auto scene = SequenceScene::Create(body::BodyModel::Builtin(), bg, SceneOptions::Street(), 6, base::Rng(41));
+  ASSERT_TRUE(scene.ok());
+  std::vector<cv::Mat> serial(6), parallel(6);
+  for (int f = 0; f < 6; ++f) serial[static_cast<size_t>(f)] = scene->Render(f).value().image;
+  base::ParallelFor(6, [&](int64_t f) { parallel[static_cast<size_t>(f)] = scene->Render(static_cast<int>(f)).value().image; }, 3);
+  for (int f = 0; f < 6; ++f) {
+    EXPECT_EQ(cv::norm(serial[static_cast<size_t>(f)], parallel[static_cast<size_t>(f)], cv::NORM_INF), 0.0) << f;
+  }
+}
+
+}  // namespace
+}  // namespace posewatch::synth

@@ -20,12 +20,13 @@
 //                   the optical axis. The stored global orientation pose[0:3] is Q * R_cb (so the body model at
 //                   (pose, shape) gives the GT mesh in crop-camera orientation without translation, as GraphCMR's
 //                   data give it in the orientation the network is trained to predict; see FrameTruth).
-//   translation:    t (model -> camera) puts the pelvis above the person's ground point with the lowest vertex on
-//                   the ground: vertices_cam = vertices_model + t.
+//   translation:    the scene places the pelvis above the person's ground point with the lowest vertex on the
+//                   ground; FrameTruth::camera maps the stored (crop-frame) model points to the scene camera:
+//                   x_scene = Q^T x + t.
 // Pixel convention: geometry/camera.h (pixel (r, c) samples the point (c + 0.5, r + 0.5)).
 //
-// Thread-safety: a SequenceScene is not thread-safe (Render uses its caches); different scenes may render
-// concurrently. Everything is deterministic in the Rng given to Create.
+// Thread-safety: a SequenceScene is immutable after Create; Render is const and may run concurrently (the
+// rasterizer's scratch is per thread). Everything is deterministic in the Rng given to Create.
 #pragma once
 
 #include <Eigen/Core>
