@@ -66,6 +66,7 @@ double AtomMonitor::Badness(const TargetVector& p) const {
 monitors::MonitorOutput AtomMonitor::Evaluate(const monitors::PreparedFrame& frame,
                                               monitors::StreamState* /*state*/) const noexcept {
   const auto start = std::chrono::steady_clock::now();
+  std::chrono::steady_clock::duration waited{0};
   monitors::MonitorOutput out;
   try {
     const bool camera_finite = frame.frame != nullptr && frame.frame->pred_camera.IsFinite();
@@ -81,7 +82,12 @@ monitors::MonitorOutput AtomMonitor::Evaluate(const monitors::PreparedFrame& fra
       in.joints_h36m = frame.joints_h36m;
       in.camera = {static_cast<float>(cam.s), static_cast<float>(cam.tx), static_cast<float>(cam.ty)};
       std::unique_lock<std::mutex> lock(inference_mutex_, std::defer_lock);
-      if (options_.serialize_inference) lock.lock();
+      if (options_.serialize_inference) {
+        // Time spent waiting for another thread's inference is not this prediction's cost.
+        const auto wait_start = std::chrono::steady_clock::now();
+        lock.lock();
+        waited = std::chrono::steady_clock::now() - wait_start;
+      }
       base::StatusOr<std::vector<TargetVector>> pred = model_->Predict({in});
       if (lock.owns_lock()) lock.unlock();
       if (!pred.ok()) {
@@ -112,7 +118,7 @@ monitors::MonitorOutput AtomMonitor::Evaluate(const monitors::PreparedFrame& fra
     out.badness = monitors::kNaN;
     out.score = monitors::kNaN;
   }
-  out.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
+  out.time_ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start - waited).count();
   return out;
 }
 

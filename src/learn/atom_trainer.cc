@@ -444,6 +444,9 @@ base::Status TrainOptions::Validate() const {
   if (early_stopping_patience < 0 || early_stopping_patience > 1000) {
     return fail("early_stopping_patience", "an integer in [0, 1000]", early_stopping_patience);
   }
+  if (!(selection_start_fraction >= 0.0 && selection_start_fraction <= 1.0)) {
+    return fail("selection_start_fraction", "a value in [0, 1]", selection_start_fraction);
+  }
   if (!(max_train_seconds >= 0.0) || !std::isfinite(max_train_seconds)) {
     return fail("max_train_seconds", "a finite value >= 0", max_train_seconds);
   }
@@ -494,6 +497,7 @@ std::string TrainOptions::ToJson() const {
   j["weight_decay"] = weight_decay;
   j["final_lr_fraction"] = final_lr_fraction;
   j["early_stopping_patience"] = early_stopping_patience;
+  j["selection_start_fraction"] = selection_start_fraction;
   j["max_train_seconds"] = max_train_seconds;
   json sel = json::array();
   for (Target t : selection_targets) sel.push_back(std::string(ToString(t)));
@@ -856,7 +860,11 @@ base::StatusOr<TrainSummary> TrainOnExamples(const AtomExampleSource& train, con
       rec.augmented_fraction = state.seen > 0 ? static_cast<double>(state.augmented) / state.seen : 0.0;
       rec.images_per_s = step_seconds > 0 ? step_examples / step_seconds : 0.0;
       rec.seconds = Seconds(epoch_start, Clock::now());
-      if (v.score > state.best_score) {
+      const int first_candidate =
+          std::max(1, static_cast<int>(std::ceil(options.selection_start_fraction * options.epochs - 1e-9)));
+      if (epoch + 1 < first_candidate) {
+        // Too early to be selected (TrainOptions::selection_start_fraction); not counted for early stopping.
+      } else if (v.score > state.best_score) {
         state.best_score = v.score;
         state.best_epoch = epoch + 1;
         state.best_state = internal::SnapshotState(net);

@@ -1,6 +1,9 @@
 #include "posewatch/synth/estimator.h"
 
 #include <algorithm>
+#include <cerrno>
+#include <cstdlib>
+#include <utility>
 #include <cmath>
 #include <limits>
 
@@ -124,6 +127,94 @@ base::Status SimGraphCmrOptions::Validate() const {
                                       std::to_string(camera_fit_stride));
   }
   return base::Status::Ok();
+}
+
+namespace {
+
+// The numeric fields of SimGraphCmrOptions by name (declaration order). camera_fit_stride is an int.
+const std::vector<std::pair<const char*, double SimGraphCmrOptions::*>>& DoubleFields() {
+  static const std::vector<std::pair<const char*, double SimGraphCmrOptions::*>> kFields = {
+      {"reference_height_px", &SimGraphCmrOptions::reference_height_px},
+      {"weight_small", &SimGraphCmrOptions::weight_small},
+      {"weight_occlusion", &SimGraphCmrOptions::weight_occlusion},
+      {"weight_truncation", &SimGraphCmrOptions::weight_truncation},
+      {"reference_contrast", &SimGraphCmrOptions::reference_contrast},
+      {"weight_contrast", &SimGraphCmrOptions::weight_contrast},
+      {"weight_clutter", &SimGraphCmrOptions::weight_clutter},
+      {"weight_blur", &SimGraphCmrOptions::weight_blur},
+      {"weight_atypicality", &SimGraphCmrOptions::weight_atypicality},
+      {"error_growth", &SimGraphCmrOptions::error_growth},
+      {"sequence_sigma", &SimGraphCmrOptions::sequence_sigma},
+      {"joint_rotation_sigma_rad", &SimGraphCmrOptions::joint_rotation_sigma_rad},
+      {"global_rotation_sigma_rad", &SimGraphCmrOptions::global_rotation_sigma_rad},
+      {"betas_sigma", &SimGraphCmrOptions::betas_sigma},
+      {"camera_scale_sigma", &SimGraphCmrOptions::camera_scale_sigma},
+      {"camera_translation_sigma_m", &SimGraphCmrOptions::camera_translation_sigma_m},
+      {"vertex_noise_m", &SimGraphCmrOptions::vertex_noise_m},
+      {"temporal_correlation", &SimGraphCmrOptions::temporal_correlation},
+      {"correlated_fraction", &SimGraphCmrOptions::correlated_fraction},
+      {"failure_base_rate", &SimGraphCmrOptions::failure_base_rate},
+      {"failure_growth", &SimGraphCmrOptions::failure_growth},
+      {"max_hazard", &SimGraphCmrOptions::max_hazard},
+      {"mean_burst_frames", &SimGraphCmrOptions::mean_burst_frames},
+      {"mode_persistence", &SimGraphCmrOptions::mode_persistence},
+  };
+  return kFields;
+}
+
+}  // namespace
+
+std::vector<std::string> SimGraphCmrOptions::FieldNames() {
+  std::vector<std::string> names;
+  for (const auto& [name, member] : DoubleFields()) names.emplace_back(name);
+  names.emplace_back("camera_fit_stride");
+  names.emplace_back("forced_failure");
+  return names;
+}
+
+base::Status SimGraphCmrOptions::Set(std::string_view assignment) {
+  const std::string a(assignment);
+  const size_t eq = a.find('=');
+  if (eq == std::string::npos || eq == 0 || eq + 1 == a.size()) {
+    return base::InvalidArgumentError("estimator option '" + a + "': expected NAME=VALUE");
+  }
+  const std::string name = a.substr(0, eq), value = a.substr(eq + 1);
+  auto parse = [&](double* out) -> base::Status {
+    char* end = nullptr;
+    errno = 0;
+    const double v = std::strtod(value.c_str(), &end);
+    if (end == value.c_str() || *end != '\0' || errno == ERANGE || !std::isfinite(v)) {
+      return base::InvalidArgumentError("estimator option '" + a + "': expected a finite number for " + name +
+                                        ", found '" + value + "'");
+    }
+    *out = v;
+    return base::Status::Ok();
+  };
+  for (const auto& [field, member] : DoubleFields()) {
+    if (name == field) return parse(&(this->*member));
+  }
+  if (name == "camera_fit_stride") {
+    double v = 0;
+    POSEWATCH_RETURN_IF_ERROR(parse(&v));
+    if (v != std::floor(v) || v < 1 || v > 1e6) {
+      return base::InvalidArgumentError("estimator option '" + a + "': expected an integer >= 1 for " + name);
+    }
+    camera_fit_stride = static_cast<int>(v);
+    return base::Status::Ok();
+  }
+  if (name == "forced_failure") {
+    if (value == "unset") {
+      forced_failure.reset();
+      return base::Status::Ok();
+    }
+    base::StatusOr<FailureMode> mode = FailureModeFromString(value);
+    if (!mode.ok()) return base::InvalidArgumentError("estimator option '" + a + "': " + mode.status().message());
+    forced_failure = *mode;
+    return base::Status::Ok();
+  }
+  std::string known;
+  for (const std::string& n : FieldNames()) known += (known.empty() ? "" : ", ") + n;
+  return base::InvalidArgumentError("estimator option '" + a + "': unknown name '" + name + "'; known: " + known);
 }
 
 base::StatusOr<std::unique_ptr<SimGraphCmr>> SimGraphCmr::Create(const body::BodyModel& model,

@@ -31,6 +31,7 @@ TrainOptions SmallOptions() {
   o.batch_size = 8;
   o.learning_rate = 2e-3;
   o.early_stopping_patience = 0;
+  o.selection_start_fraction = 0.0;  // every epoch is a candidate (tests below set it where it matters)
   o.seed = 17;
   o.augmentation.probability = 0.5;
   o.image_augmentation.probability = 0.0;  // the toy's labels depend on the grey level
@@ -72,6 +73,8 @@ TEST(TrainOptions, EachRangeIsChecked) {
   EXPECT_EQ(code([](TrainOptions& o) { o.final_lr_fraction = 1.5; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.early_stopping_patience = -1; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.max_train_seconds = -1.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.selection_start_fraction = 1.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.selection_start_fraction = -0.1; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.prepare_threads = -1; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.eval_batch_size = 0; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.resume = true; }), StatusCode::kInvalidArgument);
@@ -316,6 +319,34 @@ TEST(TrainOnExamples, EarlyStoppingWhenTheValidationScoreNeverImproves) {
   EXPECT_EQ(summary->stop_reason, "early_stopping");
   EXPECT_EQ(summary->epochs.size(), 3u);
   EXPECT_EQ(summary->best_epoch, 1);
+}
+
+TEST(TrainOnExamples, EpochsBeforeTheSelectionStartAreNeitherSelectedNorCountedForEarlyStopping) {
+  // The same constant validation score: with selection from half of 10 epochs, epoch 5 is the first candidate
+  // (so it is the best), and patience 2 stops the run after epoch 7.
+  class NoTargets : public ToyExampleSource {
+   public:
+    using ToyExampleSource::ToyExampleSource;
+    base::Status Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const override {
+      POSEWATCH_RETURN_IF_ERROR(ToyExampleSource::Get(i, augment, rng, out));
+      out->targets = NaNTargets();
+      return base::Status::Ok();
+    }
+  };
+  TrainOptions o = SmallOptions();
+  o.epochs = 10;
+  o.early_stopping_patience = 2;
+  o.selection_start_fraction = 0.5;
+  ToyExampleSource train(16, 32, 2, 0);
+  NoTargets val(8, 32, 2, 1000);
+  auto model = AtomModel::Create(o.architecture, 1);
+  ASSERT_TRUE(model.ok());
+  auto summary = TrainOnExamples(train, val, o, &*model);
+  ASSERT_TRUE(summary.ok());
+  EXPECT_EQ(summary->stop_reason, "early_stopping");
+  EXPECT_EQ(summary->epochs.size(), 7u);
+  EXPECT_EQ(summary->best_epoch, 5);
+  for (int e = 0; e < 4; ++e) EXPECT_FALSE(summary->epochs[static_cast<size_t>(e)].best) << e + 1;
 }
 
 class TrainResume : public ::testing::TestWithParam<int> {};

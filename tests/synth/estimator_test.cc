@@ -69,6 +69,40 @@ TEST(SimGraphCmrOptions, DefaultsAreValidAndEachConstraintIsChecked) {
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.vertex_noise_m = std::nan(""); }), kInvalid);
 }
 
+TEST(SimGraphCmrOptions, SetByNameChangesExactlyThatFieldAndNamesBadInput) {
+  SimGraphCmrOptions o;
+  ASSERT_TRUE(o.Set("correlated_fraction=0.9").ok());
+  EXPECT_DOUBLE_EQ(o.correlated_fraction, 0.9);
+  EXPECT_DOUBLE_EQ(o.temporal_correlation, SimGraphCmrOptions{}.temporal_correlation);
+  ASSERT_TRUE(o.Set("camera_fit_stride=2").ok());
+  EXPECT_EQ(o.camera_fit_stride, 2);
+  ASSERT_TRUE(o.Set("forced_failure=limb_swap").ok());
+  ASSERT_TRUE(o.forced_failure.has_value());
+  EXPECT_EQ(*o.forced_failure, FailureMode::kLimbSwap);
+  ASSERT_TRUE(o.Set("forced_failure=unset").ok());
+  EXPECT_FALSE(o.forced_failure.has_value());
+  // Every advertised name is settable.
+  for (const std::string& name : SimGraphCmrOptions::FieldNames()) {
+    SimGraphCmrOptions p;
+    const std::string value = name == "forced_failure" ? "none" : "1";
+    EXPECT_TRUE(p.Set(name + "=" + value).ok()) << name;
+  }
+
+  const base::Status unknown = o.Set("correlation=0.5");
+  EXPECT_EQ(unknown.code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(unknown.message().find("correlation"), std::string::npos);
+  EXPECT_NE(unknown.message().find("temporal_correlation"), std::string::npos) << "lists the known names";
+  for (const char* bad : {"betas_sigma=abc", "betas_sigma=", "=1", "betas_sigma", "betas_sigma=1x",
+                          "betas_sigma=nan", "camera_fit_stride=1.5", "forced_failure=sideways"}) {
+    const base::Status s = o.Set(bad);
+    EXPECT_EQ(s.code(), base::StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(s.message().find(bad), std::string::npos) << s.message();
+  }
+  // Out-of-range values are accepted by Set and refused by Validate.
+  ASSERT_TRUE(o.Set("correlated_fraction=1.5").ok());
+  EXPECT_EQ(o.Validate().code(), base::StatusCode::kInvalidArgument);
+}
+
 TEST(SimGraphCmr, DifficultyFollowsTheDocumentedFormula) {
   SimGraphCmrOptions o;
   auto est = SimGraphCmr::Create(Model(), o).value();

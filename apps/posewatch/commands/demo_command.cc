@@ -39,8 +39,9 @@ struct Preset {
   int seg_epochs;
 };
 
-// quick: sized so that the whole demo takes about 15 minutes on a 2-core laptop-class CPU.
-const Preset kQuick = {60, 20, 20, 20, 25, 16, "resnet18", 128, 8, 6};
+// quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples,
+// sized so that the whole demo takes at most 15 minutes on a 2-core laptop-class CPU (README "Results").
+const Preset kQuick = {100, 20, 40, 20, 25, 16, "resnet18", 128, 8, 8};
 // full: the paper's scale (ResNet-50 at 224 px, larger splits), for a bigger machine or a GPU.
 const Preset kFull = {250, 20, 100, 20, 150, 20, "resnet50", 224, 30, 20};
 

@@ -62,13 +62,16 @@ class SynthCommand : public Command {
                                     "Directory with the opencv-doc photos and vtest.avi")
                          ->capture_default_str();
     auto* force = app.add_flag("--force", force_, "Overwrite the outputs in a non-empty --out directory");
+    auto* sim = app.add_option("--sim-option", sim_options_,
+                               "Change one parameter of the sim-graphcmr error model, NAME=VALUE (repeatable; names "
+                               "as in meta.json's \"estimator\" object, e.g. correlated_fraction=0.9)");
     app.add_option("--preview-samples", preview_samples_, "Samples on the contact sheet")
         ->check(CLI::Range(1, 200))
         ->capture_default_str();
     app.add_option("--preview-height", preview_height_, "Panel height of the contact sheet, px")
         ->check(CLI::Range(16, 1024))
         ->capture_default_str();
-    for (CLI::Option* o : {domain, seqs, frames, samples, seed, model, pool, w, h, procedural, data_dir, force}) {
+    for (CLI::Option* o : {domain, seqs, frames, samples, seed, model, pool, w, h, procedural, data_dir, force, sim}) {
       o->excludes("--preview");
       o->excludes("--stats");
     }
@@ -109,6 +112,7 @@ class SynthCommand : public Command {
     o.threads = global.threads;
     o.backgrounds.data_dir = background_dir_;
     o.backgrounds.force_procedural = procedural_;
+    for (const std::string& a : sim_options_) POSEWATCH_RETURN_IF_ERROR(o.estimator.Set(a));
     base::ConsoleProgressBar bar(ProgressOptions(global));
     o.progress = bar.Callback();
     base::StatusOr<synth::SynthSummary> summary = synth::GenerateSplit(o, out_);
@@ -137,6 +141,7 @@ class SynthCommand : public Command {
   bool procedural_ = false;
   std::string background_dir_ = synth::kOpenCvDocDataDir;
   bool force_ = false;
+  std::vector<std::string> sim_options_;
   int preview_samples_ = 12;
   int preview_height_ = 180;
 };

@@ -67,6 +67,10 @@ class TrainCommand : public Command {
     app.add_option("--aug-prob", aug_prob_, "Probability of perturbing a training sample per epoch (paper: 0.6)")
         ->check(CLI::Range(0.0, 1.0))
         ->capture_default_str();
+    selection_start_opt_ = app.add_option("--selection-start", selection_start_,
+                                          "Fraction of the epochs before which no epoch is selected as best "
+                                          "(default 0.5)")
+                               ->check(CLI::Range(0.0, 1.0));
     patience_opt_ = app.add_option("--patience", patience_,
                                    "Early stopping: epochs without validation improvement (0 = off)")
                         ->check(CLI::Range(0, 1000));
@@ -94,6 +98,7 @@ class TrainCommand : public Command {
     if (input_opt_->count() > 0) t.architecture.input_size = input_size_;
     if (epochs_opt_->count() > 0) t.epochs = epochs_;
     if (patience_opt_->count() > 0) t.early_stopping_patience = patience_;
+    if (selection_start_opt_->count() > 0) t.selection_start_fraction = selection_start_;
     t.batch_size = batch_;
     t.learning_rate = lr_;
     t.seed = seed_;
@@ -155,6 +160,8 @@ class TrainCommand : public Command {
   CLI::Option* input_opt_ = nullptr;
   CLI::Option* epochs_opt_ = nullptr;
   CLI::Option* patience_opt_ = nullptr;
+  CLI::Option* selection_start_opt_ = nullptr;
+  double selection_start_ = 0.5;
 };
 
 }  // namespace

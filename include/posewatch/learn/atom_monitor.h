@@ -43,6 +43,7 @@ class AtomMonitor : public monitors::Monitor {
     /// Run one forward pass at a time (a mutex around inference). Default true: callers that evaluate frames of
     /// several streams in parallel threads would otherwise start LibTorch's intra-op threads once per caller and
     /// oversubscribe the cores; serialised, each pass uses all intra-op threads.
+    /// MonitorOutput::time_ms leaves out the time spent waiting for another thread's pass.
     bool serialize_inference = true;
     base::Status Validate() const;
   };

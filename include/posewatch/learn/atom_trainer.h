@@ -140,8 +140,14 @@ struct TrainOptions {
   /// `epochs`. Range [0, 1]; 1 = constant. Default 0.05.
   double final_lr_fraction = 0.05;
   /// Stop when the validation score has not improved for this many epochs. 0 = never stop early. Range [0, 1000].
-  /// Default 4.
+  /// Default 4. Epochs before the selection start (below) do not count.
   int early_stopping_patience = 4;
+  /// Only epochs from ceil(selection_start_fraction * epochs) on (at least epoch 1) are candidates for the best
+  /// checkpoint and count for early stopping. Range [0, 1]; 0 = every epoch. Default 0.5: the paper's validation
+  /// split is small (10 % of the samples, a few dozen sequences), and in the first epochs, at a high learning
+  /// rate, its correlation often peaks by chance on an under-trained network that then ranks the test split
+  /// worse (measured on the demo's studio split: epoch 3 of 8 selected, test MPJPE r 0.34; README "ATOM").
+  double selection_start_fraction = 0.5;
   /// Stop after the first epoch that ends beyond this many seconds of training (0 = no budget). A run cut by the
   /// budget depends on the machine's speed; one that is not cut is deterministic. Range [0, inf). Default 0.
   double max_train_seconds = 0.0;

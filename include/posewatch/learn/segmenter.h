@@ -94,12 +94,14 @@ class SegmenterModel {
 
 struct SegmenterTrainOptions {
   SegmenterArchitecture architecture;
-  /// Passes over the training images. Range [1, 1000]. Default 6.
-  int epochs = 6;
+  /// Passes over the training images. Range [1, 1000]. Default 8 (held-out IoU still rises until about 8 epochs
+  /// on 2 x 1 200 images; README "ATOM").
+  int epochs = 8;
   /// Images per step. Range [2, 1024]. Default 16.
   int batch_size = 16;
-  /// Adam's initial learning rate (cosine decay to final_lr_fraction of it). Range (0, 1]. Default 2e-3.
-  double learning_rate = 2e-3;
+  /// Adam's initial learning rate (cosine decay to final_lr_fraction of it). Range (0, 1]. Default 4e-3 (better
+  /// held-out IoU than 2e-3 for the same epochs).
+  double learning_rate = 4e-3;
   /// Range [0, 1]. Default 0.05.
   double final_lr_fraction = 0.05;
   /// Decoupled weight decay. Range [0, 1). Default 1e-4.

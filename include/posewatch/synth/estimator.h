@@ -165,6 +165,15 @@ struct SimGraphCmrOptions {
 
   /// kInvalidArgument naming the field, the valid range and the value found.
   base::Status Validate() const;
+
+  /// Sets one field from "name=value", with the field names of this struct (the keys meta.json's "estimator"
+  /// object uses): a number for the numeric fields, a failure mode name (ToString) or "unset" for
+  /// forced_failure. Lets a split be generated with a variant of the error model (`synth --sim-option`).
+  /// Errors: kInvalidArgument naming the assignment and, for an unknown name, listing the known ones; for a
+  /// value that is not a number. The range is checked by Validate(), not here.
+  base::Status Set(std::string_view assignment);
+  /// The names Set() accepts, in declaration order.
+  static std::vector<std::string> FieldNames();
 };
 
 class SimGraphCmr : public Estimator {
