@@ -47,7 +47,7 @@ TEST(RealDataPipeline, LossesScoreAndEvaluateRunOnAPosewatchJsonDescription) {
   Result score = RunCli("score --data " + json + " --monitors feature,canny --out " + dir + "/scores.csv");
   ASSERT_EQ(score.code, 0) << score.out;
   Result eval = RunCli("evaluate --data " + json + " --scores " + dir + "/scores.csv --losses " + dir +
-                       "/losses.csv --bootstrap 20 --out " + dir + "/report");
+                       "/losses.csv --bootstrap 20 --run-info 'camera rig=front left' --out " + dir + "/report");
   ASSERT_EQ(eval.code, 0) << eval.out;
 
   auto scores = io::ReadCsv(dir + "/scores.csv");
@@ -80,7 +80,19 @@ TEST(RealDataPipeline, LossesScoreAndEvaluateRunOnAPosewatchJsonDescription) {
   EXPECT_EQ(names, (std::set<std::string>{"feature", "canny"}));
   // Rejecting by the true loss must improve the mean MPJPE (the fixture's errors differ between samples).
   EXPECT_GT(ds["oracle"]["losses"]["mpjpe"]["rejection"]["avg_improvement_pct"].get<double>(), 0.0);
-  EXPECT_TRUE(base::PathExists(dir + "/report/index.html"));
+  // The report's header says what was run: the data, the score files, the evaluation options, --run-info.
+  auto html = base::ReadFileToString(dir + "/report/index.html");
+  ASSERT_TRUE(html.ok()) << html.status().ToString();
+  EXPECT_NE(html->find("camera rig"), std::string::npos);
+  EXPECT_NE(html->find("front left"), std::string::npos);
+  EXPECT_NE(html->find("scores.csv"), std::string::npos);
+  EXPECT_NE(html->find("failure MPJPE &gt; 150 mm"), std::string::npos);
+  // A --run-info without '=' is a runtime error naming the flag; nothing is written.
+  Result bad = RunCli("evaluate --data " + json + " --scores " + dir + "/scores.csv --losses " + dir +
+                      "/losses.csv --run-info nokey --out " + dir + "/report_bad");
+  EXPECT_EQ(bad.code, 1) << bad.out;
+  EXPECT_NE(bad.out.find("--run-info 'nokey'"), std::string::npos) << bad.out;
+  EXPECT_FALSE(base::PathExists(dir + "/report_bad/index.html"));
 }
 
 }  // namespace

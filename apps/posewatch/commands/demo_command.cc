@@ -157,7 +157,17 @@ class DemoCommand : public Command {
     const std::string self = SelfPath();
     std::vector<StageTime> times;
     bool force_rest = force_;
-    for (const Stage& st : stages) {
+    for (Stage st : stages) {
+      if (st.name == "evaluate" && !dry_run_) {
+        // The report's header says what was run: the preset and the time of every stage before evaluation.
+        std::string timing;
+        for (const auto& t : times) {
+          timing += (timing.empty() ? "" : "; ") + t.name + " " +
+                    (t.what == "ran" ? base::FormatDuration(t.seconds) : t.what);
+        }
+        st.args.insert(st.args.end(), {"--run-info", "demo=preset " + preset_ + ", seed " + std::to_string(seed_),
+                                       "--run-info", "demo stages=" + timing});
+      }
       std::string line = Quote(self);
       if (global.threads > 0) line += " --threads " + std::to_string(global.threads);
       if (global.quiet) line += " --quiet";

@@ -1,4 +1,5 @@
 // `posewatch evaluate` — Tables I–III and the extended metrics, the HTML report.
+#include <fstream>
 #include <iostream>
 #include <set>
 #include <sstream>
@@ -9,6 +10,7 @@
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/naming.h"
 #include "posewatch/pipeline/study.h"
+#include <nlohmann/json.hpp>
 
 namespace posewatch::cli {
 namespace {
@@ -61,6 +63,8 @@ class EvaluateCommand : public Command {
     app.add_option("--gallery-monitor", gallery_monitor_, "Monitor whose rejection the gallery shows")
         ->capture_default_str();
     app.add_flag("--no-report", no_report_, "Write results.json, tables.md and CSVs only");
+    app.add_option("--run-info", run_info_,
+                   "KEY=VALUE shown in the report's header (repeatable; e.g. the demo's preset and stage times)");
   }
   base::Status Run(const GlobalFlags& global) override {
     if (scores_.size() != data_.size()) {
@@ -99,8 +103,24 @@ class EvaluateCommand : public Command {
     o.write_report = !no_report_;
     o.gallery_size = gallery_;
     o.gallery_monitor = gallery_monitor_;
-    for (size_t i = 0; i < data_.size(); ++i) o.run_info.push_back({"data " + std::to_string(i + 1), data_[i]});
+    for (size_t i = 0; i < data_.size(); ++i) {
+      o.run_info.push_back({"data " + std::to_string(i + 1), data_[i] + SyntheticSplitInfo(data_[i])});
+      o.run_info.push_back({"scores " + std::to_string(i + 1), scores_[i]});
+    }
+    {
+      std::ostringstream opts;
+      opts << "reject " << reject_fraction_ * 100 << " %, failure MPJPE > " << mpjpe_fail_mm_ << " mm, Mask IoU < "
+           << iou_fail_ << ", unjudged outputs: " << invalid_;
+      o.run_info.push_back({"evaluation", opts.str()});
+    }
     o.run_info.push_back({"bootstrap", std::to_string(bootstrap_) + " replicates, seed " + std::to_string(seed_)});
+    for (const std::string& kv : run_info_) {
+      const size_t eq = kv.find('=');
+      if (eq == std::string::npos || eq == 0) {
+        return base::InvalidArgumentError("--run-info '" + kv + "': expected KEY=VALUE");
+      }
+      o.run_info.push_back({kv.substr(0, eq), kv.substr(eq + 1)});
+    }
     base::ConsoleProgressBar bar(ProgressOptions(global));
     o.progress = bar.Callback();
     POSEWATCH_ASSIGN_OR_RETURN(pipeline::StudyResult r, pipeline::RunStudy(inputs, o));
@@ -114,6 +134,21 @@ class EvaluateCommand : public Command {
   }
 
  private:
+  // " (synthetic <domain>, N samples, seed S)" for a synthetic split folder with a readable meta.json, else "".
+  static std::string SyntheticSplitInfo(const std::string& dir) {
+    std::ifstream in(dir + "/meta.json");
+    if (!in) return "";
+    try {
+      const nlohmann::json j = nlohmann::json::parse(in);
+      std::ostringstream os;
+      os << " (synthetic " << j.value("domain", std::string("?")) << ", " << j.value("samples", 0) << " samples, seed "
+         << j.value("seed", uint64_t{0}) << ", " << j.value("estimator", std::string("?")) << ")";
+      return os.str();
+    } catch (const std::exception&) {
+      return "";  // the study itself reports unreadable data
+    }
+  }
+  std::vector<std::string> run_info_;
   std::vector<std::string> data_, scores_, losses_;
   std::string out_;
   double reject_fraction_ = 0.2;
