@@ -296,53 +296,44 @@ TEST(TrainOnExamples, TimeBudgetStopsAfterTheFirstEpoch) {
   EXPECT_EQ(summary->stop_reason, "time_budget");
 }
 
-TEST(TrainOnExamples, EarlyStoppingWhenTheValidationScoreNeverImproves) {
-  // Validation targets all missing: the score is constant, so it improves only in epoch 1.
-  class NoTargets : public ToyExampleSource {
-   public:
-    using ToyExampleSource::ToyExampleSource;
-    base::Status Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const override {
-      POSEWATCH_RETURN_IF_ERROR(ToyExampleSource::Get(i, augment, rng, out));
-      out->targets = NaNTargets();
-      return base::Status::Ok();
-    }
-  };
+// A validation source whose targets are all missing: the validation score is constant (it never improves).
+class NoTargets : public ToyExampleSource {
+ public:
+  using ToyExampleSource::ToyExampleSource;
+  base::Status Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const override {
+    POSEWATCH_RETURN_IF_ERROR(ToyExampleSource::Get(i, augment, rng, out));
+    out->targets = NaNTargets();
+    return base::Status::Ok();
+  }
+};
+
+// Ten epochs with patience 2 against NoTargets validation, selection from `selection_start` of the schedule.
+base::StatusOr<TrainSummary> TrainAgainstAConstantValidationScore(double selection_start) {
   TrainOptions o = SmallOptions();
   o.epochs = 10;
   o.early_stopping_patience = 2;
+  o.selection_start_fraction = selection_start;
   ToyExampleSource train(16, 32, 2, 0);
   NoTargets val(8, 32, 2, 1000);
   auto model = AtomModel::Create(o.architecture, 1);
-  ASSERT_TRUE(model.ok());
-  auto summary = TrainOnExamples(train, val, o, &*model);
-  ASSERT_TRUE(summary.ok());
+  if (!model.ok()) return model.status();
+  return TrainOnExamples(train, val, o, &*model);
+}
+
+TEST(TrainOnExamples, EarlyStoppingWhenTheValidationScoreNeverImproves) {
+  // The score is constant, so it improves only in epoch 1; patience 2 stops the run after epoch 3.
+  auto summary = TrainAgainstAConstantValidationScore(0.0);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
   EXPECT_EQ(summary->stop_reason, "early_stopping");
   EXPECT_EQ(summary->epochs.size(), 3u);
   EXPECT_EQ(summary->best_epoch, 1);
 }
 
 TEST(TrainOnExamples, EpochsBeforeTheSelectionStartAreNeitherSelectedNorCountedForEarlyStopping) {
-  // The same constant validation score: with selection from half of 10 epochs, epoch 5 is the first candidate
-  // (so it is the best), and patience 2 stops the run after epoch 7.
-  class NoTargets : public ToyExampleSource {
-   public:
-    using ToyExampleSource::ToyExampleSource;
-    base::Status Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const override {
-      POSEWATCH_RETURN_IF_ERROR(ToyExampleSource::Get(i, augment, rng, out));
-      out->targets = NaNTargets();
-      return base::Status::Ok();
-    }
-  };
-  TrainOptions o = SmallOptions();
-  o.epochs = 10;
-  o.early_stopping_patience = 2;
-  o.selection_start_fraction = 0.5;
-  ToyExampleSource train(16, 32, 2, 0);
-  NoTargets val(8, 32, 2, 1000);
-  auto model = AtomModel::Create(o.architecture, 1);
-  ASSERT_TRUE(model.ok());
-  auto summary = TrainOnExamples(train, val, o, &*model);
-  ASSERT_TRUE(summary.ok());
+  // With selection from half of 10 epochs, epoch 5 is the first candidate (so it is the best), and patience 2
+  // stops the run after epoch 7.
+  auto summary = TrainAgainstAConstantValidationScore(0.5);
+  ASSERT_TRUE(summary.ok()) << summary.status().ToString();
   EXPECT_EQ(summary->stop_reason, "early_stopping");
   EXPECT_EQ(summary->epochs.size(), 7u);
   EXPECT_EQ(summary->best_epoch, 5);
