@@ -136,12 +136,83 @@ AtomNetImpl::AtomNetImpl(const AtomArchitecture& architecture) : arch(architectu
   InitWeights(*this);
 }
 
-torch::Tensor AtomNetImpl::forward(torch::Tensor images, torch::Tensor vector) {
+FastEncoder::Conv FastEncoder::Fold(nn::Conv2dImpl& conv, nn::BatchNorm2dImpl& bn) {
+  torch::NoGradGuard no_grad;
+  const torch::Tensor scale = bn.weight / torch::sqrt(bn.running_var + bn.options.eps());
+  const torch::Tensor w = (conv.weight * scale.view({-1, 1, 1, 1})).contiguous();
+  Conv c;
+  c.bias = (bn.bias - bn.running_mean * scale).contiguous();
+  const auto& st = conv.options.stride();
+  c.stride = {st->at(0), st->at(1)};
+  c.padding = {w.size(2) / 2, w.size(3) / 2};  // every convolution of the ResNet pads by half its kernel
+  c.weight = at::mkldnn_reorder_conv2d_weight(w.to_mkldnn(), c.padding, c.stride, {1, 1}, 1);
+  return c;
+}
+
+std::shared_ptr<const FastEncoder> FastEncoder::Build(ResNetImpl& encoder) {
+  if (!at::hasMKLDNN()) return nullptr;
+  auto fast = std::shared_ptr<FastEncoder>(new FastEncoder());
+  fast->stem_ = Fold(*encoder.stem, *encoder.stem_bn);
+  auto downsample = [](nn::Sequential& ds, Block* b) {
+    if (ds.is_empty()) return;
+    auto conv = std::dynamic_pointer_cast<nn::Conv2dImpl>(ds->ptr(0));
+    auto bn = std::dynamic_pointer_cast<nn::BatchNorm2dImpl>(ds->ptr(1));
+    if (conv == nullptr || bn == nullptr) throw std::logic_error("FastEncoder: unexpected downsample layers");
+    b->has_downsample = true;
+    b->downsample = Fold(*conv, *bn);
+  };
+  for (nn::Sequential* layer : {&encoder.layer1, &encoder.layer2, &encoder.layer3, &encoder.layer4}) {
+    for (const auto& m : (*layer)->children()) {
+      Block b;
+      if (auto basic = std::dynamic_pointer_cast<BasicBlockImpl>(m)) {
+        b.convs = {Fold(*basic->conv1, *basic->bn1), Fold(*basic->conv2, *basic->bn2)};
+        downsample(basic->downsample, &b);
+      } else if (auto bottle = std::dynamic_pointer_cast<BottleneckImpl>(m)) {
+        b.convs = {Fold(*bottle->conv1, *bottle->bn1), Fold(*bottle->conv2, *bottle->bn2),
+                   Fold(*bottle->conv3, *bottle->bn3)};
+        downsample(bottle->downsample, &b);
+      } else {
+        throw std::logic_error("FastEncoder: unexpected block type");
+      }
+      fast->blocks_.push_back(std::move(b));
+    }
+  }
+  return fast;
+}
+
+torch::Tensor FastEncoder::Apply(const Conv& c, const torch::Tensor& x) const {
+  return at::mkldnn_convolution(x, c.weight, c.bias, c.padding, c.stride, {1, 1}, 1);
+}
+
+torch::Tensor FastEncoder::forward(const torch::Tensor& input) const {
+  torch::Tensor x = input.contiguous().to_mkldnn();
+  x = at::relu(Apply(stem_, x));
+  x = at::max_pool2d(x, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
+  for (const Block& b : blocks_) {
+    const torch::Tensor identity = b.has_downsample ? Apply(b.downsample, x) : x;
+    torch::Tensor y = x;
+    for (size_t k = 0; k < b.convs.size(); ++k) {
+      y = Apply(b.convs[k], y);
+      if (k + 1 < b.convs.size()) y = at::relu(y);
+    }
+    x = at::relu(y + identity);
+  }
+  return at::adaptive_avg_pool2d(x, {1, 1}).to_dense().flatten(1);
+}
+
+int64_t StateVersion(nn::Module& module) {
+  int64_t v = 0;
+  for (const auto& p : module.parameters()) v += static_cast<int64_t>(p._version());
+  for (const auto& b : module.buffers()) v += static_cast<int64_t>(b._version());
+  return v;
+}
+
+torch::Tensor AtomNetImpl::forward(torch::Tensor images, torch::Tensor vector, const FastEncoder* fast) {
   // Grey: single-channel ImageNet statistics (mean 0.45, std 0.225); silhouette: {0,1} -> {-1,1}.
   torch::Tensor grey = (images.narrow(1, 0, 1) - 0.45) / 0.225;
   torch::Tensor x = grey;
   if (arch.use_mask) x = torch::cat({grey, images.narrow(1, 1, 1) * 2.0 - 1.0}, 1);
-  torch::Tensor features = encoder->forward(x);
+  torch::Tensor features = fast != nullptr ? fast->forward(x) : encoder->forward(x);
   torch::Tensor v = arch.use_joints ? vector : vector.narrow(1, kNumJointValues, 3);
   v = vector_bn->forward(v);
   return head->forward(torch::cat({features, v}, 1));

@@ -212,6 +212,86 @@ INSTANTIATE_TEST_SUITE_P(Backbones, AtomNetForward,
                                   std::to_string(info.param.input_size);
                          });
 
+// Random BatchNorm statistics and affine parameters, so that folding them into the convolutions matters.
+void RandomiseBatchNorms(torch::nn::Module& net) {
+  torch::NoGradGuard no_grad;
+  for (const auto& m : net.modules(/*include_self=*/false)) {
+    if (auto* bn = dynamic_cast<torch::nn::BatchNorm2dImpl*>(m.get())) {
+      bn->running_mean.copy_(torch::randn_like(bn->running_mean) * 0.2);
+      bn->running_var.copy_(torch::rand_like(bn->running_var) + 0.5);
+      bn->weight.copy_(torch::rand_like(bn->weight) + 0.5);
+      bn->bias.copy_(torch::randn_like(bn->bias) * 0.1);
+    }
+  }
+}
+
+class FastEncoderCase : public ::testing::TestWithParam<Backbone> {};
+
+TEST_P(FastEncoderCase, MatchesTheRegularEvalForward) {
+  AtomArchitecture a;
+  a.backbone = GetParam();
+  a.input_size = 64;
+  a.base_width = 16;
+  auto model = AtomModel::Create(a, 5);
+  ASSERT_TRUE(model.ok());
+  auto& impl = internal::AtomModelAccess::impl(*model);
+  torch::manual_seed(3);
+  RandomiseBatchNorms(*impl.net);
+  impl.net->eval();
+  auto fast = internal::FastEncoder::Build(*impl.net->encoder);
+  if (fast == nullptr) GTEST_SKIP() << "this LibTorch has no oneDNN";
+  c10::InferenceMode guard;
+  const torch::Tensor x = torch::rand({3, 2, 64, 64});
+  const torch::Tensor ref = impl.net->encoder->forward(x);
+  const torch::Tensor got = fast->forward(x);
+  ASSERT_EQ(got.sizes(), ref.sizes());
+  const double scale = ref.abs().max().item<double>();
+  EXPECT_GT(scale, 0.0);
+  EXPECT_LT((got - ref).abs().max().item<double>(), 1e-4 * scale);
+}
+
+INSTANTIATE_TEST_SUITE_P(Backbones, FastEncoderCase,
+                         ::testing::Values(Backbone::kResNet18, Backbone::kResNet50),
+                         [](const auto& info) { return std::string(ToString(info.param)); });
+
+TEST(AtomModel, PredictSeesWeightsChangedAfterAnEarlierPrediction) {
+  // PredictPacked caches the fast encoder; changing the weights in place (as a training step does) must not leave
+  // it stale.
+  AtomArchitecture a;
+  a.input_size = 64;
+  a.base_width = 16;
+  auto model = AtomModel::Create(a, 5);
+  ASSERT_TRUE(model.ok());
+  auto& impl = internal::AtomModelAccess::impl(*model);
+  impl.net->eval();
+  const auto before = PredictRandom(*model, 2, 7);
+  {
+    torch::NoGradGuard no_grad;
+    impl.net->encoder->stem->weight.mul_(3.0);
+  }
+  const auto after = PredictRandom(*model, 2, 7);
+  EXPECT_NE(before[0], after[0]);
+  // And it equals the regular forward of the changed network.
+  PackedInput p;
+  AtomInput in;
+  in.crop_grey = cv::Mat(224, 224, CV_8UC1, cv::Scalar(90));
+  in.silhouette = cv::Mat::zeros(224, 224, CV_8UC1);
+  cv::circle(in.silhouette, {112, 112}, 50, cv::Scalar(255), -1);
+  in.joints_h36m = geometry::Points3f::Constant(17, 3, 0.1f);
+  in.camera = {0.9f, 0.0f, 0.0f};
+  ASSERT_TRUE(PackInput(in, 64, true, &p).ok());
+  auto fast_pred = model->PredictPacked({&p});
+  ASSERT_TRUE(fast_pred.ok());
+  c10::InferenceMode guard;
+  auto [images, vec] = internal::CollateInputs({&p}, 64, 2, torch::kCPU);
+  const torch::Tensor out = impl.net->forward(images, vec).to(torch::kFloat64);
+  const TargetStats& st = model->info().target_stats;
+  for (int t = 0; t < kNumTargets; ++t) {
+    const double regular = st.mean[t] + st.stddev[t] * out[0][t].item<double>();
+    EXPECT_NEAR((*fast_pred)[0][t], regular, 1e-4 * (1.0 + std::abs(regular))) << t;
+  }
+}
+
 TEST(AtomModel, SameSeedGivesSameWeightsAndDifferentSeedDifferent) {
   AtomArchitecture a;
   a.input_size = 32;
