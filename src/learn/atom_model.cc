@@ -314,16 +314,7 @@ base::StatusOr<AtomModel> AtomModel::Clone() const {
 }
 
 base::Status AtomModel::Save(const std::string& path) const {
-  POSEWATCH_ASSIGN_OR_RETURN(base::AtomicFile file, base::AtomicFile::Create(path));
-  try {
-    torch::serialize::OutputArchive archive;
-    impl_->net->save(archive);
-    archive.write(kMetadataKey, c10::IValue(impl_->info.ToJson()));
-    archive.save_to(file.temp_path());
-  } catch (const std::exception& e) {
-    return internal::TorchError(path + ": writing the model", e);
-  }
-  return file.Commit();
+  return internal::SaveArchive(*impl_->net, kMetadataKey, impl_->info.ToJson(), path, "the model");
 }
 
 base::StatusOr<AtomModel> AtomModel::Load(const std::string& path, const LoadOptions& options) {
@@ -333,20 +324,9 @@ base::StatusOr<AtomModel> AtomModel::Load(const std::string& path, const LoadOpt
   auto impl = std::make_unique<Impl>();
   impl->device = torch::Device(options.device);
   torch::serialize::InputArchive archive;
-  try {
-    archive.load_from(path, impl->device);
-  } catch (const std::exception& e) {
-    return base::DataLossError(path + ": not a LibTorch archive (" + internal::TorchError("", e).message() + ")");
-  }
-  c10::IValue meta;
-  bool has_meta = false;
-  try {
-    has_meta = archive.try_read(kMetadataKey, meta) && meta.isString();
-  } catch (const std::exception&) {
-    has_meta = false;
-  }
-  if (!has_meta) return base::DataLossError(path + ": key '" + std::string(kMetadataKey) + "' missing: not an ATOM model");
-  base::StatusOr<AtomModelInfo> info = AtomModelInfo::FromJson(meta.toStringRef());
+  POSEWATCH_ASSIGN_OR_RETURN(const std::string meta,
+                             internal::LoadArchive(path, impl->device, kMetadataKey, "an ATOM model", &archive));
+  base::StatusOr<AtomModelInfo> info = AtomModelInfo::FromJson(meta);
   if (!info.ok()) return info.status().WithContext(path);
   impl->info = std::move(info).value();
   try {

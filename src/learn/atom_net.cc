@@ -1,5 +1,7 @@
 #include "learn/atom_net.h"
 
+#include "posewatch/base/file.h"
+
 #include <cmath>
 #include <stdexcept>
 
@@ -264,6 +266,38 @@ void RestoreState(torch::nn::Module& module, const std::vector<torch::Tensor>& s
   }
   for (auto& p : params) p.copy_(state[k++]);
   for (auto& b : buffers) b.copy_(state[k++]);
+}
+
+base::Status SaveArchive(torch::nn::Module& module, const char* metadata_key, const std::string& metadata,
+                         const std::string& path, const std::string& what) {
+  POSEWATCH_ASSIGN_OR_RETURN(base::AtomicFile file, base::AtomicFile::Create(path));
+  try {
+    torch::serialize::OutputArchive archive;
+    module.save(archive);
+    archive.write(metadata_key, c10::IValue(metadata));
+    archive.save_to(file.temp_path());
+  } catch (const std::exception& e) {
+    return TorchError(path + ": writing " + what, e);
+  }
+  return file.Commit();
+}
+
+base::StatusOr<std::string> LoadArchive(const std::string& path, const torch::Device& device, const char* metadata_key,
+                                        const std::string& kind, torch::serialize::InputArchive* archive) {
+  try {
+    archive->load_from(path, device);
+  } catch (const std::exception& e) {
+    return base::DataLossError(path + ": not a LibTorch archive (" + TorchError("", e).message() + ")");
+  }
+  c10::IValue meta;
+  bool has_meta = false;
+  try {
+    has_meta = archive->try_read(metadata_key, meta) && meta.isString();
+  } catch (const std::exception&) {
+    has_meta = false;
+  }
+  if (!has_meta) return base::DataLossError(path + ": key '" + std::string(metadata_key) + "' missing: not " + kind);
+  return meta.toStringRef();
 }
 
 base::Status TorchError(const std::string& context, const std::exception& e) {

@@ -130,5 +130,15 @@ void RestoreState(torch::nn::Module& module, const std::vector<torch::Tensor>& s
 /// Turns a torch/c10 exception into kInternal with context.
 base::Status TorchError(const std::string& context, const std::exception& e);
 
+/// Writes `module`'s weights and the metadata string under `metadata_key` into one LibTorch archive, atomically
+/// (temporary file, then rename). `what` names the object in errors ("the model", "the segmenter").
+base::Status SaveArchive(torch::nn::Module& module, const char* metadata_key, const std::string& metadata,
+                         const std::string& path, const std::string& what);
+
+/// Opens a LibTorch archive written by SaveArchive and returns its metadata string. Errors: kDataLoss when the
+/// file is not a LibTorch archive, or lacks `metadata_key` ("...: not <kind>", e.g. "not an ATOM model").
+base::StatusOr<std::string> LoadArchive(const std::string& path, const torch::Device& device, const char* metadata_key,
+                                        const std::string& kind, torch::serialize::InputArchive* archive);
+
 }  // namespace internal
 }  // namespace posewatch::learn

@@ -210,16 +210,7 @@ base::StatusOr<SegmenterModel> SegmenterModel::Create(const SegmenterArchitectur
 }
 
 base::Status SegmenterModel::Save(const std::string& path) const {
-  POSEWATCH_ASSIGN_OR_RETURN(base::AtomicFile file, base::AtomicFile::Create(path));
-  try {
-    torch::serialize::OutputArchive archive;
-    impl_->net->save(archive);
-    archive.write(kMetadataKey, c10::IValue(impl_->info.ToJson()));
-    archive.save_to(file.temp_path());
-  } catch (const std::exception& e) {
-    return internal::TorchError(path + ": writing the segmenter", e);
-  }
-  return file.Commit();
+  return internal::SaveArchive(*impl_->net, kMetadataKey, impl_->info.ToJson(), path, "the segmenter");
 }
 
 base::StatusOr<SegmenterModel> SegmenterModel::Load(const std::string& path, const std::string& device) {
@@ -229,16 +220,9 @@ base::StatusOr<SegmenterModel> SegmenterModel::Load(const std::string& path, con
   auto impl = std::make_unique<Impl>();
   impl->device = torch::Device(device);
   torch::serialize::InputArchive archive;
-  c10::IValue meta;
-  try {
-    archive.load_from(path, impl->device);
-    if (!archive.try_read(kMetadataKey, meta) || !meta.isString()) {
-      return base::DataLossError(path + ": key '" + std::string(kMetadataKey) + "' missing: not a posewatch segmenter");
-    }
-  } catch (const std::exception& e) {
-    return base::DataLossError(path + ": not a LibTorch archive (" + internal::TorchError("", e).message() + ")");
-  }
-  base::StatusOr<SegmenterInfo> info = SegmenterInfo::FromJson(meta.toStringRef());
+  POSEWATCH_ASSIGN_OR_RETURN(const std::string meta, internal::LoadArchive(path, impl->device, kMetadataKey,
+                                                                          "a posewatch segmenter", &archive));
+  base::StatusOr<SegmenterInfo> info = SegmenterInfo::FromJson(meta);
   if (!info.ok()) return info.status().WithContext(path);
   impl->info = std::move(info).value();
   try {

@@ -18,6 +18,7 @@
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/segmenter.h"
 #include "posewatch/synth/generate.h"
+#include "tiny_split.h"
 
 extern char** environ;
 
@@ -32,22 +33,7 @@ const char* Cli() { return POSEWATCH_CLI_PATH; }
 const std::string& SplitDir() {
   static const std::string dir = [] {
     const fs::path d = fs::temp_directory_path() / ("posewatch_learn_cli_" + std::to_string(::getpid())) / "studio";
-    fs::remove_all(d);
-    synth::SynthOptions o;
-    o.sequences = 10;
-    o.frames = 3;
-    o.seed = 21;
-    synth::SceneOptions scene = synth::SceneOptions::Studio();
-    scene.image_width = 256;
-    scene.image_height = 192;
-    scene.min_person_height_px = 100;
-    scene.max_person_height_px = 170;
-    o.scene = scene;
-    o.image_width = 256;
-    o.image_height = 192;
-    o.backgrounds.force_procedural = true;
-    auto s = synth::GenerateSplit(o, d.string());
-    if (!s.ok()) throw std::runtime_error(s.status().ToString());
+    testing::GenerateTinySplit(d, synth::Domain::kStudio, 10, 3, 21);
     return d.string();
   }();
   return dir;
