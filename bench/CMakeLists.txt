@@ -34,7 +34,7 @@ endif()
 # learn: ATOM inference latency (batch 1, packing included), training-step throughput, one augmented example, and
 # the built-in segmenter (LibTorch builds).
 if(TARGET posewatch_learn AND TARGET posewatch_synth)
-  posewatch_add_benchmark(learn SOURCES learn_bench.cc DEPS posewatch::learn posewatch::synth opencv_imgproc)
+  posewatch_add_benchmark(learn SOURCES learn_bench.cc learn_estimator_bench.cc DEPS posewatch::learn posewatch::synth opencv_imgproc)
 endif()
 
 # synth: whole split generation (samples/s at the default resolutions, 1 and 2 threads), one rendered frame, one

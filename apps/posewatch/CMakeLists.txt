@@ -13,6 +13,7 @@ posewatch_cli_command(commands/evaluate_command.cc DEPS posewatch::pipeline pose
                       nlohmann_json::nlohmann_json)
 posewatch_cli_command(commands/train_command.cc DEPS posewatch::learn posewatch::data)
 posewatch_cli_command(commands/train_segmenter_command.cc DEPS posewatch::learn posewatch::synth posewatch::data)
+posewatch_cli_command(commands/train_estimator_command.cc DEPS posewatch::learn posewatch::data)
 
 list(REMOVE_DUPLICATES POSEWATCH_CLI_DEPS)
 add_executable(posewatch_cli ${POSEWATCH_CLI_SOURCES})

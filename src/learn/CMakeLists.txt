@@ -11,7 +11,12 @@ posewatch_add_module(learn
     atom_monitor.cc
     segmenter.cc
     registry.cc
-  DEPS posewatch::base posewatch::body posewatch::render posewatch::data posewatch::monitors
+    torch_body.cc
+    hmr_estimator.cc
+    hmr_data.cc
+    hmr_loss.cc
+    hmr_training.cc
+  DEPS posewatch::base posewatch::body posewatch::render posewatch::data posewatch::synth posewatch::metrics posewatch::monitors
        Eigen3::Eigen opencv_core opencv_imgproc nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})
 if(TARGET posewatch_learn)
   # LibTorch headers take ~20 s per file to parse on 2 cores; one precompiled header for the module.

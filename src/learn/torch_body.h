@@ -1,0 +1,64 @@
+// src/learn/torch_body.h — private: a differentiable copy of a body::BodyModel in LibTorch, and the 6-D rotation
+// representation, for the estimator's training losses and its inference.
+//
+//   internal::TorchBody body(model);                                   // tensors copied once
+//   torch::Tensor R = internal::SixDToRotmat(params6d);                // [N,24,6] -> [N,24,3,3]
+//   internal::TorchBodyOutput out = body.Forward(R, betas);            // vertices [N,V,3], joints [N,24,3]
+//   torch::Tensor j17 = body.RegressH36m(out.vertices);                // [N,17,3]
+//
+// Forward is linear blend skinning exactly as body::BodyModel::Forward (graphcmr-conventions.md §4): shaped
+// template, joints from the precomputed linear form J = J_template + J_shapedirs * beta, pose blend shapes when
+// the model has non-zero posedirs, the kinematic chain, skinning with the dense weights. It equals the C++ forward
+// pass to float rounding (a test holds it to 1e-5 m). Gradients flow to rotations and betas.
+//
+// Thread-safety: immutable after construction; Forward may run concurrently (autograd graphs are per call).
+#pragma once
+
+#include <torch/torch.h>
+
+#include <array>
+
+#include "posewatch/body/body_model.h"
+
+namespace posewatch::learn::internal {
+
+/// 6-D rotations [..., 6] = [first column; second column] (body/rotation.h SixDToMatrix's convention) ->
+/// rotation matrices [..., 3, 3] by Gram–Schmidt; differentiable. A near-zero column is guarded by an epsilon.
+torch::Tensor SixDToRotmat(const torch::Tensor& six);
+/// Rotation matrices [..., 3, 3] -> 6-D [..., 6] (their first two columns).
+torch::Tensor RotmatToSixD(const torch::Tensor& rotmat);
+
+struct TorchBodyOutput {
+  torch::Tensor vertices;  ///< [N,V,3] m, model frame, no translation
+  torch::Tensor joints;    ///< [N,24,3] kinematic joints
+};
+
+class TorchBody {
+ public:
+  /// Copies the model's arrays (float32, CPU). The model must have the "h36m" regressor for RegressH36m.
+  explicit TorchBody(const body::BodyModel& model);
+
+  /// rotmat [N,24,3,3] local rotations ([:,0] global), betas [N,B'] with B' <= num_betas (missing ones 0).
+  TorchBodyOutput Forward(const torch::Tensor& rotmat, const torch::Tensor& betas) const;
+  /// H36M-17 joints [N,17,3] from vertices [N,V,3] with the model's "h36m" regressor (dense).
+  torch::Tensor RegressH36m(const torch::Tensor& vertices) const;
+  bool has_h36m() const { return h36m_.defined(); }
+  int64_t num_vertices() const { return num_vertices_; }
+  int64_t num_betas() const { return num_betas_; }
+  /// Moves every tensor to `device`.
+  void To(const torch::Device& device);
+
+ private:
+  int64_t num_vertices_ = 0;
+  int64_t num_betas_ = 0;
+  std::array<int, 24> parents_{};
+  torch::Tensor v_template_;   // [V,3]
+  torch::Tensor shapedirs_;    // [V*3, B]
+  torch::Tensor posedirs_;     // [207, V*3] (transposed) or undefined when zero
+  torch::Tensor j_template_;   // [24,3]
+  torch::Tensor j_shapedirs_;  // [72, B]
+  torch::Tensor weights_;      // [V,24]
+  torch::Tensor h36m_;         // [17,V] or undefined
+};
+
+}  // namespace posewatch::learn::internal
