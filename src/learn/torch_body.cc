@@ -117,8 +117,9 @@ TorchBodyOutput TorchBody::Forward(const torch::Tensor& rotmat, const torch::Ten
   const torch::Tensor t_skin = t_all - torch::matmul(R_all, J.unsqueeze(-1)).squeeze(-1);
   const torch::Tensor A = torch::cat({R_all, t_skin.unsqueeze(-1)}, -1).reshape({n, 24, 12});
   // 7. Skinning: M_v = sum_k w_vk A_k, v' = M_v [v; 1].
+  // Element-wise rather than V batched 3x3 products: one fused multiply-add pass over [n,V,3,3].
   const torch::Tensor M = torch::matmul(weights_, A).reshape({n, V, 3, 4});
-  const torch::Tensor posed = torch::matmul(M.narrow(-1, 0, 3), v.unsqueeze(-1)).squeeze(-1) + M.select(-1, 3);
+  const torch::Tensor posed = (M.narrow(-1, 0, 3) * v.unsqueeze(-2)).sum(-1) + M.select(-1, 3);
   return {posed, t_all};
 }
 

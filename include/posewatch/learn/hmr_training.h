@@ -97,7 +97,7 @@ struct HmrAugmentOptions {
 struct HmrTrainOptions {
   HmrArchitecture architecture;
   /// Generated training samples (without datasets), >= 32. Default 16 000: about 80 s of rendering on 2 cores,
-  /// 1.5 GB in memory; enough variety that 14 epochs do not over-fit (README learning curve).
+  /// 1.5 GB in memory; enough variety that 12 epochs do not over-fit (README learning curve).
   int64_t samples = 16000;
   /// Frames per generated sequence, [1, 100]. Default 4 (many short sequences: more people, poses, scenes).
   int frames_per_sequence = 4;
@@ -107,8 +107,9 @@ struct HmrTrainOptions {
   double validation_fraction = 0.05;
   /// Context around the box kept per sample, [1, 2]: the jitter and rotation stay inside it. Default 1.35.
   double context = 1.35;
-  /// Epochs over the training samples, [1, 1000]. Default 14.
-  int epochs = 14;
+  /// Epochs over the training samples, [1, 1000]. Default 12 (about an hour on the 2-core development machine;
+  /// README learning curve).
+  int epochs = 12;
   /// Batch size, [2, 1024]. Default 32.
   int batch_size = 32;
   /// Peak learning rate, (0, 1]. Default 6e-4 (AdamW).
