@@ -12,5 +12,6 @@ posewatch_add_module(monitors
     suite.cc
     score.cc
     registry.cc
-  DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::data
+    estimate_frame.cc
+  DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::data posewatch::estimator
        opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs)
