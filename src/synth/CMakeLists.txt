@@ -12,6 +12,7 @@ posewatch_add_module(synth
     generate.cc
     fast_png.cc
     statistics.cc
-  DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::metrics
+    failure_classes.cc
+  DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::metrics posewatch::estimator
        Eigen3::Eigen opencv_core opencv_imgproc opencv_imgcodecs opencv_videoio
   PRIVATE_DEPS nlohmann_json::nlohmann_json ZLIB::ZLIB)
