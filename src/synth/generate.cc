@@ -7,12 +7,15 @@
 #include <algorithm>
 #include <atomic>
 #include <chrono>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <iomanip>
 #include <memory>
 #include <mutex>
+#include <optional>
 #include <sstream>
 
 #include "posewatch/base/file.h"
@@ -24,6 +27,7 @@
 #include "posewatch/metrics/losses.h"
 #include "posewatch/render/crop_image.h"
 #include "posewatch/render/rasterizer.h"
+#include "posewatch/synth/statistics.h"
 #include "synth/fast_png.h"
 
 namespace posewatch::synth {
@@ -141,10 +145,32 @@ struct SampleRecord {
   // predictions
   geometry::Points3f pred_vertices;
   std::array<float, 3> camera{};
-  std::array<float, 216> rotmat{};
+  body::RotationSet pred_rotations{};
   std::array<float, 72> pred_pose{};
   std::vector<float> pred_betas;
+  // learned estimator only
+  bool pred_valid = true;            // false: the network gave no output (a NaN row)
+  geometry::Points3f pred_j17;       // H36M-17 joints of the predicted mesh
+  double pred_iou = 0.0;             // mask IoU at original resolution
+  std::string failure_class;         // post-hoc class
 };
+
+// Mask IoU of a prediction at original resolution (as synth --stats and the losses compute it): the
+// weak-perspective silhouette in the 224 crop, uncropped, against the GT mask. An unusable camera renders nothing.
+double PredictionMaskIoU(const geometry::Points3f& vertices, const geometry::Faces& faces,
+                         const geometry::WeakPerspectiveCamera& camera, const geometry::CropWindow& box,
+                         const cv::Mat& gt_mask) {
+  cv::Mat full = cv::Mat::zeros(gt_mask.rows, gt_mask.cols, CV_8UC1);
+  if (camera.IsUsable() && box.IsValid()) {
+    auto sil = render::RenderSilhouetteWeak(vertices, faces, camera);
+    if (sil.ok()) {
+      cv::Mat uncropped = render::UncropMask(*sil, box, gt_mask.cols, gt_mask.rows);
+      if (!uncropped.empty()) full = uncropped;
+    }
+  }
+  const cv::Mat gt = gt_mask.isContinuous() ? gt_mask : gt_mask.clone();
+  return metrics::MaskIoU(full.ptr<uint8_t>(), gt.ptr<uint8_t>(), static_cast<int64_t>(gt.total()));
+}
 
 }  // namespace
 
@@ -197,6 +223,7 @@ base::Status SynthOptions::Validate() const {
   }
   POSEWATCH_RETURN_IF_ERROR(EffectiveScene().Validate());
   POSEWATCH_RETURN_IF_ERROR(backgrounds.Validate());
+  POSEWATCH_RETURN_IF_ERROR(failure_classes.Validate());
   return estimator.Validate();
 }
 
@@ -211,7 +238,9 @@ std::string SynthSummary::BriefReport() const {
 
 std::string SynthSummary::FullReport() const {
   std::ostringstream os;
-  os << BriefReport() << "  failure modes:";
+  os << BriefReport() << "  predictions by " << estimator;
+  if (invalid_estimates > 0) os << " (" << invalid_estimates << " outputs it could not produce: NaN rows)";
+  os << "\n  " << (posthoc_failures ? "failure classes (post-hoc, against the truth):" : "failure modes:");
   for (const auto& [name, n] : failure_counts) {
     os << " " << name << " " << n << std::fixed << std::setprecision(1) << " (" << (100.0 * n / std::max<int64_t>(1, samples))
        << "%)";
@@ -253,6 +282,14 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
 
   POSEWATCH_ASSIGN_OR_RETURN(BackgroundLibrary backgrounds, BackgroundLibrary::Create(options.backgrounds, options.bg_pool));
   POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<SimGraphCmr> estimator, SimGraphCmr::Create(*model, options.estimator));
+  if (options.image_estimator != nullptr &&
+      options.image_estimator->body_model().num_vertices() != model->num_vertices()) {
+    return base::InvalidArgumentError(
+        "SynthOptions.image_estimator: " + options.image_estimator->name() + "'s body model '" +
+        options.image_estimator->body_model().name() + "' has " +
+        std::to_string(options.image_estimator->body_model().num_vertices()) + " vertices, the split's body model '" +
+        options.body_model + "' has " + std::to_string(model->num_vertices()) + " (give the estimator's with --body-model)");
+  }
   if (non_empty) {  // --force: remove posewatch's own outputs only
     std::error_code ec;
     for (const char* f : kOutputs) fs::remove(fs::path(out_dir) / f, ec);
@@ -300,6 +337,25 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
     });
   }
 
+  // With a learned estimator: each sequence's frames in one EstimateBatch call, one call at a time (the network
+  // uses every core; the other workers keep rendering meanwhile).
+  const estimator::ImageEstimator* learned = options.image_estimator;
+  std::mutex estimate_mutex;
+  const int V = model->num_vertices();
+  // Counts a finished sample and reports progress; false = stop.
+  auto sample_done = [&]() {
+    const int64_t d = ++done;
+    if (options.progress || base::CancellationRequested()) {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (base::CancellationRequested() || !base::ReportProgress(options.progress, {stage, d, N, ""})) {
+        stop = true;
+        if (first_error.ok()) first_error = base::CancelledError(stage + ": cancelled after " + std::to_string(d) + " samples");
+        return false;
+      }
+    }
+    return true;
+  };
+
   base::ParallelFor(
       K,
       [&](int64_t work_index) {
@@ -312,12 +368,18 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
         base::Rng est_rng = seq_rng.Fork(1);
         std::unique_ptr<EstimatorState> state = estimator->NewSequence(est_rng);
         const int frames_here = static_cast<int>(std::min<int64_t>(F, N - seq * F));
+        std::vector<estimator::EstimateRequest> requests;
+        std::vector<cv::Mat> gt_masks;
         for (int f = 0; f < frames_here && !stop; ++f) {
           auto frame = scene->Render(f);
           if (!frame.ok()) return fail(frame.status());
-          base::Rng frame_rng = seq_rng.Fork(1000 + static_cast<uint64_t>(f));
-          auto pred = estimator->Predict(frame->truth, frame->factors, state.get(), frame_rng);
-          if (!pred.ok()) return fail(pred.status());
+          std::optional<EstimatorOutput> pred;
+          if (learned == nullptr) {
+            base::Rng frame_rng = seq_rng.Fork(1000 + static_cast<uint64_t>(f));
+            auto p = estimator->Predict(frame->truth, frame->factors, state.get(), frame_rng);
+            if (!p.ok()) return fail(p.status());
+            pred = std::move(*p);
+          }
           const std::string name = SampleName(static_cast<int>(seq), f);
           base::Status s = WriteImagePng(out_dir + "/images/" + name, frame->image);
           if (s.ok()) s = WriteOpenCvPng(out_dir + "/masks/" + name, frame->mask, /*bilevel=*/true);
@@ -332,26 +394,54 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
           r.center = t.crop.center_px;
           r.scale = t.crop.scale;
           r.factors = FactorValues(frame->factors);
+          if (learned != nullptr) {
+            // Only the image and the box go to the network.
+            r.difficulty = estimator->Difficulty(frame->factors);
+            requests.push_back({frame->image, t.crop});
+            gt_masks.push_back(frame->mask);
+            continue;
+          }
           r.difficulty = pred->difficulty;
           r.failure = pred->failure;
           r.pred_vertices = std::move(pred->vertices);
           r.camera = {static_cast<float>(pred->camera.s), static_cast<float>(pred->camera.tx),
                       static_cast<float>(pred->camera.ty)};
-          for (int j = 0; j < 24; ++j)
-            for (int a = 0; a < 3; ++a)
-              for (int b = 0; b < 3; ++b) r.rotmat[static_cast<size_t>((j * 3 + a) * 3 + b)] = pred->rotmat[static_cast<size_t>(j)](a, b);
+          r.pred_rotations = pred->rotmat;
           r.pred_pose = pred->pose;
           r.pred_betas = pred->betas;
-
-          const int64_t d = ++done;
-          if (options.progress || base::CancellationRequested()) {
-            std::lock_guard<std::mutex> lock(mutex);
-            if (base::CancellationRequested() ||
-                !base::ReportProgress(options.progress, {stage, d, N, ""})) {
-              stop = true;
-              if (first_error.ok()) first_error = base::CancelledError(stage + ": cancelled after " + std::to_string(d) + " samples");
-            }
+          if (!sample_done()) return;
+        }
+        if (learned == nullptr || stop) return;
+        std::vector<estimator::Estimate> estimates;
+        {
+          std::lock_guard<std::mutex> lock(estimate_mutex);
+          estimates = learned->EstimateBatch(requests);
+        }
+        if (estimates.size() != requests.size()) {
+          return fail(base::InternalError(stage + ": " + learned->name() + " returned " + std::to_string(estimates.size()) +
+                                          " outputs for " + std::to_string(requests.size()) + " requests"));
+        }
+        for (size_t f = 0; f < estimates.size(); ++f) {
+          SampleRecord& r = records[static_cast<size_t>(seq * F) + f];
+          estimator::Estimate& e = estimates[f];
+          if (e.valid && e.vertices.rows() != V) {
+            return fail(base::InvalidArgumentError(stage + ": " + learned->name() + " returned " +
+                                                   std::to_string(e.vertices.rows()) + " vertices, the body model has " +
+                                                   std::to_string(V)));
           }
+          r.pred_valid = e.valid;
+          if (e.valid) {
+            r.pred_vertices = std::move(e.vertices);
+            r.camera = {static_cast<float>(e.camera.s), static_cast<float>(e.camera.tx), static_cast<float>(e.camera.ty)};
+            r.pred_rotations = e.rotmat;
+            r.pred_pose = e.pose;
+            r.pred_betas = std::move(e.betas);
+            auto j17 = model->Regress("h36m", r.pred_vertices);
+            if (!j17.ok()) return fail(j17.status());
+            r.pred_j17 = std::move(*j17);
+            r.pred_iou = PredictionMaskIoU(r.pred_vertices, model->faces(), e.camera, requests[f].box, gt_masks[f]);
+          }
+          if (!sample_done()) return;
         }
       },
       options.threads);
@@ -363,27 +453,64 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
     return first_error;
   }
 
+  // A learned estimator's failures, classified after the fact against the truth; the collapse reference is the
+  // split's mean ground-truth pose.
+  if (learned != nullptr) {
+    std::vector<body::RotationSet> truths(static_cast<size_t>(N));
+    for (int64_t i = 0; i < N; ++i) truths[static_cast<size_t>(i)] = body::PoseToRotations(records[static_cast<size_t>(i)].pose.data());
+    const body::RotationSet reference = MeanPose(truths);
+    for (int64_t i = 0; i < N; ++i) {
+      SampleRecord& r = records[static_cast<size_t>(i)];
+      if (!r.pred_valid) {
+        r.failure_class = std::string(ToString(FailureClass::kNone));
+        continue;
+      }
+      FailureInput in;
+      in.pred_rotmat = r.pred_rotations;
+      in.truth_rotmat = truths[static_cast<size_t>(i)];
+      in.pred_joints_h36m = r.pred_j17;
+      in.truth_s24 = r.S;
+      in.mask_iou = r.pred_iou;
+      in.reference = reference;
+      r.failure_class = std::string(ToString(ClassifyPrediction(in, options.failure_classes).failure_class));
+    }
+  }
+
   // Assemble the arrays.
   const auto t_write = std::chrono::steady_clock::now();
   const int B = static_cast<int>(records[0].betas.size());
-  const int V = model->num_vertices();
+  // pred_betas' width: the estimator's betas count (sim-graphcmr: B). A valid output with fewer is padded with
+  // zeros (the body model's convention for missing betas); an invalid output's row is NaN.
+  int PB = learned == nullptr ? B : 0;
+  for (const SampleRecord& r : records) {
+    if (r.pred_valid) PB = std::max(PB, static_cast<int>(r.pred_betas.size()));
+  }
+  if (PB == 0) PB = B;  // no valid output at all
+  constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
   std::vector<std::string> imgname(static_cast<size_t>(N)), maskname(static_cast<size_t>(N)), failure(static_cast<size_t>(N));
   std::vector<double> center(static_cast<size_t>(2 * N)), scale(static_cast<size_t>(N)), S(static_cast<size_t>(N * 96)),
       part(static_cast<size_t>(N * 72)), pose(static_cast<size_t>(N * 72)), shape(static_cast<size_t>(N * B)),
       has_smpl(static_cast<size_t>(N), 1.0), total(static_cast<size_t>(N));
   std::vector<int64_t> seq_id(static_cast<size_t>(N)), frame_id(static_cast<size_t>(N));
   std::vector<std::vector<double>> factors(kHiddenFactorNames.size(), std::vector<double>(static_cast<size_t>(N)));
-  std::vector<float> pred_vertices(static_cast<size_t>(N) * V * 3), pred_camera(static_cast<size_t>(N * 3)),
-      pred_rotmat(static_cast<size_t>(N * 216)), pred_betas(static_cast<size_t>(N * B)), pred_pose(static_cast<size_t>(N * 72));
+  std::vector<float> pred_vertices(static_cast<size_t>(N) * V * 3, kNaNf), pred_camera(static_cast<size_t>(N * 3), kNaNf),
+      pred_rotmat(static_cast<size_t>(N * 216), kNaNf), pred_betas(static_cast<size_t>(N * PB), kNaNf),
+      pred_pose(static_cast<size_t>(N * 72), kNaNf);
   SynthSummary summary;
-  for (int i = 0; i < kNumFailureModes; ++i) summary.failure_counts[std::string(ToString(static_cast<FailureMode>(i)))] = 0;
+  summary.estimator = learned != nullptr ? learned->name() : estimator->name();
+  summary.posthoc_failures = learned != nullptr;
+  if (learned != nullptr) {
+    for (int i = 0; i < kNumFailureClasses; ++i) summary.failure_counts[std::string(ToString(static_cast<FailureClass>(i)))] = 0;
+  } else {
+    for (int i = 0; i < kNumFailureModes; ++i) summary.failure_counts[std::string(ToString(static_cast<FailureMode>(i)))] = 0;
+  }
   for (int64_t i = 0; i < N; ++i) {
     const SampleRecord& r = records[static_cast<size_t>(i)];
     const int seq = static_cast<int>(i / F), fr = static_cast<int>(i % F);
     const std::string name = SampleName(seq, fr);
     imgname[static_cast<size_t>(i)] = "images/" + name;
     maskname[static_cast<size_t>(i)] = "masks/" + name;
-    failure[static_cast<size_t>(i)] = std::string(ToString(r.failure));
+    failure[static_cast<size_t>(i)] = learned != nullptr ? r.failure_class : std::string(ToString(r.failure));
     ++summary.failure_counts[failure[static_cast<size_t>(i)]];
     seq_id[static_cast<size_t>(i)] = seq;
     frame_id[static_cast<size_t>(i)] = fr;
@@ -396,11 +523,24 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
     for (int k = 0; k < B; ++k) shape[static_cast<size_t>(i * B + k)] = r.betas[static_cast<size_t>(k)];
     for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) factors[k][static_cast<size_t>(i)] = r.factors[k];
     total[static_cast<size_t>(i)] = r.difficulty;
+    if (!r.pred_valid) {  // a NaN row, never zeros (estimator/predictions_file.h)
+      ++summary.invalid_estimates;
+      continue;
+    }
     std::copy_n(r.pred_vertices.data(), static_cast<size_t>(V) * 3, pred_vertices.data() + static_cast<size_t>(i) * V * 3);
     std::copy_n(r.camera.data(), 3, pred_camera.data() + i * 3);
-    std::copy_n(r.rotmat.data(), 216, pred_rotmat.data() + i * 216);
+    for (int j = 0; j < 24; ++j) {
+      for (int a = 0; a < 3; ++a) {
+        for (int b = 0; b < 3; ++b) {
+          pred_rotmat[static_cast<size_t>(i * 216 + (j * 3 + a) * 3 + b)] = r.pred_rotations[static_cast<size_t>(j)](a, b);
+        }
+      }
+    }
     std::copy_n(r.pred_pose.data(), 72, pred_pose.data() + i * 72);
-    std::copy_n(r.pred_betas.data(), B, pred_betas.data() + i * B);
+    for (int k = 0; k < PB; ++k) {
+      pred_betas[static_cast<size_t>(i * PB + k)] =
+          k < static_cast<int>(r.pred_betas.size()) ? r.pred_betas[static_cast<size_t>(k)] : 0.f;
+    }
   }
   records.clear();
   records.shrink_to_fit();
@@ -427,7 +567,7 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
   pr.Add("pred_vertices", io::NpyArray::FromFloat32({N, V, 3}, pred_vertices.data()));
   pr.Add("pred_camera", io::NpyArray::FromFloat32({N, 3}, pred_camera.data()));
   pr.Add("pred_rotmat", io::NpyArray::FromFloat32({N, 24, 3, 3}, pred_rotmat.data()));
-  pr.Add("pred_betas", io::NpyArray::FromFloat32({N, B}, pred_betas.data()));
+  pr.Add("pred_betas", io::NpyArray::FromFloat32({N, PB}, pred_betas.data()));
   pr.Add("pred_pose", io::NpyArray::FromFloat32({N, 72}, pred_pose.data()));
 
   for (int i = 0; i < K; ++i) ++summary.motion_counts[std::string(ToString(motions[static_cast<size_t>(i)]))];
@@ -447,13 +587,27 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
       {"body_model", body_model_meta},
       {"body_model_name", model->name()},
       {"num_vertices", V},
-      {"estimator", estimator->name()},
-      {"estimator_options", EstimatorJson(options.estimator)},
+      {"estimator", summary.estimator},
+      {"estimator_options", learned != nullptr ? nlohmann::json(nullptr) : EstimatorJson(options.estimator)},
+      {"failure_labels", learned != nullptr ? "post-hoc" : "simulated"},
       {"scene_options", SceneJson(scene_options)},
       {"failure_counts", summary.failure_counts},
       {"motion_counts", summary.motion_counts},
       {"hidden_factors", std::vector<std::string>(kHiddenFactorNames.begin(), kHiddenFactorNames.end())},
   };
+  if (learned != nullptr) {
+    const FailureClassOptions& c = options.failure_classes;
+    meta["failure_class_options"] = {{"turned_min_yaw_deg", c.turned_min_yaw_deg},
+                                     {"swap_min_gain", c.swap_min_gain},
+                                     {"swap_min_mpjpe_mm", c.swap_min_mpjpe_mm},
+                                     {"collapse_max_articulation_ratio", c.collapse_max_articulation_ratio},
+                                     {"collapse_min_truth_articulation_deg", c.collapse_min_truth_articulation_deg},
+                                     {"collapse_min_mpjpe_mm", c.collapse_min_mpjpe_mm},
+                                     {"camera_max_iou", c.camera_max_iou},
+                                     {"camera_max_mpjpe_mm", c.camera_max_mpjpe_mm},
+                                     {"camera_max_rec_mm", c.camera_max_rec_mm}};
+    meta["invalid_estimates"] = summary.invalid_estimates;
+  }
   // predictions first, dataset.npz last: a directory with dataset.npz is complete.
   POSEWATCH_RETURN_IF_ERROR(pr.Write(out_dir + "/predictions.npz", /*compressed=*/false));
   POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(out_dir + "/meta.json", meta.dump(2) + "\n"));
@@ -505,13 +659,14 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
   POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> verts, pr.GetFloat32("pred_vertices", {n, -1, 3}));
 
   std::string model_name = options.body_model;
-  std::string domain;
+  std::string domain, estimator_name;
   if (base::PathExists(dir + "/meta.json")) {
     POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(dir + "/meta.json"));
     try {
       const auto meta = nlohmann::json::parse(text);
       if (model_name.empty() && meta.contains("body_model")) model_name = meta["body_model"].get<std::string>();
       if (meta.contains("domain")) domain = meta["domain"].get<std::string>();
+      if (meta.contains("estimator") && meta["estimator"].is_string()) estimator_name = meta["estimator"].get<std::string>();
     } catch (const std::exception& e) {
       return base::DataLossError(dir + "/meta.json: not valid JSON: " + e.what());
     }
@@ -531,13 +686,34 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
                                       std::to_string(model->num_vertices()));
   }
 
+  // Which samples, and their labels: a learned estimator's split is labelled with the post-hoc classes of its
+  // current predictions; --worst ranks every sample by MPJPE.
+  const bool posthoc = !estimator_name.empty() && estimator_name != "sim-graphcmr";
+  std::vector<int64_t> picked;
+  if (options.worst || posthoc) {
+    POSEWATCH_ASSIGN_OR_RETURN(SplitStatistics stats, ComputeSplitStatistics(dir, model_name));
+    if (posthoc && static_cast<int64_t>(stats.failure_class.size()) == n) failure = stats.failure_class;
+    if (options.worst) {
+      std::vector<int64_t> order(static_cast<size_t>(n));
+      for (int64_t i = 0; i < n; ++i) order[static_cast<size_t>(i)] = i;
+      auto key = [&](int64_t i) {
+        const double m = stats.mpjpe_mm[static_cast<size_t>(i)];
+        return std::isnan(m) ? -1.0 : m;  // no output (NaN) is not "worst by MPJPE"
+      };
+      std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) { return key(a) > key(b); });
+      order.resize(static_cast<size_t>(std::min<int64_t>(options.max_samples, n)));
+      picked = std::move(order);
+    }
+  }
   const int shown = static_cast<int>(std::min<int64_t>(options.max_samples, n));
   const int per_row = std::min(options.samples_per_row, shown);
   const int rows = (shown + per_row - 1) / per_row;
   const int ph = options.panel_height;
   std::vector<cv::Mat> tiles;
   for (int k = 0; k < shown; ++k) {
-    const int64_t i = shown == 1 ? 0 : static_cast<int64_t>(k) * (n - 1) / (shown - 1);
+    const int64_t i = !picked.empty() ? picked[static_cast<size_t>(k)]
+                      : shown == 1   ? 0
+                                     : static_cast<int64_t>(k) * (n - 1) / (shown - 1);
     const std::string img_path = dir + "/" + imgname[static_cast<size_t>(i)];
     const std::string mask_path = dir + "/" + maskname[static_cast<size_t>(i)];
     cv::Mat image = cv::imread(img_path, cv::IMREAD_COLOR);
@@ -610,8 +786,9 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
   const int tw = tiles[0].cols, th = tiles[0].rows;
   const int header = 24;
   cv::Mat sheet(header + rows * (th + 4), per_row * (tw + 6), CV_8UC3, cv::Scalar(16, 16, 16));
-  std::string title = "posewatch synth " + domain + "  (" + std::to_string(n) +
-                      " samples): image + box | GT mask | crop: green both, red predicted, blue GT";
+  std::string title = "posewatch synth " + domain + (estimator_name.empty() ? "" : " / " + estimator_name) + "  (" +
+                      std::to_string(n) + " samples" + (options.worst ? ", the " + std::to_string(shown) + " worst by MPJPE" : "") +
+                      "): image + box | GT mask | crop: green both, red predicted, blue GT";
   cv::putText(sheet, title, cv::Point(6, 17), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   for (size_t k = 0; k < tiles.size(); ++k) {
     const int r = static_cast<int>(k) / per_row, c = static_cast<int>(k) % per_row;

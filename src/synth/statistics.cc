@@ -21,6 +21,8 @@
 #include "posewatch/render/crop_image.h"
 #include "posewatch/render/rasterizer.h"
 #include "posewatch/synth/estimator.h"
+#include "posewatch/synth/failure_classes.h"
+#include "posewatch/body/rotation.h"
 
 namespace posewatch::synth {
 namespace {
@@ -56,7 +58,9 @@ double SplitStatistics::FailureRate() const {
   return static_cast<double>(failed) / static_cast<double>(failure.size());
 }
 
-base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, const std::string& body_model) {
+base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, const std::string& body_model,
+                                                      const FailureClassOptions& classes) {
+  POSEWATCH_RETURN_IF_ERROR(classes.Validate());
   SplitStatistics st;
   st.dir = dir;
   std::string model_name = body_model;
@@ -65,6 +69,7 @@ base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, c
     try {
       const auto meta = nlohmann::json::parse(text);
       if (meta.contains("domain") && meta["domain"].is_string()) st.domain = meta["domain"].get<std::string>();
+      if (meta.contains("estimator") && meta["estimator"].is_string()) st.estimator = meta["estimator"].get<std::string>();
       if (model_name.empty() && meta.contains("body_model") && meta["body_model"].is_string()) {
         model_name = meta["body_model"].get<std::string>();
       }
@@ -84,6 +89,19 @@ base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, c
   POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> cams, pr.GetFloat32("pred_camera", {n, 3}));
   const int64_t V = model->num_vertices();
   POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> verts, pr.GetFloat32("pred_vertices", {n, V, 3}));
+  // The post-hoc classification needs the rotations of both; a split without them is not classified.
+  const bool classify = ds.Has("pose") && pr.Has("pred_rotmat");
+  io::Array<float> gt_pose, pred_rot;
+  std::vector<body::RotationSet> truths;
+  body::RotationSet reference = body::IdentityRotations();
+  if (classify) {
+    POSEWATCH_ASSIGN_OR_RETURN(gt_pose, ds.GetFloat32("pose", {n, 72}));
+    POSEWATCH_ASSIGN_OR_RETURN(pred_rot, pr.GetFloat32("pred_rotmat", {n, 24, 3, 3}));
+    truths.resize(static_cast<size_t>(n));
+    for (int64_t i = 0; i < n; ++i) truths[static_cast<size_t>(i)] = body::PoseToRotations(gt_pose.data.data() + i * 72);
+    reference = MeanPose(truths);
+    st.failure_class.assign(static_cast<size_t>(n), std::string(ToString(FailureClass::kNone)));
+  }
 
   st.mpjpe_mm.assign(static_cast<size_t>(n), kNaN);
   st.rec_mm.assign(static_cast<size_t>(n), kNaN);
@@ -121,8 +139,24 @@ base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, c
     }
     st.mask_iou[static_cast<size_t>(i)] =
         metrics::MaskIoU(pred.ptr<uint8_t>(), gt.ptr<uint8_t>(), static_cast<int64_t>(gt.total()));
+    if (classify) {
+      FailureInput in;
+      for (int j = 0; j < 24; ++j) {
+        in.pred_rotmat[static_cast<size_t>(j)] =
+            Eigen::Map<const Eigen::Matrix<float, 3, 3, Eigen::RowMajor>>(pred_rot.data.data() + i * 216 + j * 9);
+      }
+      in.truth_rotmat = truths[static_cast<size_t>(i)];
+      in.pred_joints_h36m = *j17;
+      in.truth_s24 = s24;
+      in.mask_iou = st.mask_iou[static_cast<size_t>(i)];
+      in.reference = reference;
+      st.failure_class[static_cast<size_t>(i)] = std::string(ToString(ClassifyPrediction(in, classes).failure_class));
+    }
   });
   if (!first_error.ok()) return first_error;
+  // A learned estimator has no drawn failures: its failures are the post-hoc classes (of the predictions.npz
+  // as it is now, which `estimate` may have replaced).
+  if (st.posthoc() && classify) st.failure = st.failure_class;
   for (const std::string& f : st.failure) ++st.failure_counts[f];
   return st;
 }
@@ -130,15 +164,24 @@ base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, c
 std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits) {
   std::ostringstream os;
   os << "| split | N | MPJPE median / q90 / q99 (mm) | REC median (mm) | mask IoU median | failures |";
+  // Columns: sim-graphcmr's failure modes for its splits, the post-hoc classes for a learned estimator's.
+  bool any_sim = false, any_posthoc = false;
+  for (const SplitStatistics& s : splits) (s.posthoc() ? any_posthoc : any_sim) = true;
   std::vector<std::string> modes;
-  for (int m = 1; m < kNumFailureModes; ++m) modes.emplace_back(ToString(static_cast<FailureMode>(m)));
+  if (any_sim) {
+    for (int m = 1; m < kNumFailureModes; ++m) modes.emplace_back(ToString(static_cast<FailureMode>(m)));
+  }
+  if (any_posthoc) {
+    for (int c = 1; c < kNumFailureClasses; ++c) modes.emplace_back(ToString(static_cast<FailureClass>(c)));
+  }
   for (const std::string& m : modes) os << " " << m << " |";
   os << "\n|---|---|---|---|---|---|";
   for (size_t k = 0; k < modes.size(); ++k) os << "---|";
   os << "\n";
   os << std::fixed;
   for (const SplitStatistics& s : splits) {
-    const std::string name = s.domain.empty() ? s.dir : s.domain;
+    std::string name = s.domain.empty() ? s.dir : s.domain;
+    if (!s.estimator.empty()) name += " (" + s.estimator + ")";
     os << "| " << name << " | " << s.size() << " | " << std::setprecision(0)
        << SplitStatistics::Quantile(s.mpjpe_mm, 0.5) << " / " << SplitStatistics::Quantile(s.mpjpe_mm, 0.9) << " / "
        << SplitStatistics::Quantile(s.mpjpe_mm, 0.99) << " | " << SplitStatistics::Quantile(s.rec_mm, 0.5) << " | "

@@ -13,7 +13,9 @@ posewatch_add_test(synth
     statistics_api_test.cc
     fast_png_test.cc
     synth_cli_test.cc
-  DEPS posewatch::synth posewatch::data posewatch::render posewatch::metrics posewatch::io posewatch::body
+    failure_classes_test.cc
+    learned_split_test.cc
+  DEPS posewatch::synth posewatch::data posewatch::render posewatch::metrics posewatch::io posewatch::body posewatch::estimator
        nlohmann_json::nlohmann_json opencv_imgcodecs)
 if(TARGET synth_test AND TARGET posewatch_cli)
   add_dependencies(synth_test posewatch_cli)

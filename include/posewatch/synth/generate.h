@@ -14,13 +14,20 @@
 //   DIR/dataset.npz      imgname (N,) <U, center (N,2) f8, scale (N,) f8, S (N,24,4) f8, part (N,24,3) f8,
 //                        pose (N,72) f8, shape (N,B) f8, has_smpl (N,) f8 (all 1), maskname (N,) <U,
 //                        seq_id (N,) i8, frame (N,) i8, difficulty_<factor> (N,) f8 for each HiddenFactors field
-//                        plus difficulty_total (the estimator's combined D), failure_mode (N,) <U ("none", ...)
+//                        plus difficulty_total (the estimator's combined D), failure_mode (N,) <U ("none", ...):
+//                        sim-graphcmr's drawn failure, or for a learned estimator (SynthOptions::image_estimator)
+//                        the post-hoc class of its prediction (failure_classes.h: none, turned, left_right_swap,
+//                        collapsed_pose, misplaced_camera)
 //   DIR/predictions.npz  pred_vertices (N,V,3) f4, pred_camera (N,3) f4, pred_rotmat (N,24,3,3) f4,
 //                        pred_betas (N,B) f4, pred_pose (N,72) f4
 //   DIR/images/sSSSSS_fFFF.png   scene images (8-bit RGB PNG, ~330 KB at 640x480); DIR/masks/sSSSSS_fFFF.png GT
 //                        silhouettes (1-bit PNG; cv::imread gives 0 / 255)
 //   DIR/meta.json        generator version, domain, in_distribution, seed, options, background sources, body
-//                        model, estimator name and options, failure counts
+//                        model, estimator name ("sim-graphcmr" or the learned estimator's, "posewatch-hmr") and
+//                        options, failure_labels ("simulated" or "post-hoc"), failure counts
+// Who predicts: sim-graphcmr by default, from the ground truth and the hidden factors; with
+// SynthOptions::image_estimator, that network from the rendered image and the box only (each sequence's frames
+// in one EstimateBatch call, one call at a time while other sequences render).
 // Samples are ordered by sequence, then frame (row i = seq * frames + frame; only the last sequence may be short). B = min(10, model betas).
 // Determinism: the same options (threads excluded) give byte-identical dataset.npz, predictions.npz, meta.json
 // and images — every sequence draws from base::Rng(seed-derived).Fork(sequence), independent of scheduling.
@@ -39,8 +46,10 @@
 
 #include "posewatch/base/progress.h"
 #include "posewatch/base/status.h"
+#include "posewatch/estimator/image_estimator.h"
 #include "posewatch/synth/background.h"
 #include "posewatch/synth/estimator.h"
+#include "posewatch/synth/failure_classes.h"
 #include "posewatch/synth/scene.h"
 
 namespace posewatch::synth {
@@ -69,7 +78,18 @@ struct SynthOptions {
   /// Scene parameters; unset = SceneOptions::ForDomain(domain) (with image_width/height applied).
   std::optional<SceneOptions> scene;
   BackgroundOptions backgrounds;
+  /// The sim-graphcmr error model (used when image_estimator is null; its difficulty formula also gives
+  /// difficulty_total with a learned estimator, without the per-sequence multiplier).
   SimGraphCmrOptions estimator;
+  /// Who writes predictions.npz. nullptr (default): sim-graphcmr. Non-null: this network predicts from the
+  /// rendered image and the box (never the ground truth); meta.json names it (name()); failure_mode holds the
+  /// post-hoc class of each prediction (ClassifyPrediction against the truth, with the split's mean GT pose as
+  /// the collapse reference). Not owned; must outlive the call; its body model must have the split's body
+  /// model's vertex count (kInvalidArgument otherwise). An output the network could not produce (valid = false)
+  /// is a NaN row (estimator/predictions_file.h), classified `none`.
+  const estimator::ImageEstimator* image_estimator = nullptr;
+  /// Thresholds of the post-hoc classification (with image_estimator).
+  FailureClassOptions failure_classes;
   /// Overwrite the outputs in a non-empty directory. Default false (kAlreadyExists). Only posewatch's own
   /// outputs (dataset.npz, predictions.npz, meta.json, images/, masks/) are removed; other files stay.
   bool force = false;
@@ -96,7 +116,10 @@ struct SynthSummary {
   std::string out_dir;
   std::string backgrounds;  ///< BackgroundLibrary::Describe()
   bool real_backgrounds = false;
-  std::map<std::string, int64_t> failure_counts;  ///< per FailureMode name, including "none"
+  std::string estimator;                          ///< the predicting estimator's name ("sim-graphcmr", ...)
+  bool posthoc_failures = false;                  ///< failure_counts are post-hoc classes (a learned estimator)
+  int64_t invalid_estimates = 0;                  ///< outputs the learned estimator could not produce (NaN rows)
+  std::map<std::string, int64_t> failure_counts;  ///< per FailureMode (or FailureClass) name, including "none"
   std::map<std::string, int64_t> motion_counts;   ///< sequences per MotionType name
   double seconds_total = 0.0;
   double seconds_writing = 0.0;  ///< writing dataset.npz / predictions.npz / meta.json
@@ -116,6 +139,8 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
 struct ContactSheetOptions {
   /// Samples shown, >= 1. Default 12 (evenly spread over the split, in sequence order).
   int max_samples = 12;
+  /// true: show the max_samples worst samples by MPJPE instead (worst first). Default false.
+  bool worst = false;
   /// Samples side by side on one row of the sheet (each is 3 panels: image, GT silhouette, crop with overlay).
   /// Default 2.
   int samples_per_row = 2;
@@ -130,7 +155,8 @@ struct ContactSheetOptions {
 /// silhouette zoomed on the box, and the network's 224 crop (render::CropImage: what the estimator sees) with the
 /// GT and the predicted silhouette (GraphCMR's camera in the crop) overlaid in colour (green = both, red =
 /// predicted only, blue = GT only), labelled with the sample's MPJPE, mask IoU (at original resolution) and
-/// failure mode. Returns CV_8UC3 BGR. Errors: kNotFound (no dataset.npz / predictions.npz / images), kDataLoss,
+/// failure mode: sim-graphcmr's drawn failure, or for a split of another estimator (meta.json) the post-hoc
+/// class (failure_classes.h) computed from the split's current predictions.npz. Returns CV_8UC3 BGR. Errors: kNotFound (no dataset.npz / predictions.npz / images), kDataLoss,
 /// kInvalidArgument.
 base::StatusOr<cv::Mat> DrawContactSheet(const std::string& split_dir, const ContactSheetOptions& options = {});
 

@@ -1,5 +1,5 @@
 // posewatch/synth/statistics.h — error statistics of a generated split: GraphCMR's per-sample losses of the
-// sim-graphcmr predictions, failure rates, histograms (the README's calibration figures).
+// split's predictions (sim-graphcmr's or a learned estimator's), failure rates, histograms (the README's calibration figures).
 //
 //   POSEWATCH_ASSIGN_OR_RETURN(auto studio, synth::ComputeSplitStatistics("out/studio"));
 //   POSEWATCH_ASSIGN_OR_RETURN(auto street, synth::ComputeSplitStatistics("out/street"));
@@ -21,31 +21,43 @@
 #include <vector>
 
 #include "posewatch/base/status.h"
+#include "posewatch/synth/failure_classes.h"
 
 namespace posewatch::synth {
 
 struct SplitStatistics {
   std::string dir;
   std::string domain;                 ///< from meta.json ("" if absent)
+  std::string estimator;              ///< from meta.json ("sim-graphcmr", "posewatch-hmr"; "" if absent)
   std::vector<double> mpjpe_mm;       ///< [N]
   std::vector<double> rec_mm;         ///< [N] reconstruction error (PA-MPJPE)
   std::vector<double> mask_iou;       ///< [N] (NaN where both silhouettes are empty)
-  std::vector<std::string> failure;   ///< [N] failure_mode ("" when the split has none)
+  /// [N] what went wrong: sim-graphcmr's drawn failure_mode for its splits, the post-hoc class (failure_class)
+  /// for any other estimator's; empty when the split has neither.
+  std::vector<std::string> failure;
+  /// [N] the post-hoc class of every prediction (failure_classes.h), for every split with pose and pred_rotmat.
+  std::vector<std::string> failure_class;
   std::map<std::string, int64_t> failure_counts;
 
   int64_t size() const { return static_cast<int64_t>(mpjpe_mm.size()); }
+  /// Whether the failures are post-hoc classes: the estimator is known and is not sim-graphcmr.
+  bool posthoc() const { return !estimator.empty() && estimator != "sim-graphcmr"; }
   /// q-quantile (nearest rank) of a loss vector, NaNs ignored; NaN for no data.
   static double Quantile(const std::vector<double>& values, double q);
   /// Fraction of samples whose failure mode is not "none".
   double FailureRate() const;
 };
 
-/// Reads dataset.npz, predictions.npz, meta.json and the masks of a split directory and computes the losses.
-/// `body_model` "" = the one in meta.json. Errors: kNotFound / kDataLoss / kInvalidArgument naming the file.
-base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& split_dir, const std::string& body_model = "");
+/// Reads dataset.npz, predictions.npz, meta.json and the masks of a split directory and computes the losses and
+/// the post-hoc failure class of each prediction (`classes`' thresholds; the split's mean GT pose as the
+/// collapse reference, as GenerateSplit does). `body_model` "" = the one in meta.json.
+/// Errors: classes' Validate(); kNotFound / kDataLoss / kInvalidArgument naming the file.
+base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& split_dir, const std::string& body_model = "",
+                                                      const FailureClassOptions& classes = {});
 
-/// A markdown table: per split, N, MPJPE / REC quantiles (50/90/99 %), median mask IoU and the rate of each
-/// failure mode.
+/// A markdown table: per split (named "domain (estimator)"), N, MPJPE / REC quantiles (50/90/99 %), median mask
+/// IoU and the rate of each failure mode — sim-graphcmr's modes when a sim split is listed, the post-hoc classes
+/// when a learned estimator's split is (both when mixed).
 std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits);
 
 /// Histograms of MPJPE (0-400 mm, last bin = overflow) and mask IoU (0-1), one colour per split, with a legend
