@@ -2,9 +2,12 @@
 
 #include <sys/wait.h>
 
+#include <cstdio>
 #include <cstdlib>
 #include <filesystem>
 #include <string>
+
+#include <opencv2/imgcodecs.hpp>
 
 #include "synth_test_util.h"
 
@@ -45,6 +48,33 @@ TEST_F(SynthCli, UsageErrorsExitWithTwo) {
   EXPECT_EQ(RunCli("synth --preview " + dir + " --domain street --out " + dir + "/s.png"), 2);
   EXPECT_EQ(RunCli("synth --domain studio"), 2) << "--out is required";
   EXPECT_EQ(RunCli("synth --frames 0 --out " + dir + "/y"), 2);
+}
+
+TEST_F(SynthCli, EstimatorFlagNamesAMissingModelFileAndWorstNeedsPreview) {
+  const std::string dir = testing::FreshTempDir("cli_estimator");
+  const std::string missing = dir + "/no_such_estimator.pt";
+  const std::string cmd = std::string(POSEWATCH_CLI_PATH) + " synth --sequences 1 --frames 1 --procedural-backgrounds "
+                          "-q --estimator " + missing + " --out " + dir + "/split 2>&1";
+  FILE* pipe = popen(cmd.c_str(), "r");
+  ASSERT_NE(pipe, nullptr);
+  std::string output;
+  char buf[512];
+  while (fgets(buf, sizeof(buf), pipe) != nullptr) output += buf;
+  const int rc = pclose(pipe);
+  EXPECT_EQ(WIFEXITED(rc) ? WEXITSTATUS(rc) : -1, 1) << output;
+  EXPECT_NE(output.find(missing), std::string::npos) << output;
+  EXPECT_FALSE(fs::exists(dir + "/split/dataset.npz"));
+  EXPECT_EQ(RunCli("synth --worst 3 --out " + dir + "/x.png"), 2) << "--worst needs --preview";
+  EXPECT_EQ(RunCli("synth --estimator x.pt --sim-option weight_small=1 --out " + dir + "/y"), 2);
+}
+
+TEST_F(SynthCli, PreviewWorstDrawsASheet) {
+  const std::string dir = testing::FreshTempDir("cli_worst") + "/split";
+  ASSERT_EQ(RunCli("synth --sequences 1 --frames 3 --seed 2 --image-width 160 --image-height 120 "
+                   "--procedural-backgrounds -q --out " + dir), 0);
+  const std::string sheet = dir + "_worst.png";
+  EXPECT_EQ(RunCli("synth --preview " + dir + " --worst 2 --out " + sheet), 0);
+  EXPECT_FALSE(cv::imread(sheet).empty());
 }
 
 }  // namespace

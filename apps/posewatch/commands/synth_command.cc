@@ -1,13 +1,21 @@
 // `posewatch synth` — generate a synthetic benchmark split, or draw a contact sheet of one.
 //
 //   posewatch synth --domain street --sequences 50 --frames 10 --seed 1 --out out/street
+//   posewatch synth --domain street --seed 1 --estimator out/demo/models/estimator.pt --out out/street_hmr
 //   posewatch synth --preview out/street --out docs/synth_street.png
+//   posewatch synth --preview out/street_hmr --worst 12 --out docs/hmr_worst_street.png
 //   posewatch synth --stats out/studio out/street --out docs/synth_errors.png   # table on stdout
+//
+// --estimator picks who writes predictions.npz: `sim` (sim-graphcmr, the default) or a posewatch-hmr model file,
+// which predicts from the rendered image and the box (a LibTorch build; see synth/generate.h).
 #include <iostream>
 #include <memory>
 
 #include "../command.h"
 #include "posewatch/base/progress.h"
+#ifdef POSEWATCH_CLI_HAS_LEARN
+#include "posewatch/learn/hmr_estimator.h"
+#endif
 #include "posewatch/synth/generate.h"
 #include "posewatch/synth/statistics.h"
 
@@ -18,8 +26,8 @@ class SynthCommand : public Command {
  public:
   std::string name() const override { return "synth"; }
   std::string help() const override {
-    return "Generate a synthetic pedestrian split (images, GT, sim-graphcmr predictions), or --preview a contact "
-           "sheet of one";
+    return "Generate a synthetic pedestrian split (images, GT, sim-graphcmr or learned-estimator predictions), or "
+           "--preview a contact sheet of one";
   }
   void Configure(CLI::App& app) override {
     app.add_option("--out", out_,
@@ -65,13 +73,23 @@ class SynthCommand : public Command {
     auto* sim = app.add_option("--sim-option", sim_options_,
                                "Change one parameter of the sim-graphcmr error model, NAME=VALUE (repeatable; names "
                                "as in meta.json's \"estimator\" object, e.g. correlated_fraction=0.9)");
+    auto* est = app.add_option("--estimator", estimator_,
+                               "Who writes predictions.npz: sim (the simulated sim-graphcmr) or a posewatch-hmr model "
+                               "file (.pt from train-estimator), which predicts from the rendered image and box")
+                    ->capture_default_str();
+    sim->excludes(est);
+    app.add_option("--worst", worst_,
+                   "With --preview: show the N worst samples by MPJPE (labelled with what went wrong) instead of "
+                   "N evenly spread ones")
+        ->check(CLI::Range(1, 200))
+        ->needs(preview);
     app.add_option("--preview-samples", preview_samples_, "Samples on the contact sheet")
         ->check(CLI::Range(1, 200))
         ->capture_default_str();
     app.add_option("--preview-height", preview_height_, "Panel height of the contact sheet, px")
         ->check(CLI::Range(16, 1024))
         ->capture_default_str();
-    for (CLI::Option* o : {domain, seqs, frames, samples, seed, model, pool, w, h, procedural, data_dir, force, sim}) {
+    for (CLI::Option* o : {domain, seqs, frames, samples, seed, model, pool, w, h, procedural, data_dir, force, sim, est}) {
       o->excludes("--preview");
       o->excludes("--stats");
     }
@@ -92,7 +110,8 @@ class SynthCommand : public Command {
     }
     if (!preview_.empty()) {
       synth::ContactSheetOptions sheet;
-      sheet.max_samples = preview_samples_;
+      sheet.max_samples = worst_ > 0 ? worst_ : preview_samples_;
+      sheet.worst = worst_ > 0;
       sheet.panel_height = preview_height_;
       POSEWATCH_RETURN_IF_ERROR(synth::WriteContactSheet(preview_, out_, sheet));
       std::cout << "contact sheet of " << preview_ << " written to " << out_ << "\n";
@@ -113,6 +132,11 @@ class SynthCommand : public Command {
     o.backgrounds.data_dir = background_dir_;
     o.backgrounds.force_procedural = procedural_;
     for (const std::string& a : sim_options_) POSEWATCH_RETURN_IF_ERROR(o.estimator.Set(a));
+    std::unique_ptr<estimator::ImageEstimator> learned;
+    if (estimator_ != "sim") {
+      POSEWATCH_ASSIGN_OR_RETURN(learned, LoadEstimator(estimator_));
+      o.image_estimator = learned.get();
+    }
     base::ConsoleProgressBar bar(ProgressOptions(global));
     o.progress = bar.Callback();
     base::StatusOr<synth::SynthSummary> summary = synth::GenerateSplit(o, out_);
@@ -126,6 +150,17 @@ class SynthCommand : public Command {
   }
 
  private:
+  static base::StatusOr<std::unique_ptr<estimator::ImageEstimator>> LoadEstimator(const std::string& path) {
+#ifdef POSEWATCH_CLI_HAS_LEARN
+    base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = learn::HmrEstimator::Load(path);
+    if (!est.ok()) return est.status().WithContext("--estimator " + path);
+    return std::unique_ptr<estimator::ImageEstimator>(std::move(*est));
+#else
+    return base::UnimplementedError("--estimator " + path +
+                                    ": this build has no LibTorch (learn module), so only --estimator sim is available");
+#endif
+  }
+
   std::string out_;
   std::string preview_;
   std::vector<std::string> stats_;
@@ -142,6 +177,8 @@ class SynthCommand : public Command {
   std::string background_dir_ = synth::kOpenCvDocDataDir;
   bool force_ = false;
   std::vector<std::string> sim_options_;
+  std::string estimator_ = "sim";
+  int worst_ = 0;
   int preview_samples_ = 12;
   int preview_height_ = 180;
 };
