@@ -59,6 +59,7 @@ foreach(module IN LISTS POSEWATCH_MODULES)
 endforeach()
 
 add_subdirectory(apps/posewatch)
+add_subdirectory(examples)
 
 if(POSEWATCH_BUILD_TESTS)
   foreach(module IN LISTS POSEWATCH_MODULES ITEMS cli)
