@@ -2,14 +2,19 @@
 //
 // The demo is a thin orchestrator over the CLI's own subcommands, run as child processes of the same binary,
 // so every stage is exactly what a user would type (each stage's command line is printed and recorded):
-//   1. synth: studio (in-distribution) and street (out-of-distribution) splits, and a segmenter training set
-//      drawn from the `train` background pool with other seeds;
+//   0. train-estimator (with --estimator learned, the default): posewatch-hmr, the network the demo watches,
+//      trained on its own renders of the train background pool (the preset's `estimator` schedule);
+//   1. synth: studio (in-distribution) and street (out-of-distribution) splits — their predictions.npz written by
+//      the learned estimator from the rendered images and boxes (--estimator learned or FILE.pt) or by
+//      sim-graphcmr (--estimator sim) — and a segmenter training set drawn from the `train` background pool with
+//      other seeds;
 //   2. train-segmenter: the built-in person segmenter (SegIoU's mask source);
 //   3. train: ATOM and its ablations noAug, noMask, noJoint on the studio split's first 50 % (+10 % validation);
 //   4. score: every monitor on every split;
 //   5. evaluate: Tables I–III, the extended metrics and the HTML report.
 // A stage whose outputs exist and whose command line is unchanged is reused (its stamp in OUT/.stages/);
-// --force recomputes everything. A build without LibTorch skips the learned stages and says so.
+// --force recomputes everything. A build without LibTorch skips the learned stages, watches sim-graphcmr and
+// says so.
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -29,7 +34,15 @@ namespace posewatch::cli {
 namespace {
 namespace fs = std::filesystem;
 
+// The schedule of the demo's train-estimator stage (the flags of `posewatch train-estimator`).
+struct EstimatorSchedule {
+  int samples;           // --samples: training images rendered
+  int epochs;            // --epochs
+  int time_budget_s;     // --time-budget in seconds; 0 = no budget (the flag is not passed)
+};
+
 struct Preset {
+  EstimatorSchedule estimator;
   int studio_sequences, studio_frames;
   int street_sequences, street_frames;
   int seg_sequences, seg_frames;  // per domain
@@ -41,9 +54,11 @@ struct Preset {
 
 // quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples,
 // sized so that the whole demo takes at most 15 minutes on a 2-core laptop-class CPU (README "Results").
-const Preset kQuick = {100, 20, 40, 20, 25, 16, "resnet18", 128, 8, 8};
+// Its estimator schedule is the shortest that fits the 18-minute budget of the whole demo (README "Results"
+// says what it reaches); `train-estimator`'s own defaults are the longer schedule that meets the accuracy goal.
+const Preset kQuick = {{4000, 6, 330}, 100, 20, 40, 20, 25, 16, "resnet18", 128, 8, 8};
 // full: the paper's scale (ResNet-50 at 224 px, larger splits), for a bigger machine or a GPU.
-const Preset kFull = {250, 20, 100, 20, 150, 20, "resnet50", 224, 30, 20};
+const Preset kFull = {{40000, 30, 0}, 250, 20, 100, 20, 150, 20, "resnet50", 224, 30, 20};
 
 std::string Quote(const std::string& s) {
   if (s.find_first_of(" \t\"'\\$`") == std::string::npos) return s;
@@ -70,7 +85,17 @@ struct Stage {
   std::vector<std::string> args;     // after the program name
   std::vector<std::string> outputs;  // must all exist for the stage to be reused
   std::string skipped_reason;        // non-empty: not run
+  std::string stamp_extra;           // also recorded in the stamp (e.g. an input file's size and time)
 };
+
+// Size and modification time of a file the command line names but does not describe (a given model file).
+std::string FileStamp(const std::string& path) {
+  std::error_code ec;
+  const auto size = fs::file_size(path, ec);
+  if (ec) return "missing " + path;
+  const auto time = fs::last_write_time(path, ec).time_since_epoch().count();
+  return path + " " + std::to_string(size) + " bytes, time " + std::to_string(time);
+}
 
 struct StageTime {
   std::string name;
@@ -92,6 +117,10 @@ class DemoCommand : public Command {
         ->capture_default_str();
     app.add_option("--seed", seed_, "Base seed of every stage")->capture_default_str();
     app.add_flag("--dry-run", dry_run_, "Print the stages' command lines without running them");
+    app.add_option("--estimator", estimator_,
+                   "The network the demo watches: learned (train posewatch-hmr first), sim (the simulated "
+                   "sim-graphcmr) or a posewatch-hmr model file trained earlier (.pt)")
+        ->capture_default_str();
   }
 
   base::Status Run(const GlobalFlags& global) override {
@@ -103,25 +132,56 @@ class DemoCommand : public Command {
     const std::string o = out_;
     auto seed = [&](int k) { return std::to_string(seed_ * 1000 + k); };
     std::vector<Stage> stages;
+    // Who predicts on the evaluation splits: "" = sim-graphcmr, else a posewatch-hmr model file.
+    std::string estimator_file;
+    std::string estimator_note;
+    if (estimator_ == "learned") {
+      if (HasCommand("train-estimator")) {
+        estimator_file = o + "/models/estimator.pt";
+        const EstimatorSchedule& e = p.estimator;
+        std::vector<std::string> args = {"train-estimator", "--out", estimator_file, "--samples",
+                                         std::to_string(e.samples), "--epochs", std::to_string(e.epochs)};
+        if (e.time_budget_s > 0) args.insert(args.end(), {"--time-budget", std::to_string(e.time_budget_s)});
+        args.insert(args.end(), {"--seed", seed(5)});
+        stages.push_back({"train-estimator", args,
+                          {estimator_file, (fs::path(estimator_file).replace_extension("").string() + ".train.json")},
+                          "", ""});
+      } else {
+        estimator_note = "this build has no train-estimator (LibTorch); the demo watches sim-graphcmr";
+      }
+    } else if (estimator_ != "sim") {
+      if (!HasCommand("estimate")) {
+        return base::UnimplementedError("--estimator " + estimator_ +
+                                        ": this build has no LibTorch (learn module); use --estimator sim");
+      }
+      if (!base::PathExists(estimator_)) {
+        return base::NotFoundError("--estimator " + estimator_ +
+                                   ": no such model file (expected learned, sim or a posewatch-hmr .pt file)");
+      }
+      estimator_file = estimator_;
+    }
     auto synth = [&](const std::string& name, const std::string& domain, int seqs, int frames, int k,
-                     const std::string& pool) {
-      stages.push_back({"synth " + name,
-                        {"synth", "--domain", domain, "--sequences", std::to_string(seqs), "--frames",
-                         std::to_string(frames), "--seed", seed(k), "--bg-pool", pool, "--out", o + "/" + name,
-                         "--force"},
-                        {o + "/" + name + "/dataset.npz", o + "/" + name + "/predictions.npz"},
-                        ""});
+                     const std::string& pool, bool evaluation) {
+      std::vector<std::string> args = {"synth", "--domain", domain, "--sequences", std::to_string(seqs), "--frames",
+                                       std::to_string(frames), "--seed", seed(k), "--bg-pool", pool, "--out",
+                                       o + "/" + name, "--force"};
+      const bool by_network = evaluation && !estimator_file.empty();
+      if (by_network) args.insert(args.end(), {"--estimator", estimator_file});
+      stages.push_back({"synth " + name, args,
+                        {o + "/" + name + "/dataset.npz", o + "/" + name + "/predictions.npz"}, "",
+                        // A given model file may change under the same path; a trained one is the stage before.
+                        by_network && estimator_ != "learned" ? FileStamp(estimator_file) : ""});
     };
-    synth("studio", "studio", p.studio_sequences, p.studio_frames, 1, "eval");
-    synth("street", "street", p.street_sequences, p.street_frames, 2, "eval");
-    synth("segtrain_studio", "studio", p.seg_sequences, p.seg_frames, 101, "train");
-    synth("segtrain_street", "street", p.seg_sequences, p.seg_frames, 102, "train");
+    synth("studio", "studio", p.studio_sequences, p.studio_frames, 1, "eval", true);
+    synth("street", "street", p.street_sequences, p.street_frames, 2, "eval", true);
+    synth("segtrain_studio", "studio", p.seg_sequences, p.seg_frames, 101, "train", false);
+    synth("segtrain_street", "street", p.seg_sequences, p.seg_frames, 102, "train", false);
     const std::string seg_model = o + "/models/segmenter.pt";
     stages.push_back({"train-segmenter",
                       {"train-segmenter", "--data", o + "/segtrain_studio", "--data", o + "/segtrain_street", "--out",
                        seg_model, "--epochs", std::to_string(p.seg_epochs), "--seed", seed(3)},
                       {seg_model},
-                      learned ? "" : no_torch});
+                      learned ? "" : no_torch, ""});
     const std::vector<std::pair<std::string, std::string>> atoms = {
         {"atom", "none"}, {"atom_noaug", "noAug"}, {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}};
     for (const auto& [mname, ablation] : atoms) {
@@ -131,7 +191,7 @@ class DemoCommand : public Command {
                          std::to_string(p.input_size), "--epochs", std::to_string(p.atom_epochs), "--ablation",
                          ablation, "--seed", seed(4)},
                         {path},
-                        learned ? "" : no_torch});
+                        learned ? "" : no_torch, ""});
     }
     for (const std::string split : {"studio", "street"}) {
       std::vector<std::string> args = {"score", "--data", o + "/" + split, "--out", o + "/scores_" + split + ".csv"};
@@ -144,16 +204,20 @@ class DemoCommand : public Command {
       } else {
         args.insert(args.end(), {"--monitors", "feature,canny,time"});
       }
-      stages.push_back({"score " + split, args, {o + "/scores_" + split + ".csv"}, ""});
+      stages.push_back({"score " + split, args, {o + "/scores_" + split + ".csv"}, "", ""});
     }
     stages.push_back({"evaluate",
                       {"evaluate", "--data", o + "/studio", "--data", o + "/street", "--scores",
                        o + "/scores_studio.csv", "--scores", o + "/scores_street.csv", "--out", o + "/report"},
                       {o + "/report/index.html", o + "/report/tables.md", o + "/report/results.json"},
-                      ""});
+                      "", ""});
 
-    std::cerr << "posewatch demo: preset " << preset_ << ", output " << out_ << "\n";
+    const std::string watched = estimator_file.empty() ? "sim-graphcmr"
+                                : estimator_ == "learned" ? "posewatch-hmr (trained by the demo)"
+                                                          : "posewatch-hmr from " + estimator_file;
+    std::cerr << "posewatch demo: preset " << preset_ << ", output " << out_ << ", watching " << watched << "\n";
     if (!learned) std::cerr << "posewatch demo: note: " << no_torch << "\n";
+    if (!estimator_note.empty()) std::cerr << "posewatch demo: note: " << estimator_note << "\n";
     const std::string self = SelfPath();
     std::vector<StageTime> times;
     bool force_rest = force_;
@@ -165,7 +229,8 @@ class DemoCommand : public Command {
           timing += (timing.empty() ? "" : "; ") + t.name + " " +
                     (t.what == "ran" ? base::FormatDuration(t.seconds) : t.what);
         }
-        st.args.insert(st.args.end(), {"--run-info", "demo=preset " + preset_ + ", seed " + std::to_string(seed_),
+        st.args.insert(st.args.end(), {"--run-info", "demo=preset " + preset_ + ", seed " + std::to_string(seed_) +
+                                                         ", estimator " + watched,
                                        "--run-info", "demo stages=" + timing});
       }
       std::string line = Quote(self);
@@ -183,8 +248,9 @@ class DemoCommand : public Command {
       }
       bool outputs_exist = true;
       for (const auto& f : st.outputs) outputs_exist = outputs_exist && base::PathExists(f);
+      const std::string stamp_text = line + "\n" + (st.stamp_extra.empty() ? "" : st.stamp_extra + "\n");
       auto old = base::ReadFileToString(stamp);
-      if (!force_rest && outputs_exist && old.ok() && *old == line + "\n") {
+      if (!force_rest && outputs_exist && old.ok() && *old == stamp_text) {
         std::cerr << "posewatch demo: [" << st.name << "] reused (outputs exist; --force recomputes)\n";
         times.push_back({st.name, "reused", 0});
         continue;
@@ -196,7 +262,7 @@ class DemoCommand : public Command {
       const bool keep_stdout = st.name == "evaluate";
       POSEWATCH_RETURN_IF_ERROR(RunChild(self, global, st.args, keep_stdout).WithContext("stage '" + st.name + "'"));
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(stamp, line + "\n"));
+      POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(stamp, stamp_text));
       times.push_back({st.name, "ran", s});
     }
     if (dry_run_) return base::Status::Ok();
@@ -204,6 +270,8 @@ class DemoCommand : public Command {
       // The evaluate stage printed the tables; say again what is missing.
       std::cout << "\nNote: " << no_torch << ".\n";
     }
+    if (!estimator_note.empty()) std::cout << "\nNote: " << estimator_note << ".\n";
+    std::cout << "\nEstimator watched: " << watched << "\n";
     std::cout << "\nReport: " << out_ << "/report/index.html (tables.md and results.json beside it)\n\n";
     std::cout << "| stage | status | time |\n|---|---|---|\n";
     double total = 0;
@@ -264,6 +332,7 @@ class DemoCommand : public Command {
   std::string preset_ = "quick";
   uint64_t seed_ = 1;
   bool dry_run_ = false;
+  std::string estimator_ = "learned";
 };
 
 }  // namespace
