@@ -5,6 +5,7 @@
 #include <map>
 #include <memory>
 #include <sstream>
+#include <unordered_set>
 
 namespace posewatch::io::internal {
 namespace {
@@ -217,6 +218,7 @@ class LiteralParser {
     ++pos_;
     PyValue v;
     v.kind = PyValue::Kind::kDict;
+    std::unordered_set<std::string> keys;
     while (true) {
       SkipSpace();
       if (AtEnd()) return Error("unterminated dict");
@@ -230,9 +232,8 @@ class LiteralParser {
       if (AtEnd() || Peek() != ':') return Error("expected ':' after key '" + key.text + "'");
       ++pos_;
       POSEWATCH_ASSIGN_OR_RETURN(PyValue value, ParseValue(depth + 1));
-      for (const auto& entry : v.entries) {
-        if (entry.first == key.text) return Error("duplicate key '" + key.text + "'");
-      }
+      // A set, not a scan of the entries so far: a 1 MiB header can hold ~100 000 keys (issue 15, linear cost).
+      if (!keys.insert(key.text).second) return Error("duplicate key '" + key.text + "'");
       v.entries.emplace_back(key.text, std::move(value));
       SkipSpace();
       if (AtEnd()) return Error("unterminated dict");
@@ -430,17 +431,23 @@ StatusOr<NpyHeader> ParseHeaderDict(std::string_view text, const std::string& co
 
 StatusOr<int64_t> PayloadBytes(const std::vector<int64_t>& shape, int64_t item_size, const std::string& context,
                                const NpyLimits& limits) {
-  for (int64_t d : shape) {
-    if (d == 0) return int64_t{0};
-  }
+  // The nonzero extents are multiplied even when another extent is zero: numpy rejects such a shape
+  // ("array is too big"), and the element count of (2^40, 2^40, 0) would overflow in every later product
+  // over the shape (NpyArray's checks, the Fortran transpose's strides).
+  bool has_zero = false;
   int64_t bytes = item_size;
   for (int64_t d : shape) {
+    if (d == 0) {
+      has_zero = true;
+      continue;
+    }
     if (bytes > std::numeric_limits<int64_t>::max() / d) {
       return OutOfRangeError(context + ": shape " + ShapeRepr(shape) + " with " + std::to_string(item_size) +
                              "-byte elements overflows 64-bit sizes");
     }
     bytes *= d;
   }
+  if (has_zero) return int64_t{0};
   if (bytes > limits.max_bytes) {
     return OutOfRangeError(context + ": shape " + ShapeRepr(shape) + " with " + std::to_string(item_size) +
                            "-byte elements declares " + std::to_string(bytes) + " bytes, above the limit of " +

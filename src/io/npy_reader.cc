@@ -59,13 +59,17 @@ void CopyItemDynamic(uint8_t* dst, const uint8_t* src, int64_t item_size) {
 template <void (*Copy)(uint8_t*, const uint8_t*, int64_t)>
 void FortranToC(const uint8_t* src, uint8_t* dst, const std::vector<int64_t>& shape, int64_t item_size) {
   const int ndim = static_cast<int>(shape.size());
+  // An empty array has nothing to move; returning before the stride products keeps them free of overflow for
+  // shapes such as (2^40, 2^40, 0), whose leading extents alone overflow int64.
+  for (int64_t d : shape) {
+    if (d == 0) return;
+  }
   std::vector<int64_t> fstride(shape.size());
   int64_t count = 1;
   for (int j = 0; j < ndim; ++j) {
     fstride[static_cast<size_t>(j)] = count;
     count *= shape[static_cast<size_t>(j)];
   }
-  if (count == 0) return;
   const int64_t inner = shape.back();
   const int64_t inner_stride = fstride.back() * item_size;
   std::vector<int64_t> index(shape.size(), 0);

@@ -1,11 +1,13 @@
 // Loading and saving SMPL-layout .npz models; every loader error is asserted by code and by what it names.
 #include <gtest/gtest.h>
 
+#include <cstdio>
 #include <cstring>
 #include <functional>
 #include <set>
 
 #include "body/tiny_model.h"
+#include "io/raw_files.h"
 #include "posewatch/base/file.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/io/npy.h"
@@ -131,6 +133,33 @@ TEST(BodyModelNpz, LoadReturnsNotFoundForAMissingFileAndDataLossForGarbage) {
   ASSERT_TRUE(base::WriteFileAtomically(garbage, std::string(300, 'x')).ok());
   EXPECT_EQ(BodyModel::LoadNpz(garbage).status().code(), base::StatusCode::kDataLoss);
   EXPECT_EQ(BodyModel::Load(TempPath("nothing.npz")).status().code(), base::StatusCode::kNotFound);
+}
+
+TEST(BodyModelNpz, OverflowingShapeWithAZeroExtentIsOutOfRangeNotAnException) {
+  // Issue 15 regression: a member whose shape is (2^40, 2^40, 0) threw std::invalid_argument out of LoadNpz
+  // (C order) or overflowed int64 in the Fortran transpose. The message names the file and the key.
+  const std::string good = WriteSmplStyleNpz(TempPath("good.npz"), TinyModelData());
+  auto reader = io::NpzReader::Open(good);
+  ASSERT_TRUE(reader.ok()) << reader.status().ToString();
+  for (bool fortran : {false, true}) {
+    std::vector<std::pair<std::string, std::string>> members;
+    for (const std::string& key : reader->keys()) {
+      const std::string bytes =
+          key == "shapedirs"
+              ? posewatch::testing::RawNpy(posewatch::testing::OverflowingEmptyShapeHeader("<f8", fortran))
+              : io::SerializeNpy(reader->Read(key).value());
+      members.emplace_back(key + ".npy", bytes);
+    }
+    const std::string evil = TempPath(fortran ? "evil_f.npz" : "evil_c.npz");
+    ASSERT_TRUE(base::WriteFileAtomically(evil, posewatch::testing::RawStoredZip(members)).ok());
+    base::StatusOr<BodyModel> m = BodyModel::LoadNpz(evil);
+    ASSERT_FALSE(m.ok());
+    EXPECT_EQ(m.status().code(), base::StatusCode::kOutOfRange) << m.status().ToString();
+    EXPECT_NE(m.status().message().find("shapedirs"), std::string::npos) << m.status().ToString();
+    EXPECT_NE(m.status().message().find(evil), std::string::npos) << m.status().ToString();
+    std::remove(evil.c_str());
+  }
+  std::remove(good.c_str());
 }
 
 struct BadFile {

@@ -176,8 +176,14 @@ TEST(PayloadBytes, MultipliesShapeByItemSize) {
   EXPECT_EQ(PayloadBytes({0, 3}, 4, "t", {}).value(), 0);
 }
 
-TEST(PayloadBytes, ZeroExtentWinsOverHugeExtents) {
-  EXPECT_EQ(PayloadBytes({int64_t{1} << 62, int64_t{1} << 62, 0}, 8, "t", {}).value(), 0);
+TEST(PayloadBytes, HugeExtentsBesideAZeroExtentAreOutOfRange) {
+  // Issue 15: the zero used to win (0 bytes), and NpyArray's element count then threw. numpy itself refuses
+  // such a shape ("array is too big"), so no numpy file holds one.
+  for (const std::vector<int64_t>& shape : std::vector<std::vector<int64_t>>{
+           {int64_t{1} << 62, int64_t{1} << 62, 0}, {0, int64_t{1} << 40, int64_t{1} << 40}, {int64_t{1} << 61, 0}}) {
+    EXPECT_EQ(PayloadBytes(shape, 8, "t", {}).status().code(), StatusCode::kOutOfRange) << ShapeToString(shape);
+  }
+  EXPECT_EQ(PayloadBytes({int64_t{1} << 40, 0, int64_t{1} << 20}, 4, "t", {}).value(), 0);
 }
 
 TEST(PayloadBytes, ReportsOverflowAndLimitAsOutOfRange) {

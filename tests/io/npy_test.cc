@@ -9,6 +9,7 @@
 
 #include "io/fixture_values.h"
 #include "io/float16.h"
+#include "io/raw_files.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/npy.h"
 
@@ -309,6 +310,45 @@ TEST(ParseNpy, AcceptsHandWrittenHeaderVariants) {
   ASSERT_TRUE(a.ok()) << a.status().ToString();
   EXPECT_EQ(a->dtype(), DType::kInt16);
   EXPECT_EQ(a->ToInt64().value(), (std::vector<int64_t>{-7, 300}));
+}
+
+// Issue 15 regressions: a zero extent beside extents whose product overflows int64 threw out of the parser
+// (C order) and overflowed a signed product in the Fortran transpose (undefined behaviour). Both must be a
+// plain kOutOfRange from memory and from a file.
+TEST(ParseNpy, OverflowingShapeWithAZeroExtentIsOutOfRangeInBothOrders) {
+  for (bool fortran : {false, true}) {
+    for (const char* descr : {"<f4", "|u1", "<U3"}) {
+      const std::string file = testing::RawNpy(testing::OverflowingEmptyShapeHeader(descr, fortran));
+      base::StatusOr<NpyArray> a = ParseNpy(file, "evil.npy");
+      ASSERT_FALSE(a.ok()) << descr << " fortran " << fortran;
+      EXPECT_EQ(a.status().code(), StatusCode::kOutOfRange) << a.status().ToString();
+      EXPECT_NE(a.status().message().find("evil.npy"), std::string::npos) << a.status().ToString();
+      EXPECT_NE(a.status().message().find("overflows"), std::string::npos) << a.status().ToString();
+    }
+  }
+}
+
+TEST(ReadNpy, OverflowingShapeWithAZeroExtentIsOutOfRange) {
+  const std::string path = TempDir() + "/evil_shape.npy";
+  for (bool fortran : {false, true}) {
+    ASSERT_TRUE(base::WriteFileAtomically(path, testing::RawNpy(testing::OverflowingEmptyShapeHeader("<f8", fortran)))
+                    .ok());
+    EXPECT_EQ(ReadNpy(path).status().code(), StatusCode::kOutOfRange) << "fortran " << fortran;
+  }
+  fs::remove_all(TempDir());
+}
+
+TEST(ParseNpy, EmptyFortranArraysKeepTheirShape) {
+  // The transpose returns before its stride products when an extent is zero.
+  for (const std::string shape : {"(3, 0, 5)", "(0, 4)", "(1048576, 1048576, 0)"}) {
+    const std::string file =
+        testing::RawNpy("{'descr': '<i4', 'fortran_order': True, 'shape': " + shape + ", }");
+    base::StatusOr<NpyArray> a = ParseNpy(file, "empty.npy");
+    ASSERT_TRUE(a.ok()) << shape << ": " << a.status().ToString();
+    EXPECT_EQ(a->size(), 0) << shape;
+    EXPECT_EQ(a->num_bytes(), 0) << shape;
+    EXPECT_TRUE(a->was_fortran_order());
+  }
 }
 
 TEST(NpyArray, ConversionsFromEveryNumericDtype) {

@@ -9,6 +9,7 @@
 #include <thread>
 
 #include "io/fixture_values.h"
+#include "io/raw_files.h"
 #include "io/reference_arrays.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/npy.h"
@@ -153,6 +154,27 @@ TEST(NpzReader, ReadsOneMemberWithoutTouchingBrokenSiblings) {
     EXPECT_NE(a.status().message().find("key '" + std::string(c.key) + "'"), std::string::npos);
     EXPECT_NE(a.status().message().find(c.message_part), std::string::npos) << a.status().message();
   }
+}
+
+TEST(NpzReader, OverflowingShapeWithAZeroExtentIsOutOfRange) {
+  // Issue 15 regression: used to throw std::invalid_argument out of Read (C order) and overflow int64 in the
+  // Fortran transpose. Its sibling stays readable.
+  const std::string path = TempDir() + "/evil_shape.npz";
+  const float one = 1.0f;
+  for (bool fortran : {false, true}) {
+    const std::string archive = testing::RawStoredZip(
+        {{"S.npy", testing::RawNpy(testing::OverflowingEmptyShapeHeader("<f4", fortran))},
+         {"ok.npy", SerializeNpy(NpyArray::FromFloat32({1}, &one))}});
+    ASSERT_TRUE(base::WriteFileAtomically(path, archive).ok());
+    auto npz = NpzReader::Open(path);
+    ASSERT_TRUE(npz.ok()) << npz.status().ToString();
+    const base::Status status = npz->Read("S").status();
+    EXPECT_EQ(status.code(), StatusCode::kOutOfRange) << status.ToString();
+    EXPECT_NE(status.message().find("key 'S'"), std::string::npos) << status.ToString();
+    EXPECT_EQ(npz->GetFloat32("S", {-1, -1, -1}).status().code(), StatusCode::kOutOfRange);
+    EXPECT_TRUE(npz->Read("ok").ok());
+  }
+  fs::remove_all(TempDir());
 }
 
 TEST(NpzReader, LimitsApplyToMembers) {
