@@ -19,7 +19,9 @@ using base::StatusOr;
 std::string Prefix(const std::string& source) { return source.empty() ? std::string() : source + ": "; }
 
 bool NeedsQuotes(const std::string& cell) {
-  return cell.find_first_of(",\"\r\n") != std::string::npos;
+  // A leading UTF-8 byte-order mark is quoted too: unquoted as the file's first cell, ParseCsv would skip it as
+  // the file's BOM (found by fuzz/csv_fuzzer.cc's round-trip check).
+  return cell.find_first_of(",\"\r\n") != std::string::npos || cell.rfind("\xEF\xBB\xBF", 0) == 0;
 }
 
 void AppendCell(const std::string& cell, std::string* out) {

@@ -4,6 +4,7 @@
 #include <cerrno>
 #include <cstring>
 #include <memory>
+#include <unordered_set>
 
 #include "io/npy_reader.h"
 #include "posewatch/base/file.h"
@@ -118,9 +119,12 @@ class ZipMemberSource : public internal::ByteSource {
   int64_t offset_ = 0;
 };
 
+// The keys for an error message; an archive of thousands of members lists its first 20 and the count.
 std::string JoinKeys(const std::vector<std::string>& keys) {
+  constexpr size_t kMaxListed = 20;
   std::string out;
-  for (size_t i = 0; i < keys.size(); ++i) out += (i ? ", " : "") + keys[i];
+  for (size_t i = 0; i < keys.size() && i < kMaxListed; ++i) out += (i ? ", " : "") + keys[i];
+  if (keys.size() > kMaxListed) out += ", ... (" + std::to_string(keys.size()) + " in all)";
   return out.empty() ? "(none)" : out;
 }
 
@@ -136,6 +140,7 @@ StatusOr<NpzReader> NpzReader::Open(const std::string& path, const NpyLimits& li
   reader.limits_ = limits;
   const zip_int64_t n = zip_get_num_entries(zip.get(), 0);
   if (n < 0) return DataLossError(path + ": cannot read the zip directory");
+  std::unordered_set<std::string> seen;
   for (zip_int64_t i = 0; i < n; ++i) {
     const char* raw = zip_get_name(zip.get(), static_cast<zip_uint64_t>(i), 0);
     if (raw == nullptr) {
@@ -144,7 +149,9 @@ StatusOr<NpzReader> NpzReader::Open(const std::string& path, const NpyLimits& li
     std::string name = raw;
     if (name.empty() || name.back() == '/') continue;  // directory entries
     std::string key = EndsWith(name, kNpySuffix) ? name.substr(0, name.size() - 4) : name;
-    if (reader.Has(key)) continue;  // "a" and "a.npy" both present: numpy also resolves to the first
+    // "a" and "a.npy" both present: numpy also resolves to the first. A hash set keeps Open linear in the
+    // member count (tens of thousands of members: issue 15; Has() per member was quadratic).
+    if (!seen.insert(key).second) continue;
     reader.keys_.push_back(std::move(key));
     reader.member_names_.push_back(std::move(name));
   }
@@ -161,7 +168,7 @@ bool NpzReader::Has(const std::string& key) const {
 StatusOr<NpyArray> NpzReader::Read(const std::string& key) const {
   const std::string context = path_ + ": key '" + key + "'";
   size_t which = keys_.size();
-  for (size_t i = 0; i < keys_.size(); ++i) {
+  for (size_t i = 0; i < keys_.size() && which == keys_.size(); ++i) {
     if (keys_[i] == key) which = i;
   }
   if (which == keys_.size()) return NotFoundError(context + " not found; keys present: " + JoinKeys(keys_));

@@ -100,6 +100,24 @@ TEST(SerializeCsv, QuotesOnlyCellsThatNeedIt) {
   EXPECT_EQ(back->rows(), t.rows());
 }
 
+TEST(SerializeCsv, FirstCellStartingWithAByteOrderMarkRoundTrips) {
+  // Found by the csv fuzz harness's write -> read property (issue 15): the reader skips a BOM at the start of
+  // the text, so an unquoted first cell that begins with one lost it. Such a cell is now quoted.
+  const std::string bom = "\xEF\xBB\xBF";
+  CsvTable t({bom + "index", "x"});
+  ASSERT_TRUE(t.AddRow({bom, bom + "y"}).ok());
+  const std::string text = SerializeCsv(t);
+  EXPECT_EQ(text.rfind("\"" + bom + "index\",", 0), 0u) << text;
+  auto back = ParseCsv(text, "bom.csv");
+  ASSERT_TRUE(back.ok()) << back.status().ToString();
+  EXPECT_EQ(back->columns(), t.columns());
+  EXPECT_EQ(back->rows(), t.rows());
+  // A file that really starts with a BOM before an unquoted header still reads without it.
+  auto with_bom = ParseCsv(bom + "index,x\n1,2\n", "excel.csv");
+  ASSERT_TRUE(with_bom.ok());
+  EXPECT_EQ(with_bom->columns(), (std::vector<std::string>{"index", "x"}));
+}
+
 TEST(CsvTable, NumericColumnsRoundTripWithNanAsEmptyCells) {
   CsvTable t({"frame", "error_mm"});
   const std::vector<double> errors = {12.5, std::nan(""), -0.001, 1e-30};
