@@ -89,6 +89,10 @@ StatusOr<AtomicFile> AtomicFile::Create(const std::string& target_path) {
   if (!fs::is_directory(dir, ec)) {
     return NotFoundError(target_path + ": output directory '" + dir + "' does not exist");
   }
+  // Refused here, before the caller does its work, rather than by rename() at the end (an I/O "error").
+  if (fs::is_directory(target_path, ec)) {
+    return InvalidArgumentError(target_path + ": is a directory, expected a file path to write");
+  }
   return AtomicFile(target_path, MakeTempName(target_path));
 }
 

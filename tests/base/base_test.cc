@@ -118,6 +118,18 @@ TEST(AtomicFile, MissingDirectoryIsNotFound) {
   EXPECT_EQ(ReadFileToString(TempDir()).status().code(), StatusCode::kInvalidArgument);
 }
 
+TEST(AtomicFile, DirectoryTargetIsInvalidArgumentBeforeAnythingIsWritten) {
+  const std::string dir = TempDir() + "/target_is_dir";
+  ASSERT_TRUE(CreateDirectories(dir + "/out.csv").ok());
+  const Status s = WriteFileAtomically(dir + "/out.csv", "x");
+  EXPECT_EQ(s.code(), StatusCode::kInvalidArgument) << s.ToString();
+  EXPECT_NE(s.message().find("out.csv: is a directory"), std::string::npos) << s.ToString();
+  EXPECT_EQ(AtomicFile::Create(dir + "/out.csv").status().code(), StatusCode::kInvalidArgument);
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) { (void)e; ++files; }
+  EXPECT_EQ(files, 1);  // only the directory itself: no temporary left
+}
+
 TEST(Rng, SameSeedSameStreamAndKnownFirstValues) {
   Rng a(42), b(42), c(43);
   std::vector<uint64_t> va, vb, vc;
