@@ -12,6 +12,8 @@ PACKAGES=(
   libgtest-dev libgmock-dev libbenchmark-dev
   opencv-doc chromium
 )
+# `make fuzz` only (libFuzzer needs clang and its runtime); `make test` and `make demo` never need them.
+if [ "${POSEWATCH_DEPS_FUZZ:-0}" = 1 ]; then PACKAGES+=(clang-14 libclang-rt-14-dev); fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do

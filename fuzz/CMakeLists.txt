@@ -1,0 +1,22 @@
+# libFuzzer harnesses (issue 15): one executable per parser of outside input, built with clang, ASan and UBSan
+# (POSEWATCH_BUILD_FUZZERS=ON; see `make fuzz` and scripts/run-fuzz.sh). Never part of the default build.
+# fuzz_<name> is built from fuzz/<name>_fuzzer.cc; its seed corpus is fuzz/corpus/<name>/ (made by
+# fuzz/make_seeds.py, committed), its dictionary fuzz/dicts/<name>.dict when there is one.
+set(POSEWATCH_FUZZERS npy_header npy npz csv body_model dataset_json predictions score_csv)
+set(fuzz_deps_npy_header posewatch::io)
+set(fuzz_deps_npy posewatch::io)
+set(fuzz_deps_npz posewatch::io)
+set(fuzz_deps_csv posewatch::io)
+set(fuzz_deps_body_model posewatch::body)
+set(fuzz_deps_dataset_json posewatch::data)
+set(fuzz_deps_predictions posewatch::data)
+set(fuzz_deps_score_csv posewatch::pipeline posewatch::data)
+
+foreach(name IN LISTS POSEWATCH_FUZZERS)
+  add_executable(fuzz_${name} ${name}_fuzzer.cc)
+  target_link_libraries(fuzz_${name} PRIVATE ${fuzz_deps_${name}})
+  target_include_directories(fuzz_${name} PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests
+                                                  ${PROJECT_SOURCE_DIR}/fuzz)
+  target_link_options(fuzz_${name} PRIVATE -fsanitize=fuzzer)
+  set_target_properties(fuzz_${name} PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
+endforeach()

@@ -1,0 +1,154 @@
+#!/usr/bin/python3
+"""Writes the seed corpora of the libFuzzer harnesses into fuzz/corpus/<harness>/ (committed).
+
+Run from the repository root with the system interpreter (standard library only):
+
+    python3 fuzz/make_seeds.py
+
+Seeds: the numpy-written .npy/.npz fixtures of tests/data/io (good and malformed), small arrays of several dtypes
+in both byte orders and both memory orders, stored and deflated archives, a tiny SMPL-layout body model, the
+predictions and CSV files of the harnesses' tiny dataset (fuzz/tiny_dataset.h: 6 samples, a 50-vertex model),
+dataset descriptions, and the structures the readers once got wrong (issue 15): a zero extent beside extents whose
+product overflows int64, in C and Fortran order; a first CSV cell that starts with a UTF-8 byte-order mark.
+Deterministic: the same script writes the same bytes (zip timestamps fixed at 1980-01-01).
+"""
+import os
+import shutil
+import struct
+import zipfile
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+OUT = os.path.join(ROOT, "fuzz", "corpus")
+FIXTURES = os.path.join(ROOT, "tests", "data", "io")
+SMPL_PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21]
+OVERFLOW_SHAPE = "(1099511627776, 1099511627776, 0)"
+SEP = b"\n--8<--\n"  # fuzz/fuzz_util.h SplitParts
+
+
+def seed(harness, name, data):
+    d = os.path.join(OUT, harness)
+    os.makedirs(d, exist_ok=True)
+    with open(os.path.join(d, name), "wb") as f:
+        f.write(data if isinstance(data, bytes) else data.encode("utf-8"))
+
+
+def header_dict(descr, shape, fortran=False):
+    if isinstance(shape, tuple):
+        shape = "(" + ", ".join(str(s) for s in shape) + ("," if len(shape) == 1 else "") + ")"
+    return "{'descr': '%s', 'fortran_order': %s, 'shape': %s, }" % (descr, "True" if fortran else "False", shape)
+
+
+def npy(descr, shape, payload=b"", fortran=False):
+    """A .npy file (version 1.0) with numpy's 64-byte header alignment."""
+    h = header_dict(descr, shape, fortran)
+    pad = (64 - (10 + len(h) + 1) % 64) % 64
+    h = h + " " * pad + "\n"
+    return b"\x93NUMPY\x01\x00" + struct.pack("<H", len(h)) + h.encode("latin-1") + payload
+
+
+def npz(members, compressed=False):
+    """An .npz archive: members {key: npy bytes} in order, like numpy.savez(_compressed)."""
+    import io
+    buf = io.BytesIO()
+    method = zipfile.ZIP_DEFLATED if compressed else zipfile.ZIP_STORED
+    with zipfile.ZipFile(buf, "w", method) as z:
+        for key, data in members:
+            info = zipfile.ZipInfo(key + ".npy", date_time=(1980, 1, 1, 0, 0, 0))
+            info.compress_type = method
+            z.writestr(info, data)
+    return buf.getvalue()
+
+
+def f32(shape, values):
+    return npy("<f4", tuple(shape), struct.pack("<%df" % len(values), *values))
+
+
+def f64(shape, values):
+    return npy("<f8", tuple(shape), struct.pack("<%dd" % len(values), *values))
+
+
+def i64(shape, values):
+    return npy("<i8", tuple(shape), struct.pack("<%dq" % len(values), *values))
+
+
+def u32(shape, values):
+    return npy("<u4", tuple(shape), struct.pack("<%dI" % len(values), *values))
+
+
+def tiny_body_model():
+    """A valid SMPL-layout model: one vertex per joint (weights and J_regressor the identity), 2 betas, 8 faces."""
+    v = 24
+    template = []
+    for k in range(v):
+        template += [0.05 * (k % 5), 0.1 * (k // 5), 0.01 * k]
+    shapedirs = [0.001 * ((i * 7) % 11) for i in range(v * 3 * 2)]
+    eye = [1.0 if r == c else 0.0 for r in range(24) for c in range(v)]
+    weights = [1.0 if r == c else 0.0 for r in range(v) for c in range(24)]
+    kintree = [4294967295] + SMPL_PARENTS[1:] + list(range(24))
+    faces = []
+    for t in range(8):
+        faces += [t, t + 1, t + 2]
+    return npz([("v_template", f64((v, 3), template)), ("shapedirs", f64((v, 3, 2), shapedirs)),
+                ("J_regressor", f64((24, v), eye)), ("weights", f64((v, 24), weights)),
+                ("kintree_table", u32((2, 24), kintree)), ("f", u32((8, 3), faces))])
+
+
+def tiny_predictions(first, count, compressed=False):
+    verts, cams, betas = [], [], []
+    for i in range(first, first + count):
+        verts += [0.01 * ((r + i) % 9) for r in range(50 * 3)]
+        cams += [0.9 + 0.01 * i, 0.01, -0.02]
+        betas += [0.1 * i, -0.2]
+    return npz([("pred_vertices", f32((count, 50, 3), verts)), ("pred_camera", f32((count, 3), cams)),
+                ("pred_betas", f32((count, 2), betas))], compressed)
+
+
+def main():
+    shutil.rmtree(OUT, ignore_errors=True)
+    # numpy-written fixtures, good and malformed (tests/data/io/make_fixtures.py).
+    for name in sorted(os.listdir(FIXTURES)):
+        with open(os.path.join(FIXTURES, name), "rb") as f:
+            data = f.read()
+        if name.endswith(".npy"):
+            seed("npy", name, data)
+            if data[:6] == b"\x93NUMPY" and len(data) >= 10 and data[6] in (1, 2, 3):
+                n = struct.unpack("<H", data[8:10])[0] if data[6] == 1 else struct.unpack("<I", data[8:12])[0]
+                start = 10 if data[6] == 1 else 12
+                seed("npy_header", name + ".txt", data[start:start + n])
+        elif name.endswith(".npz"):
+            seed("npz", name, data)
+    # Issue 15: a zero extent beside extents whose product overflows; empty Fortran arrays.
+    for fortran, tag in ((False, "c"), (True, "f")):
+        seed("npy_header", "overflow_zero_%s.txt" % tag, header_dict("<f4", OVERFLOW_SHAPE, fortran))
+        seed("npy", "overflow_zero_%s.npy" % tag, npy("<f4", OVERFLOW_SHAPE, b"", fortran))
+        seed("npz", "overflow_zero_%s.npz" % tag, npz([("S", npy("<f4", OVERFLOW_SHAPE, b"", fortran))]))
+        seed("npy", "empty_3x0x5_%s.npy" % tag, npy(">i8", (3, 0, 5), b"", fortran))
+        seed("npy", "big_endian_2x3_%s.npy" % tag, npy(">f8", (2, 3), struct.pack(">6d", *range(6)), fortran))
+    seed("npy", "unicode_2.npy", npy("<U3", (2,), "abcdé\0".encode("utf-32-le")))
+    # The tiny dataset's files.
+    seed("body_model", "tiny.npz", tiny_body_model())
+    seed("npz", "tiny_predictions_stored.npz", tiny_predictions(0, 2))
+    seed("npz", "tiny_predictions_compressed.npz", tiny_predictions(0, 2, compressed=True))
+    seed("predictions", "one_batch.bin", tiny_predictions(0, 6))
+    seed("predictions", "two_batches.bin", tiny_predictions(0, 3) + SEP + tiny_predictions(3, 3, compressed=True))
+    scores = "index,feature_badness,feature_valid,feature_ms,time_badness,time_valid\n" + "".join(
+        "%d,%g,1,0.5,%s,%d\n" % (i, 0.1 * i, "" if i == 0 else "%g" % (0.3 * i), 0 if i == 0 else 1) for i in range(6))
+    losses = "index,mask_iou,mpjpe_mm,rec_mm,shape_mm\n" + "".join(
+        "%d,%g,%g,%g,\n" % (i, 0.9 - 0.1 * i, 30 + 7 * i, 20 + 3 * i) for i in range(6))
+    seed("score_csv", "scores.csv", b"\0" + scores.encode())
+    seed("score_csv", "losses.csv", b"\1" + losses.encode())
+    seed("csv", "scores.csv", b"\0" + scores.encode())
+    seed("csv", "quoted.csv", b"\0" + "\ufeffname,\"a \"\"b\"\"\",c\r\n\"x,y\",\"line\nbreak\",\n".encode())
+    seed("csv", "cells_bom_first.bin", b"\1" + "\ufeffindex\x1fscore\x1e1\x1f0.5\x1e\x1f".encode())
+    seed("csv", "cells_one_column_empty.bin", b"\1a\x1e\x1e")
+    seed("dataset_json", "full.json",
+         '{"name": "tiny", "dataset": "dataset.npz", "predictions": "predictions.npz", "body_model": "body.npz", '
+         '"mesh": "pred_vertices", "in_distribution": false}')
+    seed("dataset_json", "minimal.json", '{"dataset": "dataset.npz", "body_model": "body.npz"}')
+    seed("dataset_json", "bad_type.json", '{"dataset": 3, "synthetic": "yes"}')
+    for h in sorted(os.listdir(OUT)):
+        print("%-13s %3d seeds" % (h, len(os.listdir(os.path.join(OUT, h)))))
+
+
+if __name__ == "__main__":
+    main()
