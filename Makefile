@@ -1,11 +1,17 @@
 # posewatch — the two commands that do everything on a fresh Debian 12 machine:
 #   make demo   install what is missing, build, run the main job on the embedded default, write the report
 #   make test   install what is missing, build (Release, tests on), run the whole test suite
+# Reliability (README "Reliability"; separate build folders, never part of `make test`):
+#   make fuzz [FUZZ_SECONDS=20]   libFuzzer harnesses (clang, ASan+UBSan) over the committed corpora
+#   make sanitize                 unit tests under ASan+UBSan, concurrency tests under TSan
+#   make soak                     bench_soak: RSS over 100 000 online frames and a long score, docs/soak_rss.png
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
-.PHONY: all deps configure build test demo bench clean
+FUZZ_SECONDS ?= 20
+
+.PHONY: all deps configure build test demo bench clean fuzz sanitize soak
 
 all: build
 
@@ -29,5 +35,15 @@ demo: build
 bench: build
 	@for b in $(BUILD_DIR)/bin/bench_*; do echo "== $$b"; $$b; done
 
+fuzz:
+	@POSEWATCH_DEPS_FUZZ=1 bash scripts/install-deps.sh
+	FUZZ_SECONDS=$(FUZZ_SECONDS) bash scripts/run-fuzz.sh
+
+sanitize: deps
+	bash scripts/run-sanitize.sh
+
+soak: build
+	$(BUILD_DIR)/bin/bench_soak --csv $(BUILD_DIR)/soak_rss.csv --png docs/soak_rss.png
+
 clean:
-	rm -rf $(BUILD_DIR)
+	rm -rf $(BUILD_DIR) build-fuzz build-asan build-tsan

@@ -54,6 +54,7 @@ function(posewatch_add_test module)
   set_target_properties(${module}_test PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   gtest_discover_tests(${module}_test
     DISCOVERY_MODE PRE_TEST
+    DISCOVERY_TIMEOUT 60  # listing the tests takes seconds on a loaded machine (default 5 s)
     PROPERTIES LABELS ${module} TIMEOUT ${ARG_TIMEOUT}
     WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 endfunction()
