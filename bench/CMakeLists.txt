@@ -1,6 +1,7 @@
 # io: npy/npz throughput on a GraphCMR-sized vertex array.
 if(TARGET posewatch_io)
   posewatch_add_benchmark(io SOURCES io_bench.cc DEPS posewatch::io)
+  target_include_directories(bench_io PRIVATE ${PROJECT_SOURCE_DIR}/tests)
 endif()
 # render: rasterizer (silhouette, face ids, fillConvexPoly comparison), crop/uncrop; metrics: per-sample losses.
 if(TARGET posewatch_render)
@@ -41,4 +42,13 @@ endif()
 # sim-graphcmr prediction, and the scene-image PNG encoder against OpenCV's.
 if(TARGET posewatch_synth)
   posewatch_add_benchmark(synth SOURCES synth_bench.cc DEPS posewatch::synth opencv_imgcodecs)
+endif()
+
+# soak (issue 15): RSS over 100 000 online frames with 2 000 appearing / disappearing person ids, and over a long
+# ScoreDataset on a folder of prediction batches; a plain program (not Google Benchmark) that prints the slopes
+# and draws docs/soak_rss.png: build/bin/bench_soak --csv soak.csv --png docs/soak_rss.png
+if(TARGET posewatch_monitors)
+  add_executable(bench_soak soak.cc)
+  target_link_libraries(bench_soak PRIVATE posewatch::monitors posewatch::data posewatch::io opencv_imgcodecs)
+  target_include_directories(bench_soak PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 endif()
