@@ -1,10 +1,13 @@
 #include "posewatch/monitors/score.h"
 
+#include <opencv2/core/utility.hpp>
+
 #include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <map>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 
 #include "posewatch/base/progress.h"
@@ -72,6 +75,22 @@ std::vector<std::string> ScoreTable::InvalidSummary() const {
   return lines;
 }
 
+namespace {
+
+// Sets OpenCV's thread count for a scope and restores the previous one (cv::setNumThreads is process-wide).
+class ScopedOpenCvThreads {
+ public:
+  explicit ScopedOpenCvThreads(int threads) : previous_(cv::getNumThreads()) { cv::setNumThreads(threads); }
+  ~ScopedOpenCvThreads() { cv::setNumThreads(previous_); }
+  ScopedOpenCvThreads(const ScopedOpenCvThreads&) = delete;
+  ScopedOpenCvThreads& operator=(const ScopedOpenCvThreads&) = delete;
+
+ private:
+  int previous_;
+};
+
+}  // namespace
+
 base::StatusOr<Frame> FrameFromSample(const data::Dataset& dataset, int64_t i) {
   const data::Sample& s = dataset.sample(i);
   POSEWATCH_ASSIGN_OR_RETURN(data::Prediction pred, dataset.prediction(i));
@@ -123,6 +142,11 @@ base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const Moni
   std::mutex progress_mutex;
   const std::string stage = "score " + dataset.spec().name;
   const int64_t report_every = std::max<int64_t>(1, n / 1000);
+
+  // Parallel sequences: OpenCV's own pool off inside them (restored on return), whoever calls us.
+  const int workers = options.threads > 0 ? options.threads : base::NumThreads();
+  std::optional<ScopedOpenCvThreads> opencv_threads;
+  if (workers > 1 && groups.size() > 1) opencv_threads.emplace(1);
 
   base::ParallelFor(
       static_cast<int64_t>(groups.size()),

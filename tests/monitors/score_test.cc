@@ -2,9 +2,12 @@
 // frames, determinism across thread counts, the CSV layout and the command's errors.
 #include <gtest/gtest.h>
 
+#include <opencv2/core/utility.hpp>
 #include <opencv2/imgcodecs.hpp>
 
+#include <algorithm>
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdio>
 #include <filesystem>
@@ -152,6 +155,43 @@ TEST(ScoreDataset, IsDeterministicAcrossThreadCounts) {
     if (name.size() > 3 && name.compare(name.size() - 3, 3, "_ms") == 0) continue;  // wall times differ
     EXPECT_EQ(*ta.GetColumn(name), *tb.GetColumn(name)) << name;
   }
+}
+
+// Records the OpenCV thread count each frame sees (a monitor runs inside ScoreDataset's workers).
+class OpenCvThreadsProbe : public Monitor {
+ public:
+  std::string name() const override { return "probe"; }
+  MonitorOutput Evaluate(const PreparedFrame&, StreamState*) const noexcept override {
+    max_seen_.store(std::max(max_seen_.load(), cv::getNumThreads()));
+    MonitorOutput out;
+    out.monitor = name();
+    out.valid = true;
+    return out;
+  }
+  int max_seen() const { return max_seen_.load(); }
+
+ private:
+  mutable std::atomic<int> max_seen_{0};
+};
+
+TEST(ScoreDataset, TurnsOpenCvThreadsOffInsideParallelSequencesAndRestoresThem) {
+  // Issue 15: only the CLI used to do this, so a library caller got nested OpenCV pools.
+  data::Dataset ds = OpenDataset();
+  auto probe = std::make_shared<OpenCvThreadsProbe>();
+  MonitorSuite::Options o;
+  o.body_model = ds.body_model_ptr();
+  o.monitors = {"canny"};
+  o.extra_monitors = {probe};
+  auto suite = MonitorSuite::Create(o);
+  ASSERT_TRUE(suite.ok()) << suite.status().ToString();
+  const int before = cv::getNumThreads();
+  cv::setNumThreads(4);
+  ScoreOptions options;
+  options.threads = 2;
+  ASSERT_TRUE(ScoreDataset(ds, *suite, options).ok());
+  EXPECT_EQ(probe->max_seen(), 1);
+  EXPECT_EQ(cv::getNumThreads(), 4);  // restored
+  cv::setNumThreads(before);
 }
 
 TEST(ScoreTable, CsvHasTheDocumentedColumnsAndEmptyCellsForNaN) {

@@ -189,8 +189,6 @@ class ScoreCommand : public Command {
   base::Status Run(const GlobalFlags& global) override {
     POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(f_.data, overrides_));
     POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, BuildSuiteFromFlags(f_, ds));
-    // Sequences run in parallel on posewatch's threads; keep OpenCV from starting its own on top.
-    if (base::NumThreads() > 1) cv::setNumThreads(1);
     base::ConsoleProgressBar bar(ProgressOptions(global));
     monitors::ScoreOptions options;
     options.progress = bar.Callback();
