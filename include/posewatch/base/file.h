@@ -25,7 +25,8 @@ namespace posewatch::base {
 StatusOr<std::string> ReadFileToString(const std::string& path);
 
 /// Writes `contents` to `path` atomically (temp file + fsync + rename). Creates no directories.
-/// Errors: kNotFound (parent directory missing), kInternal (I/O failure); the target is untouched on failure.
+/// Errors: kNotFound (parent directory missing), kInvalidArgument (the target is a directory), kInternal (I/O
+/// failure); the target is untouched on failure.
 Status WriteFileAtomically(const std::string& path, std::string_view contents);
 
 /// Creates `path` and its parents if missing. Errors: kInvalidArgument when a component is a regular file.
@@ -38,7 +39,8 @@ bool PathExists(const std::string& path);
 /// when not committed. Movable, not copyable.
 class AtomicFile {
  public:
-  /// Errors: kNotFound when the target's directory does not exist.
+  /// Errors: kNotFound when the target's directory does not exist, kInvalidArgument when the target is a
+  /// directory.
   static StatusOr<AtomicFile> Create(const std::string& target_path);
   AtomicFile(AtomicFile&& other) noexcept;
   AtomicFile& operator=(AtomicFile&& other) noexcept;

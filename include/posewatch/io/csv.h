@@ -77,7 +77,7 @@ class CsvTable {
 };
 
 /// The CSV text: header line then one line per row, '\n' line ends, a final '\n'. A cell is quoted when it
-/// holds a comma, a double quote, CR or LF (inner quotes doubled). In a one-column table an empty cell is an
+/// holds a comma, a double quote, CR or LF, or starts with a UTF-8 byte-order mark (inner quotes doubled). In a one-column table an empty cell is an
 /// empty line, which ParseCsv reads back as one empty cell.
 std::string SerializeCsv(const CsvTable& table);
 /// Parses CSV text; `source` names it in errors and becomes the table's source(). Errors: kDataLoss.

@@ -68,6 +68,10 @@ base::StatusOr<Frame> FrameFromSample(const data::Dataset& dataset, int64_t i);
 
 /// Evaluates `suite` on every sample of `dataset`. Errors: kFailedPrecondition (no predictions),
 /// kNotFound (missing images, with check_images), kCancelled, and any data error of FrameFromSample.
+/// With more than one worker thread it sets OpenCV's own pool to one thread (cv::setNumThreads(1)) while the
+/// sequences run, so that each worker's OpenCV calls do not start threads of their own on top (oversubscription,
+/// and TBB reports under TSan); the previous setting is restored before it returns. That setting is process-wide:
+/// OpenCV work on other threads meanwhile also runs single-threaded.
 base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const MonitorSuite& suite,
                                         const ScoreOptions& options = {});
 
