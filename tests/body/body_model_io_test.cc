@@ -146,12 +146,12 @@ TEST(BodyModelNpz, OverflowingShapeWithAZeroExtentIsOutOfRangeNotAnException) {
     for (const std::string& key : reader->keys()) {
       const std::string bytes =
           key == "shapedirs"
-              ? posewatch::testing::RawNpy(posewatch::testing::OverflowingEmptyShapeHeader("<f8", fortran))
+              ? posewatch::io::testing::RawNpy(posewatch::io::testing::OverflowingEmptyShapeHeader("<f8", fortran))
               : io::SerializeNpy(reader->Read(key).value());
       members.emplace_back(key + ".npy", bytes);
     }
     const std::string evil = TempPath(fortran ? "evil_f.npz" : "evil_c.npz");
-    ASSERT_TRUE(base::WriteFileAtomically(evil, posewatch::testing::RawStoredZip(members)).ok());
+    ASSERT_TRUE(base::WriteFileAtomically(evil, posewatch::io::testing::RawStoredZip(members)).ok());
     base::StatusOr<BodyModel> m = BodyModel::LoadNpz(evil);
     ASSERT_FALSE(m.ok());
     EXPECT_EQ(m.status().code(), base::StatusCode::kOutOfRange) << m.status().ToString();

@@ -13,7 +13,7 @@
 #include <utility>
 #include <vector>
 
-namespace posewatch::testing {
+namespace posewatch::io::testing {
 
 /// A .npy file: magic, version 1.0 (2.0 when the header does not fit 16 bits), the header text padded with
 /// spaces to a 64-byte boundary and ended with '\n', then `payload`.
@@ -115,4 +115,4 @@ inline std::string OverflowingEmptyShapeHeader(const std::string& descr = "<f4",
          ", 'shape': (1099511627776, 1099511627776, 0), }";
 }
 
-}  // namespace posewatch::testing
+}  // namespace posewatch::io::testing
