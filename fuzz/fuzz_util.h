@@ -6,7 +6,8 @@
 // an exception escaping a function whose contract says Status is a failure (libFuzzer reports the uncaught
 // exception as a crash because harnesses do not catch it).
 //
-// Files: each process works in its own folder under $TMPDIR (removed at exit); FixtureDir() also holds a tiny
+// Files: each process works in its own folder under $TMPDIR (removed at a normal exit; a crash or a kill leaves
+// it, so scripts/run-fuzz.sh gives each run a TMPDIR of its own and removes it); ScratchDir() also holds a tiny
 // valid dataset (6 samples, a 50-vertex body model) for the harnesses that need one around the fuzzed file.
 #pragma once
 

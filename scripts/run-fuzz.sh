@@ -42,11 +42,16 @@ for f in $FUZZERS; do
   dict=""
   [ -f "fuzz/dicts/$f.dict" ] && dict="-dict=fuzz/dicts/$f.dict"
   log="$BUILD/fuzz_$f.log"
+  # A harness removes its scratch folder at a normal exit only (a crash or a timeout kill leaves it): give each
+  # run a TMPDIR of its own and remove it afterwards.
+  scratch="$BUILD/tmp/$f"
+  rm -rf "$scratch" && mkdir -p "$scratch"
   set +e
-  "$BUILD/fuzz/fuzz_$f" "$work" "fuzz/corpus/$f" $dict -max_total_time="$SECONDS_PER" -print_final_stats=1 \
+  TMPDIR="$(pwd)/$scratch" "$BUILD/fuzz/fuzz_$f" "$work" "fuzz/corpus/$f" $dict -max_total_time="$SECONDS_PER" -print_final_stats=1 \
     -timeout=10 -rss_limit_mb=2048 -max_len=65536 -artifact_prefix="$BUILD/artifacts/$f-" >"$log" 2>&1
   rc=$?
   set -e
+  rm -rf "$scratch"
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
   rate=$(grep -o 'stat::average_exec_per_sec: *[0-9]*' "$log" | grep -o '[0-9]*$' || echo "?")
   last=$(grep -E '^#[0-9]+' "$log" | tail -1)
