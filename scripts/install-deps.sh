@@ -10,6 +10,7 @@ PACKAGES=(
   libopenblas0-openmp libtcmalloc-minimal4
   libzip-dev zlib1g-dev nlohmann-json3-dev libcli11-dev
   libgtest-dev libgmock-dev libbenchmark-dev
+  pybind11-dev python3-dev python3-numpy python3-pytest
   opencv-doc chromium
 )
 

@@ -1,0 +1,74 @@
+# python: the `posewatch` Python module (pybind11), a thin layer over the C++ modules.
+#
+#   build/python/posewatch/__init__.py + _posewatch.<abi>.so     importable with PYTHONPATH=build/python
+#   cmake --install build --prefix /usr        -> /usr/lib/python3/dist-packages/posewatch/
+#   cmake --install build --prefix /usr/local  -> /usr/local/lib/python3.<minor>/dist-packages/posewatch/
+#
+# Targets Debian's interpreter, /usr/bin/python3 (the one with python3-numpy / python3-torch), unless
+# Python3_EXECUTABLE says otherwise. Needs the Debian packages pybind11-dev, python3-dev (build) and
+# python3-numpy (run); python3-pytest for the tests. Missing packages skip the module with a warning.
+
+if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+  set(Python3_EXECUTABLE /usr/bin/python3 CACHE FILEPATH "Python interpreter the bindings are built for")
+endif()
+find_package(Python3 COMPONENTS Interpreter Development.Module)
+if(NOT Python3_FOUND)
+  message(WARNING "posewatch: Python bindings skipped: no Python 3 development files (Debian: python3-dev)")
+  return()
+endif()
+find_package(pybind11 2.6 CONFIG QUIET)
+if(NOT pybind11_FOUND)
+  message(WARNING "posewatch: Python bindings skipped: pybind11 not found (Debian: pybind11-dev)")
+  return()
+endif()
+foreach(dep posewatch::body posewatch::render posewatch::data posewatch::monitors posewatch::eval
+            posewatch::pipeline)
+  if(NOT TARGET ${dep})
+    message(WARNING "posewatch: Python bindings skipped: they need ${dep}, which is not built")
+    return()
+  endif()
+endforeach()
+
+pybind11_add_module(posewatch_python MODULE NO_EXTRAS
+  src/module.cc
+  src/common.cc
+  src/body.cc
+  src/render.cc
+  src/data.cc
+  src/monitors.cc
+  src/eval.cc)
+target_link_libraries(posewatch_python PRIVATE
+  posewatch::body posewatch::render posewatch::metrics posewatch::data posewatch::monitors posewatch::eval
+  posewatch::pipeline posewatch::io nlohmann_json::nlohmann_json opencv_core)
+if(TARGET posewatch::learn)
+  # ATOM and the model-based segmenters register their factories at import (MonitorSuite(atom=...)).
+  target_link_libraries(posewatch_python PRIVATE posewatch::learn)
+  target_compile_definitions(posewatch_python PRIVATE POSEWATCH_PYTHON_WITH_LEARN=1)
+endif()
+target_include_directories(posewatch_python PRIVATE ${PROJECT_SOURCE_DIR}/src ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_compile_options(posewatch_python PRIVATE -Wall -Wextra -Wno-unused-parameter)
+set_target_properties(posewatch_python PROPERTIES
+  OUTPUT_NAME _posewatch
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/posewatch)
+
+# The pure-Python part of the package next to the extension, so that build/python is importable as it is.
+set(POSEWATCH_PY_FILES posewatch/__init__.py)
+foreach(f IN LISTS POSEWATCH_PY_FILES)
+  add_custom_command(TARGET posewatch_python POST_BUILD
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/${f} ${CMAKE_BINARY_DIR}/python/${f})
+endforeach()
+
+# Debian's layout: /usr -> lib/python3/dist-packages, any other prefix -> lib/python3.X/dist-packages
+# (both are on Debian's sys.path for /usr/bin/python3).
+if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
+  set(_pw_py_dir lib/python3/dist-packages)
+else()
+  set(_pw_py_dir lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages)
+endif()
+set(POSEWATCH_PYTHON_INSTALL_DIR ${_pw_py_dir} CACHE STRING
+    "Where `cmake --install` puts the posewatch Python package, relative to the prefix")
+install(TARGETS posewatch_python LIBRARY DESTINATION ${POSEWATCH_PYTHON_INSTALL_DIR}/posewatch)
+install(FILES ${POSEWATCH_PY_FILES} DESTINATION ${POSEWATCH_PYTHON_INSTALL_DIR}/posewatch)
+
+set(POSEWATCH_PYTHON_BUILT TRUE PARENT_SCOPE)
+set(POSEWATCH_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} PARENT_SCOPE)

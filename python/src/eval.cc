@@ -1,0 +1,242 @@
+// python/src/eval.cc — posewatch.evaluate: Tables I–III, the extended metrics and the HTML report, as
+// `posewatch evaluate` computes them (apps/posewatch/commands/evaluate_command.cc; same options, same defaults,
+// same table layout and run information), returned as Python data.
+#include <filesystem>
+#include <fstream>
+#include <set>
+#include <sstream>
+
+#include <nlohmann/json.hpp>
+
+#include "common.h"
+#include "data_handles.h"
+#include "monitors_handles.h"
+#include "posewatch/eval/loss_kind.h"
+#include "posewatch/io/csv.h"
+#include "posewatch/pipeline/naming.h"
+#include "posewatch/pipeline/study.h"
+
+namespace posewatch::python {
+namespace {
+
+std::string FsPath(const py::handle& obj) {
+  return py::str(py::module_::import("os").attr("fspath")(obj)).cast<std::string>();
+}
+bool IsPathLike(const py::handle& obj) { return py::isinstance<py::str>(obj) || py::hasattr(obj, "__fspath__"); }
+
+// " (synthetic <domain>, N samples, seed S, estimator)" for a synthetic split folder, as the CLI's header shows.
+std::string SyntheticSplitInfo(const std::string& dir) {
+  std::ifstream in(dir + "/meta.json");
+  if (!in) return "";
+  try {
+    const nlohmann::json j = nlohmann::json::parse(in);
+    std::ostringstream os;
+    os << " (synthetic " << j.value("domain", std::string("?")) << ", " << j.value("samples", 0) << " samples, seed "
+       << j.value("seed", uint64_t{0}) << ", " << j.value("estimator", std::string("?")) << ")";
+    return os.str();
+  } catch (const std::exception&) {
+    return "";
+  }
+}
+
+py::dict TableToPython(const eval::Table& t) {
+  py::dict d;
+  d["id"] = t.id;
+  d["title"] = t.title;
+  d["note"] = t.note;
+  d["row_header"] = t.row_header;
+  std::vector<std::string> rows, columns;
+  for (const eval::TableRow& r : t.rows) rows.push_back(r.label);
+  for (const eval::TableColumn& c : t.columns) columns.push_back(c.FullName());
+  d["rows"] = rows;
+  d["columns"] = columns;
+  const std::vector<std::vector<bool>> best = t.BestCells();
+  py::dict values, text, best_cells;
+  for (size_t c = 0; c < t.columns.size(); ++c) {
+    std::vector<double> v;
+    std::vector<uint8_t> b;
+    std::vector<std::string> s;
+    for (size_t r = 0; r < t.rows.size(); ++r) {
+      v.push_back(t.rows[r].cells[c].value);
+      s.push_back(t.rows[r].cells[c].text);
+      b.push_back(best[r][c] ? 1 : 0);
+    }
+    values[py::str(columns[c])] = OwningVector(std::move(v));
+    text[py::str(columns[c])] = s;
+    best_cells[py::str(columns[c])] = OwningVector(std::move(b)).attr("astype")("bool");
+  }
+  d["values"] = values;
+  d["text"] = text;
+  d["best"] = best_cells;
+  return d;
+}
+
+py::dict Evaluate(const py::handle& data_obj, const py::handle& scores_obj, const py::handle& out_obj,
+                  const py::handle& losses_obj, double reject_fraction, double mpjpe_fail_mm, double iou_fail,
+                  int bootstrap, uint64_t seed, const std::string& invalid, int gallery,
+                  const std::string& gallery_monitor, bool report, const py::handle& run_info_obj,
+                  const py::kwargs& overrides_kw) {
+  const std::string out = FsPath(out_obj);
+  // One dataset or a list; scores: per dataset a path, a ScoreTable or a list of them.
+  const bool single = IsPathLike(data_obj) || py::isinstance<DatasetHandle>(data_obj);
+  py::list data_list, scores_list, losses_list;
+  if (single) {
+    data_list.append(data_obj);
+    scores_list.append(scores_obj);
+    if (!losses_obj.is_none()) losses_list.append(losses_obj);
+  } else {
+    data_list = AsList(data_obj);
+    scores_list = AsList(scores_obj);
+    if (!losses_obj.is_none()) losses_list = AsList(losses_obj);
+  }
+  if (scores_list.size() != data_list.size()) {
+    ThrowInvalidArgument("scores: expected one entry per dataset (" + std::to_string(data_list.size()) + "), found " +
+                         std::to_string(scores_list.size()));
+  }
+  if (!losses_list.empty() && losses_list.size() != data_list.size()) {
+    ThrowInvalidArgument("losses: expected None or one per dataset (" + std::to_string(data_list.size()) +
+                         "), found " + std::to_string(losses_list.size()));
+  }
+  const data::DatasetOverrides kw_overrides = [&] {
+    // The CLI applies its override flags to every --data; so do the keyword arguments here.
+    data::DatasetOverrides o;
+    const std::pair<const char*, std::string*> fields[] = {
+        {"name", &o.name},           {"predictions", &o.predictions},         {"image_root", &o.image_root},
+        {"mask_root", &o.mask_root}, {"body_model", &o.body_model},           {"body_model_male", &o.body_model_male},
+        {"body_model_female", &o.body_model_female}, {"regressor", &o.regressor}, {"mesh", &o.mesh}};
+    for (const auto& item : overrides_kw) {
+      const std::string key = item.first.cast<std::string>();
+      bool known = false;
+      for (const auto& [name, field] : fields) {
+        if (key == name) {
+          *field = FsPath(item.second);
+          known = true;
+        }
+      }
+      if (!known) throw py::type_error("evaluate() got an unexpected keyword argument '" + key + "'");
+    }
+    return o;
+  }();
+
+  std::error_code ec;
+  std::filesystem::create_directories(out, ec);
+  if (ec) ThrowIfError(base::NotFoundError(out + ": cannot create the output folder: " + ec.message()));
+  std::vector<pipeline::StudyInput> inputs;
+  std::vector<std::string> score_text;
+  std::set<std::string> monitor_names;
+  for (size_t i = 0; i < data_list.size(); ++i) {
+    pipeline::StudyInput in;
+    const py::handle d = data_list[i];
+    if (py::isinstance<DatasetHandle>(d)) {
+      const DatasetHandle& h = d.cast<const DatasetHandle&>();
+      in.data = h.path;
+      in.overrides = h.overrides;
+    } else {
+      in.data = FsPath(d);
+      in.overrides = kw_overrides;
+    }
+    py::list entries;
+    const py::handle s = scores_list[i];
+    if (IsPathLike(s) || py::isinstance<ScoreTableHandle>(s)) {
+      entries.append(s);
+    } else {
+      entries = AsList(s);
+    }
+    std::string text;
+    for (size_t k = 0; k < entries.size(); ++k) {
+      const py::handle e = entries[k];
+      std::string path;
+      if (py::isinstance<ScoreTableHandle>(e)) {
+        // In-memory tables go through the CLI's CSV (same numbers as `posewatch evaluate --scores`).
+        const ScoreTableHandle& t = e.cast<const ScoreTableHandle&>();
+        std::filesystem::create_directories(out + "/scores", ec);
+        path = out + "/scores/data" + std::to_string(i + 1) + "_" + std::to_string(k + 1) + ".csv";
+        ThrowIfError(t.table->WriteCsv(path));
+        for (const std::string& m : t.table->monitors) monitor_names.insert(m);
+      } else {
+        path = FsPath(e);
+        base::StatusOr<io::CsvTable> csv = io::ReadCsv(path);
+        for (const auto& c : ValueOrThrow(std::move(csv)).columns()) {
+          if (c.size() > 8 && c.compare(c.size() - 8, 8, "_badness") == 0) monitor_names.insert(c.substr(0, c.size() - 8));
+        }
+      }
+      in.scores.push_back(path);
+      text += (text.empty() ? "" : ",") + path;
+    }
+    score_text.push_back(text);
+    if (!losses_list.empty() && !losses_list[i].is_none()) in.losses = FsPath(losses_list[i]);
+    inputs.push_back(std::move(in));
+  }
+
+  pipeline::StudyOptions o;
+  o.out_dir = out;
+  o.evaluate.reject_fraction = reject_fraction;
+  o.evaluate.failure_thresholds[eval::LossKind::kMpjpe] = mpjpe_fail_mm;
+  o.evaluate.failure_thresholds[eval::LossKind::kMaskIoU] = iou_fail;
+  o.evaluate.bootstrap_replicates = bootstrap;
+  o.evaluate.seed = seed;
+  o.evaluate.invalid_policy = ValueOrThrow(eval::InvalidPolicyFromString(invalid));
+  o.tables = pipeline::PaperTableLayout({monitor_names.begin(), monitor_names.end()});
+  o.write_report = report;
+  o.gallery_size = gallery;
+  o.gallery_monitor = gallery_monitor;
+  for (size_t i = 0; i < inputs.size(); ++i) {
+    o.run_info.push_back({"data " + std::to_string(i + 1), inputs[i].data + SyntheticSplitInfo(inputs[i].data)});
+    o.run_info.push_back({"scores " + std::to_string(i + 1), score_text[i]});
+  }
+  {
+    std::ostringstream opts;
+    opts << "reject " << reject_fraction * 100 << " %, failure MPJPE > " << mpjpe_fail_mm << " mm, Mask IoU < "
+         << iou_fail << ", unjudged outputs: " << invalid;
+    o.run_info.push_back({"evaluation", opts.str()});
+  }
+  o.run_info.push_back({"bootstrap", std::to_string(bootstrap) + " replicates, seed " + std::to_string(seed)});
+  if (py::isinstance<py::dict>(run_info_obj)) {
+    for (const auto& item : run_info_obj.cast<py::dict>()) {
+      o.run_info.push_back({py::str(item.first).cast<std::string>(), py::str(item.second).cast<std::string>()});
+    }
+  } else if (!run_info_obj.is_none()) {
+    for (const auto& kv : run_info_obj.cast<std::vector<std::pair<std::string, std::string>>>()) o.run_info.push_back(kv);
+  }
+  base::StatusOr<pipeline::StudyResult> result = [&] {
+    py::gil_scoped_release release;
+    return pipeline::RunStudy(inputs, o);
+  }();
+  const pipeline::StudyResult r = ValueOrThrow(std::move(result));
+
+  py::dict tables;
+  for (const eval::Table& t : r.results.Tables(o.tables)) tables[py::str(t.id)] = TableToPython(t);
+  eval::TableOptions brief = o.tables;
+  brief.extended = false;
+  py::dict d;
+  d["tables"] = tables;
+  d["markdown"] = r.tables_markdown;
+  d["brief_markdown"] = r.results.TablesMarkdown(brief);
+  d["results"] = py::module_::import("json").attr("loads")(r.results.ToJson().dump());
+  d["results_json"] = r.results_json_path;
+  d["tables_md"] = r.tables_path;
+  d["report"] = r.report_path.empty() ? py::object(py::none()) : py::object(py::str(r.report_path));
+  return d;
+}
+
+}  // namespace
+
+void DefineEval(py::module_& m) {
+  m.def("evaluate", &Evaluate, py::arg("data"), py::arg("scores"), py::arg("out"), py::arg("losses") = py::none(),
+        py::kw_only(), py::arg("reject_fraction") = 0.2, py::arg("mpjpe_fail_mm") = 150.0, py::arg("iou_fail") = 0.5,
+        py::arg("bootstrap") = 1000, py::arg("seed") = uint64_t{20200920}, py::arg("invalid") = "worst",
+        py::arg("gallery") = 8, py::arg("gallery_monitor") = "atom", py::arg("report") = true,
+        py::arg("run_info") = py::none(),
+        R"doc(Tables I–III, the extended metrics and the HTML report, as `posewatch evaluate`.
+
+data: one dataset (path or Dataset) or a list (one column group each); scores: per dataset a score CSV path, a
+ScoreTable from score(), or a list of them; out: the report folder (results.json, tables.md, CSVs, index.html;
+ScoreTables are written to out/scores/ first); losses: optional `posewatch losses` CSV per dataset. Options as
+the CLI's flags (reject_fraction, mpjpe_fail_mm, iou_fail, bootstrap, seed, invalid, gallery, gallery_monitor,
+report = not --no-report, run_info {key: value}); keyword dataset overrides apply to every path in data.
+Returns {'tables': {id: {'title', 'rows', 'columns', 'values': {column: [rows] float64}, 'text', 'best', ...}},
+'markdown', 'brief_markdown' (what the CLI prints), 'results' (results.json as Python data), 'results_json',
+'tables_md', 'report'}. The GIL is released.)doc");
+}
+
+}  // namespace posewatch::python

@@ -1,0 +1,639 @@
+// python/src/monitors.cc — MonitorSuite, StreamState, FrameVerdict, ScoreTable and score(): the online API.
+//
+// The suite is configured exactly as `posewatch score` configures it from its flags (apps/posewatch/commands/
+// score_command.cc, BuildSuiteFromFlags): the same built-in names, the same registry factories for "atom" and
+// seg_model, the same TimeM options and defaults, so that score() gives the CLI's numbers.
+#include <opencv2/core.hpp>
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstring>
+#include <map>
+#include <mutex>
+
+#include "common.h"
+#include "data_handles.h"
+#include "monitors_handles.h"
+#include "posewatch/base/threads.h"
+#include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/score.h"
+#include "posewatch/monitors/segmentation.h"
+
+namespace posewatch::python {
+namespace {
+
+bool IsBuiltin(const std::string& name) {
+  return std::find(std::begin(monitors::kBuiltinMonitorNames), std::end(monitors::kBuiltinMonitorNames), name) !=
+         std::end(monitors::kBuiltinMonitorNames);
+}
+
+/// A monitor under another name (one ATOM factory, several monitors: "atom", "atom_noaug", ...), as the CLI does.
+class RenamedMonitor : public monitors::Monitor {
+ public:
+  RenamedMonitor(std::shared_ptr<const monitors::Monitor> inner, std::string name)
+      : inner_(std::move(inner)), name_(std::move(name)) {}
+  std::string name() const override { return name_; }
+  monitors::MonitorOutput Evaluate(const monitors::PreparedFrame& frame,
+                                   monitors::StreamState* state) const noexcept override {
+    monitors::MonitorOutput out = inner_->Evaluate(frame, state);
+    out.monitor = name_;
+    return out;
+  }
+
+ private:
+  std::shared_ptr<const monitors::Monitor> inner_;
+  std::string name_;
+};
+
+/// Everything MonitorSuite(...) / score(...) can be told (the Python names of the CLI's flags).
+struct SuiteArgs {
+  std::vector<std::string> monitors;
+  std::shared_ptr<const body::BodyModel> body_model;
+  std::vector<std::pair<std::string, std::string>> atom;  // (monitor name, model file)
+  std::string seg_masks;
+  std::string seg_mask_space = "original";
+  std::string seg_model;
+  std::vector<monitors::RejectRule> reject;
+  int time_history = monitors::TimeMonitor::Options{}.history;
+  std::string time_shape_average = "paper_half";
+  int crop_size = geometry::kDefaultCropSize;
+  cv::Size expected_image_size = cv::Size(0, 0);
+};
+
+base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
+  monitors::MonitorSuite::Options o;
+  o.body_model = a.body_model;
+  o.monitors.clear();
+  monitors::FactoryArgs factory;
+  factory.body_model = a.body_model;
+  factory.crop_size = a.crop_size;
+  for (const std::string& name : a.monitors) {
+    if (name.empty()) continue;
+    if (std::count(a.monitors.begin(), a.monitors.end(), name) > 1) {
+      return base::InvalidArgumentError("monitors: '" + name + "' is listed twice");
+    }
+    if (IsBuiltin(name)) {
+      o.monitors.push_back(name);
+    } else if (name == "atom") {
+      if (a.atom.empty()) return base::InvalidArgumentError("monitors: 'atom' needs atom=FILE");
+    } else {
+      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m,
+                                 monitors::MakeRegisteredMonitor(name, factory));
+      o.extra_monitors.push_back(std::move(m));
+    }
+  }
+  std::vector<std::string> atom_names;
+  for (const auto& [name, path] : a.atom) {
+    if (path.empty()) return base::InvalidArgumentError("atom '" + name + "': expected a model file");
+    if (IsBuiltin(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
+      return base::InvalidArgumentError("atom '" + name + "=" + path + "': monitor name '" + name +
+                                        "' is already used; give each model its own NAME=FILE");
+    }
+    atom_names.push_back(name);
+    monitors::FactoryArgs f = factory;
+    f.model_path = path;
+    POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, monitors::MakeRegisteredMonitor("atom", f));
+    if (name != m->name()) m = std::make_shared<RenamedMonitor>(std::move(m), name);
+    o.extra_monitors.push_back(std::move(m));
+  }
+  if (o.monitors.empty() && o.extra_monitors.empty()) {
+    return base::InvalidArgumentError("monitors: expected at least one of feature, canny, time, seg, atom");
+  }
+  const bool seg = std::find(o.monitors.begin(), o.monitors.end(), "seg") != o.monitors.end();
+  if (seg) {
+    if (!a.seg_masks.empty() && !a.seg_model.empty()) {
+      return base::InvalidArgumentError("seg_masks, seg_model: give one of them, not both");
+    }
+    if (!a.seg_masks.empty()) {
+      POSEWATCH_ASSIGN_OR_RETURN(monitors::MaskSpace space, monitors::MaskSpaceFromString(a.seg_mask_space));
+      POSEWATCH_ASSIGN_OR_RETURN(o.segmentation, monitors::OpenPrecomputedMasks(a.seg_masks, space));
+    } else if (!a.seg_model.empty()) {
+      monitors::FactoryArgs f = factory;
+      f.model_path = a.seg_model;
+      POSEWATCH_ASSIGN_OR_RETURN(o.segmentation, monitors::MakeRegisteredSegmentation("model", f));
+    } else {
+      return base::InvalidArgumentError("monitors: 'seg' needs seg_masks=PATH or seg_model=FILE");
+    }
+  }
+  o.time.history = a.time_history;
+  POSEWATCH_ASSIGN_OR_RETURN(o.time.shape_average, monitors::ShapeAverageFromString(a.time_shape_average));
+  o.prepare.crop_size = a.crop_size;
+  o.prepare.expected_image_size = a.expected_image_size;
+  o.reject = a.reject;
+  return monitors::MonitorSuite::Create(std::move(o));
+}
+
+std::vector<std::string> StringListArg(const py::handle& obj, const char* name) {
+  if (py::isinstance<py::str>(obj)) {
+    // "feature,canny" as on the command line.
+    std::vector<std::string> out;
+    std::string s = obj.cast<std::string>(), item;
+    for (char c : s + ",") {
+      if (c == ',') {
+        if (!item.empty()) out.push_back(item);
+        item.clear();
+      } else if (c != ' ') {
+        item += c;
+      }
+    }
+    return out;
+  }
+  try {
+    return obj.cast<std::vector<std::string>>();
+  } catch (py::cast_error&) {
+    ThrowInvalidArgument(std::string(name) + ": expected a list of names or a comma-separated string, found " +
+                         Describe(obj));
+  }
+}
+
+std::string OptionalPath(const py::handle& obj) {
+  if (obj.is_none()) return "";
+  return py::str(py::module_::import("os").attr("fspath")(obj)).cast<std::string>();
+}
+
+SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const body::BodyModel> body_model,
+                        const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
+                        const py::handle& seg_model, const py::handle& reject, int time_history,
+                        const std::string& time_shape_average, int crop_size, const py::handle& expected_image_size) {
+  SuiteArgs a;
+  a.monitors = StringListArg(monitors_obj, "monitors");
+  a.body_model = std::move(body_model);
+  // atom: "FILE", "NAME=FILE", a list of those, or {name: file}.
+  auto split_atom = [](const std::string& flag) -> std::pair<std::string, std::string> {
+    const size_t eq = flag.find('=');
+    if (eq == std::string::npos || eq == 0) return {"atom", flag};
+    return {flag.substr(0, eq), flag.substr(eq + 1)};
+  };
+  if (py::isinstance<py::dict>(atom)) {
+    for (const auto& item : atom.cast<py::dict>()) {
+      a.atom.emplace_back(item.first.cast<std::string>(), OptionalPath(item.second));
+    }
+  } else if (py::isinstance<py::str>(atom) || py::hasattr(atom, "__fspath__")) {
+    a.atom.push_back(split_atom(OptionalPath(atom)));
+  } else if (!atom.is_none()) {
+    for (const std::string& f : StringListArg(atom, "atom")) a.atom.push_back(split_atom(f));
+  }
+  a.seg_masks = OptionalPath(seg_masks);
+  a.seg_mask_space = seg_mask_space;
+  a.seg_model = OptionalPath(seg_model);
+  // reject: {name: max_badness} or [(name, max_badness[, reject_if_invalid]), ...].
+  if (py::isinstance<py::dict>(reject)) {
+    for (const auto& item : reject.cast<py::dict>()) {
+      a.reject.push_back({item.first.cast<std::string>(), item.second.cast<double>(), true});
+    }
+  } else if (!reject.is_none()) {
+    for (const py::handle rule : reject) {
+      const py::tuple t = py::reinterpret_borrow<py::object>(rule).cast<py::tuple>();
+      if (t.size() < 2 || t.size() > 3) {
+        ThrowInvalidArgument("reject: expected {name: max_badness} or (name, max_badness[, reject_if_invalid]) "
+                             "tuples, found a tuple of " + std::to_string(t.size()));
+      }
+      a.reject.push_back({t[0].cast<std::string>(), t[1].cast<double>(), t.size() == 3 ? t[2].cast<bool>() : true});
+    }
+  }
+  a.time_history = time_history;
+  a.time_shape_average = time_shape_average;
+  a.crop_size = crop_size;
+  if (!expected_image_size.is_none()) {
+    const auto wh = expected_image_size.cast<std::pair<int, int>>();
+    a.expected_image_size = cv::Size(wh.first, wh.second);
+  }
+  return a;
+}
+
+// ---- one frame --------------------------------------------------------------------------------------------------
+
+/// Fills `frame` from Python arguments; `keep` holds the image array the frame's cv::Mat views.
+void FrameArgs(const monitors::MonitorSuite& suite, const py::handle& image, const py::handle& center,
+               const py::handle& scale, const py::handle& pred_vertices, const py::handle& pred_camera,
+               const py::handle& pred_betas, int64_t person_id, const py::handle& pred_rotmat, double timestamp_s,
+               monitors::Frame* frame, py::array* keep) {
+  frame->image = image.is_none() ? cv::Mat() : ImageArg(image, "image", keep);
+  frame->crop = CropArg(center, scale);
+  const int64_t V = suite.preparer().body_model().num_vertices();
+  FloatArray v = FloatArg(pred_vertices, "pred_vertices", {V, 3}, "VC");
+  frame->pred_vertices = Eigen::Map<const geometry::Points3f>(v.data(), V, 3);
+  frame->pred_camera = CameraArg(pred_camera, "pred_camera");
+  if (!pred_betas.is_none()) {
+    FloatArray b = FloatArg(pred_betas, "pred_betas", {-1}, "B");
+    frame->pred_betas = std::vector<float>(b.data(), b.data() + b.size());
+  } else {
+    frame->pred_betas.reset();
+  }
+  if (!pred_rotmat.is_none()) {
+    FloatArray r = FloatArg(pred_rotmat, "pred_rotmat", {24, 3, 3});
+    body::RotationSet rs;
+    for (int j = 0; j < 24; ++j) {
+      for (int e = 0; e < 9; ++e) rs[static_cast<size_t>(j)](e / 3, e % 3) = r.data()[j * 9 + e];
+    }
+    frame->pred_rotmat = rs;
+  } else {
+    frame->pred_rotmat.reset();
+  }
+  frame->person_id = person_id;
+  frame->timestamp_s = timestamp_s;
+}
+
+StreamStateHandle* StateArg(const py::handle& state, const char* name) {
+  if (state.is_none()) return nullptr;
+  if (!py::isinstance<StreamStateHandle>(state)) {
+    ThrowInvalidArgument(std::string(name) + ": expected a posewatch.StreamState or None, found " + Describe(state));
+  }
+  return &state.cast<StreamStateHandle&>();
+}
+
+monitors::FrameVerdict EvaluateLocked(const monitors::MonitorSuite& suite, const monitors::Frame& frame,
+                                      StreamStateHandle* state) {
+  if (state == nullptr) return suite.Evaluate(frame, nullptr);
+  std::lock_guard<std::mutex> lock(state->mutex);  // a StreamState is not thread-safe; frames of a stream serialise
+  return suite.Evaluate(frame, &state->state);
+}
+
+monitors::FrameVerdict Evaluate(const SuiteHandle& self, const py::handle& image, const py::handle& center,
+                                const py::handle& scale, const py::handle& pred_vertices, const py::handle& pred_camera,
+                                const py::handle& pred_betas, int64_t person_id, const py::handle& state,
+                                const py::handle& pred_rotmat, double timestamp_s) {
+  monitors::Frame frame;
+  py::array keep;
+  FrameArgs(*self.suite, image, center, scale, pred_vertices, pred_camera, pred_betas, person_id, pred_rotmat,
+            timestamp_s, &frame, &keep);
+  StreamStateHandle* s = StateArg(state, "state");
+  py::gil_scoped_release release;
+  return EvaluateLocked(*self.suite, frame, s);
+}
+
+std::vector<monitors::FrameVerdict> EvaluateBatch(const SuiteHandle& self, const py::handle& images,
+                                                  const py::handle& centers, const py::handle& scales,
+                                                  const py::handle& pred_vertices, const py::handle& pred_cameras,
+                                                  const py::handle& pred_betas, const py::handle& person_ids,
+                                                  const py::handle& states, int threads) {
+  const int64_t V = self.suite->preparer().body_model().num_vertices();
+  FloatArray verts = FloatArg(pred_vertices, "pred_vertices", {-1, V, 3}, "NVC");
+  const int64_t n = verts.shape(0);
+  DoubleArray c = DoubleArg(centers, "centers", {n, 2});
+  DoubleArray sc = DoubleArg(scales, "scales", {n});
+  DoubleArray cams = DoubleArg(pred_cameras, "pred_cameras", {n, 3});
+  FloatArray betas;
+  if (!pred_betas.is_none()) betas = FloatArg(pred_betas, "pred_betas", {n, -1}, "NB");
+  Int64Array ids;
+  if (!person_ids.is_none()) ids = IntArg(person_ids, "person_ids", {n});
+  // images: a sequence of N images (or None), or one [N,H,W,C] array.
+  py::list image_list = AsList(images);
+  if (static_cast<int64_t>(image_list.size()) != n) {
+    ThrowInvalidArgument("images: expected " + std::to_string(n) + " images (one per frame of pred_vertices), found " +
+                         std::to_string(image_list.size()));
+  }
+  std::vector<StreamStateHandle*> state_ptrs(static_cast<size_t>(n), nullptr);
+  if (!states.is_none()) {
+    py::list sl = AsList(states);
+    if (static_cast<int64_t>(sl.size()) != n) {
+      ThrowInvalidArgument("states: expected " + std::to_string(n) + " StreamState objects (one per frame; None = "
+                           "stateless), found " + std::to_string(sl.size()));
+    }
+    for (int64_t i = 0; i < n; ++i) {
+      const std::string name = "states[" + std::to_string(i) + "]";
+      state_ptrs[static_cast<size_t>(i)] = StateArg(sl[static_cast<size_t>(i)], name.c_str());
+    }
+  }
+  std::vector<monitors::Frame> frames(static_cast<size_t>(n));
+  std::vector<py::array> keep(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    monitors::Frame& f = frames[static_cast<size_t>(i)];
+    const py::handle img = image_list[static_cast<size_t>(i)];
+    const std::string name = "images[" + std::to_string(i) + "]";
+    f.image = img.is_none() ? cv::Mat() : ImageArg(img, name.c_str(), &keep[static_cast<size_t>(i)]);
+    f.crop.center_px = Eigen::Vector2d(c.data()[2 * i], c.data()[2 * i + 1]);
+    f.crop.scale = sc.data()[i];
+    f.pred_vertices = Eigen::Map<const geometry::Points3f>(verts.data() + i * V * 3, V, 3);
+    f.pred_camera = {cams.data()[3 * i], cams.data()[3 * i + 1], cams.data()[3 * i + 2]};
+    if (betas) {
+      const int64_t k = betas.shape(1);
+      f.pred_betas = std::vector<float>(betas.data() + i * k, betas.data() + (i + 1) * k);
+    }
+    f.person_id = ids ? ids.data()[i] : -1;
+  }
+  // Frames sharing a StreamState run in batch order on one thread; distinct streams in parallel.
+  std::vector<std::vector<int64_t>> groups;
+  std::map<StreamStateHandle*, size_t> group_of;
+  for (int64_t i = 0; i < n; ++i) {
+    StreamStateHandle* s = state_ptrs[static_cast<size_t>(i)];
+    if (s == nullptr) {
+      groups.push_back({i});
+      continue;
+    }
+    auto [it, inserted] = group_of.emplace(s, groups.size());
+    if (inserted) groups.emplace_back();
+    groups[it->second].push_back(i);
+  }
+  std::vector<monitors::FrameVerdict> out(static_cast<size_t>(n));
+  {
+    py::gil_scoped_release release;
+    base::ParallelFor(
+        static_cast<int64_t>(groups.size()),
+        [&](int64_t g) {
+          for (int64_t i : groups[static_cast<size_t>(g)]) {
+            out[static_cast<size_t>(i)] =
+                EvaluateLocked(*self.suite, frames[static_cast<size_t>(i)], state_ptrs[static_cast<size_t>(i)]);
+          }
+        },
+        threads);
+  }
+  return out;
+}
+
+// ---- score tables -----------------------------------------------------------------------------------------------
+
+py::dict PredictedDict(const monitors::PredictedLosses& p) {
+  py::dict d;
+  d["mask_iou"] = p.mask_iou;
+  d["mpjpe_mm"] = p.mpjpe_mm;
+  d["rec_mm"] = p.rec_mm;
+  d["shape_mm"] = p.shape_mm;
+  return d;
+}
+
+ScoreTableHandle MakeScoreTable(monitors::ScoreTable table) {
+  ScoreTableHandle h;
+  const size_t n = table.rows.size();
+  std::vector<int64_t> index(n);
+  for (size_t i = 0; i < n; ++i) index[i] = table.rows[i].index;
+  h.columns.push_back("index");
+  h.arrays[py::str("index")] = OwningVector(std::move(index));
+  for (size_t k = 0; k < table.monitors.size(); ++k) {
+    const std::string& m = table.monitors[k];
+    std::vector<double> badness(n), ms(n), iou(n), mpjpe(n), rec(n), shape(n);
+    std::vector<uint8_t> valid(n);
+    for (size_t i = 0; i < n; ++i) {
+      const monitors::MonitorOutput& o = table.rows[i].outputs[k];
+      badness[i] = o.badness;
+      valid[i] = o.valid ? 1 : 0;
+      ms[i] = o.time_ms;
+      iou[i] = o.predicted.mask_iou;
+      mpjpe[i] = o.predicted.mpjpe_mm;
+      rec[i] = o.predicted.rec_mm;
+      shape[i] = o.predicted.shape_mm;
+    }
+    auto add = [&](const std::string& suffix, py::array a) {
+      h.columns.push_back(m + suffix);
+      h.arrays[py::str(m + suffix)] = std::move(a);
+    };
+    add("_badness", OwningVector(std::move(badness)));
+    add("_valid", OwningVector(std::move(valid)));
+    add("_ms", OwningVector(std::move(ms)));
+    add("_pred_mask_iou", OwningVector(std::move(iou)));
+    add("_pred_mpjpe_mm", OwningVector(std::move(mpjpe)));
+    add("_pred_rec_mm", OwningVector(std::move(rec)));
+    add("_pred_shape_mm", OwningVector(std::move(shape)));
+  }
+  h.table = std::make_shared<const monitors::ScoreTable>(std::move(table));
+  return h;
+}
+
+ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_obj, const py::handle& monitors_obj,
+                       const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
+                       const py::handle& seg_model, int time_history, const std::string& time_shape_average,
+                       int threads, bool check_images, const py::handle& out) {
+  DatasetHandle ds = py::isinstance<DatasetHandle>(dataset_obj) ? dataset_obj.cast<DatasetHandle>()
+                                                                 : OpenDataset(dataset_obj, py::kwargs());
+  std::shared_ptr<const monitors::MonitorSuite> suite;
+  if (!suite_obj.is_none()) {
+    if (!py::isinstance<SuiteHandle>(suite_obj)) {
+      ThrowInvalidArgument("suite: expected a posewatch.MonitorSuite or None, found " + Describe(suite_obj));
+    }
+    suite = suite_obj.cast<const SuiteHandle&>().suite;
+  } else {
+    SuiteArgs a = SuiteArgsFrom(monitors_obj, ds.dataset->body_model_ptr(), atom, seg_masks, seg_mask_space, seg_model,
+                                py::none(), time_history, time_shape_average, geometry::kDefaultCropSize, py::none());
+    base::StatusOr<monitors::MonitorSuite> s = [&] {
+      py::gil_scoped_release release;
+      return BuildSuite(a);
+    }();
+    suite = std::make_shared<const monitors::MonitorSuite>(ValueOrThrow(std::move(s)));
+  }
+  monitors::ScoreOptions options;
+  options.threads = threads;
+  options.check_images = check_images;
+  const std::string out_path = OptionalPath(out);
+  base::StatusOr<monitors::ScoreTable> table = [&]() -> base::StatusOr<monitors::ScoreTable> {
+    py::gil_scoped_release release;
+    // As the CLI: sequences run in parallel on posewatch's threads; OpenCV does not start its own on top.
+    const int workers = threads > 0 ? threads : base::NumThreads();
+    const int cv_threads = cv::getNumThreads();
+    if (workers > 1) cv::setNumThreads(1);
+    base::StatusOr<monitors::ScoreTable> t = monitors::ScoreDataset(*ds.dataset, *suite, options);
+    if (workers > 1) cv::setNumThreads(cv_threads);
+    if (t.ok() && !out_path.empty()) POSEWATCH_RETURN_IF_ERROR(t->WriteCsv(out_path));
+    return t;
+  }();
+  return MakeScoreTable(ValueOrThrow(std::move(table)));
+}
+
+}  // namespace
+
+void DeclareMonitors(py::module_& m) {
+  py::class_<StreamStateHandle>(m, "StreamState", R"doc(
+The memory of one camera stream (TimeM's per-person histories). Keep one per stream and pass it to every
+MonitorSuite.evaluate call of that stream, frames in order. Calls with the same state are serialised.
+)doc");
+  py::class_<monitors::MonitorOutput>(m, "MonitorOutput", "One monitor's judgement of one frame (monitors/monitor.h).");
+  py::class_<monitors::FrameVerdict>(m, "FrameVerdict", R"doc(
+Everything a MonitorSuite says about one frame: per-monitor badness (higher = worse; NaN when the monitor could
+not judge), valid flags and reasons, predicted losses, times, and the accept / reject decision.
+
+    v = suite.evaluate(...)
+    v.badness["canny"], v.valid["time"], v.reason["time"], v.predicted["seg"]["mask_iou"]
+    v.decision            # "no_threshold", "accept" or "reject";  v.rejected, v.decision_reason
+)doc");
+  py::class_<SuiteHandle>(m, "MonitorSuite", R"doc(
+All monitors of one configuration, created once and shared (monitors/suite.h). The arguments are those of
+`posewatch score`: monitors (names or "feature,canny,time"), body_model (None = built-in), atom (FILE, NAME=FILE,
+a list of them or {name: file}; LibTorch builds), seg_masks / seg_mask_space / seg_model for "seg",
+reject ({name: max_badness} or (name, max_badness[, reject_if_invalid]) tuples), time_history,
+time_shape_average, crop_size, expected_image_size (W, H).
+
+    suite = posewatch.MonitorSuite(monitors=["feature", "canny", "time"], reject={"canny": 0.8})
+    state = posewatch.StreamState()
+    v = suite.evaluate(image_bgr, center, scale, pred_vertices, pred_camera, pred_betas, person_id, state)
+)doc");
+  py::class_<ScoreTableHandle>(m, "ScoreTable", R"doc(
+The per-sample outputs of score(): a read-only mapping from the CSV column names of `posewatch score`
+('index', then per monitor m: m_badness, m_valid, m_ms, m_pred_mask_iou, m_pred_mpjpe_mm, m_pred_rec_mm,
+m_pred_shape_mm) to [N] numpy arrays, in dataset index order. write_csv(path) writes the CLI's file.
+)doc");
+}
+
+void DefineMonitors(py::module_& m) {
+  py::reinterpret_borrow<py::class_<StreamStateHandle>>(m.attr("StreamState"))
+      .def(py::init<>())
+      .def("reset", [](StreamStateHandle& s) {
+        py::gil_scoped_release release;
+        std::lock_guard<std::mutex> lock(s.mutex);
+        s.state.Reset();
+      }, "Forgets every person (a new stream).");
+
+  py::reinterpret_borrow<py::class_<monitors::MonitorOutput>>(m.attr("MonitorOutput"))
+      .def_readonly("monitor", &monitors::MonitorOutput::monitor)
+      .def_readonly("badness", &monitors::MonitorOutput::badness, "Higher = worse; NaN when not valid.")
+      .def_readonly("score", &monitors::MonitorOutput::score, "The paper's raw score (e.g. CannyM overlap).")
+      .def_readonly("valid", &monitors::MonitorOutput::valid)
+      .def_readonly("reason", &monitors::MonitorOutput::reason, "Why not valid ('' when valid).")
+      .def_readonly("time_ms", &monitors::MonitorOutput::time_ms)
+      .def_property_readonly("predicted", [](const monitors::MonitorOutput& o) { return PredictedDict(o.predicted); },
+                             "Predicted losses: mask_iou, mpjpe_mm, rec_mm, shape_mm (NaN = not predicted).")
+      .def("__repr__", [](const monitors::MonitorOutput& o) {
+        return "<MonitorOutput " + o.monitor + ": " + (o.valid ? "badness " + std::to_string(o.badness)
+                                                               : "invalid (" + o.reason + ")") + ">";
+      });
+
+  using monitors::FrameVerdict;
+  auto per_monitor = [](auto get) {
+    return [get](const FrameVerdict& v) {
+      py::dict d;
+      for (const monitors::MonitorOutput& o : v.outputs) d[py::str(o.monitor)] = get(o);
+      return d;
+    };
+  };
+  py::reinterpret_borrow<py::class_<FrameVerdict>>(m.attr("FrameVerdict"))
+      .def_readonly("outputs", &FrameVerdict::outputs, "One MonitorOutput per monitor, in suite order.")
+      .def_property_readonly("monitors", [](const FrameVerdict& v) {
+        std::vector<std::string> names;
+        for (const auto& o : v.outputs) names.push_back(o.monitor);
+        return names;
+      })
+      .def_property_readonly("badness", per_monitor([](const monitors::MonitorOutput& o) { return o.badness; }))
+      .def_property_readonly("valid", per_monitor([](const monitors::MonitorOutput& o) { return o.valid; }))
+      .def_property_readonly("reason", per_monitor([](const monitors::MonitorOutput& o) { return o.reason; }))
+      .def_property_readonly("score", per_monitor([](const monitors::MonitorOutput& o) { return o.score; }))
+      .def_property_readonly("times_ms", per_monitor([](const monitors::MonitorOutput& o) { return o.time_ms; }))
+      .def_property_readonly("predicted",
+                             per_monitor([](const monitors::MonitorOutput& o) { return PredictedDict(o.predicted); }))
+      .def_readonly("frame_valid", &FrameVerdict::frame_valid, "The shared preparation's checks all passed.")
+      .def_readonly("frame_reason", &FrameVerdict::frame_reason)
+      .def_readonly("prepare_ms", &FrameVerdict::prepare_ms)
+      .def_readonly("total_ms", &FrameVerdict::total_ms, "Preparation plus all monitors, wall time.")
+      .def_property_readonly("decision", [](const FrameVerdict& v) { return std::string(monitors::ToString(v.decision)); })
+      .def_property_readonly("rejected", [](const FrameVerdict& v) { return v.decision == monitors::Decision::kReject; })
+      .def_readonly("decision_reason", &FrameVerdict::decision_reason)
+      .def("__getitem__", [](const FrameVerdict& v, const std::string& name) {
+        const monitors::MonitorOutput* o = v.Find(name);
+        if (o == nullptr) throw py::key_error("no monitor '" + name + "' in this verdict");
+        return *o;
+      })
+      .def("__repr__", [](const FrameVerdict& v) {
+        std::string s = "<FrameVerdict " + std::string(monitors::ToString(v.decision));
+        for (const auto& o : v.outputs) s += ", " + o.monitor + "=" + (o.valid ? std::to_string(o.badness) : "invalid");
+        return s + ">";
+      });
+
+  py::reinterpret_borrow<py::class_<SuiteHandle>>(m.attr("MonitorSuite"))
+      .def(py::init([](const py::handle& monitors_obj, const py::handle& body_model, const py::handle& atom,
+                       const py::handle& seg_masks, const std::string& seg_mask_space, const py::handle& seg_model,
+                       const py::handle& reject, int time_history, const std::string& time_shape_average,
+                       int crop_size, const py::handle& expected_image_size) {
+             SuiteArgs a = SuiteArgsFrom(monitors_obj, BodyModelArg(body_model), atom, seg_masks, seg_mask_space,
+                                         seg_model, reject, time_history, time_shape_average, crop_size,
+                                         expected_image_size);
+             base::StatusOr<monitors::MonitorSuite> s = [&] {
+               py::gil_scoped_release release;
+               return BuildSuite(a);
+             }();
+             return SuiteHandle{std::make_shared<const monitors::MonitorSuite>(ValueOrThrow(std::move(s)))};
+           }),
+           py::arg("monitors") = std::vector<std::string>{"feature", "canny", "time"},
+           py::arg("body_model") = py::none(), py::arg("atom") = py::none(), py::arg("seg_masks") = py::none(),
+           py::arg("seg_mask_space") = "original", py::arg("seg_model") = py::none(), py::arg("reject") = py::none(),
+           py::arg("time_history") = monitors::TimeMonitor::Options{}.history,
+           py::arg("time_shape_average") = "paper_half", py::arg("crop_size") = geometry::kDefaultCropSize,
+           py::arg("expected_image_size") = py::none())
+      .def("evaluate", &Evaluate, py::arg("image"), py::arg("center"), py::arg("scale"), py::arg("pred_vertices"),
+           py::arg("pred_camera"), py::arg("pred_betas") = py::none(), py::arg("person_id") = -1,
+           py::arg("state") = py::none(), py::kw_only(), py::arg("pred_rotmat") = py::none(),
+           py::arg("timestamp") = std::nan(""),
+           R"doc(Runs every monitor on one frame and returns a FrameVerdict (never raises on a bad frame).
+
+image: [H,W,3] uint8 BGR (or [H,W] grey; None = no image: pixel monitors are invalid), viewed without a copy;
+center [2], scale: the person's box (GraphCMR/SPIN); pred_vertices [V,3] float (V = the body model's);
+pred_camera [3] [s, tx, ty]; pred_betas [B] (TimeM's shape term) or None; person_id: track id (-1 unknown);
+state: the stream's StreamState (None: TimeM is invalid). Argument errors raise InvalidArgumentError naming
+the argument. The GIL is released while the monitors run.)doc")
+      .def("evaluate_batch", &EvaluateBatch, py::arg("images"), py::arg("centers"), py::arg("scales"),
+           py::arg("pred_vertices"), py::arg("pred_cameras"), py::arg("pred_betas") = py::none(),
+           py::arg("person_ids") = py::none(), py::arg("states") = py::none(), py::arg("threads") = 0,
+           R"doc(evaluate() on N frames of different streams in parallel: images (N images or None), centers [N,2],
+scales [N], pred_vertices [N,V,3], pred_cameras [N,3], pred_betas [N,B] or None, person_ids [N] or None,
+states (N StreamState or None). Frames sharing a state run in batch order. Returns N FrameVerdicts.)doc")
+      .def_property_readonly("monitor_names", [](const SuiteHandle& s) { return s.suite->monitor_names(); })
+      .def_property_readonly("body_model", [](const SuiteHandle& s) { return BodyModelHandle{s.suite->options().body_model}; })
+      .def("__repr__", [](const SuiteHandle& s) {
+        std::string names;
+        for (const auto& n : s.suite->monitor_names()) names += (names.empty() ? "" : ", ") + n;
+        return "<posewatch.MonitorSuite [" + names + "]>";
+      });
+
+  py::reinterpret_borrow<py::class_<ScoreTableHandle>>(m.attr("ScoreTable"))
+      .def("__getitem__", [](const ScoreTableHandle& t, const std::string& key) -> py::object {
+        if (!t.arrays.contains(key)) throw py::key_error("no column '" + key + "' in this score table");
+        return t.arrays[py::str(key)];
+      })
+      .def("__contains__", [](const ScoreTableHandle& t, const std::string& key) { return t.arrays.contains(key); })
+      .def("__len__", [](const ScoreTableHandle& t) { return t.columns.size(); })
+      .def("__iter__", [](const ScoreTableHandle& t) { return py::iter(py::cast(t.columns)); })
+      .def("keys", [](const ScoreTableHandle& t) { return t.columns; })
+      .def("items", [](const ScoreTableHandle& t) {
+        py::list l;
+        for (const auto& c : t.columns) l.append(py::make_tuple(c, t.arrays[py::str(c)]));
+        return l;
+      })
+      .def("to_dict", [](const ScoreTableHandle& t) { return py::dict(t.arrays); }, "A dict of the columns.")
+      .def_property_readonly("monitors", [](const ScoreTableHandle& t) { return t.table->monitors; })
+      .def_property_readonly("num_samples", [](const ScoreTableHandle& t) { return t.table->rows.size(); })
+      .def_property_readonly("frame_reasons", [](const ScoreTableHandle& t) {
+        std::vector<std::string> r;
+        for (const auto& row : t.table->rows) r.push_back(row.frame_reason);
+        return r;
+      }, "Per sample, the preparation's reason ('' when the frame was fully valid).")
+      .def("invalid_summary", [](const ScoreTableHandle& t) { return t.table->InvalidSummary(); })
+      .def("write_csv", [](const ScoreTableHandle& t, const py::handle& path) {
+        const std::string p = OptionalPath(path);
+        py::gil_scoped_release release;
+        ThrowIfError(t.table->WriteCsv(p));
+      }, py::arg("path"), "Writes the CSV `posewatch score --out` writes (atomically).")
+      .def("__repr__", [](const ScoreTableHandle& t) {
+        return "<posewatch.ScoreTable " + std::to_string(t.table->rows.size()) + " samples x " +
+               std::to_string(t.table->monitors.size()) + " monitors>";
+      });
+
+  m.def("score", &Score, py::arg("dataset"), py::arg("suite") = py::none(), py::kw_only(),
+        py::arg("monitors") = std::vector<std::string>{"feature", "canny", "time"}, py::arg("atom") = py::none(),
+        py::arg("seg_masks") = py::none(), py::arg("seg_mask_space") = "original", py::arg("seg_model") = py::none(),
+        py::arg("time_history") = monitors::TimeMonitor::Options{}.history,
+        py::arg("time_shape_average") = "paper_half", py::arg("threads") = 0, py::arg("check_images") = true,
+        py::arg("out") = py::none(),
+        R"doc(Runs the monitors over every sample of a dataset, as `posewatch score` (sequences in parallel,
+the frames of a sequence in order so TimeM sees time). dataset: a Dataset or a path. Either a MonitorSuite or
+the suite arguments of the CLI (monitors, atom, seg_masks, ...; the dataset's body model). out: also write the
+CLI's CSV there. Returns a ScoreTable. The GIL is released.)doc");
+
+  // Benchmark support (bench/python_evaluate_bench.py): the same frame evaluated n times in a C++ loop.
+  m.def("_time_cpp_evaluate",
+        [](const SuiteHandle& self, const py::handle& image, const py::handle& center, const py::handle& scale,
+           const py::handle& pred_vertices, const py::handle& pred_camera, const py::handle& pred_betas,
+           int64_t person_id, StreamStateHandle& state, int n) {
+          monitors::Frame frame;
+          py::array keep;
+          FrameArgs(*self.suite, image, center, scale, pred_vertices, pred_camera, pred_betas, person_id, py::none(),
+                    std::nan(""), &frame, &keep);
+          py::gil_scoped_release release;
+          std::lock_guard<std::mutex> lock(state.mutex);
+          const auto t0 = std::chrono::steady_clock::now();
+          for (int i = 0; i < n; ++i) {
+            monitors::FrameVerdict v = self.suite->Evaluate(frame, &state.state);
+            (void)v;
+          }
+          return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        },
+        "Internal: seconds for n MonitorSuite::Evaluate calls on one frame, from C++ (no Python per call).");
+}
+
+}  // namespace posewatch::python
