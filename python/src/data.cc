@@ -114,6 +114,7 @@ py::object Losses(const py::handle& pred_vertices, const py::handle& pred_camera
     scales = DoubleArray(std::vector<py::ssize_t>{1});
     scales.mutable_data()[0] = CropArg(center, scale).scale;
   }
+  // Default-constructed arrays are empty arrays, not null handles: test the arguments, not the arrays.
   FloatArray joints, pose, betas;
   Int64Array smpl_flags;
   if (!gt_joints.is_none()) joints = FloatArg(gt_joints, "gt_joints", dims({24, 4}));
@@ -169,14 +170,14 @@ py::object Losses(const py::handle& pred_vertices, const py::handle& pred_camera
     s.index = i;
     s.crop.center_px = Eigen::Vector2d(centers.data()[2 * i], centers.data()[2 * i + 1]);
     s.crop.scale = scales.data()[i];
-    if (joints) {
+    if (!gt_joints.is_none()) {
       s.has_joints3d = true;
       std::memcpy(s.joints3d.data(), joints.data() + i * 96, sizeof(float) * 96);
     }
-    if (pose && (!smpl_flags || smpl_flags.data()[i] != 0)) {
+    if (!gt_pose.is_none() && (has_smpl.is_none() || smpl_flags.data()[i] != 0)) {
       s.has_smpl = true;
       std::memcpy(s.pose.data(), pose.data() + i * 72, sizeof(float) * 72);
-      if (betas) {
+      if (!gt_betas.is_none()) {
         const int64_t k = betas.shape(batched ? 1 : 0);
         s.betas.assign(betas.data() + i * k, betas.data() + (i + 1) * k);
       }
@@ -376,7 +377,7 @@ a BodyModel or a path; regressor: the model's H36M-17 regressor name. The GIL is
             return py::module_::import("numpy").attr("array")(out);
           },
           py::arg("train_fraction") = 0.5, py::arg("validation_fraction") = 0.1,
-          "The paper's split by sequence (50 / 10 / 40 %): one of 'train', 'validation', 'test' per sample.")
+          "The paper's split by sequence (50 / 10 / 40 %): one of 'train', 'val', 'test' per sample.")
       .def_property_readonly(
           "hidden_factors",
           [](const DatasetHandle& s) {

@@ -155,8 +155,8 @@ py::dict Evaluate(const py::handle& data_obj, const py::handle& scores_obj, cons
         for (const std::string& m : t.table->monitors) monitor_names.insert(m);
       } else {
         path = FsPath(e);
-        base::StatusOr<io::CsvTable> csv = io::ReadCsv(path);
-        for (const auto& c : ValueOrThrow(std::move(csv)).columns()) {
+        const io::CsvTable csv = ValueOrThrow(io::ReadCsv(path));
+        for (const auto& c : csv.columns()) {
           if (c.size() > 8 && c.compare(c.size() - 8, 8, "_badness") == 0) monitor_names.insert(c.substr(0, c.size() - 8));
         }
       }

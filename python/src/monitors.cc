@@ -307,11 +307,11 @@ std::vector<monitors::FrameVerdict> EvaluateBatch(const SuiteHandle& self, const
     f.crop.scale = sc.data()[i];
     f.pred_vertices = Eigen::Map<const geometry::Points3f>(verts.data() + i * V * 3, V, 3);
     f.pred_camera = {cams.data()[3 * i], cams.data()[3 * i + 1], cams.data()[3 * i + 2]};
-    if (betas) {
+    if (!pred_betas.is_none()) {
       const int64_t k = betas.shape(1);
       f.pred_betas = std::vector<float>(betas.data() + i * k, betas.data() + (i + 1) * k);
     }
-    f.person_id = ids ? ids.data()[i] : -1;
+    f.person_id = person_ids.is_none() ? -1 : ids.data()[i];
   }
   // Frames sharing a StreamState run in batch order on one thread; distinct streams in parallel.
   std::vector<std::vector<int64_t>> groups;

@@ -54,6 +54,12 @@ def test_losses_of_arrays_equal_the_dataset_losses_batched_and_per_sample(studio
     # Missing ground truth is NaN, never 0; a [N,H,W] mask stack is the same as a list.
     no_gt = posewatch.losses(a["pred_vertices"], a["pred_camera"], a["center"], a["scale"])
     assert all(np.isnan(no_gt[k]).all() for k in LOSSES)
+    # has_smpl switches the SMPL ground truth (shape error) off per sample; without it every sample has it.
+    flags = np.arange(len(studio)) % 2 == 0
+    some = posewatch.losses(a["pred_vertices"], a["pred_camera"], a["center"], a["scale"], gt_pose=a["gt_pose"],
+                            gt_betas=a["gt_betas"], has_smpl=flags)
+    assert np.array_equal(np.isfinite(some["shape_mm"]), flags)
+    assert_same(some["shape_mm"][flags], ref["shape_mm"][flags], "has_smpl", 0, 0)
     stack = posewatch.losses(a["pred_vertices"], a["pred_camera"], a["center"], a["scale"],
                              gt_mask=np.stack(a["gt_mask"]))
     assert_same(stack["mask_iou"], ref["mask_iou"], "stack", 0, 0)
@@ -98,7 +104,7 @@ def test_dataset_accessors(studio, studio_split):
     assert studio.prediction(-1)["vertices"].shape == (studio.body_model.num_vertices, 3)
     assert sorted(studio.sequence_order().tolist()) == list(range(n))
     split = studio.split()
-    assert set(split) == {"train", "validation", "test"} and len(split) == n
+    assert set(split) == {"train", "val", "test"} and len(split) == n
     assert studio.hidden_factors and all(len(v) == n for v in studio.hidden_factors.values())
     with pytest.raises(IndexError):
         studio.sample(n)

@@ -111,6 +111,16 @@ def test_evaluate_batch_equals_evaluate_one_frame_at_a_time(studio):
             assert a.valid[m] == b.valid[m] and (a.badness[m] == b.badness[m] or not a.valid[m])
 
 
+def test_evaluate_batch_without_person_ids_treats_every_person_as_unknown(studio):
+    suite = posewatch.MonitorSuite(monitors=["time"])
+    frames = [frame_args(studio, i) for i in range(6)]
+    out = suite.evaluate_batch([f["image"] for f in frames], np.stack([f["center"] for f in frames]),
+                               np.array([f["scale"] for f in frames]), np.stack([f["pred_vertices"] for f in frames]),
+                               np.stack([f["pred_camera"] for f in frames]),
+                               states=[posewatch.StreamState() for _ in frames])
+    assert all(not v.valid["time"] and "person id" in v.reason["time"] for v in out)
+
+
 def test_reject_rules_decide_and_say_why(studio):
     a = frame_args(studio, 0)
     v = posewatch.MonitorSuite(monitors=["canny"], reject={"canny": -1.0}).evaluate(**a)
