@@ -7,7 +7,7 @@ For each of --frames frames of a split (default: a 4 x 5 studio split generated 
 temporary folder), the same frame is evaluated --calls times in a C++ loop (posewatch._time_cpp_evaluate: no
 Python per call) and --calls times in a Python loop (suite.evaluate with numpy arguments, as an evaluation loop
 calls it: image view, vertices / camera / betas converted, FrameVerdict returned), alternating, --repeats
-times. Reported: the median over repeats of the mean per-frame time of each, and the overhead of Python
+times. Reported: the median over repeats of the mean per-frame process CPU time of each, and the overhead of Python
 over C++ per frame. One thread for OpenCV and posewatch (run under taskset -c 0 for a steady figure).
 """
 import argparse
@@ -56,20 +56,24 @@ def main():
         for _ in range(args.repeats):
             t_cpp = t_py = 0.0
             for f in frames:
-                t_cpp += _posewatch._time_cpp_evaluate(suite, *f, posewatch.StreamState(), args.calls)
+                # Process CPU time, not wall time: the development machine is shared and loaded, and CPU time is
+                # what a frame costs (posewatch runs the call on this thread; OpenCV's pool is included).
+                c0 = time.process_time()
+                _posewatch._time_cpp_evaluate(suite, *f, posewatch.StreamState(), args.calls)
+                t_cpp += time.process_time() - c0
                 state = posewatch.StreamState()
-                t0 = time.perf_counter()
+                c0 = time.process_time()
                 for _ in range(args.calls):
                     suite.evaluate(*f, state)
-                t_py += time.perf_counter() - t0
+                t_py += time.process_time() - c0
             n = len(frames) * args.calls
             cpp.append(1e3 * t_cpp / n)
             py.append(1e3 * t_py / n)
         c, p = statistics.median(cpp), statistics.median(py)
         print(f"suite [{args.monitors}], {len(frames)} frames x {args.calls} calls x {args.repeats} repeats "
               f"(load {os.getloadavg()[0]:.1f})")
-        print(f"  C++ loop     {c:.3f} ms/frame  (repeats: {', '.join(f'{x:.3f}' for x in cpp)})")
-        print(f"  Python loop  {p:.3f} ms/frame  (repeats: {', '.join(f'{x:.3f}' for x in py)})")
+        print(f"  C++ loop     {c:.3f} ms CPU/frame  (repeats: {', '.join(f'{x:.3f}' for x in cpp)})")
+        print(f"  Python loop  {p:.3f} ms CPU/frame  (repeats: {', '.join(f'{x:.3f}' for x in py)})")
         print(f"  overhead     {1e3 * (p - c):+.1f} us/frame = {100 * (p - c) / c:+.2f} %")
     finally:
         if tmp:
