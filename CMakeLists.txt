@@ -40,6 +40,8 @@ if(NOT POSEWATCH_SANITIZE STREQUAL "")
   endif()
   set(POSEWATCH_USE_TCMALLOC OFF CACHE BOOL "" FORCE)  # sanitizers bring their own allocator
 endif()
+# Off until its test suite has run green on a free machine (README "Python"); -DPOSEWATCH_BUILD_PYTHON=ON builds it.
+option(POSEWATCH_BUILD_PYTHON "Build the posewatch Python module (skipped with a warning without pybind11-dev / python3-dev)" OFF)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
@@ -83,6 +85,9 @@ endforeach()
 
 add_subdirectory(apps/posewatch)
 add_subdirectory(examples)
+if(POSEWATCH_BUILD_PYTHON)
+  add_subdirectory(python)
+endif()
 
 if(POSEWATCH_BUILD_TESTS)
   foreach(module IN LISTS POSEWATCH_MODULES ITEMS cli)
@@ -90,6 +95,9 @@ if(POSEWATCH_BUILD_TESTS)
       add_subdirectory(tests/${module})
     endif()
   endforeach()
+  if(POSEWATCH_PYTHON_BUILT)
+    add_subdirectory(tests/python)
+  endif()
 endif()
 if(POSEWATCH_BUILD_FUZZERS)
   add_subdirectory(fuzz)
