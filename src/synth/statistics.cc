@@ -181,7 +181,7 @@ std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits) 
   os << std::fixed;
   for (const SplitStatistics& s : splits) {
     std::string name = s.domain.empty() ? s.dir : s.domain;
-    if (!s.estimator.empty()) name += " (" + s.estimator + ")";
+    if (s.posthoc()) name += " (" + s.estimator + ")";  // sim-graphcmr splits keep their plain name
     os << "| " << name << " | " << s.size() << " | " << std::setprecision(0)
        << SplitStatistics::Quantile(s.mpjpe_mm, 0.5) << " / " << SplitStatistics::Quantile(s.mpjpe_mm, 0.9) << " / "
        << SplitStatistics::Quantile(s.mpjpe_mm, 0.99) << " | " << SplitStatistics::Quantile(s.rec_mm, 0.5) << " | "

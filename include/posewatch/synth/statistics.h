@@ -55,7 +55,7 @@ struct SplitStatistics {
 base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& split_dir, const std::string& body_model = "",
                                                       const FailureClassOptions& classes = {});
 
-/// A markdown table: per split (named "domain (estimator)"), N, MPJPE / REC quantiles (50/90/99 %), median mask
+/// A markdown table: per split (named by its domain, "domain (estimator)" for a learned estimator's), N, MPJPE / REC quantiles (50/90/99 %), median mask
 /// IoU and the rate of each failure mode — sim-graphcmr's modes when a sim split is listed, the post-hoc classes
 /// when a learned estimator's split is (both when mixed).
 std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits);
