@@ -11,7 +11,7 @@
 //   for (const cv::Mat& image : camera) {
 //     estimator::EstimateRequest req{image, box};
 //     estimator::Estimate e = est->EstimateOne(req);             // never throws; e.valid / e.reason
-//     monitors::Frame f = estimator::ToMonitorFrame(req, e, track_id);
+//     monitors::Frame f = monitors::ToMonitorFrame(req, e, track_id);  // monitors/estimate_frame.h
 //     monitors::FrameVerdict v = suite.Evaluate(f, &stream);     // monitors/suite.h
 //   }
 //
