@@ -9,6 +9,8 @@ posewatch_cli_command(commands/losses_command.cc DEPS posewatch::data posewatch:
 posewatch_cli_command(commands/score_command.cc DEPS posewatch::monitors posewatch::data)
 posewatch_cli_command(commands/synth_command.cc DEPS posewatch::synth)
 posewatch_cli_command(commands/body_command.cc DEPS posewatch::body posewatch::io posewatch::render opencv_imgcodecs)
+posewatch_cli_command(commands/calibrate_command.cc DEPS posewatch::pipeline posewatch::monitors posewatch::eval
+                      nlohmann_json::nlohmann_json)
 posewatch_cli_command(commands/evaluate_command.cc DEPS posewatch::pipeline posewatch::eval posewatch::io
                       nlohmann_json::nlohmann_json)
 posewatch_cli_command(commands/train_command.cc DEPS posewatch::learn posewatch::data)

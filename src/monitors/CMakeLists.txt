@@ -12,5 +12,6 @@ posewatch_add_module(monitors
     suite.cc
     score.cc
     registry.cc
+    reject_rules.cc
   DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::data
-       opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs)
+       opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs nlohmann_json::nlohmann_json)
