@@ -383,6 +383,8 @@ base::StatusOr<std::vector<ConformalThreshold>> CalibrateMondrian(const std::vec
   return out;
 }
 
+double ZeroFailureShare(const ConformalOptions& o, int64_t num_samples, int64_t num_sequences);
+
 std::vector<double> QuantileGrid(const std::vector<double>& reference, int points, double q0) {
   if (points < 2) throw std::invalid_argument("QuantileGrid: points must be >= 2, found " + std::to_string(points));
   if (!(q0 >= 0.0 && q0 <= 1.0)) throw std::invalid_argument("QuantileGrid: q0 must be in [0, 1]");
@@ -404,6 +406,12 @@ std::vector<double> QuantileGrid(const std::vector<double>& reference, int point
 }
 
 double GridStart(const ConformalOptions& o, int64_t num_samples, int64_t num_sequences) {
+  // Twice the share at which a failure-free acceptance would be just significant: a first test that is only
+  // borderline in the best case stops the fixed sequence on noise (the start does not affect validity).
+  return std::min(1.0, 2.0 * ZeroFailureShare(o, num_samples, num_sequences));
+}
+
+double ZeroFailureShare(const ConformalOptions& o, int64_t num_samples, int64_t num_sequences) {
   if (o.unit == SamplingUnit::kSequence) {
     if (num_sequences <= 0) return 1.0;
     const double s = static_cast<double>(num_sequences);

@@ -1,7 +1,9 @@
 #include "posewatch/pipeline/calibration.h"
 
 #include <algorithm>
+#include <cctype>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace posewatch::pipeline {

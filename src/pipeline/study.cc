@@ -333,7 +333,10 @@ StatusOr<StudyResult> RunStudy(const std::vector<StudyInput>& inputs, const Stud
         eval::EvaluateDataset(sd.name, test_losses, test_monitors, options.evaluate,
                               val_monitors.empty() ? nullptr : &val_losses,
                               val_monitors.empty() ? nullptr : &val_monitors));
-    if (sd.in_distribution && !sd.validation_indices.empty() && !options.guarantees.empty()) {
+    // Guarantees are calibrated within each dataset on its own validation sequences (a guarantee holds for
+    // the population it was calibrated on; an out-of-distribution set gets its own calibration here).
+    const bool has_validation = std::count(sd.split.begin(), sd.split.end(), data::Split::kValidation) > 0;
+    if (has_validation && !options.guarantees.empty()) {
       base::StatusOr<std::vector<eval::GuaranteeEvaluation>> g = EvaluateGuarantees(sd, options);
       if (!g.ok()) return g.status().WithContext("dataset '" + sd.name + "': guarantees");
       de.guarantees = std::move(g).value();

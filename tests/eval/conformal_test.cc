@@ -363,13 +363,15 @@ TEST(ConformalRisk, QuantileGridStartsWhereZeroFailuresCouldBeSignificant) {
   std::vector<double> ref;
   for (int i = 1; i <= 1000; ++i) ref.push_back(i);
   ref.push_back(NAN);
-  // alpha 0.05, delta 0.1: m_min = ceil(ln 0.1 / ln 0.95) = 45; with n = 450 frames, q0 = 0.1 -> ref 100.
+  // alpha 0.05, delta 0.1: m_min = ceil(ln 0.1 / ln 0.95) = 45; with n = 900 frames, 2 · 45/900 = 0.1.
   ConformalOptions o = Risk(0.05, 0.1, {1.0}, SamplingUnit::kFrame);
-  EXPECT_DOUBLE_EQ(GridStart(o, 450, 30), 0.1);
+  EXPECT_DOUBLE_EQ(GridStart(o, 900, 30), 0.1);
   o.unit = SamplingUnit::kOneFramePerSequence;
-  EXPECT_DOUBLE_EQ(GridStart(o, 450, 90), 0.5);
+  EXPECT_DOUBLE_EQ(GridStart(o, 900, 180), 0.5);
+  EXPECT_DOUBLE_EQ(GridStart(o, 900, 60), 1.0);  // capped
   o.unit = SamplingUnit::kSequence;
-  EXPECT_NEAR(GridStart(o, 450, 100), (std::pow(10.0, 0.01) - 1.0) / (0.75 / 0.95 * 0.05), 1e-12);
+  o.alpha = 0.2;
+  EXPECT_NEAR(GridStart(o, 450, 100), 2 * (std::pow(10.0, 0.01) - 1.0) / (0.75 / 0.8 * 0.2), 1e-12);
   const std::vector<double> g = QuantileGrid(ref, 10, 0.1);
   ASSERT_GE(g.size(), 3u);
   EXPECT_EQ(g.front(), 100.0);

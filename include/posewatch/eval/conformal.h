@@ -160,11 +160,11 @@ base::StatusOr<std::vector<ConformalThreshold>> CalibrateMondrian(const std::vec
 /// Empty when `reference` has no finite value. points >= 2, q0 in [0, 1] (throws std::invalid_argument).
 std::vector<double> QuantileGrid(const std::vector<double>& reference, int points, double q0);
 
-/// Where the fixed sequence should start: the smallest accepted share at which accepting without any failure
-/// could already be certified at level delta, so that testing does not stop on a hopeless first point. Frame
-/// units: m/num_samples with m = ceil(ln delta / ln(1 − alpha)) (binomial); sequence unit: the betting
-/// p-value's best case ((1/delta)^(1/S) − 1) / (λ_max · alpha), S = num_sequences (HB: found numerically).
-/// Uses only the counts, not the labels. In [0, 1].
+/// Where the fixed sequence should start: twice the smallest accepted share at which accepting without any
+/// failure could be certified at level delta, so that testing does not stop on a hopeless or borderline first
+/// point. That share: frame units m/num_samples with m = ceil(ln delta / ln(1 − alpha)) (binomial); sequence
+/// unit the betting p-value's best case ((1/delta)^(1/S) − 1) / (λ_max · alpha), S = num_sequences (HB: found
+/// numerically). Uses only the counts, not the labels (validity does not depend on it). In [0, 1].
 double GridStart(const ConformalOptions& options, int64_t num_samples, int64_t num_sequences);
 
 /// P(Bin(n, p) <= k), exact (log-space sum). 1 for k >= n, 0 for k < 0.

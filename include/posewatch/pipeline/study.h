@@ -70,8 +70,9 @@ struct StudyOptions {
   /// What was run, for the report header: (label, value) pairs in order (data, seeds, versions, timings, ...).
   std::vector<std::pair<std::string, std::string>> run_info;
   std::string title = "posewatch evaluation";
-  /// Calibrated rejection with a guarantee (issue #13), evaluated per monitor of each in-distribution dataset
-  /// with a validation split: calibrate on validation, test on test, and over random partitions by sequence
+  /// Calibrated rejection with a guarantee (issue #13), evaluated per monitor of each dataset on its own split
+  /// by sequence (out-of-distribution sets included: a guarantee holds for the population it is calibrated on):
+  /// calibrate on validation, test on test, and over random partitions by sequence of validation + test
   /// (eval::EvaluateGuarantee; the train split is the unlabelled reference). One entry per method. Default:
   /// failure recall with epsilon 0.1 and selective risk with alpha 0.05, delta 0.1 (issue #13's examples), unit
   /// sequence (frames of a video are not exchangeable). Empty = none. The grid of each is filled per bin.
