@@ -2,6 +2,8 @@
 
 #include "posewatch/base/file.h"
 
+#include <nlohmann/json.hpp>
+
 #include <cmath>
 #include <stdexcept>
 
@@ -306,6 +308,26 @@ base::Status TorchError(const std::string& context, const std::exception& e) {
   const size_t nl = what.find('\n');
   if (nl != std::string::npos) what = what.substr(0, nl);
   return base::InternalError(context + ": LibTorch: " + what);
+}
+
+base::StatusOr<std::string> OpenCheckpoint(const std::string& path, const char* format, const std::string& kind,
+                                           torch::serialize::InputArchive* archive) {
+  std::string text;
+  try {
+    archive->load_from(path);
+    c10::IValue value;
+    if (!archive->try_read("state", value) || !value.isString()) {
+      return base::DataLossError(path + ": key 'state' missing: not " + kind);
+    }
+    text = value.toStringRef();
+  } catch (const std::exception& e) {
+    return base::DataLossError(path + ": not a readable checkpoint (" + TorchError("", e).message() + ")");
+  }
+  const nlohmann::json state = nlohmann::json::parse(text, nullptr, false);
+  if (state.is_discarded() || !state.is_object() || state.value("format", "") != format) {
+    return base::DataLossError(path + ": key 'state.format' is not '" + std::string(format) + "'");
+  }
+  return text;
 }
 
 }  // namespace posewatch::learn::internal

@@ -140,5 +140,11 @@ base::Status SaveArchive(torch::nn::Module& module, const char* metadata_key, co
 base::StatusOr<std::string> LoadArchive(const std::string& path, const torch::Device& device, const char* metadata_key,
                                         const std::string& kind, torch::serialize::InputArchive* archive);
 
+/// Opens a trainer checkpoint: a LibTorch archive whose "state" entry is a JSON object text with "format" equal to
+/// `format`. Returns that text; `archive` then holds the checkpoint's other entries. Errors: kDataLoss naming the
+/// file — not a readable archive, no "state" ("not <kind>", e.g. "not an ATOM checkpoint"), another format.
+base::StatusOr<std::string> OpenCheckpoint(const std::string& path, const char* format, const std::string& kind,
+                                           torch::serialize::InputArchive* archive);
+
 }  // namespace internal
 }  // namespace posewatch::learn

@@ -275,21 +275,10 @@ class CheckpointIo {
 
   static base::Status Load(const std::string& path, const json& fingerprint, TrainerState* s, TargetStats* stats,
                            internal::AtomNetImpl& net, torch::optim::Optimizer& opt) {
-    json state;
     torch::serialize::InputArchive archive;
-    try {
-      archive.load_from(path);
-      c10::IValue text;
-      if (!archive.try_read("state", text) || !text.isString()) {
-        return base::DataLossError(path + ": key 'state' missing: not an ATOM checkpoint");
-      }
-      state = json::parse(text.toStringRef(), nullptr, false);
-    } catch (const std::exception& e) {
-      return base::DataLossError(path + ": not a readable checkpoint (" + internal::TorchError("", e).message() + ")");
-    }
-    if (state.is_discarded() || state.value("format", "") != kCheckpointFormat) {
-      return base::DataLossError(path + ": key 'state.format' is not '" + std::string(kCheckpointFormat) + "'");
-    }
+    POSEWATCH_ASSIGN_OR_RETURN(const std::string text,
+                               internal::OpenCheckpoint(path, kCheckpointFormat, "an ATOM checkpoint", &archive));
+    const json state = json::parse(text);
     const std::string diff = FirstDifference(fingerprint, state.at("fingerprint"));
     if (!diff.empty()) {
       return base::FailedPreconditionError(path + ": the checkpoint belongs to a different run: " + diff +

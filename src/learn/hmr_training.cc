@@ -196,21 +196,10 @@ base::Status SaveCheckpoint(const std::string& path, const json& fingerprint, co
 
 base::Status LoadCheckpoint(const std::string& path, const json& fingerprint, TrainerState* s,
                             internal::HmrNetImpl& net, torch::optim::Optimizer& opt) {
-  json state;
   torch::serialize::InputArchive archive;
-  try {
-    archive.load_from(path);
-    c10::IValue text;
-    if (!archive.try_read("state", text) || !text.isString()) {
-      return base::DataLossError(path + ": key 'state' missing: not a posewatch-hmr checkpoint");
-    }
-    state = json::parse(text.toStringRef(), nullptr, false);
-  } catch (const std::exception& e) {
-    return base::DataLossError(path + ": not a readable checkpoint (" + internal::TorchError("", e).message() + ")");
-  }
-  if (state.is_discarded() || state.value("format", "") != kCheckpointFormat) {
-    return base::DataLossError(path + ": key 'state.format' is not '" + std::string(kCheckpointFormat) + "'");
-  }
+  POSEWATCH_ASSIGN_OR_RETURN(const std::string text, internal::OpenCheckpoint(path, kCheckpointFormat,
+                                                                              "a posewatch-hmr checkpoint", &archive));
+  json state = json::parse(text);
   if (state.at("fingerprint") != fingerprint) {
     std::string diff;
     for (auto it = fingerprint.begin(); it != fingerprint.end(); ++it) {

@@ -16,30 +16,14 @@
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
 #include "posewatch/learn/torch_runtime.h"
+#include "scoped_dir.h"
 
 namespace posewatch::learn {
 namespace {
 
 namespace fs = std::filesystem;
 
-class ScopedDir {
- public:
-  ScopedDir() {
-    const ::testing::TestInfo* t = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            ("posewatch_hmr_" + std::string(t->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~ScopedDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using testing::ScopedDir;
 
 std::shared_ptr<const body::BodyModel> Builtin() {
   return std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
@@ -233,7 +217,7 @@ TEST(HmrEstimator, InvalidRequestsGetReasonsAndLeaveOthersAlone) {
 
 TEST(HmrEstimator, SaveLoadGivesIdenticalOutputs) {
   ConfigureTorchThreads(1);
-  ScopedDir dir;
+  ScopedDir dir("hmr");
   auto est = HmrEstimator::Create(TinyInfo(), Builtin(), 7);
   ASSERT_TRUE(est.ok());
   ASSERT_TRUE((*est)->Save(dir.file("est.pt")).ok());
@@ -262,7 +246,7 @@ TEST(HmrEstimator, SameSeedSameWeightsOtherSeedOtherWeights) {
 }
 
 TEST(HmrEstimator, LoadRejectsAnAtomModelAndGarbage) {
-  ScopedDir dir;
+  ScopedDir dir("hmr");
   AtomArchitecture arch;
   arch.base_width = 8;
   arch.input_size = 32;

@@ -12,30 +12,14 @@
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/hmr_training.h"
 #include "posewatch/learn/torch_runtime.h"
+#include "scoped_dir.h"
 
 namespace posewatch::learn {
 namespace {
 
 namespace fs = std::filesystem;
 
-class ScopedDir {
- public:
-  ScopedDir() {
-    const ::testing::TestInfo* t = ::testing::UnitTest::GetInstance()->current_test_info();
-    path_ = fs::temp_directory_path() /
-            ("posewatch_hmrtrain_" + std::string(t->name()) + "_" + std::to_string(::getpid()));
-    fs::remove_all(path_);
-    fs::create_directories(path_);
-  }
-  ~ScopedDir() {
-    std::error_code ec;
-    fs::remove_all(path_, ec);
-  }
-  std::string file(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  fs::path path_;
-};
+using testing::ScopedDir;
 
 const internal::HmrSampleSet& RenderedSamples() {
   static const internal::HmrSampleSet set = [] {
@@ -173,7 +157,7 @@ TEST(TrainHmr, TinyRunLossFallsAndRecordsTheCurve) {
 
 TEST(TrainHmr, ResumeAfterCancelGivesTheSameWeights) {
   ConfigureTorchThreads(1);
-  ScopedDir dir;
+  ScopedDir dir("hmrtrain");
   HmrTrainOptions o = TinyOptions();
   o.epochs = 3;
   auto full = TrainHmr(o, {});
