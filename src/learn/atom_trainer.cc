@@ -370,6 +370,8 @@ base::Status AugmentOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(range("betas_sigma", betas_sigma, 0.0, 3.0));
   POSEWATCH_RETURN_IF_ERROR(range("camera_scale_sigma", camera_scale_sigma, 0.0, 1.0));
   POSEWATCH_RETURN_IF_ERROR(range("camera_translation_sigma", camera_translation_sigma, 0.0, 1.0));
+  POSEWATCH_RETURN_IF_ERROR(range("turn_probability", turn_probability, 0.0, 1.0));
+  POSEWATCH_RETURN_IF_ERROR(range("turn_jitter_rad", turn_jitter_rad, 0.0, 0.5 * M_PI));
   return base::Status::Ok();
 }
 
@@ -474,7 +476,9 @@ std::string TrainOptions::ToJson() const {
                        {"betas_sigma", augmentation.betas_sigma},
                        {"random_strength", augmentation.random_strength},
                        {"camera_scale_sigma", augmentation.camera_scale_sigma},
-                       {"camera_translation_sigma", augmentation.camera_translation_sigma}};
+                       {"camera_translation_sigma", augmentation.camera_translation_sigma},
+                       {"turn_probability", augmentation.turn_probability},
+                       {"turn_jitter_rad", augmentation.turn_jitter_rad}};
   j["image_augmentation"] = {{"probability", image_augmentation.probability},
                              {"min_scale", image_augmentation.min_scale},
                              {"contrast", image_augmentation.contrast},

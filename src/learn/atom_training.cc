@@ -265,6 +265,12 @@ base::StatusOr<geometry::Points3f> DatasetExampleSource::PerturbMesh(int64_t i, 
   }
   std::vector<float> betas = c.pred_betas;
   for (float& b : betas) b = static_cast<float>(b + strength * augmentation_.betas_sigma * rng.Normal());
+  // A turn about the body's own up axis (right-multiplied: in the body frame), drawn after the other noise so
+  // that turn_probability = 0 leaves the stream of a run without it untouched.
+  if (augmentation_.turn_probability > 0.0 && rng.Uniform() < augmentation_.turn_probability) {
+    const double yaw = M_PI + augmentation_.turn_jitter_rad * (2.0 * rng.Uniform() - 1.0);
+    rot[0] = rot[0] * body::AxisAngleToMatrix(Eigen::Vector3d(0.0, yaw, 0.0)).cast<float>();
+  }
   body::BodyOutput out;
   POSEWATCH_RETURN_IF_ERROR(
       dataset_->body_model().Forward(rot, betas.data(), static_cast<int>(betas.size()), &out));

@@ -84,6 +84,8 @@ TEST(TrainOptions, EachRangeIsChecked) {
   EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.camera_scale_sigma = -0.1; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.camera_translation_sigma = 2.0; }),
             StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.turn_probability = 1.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.turn_jitter_rad = 2.0; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.probability = -0.5; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.min_scale = 0.0; }), StatusCode::kInvalidArgument);
   EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.contrast = 1.0; }), StatusCode::kInvalidArgument);

@@ -146,6 +146,32 @@ TEST(DatasetExampleSource, CameraOnlyPerturbationChangesTheIoUButNotThe3dErrors)
   EXPECT_GT(iou_changed, src->size() / 2);
 }
 
+TEST(DatasetExampleSource, TurnAugmentationRaisesMpjpeWhileTheSilhouetteStaysAlike) {
+  AugmentOptions turn;
+  turn.pose_sigma_rad = 0.0;
+  turn.global_sigma_rad = 0.0;
+  turn.betas_sigma = 0.0;
+  turn.camera_scale_sigma = 0.0;
+  turn.camera_translation_sigma = 0.0;
+  turn.turn_probability = 1.0;
+  turn.turn_jitter_rad = 0.0;
+  auto src = MakeSource(turn);
+  ASSERT_NE(src, nullptr);
+  double mpjpe_gain = 0.0, iou_change = 0.0;
+  for (int64_t i = 0; i < src->size(); ++i) {
+    base::Rng rng = ExampleRng(5, 1, i);
+    AtomExample ex;
+    ASSERT_TRUE(src->Get(i, /*augment=*/true, rng, &ex).ok());
+    const CachedSample& c = src->cached(i);
+    mpjpe_gain += ex.targets[static_cast<int>(Target::kMpjpe)] - c.targets[static_cast<int>(Target::kMpjpe)];
+    iou_change += std::abs(ex.targets[static_cast<int>(Target::kMaskIou)] - c.targets[static_cast<int>(Target::kMaskIou)]);
+  }
+  const double n = static_cast<double>(src->size());
+  // A body facing the other way: its joints move by a body width or more, its outline hardly at all.
+  EXPECT_GT(mpjpe_gain / n, 100.0);
+  EXPECT_LT(iou_change / n, 0.2);
+}
+
 TEST(DatasetExampleSource, PerturbationIsAFunctionOfTheStream) {
   auto src = MakeSource({});
   ASSERT_NE(src, nullptr);

@@ -56,7 +56,7 @@ struct Preset {
 // sized so that the whole demo takes at most 15 minutes on a 2-core laptop-class CPU (README "Results").
 // Its estimator schedule is the shortest that fits the 18-minute budget of the whole demo (README "Results"
 // says what it reaches); `train-estimator`'s own defaults are the longer schedule that meets the accuracy goal.
-const Preset kQuick = {{4000, 6, 330}, 100, 20, 40, 20, 25, 16, "resnet18", 128, 8, 8};
+const Preset kQuick = {{3000, 5, 240}, 100, 20, 40, 20, 25, 16, "resnet18", 128, 8, 8};
 // full: the paper's scale (ResNet-50 at 224 px, larger splits), for a bigger machine or a GPU.
 const Preset kFull = {{40000, 30, 0}, 250, 20, 100, 20, 150, 20, "resnet50", 224, 30, 20};
 

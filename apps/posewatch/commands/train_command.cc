@@ -67,6 +67,11 @@ class TrainCommand : public Command {
     app.add_option("--aug-prob", aug_prob_, "Probability of perturbing a training sample per epoch (paper: 0.6)")
         ->check(CLI::Range(0.0, 1.0))
         ->capture_default_str();
+    app.add_option("--aug-turn", aug_turn_,
+                   "Probability that a perturbed sample's body is also turned by ~180 degrees about its vertical "
+                   "axis (front/back confusion; 0 = the paper's augmentation)")
+        ->check(CLI::Range(0.0, 1.0))
+        ->capture_default_str();
     selection_start_opt_ = app.add_option("--selection-start", selection_start_,
                                           "Fraction of the epochs before which no epoch is selected as best "
                                           "(default 0.5)")
@@ -103,6 +108,7 @@ class TrainCommand : public Command {
     t.learning_rate = lr_;
     t.seed = seed_;
     t.augmentation.probability = aug_prob_;
+    t.augmentation.turn_probability = aug_turn_;
     t.max_train_seconds = time_budget_s_;
     o.max_train_samples = max_train_;
     o.device = device_;
@@ -151,6 +157,7 @@ class TrainCommand : public Command {
   std::string ablation_ = "none";
   uint64_t seed_ = 0;
   double aug_prob_ = learn::AugmentOptions{}.probability;
+  double aug_turn_ = learn::AugmentOptions{}.turn_probability;
   int patience_ = 4;
   double time_budget_s_ = 0.0;
   int64_t max_train_ = 0;

@@ -92,6 +92,15 @@ struct AugmentOptions {
   /// Standard deviation of the noise on the camera translation (tx, ty), metres (model units before scaling;
   /// 0.05 m moves the silhouette by ~5 px in the 224 crop at s = 0.9). Range [0, 1]. Default 0.05.
   double camera_translation_sigma = 0.05;
+  /// Probability that a perturbed example's body is also turned about its own vertical (+y) axis by 180° ± a
+  /// uniform `turn_jitter_rad` — the front/back confusion that is the commonest large failure of a learned
+  /// estimator (README "posewatch-hmr": `turned`), which the pose noise above never produces. The silhouette
+  /// barely changes while MPJPE grows by hundreds of mm, so ATOM must read the facing direction from the image.
+  /// Range [0, 1]. Default 0 (the paper's augmentation; `--aug-turn` sets it). At 0 no random number is drawn,
+  /// so the other perturbations are exactly those of a run without this option.
+  double turn_probability = 0.0;
+  /// Half-width of the uniform jitter around 180° of a turn, radians. Range [0, pi/2]. Default 0.35 (±20°).
+  double turn_jitter_rad = 0.35;
   base::Status Validate() const;
 };
 
