@@ -1,0 +1,11 @@
+# tests/scripts: pytest suites of the helper scripts in scripts/ (stdlib Python). Debian's interpreter, which has
+# python3-pytest; skipped with a warning where it lacks pytest.
+set(_pw_script_python /usr/bin/python3)
+execute_process(COMMAND ${_pw_script_python} -c "import pytest" RESULT_VARIABLE _pw_script_py_ok OUTPUT_QUIET ERROR_QUIET)
+if(NOT _pw_script_py_ok EQUAL 0)
+  message(WARNING "posewatch: script tests skipped: ${_pw_script_python} lacks pytest (Debian: python3-pytest)")
+  return()
+endif()
+add_test(NAME scripts.compare_reports
+         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_compare_reports.py)
+set_tests_properties(scripts.compare_reports PROPERTIES LABELS scripts ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
