@@ -52,10 +52,11 @@ struct Preset {
   int seg_epochs;
 };
 
-// quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples,
-// sized so that the whole demo takes at most 15 minutes on a 2-core laptop-class CPU (README "Results").
-// Its estimator schedule is the shortest that fits the 18-minute budget of the whole demo (README "Results"
-// says what it reaches); `train-estimator`'s own defaults are the longer schedule that meets the accuracy goal.
+// quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples.
+// The whole demo must fit 18 minutes on a 2-core CPU; everything but the estimator takes ~13.5 of them, so the
+// estimator gets 3 000 renders and at most 240 s of training (17 min 19 s in all on the development machine;
+// the network reaches ~180 mm, README "Results"). `train-estimator`'s own defaults are the ~52-minute schedule
+// that meets the accuracy goal; `demo --estimator FILE.pt` watches such a model instead.
 const Preset kQuick = {{3000, 5, 240}, 100, 20, 40, 20, 25, 16, "resnet18", 128, 8, 8};
 // full: the paper's scale (ResNet-50 at 224 px, larger splits), for a bigger machine or a GPU.
 const Preset kFull = {{40000, 30, 0}, 250, 20, 100, 20, 150, 20, "resnet50", 224, 30, 20};
