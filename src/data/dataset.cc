@@ -14,6 +14,7 @@
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
+#include "posewatch/io/image_header.h"
 #include "posewatch/io/npy.h"
 
 namespace posewatch::data {
@@ -760,7 +761,22 @@ StatusOr<cv::Mat> Dataset::LoadMask(int64_t i) const {
   if (s.maskname.empty()) {
     return base::NotFoundError(spec_.dataset_npz + ": sample " + std::to_string(i) + " has no mask ('maskname')");
   }
-  return ReadPng(Join(spec_.mask_root, s.maskname), cv::IMREAD_GRAYSCALE, "mask", "maskname");
+  const std::string path = Join(spec_.mask_root, s.maskname);
+  POSEWATCH_ASSIGN_OR_RETURN(cv::Mat mask, ReadPng(path, cv::IMREAD_GRAYSCALE, "mask", "maskname"));
+  // A mask of another size than its image would be compared on its own grid: silently wrong IoUs. The image's
+  // size comes from its header (microseconds); without the image file, or in a format other than PNG/JPEG,
+  // there is nothing cheap to compare with and the mask is taken as it is.
+  const std::string image = Join(spec_.image_root, s.imgname);
+  if (!s.imgname.empty() && base::PathExists(image)) {
+    base::StatusOr<io::ImageSize> size = io::ReadImageSize(image);
+    if (size.ok() && (size->width != mask.cols || size->height != mask.rows)) {
+      return base::InvalidArgumentError(path + ": mask is " + std::to_string(mask.cols) + "x" +
+                                        std::to_string(mask.rows) + ", expected the size of its image " + image +
+                                        ", " + std::to_string(size->width) + "x" + std::to_string(size->height));
+    }
+    if (!size.ok() && size.status().code() != base::StatusCode::kUnimplemented) return size.status();
+  }
+  return mask;
 }
 
 StatusOr<cv::Mat> Dataset::LoadPartMask(int64_t i) const {

@@ -332,6 +332,10 @@ std::vector<Case> AllCases() {
   add({"LossesCorruptGtMask", [](const CaseDir& c) { WriteBytes(c.FirstMask(), "\x89PNG\r\n\x1a\n garbage"); },
        [](const CaseDir& c) { return Args{"losses", "--data", c.split, "--out", c.Path("l.csv")}; },
        Expect::kRuntimeError, {"masks/"}, "{DIR}/l.csv"});
+  add({"LossesGtMaskOfTheWrongSize",
+       [](const CaseDir& c) { cv::imwrite(c.FirstMask(), cv::Mat(1, 1, CV_8UC1, cv::Scalar(255))); },
+       [](const CaseDir& c) { return Args{"losses", "--data", c.split, "--out", c.Path("l.csv")}; },
+       Expect::kRuntimeError, {"masks/", "mask is 1x1, expected the size of its image"}, "{DIR}/l.csv"});
   add({"LossesOutputIsADirectory", [](const CaseDir& c) { fs::create_directories(c.Path("outdir.csv")); },
        [](const CaseDir& c) { return Args{"losses", "--data", c.split, "--out", c.Path("outdir.csv")}; },
        Expect::kRuntimeError, {"{DIR}/outdir.csv"}, ""});

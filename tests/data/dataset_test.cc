@@ -3,12 +3,14 @@
 #include "posewatch/data/dataset.h"
 
 #include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
 
 #include <filesystem>
 #include <fstream>
 
 #include "data/test_util.h"
 #include "posewatch/base/file.h"
+#include "posewatch/io/image_header.h"
 #include "posewatch/io/npy.h"
 
 namespace posewatch::data {
@@ -590,6 +592,50 @@ TEST(SplitOptionsTest, DefaultsAreValidAndEachConstraintIsChecked) {
   c.validation_fraction = 0.3;
   EXPECT_EQ(c.Validate().code(), StatusCode::kInvalidArgument);
   EXPECT_EQ(ToString(Split::kValidation), "val");
+}
+
+}  // namespace
+}  // namespace posewatch::data
+
+namespace posewatch::data {
+namespace {
+
+// The committed LSP fixture copied to a temp folder, with the mask of sample 1 replaced by a 2 x 2 PNG.
+TEST(DatasetLoadMask, MaskOfAnotherSizeThanItsImageIsRefused) {
+  namespace fs = std::filesystem;
+  const std::string dir = testing::TempDir("real");
+  fs::copy(testing::RealDir(), dir, fs::copy_options::recursive);
+  auto ds = Dataset::Open(dir + "/lsp.json");
+  ASSERT_TRUE(ds.ok()) << ds.status().ToString();
+  ASSERT_TRUE(ds->LoadMask(1).ok());
+  const std::string mask = ds->spec().mask_root + "/" + ds->sample(1).maskname;
+  ASSERT_TRUE(cv::imwrite(mask, cv::Mat(2, 2, CV_8UC1, cv::Scalar(255))));
+  auto m = ds->LoadMask(1);
+  EXPECT_EQ(m.status().code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(m.status().message().find("mask is 2x2, expected the size of its image"), std::string::npos)
+      << m.status().message();
+  EXPECT_NE(m.status().message().find("64x48"), std::string::npos) << m.status().message();
+  // Without its image there is nothing to compare with: the mask is returned as stored.
+  fs::remove(ds->spec().image_root + "/" + ds->sample(1).imgname);
+  auto alone = ds->LoadMask(1);
+  ASSERT_TRUE(alone.ok()) << alone.status().ToString();
+  EXPECT_EQ(alone->cols, 2);
+  fs::remove_all(dir);
+}
+
+// The header reader against OpenCV's decoder on files OpenCV wrote.
+TEST(DatasetLoadMask, ImageHeaderSizesAgreeWithTheDecoder) {
+  const std::string dir = testing::TempDir("codec");
+  for (const char* ext : {".png", ".jpg"}) {
+    const std::string p = dir + "/img" + ext;
+    ASSERT_TRUE(cv::imwrite(p, cv::Mat(37, 53, CV_8UC3, cv::Scalar(10, 20, 30))));
+    auto s = io::ReadImageSize(p);
+    ASSERT_TRUE(s.ok()) << s.status().ToString();
+    const cv::Mat decoded = cv::imread(p);
+    EXPECT_EQ(s->width, decoded.cols) << ext;
+    EXPECT_EQ(s->height, decoded.rows) << ext;
+  }
+  std::filesystem::remove_all(dir);
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
 posewatch_add_test(io
-  SOURCES npy_header_test.cc npy_test.cc npz_test.cc csv_test.cc
+  SOURCES npy_header_test.cc npy_test.cc npz_test.cc csv_test.cc image_header_test.cc
   DEPS posewatch::io)
 
 # Writes the C++ reference archives that tests/data/io/make_fixtures.py --cpp-tool verifies with numpy.

@@ -170,7 +170,9 @@ class Dataset {
   /// The full image (BGR CV_8UC3). Errors: kNotFound naming the path, kDataLoss when it cannot be decoded.
   base::StatusOr<cv::Mat> LoadImage(int64_t i) const;
   /// The ground-truth silhouette at original resolution (CV_8UC1, nonzero = person). Errors: kNotFound when
-  /// the sample has no mask or the file is missing, kDataLoss when it cannot be decoded.
+  /// the sample has no mask or the file is missing, kDataLoss when it cannot be decoded (or its image's PNG/JPEG
+  /// header is corrupt), kInvalidArgument when its size is not that of its image (read from the image's header
+  /// when the image file exists; naming both files and sizes).
   base::StatusOr<cv::Mat> LoadMask(int64_t i) const;
   /// The ground-truth part labels (CV_8UC1 as stored) of `partname`. Errors: as LoadMask.
   base::StatusOr<cv::Mat> LoadPartMask(int64_t i) const;
