@@ -93,7 +93,7 @@ TEST(DemoCli, DryRunLearnedTrainsTheEstimatorFirstAndSynthUsesItForTheEvaluation
   const std::string model = out + "/models/estimator.pt";
   const size_t train = r.out.find("train-estimator --out " + model);
   ASSERT_NE(train, std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("--samples 4000 --epochs 6 --time-budget 330"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--samples 3000 --epochs 5 --time-budget 240"), std::string::npos) << r.out;
   const size_t studio = r.out.find("--out " + out + "/studio --force --estimator " + model);
   const size_t street = r.out.find("--out " + out + "/street --force --estimator " + model);
   EXPECT_NE(studio, std::string::npos) << r.out;
