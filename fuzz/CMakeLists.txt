@@ -2,11 +2,12 @@
 # (POSEWATCH_BUILD_FUZZERS=ON; see `make fuzz` and scripts/run-fuzz.sh). Never part of the default build.
 # fuzz_<name> is built from fuzz/<name>_fuzzer.cc; its seed corpus is fuzz/corpus/<name>/ (made by
 # fuzz/make_seeds.py, committed), its dictionary fuzz/dicts/<name>.dict when there is one.
-set(POSEWATCH_FUZZERS npy_header npy npz csv body_model dataset_json predictions score_csv)
+set(POSEWATCH_FUZZERS npy_header npy npz csv body_model dataset_json predictions score_csv image_header)
 set(fuzz_deps_npy_header posewatch::io)
 set(fuzz_deps_npy posewatch::io)
 set(fuzz_deps_npz posewatch::io)
 set(fuzz_deps_csv posewatch::io)
+set(fuzz_deps_image_header posewatch::io)
 set(fuzz_deps_body_model posewatch::body)
 set(fuzz_deps_dataset_json posewatch::data)
 set(fuzz_deps_predictions posewatch::data)

@@ -138,6 +138,16 @@ def main():
     seed("score_csv", "scores.csv", b"\0" + scores.encode())
     seed("score_csv", "losses.csv", b"\1" + losses.encode())
     seed("csv", "scores.csv", b"\0" + scores.encode())
+    # Image headers (io/image_header.h): a PNG signature + IHDR, baseline and progressive JPEG with an APP0
+    # before the SOF, and a truncated PNG.
+    be16 = lambda v: struct.pack(">H", v)
+    png = b"\x89PNG\r\n\x1a\n" + struct.pack(">I", 13) + b"IHDR" + struct.pack(">II", 640, 480) + b"\x08\x02\0\0\0"
+    seed("image_header", "ihdr.png", png)
+    seed("image_header", "truncated.png", png[:20])
+    for sof, name in ((0xC0, "baseline.jpg"), (0xC2, "progressive.jpg")):
+        app0 = b"\xFF\xE0" + be16(16) + b"JFIF\0" + bytes(9)
+        frame = b"\xFF" + bytes([sof]) + be16(17) + b"\x08" + be16(576) + be16(768) + bytes(12)
+        seed("image_header", name, b"\xFF\xD8" + app0 + frame + b"\xFF\xDA" + be16(8) + bytes(6) + b"\xFF\xD9")
     seed("csv", "quoted.csv", b"\0" + "\ufeffname,\"a \"\"b\"\"\",c\r\n\"x,y\",\"line\nbreak\",\n".encode())
     seed("csv", "cells_bom_first.bin", b"\1" + "\ufeffindex\x1fscore\x1e1\x1f0.5\x1e\x1f".encode())
     seed("csv", "cells_one_column_empty.bin", b"\1a\x1e\x1e")

@@ -10,7 +10,7 @@ cd "$(dirname "$0")/.."
 SECONDS_PER=${FUZZ_SECONDS:-20}
 BUILD=${FUZZ_BUILD_DIR:-build-fuzz}
 JOBS=${JOBS:-$(nproc)}
-ALL="npy_header npy npz csv body_model dataset_json predictions score_csv"
+ALL="npy_header npy npz csv body_model dataset_json predictions score_csv image_header"
 FUZZERS=${FUZZERS:-$ALL}
 CXX_CLANG=$(command -v clang++-14 || command -v clang++ || true)
 if [ -z "$CXX_CLANG" ]; then
