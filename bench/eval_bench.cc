@@ -10,6 +10,7 @@
 #include "posewatch/base/rng.h"
 #include "posewatch/eval/correlation.h"
 #include "posewatch/eval/evaluate.h"
+#include "posewatch/eval/guarantee.h"
 #include "posewatch/eval/selective.h"
 
 namespace {
@@ -68,6 +69,48 @@ void BM_EvaluateMonitorOneLoss(benchmark::State& state) {
   }
 }
 BENCHMARK(BM_EvaluateMonitorOneLoss)->Arg(0)->Arg(1000)->Unit(benchmark::kMillisecond);
+
+// Issue #13: calibrating 200 random partitions by sequence x 5 monitors on a 2000-sample validation + test pool
+// (100 sequences of 20 frames; 400 validation, 1600 test; a 2000-sample train reference), sequence unit, per
+// method (0 = failure recall, 1 = selective risk with its 100-point grid). Goal: <= 1 s.
+eval::CalibrationPool MakePool(int monitor, int first_seq, int sequences, uint64_t seed) {
+  base::Rng rng(seed + static_cast<uint64_t>(monitor));
+  eval::CalibrationPool p;
+  p.monitors = {"m" + std::to_string(monitor)};
+  p.badness.resize(1);
+  for (int s = 0; s < sequences; ++s) {
+    const double seq_difficulty = rng.Normal();
+    for (int f = 0; f < 20; ++f) {
+      const double d = seq_difficulty + 0.5 * rng.Normal();
+      p.failure.push_back(d > 1.0 ? 1 : 0);
+      p.badness[0].push_back(d + (1.0 + monitor) * 0.5 * rng.Normal());
+      p.sequence.push_back(first_seq + s);
+    }
+  }
+  return p;
+}
+
+void BM_CalibratePartitions(benchmark::State& state) {
+  std::vector<eval::CalibrationPool> val, test, ref;
+  for (int m = 0; m < 5; ++m) {
+    val.push_back(MakePool(m, 0, 20, 1));
+    test.push_back(MakePool(m, 20, 80, 2));
+    ref.push_back(MakePool(m, 100, 100, 3));
+  }
+  eval::RuleOptions ro;
+  ro.mondrian.conformal.guarantee =
+      state.range(0) == 0 ? eval::GuaranteeKind::kFailureRecall : eval::GuaranteeKind::kSelectiveRisk;
+  ro.mondrian.conformal.alpha = 0.1;
+  eval::GuaranteeOptions go;  // 200 partitions
+  for (auto _ : state) {
+    for (int m = 0; m < 5; ++m) {
+      auto g = eval::EvaluateGuarantee(val[m], test[m], ref[m], ro, go);
+      if (!g.ok()) state.SkipWithError(g.status().ToString().c_str());
+      benchmark::DoNotOptimize(g);
+    }
+  }
+}
+BENCHMARK(BM_CalibratePartitions)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond);
 
 }  // namespace
 

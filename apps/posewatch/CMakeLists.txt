@@ -15,6 +15,8 @@ else()
   posewatch_cli_command(commands/synth_command.cc DEPS posewatch::synth)
 endif()
 posewatch_cli_command(commands/body_command.cc DEPS posewatch::body posewatch::io posewatch::render opencv_imgcodecs)
+posewatch_cli_command(commands/calibrate_command.cc DEPS posewatch::pipeline posewatch::monitors posewatch::eval
+                      nlohmann_json::nlohmann_json)
 posewatch_cli_command(commands/evaluate_command.cc DEPS posewatch::pipeline posewatch::eval posewatch::io
                       nlohmann_json::nlohmann_json)
 posewatch_cli_command(commands/train_command.cc DEPS posewatch::learn posewatch::data)

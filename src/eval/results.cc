@@ -100,6 +100,39 @@ json ToJson(const MonitorEvaluation& m) {
           {"losses", losses}};
 }
 
+json ToJson(const GuaranteeOutcome& o) {
+  return {{"num_samples", o.num_samples}, {"num_failures", o.num_failures}, {"num_accepted", o.num_accepted},
+          {"achieved", Num(o.achieved)},  {"coverage", Num(o.coverage)},    {"good_coverage", Num(o.good_coverage)},
+          {"risk", Num(o.risk)}};
+}
+
+json ToJson(const GuaranteeStats& s) {
+  return {{"label", s.label},
+          {"num_calibration", s.num_calibration},
+          {"fallback", s.fallback},
+          {"test", ToJson(s.test)},
+          {"oracle_test", ToJson(s.oracle_test)},
+          {"partitions", s.partitions},
+          {"mean_achieved", Num(s.mean_achieved)},
+          {"p90_violation", Num(s.p90_violation)},
+          {"share_violating", Num(s.share_violating)},
+          {"mean_coverage", Num(s.mean_coverage)},
+          {"oracle_mean_coverage", Num(s.oracle_mean_coverage)}};
+}
+
+json ToJson(const GuaranteeEvaluation& g) {
+  json bins = json::array();
+  for (const GuaranteeStats& s : g.bins) bins.push_back(ToJson(s));
+  return {{"rule", g.rule},
+          {"kind", std::string(ToString(g.kind))},
+          {"unit", std::string(ToString(g.unit))},
+          {"target", Num(g.target)},
+          {"delta", Num(g.delta)},
+          {"guarantee", g.guarantee},
+          {"overall", ToJson(g.overall)},
+          {"bins", bins}};
+}
+
 json ToJson(const EvaluateOptions& o) {
   json thresholds = json::object();
   for (const auto& [kind, t] : o.failure_thresholds) thresholds[std::string(ToString(kind))] = Num(t);
@@ -328,6 +361,54 @@ LossEvaluation ReadLoss(Reader& in, LossKind kind, const json& j, const std::str
     }
   }
   return e;
+}
+
+GuaranteeOutcome ReadOutcome(Reader& in, const json& obj, const std::string& key, const std::string& path) {
+  GuaranteeOutcome o;
+  const json* j = in.Object(obj, key, path);
+  if (!j) return o;
+  const std::string p = path + "." + key;
+  o.num_samples = in.Int(*j, "num_samples", p);
+  o.num_failures = in.Int(*j, "num_failures", p);
+  o.num_accepted = in.Int(*j, "num_accepted", p);
+  o.achieved = in.Number(*j, "achieved", p);
+  o.coverage = in.Number(*j, "coverage", p);
+  o.good_coverage = in.Number(*j, "good_coverage", p);
+  o.risk = in.Number(*j, "risk", p);
+  return o;
+}
+
+GuaranteeStats ReadStats(Reader& in, const json& j, const std::string& p) {
+  GuaranteeStats s;
+  s.label = in.String(j, "label", p);
+  s.num_calibration = in.Int(j, "num_calibration", p);
+  s.fallback = in.Bool(j, "fallback", p);
+  s.test = ReadOutcome(in, j, "test", p);
+  s.oracle_test = ReadOutcome(in, j, "oracle_test", p);
+  s.partitions = in.Int(j, "partitions", p);
+  s.mean_achieved = in.Number(j, "mean_achieved", p);
+  s.p90_violation = in.Number(j, "p90_violation", p);
+  s.share_violating = in.Number(j, "share_violating", p);
+  s.mean_coverage = in.Number(j, "mean_coverage", p);
+  s.oracle_mean_coverage = in.Number(j, "oracle_mean_coverage", p);
+  return s;
+}
+
+GuaranteeEvaluation ReadGuarantee(Reader& in, const json& j, const std::string& p) {
+  GuaranteeEvaluation g;
+  g.rule = in.String(j, "rule", p);
+  g.kind = in.Check(GuaranteeKindFromString(in.String(j, "kind", p)), p + ".kind");
+  g.unit = in.Check(SamplingUnitFromString(in.String(j, "unit", p)), p + ".unit");
+  g.target = in.Number(j, "target", p);
+  g.delta = in.Number(j, "delta", p);
+  g.guarantee = in.String(j, "guarantee", p);
+  if (const json* o = in.Object(j, "overall", p)) g.overall = ReadStats(in, *o, p + ".overall");
+  if (const json* bins = in.Array(j, "bins", p)) {
+    for (size_t k = 0; k < bins->size() && in.ok(); ++k) {
+      g.bins.push_back(ReadStats(in, (*bins)[k], p + ".bins[" + std::to_string(k) + "]"));
+    }
+  }
+  return g;
 }
 
 MonitorEvaluation ReadMonitor(Reader& in, const json& j, const std::string& p) {
@@ -651,6 +732,54 @@ Table ThresholdTable(const DatasetEvaluation& d, const Layout& layout) {
   return t;
 }
 
+std::string GuaranteeTarget(const GuaranteeEvaluation& g) {
+  if (g.kind == GuaranteeKind::kFailureRecall) return "miss <= " + Percent(g.target);
+  return "risk <= " + Percent(g.target) + " w.p. " + Percent(1.0 - g.delta);
+}
+
+Table GuaranteeTable(const DatasetEvaluation& d, const Layout& layout) {
+  Table t;
+  t.id = "guarantees-" + Slug(d.name);
+  t.title = d.name + ": calibrated rejection with a guarantee (conformal / Learn-then-Test)";
+  t.note = "Calibrated on the validation split, applied to the test split (test columns), and over random "
+           "calibration/test partitions of validation + test by sequence (partition columns). Failure recall: "
+           "achieved = share of failures accepted (miss), guaranteed on average (mean <= target); selective risk: "
+           "achieved = failure rate among the accepted, guaranteed with probability 1 − δ (share violating <= δ, "
+           "up to the noise of a finite number of partitions). p90 viol. = 90th percentile of achieved − target. "
+           "Coverage = share of outputs accepted; the oracle (rejecting by the true loss) calibrated the same "
+           "way bounds it. Rows per bin follow each rule when it was calibrated per bin (Mondrian).";
+  t.row_header = "Rule";
+  t.columns = {{"", "", "unit", Better::kNone},
+               {"", "", "target", Better::kNone},
+               {"test", "", "achieved", Better::kNone},
+               {"test", "", "coverage", Better::kNone},
+               {"test", "", "oracle coverage", Better::kNone},
+               {"partitions", "", "mean achieved", Better::kNone},
+               {"partitions", "", "p90 viol.", Better::kNone},
+               {"partitions", "", "share violating", Better::kNone},
+               {"partitions", "", "mean coverage", Better::kNone},
+               {"partitions", "", "oracle coverage", Better::kNone}};
+  auto add = [&](const GuaranteeEvaluation& g, const GuaranteeStats& s, const std::string& label) {
+    TableRow row{label, {}, true};
+    row.cells.push_back(TextCell(std::string(ToString(g.unit))));
+    row.cells.push_back(TextCell(GuaranteeTarget(g)));
+    row.cells.push_back(TextCell(Percent(s.test.achieved) + (s.fallback ? " (fallback)" : "")));
+    row.cells.push_back(TextCell(Percent(s.test.coverage)));
+    row.cells.push_back(TextCell(Percent(s.oracle_test.coverage)));
+    row.cells.push_back(TextCell(Percent(s.mean_achieved)));
+    row.cells.push_back(TextCell(std::isnan(s.p90_violation) ? "n/a" : FormatNumber(s.p90_violation * 100.0, 1) + " pp"));
+    row.cells.push_back(TextCell(Percent(s.share_violating) + " of " + std::to_string(s.partitions)));
+    row.cells.push_back(TextCell(Percent(s.mean_coverage)));
+    row.cells.push_back(TextCell(Percent(s.oracle_mean_coverage)));
+    t.rows.push_back(std::move(row));
+  };
+  for (const GuaranteeEvaluation& g : d.guarantees) {
+    add(g, g.overall, layout.Display(g.rule));
+    for (const GuaranteeStats& s : g.bins) add(g, s, layout.Display(g.rule) + " · " + s.label);
+  }
+  return t;
+}
+
 }  // namespace
 
 base::Status TableOptions::Validate() const {
@@ -682,10 +811,13 @@ nlohmann::json EvaluationResults::ToJson() const {
   for (const DatasetEvaluation& d : datasets) {
     json monitors = json::array();
     for (const MonitorEvaluation& m : d.monitors) monitors.push_back(eval::ToJson(m));
+    json guarantees = json::array();
+    for (const GuaranteeEvaluation& g : d.guarantees) guarantees.push_back(eval::ToJson(g));
     ds.push_back({{"name", d.name},
                   {"num_samples", d.num_samples},
                   {"oracle", eval::ToJson(d.oracle)},
-                  {"monitors", monitors}});
+                  {"monitors", monitors},
+                  {"guarantees", guarantees}});
   }
   return {{"schema", kResultsSchema}, {"options", eval::ToJson(options)}, {"datasets", ds}};
 }
@@ -710,6 +842,14 @@ base::StatusOr<EvaluationResults> EvaluationResults::FromJson(const nlohmann::js
       if (const json* ms = in.Array(dj, "monitors", p)) {
         for (size_t k = 0; k < ms->size() && in.ok(); ++k) {
           d.monitors.push_back(ReadMonitor(in, (*ms)[k], p + ".monitors[" + std::to_string(k) + "]"));
+        }
+      }
+      // Optional: files written before issue #13 have no "guarantees".
+      if (in.ok() && dj.is_object() && dj.contains("guarantees")) {
+        if (const json* gs = in.Array(dj, "guarantees", p)) {
+          for (size_t k = 0; k < gs->size() && in.ok(); ++k) {
+            d.guarantees.push_back(ReadGuarantee(in, (*gs)[k], p + ".guarantees[" + std::to_string(k) + "]"));
+          }
         }
       }
       r.datasets.push_back(std::move(d));
@@ -759,6 +899,7 @@ std::vector<Table> EvaluationResults::Tables(const TableOptions& options) const 
       if (!f.columns.empty()) tables.push_back(std::move(f));
       tables.push_back(SelectiveTable(d, layout));
       if (HasThresholds(d)) tables.push_back(ThresholdTable(d, layout));
+      if (!d.guarantees.empty()) tables.push_back(GuaranteeTable(d, layout));
     }
   }
   return tables;

@@ -13,5 +13,6 @@ posewatch_add_module(monitors
     score.cc
     registry.cc
     estimate_frame.cc
+    reject_rules.cc
   DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::data posewatch::estimator
-       opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs)
+       opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs nlohmann_json::nlohmann_json)

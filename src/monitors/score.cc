@@ -29,6 +29,10 @@ io::CsvTable ScoreTable::ToCsvTable() const {
   for (const std::string& m : monitors) {
     for (const char* s : kSuffixes) columns.push_back(m + s);
   }
+  if (has_decisions) {
+    columns.push_back("decision");
+    columns.push_back("decision_reason");
+  }
   io::CsvTable table(std::move(columns));
   std::vector<std::string> cells;
   for (const ScoreRow& row : rows) {
@@ -44,6 +48,10 @@ io::CsvTable ScoreTable::ToCsvTable() const {
       cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.mpjpe_mm : kNaN));
       cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.rec_mm : kNaN));
       cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.shape_mm : kNaN));
+    }
+    if (has_decisions) {
+      cells.push_back(std::string(ToString(row.decision)));
+      cells.push_back(row.decision_reason);
     }
     base::Status s = table.AddRow(cells);
     if (!s.ok()) throw std::logic_error(s.ToString());  // widths are equal by construction
@@ -119,6 +127,7 @@ base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const Moni
 
   ScoreTable table;
   table.monitors = suite.monitor_names();
+  table.has_decisions = !suite.options().reject.empty();
   const int64_t n = dataset.size();
   table.rows.resize(static_cast<size_t>(n));
 
@@ -168,6 +177,8 @@ base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const Moni
           row.index = i;
           row.outputs = std::move(verdict.outputs);
           row.frame_reason = std::move(verdict.frame_reason);
+          row.decision = verdict.decision;
+          row.decision_reason = std::move(verdict.decision_reason);
           const int64_t d = done.fetch_add(1) + 1;
           if (options.progress && (d % report_every == 0 || d == n)) {
             std::lock_guard<std::mutex> lock(progress_mutex);

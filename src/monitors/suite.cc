@@ -18,6 +18,12 @@ class ScratchState : public MonitorState {
 };
 constexpr const char* kScratchSlot = "__suite_scratch";
 
+std::string FormatBadness(double v) {
+  std::ostringstream os;
+  os << v;
+  return os.str();
+}
+
 bool IsBuiltin(const std::string& name) {
   return std::find(std::begin(kBuiltinMonitorNames), std::end(kBuiltinMonitorNames), name) !=
          std::end(kBuiltinMonitorNames);
@@ -35,6 +41,64 @@ std::string_view ToString(Decision decision) {
       return "reject";
   }
   return "?";
+}
+
+std::string_view ToString(RuleBin::Feature feature) {
+  switch (feature) {
+    case RuleBin::Feature::kAll:
+      return "all";
+    case RuleBin::Feature::kBoxHeightPx:
+      return "box_height_px";
+    case RuleBin::Feature::kDomain:
+      return "domain";
+  }
+  return "?";
+}
+
+base::StatusOr<RuleBin::Feature> RuleBinFeatureFromString(std::string_view name) {
+  for (RuleBin::Feature f : {RuleBin::Feature::kAll, RuleBin::Feature::kBoxHeightPx, RuleBin::Feature::kDomain}) {
+    if (name == ToString(f)) return f;
+  }
+  return base::InvalidArgumentError("unknown bin feature '" + std::string(name) +
+                                    "'; expected all, box_height_px or domain");
+}
+
+bool RuleBin::Contains(double box_height_px, std::string_view suite_domain) const {
+  switch (feature) {
+    case Feature::kAll:
+      return true;
+    case Feature::kBoxHeightPx:
+      return box_height_px >= min_px && box_height_px < max_px;
+    case Feature::kDomain:
+      return !domain.empty() && suite_domain == domain;
+  }
+  return false;
+}
+
+std::string RuleBin::Describe() const {
+  std::ostringstream os;
+  switch (feature) {
+    case Feature::kAll:
+      return "all frames";
+    case Feature::kBoxHeightPx:
+      os << "box height [" << min_px << ", " << max_px << ") px";
+      return os.str();
+    case Feature::kDomain:
+      return "domain " + domain;
+  }
+  return "?";
+}
+
+base::Status RuleBin::Validate() const {
+  if (feature == Feature::kBoxHeightPx && !(min_px >= 0.0 && min_px < max_px && !std::isnan(max_px))) {
+    std::ostringstream msg;
+    msg << "RuleBin: box height bin needs 0 <= min_px < max_px, found [" << min_px << ", " << max_px << ")";
+    return base::InvalidArgumentError(msg.str());
+  }
+  if (feature == Feature::kDomain && domain.empty()) {
+    return base::InvalidArgumentError("RuleBin: a domain bin needs a non-empty domain");
+  }
+  return base::Status::Ok();
 }
 
 const MonitorOutput* FrameVerdict::Find(std::string_view name) const {
@@ -92,12 +156,11 @@ base::Status MonitorSuite::Options::Validate() const {
       return base::InvalidArgumentError("MonitorSuite::Options.reject[" + std::to_string(i) + "]: monitor '" +
                                         r.monitor + "' is not in the suite");
     }
-    if (!std::isfinite(r.max_badness)) {
-      std::ostringstream msg;
-      msg << "MonitorSuite::Options.reject[" << i << "].max_badness: expected a finite value, found "
-          << r.max_badness;
-      return base::InvalidArgumentError(msg.str());
+    if (std::isnan(r.max_badness)) {
+      return base::InvalidArgumentError("MonitorSuite::Options.reject[" + std::to_string(i) +
+                                        "].max_badness: expected a number (or +-inf), found NaN");
     }
+    POSEWATCH_RETURN_IF_ERROR(r.bin.Validate().WithContext("MonitorSuite::Options.reject[" + std::to_string(i) + "]"));
   }
   return base::Status::Ok();
 }
@@ -168,7 +231,7 @@ FrameVerdict MonitorSuite::Evaluate(const Frame& frame, StreamState* state, Prep
       if (!out.valid) out.badness = kNaN;
       verdict.outputs.push_back(std::move(out));
     }
-    Decide(&verdict);
+    Decide(frame, &verdict);
   } catch (const std::exception& e) {
     verdict.frame_valid = false;
     verdict.frame_reason = std::string("internal error: ") + e.what();
@@ -180,27 +243,49 @@ FrameVerdict MonitorSuite::Evaluate(const Frame& frame, StreamState* state, Prep
   return verdict;
 }
 
-void MonitorSuite::Decide(FrameVerdict* verdict) const {
+void MonitorSuite::Decide(const Frame& frame, FrameVerdict* verdict) const {
   if (options_.reject.empty()) {
     verdict->decision = Decision::kNoThreshold;
     return;
   }
   verdict->decision = Decision::kAccept;
+  const double height_px = 200.0 * frame.crop.scale;
+  bool binned = false, covered = false;
+  std::string accepted_by;
   for (const RejectRule& rule : options_.reject) {
+    binned = binned || rule.bin.feature != RuleBin::Feature::kAll;
+    if (!rule.bin.Contains(height_px, options_.domain)) continue;
+    covered = true;
     const MonitorOutput* out = verdict->Find(rule.monitor);
     if (out == nullptr) continue;  // cannot happen: Validate checked the names
+    const std::string where = rule.bin.feature == RuleBin::Feature::kAll ? "" : " [" + rule.bin.Describe() + "]";
+    const std::string promise = rule.guarantee.empty() ? "" : " (" + rule.guarantee + ")";
     std::ostringstream why;
     if (!out->valid) {
       if (!rule.reject_if_invalid) continue;
-      why << rule.monitor << " invalid (" << out->reason << ")";
+      why << rule.monitor << " invalid (" << out->reason << ")" << where << promise;
     } else if (out->badness > rule.max_badness) {
-      why << rule.monitor << " badness " << out->badness << " > " << rule.max_badness;
+      why << rule.monitor << " badness " << out->badness << " > " << rule.max_badness << where << promise;
     } else {
+      if (!rule.guarantee.empty()) {
+        if (!accepted_by.empty()) accepted_by += "; ";
+        accepted_by += rule.monitor + " badness " + FormatBadness(out->badness) + " <= " +
+                       FormatBadness(rule.max_badness) + where + promise;
+      }
       continue;
     }
     verdict->decision = Decision::kReject;
     if (!verdict->decision_reason.empty()) verdict->decision_reason += "; ";
     verdict->decision_reason += why.str();
+  }
+  if (binned && !covered) {
+    std::ostringstream why;
+    why << "no reject rule's bin covers this frame (box height " << height_px << " px, domain '" << options_.domain
+        << "')";
+    verdict->decision = Decision::kReject;
+    verdict->decision_reason = why.str();
+  } else if (verdict->decision == Decision::kAccept) {
+    verdict->decision_reason = accepted_by;
   }
 }
 

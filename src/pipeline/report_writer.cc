@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <limits>
 
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
@@ -12,6 +13,8 @@
 #include "posewatch/render/rasterizer.h"
 #include "posewatch/report/evaluation_report.h"
 #include "posewatch/report/html.h"
+#include "posewatch/report/svg.h"
+#include "posewatch/eval/selective.h"
 
 namespace posewatch::pipeline::internal {
 using base::Status;
@@ -97,6 +100,66 @@ eval::LossKind PrimaryLoss(const StudyDataset& sd) {
   if (sd.losses.values.count(eval::LossKind::kMaskIoU)) return eval::LossKind::kMaskIoU;
   if (sd.losses.values.count(eval::LossKind::kMpjpe)) return eval::LossKind::kMpjpe;
   return sd.losses.values.begin()->first;
+}
+
+// Failure rate among the kept vs coverage on the test split, every single-monitor rule's calibrated
+// operating point marked, the oracle dashed (issue #13).
+Status AddGuaranteeFigure(report::ReportBuilder& page, const StudyDataset& sd, const eval::DatasetEvaluation& de,
+                          const StudyOptions& options) {
+  if (de.guarantees.empty()) return Status::Ok();
+  const auto thr = options.evaluate.failure_thresholds.find(options.guarantee_loss);
+  const auto loss = sd.losses.values.find(options.guarantee_loss);
+  if (thr == options.evaluate.failure_thresholds.end() || loss == sd.losses.values.end()) return Status::Ok();
+  std::vector<int64_t> idx;
+  for (int64_t i : sd.test_indices) {
+    if (!std::isnan(loss->second[static_cast<size_t>(i)])) idx.push_back(i);
+  }
+  std::vector<double> failed, oracle;
+  for (int64_t i : idx) {
+    const double v = loss->second[static_cast<size_t>(i)];
+    failed.push_back(eval::IsFailure(options.guarantee_loss, v, thr->second) ? 1.0 : 0.0);
+    oracle.push_back(eval::Oriented(options.guarantee_loss, v));
+  }
+  std::vector<report::LineSeries> series;
+  int color = 0;
+  for (const auto& m : sd.monitors) {
+    std::vector<double> b;
+    for (int64_t i : idx) {
+      const size_t k = static_cast<size_t>(i);
+      const bool valid = m.valid.empty() || m.valid[k] != 0;
+      b.push_back(valid && !std::isnan(m.badness[k]) ? m.badness[k] : std::numeric_limits<double>::infinity());
+    }
+    const eval::Curve c = eval::RiskCoverageCurve(b, failed, 101);
+    const std::string col = report::PaletteColor(color++);
+    series.push_back({DisplayName(options.tables, m.name), c.x, c.y, col});
+    for (const eval::GuaranteeEvaluation& g : de.guarantees) {
+      if (g.rule != m.name || std::isnan(g.overall.test.coverage)) continue;
+      report::LineSeries pt{"", {g.overall.test.coverage}, {g.overall.test.risk}, col};
+      pt.markers_only = true;
+      pt.marker_radius_px = g.kind == eval::GuaranteeKind::kFailureRecall ? 4.5 : 3.0;
+      series.push_back(std::move(pt));
+    }
+  }
+  const eval::Curve oc = eval::RiskCoverageCurve(oracle, failed, 101);
+  series.push_back({"oracle", oc.x, oc.y, "#555555", true});
+  report::LinePlotOptions o;
+  o.plot.title = sd.name + ": failure rate of the kept vs coverage (test)";
+  o.plot.x.label = "coverage (share of outputs kept)";
+  o.plot.y.label = "failure rate among kept";
+  o.plot.x.min = 0.0;
+  o.plot.x.max = 1.0;
+  o.plot.y.min = 0.0;
+  StatusOr<std::string> svg = report::LinePlotSvg(series, o);
+  if (!svg.ok()) return svg.status();
+  std::string methods;
+  for (const eval::ConformalOptions& co : options.guarantees) {
+    methods += (methods.empty() ? "" : "; ") + co.DescribeTarget() + " (" + std::string(eval::ToString(co.unit)) + ")";
+  }
+  page.AddSection(sd.name + ": calibrated rejection with a guarantee");
+  return page.AddFigure(*svg, "Failure (" + std::string(eval::ToString(options.guarantee_loss)) + " failure) rate "
+                              "among the kept test outputs as each monitor keeps its best-rated ones. Dots: the "
+                              "operating points calibrated on the validation split (large: failure recall, small: "
+                              "selective risk; methods: " + methods + "). Dashed: the oracle.");
 }
 
 Status AddDatasetFigures(report::ReportBuilder& page, const StudyDataset& sd, const data::Dataset& ds,
@@ -192,6 +255,9 @@ StatusOr<std::string> WriteReport(const eval::EvaluationResults& results, const 
   POSEWATCH_RETURN_IF_ERROR(report::AddEvaluation(page, results, options.tables));
   for (size_t d = 0; d < studies.size(); ++d) {
     POSEWATCH_RETURN_IF_ERROR(AddDatasetFigures(page, studies[d], *datasets[d], options));
+    if (const eval::DatasetEvaluation* de = results.Find(studies[d].name)) {
+      POSEWATCH_RETURN_IF_ERROR(AddGuaranteeFigure(page, studies[d], *de, options));
+    }
   }
   const std::string path = options.out_dir + "/index.html";
   POSEWATCH_RETURN_IF_ERROR(page.Write(path));

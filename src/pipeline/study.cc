@@ -9,11 +9,23 @@
 #include "posewatch/base/logging.h"
 #include "posewatch/data/true_losses.h"
 #include "posewatch/io/csv.h"
+#include "posewatch/pipeline/calibration.h"
 #include "report_writer.h"
 
 namespace posewatch::pipeline {
 using base::Status;
 using base::StatusOr;
+
+std::vector<eval::ConformalOptions> DefaultGuarantees() {
+  eval::ConformalOptions recall;
+  recall.guarantee = eval::GuaranteeKind::kFailureRecall;
+  recall.epsilon = 0.1;
+  eval::ConformalOptions risk;
+  risk.guarantee = eval::GuaranteeKind::kSelectiveRisk;
+  risk.alpha = 0.05;
+  risk.delta = 0.1;
+  return {recall, risk};
+}
 
 Status StudyOptions::Validate() const {
   if (out_dir.empty()) return base::InvalidArgumentError("study: out_dir is empty");
@@ -23,6 +35,13 @@ Status StudyOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(evaluate.Validate());
   POSEWATCH_RETURN_IF_ERROR(tables.Validate());
   POSEWATCH_RETURN_IF_ERROR(split.Validate());
+  for (size_t i = 0; i < guarantees.size(); ++i) {
+    eval::ConformalOptions g = guarantees[i];
+    if (g.grid.empty()) g.grid = {0.0};  // built per bin
+    POSEWATCH_RETURN_IF_ERROR(g.Validate().WithContext("study: guarantees[" + std::to_string(i) + "]"));
+  }
+  POSEWATCH_RETURN_IF_ERROR(BinSpec::Parse(guarantee_bins).status().WithContext("study: guarantee_bins"));
+  POSEWATCH_RETURN_IF_ERROR(guarantee_evaluation.Validate().WithContext("study"));
   return Status::Ok();
 }
 
@@ -152,6 +171,51 @@ std::string SafeName(const std::string& name) {
   return s.empty() ? "dataset" : s;
 }
 
+// Every monitor (and the joint rule) × every method of options.guarantees on one dataset.
+StatusOr<std::vector<eval::GuaranteeEvaluation>> EvaluateGuarantees(const StudyDataset& sd,
+                                                                   const StudyOptions& options) {
+  std::vector<eval::GuaranteeEvaluation> out;
+  const auto thr = options.evaluate.failure_thresholds.find(options.guarantee_loss);
+  if (thr == options.evaluate.failure_thresholds.end() || std::isnan(thr->second) ||
+      sd.losses.values.count(options.guarantee_loss) == 0) {
+    return out;  // no failure definition or no ground truth for that loss: nothing to guarantee
+  }
+  FailureSpec failure;
+  failure.loss = options.guarantee_loss;
+  failure.threshold = thr->second;
+  POSEWATCH_ASSIGN_OR_RETURN(BinSpec bins, BinSpec::Parse(options.guarantee_bins));
+  if (bins.feature == BinSpec::Feature::kDomain) bins.domains = {sd.domain.empty() ? sd.name : sd.domain};
+  std::vector<std::vector<std::string>> rules;
+  for (const auto& m : sd.monitors) rules.push_back({m.name});
+  if (options.guarantee_joint && sd.monitors.size() > 1) {
+    std::vector<std::string> all;
+    for (const auto& m : sd.monitors) all.push_back(m.name);
+    rules.push_back(all);
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool oval, MakeOraclePool(sd, failure, bins, {data::Split::kValidation}));
+  POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool otest, MakeOraclePool(sd, failure, bins, {data::Split::kTest}));
+  eval::GuaranteeOptions go = options.guarantee_evaluation;
+  go.bin_labels.clear();
+  for (int b = 0; b < bins.num_bins(); ++b) go.bin_labels.push_back(bins.Label(b));
+  for (const std::vector<std::string>& monitors : rules) {
+    POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool val,
+                               MakeCalibrationPool(sd, monitors, failure, bins, {data::Split::kValidation}));
+    POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool test,
+                               MakeCalibrationPool(sd, monitors, failure, bins, {data::Split::kTest}));
+    POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool ref,
+                               MakeCalibrationPool(sd, monitors, failure, bins, {data::Split::kTrain}));
+    for (const eval::ConformalOptions& co : options.guarantees) {
+      eval::RuleOptions ro;
+      ro.mondrian.conformal = co;
+      ro.num_bins = bins.num_bins();
+      base::StatusOr<eval::GuaranteeEvaluation> g = eval::EvaluateGuarantee(val, test, ref, ro, go, &oval, &otest);
+      if (!g.ok()) return g.status().WithContext("rule '" + monitors.front() + (monitors.size() > 1 ? "+..." : "") + "'");
+      out.push_back(std::move(g).value());
+    }
+  }
+  return out;
+}
+
 }  // namespace
 
 StatusOr<StudyDataset> LoadStudyDataset(const StudyInput& input, const data::Dataset& dataset,
@@ -205,6 +269,13 @@ StatusOr<StudyDataset> LoadStudyDataset(const StudyInput& input, const data::Dat
   if (input.scores.empty()) return base::InvalidArgumentError(input.data + ": no score file given");
   std::set<std::string> seen;
   for (const std::string& path : input.scores) POSEWATCH_RETURN_IF_ERROR(ReadScores(path, n, &sd.monitors, &seen));
+
+  // What a calibration needs: sequences (the exchangeable units) and the run-time-observable box height.
+  sd.domain = dataset.spec().domain;
+  for (int64_t i = 0; i < n; ++i) {
+    sd.sequence.push_back(dataset.sample(i).seq_id);
+    sd.box_height_px.push_back(200.0 * dataset.sample(i).crop.scale);
+  }
 
   // Which samples are evaluated.
   sd.split = data::SplitBySequence(dataset, options.split);
@@ -262,6 +333,14 @@ StatusOr<StudyResult> RunStudy(const std::vector<StudyInput>& inputs, const Stud
         eval::EvaluateDataset(sd.name, test_losses, test_monitors, options.evaluate,
                               val_monitors.empty() ? nullptr : &val_losses,
                               val_monitors.empty() ? nullptr : &val_monitors));
+    // Guarantees are calibrated within each dataset on its own validation sequences (a guarantee holds for
+    // the population it was calibrated on; an out-of-distribution set gets its own calibration here).
+    const bool has_validation = std::count(sd.split.begin(), sd.split.end(), data::Split::kValidation) > 0;
+    if (has_validation && !options.guarantees.empty()) {
+      base::StatusOr<std::vector<eval::GuaranteeEvaluation>> g = EvaluateGuarantees(sd, options);
+      if (!g.ok()) return g.status().WithContext("dataset '" + sd.name + "': guarantees");
+      de.guarantees = std::move(g).value();
+    }
     result.results.datasets.push_back(std::move(de));
     POSEWATCH_RETURN_IF_ERROR(
         WritePerSampleCsv(options.out_dir + "/per_sample_" + SafeName(sd.name) + ".csv", sd));

@@ -376,7 +376,7 @@ base::StatusOr<std::string> LinePlotSvg(const std::vector<LineSeries>& series, c
     std::string points;
     int run = 0;
     auto flush = [&]() {
-      if (run >= 1) c.Raw("<polyline class=\"series\" points=\"" + points + style);
+      if (run >= 1 && !s.markers_only) c.Raw("<polyline class=\"series\" points=\"" + points + style);
       points.clear();
       run = 0;
     };
@@ -388,6 +388,11 @@ base::StatusOr<std::string> LinePlotSvg(const std::vector<LineSeries>& series, c
       if (run > 0) points += ' ';
       points += Fmt(c.X(c.ClampX(s.x[i]))) + "," + Fmt(c.Y(c.ClampY(s.y[i])));
       ++run;
+      if (s.marker_radius_px > 0.0) {
+        c.Raw("<circle class=\"marker\" cx=\"" + Fmt(c.X(c.ClampX(s.x[i]))) + "\" cy=\"" +
+              Fmt(c.Y(c.ClampY(s.y[i]))) + "\" r=\"" + Fmt(s.marker_radius_px) + "\" fill=\"" + EscapeXml(color) +
+              "\" stroke=\"#000\" stroke-width=\"0.8\"/>\n");
+      }
     }
     flush();
   }

@@ -299,6 +299,57 @@ TEST(ScoreCommand, ConfigurationErrorsExitWithOneAndSayWhy) {
   EXPECT_NE(missing.out.find("/nonexistent/posewatch"), std::string::npos) << missing.out;
 }
 
+TEST(ScoreCommand, RejectAddsDecisionColumnsWithTheRulesReasonAndGuarantee) {
+  // The boxes are 224 px high: the [0, 150) rule never applies; the [150, inf) rule accepts every judged
+  // TimeM output and rejects the unjudged ones (first frames, the sample without a sequence).
+  const std::string rules = DatasetDir() + "/rules.json";
+  std::ofstream(rules) << R"({"schema": "posewatch.reject_rules/1", "rules": [
+    {"monitor": "time", "max_badness": "-inf", "bin": {"feature": "box_height_px", "min_px": 0, "max_px": 150}},
+    {"monitor": "time", "max_badness": "inf", "bin": {"feature": "box_height_px", "min_px": 150, "max_px": "inf"},
+     "guarantee": "G-TEXT"}]})";
+  const std::string out = DatasetDir() + "/cli_reject.csv";
+  CliResult r = RunCli("score --data " + DatasetDir() + " --monitors canny,time --reject " + rules + " --out " + out);
+  ASSERT_EQ(r.code, 0) << r.out;
+  auto csv = io::ReadCsv(out);
+  ASSERT_TRUE(csv.ok()) << csv.status().ToString();
+  ASSERT_EQ(csv->columns().back(), "decision_reason");
+  auto decision = csv->GetColumn("decision");
+  auto reason = csv->GetColumn("decision_reason");
+  auto valid = csv->GetColumnDouble("time_valid");
+  ASSERT_TRUE(decision.ok() && reason.ok() && valid.ok());
+  int accepted = 0;
+  for (int i = 0; i < kN; ++i) {
+    const std::string& d = (*decision)[static_cast<size_t>(i)];
+    const std::string& why = (*reason)[static_cast<size_t>(i)];
+    if ((*valid)[static_cast<size_t>(i)] != 0) {
+      EXPECT_EQ(d, "accept") << i;
+      EXPECT_NE(why.find("G-TEXT"), std::string::npos) << why;
+      ++accepted;
+    } else {
+      EXPECT_EQ(d, "reject") << i;
+      EXPECT_NE(why.find("time invalid"), std::string::npos) << why;
+      EXPECT_NE(why.find("[box height [150, inf) px]"), std::string::npos) << why;
+    }
+  }
+  EXPECT_GT(accepted, 0);
+  EXPECT_LT(accepted, kN);
+  // Without --reject there are no decision columns.
+  CliResult plain = RunCli("score --data " + DatasetDir() + " --monitors canny --out " + out);
+  ASSERT_EQ(plain.code, 0) << plain.out;
+  EXPECT_FALSE(io::ReadCsv(out)->ColumnIndex("decision").ok());
+  // A rules file that is not one, or names a monitor that does not run: exit 1 naming the flag and the file.
+  std::ofstream(DatasetDir() + "/bad_rules.json") << R"({"schema": "x"})";
+  CliResult bad = RunCli("score --data " + DatasetDir() + " --monitors canny --reject " + DatasetDir() +
+                         "/bad_rules.json --out " + out);
+  EXPECT_EQ(bad.code, 1);
+  EXPECT_NE(bad.out.find("--reject"), std::string::npos) << bad.out;
+  EXPECT_NE(bad.out.find("bad_rules.json"), std::string::npos) << bad.out;
+  CliResult missing_monitor = RunCli("score --data " + DatasetDir() + " --monitors canny --reject " + rules +
+                                     " --out " + out);
+  EXPECT_EQ(missing_monitor.code, 1);
+  EXPECT_NE(missing_monitor.out.find("'time' is not in the suite"), std::string::npos) << missing_monitor.out;
+}
+
 TEST(ScoreCommand, UsageErrorsExitWithTwo) {
   EXPECT_EQ(RunCli("score --out /tmp/x.csv").code, 2);  // --data is required
   EXPECT_EQ(RunCli("score --data " + DatasetDir() + " --out /tmp/x.csv --seg-masks a --seg-model b").code, 2);

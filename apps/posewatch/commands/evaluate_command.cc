@@ -63,6 +63,26 @@ class EvaluateCommand : public Command {
     app.add_option("--gallery-monitor", gallery_monitor_, "Monitor whose rejection the gallery shows")
         ->capture_default_str();
     app.add_flag("--no-report", no_report_, "Write results.json, tables.md and CSVs only");
+    app.add_option("--guarantee-epsilon", g_epsilon_,
+                   "Calibrated rejection: failure recall target epsilon (0 = skip the failure-recall rows)")
+        ->check(CLI::Range(0.0, 0.99))
+        ->capture_default_str();
+    app.add_option("--guarantee-alpha", g_alpha_,
+                   "Calibrated rejection: selective-risk target alpha (0 = skip the selective-risk rows)")
+        ->check(CLI::Range(0.0, 0.99))
+        ->capture_default_str();
+    app.add_option("--guarantee-delta", g_delta_, "Calibrated rejection: selective-risk delta")
+        ->check(CLI::Range(0.001, 0.99))
+        ->capture_default_str();
+    app.add_option("--guarantee-unit", g_unit_, "Calibrated rejection: sequence, one_per_sequence or frame")
+        ->check(CLI::IsMember({"sequence", "one_per_sequence", "frame"}))
+        ->capture_default_str();
+    app.add_option("--guarantee-bins", g_bins_, "Calibrated rejection: Mondrian bins (none, height, height:E0,E1,...)")
+        ->capture_default_str();
+    app.add_option("--partitions", g_partitions_,
+                   "Calibrated rejection: random calibration/test partitions by sequence (0 = fixed split only)")
+        ->check(CLI::Range(0, 100000))
+        ->capture_default_str();
     app.add_option("--run-info", run_info_,
                    "KEY=VALUE shown in the report's header (repeatable; e.g. the demo's preset and stage times)");
   }
@@ -101,6 +121,25 @@ class EvaluateCommand : public Command {
     POSEWATCH_ASSIGN_OR_RETURN(o.evaluate.invalid_policy, eval::InvalidPolicyFromString(invalid_));
     o.tables = pipeline::PaperTableLayout({monitor_names.begin(), monitor_names.end()});
     o.write_report = !no_report_;
+    o.guarantees.clear();
+    POSEWATCH_ASSIGN_OR_RETURN(const eval::SamplingUnit unit, eval::SamplingUnitFromString(g_unit_));
+    if (g_epsilon_ > 0) {
+      eval::ConformalOptions c;
+      c.guarantee = eval::GuaranteeKind::kFailureRecall;
+      c.epsilon = g_epsilon_;
+      c.unit = unit;
+      o.guarantees.push_back(c);
+    }
+    if (g_alpha_ > 0) {
+      eval::ConformalOptions c;
+      c.guarantee = eval::GuaranteeKind::kSelectiveRisk;
+      c.alpha = g_alpha_;
+      c.delta = g_delta_;
+      c.unit = unit;
+      o.guarantees.push_back(c);
+    }
+    o.guarantee_bins = g_bins_;
+    o.guarantee_evaluation.partitions = g_partitions_;
     o.gallery_size = gallery_;
     o.gallery_monitor = gallery_monitor_;
     for (size_t i = 0; i < data_.size(); ++i) {
@@ -114,6 +153,12 @@ class EvaluateCommand : public Command {
       o.run_info.push_back({"evaluation", opts.str()});
     }
     o.run_info.push_back({"bootstrap", std::to_string(bootstrap_) + " replicates, seed " + std::to_string(seed_)});
+    {
+      std::ostringstream g;
+      g << "failure recall epsilon " << g_epsilon_ << ", selective risk alpha " << g_alpha_ << " delta " << g_delta_
+        << ", unit " << g_unit_ << ", bins " << g_bins_ << ", " << g_partitions_ << " partitions by sequence";
+      o.run_info.push_back({"guarantees", g.str()});
+    }
     for (const std::string& kv : run_info_) {
       const size_t eq = kv.find('=');
       if (eq == std::string::npos || eq == 0) {
@@ -160,6 +205,12 @@ class EvaluateCommand : public Command {
   int gallery_ = 8;
   std::string gallery_monitor_ = "atom";
   bool no_report_ = false;
+  double g_epsilon_ = 0.1;
+  double g_alpha_ = 0.05;
+  double g_delta_ = 0.1;
+  std::string g_unit_ = "sequence";
+  std::string g_bins_ = "none";
+  int g_partitions_ = 200;
   data::DatasetOverrides overrides_;
 };
 

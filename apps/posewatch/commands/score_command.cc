@@ -20,6 +20,7 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/reject_rules.h"
 #include "posewatch/monitors/score.h"
 #include "posewatch/monitors/segmentation.h"
 #include "posewatch/monitors/suite.h"
@@ -40,6 +41,8 @@ struct ScoreFlags {
   std::vector<std::string> atom;
   int time_history = monitors::TimeMonitor::Options{}.history;
   std::string time_shape_average = "paper_half";
+  std::string reject;  ///< rules file from `posewatch calibrate` ("" = no decisions)
+  std::string domain;  ///< deployment domain for domain-binned rules ("" = the dataset's domain)
 };
 
 bool IsBuiltin(const std::string& name) {
@@ -142,7 +145,15 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
   }
   o.time.history = flags.time_history;
   POSEWATCH_ASSIGN_OR_RETURN(o.time.shape_average, monitors::ShapeAverageFromString(flags.time_shape_average));
-  return monitors::MonitorSuite::Create(std::move(o));
+  if (!flags.reject.empty()) {
+    base::StatusOr<std::vector<monitors::RejectRule>> rules = monitors::ReadRejectRules(flags.reject);
+    if (!rules.ok()) return rules.status().WithContext("--reject");
+    o.reject = std::move(rules).value();
+    o.domain = flags.domain.empty() ? dataset.spec().domain : flags.domain;
+  }
+  base::StatusOr<monitors::MonitorSuite> suite = monitors::MonitorSuite::Create(std::move(o));
+  if (!suite.ok() && !flags.reject.empty()) return suite.status().WithContext("--reject " + flags.reject);
+  return suite;
 }
 
 class ScoreCommand : public Command {
@@ -156,8 +167,14 @@ class ScoreCommand : public Command {
     data::AddDatasetOverrideFlags(app, &overrides_);
     app.add_option("--out", f_.out,
                    "Output CSV: index, then per monitor <m>_badness, <m>_valid, <m>_ms, <m>_pred_mask_iou, "
-                   "<m>_pred_mpjpe_mm, <m>_pred_rec_mm, <m>_pred_shape_mm")
+                   "<m>_pred_mpjpe_mm, <m>_pred_rec_mm, <m>_pred_shape_mm (with --reject: then decision, "
+                   "decision_reason)")
         ->required();
+    app.add_option("--reject", f_.reject,
+                   "Rules file from `posewatch calibrate`: adds the columns decision (accept/reject) and "
+                   "decision_reason (which rule, its bin and its guarantee)");
+    app.add_option("--domain", f_.domain,
+                   "Deployment domain for domain-binned rules (default: the dataset's domain)");
     app.add_option("--monitors", f_.monitors,
                    "Comma-separated monitors: feature, canny, time, seg (needs --seg-masks or --seg-model), "
                    "atom (needs --atom)")
@@ -210,6 +227,13 @@ class ScoreCommand : public Command {
       const double n = static_cast<double>(std::max<size_t>(1, table->rows.size()));
       std::printf("  %-8s valid %lld/%zu  mean %.3f ms/frame\n", table->monitors[k].c_str(),
                   static_cast<long long>(valid), table->rows.size(), ms / n);
+    }
+    if (table->has_decisions) {
+      int64_t accepted = 0;
+      for (const monitors::ScoreRow& row : table->rows) accepted += row.decision == monitors::Decision::kAccept;
+      std::printf("  decisions (%s): accepted %lld/%zu (%.1f %%)\n", f_.reject.c_str(),
+                  static_cast<long long>(accepted), table->rows.size(),
+                  100.0 * static_cast<double>(accepted) / static_cast<double>(std::max<size_t>(1, table->rows.size())));
     }
     return base::Status::Ok();
   }

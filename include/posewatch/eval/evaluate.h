@@ -42,6 +42,7 @@
 #include "posewatch/base/progress.h"
 #include "posewatch/base/status.h"
 #include "posewatch/eval/correlation.h"
+#include "posewatch/eval/guarantee.h"
 #include "posewatch/eval/loss_kind.h"
 #include "posewatch/eval/selective.h"
 #include "posewatch/eval/thresholds.h"
@@ -190,6 +191,9 @@ struct DatasetEvaluation {
   int64_t num_samples = 0;
   MonitorEvaluation oracle;
   std::vector<MonitorEvaluation> monitors;  ///< in the order given
+  /// Calibrated rejection with a guarantee (guarantee.h), per monitor and method; filled by the study
+  /// (pipeline::StudyOptions::guarantees), empty otherwise.
+  std::vector<GuaranteeEvaluation> guarantees;
 
   /// The monitor named `name`, or nullptr.
   const MonitorEvaluation* Find(std::string_view monitor) const;

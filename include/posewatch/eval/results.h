@@ -10,7 +10,8 @@
 //   POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically("out/demo/tables.md", results.TablesMarkdown(layout)));
 //
 // JSON layout ("schema": "posewatch.eval.results/1"): {"schema", "options": {...}, "datasets": [{"name",
-// "num_samples", "oracle": M, "monitors": [M, ...]}]} with M = {"name", "num_samples", "num_valid",
+// "num_samples", "oracle": M, "monitors": [M, ...], "guarantees": [G, ...]}]}, G = every GuaranteeEvaluation
+// field (bins: [stats, ...]; stats = every GuaranteeStats field, test / oracle_test = every GuaranteeOutcome field) with M = {"name", "num_samples", "num_valid",
 // "mean_time_ms", "losses": {"<loss>": {...every LossEvaluation field...}}}; NaN is written as null and read
 // back as NaN; ±inf (thresholds, an improvement from a zero minimum) are written as the strings "inf" / "-inf".
 //
@@ -73,7 +74,7 @@ struct EvaluationResults {
 
   /// Table I (Pearson), Table II (ablations, when configured), Table III (rejection + time), then, when
   /// options.extended, per dataset: rank correlations with CIs, failure detection, selective prediction, and
-  /// (when present) calibrated thresholds. Columns are grouped by dataset; a dataset contributes the losses
+  /// (when present) calibrated thresholds and calibrated rejection with a guarantee. Columns are grouped by dataset; a dataset contributes the losses
   /// it has. Best value per column is marked; the oracle row (Table III and selective prediction) never is.
   /// `options` must be valid (TableOptions::Validate); throws std::invalid_argument otherwise.
   std::vector<Table> Tables(const TableOptions& options = {}) const;

@@ -39,6 +39,7 @@
 namespace posewatch::monitors {
 
 inline constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+inline constexpr double kInf = std::numeric_limits<double>::infinity();
 
 /// What the online loop has for one person in one image.
 struct Frame {

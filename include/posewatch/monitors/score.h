@@ -12,6 +12,8 @@
 // index order:
 //   index, then per monitor m (suite order): m_badness, m_valid, m_ms, m_pred_mask_iou, m_pred_mpjpe_mm,
 //   m_pred_rec_mm, m_pred_shape_mm
+// and, when the suite has reject rules, two last columns: decision (accept / reject) and decision_reason (the
+// verdict's reason, with the calibrated guarantee when the rules have one).
 // Numbers use io::FormatCsvDouble (9 significant digits); NaN — an invalid output's badness, a loss the monitor
 // does not predict — is an empty cell; valid is 1 or 0; ms is the wall time of that monitor in milliseconds,
 // excluding the shared preparation. All four prediction columns are present for every monitor.
@@ -47,11 +49,14 @@ struct ScoreRow {
   int64_t index = 0;
   std::vector<MonitorOutput> outputs;  ///< in ScoreTable::monitors order
   std::string frame_reason;            ///< the preparation's reason ("" when the frame was fully valid)
+  Decision decision = Decision::kNoThreshold;  ///< the suite's verdict (kNoThreshold without reject rules)
+  std::string decision_reason;
 };
 
 struct ScoreTable {
   std::vector<std::string> monitors;  ///< monitor names, suite order
   std::vector<ScoreRow> rows;         ///< dataset index order, one per sample
+  bool has_decisions = false;         ///< the suite had reject rules: CSV gets decision, decision_reason
 
   /// The CSV table described in the file comment.
   io::CsvTable ToCsvTable() const;

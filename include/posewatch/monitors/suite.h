@@ -9,6 +9,8 @@
 //   o.body_model = dataset.body_model_ptr();
 //   o.monitors = {"canny", "time"};
 //   o.reject.push_back({"canny", 0.8});                     // reject when canny badness > 0.8
+//   // or calibrated rules with a guarantee (`posewatch calibrate`, reject_rules.h):
+//   POSEWATCH_ASSIGN_OR_RETURN(o.reject, monitors::ReadRejectRules("rules.json"));
 //   POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, monitors::MonitorSuite::Create(o));
 //   monitors::StreamState stream;
 //   monitors::FrameVerdict v = suite.Evaluate(frame, &stream);
@@ -43,15 +45,43 @@ namespace posewatch::monitors {
 /// Names of the built-in monitors, in the suite's default order.
 inline constexpr std::string_view kBuiltinMonitorNames[] = {"feature", "canny", "time", "seg"};
 
-/// A rejection rule: the frame is rejected when monitor `monitor`'s badness exceeds `max_badness`.
+/// The frames a rule applies to: all, a range of the person's box height, or one domain (Mondrian bins of a
+/// calibration, each with its own threshold; see eval/conformal.h). Only run-time-observable features.
+struct RuleBin {
+  enum class Feature : uint8_t { kAll, kBoxHeightPx, kDomain };
+  Feature feature = Feature::kAll;
+  /// kBoxHeightPx: the rule applies when min_px <= box height < max_px, box height = 200 · crop.scale px (the
+  /// GraphCMR/SPIN box side in original-image pixels). max_px may be +inf. Valid: 0 <= min_px < max_px.
+  double min_px = 0.0;
+  double max_px = kInf;
+  /// kDomain: the rule applies when MonitorSuite::Options::domain equals this (non-empty).
+  std::string domain;
+
+  /// Whether a frame with this box height (px; NaN never matches a height bin) in `suite_domain` is in the bin.
+  bool Contains(double box_height_px, std::string_view suite_domain) const;
+  /// "all frames", "box height [80, 150) px", "domain street".
+  std::string Describe() const;
+  base::Status Validate() const;
+};
+/// "all", "box_height_px", "domain". FromString errors: kInvalidArgument naming the text and the accepted names.
+std::string_view ToString(RuleBin::Feature feature);
+base::StatusOr<RuleBin::Feature> RuleBinFeatureFromString(std::string_view name);
+
+/// A rejection rule: a frame in `bin` is rejected when monitor `monitor`'s badness exceeds `max_badness`.
 struct RejectRule {
   /// Name of a monitor of the suite (built-in or extra).
   std::string monitor;
-  /// Largest accepted badness (strict: badness > max_badness rejects). Finite.
+  /// Largest accepted badness (strict: badness > max_badness rejects). Not NaN; -inf rejects every frame of
+  /// the bin (a calibration's fallback where the data could not justify a threshold), +inf none.
   double max_badness = 0.0;
   /// A frame this monitor cannot judge (valid = false) is rejected when true. Default true: a safety
-  /// filter that cannot check an output should not pass it.
+  /// filter that cannot check an output should not pass it (calibrated guarantees assume it).
   bool reject_if_invalid = true;
+  /// Frames the rule applies to. Default all. When some rule of a suite has a bin other than kAll, a frame
+  /// that no rule's bin contains is rejected ("no calibrated rule covers it").
+  RuleBin bin;
+  /// What the rule promises, in words (from `posewatch calibrate`); appended to the verdict's reason. May be "".
+  std::string guarantee;
 };
 
 enum class Decision : uint8_t {
@@ -72,7 +102,9 @@ struct FrameVerdict {
   /// Preparation plus all monitors, wall time.
   double total_ms = 0.0;
   Decision decision = Decision::kNoThreshold;
-  /// Which rules rejected the frame, e.g. "canny badness 0.91 > 0.8; time invalid (unknown person id ...)".
+  /// Which rules rejected the frame, e.g. "canny badness 0.91 > 0.8; time invalid (unknown person id ...)",
+  /// with each rule's bin and guarantee when it has one; for an accepted frame, the guarantees of the rules
+  /// that accepted it ("" when no rule has a guarantee).
   std::string decision_reason;
 
   /// The output of monitor `name`, or nullptr.
@@ -97,8 +129,12 @@ class MonitorSuite {
     /// Monitors built elsewhere (ATOM from the learn module, user monitors), run after the built-ins. Names
     /// must be unique across the suite.
     std::vector<std::shared_ptr<const Monitor>> extra_monitors;
-    /// Reject rules; empty = every verdict is kNoThreshold. Each must name a monitor of the suite.
+    /// Reject rules; empty = every verdict is kNoThreshold. Each must name a monitor of the suite. Several
+    /// rules: reject when any rule whose bin contains the frame rejects it.
     std::vector<RejectRule> reject;
+    /// The deployment's domain ("studio", "street", ...) for rules binned by domain. Default "": such rules
+    /// then apply to no frame.
+    std::string domain;
     /// Validates everything except the body model's regressor (checked by Create).
     base::Status Validate() const;
   };
@@ -123,7 +159,7 @@ class MonitorSuite {
  private:
   MonitorSuite(Options options, FramePreparer preparer, std::vector<std::shared_ptr<const Monitor>> monitors)
       : options_(std::move(options)), preparer_(std::move(preparer)), monitors_(std::move(monitors)) {}
-  void Decide(FrameVerdict* verdict) const;
+  void Decide(const Frame& frame, FrameVerdict* verdict) const;
 
   Options options_;
   FramePreparer preparer_;

@@ -45,9 +45,15 @@ struct StudyDataset {
   std::vector<data::Split> split;                   ///< [N]
   std::vector<int64_t> test_indices;                ///< the samples evaluated
   std::vector<int64_t> validation_indices;          ///< for threshold calibration ("" for OOD sets)
+  std::vector<int64_t> sequence;                    ///< [N] seq_id (-1: not a time series)
+  std::vector<double> box_height_px;                ///< [N] 200 · crop scale, original-image pixels
+  std::string domain;                               ///< the dataset's domain ("" for real data)
   eval::LossArrays losses;                          ///< [N] all samples
   std::vector<eval::MonitorArrays> monitors;        ///< [N] all samples
 };
+
+/// Failure recall (epsilon 0.1) and selective risk (alpha 0.05, delta 0.1), unit sequence.
+std::vector<eval::ConformalOptions> DefaultGuarantees();
 
 struct StudyOptions {
   /// Output folder (created if missing). Required.
@@ -64,6 +70,21 @@ struct StudyOptions {
   /// What was run, for the report header: (label, value) pairs in order (data, seeds, versions, timings, ...).
   std::vector<std::pair<std::string, std::string>> run_info;
   std::string title = "posewatch evaluation";
+  /// Calibrated rejection with a guarantee (issue #13), evaluated per monitor of each dataset on its own split
+  /// by sequence (out-of-distribution sets included: a guarantee holds for the population it is calibrated on):
+  /// calibrate on validation, test on test, and over random partitions by sequence of validation + test
+  /// (eval::EvaluateGuarantee; the train split is the unlabelled reference). One entry per method. Default:
+  /// failure recall with epsilon 0.1 and selective risk with alpha 0.05, delta 0.1 (issue #13's examples), unit
+  /// sequence (frames of a video are not exchangeable). Empty = none. The grid of each is filled per bin.
+  std::vector<eval::ConformalOptions> guarantees = DefaultGuarantees();
+  /// The loss whose failure (EvaluateOptions::failure_thresholds) the guarantees are about. Default MPJPE.
+  eval::LossKind guarantee_loss = eval::LossKind::kMpjpe;
+  /// Mondrian bins of the guarantees: "none", "height", "height:E0,E1,...". Default "none".
+  std::string guarantee_bins = "none";
+  /// Also calibrate one joint rule over all monitors of a dataset ("reject if any says so"). Default true.
+  bool guarantee_joint = true;
+  eval::GuaranteeOptions guarantee_evaluation;
+
   base::ProgressCallback progress;
   base::Status Validate() const;
 };

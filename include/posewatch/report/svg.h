@@ -93,6 +93,10 @@ struct LineSeries {
   std::string color;     ///< "" = palette colour by series index
   bool dashed = false;   ///< reference curves (oracle, random)
   double width_px = 2.0;
+  /// Draw a <circle class="marker"> of this radius (px) at every finite point; 0 = none. Default 0.
+  double marker_radius_px = 0.0;
+  /// Draw only the markers, no line (operating points). Default false.
+  bool markers_only = false;
 };
 
 struct LinePlotOptions {
@@ -106,7 +110,8 @@ struct LinePlotOptions {
   base::Status Validate() const;
 };
 
-/// Line plot: one <polyline class="series"> per run of consecutive finite points of each series.
+/// Line plot: one <polyline class="series"> per run of consecutive finite points of each series (none for
+/// markers_only series), plus the series' markers.
 /// Errors: kInvalidArgument for invalid options or a series whose x/y lengths differ (naming the series).
 base::StatusOr<std::string> LinePlotSvg(const std::vector<LineSeries>& series, const LinePlotOptions& options);
 
