@@ -564,13 +564,41 @@ TEST(EvaluateGuarantee, SelectiveRiskViolatesInAtMostDeltaOfThePartitions) {
   ASSERT_TRUE(g.ok()) << g.status().ToString();
   EXPECT_TRUE(g->bins.empty());
   EXPECT_EQ(g->overall.partitions, 200);
-  // delta + 3 sd of a binomial share over 200 partitions (0.021): 0.164.
+  // P(risk > alpha) <= delta is about the population; a partition measures the risk on its 400 test sequences,
+  // whose noise can only add violations, so the share is checked against delta + 3 sd of a binomial share
+  // over 200 partitions (sqrt(0.1 · 0.9 / 200) = 0.021): 0.164. The bound itself, on a population, is
+  // ConformalRisk.SequenceUnitBoundHoldsWithProbabilityOneMinusDeltaOnThePopulation (measured here: 0.5-4.5 %
+  // of the partitions violate over 10 seeds).
   EXPECT_LE(g->overall.share_violating, 0.1 + 0.064);
   EXPECT_GT(g->overall.mean_coverage, 0.3);
   EXPECT_LE(g->overall.mean_achieved, 0.1);
   GuaranteeOptions bad;
   bad.calibration_fraction = 1.0;
   EXPECT_EQ(EvaluateGuarantee(val, test, ref, ro, bad).status().code(), StatusCode::kInvalidArgument);
+}
+
+TEST(ConformalRisk, SequenceUnitBoundHoldsWithProbabilityOneMinusDeltaOnThePopulation) {
+  // The guarantee itself, without the finite test set of EvaluateGuarantee's partitions: independent
+  // calibration draws of 100 sequences, each rule's risk measured on a 5 000-sequence population (sd of that
+  // estimate ~0.004), and P(risk > alpha) over the draws must be <= delta.
+  const double alpha = 0.1, delta = 0.1;
+  const CalibrationPool ref = MakePool(1, 1000, 300, 11), population = MakePool(1, 0, 5000, 777);
+  RuleOptions ro;
+  ro.mondrian.conformal = Risk(alpha, delta, {}, SamplingUnit::kSequence);
+  const int trials = 200;
+  int violations = 0;
+  double mean_coverage = 0.0;
+  for (int trial = 0; trial < trials; ++trial) {
+    auto rule = CalibrateRule(MakePool(1, 0, 100, 5000 + static_cast<uint64_t>(trial)), ref, ro);
+    ASSERT_TRUE(rule.ok()) << rule.status().ToString();
+    const GuaranteeOutcome o = MeasureOutcome(rule->Accepts(population.badness, population.bin), population.failure,
+                                              population.bin, -1, GuaranteeKind::kSelectiveRisk);
+    violations += o.achieved > alpha;
+    mean_coverage += o.coverage / trials;
+  }
+  // Binomial(200, <= 0.1): 3 sd above 0.1 is 0.164 (P(exceed) < 0.2 % when the true rate is exactly delta).
+  EXPECT_LE(violations / double(trials), delta + 3.0 * std::sqrt(delta * (1.0 - delta) / trials));
+  EXPECT_GT(mean_coverage, 0.3);  // not vacuous (the best threshold on the population keeps 89 % at risk alpha)
 }
 
 TEST(EvaluationResults, GuaranteesRoundTripThroughJson) {
