@@ -264,6 +264,11 @@ void MonitorSuite::Decide(const Frame& frame, FrameVerdict* verdict) const {
     if (!out->valid) {
       if (!rule.reject_if_invalid) continue;
       why << rule.monitor << " invalid (" << out->reason << ")" << where << promise;
+    } else if (std::isnan(out->badness)) {
+      // A monitor that says valid but returns no number has not judged the frame either (the calibration
+      // counts NaN badness as invalid: rejected).
+      if (!rule.reject_if_invalid) continue;
+      why << rule.monitor << " badness NaN (not judged)" << where << promise;
     } else if (out->badness > rule.max_badness) {
       why << rule.monitor << " badness " << out->badness << " > " << rule.max_badness << where << promise;
     } else {

@@ -6,6 +6,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 
 #include "monitors/monitors_test_util.h"
 #include "posewatch/base/file.h"
@@ -95,6 +96,40 @@ TEST(MonitorSuite, DomainRulesApplyInTheirDomainOnly) {
   FrameVerdict other = Make({street}, "studio").Evaluate(SquareFrame(), nullptr);
   EXPECT_EQ(other.decision, Decision::kReject);  // no rule covers studio frames
   EXPECT_NE(other.decision_reason.find("domain 'studio'"), std::string::npos) << other.decision_reason;
+}
+
+// Says valid but gives no number (a buggy user monitor).
+class NaNMonitor : public Monitor {
+ public:
+  std::string name() const override { return "nan"; }
+  MonitorOutput Evaluate(const PreparedFrame&, StreamState*) const noexcept override {
+    MonitorOutput o;
+    o.monitor = "nan";
+    o.valid = true;
+    return o;  // badness NaN
+  }
+};
+
+TEST(MonitorSuite, NaNBadnessIsRejectedLikeAnInvalidOutputEvenUnderAnAcceptAllRule) {
+  MonitorSuite::Options o;
+  o.body_model = SquareModel();
+  o.monitors = {"canny"};
+  o.extra_monitors = {std::make_shared<NaNMonitor>()};
+  RejectRule r;
+  r.monitor = "nan";
+  r.max_badness = INFINITY;
+  r.guarantee = "G";
+  o.reject = {r};
+  auto suite = MonitorSuite::Create(o);
+  ASSERT_TRUE(suite.ok()) << suite.status().ToString();
+  const FrameVerdict v = suite->Evaluate(SquareFrame(), nullptr);
+  EXPECT_EQ(v.decision, Decision::kReject);
+  EXPECT_NE(v.decision_reason.find("nan badness NaN (not judged) (G)"), std::string::npos) << v.decision_reason;
+  // A rule that lets unjudged frames through (reject_if_invalid = false) lets this one through too.
+  o.reject[0].reject_if_invalid = false;
+  auto lenient = MonitorSuite::Create(o);
+  ASSERT_TRUE(lenient.ok());
+  EXPECT_EQ(lenient->Evaluate(SquareFrame(), nullptr).decision, Decision::kAccept);
 }
 
 TEST(RejectRules, JsonRoundTripKeepsInfinitiesBinsAndGuarantees) {
