@@ -1,2 +1,5 @@
 posewatch_add_test(pipeline SOURCES pipeline_test.cc
-  DEPS posewatch::pipeline posewatch::synth posewatch::monitors posewatch::data posewatch::io opencv_imgcodecs)
+  DEPS posewatch::pipeline posewatch::synth posewatch::monitors posewatch::data posewatch::io opencv_imgcodecs
+       nlohmann_json::nlohmann_json)
+# The calibrate / score --reject tests run the CLI on the fixture.
+add_dependencies(pipeline_test posewatch_cli)

@@ -1,9 +1,12 @@
 // End to end on a tiny generated split: synth -> score -> study -> report, and the page checked in a real browser.
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>
 
 #include <array>
+#include <cfloat>
+#include <cmath>
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -15,6 +18,7 @@
 #include "posewatch/io/csv.h"
 #include "posewatch/monitors/score.h"
 #include "posewatch/monitors/suite.h"
+#include "posewatch/pipeline/calibration.h"
 #include "posewatch/pipeline/naming.h"
 #include "posewatch/pipeline/study.h"
 #include "posewatch/synth/generate.h"
@@ -193,6 +197,194 @@ TEST(Report, LoadsInHeadlessChromiumWithEveryFigureAndImage) {
   cv::Scalar mean, stddev;
   cv::meanStdDev(png, mean, stddev);
   EXPECT_GT(stddev[0], 5.0) << "the rendered page is blank";
+}
+
+TEST(FailureSpec, ParsesLossComparisonsAndNamesTheTextOnErrors) {
+  auto m = FailureSpec::Parse("mpjpe_mm>150");
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  EXPECT_EQ(m->loss, eval::LossKind::kMpjpe);
+  EXPECT_DOUBLE_EQ(m->threshold, 150.0);
+  EXPECT_EQ(m->Describe(), "mpjpe_mm > 150");
+  auto iou = FailureSpec::Parse("mask_iou < 0.5");
+  ASSERT_TRUE(iou.ok()) << iou.status().ToString();
+  EXPECT_EQ(iou->loss, eval::LossKind::kMaskIoU);
+  for (const char* bad : {"mpjpe_mm", "mpjpe_mm<150", "mask_iou>0.5", "bogus>1", "mpjpe_mm>x", "mpjpe_mm>inf"}) {
+    auto r = FailureSpec::Parse(bad);
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_EQ(r.status().code(), base::StatusCode::kInvalidArgument) << bad;
+    EXPECT_NE(r.status().message().find(bad), std::string::npos) << r.status().message();
+  }
+}
+
+TEST(BinSpec, ParsesHeightEdgesAndRejectsBadOnes) {
+  auto def = BinSpec::Parse("height");
+  ASSERT_TRUE(def.ok());
+  EXPECT_EQ(def->num_bins(), 3);
+  EXPECT_EQ(def->Label(0), "box height [0, 80) px");
+  EXPECT_EQ(def->BinOf(79.9, 0), 0);
+  EXPECT_EQ(def->BinOf(80.0, 0), 1);
+  EXPECT_EQ(def->BinOf(1e6, 0), 2);
+  EXPECT_EQ(def->BinOf(NAN, 0), -1);
+  auto two = BinSpec::Parse("height:10,100");
+  ASSERT_TRUE(two.ok());
+  EXPECT_EQ(two->num_bins(), 1);
+  EXPECT_EQ(two->BinOf(5.0, 0), -1);   // below the first edge: in no bin
+  EXPECT_EQ(two->BinOf(100.0, 0), -1);  // half-open
+  EXPECT_EQ(BinSpec::Parse("none")->num_bins(), 1);
+  for (const char* bad : {"height:80", "height:0,150,80", "height:-1,5", "height:0,a", "width:0,1"}) {
+    auto r = BinSpec::Parse(bad);
+    ASSERT_FALSE(r.ok()) << bad;
+    EXPECT_EQ(r.status().code(), base::StatusCode::kInvalidArgument) << bad;
+  }
+}
+
+struct CliResult {
+  int code;
+  std::string out;  // stdout and stderr
+};
+
+CliResult RunCli(const std::string& args) {
+  int code = 0;
+  std::string out = Capture(std::string(POSEWATCH_CLI_PATH) + " " + args + " 2>&1", &code);
+  return {code, out};
+}
+
+// calibrate writes rules; score --reject applies exactly those thresholds online.
+TEST(CalibrateCommand, FailureRecallRulesAreTheThresholdsScoreRejectApplies) {
+  const Fixture& f = GetFixture();
+  const std::string out = TempDir("calibrate");
+  // Every frame a failure (MPJPE > 0): failure recall at epsilon 0.5, unit frame, on the 24 test-split frames
+  // (the fixture's validation split is one sequence) has the known answer k = floor(0.5 · 25) = 12: accept iff
+  // canny badness < the 12th smallest. Bins: [0, 1e5) holds every frame, [1e5, inf) none (fallback).
+  const std::string rules = out + "/rules.json";
+  CliResult cal = RunCli("calibrate --data " + f.studio + " --scores " + f.studio_scores +
+                         " --monitor canny --failure 'mpjpe_mm>0' --epsilon 0.5 --unit frame --split test"
+                         " --bins height:0,100000,inf --out " + rules);
+  ASSERT_EQ(cal.code, 0) << cal.out;
+  EXPECT_NE(cal.out.find("reject if canny badness >"), std::string::npos) << cal.out;
+  EXPECT_NE(cal.out.find("FALLBACK: reject all"), std::string::npos) << cal.out;
+  auto text = base::ReadFileToString(rules);
+  ASSERT_TRUE(text.ok());
+  const nlohmann::json j = nlohmann::json::parse(*text);
+  EXPECT_EQ(j["schema"], "posewatch.reject_rules/1");
+  ASSERT_EQ(j["rules"].size(), 2u);
+  const nlohmann::json& c = j["calibration"];
+  EXPECT_EQ(c["method"], "failure_recall");
+  EXPECT_EQ(c["unit"], "frame");
+  EXPECT_EQ(c["split"], "test");
+  ASSERT_EQ(c["per_bin"].size(), 2u);
+  EXPECT_EQ(c["per_bin"][0]["num_calibration_samples"], 24);
+  EXPECT_EQ(c["per_bin"][0]["num_calibration_failures"], 24);
+  EXPECT_FALSE(c["per_bin"][0]["fallback"].get<bool>());
+  EXPECT_NEAR(c["per_bin"][0]["expected_coverage"].get<double>(), 11.0 / 24.0, 1e-12);
+  EXPECT_TRUE(c["per_bin"][1]["fallback"].get<bool>());
+  EXPECT_EQ(c["per_bin"][1]["fallback_reason"], "no calibration sample in this bin");
+  EXPECT_EQ(j["rules"][1]["max_badness"], "-inf");
+  const double max_badness = j["rules"][0]["max_badness"].get<double>();
+  const std::string guarantee = j["rules"][0]["guarantee"].get<std::string>();
+  EXPECT_NE(guarantee.find("mpjpe_mm > 0 is a failure"), std::string::npos) << guarantee;
+  EXPECT_NE(guarantee.find("24 calibration failures"), std::string::npos) << guarantee;
+
+  // Online: the same thresholds, the guarantee in the reason.
+  const std::string scored = out + "/scored.csv";
+  CliResult sc = RunCli("score --data " + f.studio + " --monitors canny --reject " + rules + " --out " + scored);
+  ASSERT_EQ(sc.code, 0) << sc.out;
+  auto csv = io::ReadCsv(scored);
+  ASSERT_TRUE(csv.ok()) << csv.status().ToString();
+  ASSERT_GE(csv->num_columns(), 2);
+  EXPECT_EQ(csv->columns()[static_cast<size_t>(csv->num_columns() - 2)], "decision");
+  EXPECT_EQ(csv->columns().back(), "decision_reason");
+  auto decision = csv->GetColumn("decision");
+  auto reason = csv->GetColumn("decision_reason");
+  auto badness = csv->GetColumnDouble("canny_badness");
+  auto valid = csv->GetColumnDouble("canny_valid");
+  ASSERT_TRUE(decision.ok() && reason.ok() && badness.ok() && valid.ok());
+  auto ds = data::Dataset::Open(f.studio);
+  ASSERT_TRUE(ds.ok());
+  const std::vector<data::Split> split = data::SplitBySequence(*ds);
+  // The scores CSV keeps 9 significant digits, and calibrate reads it; online, score decides on the full
+  // double. So the frame at the threshold itself (the 12th smallest, max_badness = the value just below its
+  // 9-digit badness) may fall on either side online; every other frame must match.
+  int accepted = 0, test_accepted = 0, test_n = 0, at_threshold = 0;
+  for (size_t i = 0; i < decision->size(); ++i) {
+    const bool accept = (*valid)[i] != 0 && (*badness)[i] <= max_badness;
+    accepted += accept;
+    if (split[i] == data::Split::kTest) {
+      ++test_n;
+      test_accepted += accept;
+    }
+    if ((*valid)[i] != 0 && std::abs((*badness)[i] - max_badness) <= 1e-8 * std::abs(max_badness)) {
+      ++at_threshold;
+      continue;
+    }
+    EXPECT_EQ((*decision)[i], accept ? "accept" : "reject") << i;
+    EXPECT_NE((*reason)[i].find(accept ? guarantee : "canny"), std::string::npos) << (*reason)[i];
+  }
+  EXPECT_LE(at_threshold, 1);
+  EXPECT_EQ(test_n, 24);
+  EXPECT_EQ(test_accepted, 11);  // the calibration split: exactly the conformal quantile's share
+  EXPECT_GT(accepted, 0);
+  EXPECT_LT(accepted, static_cast<int>(decision->size()));
+}
+
+TEST(CalibrateCommand, SelectiveRiskWithoutFailuresCertifiesAcceptingEveryJudgedOutput) {
+  const Fixture& f = GetFixture();
+  const std::string out = TempDir("calibrate_risk");
+  // No failure at all (MPJPE > 1e9): the binomial p-value of accepting all 24 frames is 0.9^24 = 0.08 <= delta.
+  CliResult cal = RunCli("calibrate --data " + f.studio + " --scores " + f.studio_scores +
+                         " --monitor feature,canny --failure 'mpjpe_mm>1e9' --alpha 0.1 --delta 0.1 --unit frame"
+                         " --split test --out " + out + "/rules.json");
+  ASSERT_EQ(cal.code, 0) << cal.out;
+  auto text = base::ReadFileToString(out + "/rules.json");
+  ASSERT_TRUE(text.ok());
+  const nlohmann::json j = nlohmann::json::parse(*text);
+  EXPECT_EQ(j["calibration"]["method"], "selective_risk");
+  EXPECT_NE(j["calibration"]["combination"].get<std::string>().find("joint"), std::string::npos);
+  ASSERT_EQ(j["rules"].size(), 2u);  // one per monitor of the joint rule
+  EXPECT_NEAR(j["calibration"]["per_bin"][0]["p_value"].get<double>(), std::pow(0.9, 24), 1e-9);
+  for (int r = 0; r < 2; ++r) {  // the most permissive finite rule: every judged output passes
+    ASSERT_TRUE(j["rules"][r]["max_badness"].is_number()) << j["rules"][r];
+    EXPECT_EQ(j["rules"][r]["max_badness"].get<double>(), DBL_MAX);
+    EXPECT_TRUE(j["rules"][r]["reject_if_invalid"].get<bool>());
+  }
+}
+
+TEST(CalibrateCommand, DefaultSplitIsTheValidationSplit) {
+  // The fixture's validation split is one sequence of 6 frames; all failures: k = floor(0.5 · 7) = 3.
+  const Fixture& f = GetFixture();
+  const std::string rules = TempDir("calibrate_default") + "/rules.json";
+  CliResult cal = RunCli("calibrate --data " + f.studio + " --scores " + f.studio_scores +
+                         " --monitor canny --failure 'mpjpe_mm>0' --epsilon 0.5 --unit frame --out " + rules);
+  ASSERT_EQ(cal.code, 0) << cal.out;
+  EXPECT_NE(cal.out.find("on validation (6 samples)"), std::string::npos) << cal.out;
+  auto text = base::ReadFileToString(rules);
+  ASSERT_TRUE(text.ok());
+  const nlohmann::json j = nlohmann::json::parse(*text);
+  EXPECT_EQ(j["calibration"]["split"], "validation");
+  EXPECT_EQ(j["calibration"]["per_bin"][0]["num_calibration_samples"], 6);
+  EXPECT_NEAR(j["calibration"]["per_bin"][0]["expected_coverage"].get<double>(), 2.0 / 6.0, 1e-12);
+}
+
+TEST(CalibrateCommand, BadFlagsExitWithAnErrorNamingTheFlag) {
+  const Fixture& f = GetFixture();
+  const std::string base = "calibrate --data " + f.studio + " --scores " + f.studio_scores + " --out " +
+                           TempDir("calibrate_bad") + "/r.json";
+  EXPECT_EQ(RunCli(base + " --monitor canny --epsilon 0.1 --alpha 0.05").code, 2);  // mutually exclusive
+  CliResult none = RunCli(base + " --monitor canny");
+  EXPECT_EQ(none.code, 1);
+  EXPECT_NE(none.out.find("--epsilon"), std::string::npos) << none.out;
+  CliResult fail = RunCli(base + " --monitor canny --epsilon 0.1 --failure 'mpjpe_mm<150'");
+  EXPECT_EQ(fail.code, 1);
+  EXPECT_NE(fail.out.find("--failure"), std::string::npos) << fail.out;
+  CliResult grid = RunCli(base + " --monitor canny --alpha 0.05 --grid-split validation");
+  EXPECT_EQ(grid.code, 1);
+  EXPECT_NE(grid.out.find("--grid-split"), std::string::npos) << grid.out;
+  CliResult monitor = RunCli(base + " --monitor bogus --epsilon 0.1");
+  EXPECT_EQ(monitor.code, 1);
+  EXPECT_NE(monitor.out.find("bogus"), std::string::npos) << monitor.out;
+  CliResult bins = RunCli(base + " --monitor canny --epsilon 0.1 --bins height:5");
+  EXPECT_EQ(bins.code, 1);
+  EXPECT_NE(bins.out.find("--bins"), std::string::npos) << bins.out;
 }
 
 }  // namespace

@@ -38,10 +38,11 @@ std::vector<std::string> SplitComma(const std::string& s) {
   return out;
 }
 
+// The flag's names; data::ToString(kValidation) is "val" (the per-sample CSVs' spelling), accepted too.
 base::StatusOr<data::Split> SplitFromString(const std::string& flag, const std::string& name) {
-  for (data::Split s : {data::Split::kTrain, data::Split::kValidation, data::Split::kTest}) {
-    if (name == data::ToString(s)) return s;
-  }
+  if (name == "train") return data::Split::kTrain;
+  if (name == "validation" || name == "val") return data::Split::kValidation;
+  if (name == "test") return data::Split::kTest;
   return base::InvalidArgumentError(flag + " '" + name + "': expected train, validation or test");
 }
 
