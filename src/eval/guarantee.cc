@@ -164,7 +164,11 @@ base::StatusOr<CalibratedRule> CalibrateRule(const CalibrationPool& calibration,
       POSEWATCH_ASSIGN_OR_RETURN(t, CalibrateConformal(s, f, q, co));
       t.fallback = true;
       t.max_score = -kInf;
-      t.fallback_reason = "no calibration sample in this bin";
+      const std::string reason = "no calibration sample in this bin";
+      // The method's own reason ("... on 0 samples") would hide why; the guarantee text says it too.
+      const size_t at = t.fallback_reason.empty() ? std::string::npos : t.guarantee.find(t.fallback_reason);
+      if (at != std::string::npos) t.guarantee.replace(at, t.fallback_reason.size(), reason);
+      t.fallback_reason = reason;
     } else {
       POSEWATCH_ASSIGN_OR_RETURN(t, CalibrateConformal(s, f, q, co));
     }

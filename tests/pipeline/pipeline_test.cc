@@ -279,6 +279,10 @@ TEST(CalibrateCommand, FailureRecallRulesAreTheThresholdsScoreRejectApplies) {
   EXPECT_NEAR(c["per_bin"][0]["expected_coverage"].get<double>(), 11.0 / 24.0, 1e-12);
   EXPECT_TRUE(c["per_bin"][1]["fallback"].get<bool>());
   EXPECT_EQ(c["per_bin"][1]["fallback_reason"], "no calibration sample in this bin");
+  EXPECT_NE(c["per_bin"][1]["guarantee"].get<std::string>().find("no calibration sample in this bin"),
+            std::string::npos)
+      << c["per_bin"][1]["guarantee"];
+  EXPECT_NE(cal.out.find("expected coverage n/a"), std::string::npos) << cal.out;
   EXPECT_EQ(j["rules"][1]["max_badness"], "-inf");
   const double max_badness = j["rules"][0]["max_badness"].get<double>();
   const std::string guarantee = j["rules"][0]["guarantee"].get<std::string>();

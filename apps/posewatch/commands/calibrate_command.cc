@@ -266,10 +266,16 @@ class CalibrateCommand : public Command {
                 monitor_names.size() > 1 ? ", joint over the monitors" : "", out_.c_str());
     for (int b = 0; b < ro.num_bins; ++b) {
       const eval::ConformalThreshold& t = rule->bins[static_cast<size_t>(b)];
-      std::printf("  %s: n %lld (%lld failures, %lld units), expected coverage %.1f %% (good outputs %.1f %%)%s\n",
+      auto pct = [](double v) {
+        if (std::isnan(v)) return std::string("n/a");
+        char buf[32];
+        std::snprintf(buf, sizeof buf, "%.1f %%", 100.0 * v);
+        return std::string(buf);
+      };
+      std::printf("  %s: n %lld (%lld failures, %lld units), expected coverage %s (good outputs %s)%s\n",
                   bins->Label(b).c_str(), static_cast<long long>(t.num_samples),
-                  static_cast<long long>(t.num_failures), static_cast<long long>(t.num_units), 100.0 * t.coverage,
-                  100.0 * t.good_coverage, t.fallback ? " — FALLBACK: reject all" : "");
+                  static_cast<long long>(t.num_failures), static_cast<long long>(t.num_units),
+                  pct(t.coverage).c_str(), pct(t.good_coverage).c_str(), t.fallback ? " — FALLBACK: reject all" : "");
       for (size_t j = 0; j < monitor_names.size(); ++j) {
         std::printf("    reject if %s badness > %.9g\n", monitor_names[j].c_str(),
                     rule->max_badness[static_cast<size_t>(b)][j]);
