@@ -306,10 +306,9 @@ TEST(CalibrateCommand, FailureRecallRulesAreTheThresholdsScoreRejectApplies) {
   auto ds = data::Dataset::Open(f.studio);
   ASSERT_TRUE(ds.ok());
   const std::vector<data::Split> split = data::SplitBySequence(*ds);
-  // The scores CSV keeps 9 significant digits, and calibrate reads it; online, score decides on the full
-  // double. So the frame at the threshold itself (the 12th smallest, max_badness = the value just below its
-  // 9-digit badness) may fall on either side online; every other frame must match.
-  int accepted = 0, test_accepted = 0, test_n = 0, at_threshold = 0;
+  // The scores CSV keeps 9 significant digits and calibrate reads it; the rule it writes is widened to the
+  // rounding boundary, so online (full doubles) exactly the frames whose CSV badness passes are accepted.
+  int accepted = 0, test_accepted = 0, test_n = 0;
   for (size_t i = 0; i < decision->size(); ++i) {
     const bool accept = (*valid)[i] != 0 && (*badness)[i] <= max_badness;
     accepted += accept;
@@ -317,14 +316,9 @@ TEST(CalibrateCommand, FailureRecallRulesAreTheThresholdsScoreRejectApplies) {
       ++test_n;
       test_accepted += accept;
     }
-    if ((*valid)[i] != 0 && std::abs((*badness)[i] - max_badness) <= 1e-8 * std::abs(max_badness)) {
-      ++at_threshold;
-      continue;
-    }
-    EXPECT_EQ((*decision)[i], accept ? "accept" : "reject") << i;
+    EXPECT_EQ((*decision)[i], accept ? "accept" : "reject") << i << " badness " << (*badness)[i];
     EXPECT_NE((*reason)[i].find(accept ? guarantee : "canny"), std::string::npos) << (*reason)[i];
   }
-  EXPECT_LE(at_threshold, 1);
   EXPECT_EQ(test_n, 24);
   EXPECT_EQ(test_accepted, 11);  // the calibration split: exactly the conformal quantile's share
   EXPECT_GT(accepted, 0);

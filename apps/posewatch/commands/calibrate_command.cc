@@ -13,6 +13,7 @@
 // threshold search along the max of the monitors' train-split CDFs (eval::JointScore) — no Bonferroni split.
 #include <nlohmann/json.hpp>
 
+#include <cfloat>
 #include <cmath>
 #include <cstdio>
 #include <sstream>
@@ -21,6 +22,7 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/eval/guarantee.h"
+#include "posewatch/io/csv.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/pipeline/calibration.h"
 #include "posewatch/pipeline/study.h"
@@ -50,6 +52,30 @@ nlohmann::json JsonNumber(double v) {
   if (std::isnan(v)) return nullptr;
   if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
   return v;
+}
+
+// The score CSV holds each badness to kCsvDigits significant digits (io::FormatCsvDouble) and calibration ran on
+// those values; the online suite compares the full double. The rule written is the largest double whose
+// kCsvDigits-digit rounding the calibrated rule accepts, so that online exactly the frames are accepted whose
+// CSV badness the calibration accepted (the frame at the threshold included).
+constexpr int kCsvDigits = io::kCsvDefaultDigits;
+
+double RoundedAsInCsv(double v) {
+  double out = v;
+  io::ParseCsvDouble(io::FormatCsvDouble(v, kCsvDigits), &out);
+  return out;
+}
+
+double OnlineThreshold(double t) {
+  if (!std::isfinite(t) || t >= DBL_MAX) return t;  // reject all / accept every judged output
+  const double span = 2e-8 * std::abs(t) + 1e-300;  // more than one unit of the 9th digit either side
+  double lo = t - span, hi = t + span;              // RoundedAsInCsv(lo) <= t < RoundedAsInCsv(hi)
+  while (std::nextafter(lo, hi) < hi) {
+    const double mid = lo + 0.5 * (hi - lo);
+    if (mid <= lo || mid >= hi) break;
+    (RoundedAsInCsv(mid) <= t ? lo : hi) = mid;
+  }
+  return lo;
 }
 
 monitors::RuleBin ToRuleBin(const pipeline::BinSpec& bins, int b) {
@@ -217,7 +243,7 @@ class CalibrateCommand : public Command {
       for (size_t j = 0; j < monitor_names.size(); ++j) {
         monitors::RejectRule r;
         r.monitor = monitor_names[j];
-        r.max_badness = rule->max_badness[static_cast<size_t>(b)][j];
+        r.max_badness = OnlineThreshold(rule->max_badness[static_cast<size_t>(b)][j]);
         r.reject_if_invalid = true;
         r.bin = ToRuleBin(*bins, b);
         r.guarantee = guarantee;
@@ -278,7 +304,7 @@ class CalibrateCommand : public Command {
                   pct(t.coverage).c_str(), pct(t.good_coverage).c_str(), t.fallback ? " — FALLBACK: reject all" : "");
       for (size_t j = 0; j < monitor_names.size(); ++j) {
         std::printf("    reject if %s badness > %.9g\n", monitor_names[j].c_str(),
-                    rule->max_badness[static_cast<size_t>(b)][j]);
+                    OnlineThreshold(rule->max_badness[static_cast<size_t>(b)][j]));
       }
       std::printf("    guarantee: %s\n", t.guarantee.c_str());
     }
