@@ -42,6 +42,8 @@ target_link_libraries(posewatch_python PRIVATE
   posewatch::pipeline posewatch::io nlohmann_json::nlohmann_json opencv_core)
 if(TARGET posewatch::learn)
   # ATOM and the model-based segmenters register their factories at import (MonitorSuite(atom=...)).
+  # ... and HmrEstimator (learn.cc).
+  target_sources(posewatch_python PRIVATE src/learn.cc)
   target_link_libraries(posewatch_python PRIVATE posewatch::learn)
   target_compile_definitions(posewatch_python PRIVATE POSEWATCH_PYTHON_WITH_LEARN=1)
 endif()

@@ -50,12 +50,15 @@ from ._posewatch import (  # noqa: F401
     set_threads,
 )
 
+if WITH_LEARN:  # LibTorch builds: the learned estimator
+    from ._posewatch import HmrEstimator  # noqa: F401
+
 __all__ = [
     "BodyModel", "Dataset", "Error", "FrameVerdict", "InvalidArgumentError", "MonitorOutput", "MonitorSuite",
     "NotFoundError", "ScoreTable", "StatusError", "StreamState", "crop_image", "evaluate", "losses",
     "log_to_python_logging", "num_threads", "render_silhouette", "score", "set_log_level", "set_log_sink",
     "set_threads",
-]
+] + (["HmrEstimator"] if WITH_LEARN else [])
 
 
 def log_to_python_logging(logger_name="posewatch"):

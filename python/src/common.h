@@ -152,5 +152,9 @@ void DefineData(py::module_& m);
 void DeclareMonitors(py::module_& m);
 void DefineMonitors(py::module_& m);
 void DefineEval(py::module_& m);
+#ifdef POSEWATCH_PYTHON_WITH_LEARN
+void DeclareLearn(py::module_& m);  // learn.cc: HmrEstimator (LibTorch builds)
+void DefineLearn(py::module_& m);
+#endif
 
 }  // namespace posewatch::python

@@ -9,15 +9,25 @@
 #include "posewatch/base/version.h"
 #ifdef POSEWATCH_PYTHON_WITH_LEARN
 #include "posewatch/learn/registry.h"
+#include "posewatch/learn/torch_runtime.h"
 #endif
 
 namespace posewatch::python {
 namespace {
 
 void DefineBase(py::module_& m) {
-  m.def("set_threads", [](int n) { return base::ConfigureThreads(n); }, py::arg("n") = 0,
-        "Threads posewatch uses for parallel work (0 = POSEWATCH_THREADS or all cores, as the CLI's --threads). "
-        "Returns the count in force.");
+  m.def(
+      "set_threads",
+      [](int n) {
+        const int threads = base::ConfigureThreads(n);
+#ifdef POSEWATCH_PYTHON_WITH_LEARN
+        learn::ConfigureTorchThreads(threads);  // as the CLI's --threads: LibTorch's intra-op threads too
+#endif
+        return threads;
+      },
+      py::arg("n") = 0,
+      "Threads posewatch uses for parallel work (0 = POSEWATCH_THREADS or all cores, as the CLI's --threads; in "
+      "LibTorch builds also LibTorch's intra-op threads). Returns the count in force.");
   m.def("num_threads", &base::NumThreads);
   m.def(
       "set_log_level",
@@ -71,6 +81,9 @@ PYBIND11_MODULE(_posewatch, m) {
   pw::DeclareBody(m);
   pw::DeclareData(m);
   pw::DeclareMonitors(m);
+#ifdef POSEWATCH_PYTHON_WITH_LEARN
+  pw::DeclareLearn(m);
+#endif
   // Phase 2: methods and functions.
   pw::DefineBase(m);
   pw::DefineBody(m);
@@ -78,4 +91,7 @@ PYBIND11_MODULE(_posewatch, m) {
   pw::DefineData(m);
   pw::DefineMonitors(m);
   pw::DefineEval(m);
+#ifdef POSEWATCH_PYTHON_WITH_LEARN
+  pw::DefineLearn(m);
+#endif
 }

@@ -8,7 +8,7 @@ if(NOT _pw_py_ok EQUAL 0)
                   "(Debian: python3-numpy python3-pytest)")
   return()
 endif()
-foreach(name body render data monitors eval threads)
+foreach(name body render data monitors eval threads learn)
   add_test(NAME python.${name}
            COMMAND ${POSEWATCH_PYTHON_EXECUTABLE} -m pytest -q -p no:cacheprovider
                    ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py
