@@ -40,8 +40,9 @@ if(NOT POSEWATCH_SANITIZE STREQUAL "")
   endif()
   set(POSEWATCH_USE_TCMALLOC OFF CACHE BOOL "" FORCE)  # sanitizers bring their own allocator
 endif()
-# Off until its test suite has run green on a free machine (README "Python"); -DPOSEWATCH_BUILD_PYTHON=ON builds it.
-option(POSEWATCH_BUILD_PYTHON "Build the posewatch Python module (skipped with a warning without pybind11-dev / python3-dev)" OFF)
+# The Python module (python/, README "Python"): built when its Debian packages are present, skipped with a warning
+# naming the missing one otherwise (pybind11-dev, python3-dev, python3-numpy; scripts/install-deps.sh installs them).
+option(POSEWATCH_BUILD_PYTHON "Build the posewatch Python module (skipped with a warning without pybind11-dev / python3-dev / python3-numpy)" ON)
 
 set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)

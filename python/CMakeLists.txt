@@ -21,6 +21,14 @@ if(NOT pybind11_FOUND)
   message(WARNING "posewatch: Python bindings skipped: pybind11 not found (Debian: pybind11-dev)")
   return()
 endif()
+# numpy is needed only at run time, but a module that cannot be imported is no use (and its tests would fail).
+execute_process(COMMAND ${Python3_EXECUTABLE} -c "import numpy"
+                RESULT_VARIABLE _pw_numpy_ok OUTPUT_QUIET ERROR_QUIET)
+if(NOT _pw_numpy_ok EQUAL 0)
+  message(WARNING "posewatch: Python bindings skipped: ${Python3_EXECUTABLE} cannot import numpy "
+                  "(Debian: python3-numpy)")
+  return()
+endif()
 foreach(dep posewatch::body posewatch::render posewatch::data posewatch::monitors posewatch::eval
             posewatch::pipeline)
   if(NOT TARGET ${dep})
@@ -60,17 +68,31 @@ foreach(f IN LISTS POSEWATCH_PY_FILES)
     COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/${f} ${CMAKE_BINARY_DIR}/python/${f})
 endforeach()
 
-# Debian's layout: /usr -> lib/python3/dist-packages, any other prefix -> lib/python3.X/dist-packages
-# (both are on Debian's sys.path for /usr/bin/python3).
-if(CMAKE_INSTALL_PREFIX STREQUAL "/usr")
-  set(_pw_py_dir lib/python3/dist-packages)
-else()
-  set(_pw_py_dir lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages)
-endif()
-set(POSEWATCH_PYTHON_INSTALL_DIR ${_pw_py_dir} CACHE STRING
-    "Where `cmake --install` puts the posewatch Python package, relative to the prefix")
-install(TARGETS posewatch_python LIBRARY DESTINATION ${POSEWATCH_PYTHON_INSTALL_DIR}/posewatch)
-install(FILES ${POSEWATCH_PY_FILES} DESTINATION ${POSEWATCH_PYTHON_INSTALL_DIR}/posewatch)
+# Debian's layout: prefix /usr -> lib/python3/dist-packages, any other prefix -> lib/python3.X/dist-packages (both
+# on Debian's sys.path for /usr/bin/python3 with /usr and /usr/local). Decided when installing, from the prefix
+# `cmake --install --prefix` gives, not the configure-time CMAKE_INSTALL_PREFIX; POSEWATCH_PYTHON_INSTALL_DIR
+# (relative to the prefix) overrides it.
+set(POSEWATCH_PYTHON_INSTALL_DIR "" CACHE STRING
+    "Where `cmake --install` puts the posewatch Python package, relative to the prefix ('' = Debian's layout)")
+set(_pw_py_minor_dir lib/python${Python3_VERSION_MAJOR}.${Python3_VERSION_MINOR}/dist-packages)
+set(_pw_py_sources "")
+foreach(f IN LISTS POSEWATCH_PY_FILES)
+  list(APPEND _pw_py_sources ${CMAKE_CURRENT_SOURCE_DIR}/${f})
+endforeach()
+install(CODE "
+  set(_pw_dir \"${POSEWATCH_PYTHON_INSTALL_DIR}\")
+  if(_pw_dir STREQUAL \"\")
+    if(CMAKE_INSTALL_PREFIX STREQUAL \"/usr\")
+      set(_pw_dir lib/python3/dist-packages)
+    else()
+      set(_pw_dir ${_pw_py_minor_dir})
+    endif()
+  endif()
+  message(STATUS \"Installing the posewatch Python package into \${CMAKE_INSTALL_PREFIX}/\${_pw_dir}\")
+  file(INSTALL DESTINATION \"\${CMAKE_INSTALL_PREFIX}/\${_pw_dir}/posewatch\" TYPE MODULE
+       FILES \"$<TARGET_FILE:posewatch_python>\")
+  file(INSTALL DESTINATION \"\${CMAKE_INSTALL_PREFIX}/\${_pw_dir}/posewatch\" TYPE FILE FILES ${_pw_py_sources})
+")
 
 set(POSEWATCH_PYTHON_BUILT TRUE PARENT_SCOPE)
 set(POSEWATCH_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} PARENT_SCOPE)

@@ -1,11 +1,11 @@
 # tests/python: pytest suites of the posewatch Python module, one ctest test per file, label "python".
 # They run Debian's interpreter with the module from the build tree and the CLI next to it (the tests compare the
 # bindings' numbers with `posewatch losses` / `score` / `evaluate` on a small split they generate themselves).
-execute_process(COMMAND ${POSEWATCH_PYTHON_EXECUTABLE} -c "import numpy, pytest"
+execute_process(COMMAND ${POSEWATCH_PYTHON_EXECUTABLE} -c "import pytest"
                 RESULT_VARIABLE _pw_py_ok OUTPUT_QUIET ERROR_QUIET)
 if(NOT _pw_py_ok EQUAL 0)
-  message(WARNING "posewatch: Python tests skipped: ${POSEWATCH_PYTHON_EXECUTABLE} lacks numpy or pytest "
-                  "(Debian: python3-numpy python3-pytest)")
+  message(WARNING "posewatch: Python tests skipped: ${POSEWATCH_PYTHON_EXECUTABLE} cannot import pytest "
+                  "(Debian: python3-pytest)")
   return()
 endif()
 foreach(name body render data monitors eval threads learn)
