@@ -9,6 +9,8 @@ StreamState per person track, and rejects outputs its rule does not trust. The n
 reads the estimator's predictions stored with the split (DIR/predictions.npz); the line marked MODEL is where
 `model(images)` of a real GraphCMR goes. At the end the script prints the true error of all outputs against the
 outputs posewatch kept (`posewatch.losses` on the batch, GraphCMR's definitions).
+With --estimator FILE (LibTorch builds) the network is posewatch's own learned `posewatch-hmr`
+(posewatch.HmrEstimator, e.g. out/demo/models/estimator.pt), run on the images and boxes only.
 Uses PyTorch tensors when Debian's python3-torch is installed (the outputs then go through `.numpy()`), numpy
 arrays otherwise.
 """
@@ -37,6 +39,19 @@ class StandInGraphCMR:
         return tuple(torch.from_numpy(o) for o in out) if torch is not None else out
 
 
+class HmrNetwork:
+    """posewatch's learned estimator in the network's place: the full BGR frames and the boxes in, GraphCMR's
+    outputs out (pred_vertices twice, as GraphCMR returns the mesh and its SMPL fit)."""
+
+    def __init__(self, path):
+        self.estimator = posewatch.HmrEstimator.load(path)
+
+    def __call__(self, images, centers, scales):
+        out = self.estimator.estimate_batch(images, centers, scales)
+        keys = ("pred_vertices", "pred_vertices", "pred_camera", "pred_rotmat", "pred_betas")
+        return tuple(torch.from_numpy(out[k]) if torch is not None else out[k] for k in keys)
+
+
 def batches(dataset, batch_size):
     """A loader in stream order (sequence, frame): what a camera delivers."""
     order = dataset.sequence_order()
@@ -59,7 +74,8 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--data", required=True, help="a split directory (posewatch synth) or posewatch.json")
     ap.add_argument("--monitors", default="feature,canny,time")
-    ap.add_argument("--reject", default="canny=0.75", help="MONITOR=MAX_BADNESS rule")
+    ap.add_argument("--reject", default="canny=0.6", help="MONITOR=MAX_BADNESS rule")
+    ap.add_argument("--estimator", help="a posewatch-hmr model file: run it instead of the stand-in")
     ap.add_argument("--batch-size", type=int, default=16)
     args = ap.parse_args()
 
@@ -67,12 +83,17 @@ def main():
     name, limit = args.reject.split("=")
     suite = posewatch.MonitorSuite(monitors=args.monitors, body_model=dataset.body_model,
                                    reject={name: float(limit)})
+    network = HmrNetwork(args.estimator) if args.estimator else None
     model = StandInGraphCMR(dataset)
     streams = {}                                   # one StreamState per person track (TimeM's memory)
     kept, mpjpe, iou, times = [], [], [], []
     for batch in batches(dataset, args.batch_size):
         # MODEL: pred_vertices, pred_vertices_smpl, pred_camera, pred_rotmat, pred_betas = model(images)
-        pred_vertices, _, pred_camera, _, pred_betas = model(batch["index"])
+        if network is not None:
+            pred_vertices, _, pred_camera, _, pred_betas = network(batch["img_orig"], batch["center"],
+                                                                   batch["scale"])
+        else:
+            pred_vertices, _, pred_camera, _, pred_betas = model(batch["index"])
         if torch is not None:                      # GraphCMR's outputs are tensors: hand posewatch numpy views
             pred_vertices, pred_camera, pred_betas = (t.detach().cpu().numpy()
                                                       for t in (pred_vertices, pred_camera, pred_betas))
