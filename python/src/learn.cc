@@ -247,7 +247,7 @@ void DefineLearn(py::module_& m) {
             info.architecture.num_betas = num_betas;
             info.mean = MeanArg(mean_rotmat, mean_betas, mean_camera, num_betas);
             std::shared_ptr<const body::BodyModel> model = BodyModelArg(body_model);
-            if (!body_model.is_none() && py::isinstance<py::str>(body_model)) info.body_model = body_model.cast<std::string>();
+            if (py::isinstance<py::str>(body_model)) info.body_model = body_model.cast<std::string>();
             base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = [&] {
               py::gil_scoped_release release;
               return learn::HmrEstimator::Create(info, model, seed);
@@ -284,7 +284,9 @@ leading N: pred_vertices [N,V,3], ..., valid [N] bool, reason (N strings). The G
       .def_property_readonly("body_model", [](const HmrEstimatorHandle& s) {
         return BodyModelHandle{s.estimator->body_model_ptr()};
       }, "The body model of the outputs (pass it to MonitorSuite(body_model=...)).")
-      .def_property_readonly("architecture", [](const HmrEstimatorHandle& s) { return ArchitectureDict(s.estimator->info()); })
+      .def_property_readonly("architecture",
+                             [](const HmrEstimatorHandle& s) { return ArchitectureDict(s.estimator->info()); },
+                             "The recorded HmrArchitecture fields, crop_size and body_model, as a dict.")
       .def_property_readonly("max_batch", [](const HmrEstimatorHandle& s) { return s.estimator->max_batch(); })
       .def_property_readonly("num_parameters", [](const HmrEstimatorHandle& s) { return s.estimator->NumParameters(); })
       .def("__repr__", [](const HmrEstimatorHandle& s) {

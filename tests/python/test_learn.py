@@ -92,7 +92,8 @@ def test_unusable_boxes_are_invalid_results_and_bad_arguments_raise(tiny, studio
     assert all(np.isnan(out[k][1]).all() for k in KEYS) and all(np.isfinite(out[k][0]).all() for k in KEYS)
     cases = [
         (lambda: est.estimate(image.astype(np.float32), [320.0, 240.0], 1.2), "image: expected a uint8 image"),
-        (lambda: est.estimate(image[:, :, 0], [320.0, 240.0], 1.2), "image: expected a uint8 BGR image of shape [H,W,3]"),
+        (lambda: est.estimate(image[:, :, 0], [320.0, 240.0], 1.2),
+         "image: expected a uint8 BGR image of shape [H,W,3]"),
         (lambda: est.estimate(image, [320.0, 240.0, 1.0], 1.2), "center: expected a float array of shape [2]"),
         (lambda: est.estimate_batch([image], np.zeros((2, 2)), np.ones(2)), "centers: expected a float array of "
                                                                             "shape [1,2]"),
