@@ -91,6 +91,14 @@ if(POSEWATCH_BUILD_PYTHON)
 endif()
 
 if(POSEWATCH_BUILD_TESTS)
+  # Every test runs with TMPDIR set to one folder of the build tree, made by a setup test and removed by a
+  # cleanup test after the last test that needs it (ctest fixtures), so a ctest run leaves no temporary file
+  # behind even when a test fails or forgets its own cleanup.
+  set(POSEWATCH_TEST_TMPDIR ${CMAKE_BINARY_DIR}/test-tmp)
+  add_test(NAME posewatch.tmpdir.setup COMMAND ${CMAKE_COMMAND} -E make_directory ${POSEWATCH_TEST_TMPDIR})
+  add_test(NAME posewatch.tmpdir.cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${POSEWATCH_TEST_TMPDIR})
+  set_tests_properties(posewatch.tmpdir.setup PROPERTIES FIXTURES_SETUP posewatch_tmp LABELS tmpdir)
+  set_tests_properties(posewatch.tmpdir.cleanup PROPERTIES FIXTURES_CLEANUP posewatch_tmp LABELS tmpdir)
   foreach(module IN LISTS POSEWATCH_MODULES ITEMS cli)
     if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/tests/${module}/CMakeLists.txt AND (TARGET posewatch_${module} OR module STREQUAL "cli"))
       add_subdirectory(tests/${module})

@@ -56,6 +56,7 @@ function(posewatch_add_test module)
     DISCOVERY_MODE PRE_TEST
     DISCOVERY_TIMEOUT 60  # listing the tests takes seconds on a loaded machine (default 5 s)
     PROPERTIES LABELS ${module} TIMEOUT ${ARG_TIMEOUT}
+               ENVIRONMENT TMPDIR=${POSEWATCH_TEST_TMPDIR} FIXTURES_REQUIRED posewatch_tmp
     WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
 endfunction()
 

@@ -16,5 +16,6 @@ foreach(name body render data monitors eval threads learn)
   set_tests_properties(python.${name} PROPERTIES
     LABELS python
     TIMEOUT 900
-    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;POSEWATCH_CLI=$<TARGET_FILE:posewatch_cli>;PYTHONDONTWRITEBYTECODE=1")
+    FIXTURES_REQUIRED posewatch_tmp
+    ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;POSEWATCH_CLI=$<TARGET_FILE:posewatch_cli>;PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
 endforeach()

@@ -8,4 +8,5 @@ if(NOT _pw_script_py_ok EQUAL 0)
 endif()
 add_test(NAME scripts.compare_reports
          COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_compare_reports.py)
-set_tests_properties(scripts.compare_reports PROPERTIES LABELS scripts ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+set_tests_properties(scripts.compare_reports PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
+                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
