@@ -57,6 +57,9 @@ bool RegisterCommand(CommandFactory factory);
 /// A progress bar configured from the global flags.
 base::ConsoleProgressBar::Options ProgressOptions(const GlobalFlags& global);
 
+/// The items of a comma-separated flag value ("a.csv,b.csv" -> {"a.csv", "b.csv"}), empty items dropped.
+std::vector<std::string> SplitCommaList(const std::string& value);
+
 }  // namespace posewatch::cli
 
 #define POSEWATCH_REGISTER_COMMAND(Type)                                              \

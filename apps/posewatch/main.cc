@@ -4,6 +4,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <sstream>
 #include <vector>
 
 #include "command.h"
@@ -21,6 +22,16 @@ std::vector<CommandFactory>& CommandRegistry() {
 bool RegisterCommand(CommandFactory factory) {
   CommandRegistry().push_back(std::move(factory));
   return true;
+}
+
+std::vector<std::string> SplitCommaList(const std::string& value) {
+  std::vector<std::string> out;
+  std::stringstream ss(value);
+  std::string item;
+  while (std::getline(ss, item, ',')) {
+    if (!item.empty()) out.push_back(item);
+  }
+  return out;
 }
 
 base::ConsoleProgressBar::Options ProgressOptions(const GlobalFlags& global) {

@@ -19,6 +19,7 @@
 #include "posewatch/io/npy.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "cli_runner.h"
 
 namespace posewatch::estimator {
 namespace {
@@ -59,19 +60,8 @@ std::unique_ptr<learn::HmrEstimator> LoadTiny() {
   return est.ok() ? std::move(*est) : nullptr;
 }
 
-struct CliResult {
-  int code;
-  std::string out;
-};
-CliResult Cli(const std::string& args) {
-  const std::string cmd = std::string(POSEWATCH_CLI_PATH) + " -q " + args + " 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using posewatch::testing::CliResult;
+CliResult Cli(const std::string& args) { return posewatch::testing::RunCli(args); }
 
 TEST(HmrEstimateDataset, PredictionsAreBitIdenticalWhenEveryGroundTruthArrayIsZeroed) {
   auto est = LoadTiny();

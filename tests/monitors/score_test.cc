@@ -18,6 +18,7 @@
 #include "posewatch/io/csv.h"
 #include "posewatch/io/npy.h"
 #include "posewatch/monitors/score.h"
+#include "cli_runner.h"
 
 namespace posewatch::monitors {
 namespace {
@@ -248,20 +249,8 @@ TEST(ScoreOptions, ValidatesThreads) {
 // ---------------------------------------------------------------------------------------------------------
 // The command.
 
-struct CliResult {
-  int code;
-  std::string out;
-};
-
-CliResult RunCli(const std::string& args) {
-  const std::string cmd = std::string(POSEWATCH_CLI_PATH) + " --quiet " + args + " 2>&1";
-  FILE* pipe = popen(cmd.c_str(), "r");
-  std::string out;
-  std::array<char, 4096> buf{};
-  while (size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
-  const int status = pclose(pipe);
-  return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
-}
+using posewatch::testing::CliResult;
+using posewatch::testing::RunCli;
 
 TEST(ScoreCommand, WritesOneRowPerSampleWithSegFromPrecomputedMasks) {
   const std::string out = DatasetDir() + "/cli_scores.csv";

@@ -22,6 +22,7 @@
 #include "posewatch/pipeline/naming.h"
 #include "posewatch/pipeline/study.h"
 #include "posewatch/synth/generate.h"
+#include "cli_runner.h"
 
 namespace posewatch::pipeline {
 namespace {
@@ -238,16 +239,8 @@ TEST(BinSpec, ParsesHeightEdgesAndRejectsBadOnes) {
   }
 }
 
-struct CliResult {
-  int code;
-  std::string out;  // stdout and stderr
-};
-
-CliResult RunCli(const std::string& args) {
-  int code = 0;
-  std::string out = Capture(std::string(POSEWATCH_CLI_PATH) + " " + args + " 2>&1", &code);
-  return {code, out};
-}
+using posewatch::testing::CliResult;
+CliResult RunCli(const std::string& args) { return posewatch::testing::RunCli(args, /*quiet=*/false); }
 
 // calibrate writes rules; score --reject applies exactly those thresholds online.
 TEST(CalibrateCommand, FailureRecallRulesAreTheThresholdsScoreRejectApplies) {

@@ -30,16 +30,6 @@
 namespace posewatch::cli {
 namespace {
 
-std::vector<std::string> SplitComma(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 // The flag's names; data::ToString(kValidation) is "val" (the per-sample CSVs' spelling), accepted too.
 base::StatusOr<data::Split> SplitFromString(const std::string& flag, const std::string& name) {
   if (name == "train") return data::Split::kTrain;
@@ -163,7 +153,7 @@ class CalibrateCommand : public Command {
       return base::InvalidArgumentError("--grid-split '" + grid_split_ + "' must differ from --split '" + split_ +
                                         "' (the grid must not see the calibration data)");
     }
-    const std::vector<std::string> monitor_names = SplitComma(monitor_);
+    const std::vector<std::string> monitor_names = SplitCommaList(monitor_);
     if (monitor_names.empty()) return base::InvalidArgumentError("--monitor: no monitor name given");
 
     eval::RuleOptions ro;
@@ -202,7 +192,7 @@ class CalibrateCommand : public Command {
       }
       pipeline::StudyInput in;
       in.data = data_[d];
-      in.scores = SplitComma(scores_[d]);
+      in.scores = SplitCommaList(scores_[d]);
       if (!losses_.empty()) in.losses = losses_[d];
       in.overrides = overrides_;
       POSEWATCH_ASSIGN_OR_RETURN(pipeline::StudyDataset sd, pipeline::LoadStudyDataset(in, ds, so));

@@ -15,16 +15,6 @@
 namespace posewatch::cli {
 namespace {
 
-std::vector<std::string> SplitComma(const std::string& s) {
-  std::vector<std::string> out;
-  std::stringstream ss(s);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
-  return out;
-}
-
 class EvaluateCommand : public Command {
  public:
   std::string name() const override { return "evaluate"; }
@@ -100,7 +90,7 @@ class EvaluateCommand : public Command {
     for (size_t i = 0; i < data_.size(); ++i) {
       pipeline::StudyInput in;
       in.data = data_[i];
-      in.scores = SplitComma(scores_[i]);
+      in.scores = SplitCommaList(scores_[i]);
       if (!losses_.empty()) in.losses = losses_[i];
       in.overrides = overrides_;  // applies to every --data
       for (const auto& path : in.scores) {
