@@ -74,7 +74,7 @@ endif()
 
 # Modules in dependency order (a module may depend only on modules before it). A module folder that does not
 # exist yet, or whose posewatch:: dependencies are not built, is skipped with a warning.
-set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors learn eval report pipeline)
+set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors eval learn report pipeline)
 foreach(module IN LISTS POSEWATCH_MODULES)
   if(module STREQUAL "learn" AND NOT POSEWATCH_WITH_TORCH)
     continue()

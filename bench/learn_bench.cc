@@ -18,8 +18,11 @@
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/learn/atom_model.h"
-#include "posewatch/learn/atom_training.h"
-#include "posewatch/learn/segmenter.h"
+#include "posewatch/learn/atom_dataset_source.h"
+#include "posewatch/learn/atom_train_dataset.h"
+#include "posewatch/learn/segmentation_sources.h"
+#include "posewatch/learn/segmenter_model.h"
+#include "posewatch/learn/segmenter_training.h"
 #include "posewatch/learn/torch_runtime.h"
 #include "posewatch/synth/generate.h"
 

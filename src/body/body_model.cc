@@ -193,9 +193,19 @@ const BodyModel& BodyModel::Builtin() {
   return *model;
 }
 
+bool BodyModel::IsBuiltinName(const std::string& name) { return name == "builtin" || name == kBuiltinModelName; }
+
 base::StatusOr<BodyModel> BodyModel::Load(const std::string& path_or_builtin) {
-  if (path_or_builtin == "builtin" || path_or_builtin == kBuiltinModelName) return Builtin();
+  if (IsBuiltinName(path_or_builtin)) return Builtin();
   return LoadNpz(path_or_builtin);
+}
+
+base::StatusOr<std::shared_ptr<const BodyModel>> BodyModel::LoadShared(const std::string& path_or_builtin) {
+  if (IsBuiltinName(path_or_builtin)) {
+    return std::shared_ptr<const BodyModel>(&Builtin(), [](const BodyModel*) {});  // static: never deleted
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(BodyModel loaded, LoadNpz(path_or_builtin));
+  return std::shared_ptr<const BodyModel>(std::make_shared<const BodyModel>(std::move(loaded)));
 }
 
 base::Status BodyModel::AddRegressor(const std::string& name, geometry::MatrixXfR regressor) {

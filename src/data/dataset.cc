@@ -516,10 +516,8 @@ namespace {
 
 // Loads a body model ("builtin" shares the static built-in one) and adds the regressor file as "h36m".
 StatusOr<std::shared_ptr<const body::BodyModel>> LoadModel(const std::string& path, const std::string& regressor) {
-  if (path.empty() || path == "builtin" || path == "posewatch-body") {
-    if (regressor.empty()) {
-      return std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-    }
+  if (path.empty() || body::BodyModel::IsBuiltinName(path)) {
+    if (regressor.empty()) return body::BodyModel::LoadShared("builtin");
     auto model = std::make_shared<body::BodyModel>(body::BodyModel::Builtin());
     POSEWATCH_RETURN_IF_ERROR(model->LoadRegressorNpy("h36m", regressor));
     return std::shared_ptr<const body::BodyModel>(std::move(model));

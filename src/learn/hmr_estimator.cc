@@ -239,14 +239,9 @@ base::StatusOr<std::unique_ptr<HmrEstimator>> HmrEstimator::Load(const std::stri
   base::StatusOr<HmrModelInfo> info = HmrModelInfo::FromJson(meta);
   if (!info.ok()) return info.status().WithContext(path);
   const std::string body_path = options.body_model.empty() ? info->body_model : options.body_model;
-  std::shared_ptr<const body::BodyModel> model;
-  if (body_path == "builtin" || body_path == "posewatch-body") {
-    model = std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  } else {
-    base::StatusOr<body::BodyModel> m = body::BodyModel::LoadNpz(body_path);
-    if (!m.ok()) return m.status().WithContext(path + ": the estimator's body model");
-    model = std::make_shared<const body::BodyModel>(std::move(m).value());
-  }
+  base::StatusOr<std::shared_ptr<const body::BodyModel>> loaded = body::BodyModel::LoadShared(body_path);
+  if (!loaded.ok()) return loaded.status().WithContext(path + ": the estimator's body model");
+  std::shared_ptr<const body::BodyModel> model = std::move(loaded).value();
   if (info->body_model_vertices != 0 && model->num_vertices() != info->body_model_vertices) {
     return base::InvalidArgumentError(path + ": the estimator was trained with a " +
                                       std::to_string(info->body_model_vertices) + "-vertex body model, found '" +

@@ -13,8 +13,11 @@
 #include "hmr_data.h"
 #include "hmr_loss.h"
 #include "hmr_net.h"
+#include "learn/checkpoint.h"
+#include "learn/training_loop.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
+#include "posewatch/base/range_check.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/body/joint_sets.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -24,23 +27,13 @@ namespace posewatch::learn {
 namespace {
 
 using json = nlohmann::json;
-using Clock = std::chrono::steady_clock;
+using internal::Clock;
+using internal::Seconds;
 
 constexpr const char* kCheckpointFormat = "posewatch-hmr-checkpoint-1";
 constexpr uint64_t kValidationSalt = 0x76616c6964617465ULL;  // "validate"
 constexpr uint64_t kOrderSalt = 0x6f72646572ULL;             // "order"
 constexpr uint64_t kAugmentSalt = 0x61756700ULL;             // "aug"
-
-base::Status Range(const char* owner, const char* field, double v, double lo, double hi) {
-  if (!(v >= lo && v <= hi)) {
-    return base::InvalidArgumentError(std::string(owner) + "." + field + ": expected a value in [" +
-                                      std::to_string(lo) + ", " + std::to_string(hi) + "], found " +
-                                      std::to_string(v));
-  }
-  return base::Status::Ok();
-}
-
-double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
 
 double NumberOr(const json& j, double fallback) { return j.is_number() ? j.get<double>() : fallback; }
 json NumberOrNull(double v) { return std::isfinite(v) ? json(v) : json(nullptr); }
@@ -83,28 +76,14 @@ double Median(std::vector<double> v) {
   return 0.5 * (lo + hi);
 }
 
-// Learning rate at a global step: linear warm-up, then cosine to final_lr_fraction of the peak.
-double LearningRate(const HmrTrainOptions& o, int64_t step, int64_t total) {
-  const int64_t warm = static_cast<int64_t>(std::llround(o.warmup_fraction * total));
-  if (step < warm) return o.learning_rate * static_cast<double>(step + 1) / static_cast<double>(warm);
-  const double t = total > warm ? static_cast<double>(step - warm) / static_cast<double>(total - warm) : 1.0;
-  const double lo = o.learning_rate * o.final_lr_fraction;
-  return lo + 0.5 * (o.learning_rate - lo) * (1.0 + std::cos(M_PI * std::min(1.0, t)));
-}
-
-// The options that shape the trajectory: everything but bookkeeping. An allow-list, so a new field must be
-// added here deliberately to take part in resume checks.
-json Fingerprint(const HmrTrainOptions& o) {
-  json j = json::parse(o.ToJson());
-  json f;
-  for (const char* k : {"architecture", "samples", "frames_per_sequence", "validation_samples", "validation_fraction",
-                        "context", "epochs", "batch_size", "learning_rate", "weight_decay", "warmup_fraction",
-                        "final_lr_fraction", "time_budget_s", "seed", "body_model", "loss", "augment",
-                        "procedural_backgrounds"}) {
-    if (j.contains(k)) f[k] = j[k];
-  }
-  return f;
-}
+// Which HmrTrainOptions::ToJson fields must match for a checkpoint to resume (checkpoint.h). The time budget is
+// part of the run: it fixes the planned steps after the first 20.
+const internal::FingerprintFields kFingerprintFields = {
+    /*trajectory=*/{"architecture", "samples", "frames_per_sequence", "validation_samples", "validation_fraction",
+                    "context", "epochs", "batch_size", "learning_rate", "weight_decay", "warmup_fraction",
+                    "final_lr_fraction", "time_budget_s", "seed", "body_model", "loss", "augment",
+                    "procedural_backgrounds"},
+    /*bookkeeping=*/{"checkpoint_path", "resume"}};
 
 struct TrainerState {
   int64_t step = 0;         // global steps done
@@ -161,88 +140,48 @@ void Validate(internal::HmrNetImpl& net, const internal::TorchBody& body, const 
   r->val_rec_median_mm = Median(rec);
 }
 
-base::Status SaveCheckpoint(const std::string& path, const json& fingerprint, const TrainerState& s,
-                            const HmrMeanParameters& mean, internal::HmrNetImpl& net, torch::optim::Optimizer& opt) {
-  POSEWATCH_ASSIGN_OR_RETURN(base::AtomicFile file, base::AtomicFile::Create(path));
-  try {
-    torch::serialize::OutputArchive archive, model_archive, optimizer_archive;
-    net.save(model_archive);
-    opt.save(optimizer_archive);
-    archive.write("model", model_archive);
-    archive.write("optimizer", optimizer_archive);
-    json state;
-    state["format"] = kCheckpointFormat;
-    state["fingerprint"] = fingerprint;
-    state["step"] = s.step;
-    state["total_steps"] = s.total_steps;
-    state["train_seconds"] = s.train_seconds;
-    state["epoch_loss_sum"] = s.epoch_loss_sum;
-    state["epoch_mpjpe_sum"] = s.epoch_mpjpe_sum;
-    state["epoch_steps"] = s.epoch_steps;
-    state["seen"] = s.seen;
-    state["mean"] = {{"rot6d", std::vector<float>(mean.rot6d.begin(), mean.rot6d.end())},
-                     {"betas", mean.betas},
-                     {"camera", std::vector<float>(mean.camera.begin(), mean.camera.end())}};
-    json hist = json::array();
-    for (const HmrEpochRecord& r : s.history) hist.push_back(EpochJson(r));
-    state["history"] = hist;
-    archive.write("state", c10::IValue(state.dump()));
-    archive.save_to(file.temp_path());
-  } catch (const std::exception& e) {
-    return internal::TorchError(path + ": writing the checkpoint", e);
-  }
-  return file.Commit();
+json StateToJson(const json& fingerprint, const TrainerState& s, const HmrMeanParameters& mean) {
+  json state;
+  state["fingerprint"] = fingerprint;
+  state["step"] = s.step;
+  state["total_steps"] = s.total_steps;
+  state["train_seconds"] = s.train_seconds;
+  state["epoch_loss_sum"] = s.epoch_loss_sum;
+  state["epoch_mpjpe_sum"] = s.epoch_mpjpe_sum;
+  state["epoch_steps"] = s.epoch_steps;
+  state["seen"] = s.seen;
+  state["mean"] = {{"rot6d", std::vector<float>(mean.rot6d.begin(), mean.rot6d.end())},
+                   {"betas", mean.betas},
+                   {"camera", std::vector<float>(mean.camera.begin(), mean.camera.end())}};
+  json hist = json::array();
+  for (const HmrEpochRecord& r : s.history) hist.push_back(EpochJson(r));
+  state["history"] = hist;
+  return state;
 }
 
-base::Status LoadCheckpoint(const std::string& path, const json& fingerprint, TrainerState* s,
-                            internal::HmrNetImpl& net, torch::optim::Optimizer& opt) {
-  torch::serialize::InputArchive archive;
-  POSEWATCH_ASSIGN_OR_RETURN(const std::string text, internal::OpenCheckpoint(path, kCheckpointFormat,
-                                                                              "a posewatch-hmr checkpoint", &archive));
-  json state = json::parse(text);
-  if (state.at("fingerprint") != fingerprint) {
-    std::string diff;
-    for (auto it = fingerprint.begin(); it != fingerprint.end(); ++it) {
-      if (!state["fingerprint"].contains(it.key()) || state["fingerprint"][it.key()] != it.value()) {
-        diff = it.key() + ": this run has " + it.value().dump() + ", the checkpoint " +
-               (state["fingerprint"].contains(it.key()) ? state["fingerprint"][it.key()].dump() : "nothing");
-        break;
-      }
-    }
-    return base::FailedPreconditionError(path + ": the checkpoint belongs to a different run: " + diff +
-                                         " (remove it or run without --resume)");
-  }
-  try {
-    s->step = state.at("step").get<int64_t>();
-    s->total_steps = state.at("total_steps").get<int64_t>();
-    s->train_seconds = state.at("train_seconds").get<double>();
-    s->epoch_loss_sum = state.at("epoch_loss_sum").get<double>();
-    s->epoch_mpjpe_sum = state.at("epoch_mpjpe_sum").get<double>();
-    s->epoch_steps = state.at("epoch_steps").get<int64_t>();
-    s->seen = state.at("seen").get<int64_t>();
-    s->history.clear();
-    for (const json& r : state.at("history")) s->history.push_back(EpochFrom(r));
-    torch::serialize::InputArchive model_archive, optimizer_archive;
-    archive.read("model", model_archive);
-    archive.read("optimizer", optimizer_archive);
-    net.load(model_archive);
-    opt.load(optimizer_archive);
-  } catch (const std::exception& e) {
-    return base::DataLossError(path + ": checkpoint is incomplete or corrupt: " + internal::TorchError("", e).message());
-  }
-  return base::Status::Ok();
+// Throws nlohmann::json::exception on a missing field.
+void StateFromJson(const json& state, TrainerState* s) {
+  s->step = state.at("step").get<int64_t>();
+  s->total_steps = state.at("total_steps").get<int64_t>();
+  s->train_seconds = state.at("train_seconds").get<double>();
+  s->epoch_loss_sum = state.at("epoch_loss_sum").get<double>();
+  s->epoch_mpjpe_sum = state.at("epoch_mpjpe_sum").get<double>();
+  s->epoch_steps = state.at("epoch_steps").get<int64_t>();
+  s->seen = state.at("seen").get<int64_t>();
+  s->history.clear();
+  for (const json& r : state.at("history")) s->history.push_back(EpochFrom(r));
 }
 
 }  // namespace
 
 base::Status HmrLossWeights::Validate() const {
   const char* o = "HmrLossWeights";
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "joints3d", joints3d, 0, 1e6));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "joints2d", joints2d, 0, 1e6));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "vertices", vertices, 0, 1e6));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "rotations", rotations, 0, 1e6));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "betas", betas, 0, 1e6));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "camera", camera, 0, 1e6));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "joints3d", joints3d, 0, 1e6));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "joints2d", joints2d, 0, 1e6));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "vertices", vertices, 0, 1e6));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "rotations", rotations, 0, 1e6));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "betas", betas, 0, 1e6));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "camera", camera, 0, 1e6));
   if (joints3d + joints2d + vertices + rotations + betas + camera <= 0.0) {
     return base::InvalidArgumentError("HmrLossWeights: expected at least one weight > 0, found all 0");
   }
@@ -251,37 +190,34 @@ base::Status HmrLossWeights::Validate() const {
 
 base::Status HmrAugmentOptions::Validate() const {
   const char* o = "HmrAugmentOptions";
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "scale_jitter", scale_jitter, 0, 0.49));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "translation_jitter", translation_jitter, 0, 0.49));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "rotation_probability", rotation_probability, 0, 1));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "rotation_deg", rotation_deg, 0, 90));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "colour_jitter", colour_jitter, 0, 0.99));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "blur_probability", blur_probability, 0, 1));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "max_blur_px", max_blur_px, 0, 10));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "downsample_probability", downsample_probability, 0, 1));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "min_downsample", min_downsample, 0.05, 1));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "max_noise", max_noise, 0, 50));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "scale_jitter", scale_jitter, 0, 0.49));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "translation_jitter", translation_jitter, 0, 0.49));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "rotation_probability", rotation_probability, 0, 1));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "rotation_deg", rotation_deg, 0, 90));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "colour_jitter", colour_jitter, 0, 0.99));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "blur_probability", blur_probability, 0, 1));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "max_blur_px", max_blur_px, 0, 10));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "downsample_probability", downsample_probability, 0, 1));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "min_downsample", min_downsample, 0.05, 1));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "max_noise", max_noise, 0, 50));
   return base::Status::Ok();
 }
 
 base::Status HmrTrainOptions::Validate() const {
   const char* o = "HmrTrainOptions";
   POSEWATCH_RETURN_IF_ERROR(architecture.Validate());
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "samples", static_cast<double>(samples), 32, 1e8));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "frames_per_sequence", frames_per_sequence, 1, 100));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "validation_samples", static_cast<double>(validation_samples), 0, 100000));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "validation_fraction", validation_fraction, 0, 0.5));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "context", context, 1, 2));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "epochs", epochs, 1, 1000));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "batch_size", batch_size, 2, 1024));
-  if (!(learning_rate > 0.0 && learning_rate <= 1.0)) {
-    return base::InvalidArgumentError("HmrTrainOptions.learning_rate: expected a value in (0, 1], found " +
-                                      std::to_string(learning_rate));
-  }
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "weight_decay", weight_decay, 0, 1));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "warmup_fraction", warmup_fraction, 0, 0.5));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "final_lr_fraction", final_lr_fraction, 0, 1));
-  POSEWATCH_RETURN_IF_ERROR(Range(o, "time_budget_s", time_budget_s, 0, 1e7));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "samples", static_cast<double>(samples), 32, 1e8));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "frames_per_sequence", frames_per_sequence, 1, 100));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "validation_samples", static_cast<double>(validation_samples), 0, 100000));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "validation_fraction", validation_fraction, 0, 0.5));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "context", context, 1, 2));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "epochs", epochs, 1, 1000));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "batch_size", batch_size, 2, 1024));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "learning_rate", learning_rate, 0.0, 1.0, base::Bounds::kOpenLow));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "weight_decay", weight_decay, 0, 1));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "warmup_fraction", warmup_fraction, 0, 0.5));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "final_lr_fraction", final_lr_fraction, 0, 1));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "time_budget_s", time_budget_s, 0, 1e7));
   if (body_model.empty()) return base::InvalidArgumentError("HmrTrainOptions.body_model: expected 'builtin' or a path, found ''");
   POSEWATCH_RETURN_IF_ERROR(loss.Validate());
   POSEWATCH_RETURN_IF_ERROR(augment.Validate());
@@ -342,7 +278,7 @@ std::string HmrTrainSummary::ToJson() const {
   j["seconds_data"] = seconds_data;
   j["seconds_train"] = seconds_train;
   j["images_per_second"] = images_per_second;
-  j["stop_reason"] = stop_reason;
+  j["stop_reason"] = std::string(ToString(stop_reason));
   j["options"] = options_json.empty() ? json(nullptr) : json::parse(options_json, nullptr, false);
   return j.dump(2);
 }
@@ -360,216 +296,293 @@ std::string HmrTrainSummary::FullReport() const {
     out << line;
   }
   std::snprintf(line, sizeof(line), "data %.0f s, training %.0f s (%.1f images/s), stop: %s\n", seconds_data,
-                seconds_train, images_per_second, stop_reason.c_str());
+                seconds_train, images_per_second, std::string(ToString(stop_reason)).c_str());
   out << line;
   return out.str();
 }
+
+namespace {
+
+// The body model of a run: the first dataset's, or options.body_model ("builtin" or an .npz path).
+base::StatusOr<std::shared_ptr<const body::BodyModel>> RunBodyModel(const HmrTrainOptions& options,
+                                                                    const std::vector<const data::Dataset*>& datasets) {
+  std::shared_ptr<const body::BodyModel> model;
+  if (!datasets.empty()) {
+    model = datasets.front()->body_model_ptr();
+  } else {
+    POSEWATCH_ASSIGN_OR_RETURN(model, body::BodyModel::LoadShared(options.body_model));
+  }
+  if (options.architecture.num_betas > model->num_betas()) {
+    return base::InvalidArgumentError("HmrArchitecture.num_betas: expected at most the body model's " +
+                                      std::to_string(model->num_betas()) + ", found " +
+                                      std::to_string(options.architecture.num_betas));
+  }
+  return model;
+}
+
+// The training and held-out samples of one dataset: the last validation_fraction of its sequences (in order of
+// first appearance) are held out.
+base::Status LoadDatasetSamples(const data::Dataset& ds, const HmrTrainOptions& options, int64_t sequence_offset,
+                                internal::HmrSampleSet* train, internal::HmrSampleSet* validation) {
+  const HmrArchitecture& arch = options.architecture;
+  std::vector<int64_t> seq_order;
+  std::map<int64_t, size_t> seq_pos;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const int64_t q = ds.sample(i).seq_id >= 0 ? ds.sample(i).seq_id : -1 - i;
+    if (seq_pos.emplace(q, seq_order.size()).second) seq_order.push_back(q);
+  }
+  const size_t held = static_cast<size_t>(std::floor(options.validation_fraction * seq_order.size()));
+  std::vector<int64_t> tr, va;
+  for (int64_t i = 0; i < ds.size(); ++i) {
+    const int64_t q = ds.sample(i).seq_id >= 0 ? ds.sample(i).seq_id : -1 - i;
+    (seq_pos[q] >= seq_order.size() - held ? va : tr).push_back(i);
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(internal::HmrSampleSet a, internal::LoadHmrSamples(ds, tr, arch.input_size,
+                                                                                 options.context, arch.num_betas,
+                                                                                 options.progress));
+  POSEWATCH_ASSIGN_OR_RETURN(internal::HmrSampleSet b, internal::LoadHmrSamples(ds, va, arch.input_size,
+                                                                                 options.context, arch.num_betas,
+                                                                                 options.progress));
+  train->context_px = a.context_px;
+  train->context = a.context;
+  train->num_betas = a.num_betas;
+  validation->context_px = b.context_px;
+  validation->context = b.context;
+  validation->num_betas = b.num_betas;
+  for (auto& smp : a.samples) {
+    smp.sequence += sequence_offset;
+    train->samples.push_back(std::move(smp));
+  }
+  for (auto& smp : b.samples) validation->samples.push_back(std::move(smp));
+  return base::Status::Ok();
+}
+
+// The run's samples: rendered (no datasets) or loaded from every dataset.
+base::Status PrepareHmrSamples(const HmrTrainOptions& options, const std::vector<const data::Dataset*>& datasets,
+                               const body::BodyModel& model, internal::HmrSampleSet* train,
+                               internal::HmrSampleSet* validation) {
+  const HmrArchitecture& arch = options.architecture;
+  if (datasets.empty()) {
+    POSEWATCH_ASSIGN_OR_RETURN(*train, internal::RenderHmrSamples(model, options.samples, options.frames_per_sequence,
+                                                                   options.seed, arch.input_size, options.context,
+                                                                   arch.num_betas, options.procedural_backgrounds,
+                                                                   options.progress));
+    POSEWATCH_ASSIGN_OR_RETURN(*validation,
+                               internal::RenderHmrSamples(model, options.validation_samples,
+                                                          options.frames_per_sequence, options.seed ^ kValidationSalt,
+                                                          arch.input_size, options.context, arch.num_betas,
+                                                          options.procedural_backgrounds, options.progress));
+    return base::Status::Ok();
+  }
+  for (size_t d = 0; d < datasets.size(); ++d) {
+    const data::Dataset& ds = *datasets[d];
+    if (ds.body_model().num_vertices() != model.num_vertices()) {
+      return base::InvalidArgumentError(ds.spec().name + ": body model with " +
+                                        std::to_string(ds.body_model().num_vertices()) + " vertices, expected " +
+                                        std::to_string(model.num_vertices()) + " as the first dataset's");
+    }
+    POSEWATCH_RETURN_IF_ERROR(LoadDatasetSamples(ds, options, static_cast<int64_t>(d) << 40, train, validation));
+  }
+  return base::Status::Ok();
+}
+
+// One run's optimisation: Resume, then Step until done() (or kCancelled), then the summary's totals.
+class HmrTrainer {
+ public:
+  HmrTrainer(const HmrTrainOptions& options, const internal::HmrSampleSet& train,
+             const internal::HmrSampleSet& validation, HmrEstimator& estimator, const HmrMeanParameters& mean)
+      : options_(options),
+        train_(train),
+        validation_(validation),
+        impl_(internal::HmrAccess::impl(estimator)),
+        net_(*impl_.net),
+        body_(*impl_.body),
+        mean_(mean),
+        n_(static_cast<int64_t>(train.samples.size())),
+        steps_per_epoch_(n_ / options.batch_size),
+        fingerprint_(internal::Fingerprint(json::parse(options.ToJson()), kFingerprintFields)),
+        optimizer_(net_.parameters(),
+                   torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay)) {
+    st_.total_steps = steps_per_epoch_ * options.epochs;
+    total_samples_hint_ = st_.total_steps * options.batch_size;
+    net_.train();
+  }
+
+  base::Status Resume() {
+    if (!options_.resume || !base::PathExists(options_.checkpoint_path)) return base::Status::Ok();
+    POSEWATCH_ASSIGN_OR_RETURN(const json state,
+                               internal::LoadCheckpoint(options_.checkpoint_path, kCheckpointFormat,
+                                                        "a posewatch-hmr checkpoint", fingerprint_, Parts()));
+    try {
+      StateFromJson(state, &st_);
+    } catch (const std::exception& e) {
+      return base::DataLossError(options_.checkpoint_path + ": checkpoint is incomplete or corrupt: " + e.what());
+    }
+    POSEWATCH_LOG(kInfo) << "resuming posewatch-hmr training from " << options_.checkpoint_path << " at step "
+                         << st_.step << " of " << st_.total_steps;
+    return base::Status::Ok();
+  }
+
+  bool done() const { return st_.step >= st_.total_steps; }
+
+  // One optimisation step; at an epoch's end validation, the learning-curve row and the checkpoint.
+  base::Status Step() {
+    const int64_t epoch = st_.step / steps_per_epoch_;  // 0-based
+    const auto t0 = Clock::now();
+    const internal::HmrBatch batch = internal::MakeBatch(train_, BatchIndices(epoch), options_.architecture.input_size,
+                                                         &options_.augment, options_.seed ^ kAugmentSalt,
+                                                         static_cast<int>(epoch));
+    const double lr = internal::WarmupCosineLearningRate(options_.learning_rate, options_.final_lr_fraction,
+                                                         options_.warmup_fraction, st_.step, st_.total_steps);
+    internal::SetLearningRate(optimizer_, lr);
+    const internal::HmrLoss l = internal::ComputeHmrLoss(options_.loss, net_, body_, batch);
+    optimizer_.zero_grad();
+    l.total.backward();
+    optimizer_.step();
+    ++st_.step;
+    st_.seen += options_.batch_size;
+    st_.epoch_loss_sum += l.total.item<double>();
+    st_.epoch_mpjpe_sum += l.mpjpe_mm;
+    ++st_.epoch_steps;
+    st_.train_seconds += Seconds(t0, Clock::now());
+    PlanBudget();
+    char detail[160];
+    std::snprintf(detail, sizeof(detail), "loss %.3f  MPJPE %.0f mm  lr %.1e", l.total.item<double>(), l.mpjpe_mm,
+                  lr);
+    const bool go = internal::ContinueTraining(
+        options_.progress, {"train-estimator epoch " + std::to_string(epoch + 1) + "/" +
+                                std::to_string((st_.total_steps + steps_per_epoch_ - 1) / steps_per_epoch_),
+                            st_.seen, std::max(total_samples_hint_, st_.total_steps * options_.batch_size), detail});
+    if (st_.step % steps_per_epoch_ == 0 || st_.step == st_.total_steps) {
+      EndEpoch(static_cast<int>(epoch), lr);
+      POSEWATCH_RETURN_IF_ERROR(SaveCheckpoint());
+    }
+    if (!go) {
+      POSEWATCH_RETURN_IF_ERROR(SaveCheckpoint());
+      return base::CancelledError("estimator training cancelled at step " + std::to_string(st_.step) + " of " +
+                                  std::to_string(st_.total_steps) + internal::CheckpointHint(options_.checkpoint_path));
+    }
+    return base::Status::Ok();
+  }
+
+  void Finish(HmrTrainSummary* summary) {
+    net_.eval();
+    summary->stop_reason = st_.total_steps < steps_per_epoch_ * options_.epochs ? StopReason::kTimeBudget
+                                                                                 : StopReason::kCompleted;
+    summary->epochs = st_.history;
+    summary->seconds_train = st_.train_seconds;
+    summary->images_per_second = st_.train_seconds > 0 ? static_cast<double>(st_.seen) / st_.train_seconds : 0.0;
+  }
+
+ private:
+  internal::CheckpointParts Parts() { return {&net_, &optimizer_, nullptr}; }
+
+  base::Status SaveCheckpoint() {
+    if (options_.checkpoint_path.empty()) return base::Status::Ok();
+    return internal::SaveCheckpoint(options_.checkpoint_path, kCheckpointFormat,
+                                    StateToJson(fingerprint_, st_, mean_), Parts());
+  }
+
+  // The sample indices of the current step: epoch `epoch`'s shuffled order (a Fisher-Yates shuffle of its own
+  // stream), cached per epoch.
+  std::vector<int64_t> BatchIndices(int64_t epoch) {
+    if (order_epoch_ != epoch) {
+      order_.resize(static_cast<size_t>(n_));
+      std::iota(order_.begin(), order_.end(), 0);
+      base::Rng rng = base::Rng(options_.seed ^ kOrderSalt).Fork(static_cast<uint64_t>(epoch));
+      for (int64_t i = n_ - 1; i > 0; --i) {
+        const int64_t j = static_cast<int64_t>(rng.NextU64() % static_cast<uint64_t>(i + 1));
+        std::swap(order_[static_cast<size_t>(i)], order_[static_cast<size_t>(j)]);
+      }
+      order_epoch_ = epoch;
+    }
+    const int64_t in_epoch = st_.step % steps_per_epoch_;
+    return std::vector<int64_t>(order_.begin() + in_epoch * options_.batch_size,
+                                order_.begin() + (in_epoch + 1) * options_.batch_size);
+  }
+
+  // A time budget fixes the plan once, after 20 steps of the first run: the steps that fit, at most the epochs.
+  void PlanBudget() {
+    if (!(options_.time_budget_s > 0.0) || st_.step != 20 || !st_.history.empty()) return;
+    const double per_step = st_.train_seconds / 20.0;
+    const int64_t fit = static_cast<int64_t>(options_.time_budget_s / (per_step * 1.04));  // 4 % for validation
+    st_.total_steps = std::max<int64_t>(20, std::min(st_.total_steps, fit));
+    POSEWATCH_LOG(kInfo) << "time budget " << options_.time_budget_s << " s: " << st_.total_steps << " steps ("
+                         << (static_cast<double>(st_.total_steps) / steps_per_epoch_) << " epochs) at " << per_step
+                         << " s/step";
+  }
+
+  void EndEpoch(int epoch, double lr) {
+    const auto tv = Clock::now();
+    HmrEpochRecord r;
+    r.epoch = epoch + 1;
+    r.learning_rate = lr;
+    r.train_loss = st_.epoch_loss_sum / static_cast<double>(st_.epoch_steps);
+    r.train_mpjpe_mm = st_.epoch_mpjpe_sum / static_cast<double>(st_.epoch_steps);
+    Validate(net_, body_, validation_, options_.architecture.input_size, &r);
+    st_.train_seconds += Seconds(tv, Clock::now());
+    r.seconds = st_.train_seconds;
+    r.samples_seen = st_.seen;
+    st_.history.push_back(r);
+    st_.epoch_loss_sum = st_.epoch_mpjpe_sum = 0.0;
+    st_.epoch_steps = 0;
+    POSEWATCH_LOG(kInfo) << "train-estimator epoch " << r.epoch << ": loss " << r.train_loss
+                         << ", held-out MPJPE median " << r.val_mpjpe_median_mm << " mm (mean " << r.val_mpjpe_mean_mm
+                         << "), " << r.seconds << " s";
+  }
+
+  const HmrTrainOptions& options_;
+  const internal::HmrSampleSet& train_;
+  const internal::HmrSampleSet& validation_;
+  HmrEstimator::Impl& impl_;
+  internal::HmrNetImpl& net_;
+  const internal::TorchBody& body_;
+  const HmrMeanParameters mean_;
+  const int64_t n_;
+  const int64_t steps_per_epoch_;
+  const json fingerprint_;
+  torch::optim::AdamW optimizer_;
+  TrainerState st_;
+  int64_t total_samples_hint_ = 0;
+  std::vector<int64_t> order_;
+  int64_t order_epoch_ = -1;
+};
+
+}  // namespace
 
 base::StatusOr<HmrTrainResult> TrainHmr(const HmrTrainOptions& options,
                                         const std::vector<const data::Dataset*>& datasets) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   EnsureTorchThreadsConfigured();
-  const HmrArchitecture& arch = options.architecture;
   const auto t_data0 = Clock::now();
-
-  // Body model.
-  std::shared_ptr<const body::BodyModel> model;
-  if (!datasets.empty()) {
-    model = datasets.front()->body_model_ptr();
-  } else if (options.body_model == "builtin" || options.body_model == "posewatch-body") {
-    model = std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  } else {
-    POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel m, body::BodyModel::LoadNpz(options.body_model));
-    model = std::make_shared<const body::BodyModel>(std::move(m));
-  }
-  if (arch.num_betas > model->num_betas()) {
-    return base::InvalidArgumentError("HmrArchitecture.num_betas: expected at most the body model's " +
-                                      std::to_string(model->num_betas()) + ", found " +
-                                      std::to_string(arch.num_betas));
-  }
-
-  // Data.
+  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model, RunBodyModel(options, datasets));
   internal::HmrSampleSet train, validation;
-  if (datasets.empty()) {
-    POSEWATCH_ASSIGN_OR_RETURN(train, internal::RenderHmrSamples(*model, options.samples, options.frames_per_sequence,
-                                                                  options.seed, arch.input_size, options.context,
-                                                                  arch.num_betas, options.procedural_backgrounds,
-                                                                  options.progress));
-    POSEWATCH_ASSIGN_OR_RETURN(validation,
-                               internal::RenderHmrSamples(*model, options.validation_samples,
-                                                          options.frames_per_sequence, options.seed ^ kValidationSalt,
-                                                          arch.input_size, options.context, arch.num_betas,
-                                                          options.procedural_backgrounds, options.progress));
-  } else {
-    for (size_t d = 0; d < datasets.size(); ++d) {
-      const data::Dataset& ds = *datasets[d];
-      if (ds.body_model().num_vertices() != model->num_vertices()) {
-        return base::InvalidArgumentError(ds.spec().name + ": body model with " +
-                                          std::to_string(ds.body_model().num_vertices()) + " vertices, expected " +
-                                          std::to_string(model->num_vertices()) + " as the first dataset's");
-      }
-      // Hold out the last validation_fraction of the sequences (in order of first appearance).
-      std::vector<int64_t> seq_order;
-      std::map<int64_t, size_t> seq_pos;
-      for (int64_t i = 0; i < ds.size(); ++i) {
-        const int64_t q = ds.sample(i).seq_id >= 0 ? ds.sample(i).seq_id : -1 - i;
-        if (seq_pos.emplace(q, seq_order.size()).second) seq_order.push_back(q);
-      }
-      const size_t held = static_cast<size_t>(std::floor(options.validation_fraction * seq_order.size()));
-      std::vector<int64_t> tr, va;
-      for (int64_t i = 0; i < ds.size(); ++i) {
-        const int64_t q = ds.sample(i).seq_id >= 0 ? ds.sample(i).seq_id : -1 - i;
-        (seq_pos[q] >= seq_order.size() - held ? va : tr).push_back(i);
-      }
-      POSEWATCH_ASSIGN_OR_RETURN(internal::HmrSampleSet a, internal::LoadHmrSamples(ds, tr, arch.input_size,
-                                                                                     options.context, arch.num_betas,
-                                                                                     options.progress));
-      POSEWATCH_ASSIGN_OR_RETURN(internal::HmrSampleSet b, internal::LoadHmrSamples(ds, va, arch.input_size,
-                                                                                     options.context, arch.num_betas,
-                                                                                     options.progress));
-      train.context_px = a.context_px;
-      train.context = a.context;
-      train.num_betas = a.num_betas;
-      validation.context_px = b.context_px;
-      validation.context = b.context;
-      validation.num_betas = b.num_betas;
-      const int64_t offset = static_cast<int64_t>(d) << 40;
-      for (auto& s : a.samples) {
-        s.sequence += offset;
-        train.samples.push_back(std::move(s));
-      }
-      for (auto& s : b.samples) validation.samples.push_back(std::move(s));
-    }
-  }
-  const int64_t N = static_cast<int64_t>(train.samples.size());
-  if (N < options.batch_size) {
-    return base::InvalidArgumentError("TrainHmr: " + std::to_string(N) + " training samples, fewer than a batch (" +
+  POSEWATCH_RETURN_IF_ERROR(PrepareHmrSamples(options, datasets, *model, &train, &validation));
+  const int64_t n = static_cast<int64_t>(train.samples.size());
+  if (n < options.batch_size) {
+    return base::InvalidArgumentError("TrainHmr: " + std::to_string(n) + " training samples, fewer than a batch (" +
                                       std::to_string(options.batch_size) + ")");
   }
-  const double seconds_data = Seconds(t_data0, Clock::now());
+  HmrTrainResult result;
+  result.summary.seconds_data = Seconds(t_data0, Clock::now());
+  result.summary.train_samples = n;
+  result.summary.validation_samples = static_cast<int64_t>(validation.samples.size());
+  result.summary.options_json = options.ToJson();
 
-  // Network.
   HmrModelInfo info;
-  info.architecture = arch;
-  info.mean = internal::ComputeMeanParameters(train, arch.num_betas);
+  info.architecture = options.architecture;
+  info.mean = internal::ComputeMeanParameters(train, options.architecture.num_betas);
   info.body_model = datasets.empty() ? options.body_model : datasets.front()->spec().body_model;
   info.training_options_json = options.ToJson();
   POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<HmrEstimator> est, HmrEstimator::Create(info, model, options.seed));
-  HmrEstimator::Impl& impl = internal::HmrAccess::impl(*est);
-  internal::HmrNetImpl& net = *impl.net;
-  const internal::TorchBody& body = *impl.body;
-  net.train();
-
-  const json fingerprint = Fingerprint(options);
-  const int64_t steps_per_epoch = N / options.batch_size;
-  TrainerState st;
-  st.total_steps = steps_per_epoch * options.epochs;
-  HmrTrainResult result;
-  result.summary.train_samples = N;
-  result.summary.validation_samples = static_cast<int64_t>(validation.samples.size());
-  result.summary.seconds_data = seconds_data;
-  result.summary.options_json = options.ToJson();
   try {
-    torch::optim::AdamW optimizer(net.parameters(), torch::optim::AdamWOptions(options.learning_rate)
-                                                        .weight_decay(options.weight_decay));
-    if (options.resume && base::PathExists(options.checkpoint_path)) {
-      POSEWATCH_RETURN_IF_ERROR(LoadCheckpoint(options.checkpoint_path, fingerprint, &st, net, optimizer));
-      POSEWATCH_LOG(kInfo) << "resuming posewatch-hmr training from " << options.checkpoint_path << " at step "
-                           << st.step << " of " << st.total_steps;
-    }
-    auto save = [&]() -> base::Status {
-      if (options.checkpoint_path.empty()) return base::Status::Ok();
-      return SaveCheckpoint(options.checkpoint_path, fingerprint, st, info.mean, net, optimizer);
-    };
-    const int64_t total_samples_hint = st.total_steps * options.batch_size;
-    std::vector<int64_t> order;
-    int64_t order_epoch = -1;
-    const bool budget = options.time_budget_s > 0.0;
-    while (st.step < st.total_steps) {
-      const int64_t epoch = st.step / steps_per_epoch;  // 0-based
-      if (order_epoch != epoch) {
-        order.resize(static_cast<size_t>(N));
-        std::iota(order.begin(), order.end(), 0);
-        base::Rng rng = base::Rng(options.seed ^ kOrderSalt).Fork(static_cast<uint64_t>(epoch));
-        for (int64_t i = N - 1; i > 0; --i) {
-          const int64_t j = static_cast<int64_t>(rng.NextU64() % static_cast<uint64_t>(i + 1));
-          std::swap(order[static_cast<size_t>(i)], order[static_cast<size_t>(j)]);
-        }
-        order_epoch = epoch;
-      }
-      const auto t0 = Clock::now();
-      const int64_t in_epoch = st.step % steps_per_epoch;
-      std::vector<int64_t> idx(order.begin() + in_epoch * options.batch_size,
-                               order.begin() + (in_epoch + 1) * options.batch_size);
-      const internal::HmrBatch batch = internal::MakeBatch(train, idx, arch.input_size, &options.augment,
-                                                           options.seed ^ kAugmentSalt, static_cast<int>(epoch));
-      const double lr = LearningRate(options, st.step, st.total_steps);
-      for (auto& group : optimizer.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
-      const internal::HmrLoss l = internal::ComputeHmrLoss(options.loss, net, body, batch);
-      optimizer.zero_grad();
-      l.total.backward();
-      optimizer.step();
-      ++st.step;
-      st.seen += options.batch_size;
-      st.epoch_loss_sum += l.total.item<double>();
-      st.epoch_mpjpe_sum += l.mpjpe_mm;
-      ++st.epoch_steps;
-      st.train_seconds += Seconds(t0, Clock::now());
-      // A time budget fixes the plan once, after 20 steps of the first run: the steps that fit, at most the epochs.
-      if (budget && st.step == 20 && st.history.empty()) {
-        const double per_step = st.train_seconds / 20.0;
-        const int64_t fit = static_cast<int64_t>(options.time_budget_s / (per_step * 1.04));  // 4 % for validation
-        st.total_steps = std::max<int64_t>(20, std::min(st.total_steps, fit));
-        POSEWATCH_LOG(kInfo) << "time budget " << options.time_budget_s << " s: " << st.total_steps << " steps ("
-                             << (static_cast<double>(st.total_steps) / steps_per_epoch) << " epochs) at "
-                             << per_step << " s/step";
-      }
-      const bool epoch_end = st.step % steps_per_epoch == 0 || st.step == st.total_steps;
-      char detail[160];
-      std::snprintf(detail, sizeof(detail), "loss %.3f  MPJPE %.0f mm  lr %.1e", l.total.item<double>(), l.mpjpe_mm, lr);
-      const bool go = base::ReportProgress(
-          options.progress, {"train-estimator epoch " + std::to_string(epoch + 1) + "/" +
-                                 std::to_string((st.total_steps + steps_per_epoch - 1) / steps_per_epoch),
-                             st.seen, std::max(total_samples_hint, st.total_steps * options.batch_size), detail});
-      if (epoch_end) {
-        const auto tv = Clock::now();
-        HmrEpochRecord r;
-        r.epoch = static_cast<int>(epoch + 1);
-        r.learning_rate = lr;
-        r.train_loss = st.epoch_loss_sum / static_cast<double>(st.epoch_steps);
-        r.train_mpjpe_mm = st.epoch_mpjpe_sum / static_cast<double>(st.epoch_steps);
-        Validate(net, body, validation, arch.input_size, &r);
-        st.train_seconds += Seconds(tv, Clock::now());
-        r.seconds = st.train_seconds;
-        r.samples_seen = st.seen;
-        st.history.push_back(r);
-        st.epoch_loss_sum = st.epoch_mpjpe_sum = 0.0;
-        st.epoch_steps = 0;
-        POSEWATCH_LOG(kInfo) << "train-estimator epoch " << r.epoch << ": loss " << r.train_loss
-                             << ", held-out MPJPE median " << r.val_mpjpe_median_mm << " mm (mean "
-                             << r.val_mpjpe_mean_mm << "), " << r.seconds << " s";
-        POSEWATCH_RETURN_IF_ERROR(save());
-      }
-      if (!go || base::CancellationRequested()) {
-        POSEWATCH_RETURN_IF_ERROR(save());
-        return base::CancelledError("estimator training cancelled at step " + std::to_string(st.step) + " of " +
-                                    std::to_string(st.total_steps) +
-                                    (options.checkpoint_path.empty()
-                                         ? std::string(" (no checkpoint path: progress is lost)")
-                                         : "; checkpoint saved to " + options.checkpoint_path +
-                                               ", rerun with --resume"));
-      }
-    }
-    result.summary.stop_reason =
-        st.total_steps < steps_per_epoch * options.epochs ? "time budget" : "completed";
+    HmrTrainer trainer(options, train, validation, *est, info.mean);
+    POSEWATCH_RETURN_IF_ERROR(trainer.Resume());
+    while (!trainer.done()) POSEWATCH_RETURN_IF_ERROR(trainer.Step());
+    trainer.Finish(&result.summary);
   } catch (const std::exception& e) {
     return internal::TorchError("TrainHmr", e);
   }
-  net.eval();
-  result.summary.epochs = st.history;
-  result.summary.seconds_train = st.train_seconds;
-  result.summary.images_per_second =
-      st.train_seconds > 0 ? static_cast<double>(st.seen) / st.train_seconds : 0.0;
   est->mutable_info().training_summary_json = result.summary.ToJson();
   result.model = std::move(est);
   return result;

@@ -4,7 +4,7 @@
 #include <cctype>
 
 #include "posewatch/learn/atom_monitor.h"
-#include "posewatch/learn/segmenter.h"
+#include "posewatch/learn/segmentation_sources.h"
 #include "posewatch/monitors/registry.h"
 
 namespace posewatch::learn {

@@ -151,7 +151,7 @@ TEST(TrainHmr, TinyRunLossFallsAndRecordsTheCurve) {
   EXPECT_LT(r->summary.epochs.back().train_loss, 0.75 * r->summary.epochs.front().train_loss);
   EXPECT_TRUE(std::isfinite(r->summary.epochs.back().val_mpjpe_median_mm));
   EXPECT_EQ(r->summary.epochs.back().samples_seen, 8 * 48);
-  EXPECT_EQ(r->summary.stop_reason, "completed");
+  EXPECT_EQ(r->summary.stop_reason, StopReason::kCompleted);
   EXPECT_NE(r->summary.FullReport().find("val MPJPE"), std::string::npos);
 }
 

@@ -16,7 +16,9 @@
 
 #include "posewatch/base/file.h"
 #include "posewatch/learn/atom_model.h"
-#include "posewatch/learn/segmenter.h"
+#include "posewatch/learn/segmentation_sources.h"
+#include "posewatch/learn/segmenter_model.h"
+#include "posewatch/learn/segmenter_training.h"
 #include "posewatch/synth/generate.h"
 #include "tiny_split.h"
 

@@ -1,5 +1,7 @@
-// Tests of the built-in person segmenter and the torch-based segmentation sources (learn/segmenter.h).
-#include "posewatch/learn/segmenter.h"
+// Tests of the built-in person segmenter and the torch-based segmentation sources (learn/segmenter_model.h, segmenter_training.h, segmentation_sources.h).
+#include "posewatch/learn/segmentation_sources.h"
+#include "posewatch/learn/segmenter_model.h"
+#include "posewatch/learn/segmenter_training.h"
 
 #include <gtest/gtest.h>
 #include <torch/script.h>

@@ -8,7 +8,8 @@
 #include <cstdint>
 
 #include "posewatch/base/rng.h"
-#include "posewatch/learn/atom_trainer.h"
+#include "posewatch/learn/atom_examples.h"
+#include "posewatch/learn/atom_train_loop.h"
 
 namespace posewatch::learn::testing {
 

@@ -17,7 +17,7 @@
 #include "posewatch/base/logging.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
-#include "posewatch/learn/atom_training.h"
+#include "posewatch/learn/atom_train_dataset.h"
 #include "posewatch/learn/registry.h"
 #include "posewatch/learn/torch_runtime.h"
 
@@ -96,7 +96,7 @@ class TrainCommand : public Command {
     POSEWATCH_RETURN_IF_ERROR(learn::CheckDevice(device_));
     learn::AtomTrainingOptions o =
         preset_ == "full" ? learn::AtomTrainingOptions::PaperPreset() : learn::AtomTrainingOptions{};
-    learn::TrainOptions& t = o.train;
+    learn::AtomTrainOptions& t = o.train;
     if (backbone_opt_->count() > 0) {
       POSEWATCH_ASSIGN_OR_RETURN(t.architecture.backbone, learn::BackboneFromString(backbone_));
     }
@@ -152,8 +152,8 @@ class TrainCommand : public Command {
   std::string backbone_ = "resnet18";
   int input_size_ = 128;
   int epochs_ = 8;
-  int batch_ = learn::TrainOptions{}.batch_size;
-  double lr_ = learn::TrainOptions{}.learning_rate;
+  int batch_ = learn::AtomTrainOptions{}.batch_size;
+  double lr_ = learn::AtomTrainOptions{}.learning_rate;
   std::string ablation_ = "none";
   uint64_t seed_ = 0;
   double aug_prob_ = learn::AugmentOptions{}.probability;

@@ -17,7 +17,8 @@
 #include "posewatch/base/logging.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/data/dataset.h"
-#include "posewatch/learn/segmenter.h"
+#include "posewatch/learn/segmenter_model.h"
+#include "posewatch/learn/segmenter_training.h"
 #include "posewatch/learn/torch_runtime.h"
 #include "posewatch/synth/generate.h"
 

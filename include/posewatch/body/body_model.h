@@ -21,6 +21,7 @@
 #include <array>
 #include <cstdint>
 #include <map>
+#include <memory>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -90,6 +91,11 @@ class BodyModel {
 
   /// "builtin" (or "posewatch-body") -> a copy of Builtin(); anything else is a path for LoadNpz.
   static base::StatusOr<BodyModel> Load(const std::string& path_or_builtin);
+  /// As Load, shared: "builtin" (or "posewatch-body") -> the static Builtin() itself (a non-owning pointer, no
+  /// copy); a path -> a model loaded with LoadNpz. Errors: those of LoadNpz.
+  static base::StatusOr<std::shared_ptr<const BodyModel>> LoadShared(const std::string& path_or_builtin);
+  /// Whether a name means the built-in model: "builtin" or "posewatch-body" (kBuiltinModelName).
+  static bool IsBuiltinName(const std::string& name);
 
   /// Adds or replaces an extra joint regressor [J, V], J >= 1, finite.
   /// Errors: kInvalidArgument (empty name, wrong width, non-finite entries).

@@ -16,7 +16,7 @@
 // train/validation/test split); it is written atomically. This header does not include LibTorch.
 //
 // Thread-safety: a loaded/created AtomModel is safe for concurrent Predict calls (inference only reads weights).
-// Training (learn/atom_trainer.h) mutates the weights and must not run concurrently with Predict on one model.
+// Training (learn/atom_train_loop.h) mutates the weights and must not run concurrently with Predict on one model.
 #pragma once
 
 #include <opencv2/core.hpp>

@@ -43,6 +43,7 @@
 #include "posewatch/base/status.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/stop_reason.h"
 
 namespace posewatch::learn {
 
@@ -164,7 +165,7 @@ struct HmrTrainSummary {
   double seconds_data = 0.0;       ///< rendering / loading the training set
   double seconds_train = 0.0;      ///< optimisation (all epochs, validation included)
   double images_per_second = 0.0;  ///< training throughput
-  std::string stop_reason;         ///< "completed", "time budget", "cancelled"
+  StopReason stop_reason = StopReason::kCompleted;  ///< kCompleted or kTimeBudget (a cancelled run returns kCancelled)
   std::string options_json;
   std::string ToJson() const;
   /// The learning-curve table, one line per epoch, and the totals.

@@ -1,35 +1,31 @@
-// posewatch/learn/atom_training.h — training ATOM on a dataset split: the paper's 50/10/40 split by sequence, the
-// per-sample cache, mesh augmentation (§IV-3) and the training loop of atom_trainer.h.
+// posewatch/learn/atom_dataset_source.h — ATOM's training examples from a dataset split: the per-sample cache
+// and the mesh augmentation of the paper (§IV-3), behind the AtomExampleSource interface (learn/atom_examples.h).
 //
-//   POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open("out/demo/studio"));
-//   learn::AtomTrainingOptions options;                       // CPU default: ResNet-18 at 128 px
-//   options.train.checkpoint_path = "out/demo/atom.pt.ckpt";
-//   options.train.progress = bar.Callback();
-//   POSEWATCH_ASSIGN_OR_RETURN(learn::AtomTrainingResult result, learn::TrainAtom(ds, options));
-//   POSEWATCH_RETURN_IF_ERROR(result.model.Save("out/demo/atom.pt"));
+//   POSEWATCH_ASSIGN_OR_RETURN(auto source, learn::DatasetExampleSource::Create(ds, indices, arch, augmentation));
+//   learn::AtomExample ex;
+//   base::Rng rng = learn::ExampleRng(seed, epoch, 0);
+//   POSEWATCH_RETURN_IF_ERROR(source->Get(0, /*augment=*/true, rng, &ex));   // a perturbed mesh, all four labels
 //
 // What happens:
-//  1. The dataset is split by sequence (data::SplitBySequence: first 50 % train, next 10 % validation, rest test);
-//     the split is stored in the model file and evaluation reuses it.
-//  2. Every train and validation sample is prepared once, exactly as the online loop prepares a frame
+//  1. Every train and validation sample is prepared once, exactly as the online loop prepares a frame
 //     (monitors::FramePreparer: GraphCMR's crop, the predicted silhouette, the H36M-17 joints), packed at the
 //     network's input size and cached in memory together with what augmentation needs: the ground-truth mask in
 //     the crop, the ground-truth vertices, and the estimator's non-parametric residual (pred_vertices minus the
 //     body model at pred_rotmat / pred_betas). About 200 KB per training sample with the built-in body model.
-//  3. Labels. All four training targets come from one function (LabelMesh) for both original and perturbed
+//  2. Labels. All four training targets come from one function (LabelMesh) for both original and perturbed
 //     meshes, so a zero-noise perturbation reproduces the original labels: MPJPE, REC and shape error exactly as
 //     data::LossComputer computes them; mask IoU in the 224 crop against the ground-truth mask cut into the crop
 //     with nearest neighbour, counting ground-truth pixels outside the crop window in the union and ignoring
 //     crop pixels outside the image — the crop-space equivalent of GraphCMR's full-image IoU (they agree up to
 //     the uncrop resampling, ~0.01 IoU).
-//  4. Augmentation (with probability options.train.augmentation.probability per sample and epoch, noise from the
+//  3. Augmentation (with probability options.train.augmentation.probability per sample and epoch, noise from the
 //     trainer's per-(epoch, sample) stream): local joint rotations R_k <- R_k Exp(n_k), n_k ~ N(0, sigma^2 I),
 //     betas += N(0, sigma_b^2); the body model is re-run and the residual added back; the camera's scale and
 //     translation are jittered (our extension, AugmentOptions::camera_*); the silhouette is re-rendered
 //     (render::RenderSilhouetteWeak), the joints regressed, and the four labels recomputed. Samples without
 //     pred_rotmat are never perturbed.
 //
-// Thread-safety: TrainAtom may run concurrently for different datasets; DatasetExampleSource::Get is thread-safe.
+// Thread-safety: DatasetExampleSource::Get is thread-safe.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -40,32 +36,15 @@
 #include <string>
 #include <vector>
 
+#include "posewatch/base/progress.h"
 #include "posewatch/base/status.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/true_losses.h"
+#include "posewatch/learn/atom_examples.h"
 #include "posewatch/learn/atom_model.h"
-#include "posewatch/learn/atom_trainer.h"
-#include "posewatch/monitors/frame_prep.h"
+#include "posewatch/learn/atom_train_options.h"
 
 namespace posewatch::learn {
-
-struct AtomTrainingOptions {
-  /// The training loop, the architecture and the augmentation. Defaults: the CPU default.
-  TrainOptions train;
-  /// The paper's split fractions (50 % / 10 %, §V-A).
-  data::SplitOptions split;
-  /// Use at most this many training samples, evenly spaced over the training split (0 = all). Range >= 0.
-  int64_t max_train_samples = 0;
-  /// Use at most this many validation samples, evenly spaced (0 = all). Range >= 0.
-  int64_t max_validation_samples = 0;
-  /// Threads that build the cache (image decoding, crops, rendering, labels). 0 = base::NumThreads().
-  int cache_threads = 0;
-  /// Where the network trains: "cpu", "cuda", "cuda:N" (learn::CheckDevice). Default "cpu".
-  std::string device = "cpu";
-  /// `--preset full`: ResNet-50 at 224 px as in the paper (§IV), for machines with a GPU or time to spare.
-  static AtomTrainingOptions PaperPreset();
-  base::Status Validate() const;
-};
 
 /// The labels and inputs of one mesh of one sample.
 struct MeshLabels {
@@ -137,24 +116,5 @@ class DatasetExampleSource : public AtomExampleSource {
   mutable std::atomic<int64_t> augment_count_{0};
   mutable std::atomic<int64_t> augment_ns_{0};
 };
-
-/// What TrainAtom returns.
-struct AtomTrainingResult {
-  AtomModel model;
-  TrainSummary summary;
-  int64_t train_samples = 0;       ///< cached training samples (after skips and max_train_samples)
-  int64_t validation_samples = 0;
-  int64_t skipped_samples = 0;     ///< samples that could not be prepared
-  double cache_seconds = 0.0;      ///< building the cache
-  double augment_ms_per_example = 0.0;  ///< measured cost of one perturbed example (body + render + labels)
-};
-
-/// Splits, caches, trains; the returned model carries the split, the dataset's identity, the body model's name
-/// and vertex count, and the options. Errors: those of DatasetExampleSource::Create and TrainOnExamples;
-/// kFailedPrecondition when a split has too few usable samples (message names the split and the counts).
-base::StatusOr<AtomTrainingResult> TrainAtom(const data::Dataset& dataset, const AtomTrainingOptions& options);
-
-/// The sample indices of one split label, in dataset order.
-std::vector<int64_t> SplitIndices(const std::vector<data::Split>& split, data::Split which);
 
 }  // namespace posewatch::learn

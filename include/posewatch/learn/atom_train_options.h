@@ -1,33 +1,22 @@
-// posewatch/learn/atom_trainer.h — the ATOM training loop (paper §IV): Adam, a cosine learning-rate schedule,
-// masked MSE on standardised targets, early stopping and best-checkpoint selection on validation correlation,
-// atomic per-epoch checkpoints, exact resume, clean cancellation.
+// posewatch/learn/atom_train_options.h — what configures an ATOM training run: the ablation, the mesh and
+// photometric augmentation, and the loop's schedule, selection and checkpointing (AtomTrainOptions).
 //
-// The loop reads examples through `AtomExampleSource`, so it trains on anything that yields (input, true loss)
-// pairs: the dataset source with on-the-fly mesh augmentation (learn/atom_training.h) or a test's synthetic
-// tensors.
-//
-//   learn::TrainOptions options;                          // CPU defaults: ResNet-18 at 128 px
+//   learn::AtomTrainOptions options;                      // CPU defaults: ResNet-18 at 128 px, 8 epochs
+//   learn::ApplyAblation(learn::Ablation::kNoAug, &options);
 //   options.checkpoint_path = "out/atom.pt.ckpt";
-//   POSEWATCH_ASSIGN_OR_RETURN(learn::AtomModel model, learn::AtomModel::Create(options.architecture, options.seed));
-//   POSEWATCH_ASSIGN_OR_RETURN(learn::TrainSummary summary,
-//                              learn::TrainOnExamples(train_source, validation_source, options, &model));
-//   std::cerr << summary.FullReport();
+//   POSEWATCH_RETURN_IF_ERROR(options.Validate());        // kInvalidArgument naming the field, range and value
 //
-// Determinism: the same seed, sources, options and thread count give bit-identical weights. The batch order of
-// epoch e is a permutation drawn from base::Rng(seed).Fork(e); whether example i is augmented in epoch e, and its
-// noise, come from the stream ExampleRng(seed, e, i), so the worker threads that prepare examples never change the
-// result. A run resumed from a checkpoint (taken at an epoch end or at a cancelled step) ends with the weights
-// of the uninterrupted run.
-//
-// Thread-safety: TrainOnExamples is reentrant for distinct models; sources must allow concurrent Get calls.
+// ToJson() is what the model file and the checkpoint record; the checkpoint's resume fingerprint is an allow-list
+// of its fields (src/learn/atom_train_loop.cc): a field added to ToJson must be classified there, or every
+// training run fails with an internal error naming it.
 #pragma once
 
 #include <cstdint>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "posewatch/base/progress.h"
-#include "posewatch/base/rng.h"
 #include "posewatch/base/status.h"
 #include "posewatch/learn/atom_model.h"
 
@@ -39,29 +28,6 @@ enum class Ablation { kNone, kNoAug, kNoJoint, kNoMask };
 std::string_view ToString(Ablation ablation);
 /// Parses the names above (case-insensitive). Errors: kInvalidArgument naming the value and the choices.
 base::StatusOr<Ablation> AblationFromString(std::string_view name);
-
-/// One training pair: the packed network input and its true losses (raw units; NaN where the sample has no
-/// ground truth for a loss — that target is left out of the loss for this example).
-struct AtomExample {
-  PackedInput input;
-  TargetVector targets = NaNTargets();
-  bool augmented = false;  ///< the source perturbed the mesh for this example
-};
-
-/// Where training examples come from. Implementations must be safe for concurrent Get calls.
-class AtomExampleSource {
- public:
-  virtual ~AtomExampleSource() = default;
-  /// Number of examples (dataset samples) in this split.
-  virtual int64_t size() const = 0;
-  /// Fills example i in [0, size()). With `augment` the source perturbs the sample, drawing all its noise from
-  /// `rng` (a stream unique to (seed, epoch, i)); without it the result must not depend on rng.
-  virtual base::Status Get(int64_t i, bool augment, base::Rng& rng, AtomExample* out) const = 0;
-};
-
-/// The stream that decides augmentation of example i in epoch e (first draw: Bernoulli(probability)) and then
-/// feeds the source's noise.
-base::Rng ExampleRng(uint64_t seed, int epoch, int64_t index);
 
 /// Mesh augmentation (paper §IV-3): with `probability` per training example and epoch, Gaussian noise is added
 /// to the predicted pose and shape parameters, the body model re-run, the silhouette re-rendered, the joints
@@ -122,10 +88,7 @@ struct ImageAugmentOptions {
   base::Status Validate() const;
 };
 
-/// Applies the photometric augmentation to the grey channel of `input` with the noise of `rng` (deterministic).
-void AugmentImage(const ImageAugmentOptions& options, base::Rng& rng, PackedInput* input);
-
-struct TrainOptions {
+struct AtomTrainOptions {
   /// The network to train. Defaults: the CPU default (ResNet-18 at 128 px). Ablations set use_mask/use_joints.
   AtomArchitecture architecture;
   /// Paper name of the run; kNoAug turns augmentation off, kNoJoint / kNoMask clear the architecture flags
@@ -189,57 +152,6 @@ struct TrainOptions {
 };
 
 /// Applies an ablation to options: kNoAug clears augmentation, kNoJoint / kNoMask clear the architecture flags.
-void ApplyAblation(Ablation ablation, TrainOptions* options);
-
-/// One row of the per-epoch table.
-struct EpochRecord {
-  int epoch = 0;                   ///< 1-based
-  double learning_rate = 0.0;
-  double train_loss = 0.0;         ///< mean masked MSE over the epoch's steps (standardised units)
-  double validation_loss = 0.0;    ///< masked MSE on the validation split (standardised units)
-  TargetVector validation_pearson = NaNTargets();  ///< per target; NaN where not computable
-  double validation_score = 0.0;   ///< mean of the selected Pearson correlations
-  double augmented_fraction = 0.0; ///< share of the epoch's examples that were perturbed
-  double images_per_s = 0.0;       ///< training throughput (examples per second of training steps)
-  double seconds = 0.0;            ///< wall time of the epoch including validation
-  bool best = false;               ///< the selected checkpoint so far
-};
-
-/// What a training run did (Ceres-style summary).
-struct TrainSummary {
-  std::vector<EpochRecord> epochs;
-  int best_epoch = 0;                  ///< 1-based epoch whose weights the model holds (0 = none)
-  double best_validation_score = 0.0;
-  /// "completed", "early_stopping", "time_budget", "cancelled".
-  std::string stop_reason;
-  int64_t train_examples = 0;
-  int64_t validation_examples = 0;
-  double total_seconds = 0.0;
-  bool resumed = false;                ///< the run continued from a checkpoint
-
-  /// One line: epochs, best epoch and score, stop reason, time.
-  std::string BriefReport() const;
-  /// The per-epoch table plus the brief report.
-  std::string FullReport() const;
-  /// JSON object text with every field and the table.
-  std::string ToJson() const;
-  static base::StatusOr<TrainSummary> FromJson(const std::string& json_text);
-};
-
-/// Pearson correlation of the finite pairs (NaN when fewer than 3 pairs or a variance is zero).
-double PearsonCorrelation(const std::vector<double>& a, const std::vector<double>& b);
-
-/// Trains `model` (which fixes the architecture; options.architecture must equal it) on `train`, selecting the
-/// best epoch on `validation`. Sets model->mutable_info().target_stats from the training split's unaugmented
-/// targets and the training options/summary JSON. On return the model holds the best epoch's weights.
-/// Errors: kInvalidArgument (options, architecture mismatch, empty split, an example of the wrong size),
-/// kFailedPrecondition (a checkpoint of a different run), kDataLoss (corrupt checkpoint), kCancelled (stopped; the
-/// checkpoint is saved and the model holds the best weights so far), errors of the sources.
-base::StatusOr<TrainSummary> TrainOnExamples(const AtomExampleSource& train, const AtomExampleSource& validation,
-                                             const TrainOptions& options, AtomModel* model);
-
-/// Runs the model on every example of `source` (unaugmented); returns predictions in raw units, in order.
-base::StatusOr<std::vector<TargetVector>> PredictExamples(const AtomModel& model, const AtomExampleSource& source,
-                                                          int batch_size = 64);
+void ApplyAblation(Ablation ablation, AtomTrainOptions* options);
 
 }  // namespace posewatch::learn

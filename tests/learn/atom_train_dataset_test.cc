@@ -1,6 +1,7 @@
-// Tests of ATOM on a dataset: the sample cache, mesh augmentation and its labels (learn/atom_training.h), the monitor
+// Tests of ATOM on a dataset: the sample cache, mesh augmentation and its labels (learn/atom_dataset_source.h, atom_train_dataset.h), the monitor
 // (learn/atom_monitor.h) and the factory registration (learn/registry.h).
-#include "posewatch/learn/atom_training.h"
+#include "posewatch/learn/atom_dataset_source.h"
+#include "posewatch/learn/atom_train_dataset.h"
 
 #include <gtest/gtest.h>
 
@@ -262,7 +263,7 @@ TEST(TrainAtom, ModelCarriesSplitDatasetAndBodyModel) {
   EXPECT_EQ(m.info().crop_size, 224);
   EXPECT_EQ(m.info().ablation, "none");
   EXPECT_FALSE(m.info().training_summary_json.empty());
-  auto summary = TrainSummary::FromJson(m.info().training_summary_json);
+  auto summary = AtomTrainSummary::FromJson(m.info().training_summary_json);
   ASSERT_TRUE(summary.ok());
   EXPECT_EQ(summary->epochs.size(), 2u);
 }

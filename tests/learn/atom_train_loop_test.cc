@@ -1,5 +1,7 @@
-// Tests of the ATOM training loop on synthetic examples (learn/atom_trainer.h).
-#include "posewatch/learn/atom_trainer.h"
+// Tests of the ATOM training loop on synthetic examples (learn/atom_train_loop.h, atom_train_options.h, atom_image_augment.h).
+#include "posewatch/learn/atom_image_augment.h"
+#include "posewatch/learn/atom_train_loop.h"
+#include "posewatch/learn/atom_train_options.h"
 
 #include <gtest/gtest.h>
 
@@ -22,8 +24,8 @@ std::string TempPath(const std::string& name) {
 }
 
 // A small, fast configuration: a narrow ResNet-18 (base width 16) at 32 px, batch 8.
-TrainOptions SmallOptions() {
-  TrainOptions o;
+AtomTrainOptions SmallOptions() {
+  AtomTrainOptions o;
   o.architecture.input_size = 32;
   o.architecture.base_width = 16;
   o.architecture.head_hidden = {32};
@@ -58,53 +60,53 @@ double MseOnSource(const AtomModel& model, const AtomExampleSource& source) {
 }
 
 
-TEST(TrainOptions, DefaultsAreValid) { EXPECT_TRUE(TrainOptions{}.Validate().ok()); }
+TEST(AtomTrainOptions, DefaultsAreValid) { EXPECT_TRUE(AtomTrainOptions{}.Validate().ok()); }
 
-TEST(TrainOptions, EachRangeIsChecked) {
+TEST(AtomTrainOptions, EachRangeIsChecked) {
   auto code = [](auto mutate) {
-    TrainOptions o;
+    AtomTrainOptions o;
     mutate(o);
     return o.Validate().code();
   };
-  EXPECT_EQ(code([](TrainOptions& o) { o.epochs = 0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.batch_size = 1; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.learning_rate = 0.0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.weight_decay = -1e-3; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.final_lr_fraction = 1.5; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.early_stopping_patience = -1; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.max_train_seconds = -1.0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.selection_start_fraction = 1.5; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.selection_start_fraction = -0.1; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.prepare_threads = -1; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.eval_batch_size = 0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.resume = true; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.probability = 1.1; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.pose_sigma_rad = -0.1; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.betas_sigma = 4.0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.camera_scale_sigma = -0.1; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.camera_translation_sigma = 2.0; }),
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.epochs = 0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.batch_size = 1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.learning_rate = 0.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.weight_decay = -1e-3; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.final_lr_fraction = 1.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.early_stopping_patience = -1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.max_train_seconds = -1.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.selection_start_fraction = 1.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.selection_start_fraction = -0.1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.prepare_threads = -1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.eval_batch_size = 0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.resume = true; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.augmentation.probability = 1.1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.augmentation.pose_sigma_rad = -0.1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.augmentation.betas_sigma = 4.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.augmentation.camera_scale_sigma = -0.1; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.augmentation.camera_translation_sigma = 2.0; }),
             StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.turn_probability = 1.5; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.augmentation.turn_jitter_rad = 2.0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.probability = -0.5; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.min_scale = 0.0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.contrast = 1.0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.image_augmentation.noise_max = 100.0; }), StatusCode::kInvalidArgument);
-  EXPECT_EQ(code([](TrainOptions& o) { o.architecture.input_size = 33; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.augmentation.turn_probability = 1.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.augmentation.turn_jitter_rad = 2.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.image_augmentation.probability = -0.5; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.image_augmentation.min_scale = 0.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.image_augmentation.contrast = 1.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.image_augmentation.noise_max = 100.0; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.architecture.input_size = 33; }), StatusCode::kInvalidArgument);
   // An ablation name without its effect is inconsistent.
-  EXPECT_EQ(code([](TrainOptions& o) { o.ablation = Ablation::kNoMask; }), StatusCode::kInvalidArgument);
+  EXPECT_EQ(code([](AtomTrainOptions& o) { o.ablation = Ablation::kNoMask; }), StatusCode::kInvalidArgument);
 }
 
 TEST(ApplyAblation, SetsThePapersSwitches) {
-  TrainOptions o;
+  AtomTrainOptions o;
   ApplyAblation(Ablation::kNoAug, &o);
   EXPECT_EQ(o.augmentation.probability, 0.0);
   EXPECT_TRUE(o.Validate().ok());
-  TrainOptions m;
+  AtomTrainOptions m;
   ApplyAblation(Ablation::kNoMask, &m);
   EXPECT_FALSE(m.architecture.use_mask);
   EXPECT_TRUE(m.Validate().ok());
-  TrainOptions j;
+  AtomTrainOptions j;
   ApplyAblation(Ablation::kNoJoint, &j);
   EXPECT_FALSE(j.architecture.use_joints);
   EXPECT_TRUE(j.Validate().ok());
@@ -157,18 +159,6 @@ TEST(AugmentImage, BrightnessShiftsTheGreyChannelOnlyAndIsDeterministic) {
   for (int k = 32 * 32; k < 2 * 32 * 32; ++k) EXPECT_EQ(a.pixels[k], 255) << "the silhouette is untouched";
 }
 
-TEST(PearsonCorrelation, KnownAnswers) {
-  EXPECT_NEAR(PearsonCorrelation({1, 2, 3, 4}, {2, 4, 6, 8}), 1.0, 1e-12);
-  EXPECT_NEAR(PearsonCorrelation({1, 2, 3, 4}, {8, 6, 4, 2}), -1.0, 1e-12);
-  // r of (0,1,2) with (0,2,1): cov = 0.5*... by hand: mean 1, 1; sum (x-1)(y-1) = (-1)(-1) + 0 + (1)(0) = 1;
-  // sum (x-1)^2 = 2, sum (y-1)^2 = 2 -> r = 0.5.
-  EXPECT_NEAR(PearsonCorrelation({0, 1, 2}, {0, 2, 1}), 0.5, 1e-12);
-  EXPECT_TRUE(std::isnan(PearsonCorrelation({1, 2}, {1, 2})));
-  EXPECT_TRUE(std::isnan(PearsonCorrelation({1, 1, 1}, {1, 2, 3})));
-  // Non-finite pairs are skipped.
-  EXPECT_NEAR(PearsonCorrelation({1, 2, std::nan(""), 3}, {1, 2, 5, 3}), 1.0, 1e-12);
-}
-
 TEST(ExampleRng, StreamsDependOnSeedEpochAndIndexOnly) {
   EXPECT_EQ(ExampleRng(1, 2, 3).NextU64(), ExampleRng(1, 2, 3).NextU64());
   EXPECT_NE(ExampleRng(1, 2, 3).NextU64(), ExampleRng(1, 2, 4).NextU64());
@@ -177,7 +167,7 @@ TEST(ExampleRng, StreamsDependOnSeedEpochAndIndexOnly) {
 }
 
 TEST(TrainOnExamples, ShortRunLowersTrainingLoss) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 4;
   ToyExampleSource train(48, 32, 2, 0), val(16, 32, 2, 1000);
   auto model = AtomModel::Create(o.architecture, o.seed);
@@ -193,7 +183,7 @@ TEST(TrainOnExamples, ShortRunLowersTrainingLoss) {
   const double after = MseOnSource(*model, train);
   EXPECT_LT(after, 0.8 * before) << "before " << before << " after " << after;
   EXPECT_LT(summary->epochs.back().train_loss, summary->epochs.front().train_loss);
-  EXPECT_EQ(summary->stop_reason, "completed");
+  EXPECT_EQ(summary->stop_reason, StopReason::kCompleted);
   EXPECT_GE(summary->best_epoch, 1);
   EXPECT_TRUE(summary->epochs[summary->best_epoch - 1].best);
   // The stored statistics are those of the unaugmented training targets: IoU = level/255 with levels in [20, 235].
@@ -204,7 +194,7 @@ TEST(TrainOnExamples, ShortRunLowersTrainingLoss) {
 }
 
 TEST(TrainOnExamples, SameSeedGivesIdenticalWeightsWhateverThePrepareThreads) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 2;
   o.image_augmentation.probability = 0.5;  // both augmentations draw from per-example streams
   ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
@@ -222,7 +212,7 @@ TEST(TrainOnExamples, SameSeedGivesIdenticalWeightsWhateverThePrepareThreads) {
 }
 
 TEST(TrainOnExamples, AugmentsAboutTheRequestedFraction) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 2;
   o.augmentation.probability = 0.6;
   ToyExampleSource train(80, 32, 2, 0), val(8, 32, 2, 1000);
@@ -230,7 +220,7 @@ TEST(TrainOnExamples, AugmentsAboutTheRequestedFraction) {
   ASSERT_TRUE(model.ok());
   auto summary = TrainOnExamples(train, val, o, &*model);
   ASSERT_TRUE(summary.ok());
-  for (const EpochRecord& r : summary->epochs) {
+  for (const AtomEpochRecord& r : summary->epochs) {
     EXPECT_GT(r.augmented_fraction, 0.4);
     EXPECT_LT(r.augmented_fraction, 0.8);
   }
@@ -240,7 +230,7 @@ TEST(TrainOnExamples, AugmentsAboutTheRequestedFraction) {
 }
 
 TEST(TrainOnExamples, NoAugNeverAsksForAugmentation) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 1;
   ApplyAblation(Ablation::kNoAug, &o);
   ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
@@ -253,7 +243,7 @@ TEST(TrainOnExamples, NoAugNeverAsksForAugmentation) {
 }
 
 TEST(TrainOnExamples, MissingTargetIsLeftOutAndGetsUnitStats) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 1;
   ToyExampleSource train(24, 32, 2, 0, /*with_shape=*/false), val(8, 32, 2, 1000, false);
   auto model = AtomModel::Create(o.architecture, o.seed);
@@ -268,7 +258,7 @@ TEST(TrainOnExamples, MissingTargetIsLeftOutAndGetsUnitStats) {
 }
 
 TEST(TrainOnExamples, ArchitectureMismatchIsInvalidArgument) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
   AtomArchitecture other = o.architecture;
   other.input_size = 64;
@@ -278,7 +268,7 @@ TEST(TrainOnExamples, ArchitectureMismatchIsInvalidArgument) {
 }
 
 TEST(TrainOnExamples, WrongExampleSizeIsInvalidArgument) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 1;
   ToyExampleSource train(24, 64, 2, 0), val(8, 64, 2, 1000);  // 64 px examples for a 32 px model
   auto model = AtomModel::Create(o.architecture, 1);
@@ -287,7 +277,7 @@ TEST(TrainOnExamples, WrongExampleSizeIsInvalidArgument) {
 }
 
 TEST(TrainOnExamples, TimeBudgetStopsAfterTheFirstEpoch) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.max_train_seconds = 1e-9;
   ToyExampleSource train(16, 32, 2, 0), val(8, 32, 2, 1000);
   auto model = AtomModel::Create(o.architecture, 1);
@@ -295,7 +285,7 @@ TEST(TrainOnExamples, TimeBudgetStopsAfterTheFirstEpoch) {
   auto summary = TrainOnExamples(train, val, o, &*model);
   ASSERT_TRUE(summary.ok());
   EXPECT_EQ(summary->epochs.size(), 1u);
-  EXPECT_EQ(summary->stop_reason, "time_budget");
+  EXPECT_EQ(summary->stop_reason, StopReason::kTimeBudget);
 }
 
 // A validation source whose targets are all missing: the validation score is constant (it never improves).
@@ -310,8 +300,8 @@ class NoTargets : public ToyExampleSource {
 };
 
 // Ten epochs with patience 2 against NoTargets validation, selection from `selection_start` of the schedule.
-base::StatusOr<TrainSummary> TrainAgainstAConstantValidationScore(double selection_start) {
-  TrainOptions o = SmallOptions();
+base::StatusOr<AtomTrainSummary> TrainAgainstAConstantValidationScore(double selection_start) {
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 10;
   o.early_stopping_patience = 2;
   o.selection_start_fraction = selection_start;
@@ -326,7 +316,7 @@ TEST(TrainOnExamples, EarlyStoppingWhenTheValidationScoreNeverImproves) {
   // The score is constant, so it improves only in epoch 1; patience 2 stops the run after epoch 3.
   auto summary = TrainAgainstAConstantValidationScore(0.0);
   ASSERT_TRUE(summary.ok()) << summary.status().ToString();
-  EXPECT_EQ(summary->stop_reason, "early_stopping");
+  EXPECT_EQ(summary->stop_reason, StopReason::kEarlyStopping);
   EXPECT_EQ(summary->epochs.size(), 3u);
   EXPECT_EQ(summary->best_epoch, 1);
 }
@@ -336,7 +326,7 @@ TEST(TrainOnExamples, EpochsBeforeTheSelectionStartAreNeitherSelectedNorCountedF
   // stops the run after epoch 7.
   auto summary = TrainAgainstAConstantValidationScore(0.5);
   ASSERT_TRUE(summary.ok()) << summary.status().ToString();
-  EXPECT_EQ(summary->stop_reason, "early_stopping");
+  EXPECT_EQ(summary->stop_reason, StopReason::kEarlyStopping);
   EXPECT_EQ(summary->epochs.size(), 7u);
   EXPECT_EQ(summary->best_epoch, 5);
   for (int e = 0; e < 4; ++e) EXPECT_FALSE(summary->epochs[static_cast<size_t>(e)].best) << e + 1;
@@ -348,7 +338,7 @@ class TrainResume : public ::testing::TestWithParam<int> {};
 // uninterrupted run: the weights must be bit-identical.
 TEST_P(TrainResume, ResumedRunEndsWhereTheUninterruptedRunEnds) {
   const int cancel_after = GetParam();
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 3;
   ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
 
@@ -359,7 +349,7 @@ TEST_P(TrainResume, ResumedRunEndsWhereTheUninterruptedRunEnds) {
   auto ref_pred = PredictExamples(*reference, val);
   ASSERT_TRUE(ref_pred.ok());
 
-  TrainOptions interrupted = o;
+  AtomTrainOptions interrupted = o;
   interrupted.checkpoint_path = TempPath("resume_" + std::to_string(cancel_after) + ".ckpt");
   fs::remove(interrupted.checkpoint_path);
   int steps = 0;
@@ -373,7 +363,7 @@ TEST_P(TrainResume, ResumedRunEndsWhereTheUninterruptedRunEnds) {
   ASSERT_EQ(cancelled.status().code(), StatusCode::kCancelled) << cancelled.status().ToString();
   ASSERT_TRUE(fs::exists(interrupted.checkpoint_path));
 
-  TrainOptions resumed = o;
+  AtomTrainOptions resumed = o;
   resumed.checkpoint_path = interrupted.checkpoint_path;
   resumed.resume = true;
   auto second = AtomModel::Create(o.architecture, /*seed=*/999);  // different init: the checkpoint must win
@@ -396,7 +386,7 @@ TEST_P(TrainResume, ResumedRunEndsWhereTheUninterruptedRunEnds) {
 INSTANTIATE_TEST_SUITE_P(CancelPoints, TrainResume, ::testing::Values(5, 3));
 
 TEST(TrainOnExamples, ResumeWithDifferentOptionsIsFailedPrecondition) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.epochs = 2;
   o.checkpoint_path = TempPath("mismatch.ckpt");
   fs::remove(o.checkpoint_path);
@@ -406,7 +396,7 @@ TEST(TrainOnExamples, ResumeWithDifferentOptionsIsFailedPrecondition) {
   auto model = AtomModel::Create(o.architecture, o.seed);
   ASSERT_TRUE(model.ok());
   ASSERT_EQ(TrainOnExamples(train, val, o, &*model).status().code(), StatusCode::kCancelled);
-  TrainOptions other = o;
+  AtomTrainOptions other = o;
   other.progress = nullptr;
   other.resume = true;
   other.learning_rate = 5e-3;
@@ -416,7 +406,7 @@ TEST(TrainOnExamples, ResumeWithDifferentOptionsIsFailedPrecondition) {
 }
 
 TEST(TrainOnExamples, ResumeFromGarbageCheckpointIsDataLoss) {
-  TrainOptions o = SmallOptions();
+  AtomTrainOptions o = SmallOptions();
   o.checkpoint_path = TempPath("garbage.ckpt");
   ASSERT_TRUE(base::WriteFileAtomically(o.checkpoint_path, "garbage").ok());
   o.resume = true;
@@ -426,9 +416,9 @@ TEST(TrainOnExamples, ResumeFromGarbageCheckpointIsDataLoss) {
   EXPECT_EQ(TrainOnExamples(train, val, o, &*model).status().code(), StatusCode::kDataLoss);
 }
 
-TEST(TrainSummary, JsonRoundTripsAndReportsListEveryEpoch) {
-  TrainSummary s;
-  EpochRecord r;
+TEST(AtomTrainSummary, JsonRoundTripsAndReportsListEveryEpoch) {
+  AtomTrainSummary s;
+  AtomEpochRecord r;
   r.epoch = 1;
   r.train_loss = 0.5;
   r.validation_pearson = {0.1, 0.2, std::nan(""), 0.4};
@@ -438,8 +428,8 @@ TEST(TrainSummary, JsonRoundTripsAndReportsListEveryEpoch) {
   s.epochs[1].best = false;
   s.best_epoch = 1;
   s.best_validation_score = 0.3;
-  s.stop_reason = "completed";
-  auto back = TrainSummary::FromJson(s.ToJson());
+  s.stop_reason = StopReason::kCompleted;
+  auto back = AtomTrainSummary::FromJson(s.ToJson());
   ASSERT_TRUE(back.ok());
   EXPECT_EQ(back->ToJson(), s.ToJson());
   EXPECT_TRUE(std::isnan(back->epochs[0].validation_pearson[2]));
