@@ -47,8 +47,9 @@ endif()
 # soak (issue 15): RSS over 100 000 online frames with 2 000 appearing / disappearing person ids, and over a long
 # ScoreDataset on a folder of prediction batches; a plain program (not Google Benchmark) that prints the slopes
 # and draws docs/soak_rss.png: build/bin/bench_soak --csv soak.csv --png docs/soak_rss.png
-if(TARGET posewatch_monitors)
+if(TARGET posewatch_pipeline)
   add_executable(bench_soak soak.cc)
-  target_link_libraries(bench_soak PRIVATE posewatch::monitors posewatch::data posewatch::io opencv_imgcodecs)
+  target_link_libraries(bench_soak PRIVATE posewatch::pipeline posewatch::monitors posewatch::data posewatch::io
+                        opencv_imgcodecs)
   target_include_directories(bench_soak PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 endif()

@@ -6,7 +6,7 @@
 // synthetic square-model frames. Person ids are drawn from --ids ids that appear and disappear: each stream
 // keeps a crowd whose size drifts between 20 and 400, people leave and others (new or returning) enter, so
 // TimeM's id cap (256 per stream) evicts and its idle limit (300 frames) forgets. Part 2, offline:
-// monitors::ScoreDataset (feature, canny, time; 2 threads) over a dataset of --score-samples samples whose
+// pipeline::ScoreDataset (feature, canny, time; 2 threads) over a dataset of --score-samples samples whose
 // predictions are a folder of 200-sample batches (read lazily through the batch cache).
 // The resident set size (VmRSS) is sampled every 1 000 frames; the program prints the least-squares slope after
 // warm-up (the first 10 % of samples), in KiB per 1 000 frames, writes the samples as CSV and draws the curve
@@ -32,7 +32,7 @@
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/io/npy.h"
-#include "posewatch/monitors/score.h"
+#include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/suite.h"
 
 namespace fs = std::filesystem;
@@ -179,7 +179,7 @@ void RunScore(const std::string& dir, int64_t n, std::vector<Sample>* samples) {
   o.monitors = {"feature", "canny", "time"};
   auto suite = monitors::MonitorSuite::Create(o);
   if (!suite.ok()) throw std::runtime_error(suite.status().ToString());
-  monitors::ScoreOptions options;
+  pipeline::ScoreOptions options;
   options.threads = 2;
   int64_t next = 1000;
   options.progress = [&](const base::ProgressUpdate& u) {
@@ -189,13 +189,13 @@ void RunScore(const std::string& dir, int64_t n, std::vector<Sample>* samples) {
     }
     return true;
   };
-  auto table = monitors::ScoreDataset(*ds, *suite, options);
+  auto table = pipeline::ScoreDataset(*ds, *suite, options);
   if (!table.ok()) throw std::runtime_error(table.status().ToString());
   if (static_cast<int64_t>(table->rows.size()) != n) throw std::runtime_error("score: wrong row count");
   // The result table grows by design (one row per sample): its heap bytes per row, so that the curve can be
   // judged net of it. Strings count beyond the small-string buffer; malloc's own overhead is not counted.
   double bytes = 0;
-  for (const monitors::ScoreRow& row : table->rows) {
+  for (const pipeline::ScoreRow& row : table->rows) {
     bytes += static_cast<double>(row.outputs.capacity() * sizeof(monitors::MonitorOutput));
     for (const monitors::MonitorOutput& out : row.outputs) {
       for (const std::string* str : {&out.monitor, &out.reason}) {

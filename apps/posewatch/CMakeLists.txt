@@ -6,7 +6,7 @@ set(POSEWATCH_CLI_DEPS posewatch::base CLI11::CLI11)
 
 posewatch_cli_command(commands/demo_command.cc DEPS posewatch::base)
 posewatch_cli_command(commands/losses_command.cc DEPS posewatch::data posewatch::io)
-posewatch_cli_command(commands/score_command.cc DEPS posewatch::monitors posewatch::data)
+posewatch_cli_command(commands/score_command.cc DEPS posewatch::pipeline posewatch::monitors posewatch::data)
 # synth --estimator FILE.pt loads the learned estimator when the learn module (LibTorch) is built.
 if(TARGET posewatch::learn)
   posewatch_cli_command(commands/synth_command.cc DEPS posewatch::synth posewatch::learn)

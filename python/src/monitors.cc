@@ -17,7 +17,7 @@
 #include "monitors_handles.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/monitors/registry.h"
-#include "posewatch/monitors/score.h"
+#include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/segmentation.h"
 
 namespace posewatch::python {
@@ -353,7 +353,7 @@ py::dict PredictedDict(const monitors::PredictedLosses& p) {
   return d;
 }
 
-ScoreTableHandle MakeScoreTable(monitors::ScoreTable table) {
+ScoreTableHandle MakeScoreTable(pipeline::ScoreTable table) {
   ScoreTableHandle h;
   const size_t n = table.rows.size();
   std::vector<int64_t> index(n);
@@ -386,7 +386,7 @@ ScoreTableHandle MakeScoreTable(monitors::ScoreTable table) {
     add("_pred_rec_mm", OwningVector(std::move(rec)));
     add("_pred_shape_mm", OwningVector(std::move(shape)));
   }
-  h.table = std::make_shared<const monitors::ScoreTable>(std::move(table));
+  h.table = std::make_shared<const pipeline::ScoreTable>(std::move(table));
   return h;
 }
 
@@ -411,17 +411,17 @@ ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_ob
     }();
     suite = std::make_shared<const monitors::MonitorSuite>(ValueOrThrow(std::move(s)));
   }
-  monitors::ScoreOptions options;
+  pipeline::ScoreOptions options;
   options.threads = threads;
   options.check_images = check_images;
   const std::string out_path = OptionalPath(out);
-  base::StatusOr<monitors::ScoreTable> table = [&]() -> base::StatusOr<monitors::ScoreTable> {
+  base::StatusOr<pipeline::ScoreTable> table = [&]() -> base::StatusOr<pipeline::ScoreTable> {
     py::gil_scoped_release release;
     // As the CLI: sequences run in parallel on posewatch's threads; OpenCV does not start its own on top.
     const int workers = threads > 0 ? threads : base::NumThreads();
     const int cv_threads = cv::getNumThreads();
     if (workers > 1) cv::setNumThreads(1);
-    base::StatusOr<monitors::ScoreTable> t = monitors::ScoreDataset(*ds.dataset, *suite, options);
+    base::StatusOr<pipeline::ScoreTable> t = pipeline::ScoreDataset(*ds.dataset, *suite, options);
     if (workers > 1) cv::setNumThreads(cv_threads);
     if (t.ok() && !out_path.empty()) POSEWATCH_RETURN_IF_ERROR(t->WriteCsv(out_path));
     return t;

@@ -8,7 +8,7 @@
 
 #include "common.h"
 #include "posewatch/monitors/monitor.h"
-#include "posewatch/monitors/score.h"
+#include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/suite.h"
 
 namespace posewatch::python {
@@ -26,7 +26,7 @@ struct SuiteHandle {
 
 /// posewatch.ScoreTable: the C++ table (for write_csv) and its columns as numpy arrays, in CSV column order.
 struct ScoreTableHandle {
-  std::shared_ptr<const monitors::ScoreTable> table;
+  std::shared_ptr<const pipeline::ScoreTable> table;
   std::vector<std::string> columns;
   py::dict arrays;
 };

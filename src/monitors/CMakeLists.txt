@@ -1,5 +1,6 @@
-# monitors: frame preparation, FeatureM, CannyM, TimeM, SegIoU with precomputed masks, MonitorSuite, dataset
-# scoring. OpenCV (imgproc, features2d, imgcodecs); no LibTorch (learned monitors plug in from `learn`).
+# monitors: the online side — frame preparation, FeatureM, CannyM, TimeM, SegIoU with precomputed masks,
+# MonitorSuite (dataset scoring lives in pipeline). OpenCV (imgproc, features2d, imgcodecs); no LibTorch (learned
+# monitors plug in from `learn`).
 posewatch_add_module(monitors
   SOURCES
     monitor_util.cc
@@ -10,9 +11,8 @@ posewatch_add_module(monitors
     segmentation.cc
     seg_monitor.cc
     suite.cc
-    score.cc
     registry.cc
     estimate_frame.cc
     reject_rules.cc
-  DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::data posewatch::estimator
+  DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::estimator
        opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs nlohmann_json::nlohmann_json)

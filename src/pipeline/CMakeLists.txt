@@ -1,4 +1,4 @@
 posewatch_add_module(pipeline
-  SOURCES study.cc report_writer.cc naming.cc calibration.cc
-  DEPS posewatch::base posewatch::io posewatch::data posewatch::render posewatch::eval posewatch::report
+  SOURCES score_table.cc score_dataset.cc study.cc report_writer.cc naming.cc calibration.cc
+  DEPS posewatch::base posewatch::io posewatch::data posewatch::render posewatch::monitors posewatch::eval posewatch::report
        opencv_core opencv_imgproc opencv_imgcodecs)

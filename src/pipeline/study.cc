@@ -1,5 +1,7 @@
 #include "posewatch/pipeline/study.h"
 
+#include "posewatch/pipeline/score_table.h"
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -47,68 +49,31 @@ Status StudyOptions::Validate() const {
 
 namespace {
 
-constexpr const char* kBadnessSuffix = "_badness";
-
-struct PredColumn {
-  eval::LossKind kind;
-  const char* suffix;
-};
-constexpr PredColumn kPredColumns[] = {{eval::LossKind::kMaskIoU, "_pred_mask_iou"},
-                                       {eval::LossKind::kMpjpe, "_pred_mpjpe_mm"},
-                                       {eval::LossKind::kRec, "_pred_rec_mm"},
-                                       {eval::LossKind::kShape, "_pred_shape_mm"}};
-
 bool AllNaN(const std::vector<double>& v) {
   return std::none_of(v.begin(), v.end(), [](double x) { return std::isfinite(x); });
 }
 
+// The eval::LossKind of each predicted-loss column (pipeline::kPredictedLossSuffixes order).
+constexpr eval::LossKind kPredictedKinds[] = {eval::LossKind::kMaskIoU, eval::LossKind::kMpjpe, eval::LossKind::kRec,
+                                              eval::LossKind::kShape};
+
+// The monitors of one score CSV (read by ReadScoreCsv) added to `monitors`; a monitor in two files is an error.
 Status ReadScores(const std::string& path, int64_t n, std::vector<eval::MonitorArrays>* monitors,
                   std::set<std::string>* seen) {
-  POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable table, io::ReadCsv(path));
-  if (table.num_rows() != n) {
-    return base::InvalidArgumentError(path + ": has " + std::to_string(table.num_rows()) +
-                                      " rows, the dataset has " + std::to_string(n) +
-                                      " samples (scores from another dataset?)");
-  }
-  POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> index, table.GetColumnDouble("index"));
-  for (int64_t i = 0; i < n; ++i) {
-    if (index[static_cast<size_t>(i)] != static_cast<double>(i)) {
-      return base::InvalidArgumentError(path + ": row " + std::to_string(i + 1) + ": column 'index' is " +
-                                        io::FormatCsvDouble(index[static_cast<size_t>(i)]) + ", expected " +
-                                        std::to_string(i) + " (rows must be in dataset index order)");
-    }
-  }
-  int found = 0;
-  for (const std::string& col : table.columns()) {
-    if (col.size() <= std::string(kBadnessSuffix).size() ||
-        col.compare(col.size() - 8, 8, kBadnessSuffix) != 0) {
-      continue;
-    }
-    const std::string name = col.substr(0, col.size() - 8);
-    if (!seen->insert(name).second) {
-      return base::InvalidArgumentError(path + ": monitor '" + name + "' appears in more than one score file");
+  POSEWATCH_ASSIGN_OR_RETURN(ScoreCsv csv, ReadScoreCsv(path, n));
+  for (ScoreCsvMonitor& c : csv.monitors) {
+    if (!seen->insert(c.name).second) {
+      return base::InvalidArgumentError(path + ": monitor '" + c.name + "' appears in more than one score file");
     }
     eval::MonitorArrays m;
-    m.name = name;
-    POSEWATCH_ASSIGN_OR_RETURN(m.badness, table.GetColumnDouble(col));
-    if (table.ColumnIndex(name + "_valid").ok()) {
-      POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> v, table.GetColumnDouble(name + "_valid"));
-      m.valid.resize(v.size());
-      for (size_t i = 0; i < v.size(); ++i) m.valid[i] = v[i] != 0 && std::isfinite(v[i]) ? 1 : 0;
-    }
-    if (table.ColumnIndex(name + "_ms").ok()) {
-      POSEWATCH_ASSIGN_OR_RETURN(m.time_ms, table.GetColumnDouble(name + "_ms"));
-    }
-    for (const PredColumn& p : kPredColumns) {
-      if (!table.ColumnIndex(name + p.suffix).ok()) continue;
-      POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> v, table.GetColumnDouble(name + p.suffix));
-      if (!AllNaN(v)) m.predicted[p.kind] = std::move(v);
+    m.name = c.name;
+    m.badness = std::move(c.badness);
+    m.valid = std::move(c.valid);
+    m.time_ms = std::move(c.time_ms);
+    for (size_t p = 0; p < c.predicted.size(); ++p) {
+      if (!c.predicted[p].empty()) m.predicted[kPredictedKinds[p]] = std::move(c.predicted[p]);
     }
     monitors->push_back(std::move(m));
-    ++found;
-  }
-  if (found == 0) {
-    return base::InvalidArgumentError(path + ": no '<monitor>_badness' column; is this a `posewatch score` CSV?");
   }
   return Status::Ok();
 }

@@ -19,7 +19,7 @@
 #include "posewatch/io/npy.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
-#include "cli_runner.h"
+#include "testing/cli_runner.h"
 
 namespace posewatch::estimator {
 namespace {

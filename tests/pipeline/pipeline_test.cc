@@ -16,13 +16,13 @@
 #include "posewatch/base/file.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/io/csv.h"
-#include "posewatch/monitors/score.h"
+#include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/suite.h"
 #include "posewatch/pipeline/calibration.h"
 #include "posewatch/pipeline/naming.h"
 #include "posewatch/pipeline/study.h"
 #include "posewatch/synth/generate.h"
-#include "cli_runner.h"
+#include "testing/cli_runner.h"
 
 namespace posewatch::pipeline {
 namespace {
@@ -65,7 +65,7 @@ const Fixture& GetFixture() {
       so.monitors = {"feature", "canny", "time"};
       auto suite = monitors::MonitorSuite::Create(so);
       if (!suite.ok()) throw std::runtime_error(suite.status().ToString());
-      auto table = monitors::ScoreDataset(*ds, *suite);
+      auto table = pipeline::ScoreDataset(*ds, *suite);
       if (!table.ok()) throw std::runtime_error(table.status().ToString());
       const std::string scores = x.root + (d == 0 ? "/scores_studio.csv" : "/scores_street.csv");
       if (!table->WriteCsv(scores).ok()) throw std::runtime_error("write scores");

@@ -21,7 +21,7 @@
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/monitors/registry.h"
 #include "posewatch/monitors/reject_rules.h"
-#include "posewatch/monitors/score.h"
+#include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/segmentation.h"
 #include "posewatch/monitors/suite.h"
 
@@ -207,9 +207,9 @@ class ScoreCommand : public Command {
     POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(f_.data, overrides_));
     POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, BuildSuiteFromFlags(f_, ds));
     base::ConsoleProgressBar bar(ProgressOptions(global));
-    monitors::ScoreOptions options;
+    pipeline::ScoreOptions options;
     options.progress = bar.Callback();
-    base::StatusOr<monitors::ScoreTable> table = monitors::ScoreDataset(ds, suite, options);
+    base::StatusOr<pipeline::ScoreTable> table = pipeline::ScoreDataset(ds, suite, options);
     bar.Finish();
     if (!table.ok()) return table.status();
     POSEWATCH_RETURN_IF_ERROR(table->WriteCsv(f_.out));
@@ -220,7 +220,7 @@ class ScoreCommand : public Command {
     for (size_t k = 0; k < table->monitors.size(); ++k) {
       int64_t valid = 0;
       double ms = 0.0;
-      for (const monitors::ScoreRow& row : table->rows) {
+      for (const pipeline::ScoreRow& row : table->rows) {
         valid += row.outputs[k].valid;
         ms += row.outputs[k].time_ms;
       }
@@ -230,7 +230,7 @@ class ScoreCommand : public Command {
     }
     if (table->has_decisions) {
       int64_t accepted = 0;
-      for (const monitors::ScoreRow& row : table->rows) accepted += row.decision == monitors::Decision::kAccept;
+      for (const pipeline::ScoreRow& row : table->rows) accepted += row.decision == monitors::Decision::kAccept;
       std::printf("  decisions (%s): accepted %lld/%zu (%.1f %%)\n", f_.reject.c_str(),
                   static_cast<long long>(accepted), table->rows.size(),
                   100.0 * static_cast<double>(accepted) / static_cast<double>(std::max<size_t>(1, table->rows.size())));

@@ -1,4 +1,4 @@
-// ScoreDataset and `posewatch score` on a tiny dataset written by the test: sequence order, TimeM across
+// pipeline::ScoreDataset, the score table's CSV (written and read back) and `posewatch score` on a tiny dataset written by the test: sequence order, TimeM across
 // frames, determinism across thread counts, the CSV layout and the command's errors.
 #include <gtest/gtest.h>
 
@@ -17,11 +17,13 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/io/csv.h"
 #include "posewatch/io/npy.h"
-#include "posewatch/monitors/score.h"
-#include "cli_runner.h"
+#include "posewatch/pipeline/score_dataset.h"
+#include "testing/cli_runner.h"
 
-namespace posewatch::monitors {
+namespace posewatch::pipeline {
 namespace {
+
+using namespace posewatch::monitors;  // the suite, frames and outputs under test
 
 namespace fs = std::filesystem;
 
@@ -40,12 +42,12 @@ const std::string& DatasetDir() {
     fs::create_directories(d / "images");
     fs::create_directories(d / "masks" / "images");
     const std::string body = (d / "body.npz").string();
-    if (!testing::SquareModel()->SaveNpz(body).ok()) throw std::runtime_error("cannot save the body model");
+    if (!monitors::testing::SquareModel()->SaveNpz(body).ok()) throw std::runtime_error("cannot save the body model");
     std::ofstream(d / "meta.json") << "{\"body_model\": \"" << body << "\"}";
     std::vector<std::string> names;
     std::vector<double> center, scale;
     std::vector<float> verts, cams, betas;
-    const Frame proto = testing::SquareFrame();
+    const Frame proto = monitors::testing::SquareFrame();
     cv::Mat mask = cv::Mat::zeros(224, 224, CV_8UC1);
     mask(cv::Rect(56, 56, 112, 112)).setTo(255);
     for (int i = 0; i < kN; ++i) {
@@ -69,7 +71,7 @@ const std::string& DatasetDir() {
     ds.Add("seq_id", io::NpyArray::FromInt64({kN}, kSeq));
     ds.Add("frame", io::NpyArray::FromInt64({kN}, kFrame));
     io::NpzWriter pred;
-    pred.Add("pred_vertices", io::NpyArray::FromFloat32({kN, testing::kSquareModelVertices, 3}, verts.data()));
+    pred.Add("pred_vertices", io::NpyArray::FromFloat32({kN, monitors::testing::kSquareModelVertices, 3}, verts.data()));
     pred.Add("pred_camera", io::NpyArray::FromFloat32({kN, 3}, cams.data()));
     pred.Add("pred_betas", io::NpyArray::FromFloat32({kN, 2}, betas.data()));
     if (!ds.Write((d / "dataset.npz").string()).ok() || !pred.Write((d / "predictions.npz").string()).ok()) {
@@ -220,6 +222,53 @@ TEST(ScoreTable, CsvHasTheDocumentedColumnsAndEmptyCellsForNaN) {
   EXPECT_EQ(read->num_rows(), kN);
 }
 
+TEST(ReadScoreCsv, ReadsBackWhatTheTableWrote) {
+  data::Dataset ds = OpenDataset();
+  auto table = ScoreDataset(ds, Suite(ds, {"canny", "time"}), {});
+  ASSERT_TRUE(table.ok());
+  const std::string path = DatasetDir() + "/scores_roundtrip.csv";
+  ASSERT_TRUE(table->WriteCsv(path).ok());
+  auto csv = ReadScoreCsv(path, kN);
+  ASSERT_TRUE(csv.ok()) << csv.status().ToString();
+  ASSERT_EQ(csv->monitors.size(), 2u);
+  EXPECT_EQ(csv->monitors[0].name, "canny");
+  EXPECT_EQ(csv->monitors[1].name, "time");
+  for (size_t k = 0; k < 2; ++k) {
+    ASSERT_EQ(csv->monitors[k].badness.size(), static_cast<size_t>(kN));
+    for (int64_t i = 0; i < kN; ++i) {
+      const monitors::MonitorOutput& o = table->rows[static_cast<size_t>(i)].outputs[k];
+      EXPECT_EQ(csv->monitors[k].valid[static_cast<size_t>(i)], o.valid ? 1 : 0) << "row " << i;
+      if (o.valid) {
+        EXPECT_NEAR(csv->monitors[k].badness[static_cast<size_t>(i)], o.badness, 1e-8 * (1 + std::abs(o.badness)));
+      } else {
+        EXPECT_TRUE(std::isnan(csv->monitors[k].badness[static_cast<size_t>(i)]));
+      }
+    }
+    for (const std::vector<double>& p : csv->monitors[k].predicted) EXPECT_TRUE(p.empty()) << "predicts no loss";
+  }
+  EXPECT_EQ(ReadScoreCsv(path, kN + 1).status().code(), base::StatusCode::kInvalidArgument) << "row count";
+  fs::remove(path);
+}
+
+TEST(ReadScoreCsv, RefusesRowsOutOfIndexOrderAndFilesWithoutBadness) {
+  const std::string path = DatasetDir() + "/scores_bad.csv";
+  {
+    std::ofstream f(path);
+    f << "index,canny_badness\n1,0.5\n0,0.2\n";
+  }
+  auto a = ReadScoreCsv(path);
+  EXPECT_EQ(a.status().code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(a.status().message().find("dataset index order"), std::string::npos) << a.status().message();
+  {
+    std::ofstream f(path);
+    f << "index,score\n0,0.5\n";
+  }
+  auto b = ReadScoreCsv(path);
+  EXPECT_EQ(b.status().code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(b.status().message().find("_badness"), std::string::npos) << b.status().message();
+  fs::remove(path);
+}
+
 TEST(ScoreDataset, StopsWhenTheProgressCallbackSaysSo) {
   data::Dataset ds = OpenDataset();
   ScoreOptions options;
@@ -346,4 +395,4 @@ TEST(ScoreCommand, UsageErrorsExitWithTwo) {
 }
 
 }  // namespace
-}  // namespace posewatch::monitors
+}  // namespace posewatch::pipeline

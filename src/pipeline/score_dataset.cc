@@ -1,86 +1,23 @@
-#include "posewatch/monitors/score.h"
+// src/pipeline/score_dataset.cc — a MonitorSuite over every sample of a dataset (pipeline/score_dataset.h).
+#include "posewatch/pipeline/score_dataset.h"
 
 #include <opencv2/core/utility.hpp>
 
 #include <atomic>
-#include <cmath>
-#include <cstdio>
-#include <map>
 #include <mutex>
 #include <optional>
-#include <stdexcept>
 
 #include "posewatch/base/progress.h"
 #include "posewatch/base/threads.h"
 
-namespace posewatch::monitors {
+namespace posewatch::pipeline {
+
 base::Status ScoreOptions::Validate() const {
   if (threads < 0 || threads > 4096) {
     return base::InvalidArgumentError("ScoreOptions.threads: expected an integer in [0, 4096], found " +
                                       std::to_string(threads));
   }
   return base::Status::Ok();
-}
-
-io::CsvTable ScoreTable::ToCsvTable() const {
-  static const char* kSuffixes[] = {"_badness", "_valid", "_ms", "_pred_mask_iou", "_pred_mpjpe_mm", "_pred_rec_mm",
-                                    "_pred_shape_mm"};
-  std::vector<std::string> columns = {"index"};
-  for (const std::string& m : monitors) {
-    for (const char* s : kSuffixes) columns.push_back(m + s);
-  }
-  if (has_decisions) {
-    columns.push_back("decision");
-    columns.push_back("decision_reason");
-  }
-  io::CsvTable table(std::move(columns));
-  std::vector<std::string> cells;
-  for (const ScoreRow& row : rows) {
-    cells.clear();
-    cells.push_back(std::to_string(row.index));
-    for (size_t k = 0; k < monitors.size(); ++k) {
-      const MonitorOutput* o = k < row.outputs.size() ? &row.outputs[k] : nullptr;
-      const bool valid = o != nullptr && o->valid;
-      cells.push_back(io::FormatCsvDouble(valid ? o->badness : kNaN));
-      cells.push_back(valid ? "1" : "0");
-      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->time_ms : kNaN));
-      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.mask_iou : kNaN));
-      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.mpjpe_mm : kNaN));
-      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.rec_mm : kNaN));
-      cells.push_back(io::FormatCsvDouble(o != nullptr ? o->predicted.shape_mm : kNaN));
-    }
-    if (has_decisions) {
-      cells.push_back(std::string(ToString(row.decision)));
-      cells.push_back(row.decision_reason);
-    }
-    base::Status s = table.AddRow(cells);
-    if (!s.ok()) throw std::logic_error(s.ToString());  // widths are equal by construction
-  }
-  return table;
-}
-
-base::Status ScoreTable::WriteCsv(const std::string& path) const { return io::WriteCsv(path, ToCsvTable()); }
-
-std::vector<std::string> ScoreTable::InvalidSummary() const {
-  std::vector<std::string> lines;
-  for (size_t k = 0; k < monitors.size(); ++k) {
-    std::map<std::string, int64_t> reasons;
-    int64_t invalid = 0;
-    for (const ScoreRow& row : rows) {
-      if (k < row.outputs.size() && !row.outputs[k].valid) {
-        ++invalid;
-        ++reasons[row.outputs[k].reason];
-      }
-    }
-    if (invalid == 0) continue;
-    auto top = reasons.begin();
-    for (auto it = reasons.begin(); it != reasons.end(); ++it) {
-      if (it->second > top->second) top = it;
-    }
-    lines.push_back(monitors[k] + ": " + std::to_string(invalid) + " of " + std::to_string(rows.size()) +
-                    " invalid (most often: " + top->first + ")");
-  }
-  return lines;
 }
 
 namespace {
@@ -99,11 +36,11 @@ class ScopedOpenCvThreads {
 
 }  // namespace
 
-base::StatusOr<Frame> FrameFromSample(const data::Dataset& dataset, int64_t i) {
+base::StatusOr<monitors::Frame> FrameFromSample(const data::Dataset& dataset, int64_t i) {
   const data::Sample& s = dataset.sample(i);
   POSEWATCH_ASSIGN_OR_RETURN(data::Prediction pred, dataset.prediction(i));
   POSEWATCH_ASSIGN_OR_RETURN(cv::Mat image, dataset.LoadImage(i));
-  Frame frame;
+  monitors::Frame frame;
   frame.image = std::move(image);
   frame.crop = s.crop;
   frame.pred_vertices = std::move(pred.vertices);
@@ -116,7 +53,7 @@ base::StatusOr<Frame> FrameFromSample(const data::Dataset& dataset, int64_t i) {
   return frame;
 }
 
-base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const MonitorSuite& suite,
+base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const monitors::MonitorSuite& suite,
                                         const ScoreOptions& options) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   if (!dataset.has_predictions()) {
@@ -160,19 +97,19 @@ base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const Moni
   base::ParallelFor(
       static_cast<int64_t>(groups.size()),
       [&](int64_t g) {
-        StreamState state;
-        PreparedFrame prepared;
+        monitors::StreamState state;
+        monitors::PreparedFrame prepared;
         for (size_t k = groups[static_cast<size_t>(g)].first; k < groups[static_cast<size_t>(g)].second; ++k) {
           if (stop.load(std::memory_order_relaxed)) return;
           const int64_t i = order[k];
-          base::StatusOr<Frame> frame = FrameFromSample(dataset, i);
+          base::StatusOr<monitors::Frame> frame = FrameFromSample(dataset, i);
           if (!frame.ok()) {
             std::lock_guard<std::mutex> lock(error_mutex);
             if (first_error.ok()) first_error = frame.status().WithContext("score: sample " + std::to_string(i));
             stop.store(true);
             return;
           }
-          FrameVerdict verdict = suite.Evaluate(*frame, &state, &prepared);
+          monitors::FrameVerdict verdict = suite.Evaluate(*frame, &state, &prepared);
           ScoreRow& row = table.rows[static_cast<size_t>(i)];
           row.index = i;
           row.outputs = std::move(verdict.outputs);
@@ -195,4 +132,4 @@ base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const Moni
   return table;
 }
 
-}  // namespace posewatch::monitors
+}  // namespace posewatch::pipeline

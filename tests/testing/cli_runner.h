@@ -1,4 +1,4 @@
-// tests/cli_runner.h — runs the posewatch CLI (POSEWATCH_CLI_PATH, set by posewatch_add_test) from a test.
+// tests/testing/cli_runner.h — runs the posewatch CLI (POSEWATCH_CLI_PATH, set by posewatch_add_test) from a test.
 //
 //   testing::CliResult r = testing::RunCli("score --data " + dir + " --out " + csv);
 //   ASSERT_EQ(r.code, 0) << r.out;

@@ -14,11 +14,13 @@
 
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/true_losses.h"
-#include "posewatch/monitors/score.h"
+#include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/synth/generate.h"
 
-namespace posewatch::monitors {
+namespace posewatch::pipeline {
 namespace {
+
+using namespace posewatch::monitors;  // the suite, frames and outputs under test
 
 namespace fs = std::filesystem;
 
@@ -177,4 +179,4 @@ TEST(SegIouMonitor, PredictsTheTrueMaskIouFromGroundTruthMasks) {
 }
 
 }  // namespace
-}  // namespace posewatch::monitors
+}  // namespace posewatch::pipeline
