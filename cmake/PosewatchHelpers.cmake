@@ -46,8 +46,9 @@ function(posewatch_add_test module)
     set(ARG_TIMEOUT 600)
   endif()
   add_executable(${module}_test ${ARG_SOURCES})
-  target_link_libraries(${module}_test PRIVATE ${ARG_DEPS} GTest::gtest GTest::gtest_main GTest::gmock)
-  target_include_directories(${module}_test PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
+  target_link_libraries(${module}_test PRIVATE ${ARG_DEPS} posewatch_testing GTest::gtest GTest::gtest_main
+                        GTest::gmock)
+  target_include_directories(${module}_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_compile_definitions(${module}_test PRIVATE
     POSEWATCH_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
     POSEWATCH_CLI_PATH="$<TARGET_FILE:posewatch_cli>")
@@ -73,15 +74,22 @@ function(posewatch_add_benchmark name)
   target_include_directories(bench_${name} PRIVATE ${PROJECT_SOURCE_DIR}/src)
 endfunction()
 
-# posewatch_cli_command(commands/foo_command.cc DEPS posewatch::foo ...)
-#   Adds one CLI subcommand source (and the libraries it needs) to the posewatch executable, when every
-#   posewatch:: dependency is built. Call from apps/posewatch/CMakeLists.txt before the executable is made.
+# posewatch_cli_command(commands/foo_command.cc [CORE] DEPS posewatch::foo ...)
+#   Adds one CLI subcommand source (and the libraries it needs) when every posewatch:: dependency is built. CORE
+#   commands go into both executables (the core `posewatch` and `posewatch-full`); the others only into
+#   posewatch-full, which the core starts for them (apps/posewatch/main.cc: kFullCommands — keep in step).
+#   Call from apps/posewatch/CMakeLists.txt before the executables are made.
 macro(posewatch_cli_command source)
-  cmake_parse_arguments(CMD "" "" "DEPS" ${ARGN})
+  cmake_parse_arguments(CMD "CORE" "" "DEPS" ${ARGN})
   posewatch_deps_available(cmd_deps_ok ${CMD_DEPS})
   if(cmd_deps_ok)
-    list(APPEND POSEWATCH_CLI_SOURCES ${source})
-    list(APPEND POSEWATCH_CLI_DEPS ${CMD_DEPS})
+    if(CMD_CORE)
+      list(APPEND POSEWATCH_CLI_CORE_SOURCES ${source})
+      list(APPEND POSEWATCH_CLI_CORE_DEPS ${CMD_DEPS})
+    else()
+      list(APPEND POSEWATCH_CLI_FULL_SOURCES ${source})
+      list(APPEND POSEWATCH_CLI_FULL_DEPS ${CMD_DEPS})
+    endif()
   else()
     message(WARNING "posewatch: CLI command ${source} skipped: it needs ${POSEWATCH_MISSING_DEP}")
   endif()

@@ -54,6 +54,10 @@ using CommandFactory = std::function<std::unique_ptr<Command>()>;
 std::vector<CommandFactory>& CommandRegistry();
 bool RegisterCommand(CommandFactory factory);
 
+/// Whether `posewatch <name>` exists: a command of this executable, or (in the core `posewatch`) one that it
+/// hands to posewatch-full when that is installed beside it (and, for learn's commands, was built with LibTorch).
+bool CommandAvailable(const std::string& name);
+
 /// A progress bar configured from the global flags.
 base::ConsoleProgressBar::Options ProgressOptions(const GlobalFlags& global);
 

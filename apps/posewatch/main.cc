@@ -1,18 +1,107 @@
 // posewatch — the command-line tool. See README.md for the subcommands.
+//
+// Two executables are built from this file (apps/posewatch/CMakeLists.txt):
+//   posewatch       the core: the commands that need neither LibTorch nor OpenCV's video I/O (body, losses,
+//                   score, calibrate, evaluate, demo), so they start in milliseconds. For a command of
+//                   kFullCommands, or `score` with a flag of kFullScoreFlags, or the top-level --help, it execs
+//                   posewatch-full from its own folder with the same arguments.
+//   posewatch-full  every command (POSEWATCH_CLI_FULL); in LibTorch builds it registers learn's monitor and
+//                   segmentation factories (ATOM, the built-in segmenter) before parsing.
 #include <CLI/CLI.hpp>
 
+#include <unistd.h>
+
+#include <algorithm>
+#include <cerrno>
 #include <cstdio>
+#include <cstring>
+#include <filesystem>
 #include <iostream>
 #include <memory>
 #include <sstream>
+#include <string_view>
 #include <vector>
 
 #include "command.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/base/version.h"
+#if defined(POSEWATCH_CLI_FULL) && defined(POSEWATCH_CLI_HAS_LEARN)
+#include "posewatch/learn/registry.h"
+#endif
 
 namespace posewatch::cli {
+namespace {
+
+#ifndef POSEWATCH_CLI_FULL
+// The commands of posewatch-full only: they need LibTorch (learn) or OpenCV's video I/O (synth, watch), whose
+// shared libraries take most of a second to load. Keep in step with the non-CORE posewatch_cli_command()s.
+constexpr std::string_view kFullCommands[] = {"synth", "train", "train-estimator", "train-segmenter", "estimate",
+                                              "watch"};
+// Of those, the ones that exist only in LibTorch builds.
+constexpr std::string_view kLearnCommands[] = {"train", "train-estimator", "train-segmenter", "estimate"};
+// `score` flags that load a network (the learn module's factories): such a score runs in posewatch-full.
+constexpr std::string_view kFullScoreFlags[] = {"--atom", "--seg-model"};
+// Global options that take a value (their value is not the subcommand).
+constexpr std::string_view kGlobalOptionsWithValue[] = {"--threads", "--log-level"};
+
+template <size_t N>
+bool Contains(const std::string_view (&list)[N], std::string_view s) {
+  return std::find(std::begin(list), std::end(list), s) != std::end(list);
+}
+
+std::string FullBinaryPath() {
+  std::error_code ec;
+  const std::filesystem::path self = std::filesystem::read_symlink("/proc/self/exe", ec);
+  if (ec) return "posewatch-full";
+  return (self.parent_path() / "posewatch-full").string();
+}
+
+// The subcommand of a command line ("" when none) and whether it asks for the top-level help.
+struct CommandLine {
+  std::string command;
+  bool top_level_help = false;
+  bool full_score_flag = false;
+};
+
+CommandLine Inspect(int argc, char** argv) {
+  CommandLine c;
+  for (int i = 1; i < argc; ++i) {
+    const std::string_view a = argv[i];
+    if (c.command.empty()) {
+      if (Contains(kGlobalOptionsWithValue, a)) {
+        ++i;
+      } else if (a == "-h" || a == "--help") {
+        c.top_level_help = true;
+      } else if (!a.empty() && a[0] != '-') {
+        c.command = std::string(a);
+      }
+      continue;
+    }
+    for (std::string_view flag : kFullScoreFlags) {
+      if (a == flag || (a.size() > flag.size() && a.substr(0, flag.size()) == flag && a[flag.size()] == '=')) {
+        c.full_score_flag = true;
+      }
+    }
+  }
+  if (!c.command.empty()) c.top_level_help = false;
+  return c;
+}
+
+// Replaces this process by posewatch-full with the same arguments; returns (exit code 1) only when that fails.
+int ExecFull(int argc, char** argv, const std::string& why) {
+  const std::string path = FullBinaryPath();
+  std::vector<char*> args(argv, argv + argc);
+  args.push_back(nullptr);
+  args[0] = const_cast<char*>(path.c_str());
+  execv(path.c_str(), args.data());
+  std::cerr << "posewatch: error: " << why << " runs in posewatch-full, which could not be started (" << path
+            << ": " << std::strerror(errno) << ")\n";
+  return 1;
+}
+#endif
+
+}  // namespace
 
 std::vector<CommandFactory>& CommandRegistry() {
   static std::vector<CommandFactory> registry;
@@ -34,6 +123,22 @@ std::vector<std::string> SplitCommaList(const std::string& value) {
   return out;
 }
 
+bool CommandAvailable(const std::string& name) {
+  for (const auto& f : CommandRegistry()) {
+    if (f()->name() == name) return true;
+  }
+#ifndef POSEWATCH_CLI_FULL
+  if (Contains(kFullCommands, name) && access(FullBinaryPath().c_str(), X_OK) == 0) {
+#ifdef POSEWATCH_FULL_HAS_LEARN
+    return true;
+#else
+    return !Contains(kLearnCommands, name);
+#endif
+  }
+#endif
+  return false;
+}
+
 base::ConsoleProgressBar::Options ProgressOptions(const GlobalFlags& global) {
   base::ConsoleProgressBar::Options o;
   o.quiet = global.quiet;
@@ -44,6 +149,20 @@ base::ConsoleProgressBar::Options ProgressOptions(const GlobalFlags& global) {
 
 int main(int argc, char** argv) {
   using namespace posewatch;
+#ifdef POSEWATCH_CLI_FULL
+#ifdef POSEWATCH_CLI_HAS_LEARN
+  learn::RegisterLearnFactories();  // ATOM ("atom") and the model segmenters ("model") for score / watch
+#endif
+#else
+  {
+    const cli::CommandLine line = cli::Inspect(argc, argv);
+    if (cli::Contains(cli::kFullCommands, line.command)) return cli::ExecFull(argc, argv, "'" + line.command + "'");
+    if (line.command == "score" && line.full_score_flag) return cli::ExecFull(argc, argv, "score with a network");
+    if (line.top_level_help && access(cli::FullBinaryPath().c_str(), X_OK) == 0) {
+      return cli::ExecFull(argc, argv, "the full --help");
+    }
+  }
+#endif
   base::TuneMalloc();
   cli::GlobalFlags global;
   CLI::App app{"posewatch " POSEWATCH_VERSION

@@ -74,13 +74,6 @@ std::string SelfPath() {
   return ec ? std::string("posewatch") : p.string();
 }
 
-bool HasCommand(const std::string& name) {
-  for (const auto& f : CommandRegistry()) {
-    if (f()->name() == name) return true;
-  }
-  return false;
-}
-
 struct Stage {
   std::string name;
   std::vector<std::string> args;     // after the program name
@@ -128,7 +121,7 @@ class DemoCommand : public Command {
     const Preset& p = preset_ == "full" ? kFull : kQuick;
     POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/.stages"));
     POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/models"));
-    const bool learned = HasCommand("train") && HasCommand("train-segmenter");
+    const bool learned = CommandAvailable("train") && CommandAvailable("train-segmenter");
     const std::string no_torch = "this build has no LibTorch (learn module); ATOM and the segmenter are skipped";
     const std::string o = out_;
     auto seed = [&](int k) { return std::to_string(seed_ * 1000 + k); };
@@ -137,7 +130,7 @@ class DemoCommand : public Command {
     std::string estimator_file;
     std::string estimator_note;
     if (estimator_ == "learned") {
-      if (HasCommand("train-estimator")) {
+      if (CommandAvailable("train-estimator")) {
         estimator_file = o + "/models/estimator.pt";
         const EstimatorSchedule& e = p.estimator;
         std::vector<std::string> args = {"train-estimator", "--out", estimator_file, "--samples",
@@ -151,7 +144,7 @@ class DemoCommand : public Command {
         estimator_note = "this build has no train-estimator (LibTorch); the demo watches sim-graphcmr";
       }
     } else if (estimator_ != "sim") {
-      if (!HasCommand("estimate")) {
+      if (!CommandAvailable("estimate")) {
         return base::UnimplementedError("--estimator " + estimator_ +
                                         ": this build has no LibTorch (learn module); use --estimator sim");
       }

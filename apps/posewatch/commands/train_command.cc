@@ -24,8 +24,6 @@
 namespace posewatch::cli {
 namespace {
 
-const bool kLearnFactoriesRegistered = learn::RegisterLearnFactories();
-
 /// MODEL.pt -> MODEL.train.json (beside the model).
 std::string SummaryPath(const std::string& model_path) {
   std::filesystem::path p(model_path);
