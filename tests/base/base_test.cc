@@ -1,14 +1,18 @@
 #include <gtest/gtest.h>
 
 #include <atomic>
+#include <cmath>
+#include <limits>
 #include <cstdlib>
 #include <filesystem>
 #include <set>
 #include <vector>
 
+#include "testing/temp_dir.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/progress.h"
+#include "posewatch/base/range_check.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/base/status.h"
 #include "posewatch/base/threads.h"
@@ -17,10 +21,11 @@ namespace posewatch::base {
 namespace {
 namespace fs = std::filesystem;
 
+// One folder per test program, removed when its tests end (tests/testing/temp_dir.h).
 std::string TempDir() {
-  const fs::path p = fs::temp_directory_path() / ("posewatch_base_test_" + std::to_string(::getpid()));
-  fs::create_directories(p);
-  return p.string();
+  static const std::string dir = posewatch::testing::FreshTempDir("base");
+  std::filesystem::create_directories(dir);  // a test may have removed it
+  return dir;
 }
 
 StatusOr<int> ParsePositive(int x) {
@@ -205,6 +210,29 @@ TEST(Progress, CallbackReportsCancellationAndDurationsFormat) {
   EXPECT_EQ(FormatDuration(65), "1:05");
   EXPECT_EQ(FormatDuration(3725), "1:02:05");
   EXPECT_EQ(FormatDuration(-1), "--:--");
+}
+
+TEST(CheckRange, AcceptsTheRangeAndNamesOwnerFieldRangeAndValueOtherwise) {
+  EXPECT_TRUE(CheckRange("O", "p", 0.0, 0.0, 1.0).ok());
+  EXPECT_TRUE(CheckRange("O", "p", 1.0, 0.0, 1.0).ok());
+  const Status below = CheckRange("O", "p", -0.5, 0.0, 1.0);
+  EXPECT_EQ(below.code(), StatusCode::kInvalidArgument);
+  EXPECT_EQ(below.message(), "O.p: expected a value in [0, 1], found -0.5");
+  EXPECT_EQ(CheckRange("O", "p", 0.0, 0.0, 1.0, Bounds::kOpenLow).message(),
+            "O.p: expected a value in (0, 1], found 0");
+  EXPECT_FALSE(CheckRange("O", "p", 1.0, 0.0, 1.0, Bounds::kOpenHigh).ok());
+  EXPECT_FALSE(CheckRange("O", "p", 1.0, 0.0, 1.0, Bounds::kOpen).ok());
+  EXPECT_TRUE(CheckRange("O", "p", 0.5, 0.0, 1.0, Bounds::kOpen).ok());
+  EXPECT_FALSE(CheckRange("O", "p", std::nan(""), -1e9, 1e9).ok()) << "NaN is outside every range";
+  EXPECT_EQ(CheckRange("O", "t", -1.0, 0.0, std::numeric_limits<double>::infinity()).message(),
+            "O.t: expected a value in [0, inf], found -1");
+}
+
+TEST(CheckIntRange, AcceptsTheRangeAndNamesTheIntegerOtherwise) {
+  EXPECT_TRUE(CheckIntRange("O", "epochs", 1, 1, 10).ok());
+  EXPECT_TRUE(CheckIntRange("O", "epochs", 10, 1, 10).ok());
+  EXPECT_EQ(CheckIntRange("O", "epochs", 0, 1, 10).message(), "O.epochs: expected an integer in [1, 10], found 0");
+  EXPECT_EQ(CheckIntRange("O", "epochs", 11, 1, 10).code(), StatusCode::kInvalidArgument);
 }
 
 }  // namespace

@@ -2,6 +2,8 @@
 // tests/data/real/make_real_fixtures.py.
 #pragma once
 
+#include "testing/temp_dir.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -17,14 +19,10 @@ inline std::string RealDir() { return std::string(POSEWATCH_TEST_DATA) + "/real"
 inline std::string Real(const std::string& rel) { return RealDir() + "/" + rel; }
 
 /// A fresh empty folder under the system temp dir, unique per test.
+/// A fresh folder named for the current test, removed when the test program ends (tests/testing/temp_dir.h).
 inline std::string TempDir(const std::string& name) {
   const ::testing::TestInfo* info = ::testing::UnitTest::GetInstance()->current_test_info();
-  const std::filesystem::path p = std::filesystem::temp_directory_path() /
-                                  ("posewatch_data_" + std::string(info->test_suite_name()) + "_" + info->name() +
-                                   "_" + name);
-  std::filesystem::remove_all(p);
-  std::filesystem::create_directories(p);
-  return p.string();
+  return posewatch::testing::FreshTempDir(std::string(info->test_suite_name()) + "_" + info->name() + "_" + name);
 }
 
 struct ExpectedRow {

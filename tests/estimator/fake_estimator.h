@@ -7,6 +7,8 @@
 // request with an empty image or an unusable box is invalid, as the ImageEstimator contract asks.
 #pragma once
 
+#include "testing/temp_dir.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -81,31 +83,7 @@ class FakeImageEstimator : public ImageEstimator {
   mutable std::vector<int> batch_sizes_;
 };
 
-/// A fresh empty directory under the system temp dir, removed at the end of the test program.
-inline std::string FreshTempDir(const std::string& tag) {
-  class Cleanup : public ::testing::Environment {
-   public:
-    explicit Cleanup(std::filesystem::path root) : root_(std::move(root)) {}
-    void TearDown() override {
-      std::error_code ec;
-      std::filesystem::remove_all(root_, ec);
-    }
-
-   private:
-    std::filesystem::path root_;
-  };
-  static const std::filesystem::path root = [] {
-    const std::filesystem::path r =
-        std::filesystem::temp_directory_path() / ("posewatch_estimator_test_" + std::to_string(::getpid()));
-    ::testing::AddGlobalTestEnvironment(new Cleanup(r));
-    return r;
-  }();
-  static std::atomic<int> counter{0};
-  const std::filesystem::path p = root / (tag + "_" + std::to_string(counter++));
-  std::filesystem::remove_all(p);
-  std::filesystem::create_directories(p);
-  return p.string();
-}
+using posewatch::testing::FreshTempDir;  // tests/testing/temp_dir.h
 
 /// A small synthetic split (sim-graphcmr predictions, procedural backgrounds, 160x120 images).
 inline std::string TinySplit(const std::string& tag, int sequences = 2, int frames = 3, uint64_t seed = 5) {

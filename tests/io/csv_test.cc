@@ -8,6 +8,7 @@
 #include <limits>
 #include <random>
 
+#include "testing/temp_dir.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/csv.h"
 
@@ -17,10 +18,11 @@ namespace {
 using base::StatusCode;
 namespace fs = std::filesystem;
 
+// One folder per test program, removed when its tests end (tests/testing/temp_dir.h).
 std::string TempDir() {
-  const fs::path p = fs::temp_directory_path() / ("posewatch_io_csv_test_" + std::to_string(::getpid()));
-  fs::create_directories(p);
-  return p.string();
+  static const std::string dir = posewatch::testing::FreshTempDir("io_csv");
+  std::filesystem::create_directories(dir);  // a test may have removed it
+  return dir;
 }
 
 TEST(FormatCsvDouble, FormatsLikePrintfG9InTheCLocale) {

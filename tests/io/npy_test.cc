@@ -10,6 +10,7 @@
 #include "io/fixture_values.h"
 #include "io/float16.h"
 #include "io/raw_files.h"
+#include "testing/temp_dir.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/npy.h"
 
@@ -33,10 +34,11 @@ std::string FixtureName(DType d, const std::string& suffix) {
   return "num_" + std::string(ToString(d)) + "_" + suffix + ".npy";
 }
 
+// One folder per test program, removed when its tests end (tests/testing/temp_dir.h).
 std::string TempDir() {
-  const fs::path p = fs::temp_directory_path() / ("posewatch_io_npy_test_" + std::to_string(::getpid()));
-  fs::create_directories(p);
-  return p.string();
+  static const std::string dir = posewatch::testing::FreshTempDir("io_npy");
+  std::filesystem::create_directories(dir);  // a test may have removed it
+  return dir;
 }
 
 // Compares an array read from a fixture with the formula, element by element.

@@ -11,6 +11,7 @@
 #include "io/fixture_values.h"
 #include "io/raw_files.h"
 #include "io/reference_arrays.h"
+#include "testing/temp_dir.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/npy.h"
 
@@ -23,10 +24,11 @@ using testing::FixtureFloat;
 using testing::FixtureSigned;
 namespace fs = std::filesystem;
 
+// One folder per test program, removed when its tests end (tests/testing/temp_dir.h).
 std::string TempDir() {
-  const fs::path p = fs::temp_directory_path() / ("posewatch_io_npz_test_" + std::to_string(::getpid()));
-  fs::create_directories(p);
-  return p.string();
+  static const std::string dir = posewatch::testing::FreshTempDir("io_npz");
+  std::filesystem::create_directories(dir);  // a test may have removed it
+  return dir;
 }
 
 const std::vector<std::string> kSavezKeys = {"positions", "counts", "names", "scalar", "empty", "flags"};

@@ -7,6 +7,7 @@
 #include <string>
 #include <vector>
 
+#include "testing/temp_dir.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/eval/evaluate.h"
@@ -228,11 +229,8 @@ TEST(PlotOptions, DefaultsAreValidAndEachConstraintIsChecked) {
 
 namespace fs = std::filesystem;
 
-std::string TempDir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("posewatch_report_test_" + std::to_string(::getpid())) / name;
-  fs::create_directories(p);
-  return p.string();
-}
+// A fresh folder per call, removed when the test program ends (tests/testing/temp_dir.h).
+std::string TempDir(const std::string& name) { return posewatch::testing::FreshTempDir("report_" + name); }
 
 eval::Table SmallTable() {
   eval::Table t;

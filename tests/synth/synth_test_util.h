@@ -1,6 +1,8 @@
 // tests/synth/synth_test_util.h — helpers shared by the synth tests.
 #pragma once
 
+#include "testing/temp_dir.h"
+
 #include <gtest/gtest.h>
 #include <unistd.h>
 
@@ -15,36 +17,9 @@
 
 namespace posewatch::synth::testing {
 
-/// The per-process root of the tests' temporary directories, removed when the test program ends.
-inline const std::filesystem::path& TempRoot() {
-  class Cleanup : public ::testing::Environment {
-   public:
-    explicit Cleanup(std::filesystem::path root) : root_(std::move(root)) {}
-    void TearDown() override {
-      std::error_code ec;
-      std::filesystem::remove_all(root_, ec);
-    }
+using posewatch::testing::TempRoot;  // tests/testing/temp_dir.h
 
-   private:
-    std::filesystem::path root_;
-  };
-  static const std::filesystem::path root = [] {
-    const std::filesystem::path r =
-        std::filesystem::temp_directory_path() / ("posewatch_synth_test_" + std::to_string(::getpid()));
-    ::testing::AddGlobalTestEnvironment(new Cleanup(r));
-    return r;
-  }();
-  return root;
-}
-
-/// A fresh empty directory under TempRoot(), unique per call.
-inline std::string FreshTempDir(const std::string& tag) {
-  static std::atomic<int> counter{0};
-  const std::filesystem::path p = TempRoot() / (tag + "_" + std::to_string(counter++));
-  std::filesystem::remove_all(p);
-  std::filesystem::create_directories(p);
-  return p.string();
-}
+using posewatch::testing::FreshTempDir;
 
 /// A procedural background library (tests never depend on opencv-doc being installed).
 inline BackgroundLibrary ProceduralBackgrounds(BackgroundPool pool = BackgroundPool::kEval) {
