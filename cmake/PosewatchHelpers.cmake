@@ -34,7 +34,7 @@ endfunction()
 
 # posewatch_add_test(MODULE SOURCES a_test.cc ... DEPS ...)
 #   One gtest executable per module (<MODULE>_test), each test case registered with ctest, label = MODULE.
-#   Tests run with the source tree's tests/data as POSEWATCH_TEST_DATA.
+#   Tests run with the source tree's tests/fixtures (one folder per module) as POSEWATCH_TEST_DATA.
 function(posewatch_add_test module)
   cmake_parse_arguments(ARG "" "TIMEOUT" "SOURCES;DEPS" ${ARGN})
   posewatch_deps_available(deps_ok ${ARG_DEPS})
@@ -50,7 +50,7 @@ function(posewatch_add_test module)
                         GTest::gmock)
   target_include_directories(${module}_test PRIVATE ${PROJECT_SOURCE_DIR}/src)
   target_compile_definitions(${module}_test PRIVATE
-    POSEWATCH_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/data"
+    POSEWATCH_TEST_DATA="${PROJECT_SOURCE_DIR}/tests/fixtures"
     POSEWATCH_CLI_PATH="$<TARGET_FILE:posewatch_cli>")
   set_target_properties(${module}_test PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/tests)
   gtest_discover_tests(${module}_test

@@ -5,7 +5,7 @@ Run from the repository root with the system interpreter (standard library only)
 
     python3 fuzz/make_seeds.py
 
-Seeds: the numpy-written .npy/.npz fixtures of tests/data/io (good and malformed), small arrays of several dtypes
+Seeds: the numpy-written .npy/.npz fixtures of tests/fixtures/io (good and malformed), small arrays of several dtypes
 in both byte orders and both memory orders, stored and deflated archives, a tiny SMPL-layout body model, the
 predictions and CSV files of the harnesses' tiny dataset (fuzz/tiny_dataset.h: 6 samples, a 50-vertex model),
 dataset descriptions, and the structures the readers once got wrong (issue 15): a zero extent beside extents whose
@@ -105,7 +105,7 @@ def tiny_predictions(first, count, compressed=False):
 
 def main():
     shutil.rmtree(OUT, ignore_errors=True)
-    # numpy-written fixtures, good and malformed (tests/data/io/make_fixtures.py).
+    # numpy-written fixtures, good and malformed (tests/fixtures/io/make_fixtures.py).
     for name in sorted(os.listdir(FIXTURES)):
         with open(os.path.join(FIXTURES, name), "rb") as f:
             data = f.read()

@@ -1,4 +1,4 @@
-// Reading the GraphCMR/SPIN dataset and prediction layouts: the fixtures of tests/data/real/ (written by
+// Reading the GraphCMR/SPIN dataset and prediction layouts: the fixtures of tests/fixtures/data/ (written by
 // make_real_fixtures.py with numpy) reproduce each format's key names, dtypes and quirks.
 #include "posewatch/data/dataset.h"
 

@@ -1,5 +1,5 @@
 // Shared helpers of the data module's tests: fixture paths and the expected losses written by
-// tests/data/real/make_real_fixtures.py.
+// tests/fixtures/data/make_real_fixtures.py.
 #pragma once
 
 #include "testing/temp_dir.h"
@@ -15,7 +15,7 @@
 
 namespace posewatch::data::testing {
 
-inline std::string RealDir() { return std::string(POSEWATCH_TEST_DATA) + "/real"; }
+inline std::string RealDir() { return std::string(POSEWATCH_TEST_DATA) + "/data"; }
 inline std::string Real(const std::string& rel) { return RealDir() + "/" + rel; }
 
 /// A fresh empty folder under the system temp dir, unique per test.

@@ -1,5 +1,5 @@
 // The true losses on the real-data fixtures against values computed independently in numpy by
-// tests/data/real/make_real_fixtures.py (its own LBS, Procrustes, and integer re-implementation of GraphCMR's
+// tests/fixtures/data/make_real_fixtures.py (its own LBS, Procrustes, and integer re-implementation of GraphCMR's
 // silhouette coverage rule with GraphCMR's uncrop), plus LossComputer's contract.
 #include "posewatch/data/true_losses.h"
 

@@ -1,4 +1,4 @@
-// Tests of the eval module: Pearson / Spearman / Kendall (known answers and the scipy fixture tests/data/eval/rank_fixture.json, made by tests/data/eval/make_rank_fixture.py) and the paired bootstrap.
+// Tests of the eval module: Pearson / Spearman / Kendall (known answers and the scipy fixture tests/fixtures/eval/rank_fixture.json, made by tests/fixtures/eval/make_rank_fixture.py) and the paired bootstrap.
 #include <gtest/gtest.h>
 
 #include <nlohmann/json.hpp>

@@ -33,7 +33,7 @@ inline std::vector<double> Negated(std::vector<double> v) {
 /// Tolerance of the known-answer tests.
 inline constexpr double kTol = 1e-12;
 
-/// One case of the scipy fixture tests/data/eval/rank_fixture.json (made by tests/data/eval/make_rank_fixture.py).
+/// One case of the scipy fixture tests/fixtures/eval/rank_fixture.json (made by tests/fixtures/eval/make_rank_fixture.py).
 struct FixtureCase {
   std::string name;
   std::vector<double> x, y;
@@ -42,7 +42,7 @@ struct FixtureCase {
 
 inline std::vector<FixtureCase> LoadFixture() {
   std::ifstream f(std::string(POSEWATCH_TEST_DATA) + "/eval/rank_fixture.json");
-  EXPECT_TRUE(f.good()) << "missing tests/data/eval/rank_fixture.json";
+  EXPECT_TRUE(f.good()) << "missing tests/fixtures/eval/rank_fixture.json";
   nlohmann::json j;
   f >> j;
   std::vector<FixtureCase> cases;

@@ -164,7 +164,7 @@ TEST(CropWindow, PixelBoundsTruncatesTowardZero) {
 
 TEST(CropWindow, PixelBoundsMatchGraphCmrNumpyReference) {
   std::ifstream in(std::string(POSEWATCH_TEST_DATA) + "/geometry/crop_windows.txt");
-  ASSERT_TRUE(in.good()) << "missing tests/data/geometry/crop_windows.txt";
+  ASSERT_TRUE(in.good()) << "missing tests/fixtures/geometry/crop_windows.txt";
   std::string line;
   int n = 0, direct_differs = 0;
   while (std::getline(in, line)) {

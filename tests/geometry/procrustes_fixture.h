@@ -1,4 +1,4 @@
-// Reader for tests/data/metrics/procrustes_reference.txt (made by make_procrustes_reference.py), shared by the
+// Reader for tests/fixtures/metrics/procrustes_reference.txt (made by make_procrustes_reference.py), shared by the
 // geometry and metrics tests.
 #pragma once
 

@@ -59,7 +59,7 @@ TEST(SimilarityProcrustes, NeverReturnsAReflection) {
 
 TEST(SimilarityProcrustes, MatchesIndependentNumpyReference) {
   const auto cases = testing::LoadProcrustesCases();
-  ASSERT_EQ(cases.size(), 6u) << "tests/data/metrics/procrustes_reference.txt missing or malformed";
+  ASSERT_EQ(cases.size(), 6u) << "tests/fixtures/metrics/procrustes_reference.txt missing or malformed";
   for (const auto& c : cases) {
     const Similarity fit = SimilarityProcrustes(c.P, c.G);
     EXPECT_NEAR(fit.scale, c.scale, 1e-10);

@@ -1,4 +1,4 @@
-// tests/io/fixture_values.h — the known answers of tests/data/io/make_fixtures.py, built independently in C++.
+// tests/io/fixture_values.h — the known answers of tests/fixtures/io/make_fixtures.py, built independently in C++.
 //
 // Element i (C-order linear index) of every numeric fixture equals the formula below for its dtype; the
 // Python script uses the same formulas. Float formulas are dyadic rationals, exact in float16/32/64.

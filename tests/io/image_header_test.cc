@@ -1,5 +1,5 @@
 // Tests of ReadImageSize on PNG and JPEG headers written byte by byte here (the decoder-backed check, a real
-// PNG/JPEG from OpenCV, is in tests/data: MaskOfAnotherSizeThanItsImageIsRefused).
+// PNG/JPEG from OpenCV, is in tests/data/dataset_test.cc: MaskOfAnotherSizeThanItsImageIsRefused).
 #include <gtest/gtest.h>
 #include <unistd.h>
 

@@ -1,5 +1,5 @@
 // io_make_reference OUT_DIR — writes cpp_reference_stored.npz and cpp_reference_compressed.npz with NpzWriter.
-// Run by tests/data/io/make_fixtures.py --cpp-tool, which verifies both with numpy before keeping them.
+// Run by tests/fixtures/io/make_fixtures.py --cpp-tool, which verifies both with numpy before keeping them.
 #include <cstdio>
 
 #define POSEWATCH_TEST_DATA ""  // fixture_values.h names data paths; this tool does not read any

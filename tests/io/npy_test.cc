@@ -1,4 +1,4 @@
-// Tests of .npy reading and writing against numpy-written fixtures (tests/data/io/make_fixtures.py).
+// Tests of .npy reading and writing against numpy-written fixtures (tests/fixtures/io/make_fixtures.py).
 #include <gtest/gtest.h>
 #include <unistd.h>
 

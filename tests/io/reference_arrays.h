@@ -1,4 +1,4 @@
-// tests/io/reference_arrays.h — the arrays of tests/data/io/cpp_reference_{stored,compressed}.npz.
+// tests/io/reference_arrays.h — the arrays of tests/fixtures/io/cpp_reference_{stored,compressed}.npz.
 //
 // Built through the public From* constructors. make_fixtures.py (reference_expected) holds the same list
 // and checks the archives with numpy; NpzWriter.BytesMatchTheNumpyVerifiedReference rebuilds them here.

@@ -274,6 +274,28 @@ TEST(MonitorSuiteOptions, RejectsBadConfigurations) {
   EXPECT_TRUE(MonitorSuite::Create(o).ok());
 }
 
+TEST(IsBuiltinMonitor, KnowsExactlyTheBuiltinNames) {
+  for (std::string_view n : kBuiltinMonitorNames) EXPECT_TRUE(IsBuiltinMonitor(n)) << n;
+  EXPECT_FALSE(IsBuiltinMonitor("atom"));
+  EXPECT_FALSE(IsBuiltinMonitor("Canny"));
+  EXPECT_FALSE(IsBuiltinMonitor(""));
+}
+
+TEST(RenamedMonitor, DelegatesAndRenamesTheOutput) {
+  MonitorSuite::Options o;
+  o.body_model = SquareModel();
+  o.monitors = {};
+  o.extra_monitors = {std::make_shared<RenamedMonitor>(std::make_shared<AreaMonitor>(), "atom_noaug")};
+  MonitorSuite suite = MakeSuite(std::move(o));
+  ASSERT_EQ(suite.monitor_names(), std::vector<std::string>{"atom_noaug"});
+  StreamState stream;
+  const FrameVerdict v = suite.Evaluate(SquareFrame(), &stream);
+  ASSERT_EQ(v.outputs.size(), 1u);
+  EXPECT_EQ(v.outputs[0].monitor, "atom_noaug");
+  EXPECT_TRUE(v.outputs[0].valid);
+  EXPECT_EQ(v.outputs[0].predicted.mpjpe_mm, 42.0) << "the inner monitor's outputs pass through";
+}
+
 TEST(Decision, HasStableNames) {
   EXPECT_EQ(ToString(Decision::kAccept), "accept");
   EXPECT_EQ(ToString(Decision::kReject), "reject");
