@@ -23,29 +23,6 @@
 namespace posewatch::python {
 namespace {
 
-bool IsBuiltin(const std::string& name) {
-  return std::find(std::begin(monitors::kBuiltinMonitorNames), std::end(monitors::kBuiltinMonitorNames), name) !=
-         std::end(monitors::kBuiltinMonitorNames);
-}
-
-/// A monitor under another name (one ATOM factory, several monitors: "atom", "atom_noaug", ...), as the CLI does.
-class RenamedMonitor : public monitors::Monitor {
- public:
-  RenamedMonitor(std::shared_ptr<const monitors::Monitor> inner, std::string name)
-      : inner_(std::move(inner)), name_(std::move(name)) {}
-  std::string name() const override { return name_; }
-  monitors::MonitorOutput Evaluate(const monitors::PreparedFrame& frame,
-                                   monitors::StreamState* state) const noexcept override {
-    monitors::MonitorOutput out = inner_->Evaluate(frame, state);
-    out.monitor = name_;
-    return out;
-  }
-
- private:
-  std::shared_ptr<const monitors::Monitor> inner_;
-  std::string name_;
-};
-
 /// Everything MonitorSuite(...) / score(...) can be told (the Python names of the CLI's flags).
 struct SuiteArgs {
   std::vector<std::string> monitors;
@@ -73,7 +50,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
     if (std::count(a.monitors.begin(), a.monitors.end(), name) > 1) {
       return base::InvalidArgumentError("monitors: '" + name + "' is listed twice");
     }
-    if (IsBuiltin(name)) {
+    if (monitors::IsBuiltinMonitor(name)) {
       o.monitors.push_back(name);
     } else if (name == "atom") {
       if (a.atom.empty()) return base::InvalidArgumentError("monitors: 'atom' needs atom=FILE");
@@ -86,7 +63,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
   std::vector<std::string> atom_names;
   for (const auto& [name, path] : a.atom) {
     if (path.empty()) return base::InvalidArgumentError("atom '" + name + "': expected a model file");
-    if (IsBuiltin(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
+    if (monitors::IsBuiltinMonitor(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
       return base::InvalidArgumentError("atom '" + name + "=" + path + "': monitor name '" + name +
                                         "' is already used; give each model its own NAME=FILE");
     }
@@ -94,7 +71,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
     monitors::FactoryArgs f = factory;
     f.model_path = path;
     POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, monitors::MakeRegisteredMonitor("atom", f));
-    if (name != m->name()) m = std::make_shared<RenamedMonitor>(std::move(m), name);
+    if (name != m->name()) m = std::make_shared<monitors::RenamedMonitor>(std::move(m), name);
     o.extra_monitors.push_back(std::move(m));
   }
   if (o.monitors.empty() && o.extra_monitors.empty()) {

@@ -24,12 +24,12 @@ std::string FormatBadness(double v) {
   return os.str();
 }
 
-bool IsBuiltin(const std::string& name) {
+}  // namespace
+
+bool IsBuiltinMonitor(std::string_view name) {
   return std::find(std::begin(kBuiltinMonitorNames), std::end(kBuiltinMonitorNames), name) !=
          std::end(kBuiltinMonitorNames);
 }
-
-}  // namespace
 
 std::string_view ToString(Decision decision) {
   switch (decision) {
@@ -112,7 +112,7 @@ base::Status MonitorSuite::Options::Validate() const {
   if (body_model == nullptr) return base::InvalidArgumentError("MonitorSuite::Options.body_model: is null");
   std::set<std::string> names;
   for (const std::string& m : monitors) {
-    if (!IsBuiltin(m)) {
+    if (!IsBuiltinMonitor(m)) {
       return base::InvalidArgumentError("MonitorSuite::Options.monitors: unknown monitor '" + m +
                                         "' (built-in: feature, canny, time, seg; others go in extra_monitors)");
     }

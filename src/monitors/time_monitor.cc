@@ -8,6 +8,7 @@
 #include <unordered_map>
 
 #include "monitors/monitor_util.h"
+#include "posewatch/base/range_check.h"
 
 namespace posewatch::monitors {
 namespace {
@@ -68,41 +69,19 @@ std::array<double, 17> DefaultTimeJointWeights() {
 }
 
 base::Status TimeMonitor::Options::Validate() const {
-  if (history < 1 || history > 1000) {
-    return base::InvalidArgumentError("TimeMonitor::Options.history: expected an integer in [1, 1000], found " +
-                                      std::to_string(history));
-  }
+  constexpr const char* o = "TimeMonitor::Options";
+  constexpr double kInf = std::numeric_limits<double>::infinity();
+  POSEWATCH_RETURN_IF_ERROR(base::CheckIntRange(o, "history", history, 1, 1000));
   for (int j = 0; j < kJoints; ++j) {
-    if (!std::isfinite(joint_weights[j]) || joint_weights[j] < 0.0) {
-      std::ostringstream msg;
-      msg << "TimeMonitor::Options.joint_weights[" << j << "]: expected a finite value >= 0, found "
-          << joint_weights[j];
-      return base::InvalidArgumentError(msg.str());
-    }
+    POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "joint_weights[" + std::to_string(j) + "]", joint_weights[j], 0.0,
+                                               kInf, base::Bounds::kOpenHigh));
   }
-  if (!(joint_scale > 0.0 && joint_scale <= 1e6)) {
-    std::ostringstream msg;
-    msg << "TimeMonitor::Options.joint_scale: expected a value in (0, 1e6], found " << joint_scale;
-    return base::InvalidArgumentError(msg.str());
-  }
-  if (!(shape_weight >= 0.0 && shape_weight <= 1e9)) {
-    std::ostringstream msg;
-    msg << "TimeMonitor::Options.shape_weight: expected a value in [0, 1e9], found " << shape_weight;
-    return base::InvalidArgumentError(msg.str());
-  }
-  if (!(pose_weight >= 0.0 && pose_weight <= 1e9)) {
-    std::ostringstream msg;
-    msg << "TimeMonitor::Options.pose_weight: expected a value in [0, 1e9], found " << pose_weight;
-    return base::InvalidArgumentError(msg.str());
-  }
-  if (max_ids < 1 || max_ids > 1000000) {
-    return base::InvalidArgumentError("TimeMonitor::Options.max_ids: expected an integer in [1, 1000000], found " +
-                                      std::to_string(max_ids));
-  }
-  if (max_idle_frames < 0) {
-    return base::InvalidArgumentError("TimeMonitor::Options.max_idle_frames: expected >= 0 (0 = never), found " +
-                                      std::to_string(max_idle_frames));
-  }
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "joint_scale", joint_scale, 0.0, 1e6, base::Bounds::kOpenLow));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "shape_weight", shape_weight, 0.0, 1e9));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "pose_weight", pose_weight, 0.0, 1e9));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckIntRange(o, "max_ids", max_ids, 1, 1000000));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckIntRange(o, "max_idle_frames (0 = never)", max_idle_frames, 0,
+                                                std::numeric_limits<int64_t>::max()));
   if (name.empty()) return base::InvalidArgumentError("TimeMonitor::Options.name: expected a non-empty name");
   return base::Status::Ok();
 }

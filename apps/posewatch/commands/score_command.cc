@@ -45,11 +45,6 @@ struct ScoreFlags {
   std::string domain;  ///< deployment domain for domain-binned rules ("" = the dataset's domain)
 };
 
-bool IsBuiltin(const std::string& name) {
-  return std::find(std::begin(monitors::kBuiltinMonitorNames), std::end(monitors::kBuiltinMonitorNames), name) !=
-         std::end(monitors::kBuiltinMonitorNames);
-}
-
 /// The segmentation source SegIoU uses: precomputed masks, or a registered model factory (learn module).
 base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> MakeSegmentation(
     const ScoreFlags& flags, const data::Dataset& dataset) {
@@ -65,25 +60,6 @@ base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> MakeSegmenta
   }
   return base::InvalidArgumentError("--monitors: 'seg' needs --seg-masks PATH or --seg-model FILE");
 }
-
-/// A monitor under another name: lets one factory (e.g. ATOM's) provide several monitors of a suite
-/// ("atom", "atom_noaug", ...). Evaluate delegates and renames the output.
-class RenamedMonitor : public monitors::Monitor {
- public:
-  RenamedMonitor(std::shared_ptr<const monitors::Monitor> inner, std::string name)
-      : inner_(std::move(inner)), name_(std::move(name)) {}
-  std::string name() const override { return name_; }
-  monitors::MonitorOutput Evaluate(const monitors::PreparedFrame& frame,
-                                   monitors::StreamState* state) const noexcept override {
-    monitors::MonitorOutput out = inner_->Evaluate(frame, state);
-    out.monitor = name_;
-    return out;
-  }
-
- private:
-  std::shared_ptr<const monitors::Monitor> inner_;
-  std::string name_;
-};
 
 /// "FILE" -> ("atom", FILE); "NAME=FILE" -> (NAME, FILE).
 std::pair<std::string, std::string> SplitAtomFlag(const std::string& flag) {
@@ -112,7 +88,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
     if (std::count(flags.monitors.begin(), flags.monitors.end(), name) > 1) {
       return base::InvalidArgumentError("--monitors: '" + name + "' is listed twice");
     }
-    if (IsBuiltin(name)) {
+    if (monitors::IsBuiltinMonitor(name)) {
       o.monitors.push_back(name);
     } else if (name == "atom") {
       if (flags.atom.empty()) return base::InvalidArgumentError("--monitors: 'atom' needs --atom FILE");
@@ -125,13 +101,13 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
   for (const std::string& flag : flags.atom) {
     const auto [name, path] = SplitAtomFlag(flag);
     if (path.empty()) return base::InvalidArgumentError("--atom '" + flag + "': expected FILE or NAME=FILE");
-    if (IsBuiltin(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
+    if (monitors::IsBuiltinMonitor(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
       return base::InvalidArgumentError("--atom '" + flag + "': monitor name '" + name +
                                         "' is already used; give each model its own NAME=FILE");
     }
     atom_names.push_back(name);
     POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor("atom", path, dataset));
-    if (name != m->name()) m = std::make_shared<RenamedMonitor>(std::move(m), name);
+    if (name != m->name()) m = std::make_shared<monitors::RenamedMonitor>(std::move(m), name);
     o.extra_monitors.push_back(std::move(m));
   }
   if (o.monitors.empty() && o.extra_monitors.empty()) {

@@ -44,6 +44,27 @@ namespace posewatch::monitors {
 
 /// Names of the built-in monitors, in the suite's default order.
 inline constexpr std::string_view kBuiltinMonitorNames[] = {"feature", "canny", "time", "seg"};
+/// Whether `name` is one of kBuiltinMonitorNames.
+bool IsBuiltinMonitor(std::string_view name);
+
+/// A monitor under another name: lets one factory (e.g. ATOM's) provide several monitors of a suite ("atom",
+/// "atom_noaug", ...) — what `score --atom NAME=FILE` and Python's atom={NAME: FILE} build. Evaluate delegates and
+/// renames the output.
+class RenamedMonitor : public Monitor {
+ public:
+  RenamedMonitor(std::shared_ptr<const Monitor> inner, std::string name)
+      : inner_(std::move(inner)), name_(std::move(name)) {}
+  std::string name() const override { return name_; }
+  MonitorOutput Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept override {
+    MonitorOutput out = inner_->Evaluate(frame, state);
+    out.monitor = name_;
+    return out;
+  }
+
+ private:
+  std::shared_ptr<const Monitor> inner_;
+  std::string name_;
+};
 
 /// The frames a rule applies to: all, a range of the person's box height, or one domain (Mondrian bins of a
 /// calibration, each with its own threshold; see eval/conformal.h). Only run-time-observable features.
