@@ -42,13 +42,13 @@ base::StatusOr<std::unique_ptr<DatasetExampleSource>> DatasetExampleSource::Crea
   src->augmentation_ = augmentation;
   POSEWATCH_ASSIGN_OR_RETURN(data::LossComputer losses, data::LossComputer::ForDataset(dataset));
   src->losses_ = std::make_unique<data::LossComputer>(std::move(losses));
-  const body::BodyModel& model = dataset.body_model();
   if (!src->losses_->has_regressor()) {
+    const body::BodyModel& model = dataset.body_model();
     return base::FailedPreconditionError("body model '" + model.name() +
                                          "' has no 'h36m' regressor: ATOM's joint input needs one (--regressor)");
   }
   POSEWATCH_ASSIGN_OR_RETURN(monitors::FramePreparer prep,
-                             monitors::FramePreparer::Create(model, monitors::FramePreparer::Options{}));
+                             monitors::FramePreparer::Create(dataset.body_model(), monitors::FramePreparer::Options{}));
 
   const int64_t n = static_cast<int64_t>(indices.size());
   std::vector<CachedSample> cache(static_cast<size_t>(n));
@@ -64,76 +64,12 @@ base::StatusOr<std::unique_ptr<DatasetExampleSource>> DatasetExampleSource::Crea
       [&](int64_t k) {
         if (cancelled.load()) return;
         const int64_t i = indices[static_cast<size_t>(k)];
-        CachedSample& c = cache[static_cast<size_t>(k)];
-        base::Status& err = errors[static_cast<size_t>(k)];
-        const data::Sample& sample = dataset.sample(i);
-        c.index = i;
-        base::StatusOr<data::Prediction> pred = dataset.prediction(i);
-        if (!pred.ok()) {
-          err = pred.status();
+        base::StatusOr<bool> ok = self->CacheSample(i, prep, &cache[static_cast<size_t>(k)]);
+        if (!ok.ok()) {
+          errors[static_cast<size_t>(k)] = ok.status();
           return;
         }
-        base::StatusOr<cv::Mat> image = dataset.LoadImage(i);
-        if (!image.ok()) {
-          err = image.status();
-          return;
-        }
-        monitors::Frame frame;
-        frame.image = *image;
-        frame.crop = sample.crop;
-        frame.pred_vertices = pred->vertices;
-        frame.pred_camera = pred->camera;
-        frame.index = i;
-        monitors::PreparedFrame pf;
-        prep.Prepare(frame, &pf);
-        if (!pf.has_image || !pf.crop_ok || !pf.mesh_ok || !pred->camera.IsFinite()) {
-          POSEWATCH_LOG(kDebug) << "ATOM training: sample " << i << " skipped: " << pf.reason;
-        } else {
-          c.camera = pred->camera;
-          if (!sample.maskname.empty()) {
-            base::StatusOr<cv::Mat> mask = dataset.LoadMask(i);
-            if (!mask.ok()) {
-              err = mask.status();
-              return;
-            }
-            CropMaskNearest(*mask, sample.crop, pf.crop_size, &c.gt_mask_crop, &c.gt_outside_crop_px);
-          }
-          if (sample.has_smpl) {
-            base::StatusOr<geometry::Points3f> gt = self->losses_->GroundTruthVertices(sample);
-            if (!gt.ok()) {
-              err = gt.status();
-              return;
-            }
-            c.gt_vertices = std::move(gt).value();
-          }
-          if (pred->rotmat) {
-            c.can_augment = true;
-            c.pred_rotmat = *pred->rotmat;
-            if (pred->betas) c.pred_betas = *pred->betas;
-            if (static_cast<int>(c.pred_betas.size()) > model.num_betas()) c.pred_betas.resize(model.num_betas());
-            body::BodyOutput body;
-            err = model.Forward(c.pred_rotmat, c.pred_betas.data(), static_cast<int>(c.pred_betas.size()), &body);
-            if (!err.ok()) return;
-            geometry::Points3f residual = pred->vertices - body.vertices;
-            if (residual.cwiseAbs().maxCoeff() > 1e-7f) c.residual = std::move(residual);
-          }
-          AtomInput in;
-          in.crop_grey = pf.crop_grey;
-          in.silhouette = pf.silhouette;
-          in.joints_h36m = pf.joints_h36m;
-          in.camera = {static_cast<float>(c.camera.s), static_cast<float>(c.camera.tx),
-                       static_cast<float>(c.camera.ty)};
-          err = PackInput(in, architecture.input_size, architecture.use_mask, &c.input);
-          if (!err.ok()) return;
-          // Labels through the same function augmentation uses (cache[k] is complete except for targets).
-          base::StatusOr<MeshLabels> labels = self->LabelCached(c, pred->vertices);
-          if (!labels.ok()) {
-            err = labels.status();
-            return;
-          }
-          c.targets = labels->targets;
-          usable[static_cast<size_t>(k)] = 1;
-        }
+        usable[static_cast<size_t>(k)] = *ok ? 1 : 0;
         const int64_t d = done.fetch_add(1) + 1;
         if (progress) {
           std::lock_guard<std::mutex> lock(progress_mutex);
@@ -156,6 +92,58 @@ base::StatusOr<std::unique_ptr<DatasetExampleSource>> DatasetExampleSource::Crea
     }
   }
   return src;
+}
+
+base::StatusOr<bool> DatasetExampleSource::CacheSample(int64_t i, const monitors::FramePreparer& prep,
+                                                       CachedSample* out) const {
+  const data::Dataset& dataset = *dataset_;
+  const body::BodyModel& model = dataset.body_model();
+  CachedSample& c = *out;
+  const data::Sample& sample = dataset.sample(i);
+  c.index = i;
+  POSEWATCH_ASSIGN_OR_RETURN(data::Prediction pred, dataset.prediction(i));
+  POSEWATCH_ASSIGN_OR_RETURN(cv::Mat image, dataset.LoadImage(i));
+  monitors::Frame frame;
+  frame.image = image;
+  frame.crop = sample.crop;
+  frame.pred_vertices = pred.vertices;
+  frame.pred_camera = pred.camera;
+  frame.index = i;
+  monitors::PreparedFrame pf;
+  prep.Prepare(frame, &pf);
+  if (!pf.has_image || !pf.crop_ok || !pf.mesh_ok || !pred.camera.IsFinite()) {
+    POSEWATCH_LOG(kDebug) << "ATOM training: sample " << i << " skipped: " << pf.reason;
+    return false;
+  }
+  c.camera = pred.camera;
+  if (!sample.maskname.empty()) {
+    POSEWATCH_ASSIGN_OR_RETURN(cv::Mat mask, dataset.LoadMask(i));
+    CropMaskNearest(mask, sample.crop, pf.crop_size, &c.gt_mask_crop, &c.gt_outside_crop_px);
+  }
+  if (sample.has_smpl) {
+    POSEWATCH_ASSIGN_OR_RETURN(c.gt_vertices, losses_->GroundTruthVertices(sample));
+  }
+  if (pred.rotmat) {
+    c.can_augment = true;
+    c.pred_rotmat = *pred.rotmat;
+    if (pred.betas) c.pred_betas = *pred.betas;
+    if (static_cast<int>(c.pred_betas.size()) > model.num_betas()) c.pred_betas.resize(model.num_betas());
+    body::BodyOutput body;
+    POSEWATCH_RETURN_IF_ERROR(
+        model.Forward(c.pred_rotmat, c.pred_betas.data(), static_cast<int>(c.pred_betas.size()), &body));
+    geometry::Points3f residual = pred.vertices - body.vertices;
+    if (residual.cwiseAbs().maxCoeff() > 1e-7f) c.residual = std::move(residual);
+  }
+  AtomInput in;
+  in.crop_grey = pf.crop_grey;
+  in.silhouette = pf.silhouette;
+  in.joints_h36m = pf.joints_h36m;
+  in.camera = {static_cast<float>(c.camera.s), static_cast<float>(c.camera.tx), static_cast<float>(c.camera.ty)};
+  POSEWATCH_RETURN_IF_ERROR(PackInput(in, architecture_.input_size, architecture_.use_mask, &c.input));
+  // Labels through the same function augmentation uses (c is complete except for its targets).
+  POSEWATCH_ASSIGN_OR_RETURN(MeshLabels labels, LabelCached(c, pred.vertices));
+  c.targets = labels.targets;
+  return true;
 }
 
 base::StatusOr<MeshLabels> DatasetExampleSource::LabelMesh(int64_t i, const geometry::Points3f& vertices) const {

@@ -43,6 +43,7 @@
 #include "posewatch/learn/atom_examples.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_train_options.h"
+#include "posewatch/monitors/frame_prep.h"
 
 namespace posewatch::learn {
 
@@ -104,6 +105,8 @@ class DatasetExampleSource : public AtomExampleSource {
 
  private:
   DatasetExampleSource() = default;
+  // Fills `out` for dataset sample i: true when usable, false when skipped (no image, bad crop or camera).
+  base::StatusOr<bool> CacheSample(int64_t i, const monitors::FramePreparer& prep, CachedSample* out) const;
   base::StatusOr<MeshLabels> LabelCached(const CachedSample& c, const geometry::Points3f& vertices) const;
   base::StatusOr<MeshLabels> LabelCached(const CachedSample& c, const geometry::Points3f& vertices,
                                          const geometry::WeakPerspectiveCamera& camera) const;
