@@ -67,7 +67,7 @@ TEST(ReconstructionErrorMm, SimilarityCopyHasLargeMpjpeAndZeroRec) {
 
 TEST(ReconstructionErrorMm, MatchesIndependentNumpyReference) {
   const auto cases = testing::LoadProcrustesCases();
-  ASSERT_EQ(cases.size(), 6u) << "tests/data/metrics/procrustes_reference.txt missing or malformed";
+  ASSERT_EQ(cases.size(), 6u) << "tests/fixtures/metrics/procrustes_reference.txt missing or malformed";
   for (const auto& c : cases) {
     EXPECT_NEAR(ReconstructionErrorMm(c.P, c.G), c.rec_mm, 1e-9);
     EXPECT_NEAR(MpjpeMm(c.P, c.G), c.mpjpe_mm, 1e-9);
