@@ -8,11 +8,12 @@
 namespace posewatch::body {
 namespace {
 
-constexpr double kDeg = M_PI / 180.0;
+constexpr double kDeg = kPi / 180.0;
 
-Eigen::Matrix3d Rx(double deg) { return AxisAngleToMatrix(Eigen::Vector3d(deg * kDeg, 0.0, 0.0)); }
-Eigen::Matrix3d Ry(double deg) { return AxisAngleToMatrix(Eigen::Vector3d(0.0, deg * kDeg, 0.0)); }
-Eigen::Matrix3d Rz(double deg) { return AxisAngleToMatrix(Eigen::Vector3d(0.0, 0.0, deg * kDeg)); }
+// The poses below are written in degrees; rotation.h's elementary rotations take radians.
+Eigen::Matrix3d RxDeg(double deg) { return Rx(deg * kDeg); }
+Eigen::Matrix3d RyDeg(double deg) { return Ry(deg * kDeg); }
+Eigen::Matrix3d RzDeg(double deg) { return Rz(deg * kDeg); }
 
 void Set(std::vector<float>& pose, int joint, const Eigen::Matrix3d& R) {
   const Eigen::Vector3d aa = MatrixToAxisAngle(R);
@@ -20,23 +21,24 @@ void Set(std::vector<float>& pose, int joint, const Eigen::Matrix3d& R) {
 }
 
 // Signed conventions, left side (mirror for the right by negating the y and z rotation angles):
-//   hip flexion (leg forward): Rx(-a); knee flexion (shin back): Rx(+a);
-//   arm down from the T-pose: left Rz(-a), right Rz(+a); arm swing forward (after lowering): Rx(-a);
-//   elbow flexion (forearm forward in the T-pose frame): left Ry(-a), right Ry(+a); torso lean forward: Rx(+a).
+//   hip flexion (leg forward): RxDeg(-a); knee flexion (shin back): RxDeg(+a);
+//   arm down from the T-pose: left RzDeg(-a), right RzDeg(+a); arm swing forward (after lowering): RxDeg(-a);
+//   elbow flexion (forearm forward in the T-pose frame): left RyDeg(-a), right RyDeg(+a);
+//   torso lean forward: RxDeg(+a).
 void Arms(std::vector<float>& pose, double down_deg, double left_swing_deg, double right_swing_deg,
           double left_elbow_deg, double right_elbow_deg) {
-  Set(pose, 16, Rx(-left_swing_deg) * Rz(-down_deg));
-  Set(pose, 17, Rx(-right_swing_deg) * Rz(down_deg));
-  Set(pose, 18, Ry(-left_elbow_deg));
-  Set(pose, 19, Ry(right_elbow_deg));
+  Set(pose, 16, RxDeg(-left_swing_deg) * RzDeg(-down_deg));
+  Set(pose, 17, RxDeg(-right_swing_deg) * RzDeg(down_deg));
+  Set(pose, 18, RyDeg(-left_elbow_deg));
+  Set(pose, 19, RyDeg(right_elbow_deg));
 }
 
 void Legs(std::vector<float>& pose, double left_hip_deg, double right_hip_deg, double left_knee_deg,
           double right_knee_deg) {
-  Set(pose, 1, Rx(-left_hip_deg));
-  Set(pose, 2, Rx(-right_hip_deg));
-  Set(pose, 4, Rx(left_knee_deg));
-  Set(pose, 5, Rx(right_knee_deg));
+  Set(pose, 1, RxDeg(-left_hip_deg));
+  Set(pose, 2, RxDeg(-right_hip_deg));
+  Set(pose, 4, RxDeg(left_knee_deg));
+  Set(pose, 5, RxDeg(right_knee_deg));
 }
 
 }  // namespace
@@ -57,15 +59,15 @@ base::StatusOr<std::vector<float>> NamedPose(std::string_view name) {
   if (name == "walk") {
     Arms(pose, 72, -18, 18, 12, 20);
     Legs(pose, 22, -14, 6, 22);
-    Set(pose, 7, Rx(-6));   // left ankle: toes up at heel strike
-    Set(pose, 8, Rx(12));   // right ankle: push-off
+    Set(pose, 7, RxDeg(-6));   // left ankle: toes up at heel strike
+    Set(pose, 8, RxDeg(12));   // right ankle: push-off
     return pose;
   }
   if (name == "run") {
     Arms(pose, 70, -35, 40, 80, 85);
     Legs(pose, 45, -25, 40, 80);
-    Set(pose, 3, Rx(10));
-    Set(pose, 6, Rx(5));
+    Set(pose, 3, RxDeg(10));
+    Set(pose, 6, RxDeg(5));
     return pose;
   }
   if (name == "sit") {
@@ -75,10 +77,10 @@ base::StatusOr<std::vector<float>> NamedPose(std::string_view name) {
   }
   if (name == "wave") {
     Arms(pose, 75, 0, 0, 10, 0);
-    Set(pose, 17, Rz(-35));     // right upper arm raised above the horizontal
-    Set(pose, 19, Rz(-70));     // right forearm up
-    Set(pose, 15, Ry(20));      // head turned to its left
-    Set(pose, 0, Ry(-15));      // body turned a little
+    Set(pose, 17, RzDeg(-35));     // right upper arm raised above the horizontal
+    Set(pose, 19, RzDeg(-70));     // right forearm up
+    Set(pose, 15, RyDeg(20));      // head turned to its left
+    Set(pose, 0, RyDeg(-15));      // body turned a little
     return pose;
   }
   std::string known;

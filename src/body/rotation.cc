@@ -1,7 +1,30 @@
-// Rotation sets of SMPL poses (the scalar templates live in the header).
+// Elementary rotations and rotation sets of SMPL poses (the scalar templates live in the header).
 #include "posewatch/body/rotation.h"
 
+#include <cmath>
+
 namespace posewatch::body {
+
+Eigen::Matrix3d Rx(double angle_rad) {
+  const double c = std::cos(angle_rad), s = std::sin(angle_rad);
+  Eigen::Matrix3d r;
+  r << 1, 0, 0, 0, c, -s, 0, s, c;
+  return r;
+}
+
+Eigen::Matrix3d Ry(double angle_rad) {
+  const double c = std::cos(angle_rad), s = std::sin(angle_rad);
+  Eigen::Matrix3d r;
+  r << c, 0, s, 0, 1, 0, -s, 0, c;
+  return r;
+}
+
+Eigen::Matrix3d Rz(double angle_rad) {
+  const double c = std::cos(angle_rad), s = std::sin(angle_rad);
+  Eigen::Matrix3d r;
+  r << c, -s, 0, s, c, 0, 0, 0, 1;
+  return r;
+}
 
 RotationSet IdentityRotations() {
   RotationSet r;

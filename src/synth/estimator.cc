@@ -12,7 +12,7 @@
 namespace posewatch::synth {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using body::kPi;
 
 // How strongly each SMPL joint's local rotation is perturbed (distal joints more; GraphCMR's per-joint errors
 // grow along the kinematic chain). Index = SMPL joint; 0 (global) uses global_rotation_sigma_rad.

@@ -3,10 +3,15 @@
 #include <algorithm>
 #include <cmath>
 
+#include "posewatch/body/rotation.h"
+
 namespace posewatch::synth {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using body::kPi;
+using body::Rx;
+using body::Ry;
+using body::Rz;
 
 // How the three anatomical angles of a joint become its local rotation (left-side convention).
 enum class JointGroup { kLeg, kKnee, kTrunk, kCollar, kShoulder, kElbow, kWrist };
@@ -24,25 +29,6 @@ constexpr std::array<JointGroup, 24> kJointGroup = {
 constexpr std::array<bool, 24> kIsRight = {false, false, true,  false, false, true,  false, false,
                                            true,  false, false, true,  false, false, true,  false,
                                            false, true,  false, true,  false, true,  false, true};
-
-Eigen::Matrix3d Rx(double a) {
-  const double c = std::cos(a), s = std::sin(a);
-  Eigen::Matrix3d r;
-  r << 1, 0, 0, 0, c, -s, 0, s, c;
-  return r;
-}
-Eigen::Matrix3d Ry(double a) {
-  const double c = std::cos(a), s = std::sin(a);
-  Eigen::Matrix3d r;
-  r << c, 0, s, 0, 1, 0, -s, 0, c;
-  return r;
-}
-Eigen::Matrix3d Rz(double a) {
-  const double c = std::cos(a), s = std::sin(a);
-  Eigen::Matrix3d r;
-  r << c, -s, 0, s, c, 0, 0, 0, 1;
-  return r;
-}
 
 Eigen::Matrix3d LeftRotation(JointGroup group, const JointAngles& a) {
   switch (group) {

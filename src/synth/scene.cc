@@ -13,30 +13,15 @@
 namespace posewatch::synth {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using body::kPi;
+using body::Rx;
+using body::Ry;
+
 constexpr double kFps = 10.0;
 double Deg(double d) { return d * kPi / 180.0; }
 
-Eigen::Matrix3d Rx(double a) {
-  const double c = std::cos(a), s = std::sin(a);
-  Eigen::Matrix3d r;
-  r << 1, 0, 0, 0, c, -s, 0, s, c;
-  return r;
-}
-Eigen::Matrix3d Ry(double a) {
-  const double c = std::cos(a), s = std::sin(a);
-  Eigen::Matrix3d r;
-  r << c, 0, s, 0, 1, 0, -s, 0, c;
-  return r;
-}
-
-// Camera rotation world -> camera for a camera pitched down by `pitch`.
-Eigen::Matrix3d CameraFromWorld(double pitch) {
-  const double c = std::cos(pitch), s = std::sin(pitch);
-  Eigen::Matrix3d r;
-  r << 1, 0, 0, 0, c, -s, 0, s, c;
-  return r;
-}
+// Camera rotation world -> camera for a camera pitched down by `pitch` (rad).
+Eigen::Matrix3d CameraFromWorld(double pitch) { return Rx(pitch); }
 
 // A fixed field of standard normal noise in 1/32 units (int16, 3 channels), tiled over images for sensor noise.
 constexpr int kNoiseTileSize = 1024;

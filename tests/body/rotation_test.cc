@@ -11,8 +11,6 @@
 namespace posewatch::body {
 namespace {
 
-constexpr double kPi = M_PI;
-
 Eigen::Vector3d RandomUnit(base::Rng& rng) {
   Eigen::Vector3d v(rng.Normal(), rng.Normal(), rng.Normal());
   return v.normalized();
@@ -186,6 +184,44 @@ TEST(Rotation, IdentityRotationsAreTheRestPose) {
   std::vector<float> pose(72, 1.f);
   RotationsToPose(R, pose.data());
   for (float p : pose) EXPECT_EQ(p, 0.f);
+}
+
+TEST(Rotation, KPiIsPiToDoublePrecision) {
+  EXPECT_EQ(kPi, std::acos(-1.0));
+  EXPECT_EQ(std::sin(kPi / 2), 1.0);
+}
+
+TEST(Rotation, AxisRotationsTurnTheOtherAxesCounterClockwise) {
+  // Known answers by construction: a quarter turn about each axis takes the next axis to the one after it.
+  const double q = kPi / 2, tol = 1e-15;
+  const Eigen::Vector3d ex = Eigen::Vector3d::UnitX(), ey = Eigen::Vector3d::UnitY(), ez = Eigen::Vector3d::UnitZ();
+  EXPECT_LT((Rx(q) * ey - ez).norm(), tol);
+  EXPECT_LT((Ry(q) * ez - ex).norm(), tol);
+  EXPECT_LT((Rz(q) * ex - ey).norm(), tol);
+  EXPECT_EQ(Rx(0.3) * ex, ex);  // the axis itself is fixed exactly
+  EXPECT_EQ(Ry(0.3) * ey, ey);
+  EXPECT_EQ(Rz(0.3) * ez, ez);
+}
+
+TEST(Rotation, AxisRotationsAgreeWithAxisAngleAndAreExactlyCosAndSin) {
+  base::Rng rng(17);
+  for (int trial = 0; trial < 100; ++trial) {
+    const double a = rng.Uniform(-2.0 * kPi, 2.0 * kPi);
+    const double c = std::cos(a), s = std::sin(a);
+    const Eigen::Matrix3d rx = Rx(a), ry = Ry(a), rz = Rz(a);
+    EXPECT_LT((rx - AxisAngleToMatrix(Eigen::Vector3d(a, 0.0, 0.0))).norm(), 1e-14);
+    EXPECT_LT((ry - AxisAngleToMatrix(Eigen::Vector3d(0.0, a, 0.0))).norm(), 1e-14);
+    EXPECT_LT((rz - AxisAngleToMatrix(Eigen::Vector3d(0.0, 0.0, a))).norm(), 1e-14);
+    // Bit-exact entries: seeded scenes built from these matrices must not depend on where they are built.
+    EXPECT_EQ(rx(1, 1), c);
+    EXPECT_EQ(rx(2, 1), s);
+    EXPECT_EQ(ry(0, 2), s);
+    EXPECT_EQ(ry(2, 0), -s);
+    EXPECT_EQ(rz(0, 0), c);
+    EXPECT_EQ(rz(0, 1), -s);
+    EXPECT_NEAR(rx.determinant(), 1.0, 1e-14);
+    EXPECT_LT((ry.transpose() * ry - Eigen::Matrix3d::Identity()).norm(), 1e-14);
+  }
 }
 
 TEST(NamedPose, EveryNameGivesSeventyTwoFiniteValuesAndUnknownNamesFail) {

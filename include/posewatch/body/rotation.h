@@ -1,12 +1,14 @@
 // posewatch/body/rotation.h — rotation parameterisations used by SMPL-style body models.
 //
 // Axis-angle (Rodrigues) vectors, 3x3 rotation matrices, the continuous 6-D representation of Zhou et al.
-// (CVPR 2019: the first two columns of R) and projection of an arbitrary 3x3 matrix onto SO(3).
+// (CVPR 2019: the first two columns of R), projection of an arbitrary 3x3 matrix onto SO(3), and the
+// elementary rotations about the coordinate axes (Rx, Ry, Rz) with the library's one definition of pi (kPi).
 // Every function is a template over the scalar (float or double) and takes any Eigen expression:
 //
 //   Eigen::Matrix3d R = body::AxisAngleToMatrix(Eigen::Vector3d(0.0, 0.0, M_PI / 2));
 //   Eigen::Vector3d aa = body::MatrixToAxisAngle(R);                // (0, 0, pi/2)
 //   body::RotationSet rot = body::PoseToRotations(pose72.data());   // SMPL pose -> 24 local rotations
+//   Eigen::Matrix3d T = body::Ry(body::kPi) * body::Rx(-0.1);          // turn around, then pitch
 //
 // Conventions: an axis-angle vector aa = theta * axis (radians, |axis| = 1) rotates counter-clockwise about
 // `axis` (right-hand rule); R acts on column vectors (x' = R x). Angles from MatrixToAxisAngle are in [0, pi].
@@ -24,6 +26,19 @@
 #include <type_traits>
 
 namespace posewatch::body {
+
+/// Pi to double precision: the one definition posewatch uses (M_PI is POSIX, not ISO C++).
+inline constexpr double kPi = 3.14159265358979323846;
+
+/// Rotation by `angle_rad` (radians, any finite value) about the x, y or z axis, counter-clockwise seen from
+/// the positive axis (right-hand rule), acting on column vectors:
+///   Rx = [1 0 0; 0 c -s; 0 s c],  Ry = [c 0 s; 0 1 0; -s 0 c],  Rz = [c -s 0; s c 0; 0 0 1]
+/// with c = cos(angle_rad), s = sin(angle_rad). The entries are exactly std::cos / std::sin of the angle (not
+/// the Rodrigues form of AxisAngleToMatrix, which can differ in the last bit), so code that draws scenes from
+/// seeds gets the same matrices wherever it builds them.
+Eigen::Matrix3d Rx(double angle_rad);
+Eigen::Matrix3d Ry(double angle_rad);
+Eigen::Matrix3d Rz(double angle_rad);
 
 /// Rotation matrix of an axis-angle vector `aa` ([3] float or double, radians). Any finite input is valid.
 template <typename Derived>
