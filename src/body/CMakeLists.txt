@@ -1,5 +1,5 @@
 # body: rotations, the SMPL-layout body model and its forward pass, the built-in posewatch-body model.
-# Eigen (+ io for .npz) only.
+# Eigen (+ io for .npz, geometry for its point and face types) only.
 posewatch_add_module(body
   SOURCES
     rotation.cc
@@ -9,4 +9,4 @@ posewatch_add_module(body
     surface_nets.cc
     builtin_model.cc
     poses.cc
-  DEPS posewatch::base posewatch::io Eigen3::Eigen)
+  DEPS posewatch::base posewatch::io posewatch::geometry Eigen3::Eigen)

@@ -44,7 +44,7 @@ std::vector<int64_t> SplitIndices(const std::vector<data::Split>& split, data::S
 AtomTrainingOptions AtomTrainingOptions::PaperPreset() {
   AtomTrainingOptions o;
   o.train.architecture.backbone = Backbone::kResNet50;
-  o.train.architecture.input_size = 224;
+  o.train.architecture.input_size = geometry::kDefaultCropSize;
   o.train.architecture.head_hidden = {512, 128};
   o.train.epochs = 30;
   o.train.early_stopping_patience = 6;

@@ -31,6 +31,7 @@
 #include "posewatch/body/body_model.h"
 #include "posewatch/base/progress.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/geometry/camera.h"
 #include "posewatch/metrics/losses.h"
 #include "posewatch/render/rasterizer.h"
 
@@ -47,7 +48,7 @@ class LossComputer {
  public:
   struct Options {
     /// Crop side the estimator works in. Default 224 (GraphCMR).
-    int crop_size = 224;
+    int crop_size = geometry::kDefaultCropSize;
     /// Name of the body model's H36M-17 regressor. Default "h36m" (what --regressor / "regressor" loads).
     std::string regressor = "h36m";
     /// When a sample has no `S` but has SMPL ground truth, derive its GT joints from the GT mesh with the

@@ -31,6 +31,7 @@
 #include <vector>
 
 #include "posewatch/base/status.h"
+#include "posewatch/geometry/camera.h"
 #include "posewatch/geometry/types.h"
 
 namespace posewatch::learn {
@@ -137,7 +138,7 @@ struct AtomModelInfo {
   AtomArchitecture architecture;
   TargetStats target_stats;
   /// The estimator's crop side the inputs come from. Default 224 (GraphCMR).
-  int crop_size = 224;
+  int crop_size = geometry::kDefaultCropSize;
   /// Body-model regressor the joints were computed with. Default "h36m" (GraphCMR's J_regressor_h36m).
   std::string regressor = "h36m";
   /// Body model the training data used ("builtin" or a file path) and its vertex count (0 = unknown).
