@@ -36,20 +36,24 @@ namespace fs = std::filesystem;
 
 // The schedule of the demo's train-estimator stage (the flags of `posewatch train-estimator`).
 struct EstimatorSchedule {
-  int samples;           // --samples: training images rendered
-  int epochs;            // --epochs
-  int time_budget_s;     // --time-budget in seconds; 0 = no budget (the flag is not passed)
+  int samples = 0;        ///< --samples: training images rendered
+  int epochs = 0;         ///< --epochs
+  int time_budget_s = 0;  ///< --time-budget in seconds; 0 = no budget (the flag is not passed)
 };
 
+// The sizes and schedules of one demo run. Every field is set by name in QuickPreset() / FullPreset().
 struct Preset {
-  EstimatorSchedule estimator;
-  int studio_sequences, studio_frames;
-  int street_sequences, street_frames;
-  int seg_sequences, seg_frames;  // per domain
-  std::string backbone;
-  int input_size;
-  int atom_epochs;
-  int seg_epochs;
+  EstimatorSchedule estimator;  ///< the train-estimator stage (with --estimator learned)
+  int studio_sequences = 0;     ///< synth studio (evaluation split): --sequences
+  int studio_frames = 0;        ///< synth studio: --frames per sequence
+  int street_sequences = 0;     ///< synth street (evaluation split): --sequences
+  int street_frames = 0;        ///< synth street: --frames per sequence
+  int seg_sequences = 0;        ///< segmenter training splits, per domain: --sequences
+  int seg_frames = 0;           ///< segmenter training splits: --frames per sequence
+  std::string backbone;         ///< train (ATOM and its ablations): --backbone
+  int input_size = 0;           ///< train: --input-size, px
+  int atom_epochs = 0;          ///< train: --epochs
+  int seg_epochs = 0;           ///< train-segmenter: --epochs
 };
 
 // quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples.
@@ -57,9 +61,42 @@ struct Preset {
 // estimator gets 3 000 renders and at most 240 s of training (17 min 19 s in all on the development machine;
 // the network reaches ~180 mm, README "Results"). `train-estimator`'s own defaults are the ~52-minute schedule
 // that meets the accuracy goal; `demo --estimator FILE.pt` watches such a model instead.
-const Preset kQuick = {{3000, 5, 240}, 100, 20, 40, 20, 25, 16, "resnet18", 128, 8, 8};
+Preset QuickPreset() {
+  Preset p;
+  p.estimator.samples = 3000;
+  p.estimator.epochs = 5;
+  p.estimator.time_budget_s = 240;
+  p.studio_sequences = 100;
+  p.studio_frames = 20;
+  p.street_sequences = 40;
+  p.street_frames = 20;
+  p.seg_sequences = 25;
+  p.seg_frames = 16;
+  p.backbone = "resnet18";
+  p.input_size = 128;
+  p.atom_epochs = 8;
+  p.seg_epochs = 8;
+  return p;
+}
+
 // full: the paper's scale (ResNet-50 at 224 px, larger splits), for a bigger machine or a GPU.
-const Preset kFull = {{40000, 30, 0}, 250, 20, 100, 20, 150, 20, "resnet50", 224, 30, 20};
+Preset FullPreset() {
+  Preset p;
+  p.estimator.samples = 40000;
+  p.estimator.epochs = 30;
+  p.estimator.time_budget_s = 0;
+  p.studio_sequences = 250;
+  p.studio_frames = 20;
+  p.street_sequences = 100;
+  p.street_frames = 20;
+  p.seg_sequences = 150;
+  p.seg_frames = 20;
+  p.backbone = "resnet50";
+  p.input_size = 224;
+  p.atom_epochs = 30;
+  p.seg_epochs = 20;
+  return p;
+}
 
 std::string Quote(const std::string& s) {
   if (s.find_first_of(" \t\"'\\$`") == std::string::npos) return s;
@@ -125,7 +162,7 @@ class DemoCommand : public Command {
   }
 
   base::Status Run(const GlobalFlags& global) override {
-    const Preset& p = preset_ == "full" ? kFull : kQuick;
+    const Preset p = preset_ == "full" ? FullPreset() : QuickPreset();
     POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/.stages"));
     POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/models"));
     const bool learned = HasCommand("train") && HasCommand("train-segmenter");
