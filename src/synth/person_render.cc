@@ -186,6 +186,58 @@ Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
   return a;
 }
 
+namespace {
+
+// Lambertian shading per vertex from area-weighted vertex normals in the camera frame (R: model -> camera).
+std::vector<float> VertexShading(const geometry::Points3f& vertices_m, const geometry::Faces& faces,
+                                 const Eigen::Matrix3d& R_model_to_cam, const Lighting& lighting) {
+  const int V = static_cast<int>(vertices_m.rows()), F = static_cast<int>(faces.rows());
+  std::vector<Eigen::Vector3f> normals(static_cast<size_t>(V), Eigen::Vector3f::Zero());
+  for (int f = 0; f < F; ++f) {
+    const int a = faces(f, 0), b = faces(f, 1), c = faces(f, 2);
+    const Eigen::Vector3f pa = vertices_m.row(a).transpose(), pb = vertices_m.row(b).transpose(),
+                          pc = vertices_m.row(c).transpose();
+    const Eigen::Vector3f n = (pb - pa).cross(pc - pa);
+    normals[static_cast<size_t>(a)] += n;
+    normals[static_cast<size_t>(b)] += n;
+    normals[static_cast<size_t>(c)] += n;
+  }
+  const Eigen::Matrix3f R = R_model_to_cam.cast<float>();
+  std::vector<float> shade(static_cast<size_t>(V));
+  for (int v = 0; v < V; ++v) {
+    Eigen::Vector3f n = R * normals[static_cast<size_t>(v)];
+    const float len = n.norm();
+    n = len > 0 ? Eigen::Vector3f(n / len) : Eigen::Vector3f(0, 0, -1);
+    shade[static_cast<size_t>(v)] = lighting.ambient + lighting.diffuse * std::max(0.f, n.dot(lighting.direction_cam));
+  }
+  return shade;
+}
+
+// The unlit colour of face f's garment at barycentric weights (wa, wb, wc) of its vertices ia, ib, ic.
+cv::Vec3f GarmentColour(const Appearance& appearance, int f, int ia, int ib, int ic, float wa, float wb, float wc) {
+  const GarmentStyle& g = appearance.garments[appearance.face_garment[static_cast<size_t>(f)]];
+  cv::Vec3f col = g.colour;
+  if (g.texture == Texture::kStripes) {
+    const float y = wa * appearance.vertex_stripe[static_cast<size_t>(ia)] +
+                    wb * appearance.vertex_stripe[static_cast<size_t>(ib)] +
+                    wc * appearance.vertex_stripe[static_cast<size_t>(ic)];
+    const float t = y * g.frequency;
+    const float frac = t - std::floor(t);
+    // Soft stripe edges (a 6 % ramp) avoid aliasing.
+    const float m = std::min(1.f, std::max(0.f, (g.duty - frac) / 0.06f + 0.5f)) *
+                    std::min(1.f, std::max(0.f, frac / 0.06f + 0.5f));
+    col = m * g.colour + (1.f - m) * g.colour2;
+  } else if (g.texture == Texture::kNoise) {
+    const float n = wa * appearance.vertex_noise[static_cast<size_t>(ia)] +
+                    wb * appearance.vertex_noise[static_cast<size_t>(ib)] +
+                    wc * appearance.vertex_noise[static_cast<size_t>(ic)];
+    col *= (1.f + g.amplitude * n);
+  }
+  return col;
+}
+
+}  // namespace
+
 base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, const geometry::Faces& faces,
                                          const geometry::PinholeCamera& camera, int width, int height,
                                          const Appearance& appearance, const Lighting& lighting,
@@ -247,25 +299,7 @@ base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, c
     xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(roi.y);
   }
 
-  // Per-vertex normals (area-weighted) in the camera frame, and Lambertian shading.
-  std::vector<Eigen::Vector3f> normals(static_cast<size_t>(V), Eigen::Vector3f::Zero());
-  for (int f = 0; f < F; ++f) {
-    const int a = faces(f, 0), b = faces(f, 1), c = faces(f, 2);
-    const Eigen::Vector3f pa = vertices_m.row(a).transpose(), pb = vertices_m.row(b).transpose(),
-                          pc = vertices_m.row(c).transpose();
-    const Eigen::Vector3f n = (pb - pa).cross(pc - pa);
-    normals[static_cast<size_t>(a)] += n;
-    normals[static_cast<size_t>(b)] += n;
-    normals[static_cast<size_t>(c)] += n;
-  }
-  const Eigen::Matrix3f R = camera.R.cast<float>();
-  std::vector<float> shade(static_cast<size_t>(V));
-  for (int v = 0; v < V; ++v) {
-    Eigen::Vector3f n = R * normals[static_cast<size_t>(v)];
-    const float len = n.norm();
-    n = len > 0 ? Eigen::Vector3f(n / len) : Eigen::Vector3f(0, 0, -1);
-    shade[static_cast<size_t>(v)] = lighting.ambient + lighting.diffuse * std::max(0.f, n.dot(lighting.direction_cam));
-  }
+  const std::vector<float> shade = VertexShading(vertices_m, faces, camera.R, lighting);
 
   layer.colour.create(roi.height, roi.width, CV_32FC3);
   layer.colour.setTo(cv::Scalar::all(0));
@@ -295,24 +329,7 @@ base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, c
         wa = 1.f - wb - wc;
       }
       const float s = wa * shade[static_cast<size_t>(ia)] + wb * shade[static_cast<size_t>(ib)] + wc * shade[static_cast<size_t>(ic)];
-      const GarmentStyle& g = appearance.garments[appearance.face_garment[static_cast<size_t>(f)]];
-      cv::Vec3f col = g.colour;
-      if (g.texture == Texture::kStripes) {
-        const float y = wa * appearance.vertex_stripe[static_cast<size_t>(ia)] +
-                        wb * appearance.vertex_stripe[static_cast<size_t>(ib)] +
-                        wc * appearance.vertex_stripe[static_cast<size_t>(ic)];
-        const float t = y * g.frequency;
-        const float frac = t - std::floor(t);
-        // Soft stripe edges (a 6 % ramp) avoid aliasing.
-        const float m = std::min(1.f, std::max(0.f, (g.duty - frac) / 0.06f + 0.5f)) *
-                        std::min(1.f, std::max(0.f, frac / 0.06f + 0.5f));
-        col = m * g.colour + (1.f - m) * g.colour2;
-      } else if (g.texture == Texture::kNoise) {
-        const float n = wa * appearance.vertex_noise[static_cast<size_t>(ia)] +
-                        wb * appearance.vertex_noise[static_cast<size_t>(ib)] +
-                        wc * appearance.vertex_noise[static_cast<size_t>(ic)];
-        col *= (1.f + g.amplitude * n);
-      }
+      const cv::Vec3f col = GarmentColour(appearance, f, ia, ib, ic, wa, wb, wc);
       for (int k = 0; k < 3; ++k) out[c][k] = std::min(255.f, 255.f * col[k] * lighting.tint[k] * s);
     }
   }

@@ -365,6 +365,282 @@ void DrawPlant(cv::Mat* colour, cv::Mat* mask, const cv::Point& base_pt, double 
   }
 }
 
+// The scene camera: intrinsics (px) and the world -> camera rotation (world: y down, the ground a plane y = const).
+struct ViewCamera {
+  double focal = 500, cx = 320, cy = 240;
+  Eigen::Matrix3d R_cw = Eigen::Matrix3d::Identity();
+};
+
+// Samples the camera (focal length, pitch) and the subject's ground point at t = 0 so that the subject appears
+// at a sampled height and image position, perhaps truncated. Sets info's focal_px, starts_truncated, pitch_rad
+// and camera_height_m.
+ViewCamera PlaceCameraAndSubject(const SceneOptions& options, base::Rng& cam_rng, Actor* subject, SequenceInfo* info) {
+  const bool street = options.domain == Domain::kStreet;
+  const int W = options.image_width, H = options.image_height;
+  ViewCamera cam;
+  cam.focal = W * Uniform(cam_rng, options.min_focal_fraction, options.max_focal_fraction);
+  cam.cx = 0.5 * W;
+  cam.cy = 0.5 * H;
+  info->focal_px = cam.focal;
+  const double log_h = Uniform(cam_rng, std::log(options.min_person_height_px), std::log(options.max_person_height_px));
+  const double h_px = std::exp(log_h);
+  info->starts_truncated = cam_rng.Bernoulli(options.truncation_probability);
+  double u_f, v_f;
+  if (info->starts_truncated) {
+    const int side = static_cast<int>(cam_rng.UniformInt(street ? 2 : 3));
+    // The body's centre line just inside the border: typically 10-60 % of the silhouette is cut off.
+    const double body_w = 0.28 * h_px;
+    if (side == 0) u_f = Uniform(cam_rng, 0.2 * body_w, 0.55 * body_w);
+    else if (side == 1) u_f = W - Uniform(cam_rng, 0.2 * body_w, 0.55 * body_w);
+    else u_f = Uniform(cam_rng, 0.25 * W, 0.75 * W);
+    if (side == 2) {
+      v_f = H + Uniform(cam_rng, 0.05, 0.35) * h_px;  // feet below the image (close person, legs cut off)
+    } else {
+      v_f = street ? Uniform(cam_rng, 0.45 * H, 0.95 * H) : std::min(H - 2.0, cam.cy + 0.5 * h_px);
+    }
+  } else {
+    u_f = Uniform(cam_rng, 0.15 * W + 0.2 * h_px, 0.85 * W - 0.2 * h_px);
+    if (street) {
+      v_f = Uniform(cam_rng, std::max(0.35 * H, h_px + 8.0), 0.97 * H);
+    } else {
+      v_f = std::min(H - 4.0, cam.cy + 0.5 * h_px + Uniform(cam_rng, -0.08, 0.08) * H);
+    }
+  }
+  double pitch = 0.0;
+  double z_c = cam.focal * subject->stature_m / h_px;
+  if (street) {
+    // Elevated camera: sample the pitch first; a standing person seen from above looks shorter by the cosine of
+    // the ray's depression angle, so the distance is shortened accordingly to keep the sampled height.
+    pitch = Deg(Uniform(cam_rng, options.min_pitch_deg, options.max_pitch_deg));
+    const double depression = pitch + std::atan((v_f - cam.cy) / cam.focal);
+    z_c *= std::max(0.2, std::cos(depression));
+  }
+  const Eigen::Vector3d feet_c(z_c * (u_f - cam.cx) / cam.focal, z_c * (v_f - cam.cy) / cam.focal, z_c);
+  if (!street) {
+    // Chest-height camera: the pitch that puts the ground (through the feet) at the sampled height.
+    const double cam_h = Uniform(cam_rng, options.min_camera_height_m, options.max_camera_height_m);
+    const double a = (v_f - cam.cy) / cam.focal;
+    const double arg = cam_h / (z_c * std::sqrt(1.0 + a * a));
+    pitch = (arg < 1.0 ? std::asin(arg) : kPi / 2) - std::atan(a);
+    pitch = std::min(Deg(options.max_pitch_deg), std::max(Deg(options.min_pitch_deg), pitch));
+  }
+  info->pitch_rad = pitch;
+  cam.R_cw = CameraFromWorld(pitch);
+  subject->ground0_w = cam.R_cw.transpose() * feet_c;
+  info->camera_height_m = subject->ground0_w.y();
+  return cam;
+}
+
+// Whether the actor stays in front of the camera and in the image (a truncated start: at its border) over
+// the sequence.
+bool StaysInView(const Actor& a, const ViewCamera& cam, const SceneOptions& options, int num_frames,
+                 bool starts_truncated) {
+  const int W = options.image_width, H = options.image_height;
+  for (int f = 0; f < num_frames; ++f) {
+    const ApproxBox b = ApproxActorBox(a, cam.R_cw, cam.focal, cam.cx, cam.cy, f / kFps);
+    if (b.depth < 1.2) return false;
+    if (starts_truncated) {
+      const double body_w = 0.28 * std::max(1.0, b.feet_y - b.head_y);
+      if (b.x < 0.15 * body_w || b.x > W - 0.15 * body_w || b.head_y > 0.8 * H || b.head_y < -0.1 * H) return false;
+    } else {
+      const double margin = 0.05 * W;
+      if (b.x < margin || b.x > W - margin || b.head_y < -0.02 * H || b.feet_y > 1.04 * H) return false;
+    }
+  }
+  return true;
+}
+
+// Keeps the subject in view over the sequence: tries other headings (drawn from motion_rng), then slows down;
+// at worst the subject stands in place (always in view at t = 0).
+void KeepInView(const ViewCamera& cam, const SceneOptions& options, int num_frames, bool starts_truncated,
+                base::Rng& motion_rng, Actor* subject) {
+  if (StaysInView(*subject, cam, options, num_frames, starts_truncated)) return;
+  bool ok = false;
+  const bool crossing = subject->motion.type == MotionType::kCross;
+  for (int attempt = 0; attempt < 24 && !ok; ++attempt) {
+    if (crossing) {
+      subject->motion.heading0_rad = -subject->motion.heading0_rad;
+      if (attempt % 2 == 1) subject->motion.speed_mps *= 0.75;
+    } else {
+      subject->motion.heading0_rad = motion_rng.Uniform(-kPi, kPi);
+      if (attempt >= 12) subject->motion.speed_mps *= 0.8;
+    }
+    ok = StaysInView(*subject, cam, options, num_frames, starts_truncated);
+  }
+  if (!ok) subject->motion.speed_mps = 0.0;
+}
+
+// The light (world: elevation above the horizon, any azimuth), converted to the camera frame.
+internal::Lighting SampleLighting(const SceneOptions& options, const Eigen::Matrix3d& R_cw, base::Rng& light_rng) {
+  internal::Lighting light;
+  const double elev = Deg(light_rng.Uniform(20.0, 70.0)), az = light_rng.Uniform(-kPi, kPi);
+  const Eigen::Vector3d l_w(std::cos(elev) * std::sin(az), -std::sin(elev), std::cos(elev) * std::cos(az) - 0.6);
+  light.direction_cam = (R_cw * l_w.normalized()).cast<float>();
+  light.ambient = static_cast<float>(Uniform(light_rng, options.min_ambient, options.max_ambient));
+  light.diffuse = static_cast<float>(Uniform(light_rng, options.min_diffuse, options.max_diffuse));
+  const double warm = light_rng.Normal(0.0, 0.04);
+  light.tint = cv::Vec3f(static_cast<float>(1.0 - warm), 1.f, static_cast<float>(1.0 + warm));
+  return light;
+}
+
+// Static occluders placed against the subject's path (`mid`: its approximate box in the middle of the
+// sequence): street poles and boxes, studio plants and boxes. An empty layer (any = false) when none is drawn.
+OccluderLayer DrawOccluders(const SceneOptions& options, const ApproxBox& mid, base::Rng& occ_rng) {
+  const bool street = options.domain == Domain::kStreet;
+  OccluderLayer layer;
+  layer.colour = cv::Mat::zeros(options.image_height, options.image_width, CV_8UC3);
+  layer.mask = cv::Mat::zeros(options.image_height, options.image_width, CV_8UC1);
+  const double person_h = std::max(10.0, mid.feet_y - mid.head_y);
+  if (!occ_rng.Bernoulli(options.occluder_probability)) return layer;
+  layer.any = true;
+  const int count = street ? static_cast<int>(occ_rng.UniformInt(1, 2)) : 1;
+  for (int k = 0; k < count; ++k) {
+    const double kind = occ_rng.Uniform();
+    if (street && kind < 0.45) {  // pole / sign post crossing the person
+      const int w = std::max(2, static_cast<int>(person_h * occ_rng.Uniform(0.05, 0.12)));
+      const int x = static_cast<int>(mid.x + occ_rng.Uniform(-0.35, 0.35) * person_h) - w / 2;
+      const int y1 = static_cast<int>(mid.feet_y + occ_rng.Uniform(0.0, 0.3) * person_h);
+      const int y0 = occ_rng.Bernoulli(0.5) ? 0 : static_cast<int>(mid.head_y - occ_rng.Uniform(0.2, 1.0) * person_h);
+      const double g = occ_rng.Uniform(90, 200);
+      DrawShadedRect(&layer.colour, &layer.mask, cv::Rect(x, y0, w, std::max(1, y1 - y0)),
+                     cv::Scalar(g, g * occ_rng.Uniform(0.95, 1.05), g * occ_rng.Uniform(0.95, 1.05)), occ_rng, true);
+    } else if (!street && kind < 0.35) {  // a plant beside / in front of the legs
+      const double size = person_h * occ_rng.Uniform(0.35, 0.6);
+      const cv::Point base_pt(static_cast<int>(mid.x + occ_rng.Uniform(-0.3, 0.3) * person_h),
+                              static_cast<int>(mid.feet_y + occ_rng.Uniform(0.0, 0.08) * person_h));
+      DrawPlant(&layer.colour, &layer.mask, base_pt, size, occ_rng);
+    } else {  // a box, table, bin or low wall covering the lower body
+      const double frac = occ_rng.Uniform(0.12, options.max_occluder_height_fraction);
+      const int top = static_cast<int>(mid.feet_y - frac * person_h);
+      const int bottom = static_cast<int>(mid.feet_y + occ_rng.Uniform(0.02, 0.3) * person_h);
+      const double half = person_h * occ_rng.Uniform(0.12, 0.5);
+      const int cx = static_cast<int>(mid.x + occ_rng.Uniform(-0.35, 0.35) * person_h);
+      const cv::Scalar col = occ_rng.Bernoulli(0.5)
+                                 ? cv::Scalar(occ_rng.Uniform(40, 90), occ_rng.Uniform(70, 130), occ_rng.Uniform(110, 180))
+                                 : cv::Scalar::all(occ_rng.Uniform(50, 200));
+      DrawBox(&layer.colour, &layer.mask,
+              cv::Rect(static_cast<int>(cx - half), top, static_cast<int>(2 * half), std::max(1, bottom - top)), col,
+              street ? occ_rng.Uniform(0.15, 0.35) : occ_rng.Uniform(0.04, 0.12), occ_rng);
+    }
+  }
+  return layer;
+}
+
+// Perhaps (other_person_probability) another pedestrian crossing in front of the subject: at mid-sequence it
+// stands on the ground between the camera and the subject, on the subject's line of sight. True when it is
+// drawn and in front of the camera.
+bool PlaceOtherPedestrian(const body::BodyModel& model, const SceneOptions& options, int num_frames,
+                          const Actor& subject, const ViewCamera& cam, base::Rng& other_rng, Actor* other) {
+  if (!other_rng.Bernoulli(options.other_person_probability)) return false;
+  Actor& o = *other;
+  o.betas = SampleBetas(model, options.betas_stddev, other_rng);
+  o.stature_m = Stature(model, o.betas);
+  o.appearance = internal::SampleAppearance(model, other_rng);
+  o.motion = SampleMotion(MotionType::kCross, other_rng, 0.0);
+  const double t_mid = 0.5 * (num_frames - 1) / kFps;
+  const MotionFrame sm = EvaluateMotion(subject.motion, t_mid);
+  const Eigen::Vector3d subject_mid = subject.ground0_w + Eigen::Vector3d(sm.ground_xz_m.x(), 0.0, sm.ground_xz_m.y());
+  const double lambda = other_rng.Uniform(0.55, 0.85);
+  const Eigen::Vector3d other_mid(lambda * subject_mid.x() + other_rng.Normal(0.0, 0.2), subject_mid.y(),
+                                  lambda * subject_mid.z());
+  const MotionFrame om = EvaluateMotion(o.motion, t_mid);
+  o.ground0_w = other_mid - Eigen::Vector3d(om.ground_xz_m.x(), 0.0, om.ground_xz_m.y());
+  return ApproxActorBox(o, cam.R_cw, cam.focal, cam.cx, cam.cy, t_mid).depth > 1.0;
+}
+
+// Centre of the image box of the vertices in front of the camera, px.
+Eigen::Vector2d ImageBoxCentre(const geometry::PinholeCamera& camera, const geometry::Points3f& vertices) {
+  Eigen::VectorXf depth;
+  const geometry::Points2f uv = camera.Project(vertices, &depth);
+  Eigen::Vector2f lo(std::numeric_limits<float>::max(), std::numeric_limits<float>::max()), hi = -lo;
+  for (int v = 0; v < uv.rows(); ++v) {
+    if (!(depth(v) > 0.f)) continue;
+    lo = lo.cwiseMin(uv.row(v).transpose());
+    hi = hi.cwiseMax(uv.row(v).transpose());
+  }
+  return (0.5f * (lo + hi)).cast<double>();
+}
+
+// The ground truth in the crop camera frame: global orientation Q * R_cb, regenerated through the stored
+// axis-angle (truth's pose, rotations, vertices_m and joints_m).
+base::Status PoseInCropFrame(const body::BodyModel& model, const body::RotationSet& scene_rotations,
+                             const Eigen::Matrix3d& Q, const std::vector<float>& betas, FrameTruth* truth) {
+  body::RotationSet rot = scene_rotations;
+  rot[0] = (Q * rot[0].cast<double>()).cast<float>();
+  body::RotationsToPose(rot, truth->pose.data());
+  truth->rotations = body::PoseToRotations(truth->pose.data());
+  body::BodyOutput crop_body;
+  POSEWATCH_RETURN_IF_ERROR(model.Forward(truth->rotations, betas.data(), static_cast<int>(betas.size()), &crop_body));
+  truth->vertices_m = std::move(crop_body.vertices);
+  truth->joints_m = std::move(crop_body.joints);
+  return base::Status::Ok();
+}
+
+// The occlusion, contrast and clutter factors of a rendered person (layer: its coverage in the image; mask: the
+// GT mask; occ_mask: what lies in front of it, may be empty; image: the composite; background: without people).
+void MeasureVisibility(const internal::PersonLayer& layer, const cv::Mat& mask, const cv::Mat& occ_mask,
+                       const cv::Mat& image, const cv::Mat& background, HiddenFactors* hf) {
+  int64_t occluded = 0, seen = 0;
+  double contrast_sum = 0.0;
+  for (int r = layer.roi.y; r < layer.roi.y + layer.roi.height; ++r) {
+    const uint8_t* m = mask.ptr<uint8_t>(r);
+    const uint8_t* o = occ_mask.empty() ? nullptr : occ_mask.ptr<uint8_t>(r);
+    const cv::Vec3b* img = image.ptr<cv::Vec3b>(r);
+    const cv::Vec3b* bg = background.ptr<cv::Vec3b>(r);
+    for (int c = layer.roi.x; c < layer.roi.x + layer.roi.width; ++c) {
+      if (!m[c]) continue;
+      if (o && o[c]) {
+        ++occluded;
+        continue;
+      }
+      ++seen;
+      const double d0 = img[c][0] - bg[c][0], d1 = img[c][1] - bg[c][1], d2 = img[c][2] - bg[c][2];
+      contrast_sum += std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
+    }
+  }
+  hf->occlusion = static_cast<double>(occluded) / layer.visible_pixels;
+  hf->contrast = seen > 0 ? contrast_sum / seen / (255.0 * std::sqrt(3.0)) : 0.0;
+  cv::Mat grey, gx, gy;
+  cv::cvtColor(background(layer.roi), grey, cv::COLOR_BGR2GRAY);
+  cv::Sobel(grey, gx, CV_32F, 1, 0, 3);
+  cv::Sobel(grey, gy, CV_32F, 0, 1, 3);
+  cv::Mat mag;
+  cv::magnitude(gx, gy, mag);
+  hf->clutter = cv::mean(mag)[0] / 255.0;
+}
+
+// Ground-truth joints: H36M-17 and LSP-14 regressed from the GT mesh (camera orientation, no translation) into
+// truth's S (pelvis-relative, GT-24 layout) and part (image px, visibility), W x H image.
+base::Status FillGroundTruthJoints(const body::BodyModel& model, int W, int H, FrameTruth* truth) {
+  POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j17, model.Regress("h36m", truth->vertices_m));
+  Eigen::Matrix<float, 24, 3, Eigen::RowMajor> joints24 = Eigen::Matrix<float, 24, 3, Eigen::RowMajor>::Zero();
+  std::array<bool, 24> filled{};
+  if (model.HasRegressor("lsp14")) {
+    POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j14, model.Regress("lsp14", truth->vertices_m));
+    for (int k = 0; k < body::kNumLspJoints && k < j14.rows(); ++k) {
+      joints24.row(k) = j14.row(k);
+      filled[static_cast<size_t>(k)] = true;
+    }
+  }
+  for (int k = 0; k < body::kNumH36mJoints; ++k) {  // H36M wins shared slots
+    const int slot = body::kH36mToGt24[static_cast<size_t>(k)];
+    joints24.row(slot) = j17.row(k);
+    filled[static_cast<size_t>(slot)] = true;
+  }
+  const Eigen::RowVector3f pelvis = j17.row(body::kH36mPelvis);
+  for (int k = 0; k < 24; ++k) {
+    if (!filled[static_cast<size_t>(k)]) continue;
+    truth->S.block<1, 3>(k, 0) = joints24.row(k) - pelvis;
+    truth->S(k, 3) = 1.f;
+    const Eigen::Vector3d jk = joints24.row(k).transpose().cast<double>();
+    const Eigen::Vector2d p = truth->camera.Project(jk);
+    truth->part(k, 0) = static_cast<float>(p.x());
+    truth->part(k, 1) = static_cast<float>(p.y());
+    truth->part(k, 2) = (p.x() >= 0 && p.x() < W && p.y() >= 0 && p.y() < H) ? 1.f : 0.f;
+  }
+  return base::Status::Ok();
+}
+
 }  // namespace
 
 int SequenceScene::StreetStartFrame(const BackgroundLibrary& backgrounds, const SceneOptions& options, int num_frames,
@@ -393,8 +669,8 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
   State& st = *scene.state_;
   SequenceInfo& info = scene.info_;
   st.backgrounds = &backgrounds;
-  const bool street = options.domain == Domain::kStreet;
   const int W = options.image_width, H = options.image_height;
+  // Each step draws from its own fork of `rng`, so that the steps do not change one another's draws.
 
   // Identity.
   base::Rng id_rng = rng.Fork(1);
@@ -408,99 +684,18 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
   info.motion = SampleMotionType(motion_rng);
   subject.motion = SampleMotion(info.motion, motion_rng, options.atypical_pose_probability);
 
-  // Camera and initial placement.
+  // Camera and initial placement; then keep the person in view over the sequence (motion_rng again).
   base::Rng cam_rng = rng.Fork(3);
-  st.focal = W * Uniform(cam_rng, options.min_focal_fraction, options.max_focal_fraction);
-  st.cx = 0.5 * W;
-  st.cy = 0.5 * H;
-  info.focal_px = st.focal;
-  const double log_h = Uniform(cam_rng, std::log(options.min_person_height_px), std::log(options.max_person_height_px));
-  const double h_px = std::exp(log_h);
-  info.starts_truncated = cam_rng.Bernoulli(options.truncation_probability);
-  double u_f, v_f;
-  if (info.starts_truncated) {
-    const int side = static_cast<int>(cam_rng.UniformInt(street ? 2 : 3));
-    // The body's centre line just inside the border: typically 10-60 % of the silhouette is cut off.
-    const double body_w = 0.28 * h_px;
-    if (side == 0) u_f = Uniform(cam_rng, 0.2 * body_w, 0.55 * body_w);
-    else if (side == 1) u_f = W - Uniform(cam_rng, 0.2 * body_w, 0.55 * body_w);
-    else u_f = Uniform(cam_rng, 0.25 * W, 0.75 * W);
-    if (side == 2) {
-      v_f = H + Uniform(cam_rng, 0.05, 0.35) * h_px;  // feet below the image (close person, legs cut off)
-    } else {
-      v_f = street ? Uniform(cam_rng, 0.45 * H, 0.95 * H) : std::min(H - 2.0, st.cy + 0.5 * h_px);
-    }
-  } else {
-    u_f = Uniform(cam_rng, 0.15 * W + 0.2 * h_px, 0.85 * W - 0.2 * h_px);
-    if (street) {
-      v_f = Uniform(cam_rng, std::max(0.35 * H, h_px + 8.0), 0.97 * H);
-    } else {
-      v_f = std::min(H - 4.0, st.cy + 0.5 * h_px + Uniform(cam_rng, -0.08, 0.08) * H);
-    }
-  }
-  double pitch = 0.0;
-  double z_c = st.focal * subject.stature_m / h_px;
-  if (street) {
-    // Elevated camera: sample the pitch first; a standing person seen from above looks shorter by the cosine of
-    // the ray's depression angle, so the distance is shortened accordingly to keep the sampled height.
-    pitch = Deg(Uniform(cam_rng, options.min_pitch_deg, options.max_pitch_deg));
-    const double depression = pitch + std::atan((v_f - st.cy) / st.focal);
-    z_c *= std::max(0.2, std::cos(depression));
-  }
-  const Eigen::Vector3d feet_c(z_c * (u_f - st.cx) / st.focal, z_c * (v_f - st.cy) / st.focal, z_c);
-  if (!street) {
-    // Chest-height camera: the pitch that puts the ground (through the feet) at the sampled height.
-    const double cam_h = Uniform(cam_rng, options.min_camera_height_m, options.max_camera_height_m);
-    const double a = (v_f - st.cy) / st.focal;
-    const double arg = cam_h / (z_c * std::sqrt(1.0 + a * a));
-    pitch = (arg < 1.0 ? std::asin(arg) : kPi / 2) - std::atan(a);
-    pitch = std::min(Deg(options.max_pitch_deg), std::max(Deg(options.min_pitch_deg), pitch));
-  }
-  info.pitch_rad = pitch;
-  st.R_cw = CameraFromWorld(pitch);
-  subject.ground0_w = st.R_cw.transpose() * feet_c;
-  info.camera_height_m = subject.ground0_w.y();
+  const ViewCamera cam = PlaceCameraAndSubject(options, cam_rng, &subject, &info);
+  st.focal = cam.focal;
+  st.cx = cam.cx;
+  st.cy = cam.cy;
+  st.R_cw = cam.R_cw;
+  KeepInView(cam, options, num_frames, info.starts_truncated, motion_rng, &subject);
 
-  // Keep the person in view over the sequence: try headings, then slow down.
-  auto in_view = [&](const Actor& a) {
-    for (int f = 0; f < num_frames; ++f) {
-      const ApproxBox b = ApproxActorBox(a, st.R_cw, st.focal, st.cx, st.cy, f / kFps);
-      if (b.depth < 1.2) return false;
-      if (info.starts_truncated) {
-        const double body_w = 0.28 * std::max(1.0, b.feet_y - b.head_y);
-        if (b.x < 0.15 * body_w || b.x > W - 0.15 * body_w || b.head_y > 0.8 * H || b.head_y < -0.1 * H) return false;
-      } else {
-        const double margin = 0.05 * W;
-        if (b.x < margin || b.x > W - margin || b.head_y < -0.02 * H || b.feet_y > 1.04 * H) return false;
-      }
-    }
-    return true;
-  };
-  if (!in_view(subject)) {
-    bool ok = false;
-    const bool crossing = subject.motion.type == MotionType::kCross;
-    for (int attempt = 0; attempt < 24 && !ok; ++attempt) {
-      if (crossing) {
-        subject.motion.heading0_rad = -subject.motion.heading0_rad;
-        if (attempt % 2 == 1) subject.motion.speed_mps *= 0.75;
-      } else {
-        subject.motion.heading0_rad = motion_rng.Uniform(-kPi, kPi);
-        if (attempt >= 12) subject.motion.speed_mps *= 0.8;
-      }
-      ok = in_view(subject);
-    }
-    if (!ok) subject.motion.speed_mps = 0.0;  // standing in place is always in view at t = 0
-  }
-
-  // Light (world: elevation above the horizon, any azimuth), converted to the camera frame.
+  // Light.
   base::Rng light_rng = rng.Fork(4);
-  const double elev = Deg(light_rng.Uniform(20.0, 70.0)), az = light_rng.Uniform(-kPi, kPi);
-  const Eigen::Vector3d l_w(std::cos(elev) * std::sin(az), -std::sin(elev), std::cos(elev) * std::cos(az) - 0.6);
-  st.light.direction_cam = (st.R_cw * l_w.normalized()).cast<float>();
-  st.light.ambient = static_cast<float>(Uniform(light_rng, options.min_ambient, options.max_ambient));
-  st.light.diffuse = static_cast<float>(Uniform(light_rng, options.min_diffuse, options.max_diffuse));
-  const double warm = light_rng.Normal(0.0, 0.04);
-  st.light.tint = cv::Vec3f(static_cast<float>(1.0 - warm), 1.f, static_cast<float>(1.0 + warm));
+  st.light = SampleLighting(options, st.R_cw, light_rng);
 
   // Rendering quality.
   base::Rng look_rng = rng.Fork(5);
@@ -511,7 +706,7 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
 
   // Background.
   base::Rng bg_rng = rng.Fork(6);
-  if (street) {
+  if (options.domain == Domain::kStreet) {
     info.background_frame = backgrounds.SampleStreetStart(num_frames, bg_rng);
     POSEWATCH_ASSIGN_OR_RETURN(st.background_frames,
                                backgrounds.StreetFrames(info.background_frame, num_frames, W, H, bg_rng));
@@ -521,66 +716,15 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
 
   // Occluders, placed against the subject's path (its approximate box in the middle of the sequence).
   base::Rng occ_rng = rng.Fork(7);
-  st.occluders.colour = cv::Mat::zeros(H, W, CV_8UC3);
-  st.occluders.mask = cv::Mat::zeros(H, W, CV_8UC1);
   const ApproxBox mid = ApproxActorBox(subject, st.R_cw, st.focal, st.cx, st.cy, 0.5 * (num_frames - 1) / kFps);
-  const double person_h = std::max(10.0, mid.feet_y - mid.head_y);
-  if (occ_rng.Bernoulli(options.occluder_probability)) {
-    info.has_occluders = true;
-    st.occluders.any = true;
-    const int count = street ? static_cast<int>(occ_rng.UniformInt(1, 2)) : 1;
-    for (int k = 0; k < count; ++k) {
-      const double kind = occ_rng.Uniform();
-      if (street && kind < 0.45) {  // pole / sign post crossing the person
-        const int w = std::max(2, static_cast<int>(person_h * occ_rng.Uniform(0.05, 0.12)));
-        const int x = static_cast<int>(mid.x + occ_rng.Uniform(-0.35, 0.35) * person_h) - w / 2;
-        const int y1 = static_cast<int>(mid.feet_y + occ_rng.Uniform(0.0, 0.3) * person_h);
-        const int y0 = occ_rng.Bernoulli(0.5) ? 0 : static_cast<int>(mid.head_y - occ_rng.Uniform(0.2, 1.0) * person_h);
-        const double g = occ_rng.Uniform(90, 200);
-        DrawShadedRect(&st.occluders.colour, &st.occluders.mask, cv::Rect(x, y0, w, std::max(1, y1 - y0)),
-                       cv::Scalar(g, g * occ_rng.Uniform(0.95, 1.05), g * occ_rng.Uniform(0.95, 1.05)), occ_rng, true);
-      } else if (!street && kind < 0.35) {  // a plant beside / in front of the legs
-        const double size = person_h * occ_rng.Uniform(0.35, 0.6);
-        const cv::Point base_pt(static_cast<int>(mid.x + occ_rng.Uniform(-0.3, 0.3) * person_h),
-                                static_cast<int>(mid.feet_y + occ_rng.Uniform(0.0, 0.08) * person_h));
-        DrawPlant(&st.occluders.colour, &st.occluders.mask, base_pt, size, occ_rng);
-      } else {  // a box, table, bin or low wall covering the lower body
-        const double frac = occ_rng.Uniform(0.12, options.max_occluder_height_fraction);
-        const int top = static_cast<int>(mid.feet_y - frac * person_h);
-        const int bottom = static_cast<int>(mid.feet_y + occ_rng.Uniform(0.02, 0.3) * person_h);
-        const double half = person_h * occ_rng.Uniform(0.12, 0.5);
-        const int cx = static_cast<int>(mid.x + occ_rng.Uniform(-0.35, 0.35) * person_h);
-        const cv::Scalar col = occ_rng.Bernoulli(0.5)
-                                   ? cv::Scalar(occ_rng.Uniform(40, 90), occ_rng.Uniform(70, 130), occ_rng.Uniform(110, 180))
-                                   : cv::Scalar::all(occ_rng.Uniform(50, 200));
-        DrawBox(&st.occluders.colour, &st.occluders.mask,
-                cv::Rect(static_cast<int>(cx - half), top, static_cast<int>(2 * half), std::max(1, bottom - top)), col,
-                street ? occ_rng.Uniform(0.15, 0.35) : occ_rng.Uniform(0.04, 0.12), occ_rng);
-      }
-    }
-  }
-  // Another pedestrian crossing in front of the subject (street).
+  st.occluders = DrawOccluders(options, mid, occ_rng);
+  info.has_occluders = st.occluders.any;
+
+  // Another pedestrian crossing in front of the subject.
   base::Rng other_rng = rng.Fork(8);
-  if (other_rng.Bernoulli(options.other_person_probability)) {
-    Actor& o = st.other;
-    o.betas = SampleBetas(model, options.betas_stddev, other_rng);
-    o.stature_m = Stature(model, o.betas);
-    o.appearance = internal::SampleAppearance(model, other_rng);
-    o.motion = SampleMotion(MotionType::kCross, other_rng, 0.0);
-    // At mid-sequence it stands on the ground between the camera and the subject, on the subject's line of sight.
-    const double t_mid = 0.5 * (num_frames - 1) / kFps;
-    const MotionFrame sm = EvaluateMotion(subject.motion, t_mid);
-    const Eigen::Vector3d subject_mid = subject.ground0_w + Eigen::Vector3d(sm.ground_xz_m.x(), 0.0, sm.ground_xz_m.y());
-    const double lambda = other_rng.Uniform(0.55, 0.85);
-    const Eigen::Vector3d other_mid(lambda * subject_mid.x() + other_rng.Normal(0.0, 0.2), subject_mid.y(),
-                                    lambda * subject_mid.z());
-    const MotionFrame om = EvaluateMotion(o.motion, t_mid);
-    o.ground0_w = other_mid - Eigen::Vector3d(om.ground_xz_m.x(), 0.0, om.ground_xz_m.y());
-    if (ApproxActorBox(o, st.R_cw, st.focal, st.cx, st.cy, t_mid).depth > 1.0) {
-      st.has_other = true;
-      info.has_other_person = true;
-    }
-  }
+  st.has_other = PlaceOtherPedestrian(model, options, num_frames, subject, cam, other_rng, &st.other);
+  info.has_other_person = st.has_other;
+
   st.frame_seed = rng.Fork(9).NextU64();
   return scene;
 }
@@ -607,32 +751,11 @@ base::StatusOr<RenderedFrame> SequenceScene::Render(int frame) const {
   scene_cam.cx = st.cx;
   scene_cam.cy = st.cy;
   scene_cam.t = posed.translation;
-  Eigen::Vector2d box_centre;
-  {
-    Eigen::VectorXf depth;
-    const geometry::Points2f uv = scene_cam.Project(posed.body.vertices, &depth);
-    Eigen::Vector2f lo(std::numeric_limits<float>::max(), std::numeric_limits<float>::max()), hi = -lo;
-    for (int v = 0; v < uv.rows(); ++v) {
-      if (!(depth(v) > 0.f)) continue;
-      lo = lo.cwiseMin(uv.row(v).transpose());
-      hi = hi.cwiseMax(uv.row(v).transpose());
-    }
-    box_centre = (0.5f * (lo + hi)).cast<double>();
-  }
+  const Eigen::Vector2d box_centre = ImageBoxCentre(scene_cam, posed.body.vertices);
   const Eigen::Vector3d ray = Eigen::Vector3d((box_centre.x() - st.cx) / st.focal, (box_centre.y() - st.cy) / st.focal, 1.0).normalized();
   const Eigen::Matrix3d Q = CropCameraRotation(ray);  // scene camera -> crop camera
   // GT in the crop camera frame: global orientation Q * R_cb, regenerated through the stored axis-angle.
-  {
-    body::RotationSet rot = posed.rotations;
-    rot[0] = (Q * rot[0].cast<double>()).cast<float>();
-    body::RotationsToPose(rot, truth.pose.data());
-    truth.rotations = body::PoseToRotations(truth.pose.data());
-    body::BodyOutput crop_body;
-    POSEWATCH_RETURN_IF_ERROR(model.Forward(truth.rotations, st.subject.betas.data(),
-                                            static_cast<int>(st.subject.betas.size()), &crop_body));
-    truth.vertices_m = std::move(crop_body.vertices);
-    truth.joints_m = std::move(crop_body.joints);
-  }
+  POSEWATCH_RETURN_IF_ERROR(PoseInCropFrame(model, posed.rotations, Q, st.subject.betas, &truth));
   truth.betas = st.subject.betas;
   // Model (crop-frame) points to the scene camera: x_cam = Q^T (x - J0) + J0 + t (rotation about the root joint,
   // which the forward pass keeps fixed).
@@ -686,63 +809,11 @@ base::StatusOr<RenderedFrame> SequenceScene::Render(int frame) const {
   hf.atypicality = PoseAtypicality(angles);
   hf.truncation = layer.total_pixels > 0 ? 1.0 - static_cast<double>(layer.visible_pixels) / layer.total_pixels : 1.0;
   if (!layer.roi.empty() && layer.visible_pixels > 0) {
-    int64_t occluded = 0, seen = 0;
-    double contrast_sum = 0.0;
-    for (int r = layer.roi.y; r < layer.roi.y + layer.roi.height; ++r) {
-      const uint8_t* m = out.mask.ptr<uint8_t>(r);
-      const uint8_t* o = occ_mask.empty() ? nullptr : occ_mask.ptr<uint8_t>(r);
-      const cv::Vec3b* img = out.image.ptr<cv::Vec3b>(r);
-      const cv::Vec3b* bg = background.ptr<cv::Vec3b>(r);
-      for (int c = layer.roi.x; c < layer.roi.x + layer.roi.width; ++c) {
-        if (!m[c]) continue;
-        if (o && o[c]) {
-          ++occluded;
-          continue;
-        }
-        ++seen;
-        const double d0 = img[c][0] - bg[c][0], d1 = img[c][1] - bg[c][1], d2 = img[c][2] - bg[c][2];
-        contrast_sum += std::sqrt(d0 * d0 + d1 * d1 + d2 * d2);
-      }
-    }
-    hf.occlusion = static_cast<double>(occluded) / layer.visible_pixels;
-    hf.contrast = seen > 0 ? contrast_sum / seen / (255.0 * std::sqrt(3.0)) : 0.0;
-    cv::Mat grey, gx, gy;
-    cv::cvtColor(background(layer.roi), grey, cv::COLOR_BGR2GRAY);
-    cv::Sobel(grey, gx, CV_32F, 1, 0, 3);
-    cv::Sobel(grey, gy, CV_32F, 0, 1, 3);
-    cv::Mat mag;
-    cv::magnitude(gx, gy, mag);
-    hf.clutter = cv::mean(mag)[0] / 255.0;
+    MeasureVisibility(layer, out.mask, occ_mask, out.image, background, &hf);
   }
   AddSensorNoise(&out.image, info_.noise_sigma, rng);
 
-  // Ground-truth joints: H36M-17 and LSP-14 regressed from the GT mesh (camera orientation, no translation).
-  POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j17, model.Regress("h36m", truth.vertices_m));
-  Eigen::Matrix<float, 24, 3, Eigen::RowMajor> joints24 = Eigen::Matrix<float, 24, 3, Eigen::RowMajor>::Zero();
-  std::array<bool, 24> filled{};
-  if (model.HasRegressor("lsp14")) {
-    POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j14, model.Regress("lsp14", truth.vertices_m));
-    for (int k = 0; k < body::kNumLspJoints && k < j14.rows(); ++k) {
-      joints24.row(k) = j14.row(k);
-      filled[static_cast<size_t>(k)] = true;
-    }
-  }
-  for (int k = 0; k < body::kNumH36mJoints; ++k) {  // H36M wins shared slots
-    const int slot = body::kH36mToGt24[static_cast<size_t>(k)];
-    joints24.row(slot) = j17.row(k);
-    filled[static_cast<size_t>(slot)] = true;
-  }
-  const Eigen::RowVector3f pelvis = j17.row(body::kH36mPelvis);
-  for (int k = 0; k < 24; ++k) {
-    if (!filled[static_cast<size_t>(k)]) continue;
-    truth.S.block<1, 3>(k, 0) = joints24.row(k) - pelvis;
-    truth.S(k, 3) = 1.f;
-    const Eigen::Vector3d jk = joints24.row(k).transpose().cast<double>();
-    const Eigen::Vector2d p = truth.camera.Project(jk);
-    truth.part(k, 0) = static_cast<float>(p.x());
-    truth.part(k, 1) = static_cast<float>(p.y());
-    truth.part(k, 2) = (p.x() >= 0 && p.x() < W && p.y() >= 0 && p.y() < H) ? 1.f : 0.f;
-  }
+  POSEWATCH_RETURN_IF_ERROR(FillGroundTruthJoints(model, W, H, &truth));
   // Person box (SPIN convention: square of 1.2 x the larger side of the person's box).
   const Eigen::Vector4f& b = layer.bbox_px;
   truth.crop.center_px = Eigen::Vector2d(0.5 * (b[0] + b[2]), 0.5 * (b[1] + b[3]));
