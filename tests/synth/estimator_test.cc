@@ -13,7 +13,7 @@
 namespace posewatch::synth {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
+using body::kPi;
 const body::BodyModel& Model() { return body::BodyModel::Builtin(); }
 
 // A few rendered frames of one sequence, shared by the tests (rendering is the slow part).
@@ -67,6 +67,48 @@ TEST(SimGraphCmrOptions, DefaultsAreValidAndEachConstraintIsChecked) {
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.mode_persistence = 1.5; }), kInvalid);
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.camera_fit_stride = 0; }), kInvalid);
   EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.vertex_noise_m = std::nan(""); }), kInvalid);
+  // Failure-mode weights and burst shape.
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.flip_yaw_weight = -1; }), kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.misalign_weight_clutter = -0.5; }), kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) {
+              o.flip_yaw_weight = o.limb_swap_weight = o.depth_flip_weight = 0;
+              o.mean_pose_weight = o.misalign_weight = o.wrong_shape_weight = 0;
+            }),
+            kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.max_burst_frames = 0; }), kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.flip_yaw_sigma_rad = 4; }), kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.limb_swap_legs_probability = 1.5; }), kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.mean_pose_max_blend = 0.5; }), kInvalid) << "below the min";
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.misalign_max_log_scale = 0.1; }), kInvalid) << "below the min";
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.misalign_min_shift_m = -0.1; }), kInvalid);
+  EXPECT_EQ(code([](SimGraphCmrOptions& o) { o.wrong_shape_max_beta_offset = 1.0; }), kInvalid) << "below the min";
+  // One base weight alone is enough.
+  SimGraphCmrOptions only_flip;
+  only_flip.limb_swap_weight = only_flip.depth_flip_weight = 0;
+  only_flip.mean_pose_weight = only_flip.misalign_weight = only_flip.wrong_shape_weight = 0;
+  EXPECT_TRUE(only_flip.Validate().ok());
+}
+
+TEST(SimGraphCmrOptions, FailureWeightsAndBurstShapeDefaultToTheNumbersTheModelWasCalibratedWith) {
+  // These were inline numbers before they became options; README "Calibration" was measured with them.
+  const SimGraphCmrOptions o;
+  const std::vector<std::pair<double, double>> expected = {
+      {o.flip_yaw_weight, 1.0}, {o.flip_yaw_weight_small, 2.0}, {o.flip_yaw_weight_contrast, 1.0},
+      {o.limb_swap_weight, 1.0}, {o.limb_swap_weight_atypicality, 2.0}, {o.limb_swap_weight_small, 1.0},
+      {o.depth_flip_weight, 0.8}, {o.depth_flip_weight_atypicality, 2.0},
+      {o.mean_pose_weight, 0.5}, {o.mean_pose_weight_occlusion, 4.0}, {o.mean_pose_weight_truncation, 4.0},
+      {o.mean_pose_weight_blur, 0.5},
+      {o.misalign_weight, 0.6}, {o.misalign_weight_truncation, 4.0}, {o.misalign_weight_clutter, 2.0},
+      {o.misalign_weight_occlusion, 2.0},
+      {o.wrong_shape_weight, 0.5}, {o.wrong_shape_weight_occlusion, 2.0}, {o.wrong_shape_weight_small, 1.0},
+      {o.flip_yaw_sigma_rad, 0.2}, {o.flip_yaw_jitter_rad, 0.05},
+      {o.limb_swap_legs_probability, 0.6}, {o.limb_swap_arms_probability, 0.6},
+      {o.mean_pose_min_blend, 0.7}, {o.mean_pose_max_blend, 1.0},
+      {o.misalign_scale_probability, 0.6}, {o.misalign_min_log_scale, 0.2}, {o.misalign_max_log_scale, 0.45},
+      {o.misalign_shift_probability, 0.5}, {o.misalign_min_shift_m, 0.15}, {o.misalign_max_shift_m, 0.45},
+      {o.wrong_shape_min_beta_offset, 1.8}, {o.wrong_shape_max_beta_offset, 3.2}};
+  for (size_t i = 0; i < expected.size(); ++i) EXPECT_EQ(expected[i].first, expected[i].second) << "entry " << i;
+  EXPECT_EQ(o.max_burst_frames, 50);
 }
 
 TEST(SimGraphCmrOptions, SetByNameChangesExactlyThatFieldAndNamesBadInput) {
@@ -277,6 +319,72 @@ TEST(SimGraphCmr, FailuresComeInBurstsAndErrorsAreCorrelatedInTime) {
   }
   // Lag-1 autocorrelation = correlated_fraction * temporal_correlation = 0.48 for the defaults.
   EXPECT_NEAR(num / den, o.correlated_fraction * o.temporal_correlation, 0.12);
+}
+
+// Failures at every frame (hazard 1, no persistence), so that every burst draws a mode and a shape.
+SimGraphCmrOptions AlwaysFailing() {
+  SimGraphCmrOptions o;
+  o.failure_base_rate = 1.0;
+  o.max_hazard = 1.0;
+  o.mode_persistence = 0.0;
+  return o;
+}
+
+std::vector<EstimatorOutput> RunSequence(const SimGraphCmrOptions& o, uint64_t seed, int repeats) {
+  auto est = SimGraphCmr::Create(Model(), o).value();
+  base::Rng rng(seed);
+  auto state = est->NewSequence(rng);
+  std::vector<EstimatorOutput> outs;
+  for (int r = 0; r < repeats; ++r) {
+    for (const RenderedFrame& fr : Frames()) outs.push_back(est->Predict(fr.truth, fr.factors, state.get(), rng).value());
+  }
+  return outs;
+}
+
+TEST(SimGraphCmr, DefaultFailureModelReproducesThePredictionsRecordedBeforeItBecameOptions) {
+  // Recorded with the inline numbers the options replaced (the generated splits were compared byte for byte);
+  // a change here means seeded splits change.
+  const std::vector<EstimatorOutput> outs = RunSequence(AlwaysFailing(), 2024, 1);
+  ASSERT_EQ(outs.size(), 6u);
+  const std::vector<FailureMode> modes = {FailureMode::kDepthFlip, FailureMode::kLimbSwap, FailureMode::kLimbSwap,
+                                          FailureMode::kLimbSwap,  FailureMode::kLimbSwap, FailureMode::kWrongShape};
+  const std::vector<double> scales = {1.073210097660066,  1.0675358817998888, 1.065943425539529,
+                                      1.0707526150631401, 1.0163625119287629, 1.0362037020804391};
+  for (size_t i = 0; i < outs.size(); ++i) {
+    EXPECT_EQ(outs[i].failure, modes[i]) << "frame " << i;
+    EXPECT_NEAR(outs[i].camera.s, scales[i], 1e-9 * scales[i]) << "frame " << i;
+  }
+}
+
+TEST(SimGraphCmr, FailureModeWeightsSetByNameSteerWhichFailureIsDrawn) {
+  const std::vector<EstimatorOutput> base = RunSequence(AlwaysFailing(), 7, 4);
+  SimGraphCmrOptions o = AlwaysFailing();
+  ASSERT_TRUE(o.Set("depth_flip_weight=1e6").ok());  // as synth --sim-option depth_flip_weight=1e6
+  const std::vector<EstimatorOutput> steered = RunSequence(o, 7, 4);
+  int base_depth = 0, steered_depth = 0;
+  for (const EstimatorOutput& out : base) base_depth += out.failure == FailureMode::kDepthFlip;
+  for (const EstimatorOutput& out : steered) {
+    EXPECT_NE(out.failure, FailureMode::kNone);
+    steered_depth += out.failure == FailureMode::kDepthFlip;
+  }
+  EXPECT_LT(base_depth, static_cast<int>(base.size()) / 2) << "the defaults mix the modes";
+  EXPECT_EQ(steered_depth, static_cast<int>(steered.size()));
+}
+
+TEST(SimGraphCmr, MisalignBurstShapeSetsTheCameraScaleError) {
+  // Same seed, same draws: only the size of the scale error differs, so the scales differ by exactly
+  // exp(+-(0.3 - 0.1)).
+  SimGraphCmrOptions a = AlwaysFailing();
+  a.forced_failure = FailureMode::kMisalign;
+  a.misalign_scale_probability = 1.0;
+  SimGraphCmrOptions b = a;
+  a.misalign_min_log_scale = a.misalign_max_log_scale = 0.3;
+  b.misalign_min_log_scale = b.misalign_max_log_scale = 0.1;
+  const std::vector<EstimatorOutput> oa = RunSequence(a, 11, 1), ob = RunSequence(b, 11, 1);
+  for (size_t i = 0; i < oa.size(); ++i) {
+    EXPECT_NEAR(std::abs(std::log(oa[i].camera.s / ob[i].camera.s)), 0.2, 1e-9) << "frame " << i;
+    EXPECT_DOUBLE_EQ(oa[i].camera.tx, ob[i].camera.tx);
+  }
 }
 
 }  // namespace

@@ -30,7 +30,7 @@
 //  3. Discrete failures: a burst starts at a frame with hazard min(max_hazard, base_rate * exp(growth * D)) and
 //     lasts 1 + Geometric frames (mean `mean_burst_frames`), keeping its parameters; the mode repeats the
 //     sequence's previous one with probability `mode_persistence`, else it is drawn with weights that depend on
-//     the factors:
+//     the factors (the `*_weight*` options), and the burst's shape is drawn from the mode's options:
 //       flip_yaw     body turned by ~180 deg about its vertical axis  (small, low-contrast people)
 //       limb_swap    left/right legs and/or arms exchanged             (atypical poses, small people)
 //       depth_flip   a limb mirrored in depth about its root joint     (atypical poses)
@@ -156,6 +156,69 @@ struct SimGraphCmrOptions {
   /// Probability that a new burst in a sequence repeats the mode of the sequence's previous burst, [0,1]: the
   /// same hard input tends to fool a network the same way. Default 0.6.
   double mode_persistence = 0.6;
+  // --- failure modes --------------------------------------------------------------------------------------
+  // A new burst's mode is drawn with probability proportional to its weight, each a base plus factor terms:
+  //   flip_yaw     flip_yaw_weight    + _small * small + _contrast * low_contrast
+  //   limb_swap    limb_swap_weight   + _atypicality * atypicality + _small * small
+  //   depth_flip   depth_flip_weight  + _atypicality * atypicality
+  //   mean_pose    mean_pose_weight   + _occlusion * occlusion + _truncation * truncation + _blur * blur
+  //   misalign     misalign_weight    + _truncation * truncation + _clutter * clutter + _occlusion * occlusion
+  //   wrong_shape  wrong_shape_weight + _occlusion * occlusion + _small * small
+  // (`_small` stands for flip_yaw_weight_small and so on) with the difficulty's factor terms: small =
+  // max(0, ln(reference_height_px / height_px)), low_contrast = max(0, 1 - contrast / reference_contrast),
+  // blur = blur_px * 100 / height_px, and occlusion, truncation, clutter, atypicality as in HiddenFactors. Every
+  // weight is >= 0 and the base weights must not all be 0 (the draw must be defined for an easy frame). The
+  // defaults follow the failure descriptions in the file comment; README "Calibration" was measured with them.
+  double flip_yaw_weight = 1.0;                ///< Default 1.0.
+  double flip_yaw_weight_small = 2.0;          ///< Default 2.0: small people are turned around most.
+  double flip_yaw_weight_contrast = 1.0;       ///< Default 1.0.
+  double limb_swap_weight = 1.0;               ///< Default 1.0.
+  double limb_swap_weight_atypicality = 2.0;   ///< Default 2.0: atypical poses confuse left and right.
+  double limb_swap_weight_small = 1.0;         ///< Default 1.0.
+  double depth_flip_weight = 0.8;              ///< Default 0.8.
+  double depth_flip_weight_atypicality = 2.0;  ///< Default 2.0.
+  double mean_pose_weight = 0.5;               ///< Default 0.5.
+  double mean_pose_weight_occlusion = 4.0;     ///< Default 4.0: a hidden body collapses to the mean pose.
+  double mean_pose_weight_truncation = 4.0;    ///< Default 4.0.
+  double mean_pose_weight_blur = 0.5;          ///< Default 0.5.
+  double misalign_weight = 0.6;                ///< Default 0.6.
+  double misalign_weight_truncation = 4.0;     ///< Default 4.0: a cut-off body misplaces the camera most.
+  double misalign_weight_clutter = 2.0;        ///< Default 2.0.
+  double misalign_weight_occlusion = 2.0;      ///< Default 2.0.
+  double wrong_shape_weight = 0.5;             ///< Default 0.5.
+  double wrong_shape_weight_occlusion = 2.0;   ///< Default 2.0.
+  double wrong_shape_weight_small = 1.0;       ///< Default 1.0.
+  // --- burst shape: drawn once when a burst starts and kept for its frames ---------------------------------
+  /// Longest burst in frames (>= 1); the geometric length is cut here. Default 50 (5 s at 10 fps; at the
+  /// default mean of 2.5 frames the cut is almost never reached).
+  int max_burst_frames = 50;
+  /// flip_yaw: the body turns by pi + N(0, flip_yaw_sigma_rad^2) about its vertical axis, plus a per-frame
+  /// N(0, flip_yaw_jitter_rad^2); rad, [0, pi]. Defaults 0.2 (~11 deg) and 0.05 (~3 deg).
+  double flip_yaw_sigma_rad = 0.2;
+  double flip_yaw_jitter_rad = 0.05;
+  /// limb_swap: the legs only with this probability, [0,1]. Default 0.6.
+  double limb_swap_legs_probability = 0.6;
+  /// limb_swap: otherwise the arms only with this probability (else both), [0,1]. Default 0.6.
+  double limb_swap_arms_probability = 0.6;
+  /// mean_pose: the pose moves this share of the way to the mean pose (and the betas towards 0), uniform in
+  /// [min, max] within [0, 1]. Defaults 0.7 and 1.0 (a near-complete collapse, as GraphCMR's on hard inputs).
+  double mean_pose_min_blend = 0.7;
+  double mean_pose_max_blend = 1.0;
+  /// misalign: the camera scale is off with this probability, [0,1], by a factor exp(+-U(min, max)) with
+  /// 0 <= min <= max <= 2. Defaults 0.6, 0.2 and 0.45 (a 20-55 % scale error).
+  double misalign_scale_probability = 0.6;
+  double misalign_min_log_scale = 0.2;
+  double misalign_max_log_scale = 0.45;
+  /// misalign: when the scale is off, the translation is too with this probability, [0,1] (when it is not,
+  /// always), by U(min, max) in a uniform direction, m (the units of camera_translation_sigma_m),
+  /// 0 <= min <= max <= 2. Defaults 0.5, 0.15 and 0.45 (gross: 20-55 times the default camera_translation_sigma_m).
+  double misalign_shift_probability = 0.5;
+  double misalign_min_shift_m = 0.15;
+  double misalign_max_shift_m = 0.45;
+  /// wrong_shape: one to three betas (the first among the first two) are offset by +-U(min, max),
+  /// 0 <= min <= max <= 5. Defaults 1.8 and 3.2 (a clearly different body, within the [-5, 5] clamp).
+  double wrong_shape_min_beta_offset = 1.8;
+  double wrong_shape_max_beta_offset = 3.2;
   /// Testing and demonstration aid: when set, every frame is in a burst of this mode (kNone: never fails).
   /// Default unset (failures follow the hazard model).
   std::optional<FailureMode> forced_failure;
