@@ -285,9 +285,27 @@ std::string SynthSummary::FullReport() const {
   return os.str();
 }
 
-base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const std::string& out_dir) {
-  const auto t_start = std::chrono::steady_clock::now();
-  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+namespace {
+
+// A body model by name: the built-in one ("builtin" or "posewatch-body", not owned) or an SMPL-layout .npz file.
+base::StatusOr<std::shared_ptr<const body::BodyModel>> LoadBodyModel(const std::string& name) {
+  if (name == "builtin" || name == "posewatch-body") {
+    return std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(name));
+  return std::shared_ptr<const body::BodyModel>(std::make_shared<const body::BodyModel>(std::move(loaded)));
+}
+
+// What meta.json records as the body model: "builtin" or the file's absolute path.
+std::string BodyModelMeta(const std::string& name) {
+  if (name == "builtin" || name == "posewatch-body") return "builtin";
+  std::error_code ec;
+  const std::string absolute = fs::absolute(name, ec).lexically_normal().string();
+  return ec ? name : absolute;
+}
+
+// Whether out_dir has entries; an error when it is a file, or not empty and options.force is off.
+base::StatusOr<bool> CheckOutputDirectory(const SynthOptions& options, const std::string& out_dir) {
   if (out_dir.empty()) return base::InvalidArgumentError("GenerateSplit: empty output directory");
   if (base::PathExists(out_dir) && !fs::is_directory(out_dir)) {
     return base::InvalidArgumentError(out_dir + ": exists and is not a directory");
@@ -296,315 +314,385 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
   if (non_empty && !options.force) {
     return base::AlreadyExistsError(out_dir + ": directory is not empty; refusing to overwrite (use --force)");
   }
-  // Body model, backgrounds and estimator first: nothing in out_dir is touched when they fail.
-  std::shared_ptr<const body::BodyModel> model;
-  std::string body_model_meta = "builtin";
-  if (options.body_model == "builtin" || options.body_model == "posewatch-body") {
-    model = std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  } else {
-    POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(options.body_model));
-    model = std::make_shared<const body::BodyModel>(std::move(loaded));
-    std::error_code ec;
-    body_model_meta = fs::absolute(options.body_model, ec).lexically_normal().string();
-    if (ec) body_model_meta = options.body_model;
-  }
-  if (!model->HasRegressor("h36m")) {
-    return base::FailedPreconditionError(options.body_model +
-                                         ": body model has no J_regressor_h36m; add it to the .npz (GraphCMR's "
-                                         "J_regressor_h36m.npy) to generate ground-truth joints");
-  }
+  return non_empty;
+}
 
-  POSEWATCH_ASSIGN_OR_RETURN(BackgroundLibrary backgrounds, BackgroundLibrary::Create(options.backgrounds, options.bg_pool));
-  POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<SimGraphCmr> estimator, SimGraphCmr::Create(*model, options.estimator));
-  if (options.image_estimator != nullptr &&
-      options.image_estimator->body_model().num_vertices() != model->num_vertices()) {
-    return base::InvalidArgumentError(
-        "SynthOptions.image_estimator: " + options.image_estimator->name() + "'s body model '" +
-        options.image_estimator->body_model().name() + "' has " +
-        std::to_string(options.image_estimator->body_model().num_vertices()) + " vertices, the split's body model '" +
-        options.body_model + "' has " + std::to_string(model->num_vertices()) + " (give the estimator's with --body-model)");
-  }
-  if (non_empty) {  // --force: remove posewatch's own outputs only
+// The image estimator, if any, must predict meshes of the split's body model.
+base::Status CheckImageEstimator(const SynthOptions& options, const body::BodyModel& model) {
+  const estimator::ImageEstimator* e = options.image_estimator;
+  if (e == nullptr || e->body_model().num_vertices() == model.num_vertices()) return base::Status::Ok();
+  return base::InvalidArgumentError("SynthOptions.image_estimator: " + e->name() + "'s body model '" +
+                                    e->body_model().name() + "' has " +
+                                    std::to_string(e->body_model().num_vertices()) + " vertices, the split's body model '" +
+                                    options.body_model + "' has " + std::to_string(model.num_vertices()) +
+                                    " (give the estimator's with --body-model)");
+}
+
+// Empties posewatch's own outputs from a non-empty out_dir (--force; foreign files stay) and makes the image and
+// mask folders.
+base::Status PrepareOutputDirectory(const std::string& out_dir, bool non_empty) {
+  if (non_empty) {
     std::error_code ec;
     for (const char* f : kOutputs) fs::remove(fs::path(out_dir) / f, ec);
     fs::remove_all(fs::path(out_dir) / "images", ec);
     fs::remove_all(fs::path(out_dir) / "masks", ec);
   }
   POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/images"));
-  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir + "/masks"));
-  const SceneOptions scene_options = options.EffectiveScene();
-  const bool real = scene_options.domain == Domain::kStudio ? backgrounds.studio_source() == BackgroundSource::kReal
-                                                             : backgrounds.street_source() == BackgroundSource::kReal;
-  POSEWATCH_LOG(kInfo) << "synth " << ToString(options.domain) << ": " << options.NumSamples() << " samples ("
-                       << options.NumSequences() << " sequences of " << options.frames << " frames), seed " << options.seed << ", backgrounds: " << backgrounds.Describe();
+  return base::CreateDirectories(out_dir + "/masks");
+}
 
-  const int K = options.NumSequences(), F = options.frames;
-  const int64_t N = options.NumSamples();
-  std::vector<SampleRecord> records(static_cast<size_t>(N));
-  std::vector<MotionType> motions(static_cast<size_t>(K));
-  // Domain-salted root: the same seed gives unrelated studio and street splits.
-  const base::Rng root(base::Mix64(options.seed) ^ (options.domain == Domain::kStudio ? 0x51ULL : 0x57ULL));
-
-  std::atomic<bool> stop{false};
-  std::atomic<int64_t> done{0};
-  std::mutex mutex;  // guards first_error and the progress callback
-  base::Status first_error;
-  const std::string stage = std::string("synth ") + std::string(ToString(options.domain));
-  auto fail = [&](const base::Status& s) {
-    std::lock_guard<std::mutex> lock(mutex);
-    if (first_error.ok()) first_error = s;
-    stop = true;
-  };
-
-  // Work order: street sequences sorted by their first video frame (decoding then reads forwards); the
-  // results do not depend on the order.
+// Work order: street sequences sorted by their first video frame (decoding then reads forwards); the results do
+// not depend on the order.
+std::vector<int64_t> SequenceOrder(const BackgroundLibrary& backgrounds, const SceneOptions& scene_options, int K,
+                                   int F, const base::Rng& root) {
   std::vector<int64_t> order(static_cast<size_t>(K));
   for (int i = 0; i < K; ++i) order[static_cast<size_t>(i)] = i;
-  if (scene_options.domain == Domain::kStreet) {
-    std::vector<int> start(static_cast<size_t>(K));
-    for (int i = 0; i < K; ++i) {
-      start[static_cast<size_t>(i)] =
-          SequenceScene::StreetStartFrame(backgrounds, scene_options, F, root.Fork(static_cast<uint64_t>(i)).Fork(0));
-    }
-    std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) {
-      return start[static_cast<size_t>(a)] < start[static_cast<size_t>(b)];
-    });
+  if (scene_options.domain != Domain::kStreet) return order;
+  std::vector<int> start(static_cast<size_t>(K));
+  for (int i = 0; i < K; ++i) {
+    start[static_cast<size_t>(i)] =
+        SequenceScene::StreetStartFrame(backgrounds, scene_options, F, root.Fork(static_cast<uint64_t>(i)).Fork(0));
+  }
+  std::stable_sort(order.begin(), order.end(), [&](int64_t a, int64_t b) {
+    return start[static_cast<size_t>(a)] < start[static_cast<size_t>(b)];
+  });
+  return order;
+}
+
+// The ground truth and hidden factors of a rendered frame into its record.
+void RecordTruth(const RenderedFrame& frame, SampleRecord* r) {
+  const FrameTruth& t = frame.truth;
+  r->pose = t.pose;
+  r->betas = t.betas;
+  r->S = t.S;
+  r->part = t.part;
+  r->center = t.crop.center_px;
+  r->scale = t.crop.scale;
+  r->factors = FactorValues(frame.factors);
+}
+
+// A sim-graphcmr prediction into its record.
+void RecordSimPrediction(EstimatorOutput&& pred, SampleRecord* r) {
+  r->difficulty = pred.difficulty;
+  r->failure = pred.failure;
+  r->pred_vertices = std::move(pred.vertices);
+  r->camera = {static_cast<float>(pred.camera.s), static_cast<float>(pred.camera.tx),
+               static_cast<float>(pred.camera.ty)};
+  r->pred_rotations = pred.rotmat;
+  r->pred_pose = pred.pose;
+  r->pred_betas = pred.betas;
+}
+
+// Renders the sequences of a split and fills their samples' records: sequences in parallel, the frames of a
+// sequence in order (the estimator's temporal state). Sequence k draws from root.Fork(k) only, so the records
+// do not depend on the thread count. The first error, or a cancellation, stops every worker.
+class SplitRenderer {
+ public:
+  SplitRenderer(const SynthOptions& options, const SceneOptions& scene_options, const body::BodyModel& model,
+                const BackgroundLibrary& backgrounds, const SimGraphCmr& estimator, const std::string& out_dir,
+                const base::Rng& root, std::vector<SampleRecord>* records, std::vector<MotionType>* motions)
+      : options_(options), scene_options_(scene_options), model_(model), backgrounds_(backgrounds),
+        estimator_(estimator), out_dir_(out_dir), root_(root), records_(*records), motions_(*motions),
+        stage_(std::string("synth ") + std::string(ToString(options.domain))) {}
+
+  // Renders every sequence in `order`; the first error (kCancelled when cancelled).
+  base::Status Run(const std::vector<int64_t>& order) {
+    base::ParallelFor(
+        static_cast<int64_t>(order.size()),
+        [&](int64_t work_index) {
+          if (!stop_) RunSequence(order[static_cast<size_t>(work_index)]);
+        },
+        options_.threads);
+    return first_error_;
   }
 
-  // With a learned estimator: each sequence's frames in one EstimateBatch call, one call at a time (the network
-  // uses every core; the other workers keep rendering meanwhile).
-  const estimator::ImageEstimator* learned = options.image_estimator;
-  std::mutex estimate_mutex;
-  const int V = model->num_vertices();
+ private:
+  void Fail(const base::Status& s) {
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (first_error_.ok()) first_error_ = s;
+    stop_ = true;
+  }
+
   // Counts a finished sample and reports progress; false = stop.
-  auto sample_done = [&]() {
-    const int64_t d = ++done;
-    if (options.progress || base::CancellationRequested()) {
-      std::lock_guard<std::mutex> lock(mutex);
-      if (base::CancellationRequested() || !base::ReportProgress(options.progress, {stage, d, N, ""})) {
-        stop = true;
-        if (first_error.ok()) first_error = base::CancelledError(stage + ": cancelled after " + std::to_string(d) + " samples");
+  bool SampleDone() {
+    const int64_t d = ++done_;
+    if (options_.progress || base::CancellationRequested()) {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (base::CancellationRequested() ||
+          !base::ReportProgress(options_.progress, {stage_, d, static_cast<int64_t>(records_.size()), ""})) {
+        stop_ = true;
+        if (first_error_.ok()) {
+          first_error_ = base::CancelledError(stage_ + ": cancelled after " + std::to_string(d) + " samples");
+        }
         return false;
       }
     }
     return true;
-  };
-
-  base::ParallelFor(
-      K,
-      [&](int64_t work_index) {
-        if (stop) return;
-        const int64_t seq = order[static_cast<size_t>(work_index)];
-        const base::Rng seq_rng = root.Fork(static_cast<uint64_t>(seq));
-        auto scene = SequenceScene::Create(*model, backgrounds, scene_options, F, seq_rng.Fork(0));
-        if (!scene.ok()) return fail(scene.status());
-        motions[static_cast<size_t>(seq)] = scene->info().motion;
-        base::Rng est_rng = seq_rng.Fork(1);
-        std::unique_ptr<EstimatorState> state = estimator->NewSequence(est_rng);
-        const int frames_here = static_cast<int>(std::min<int64_t>(F, N - seq * F));
-        std::vector<estimator::EstimateRequest> requests;
-        std::vector<cv::Mat> gt_masks;
-        for (int f = 0; f < frames_here && !stop; ++f) {
-          auto frame = scene->Render(f);
-          if (!frame.ok()) return fail(frame.status());
-          std::optional<EstimatorOutput> pred;
-          if (learned == nullptr) {
-            base::Rng frame_rng = seq_rng.Fork(1000 + static_cast<uint64_t>(f));
-            auto p = estimator->Predict(frame->truth, frame->factors, state.get(), frame_rng);
-            if (!p.ok()) return fail(p.status());
-            pred = std::move(*p);
-          }
-          const std::string name = SampleName(static_cast<int>(seq), f);
-          base::Status s = WriteImagePng(out_dir + "/images/" + name, frame->image);
-          if (s.ok()) s = WriteOpenCvPng(out_dir + "/masks/" + name, frame->mask, /*bilevel=*/true);
-          if (!s.ok()) return fail(s);
-
-          SampleRecord& r = records[static_cast<size_t>(seq * F + f)];
-          const FrameTruth& t = frame->truth;
-          r.pose = t.pose;
-          r.betas = t.betas;
-          r.S = t.S;
-          r.part = t.part;
-          r.center = t.crop.center_px;
-          r.scale = t.crop.scale;
-          r.factors = FactorValues(frame->factors);
-          if (learned != nullptr) {
-            // Only the image and the box go to the network.
-            r.difficulty = estimator->Difficulty(frame->factors);
-            requests.push_back({frame->image, t.crop});
-            gt_masks.push_back(frame->mask);
-            continue;
-          }
-          r.difficulty = pred->difficulty;
-          r.failure = pred->failure;
-          r.pred_vertices = std::move(pred->vertices);
-          r.camera = {static_cast<float>(pred->camera.s), static_cast<float>(pred->camera.tx),
-                      static_cast<float>(pred->camera.ty)};
-          r.pred_rotations = pred->rotmat;
-          r.pred_pose = pred->pose;
-          r.pred_betas = pred->betas;
-          if (!sample_done()) return;
-        }
-        if (learned == nullptr || stop) return;
-        std::vector<estimator::Estimate> estimates;
-        {
-          std::lock_guard<std::mutex> lock(estimate_mutex);
-          estimates = learned->EstimateBatch(requests);
-        }
-        if (estimates.size() != requests.size()) {
-          return fail(base::InternalError(stage + ": " + learned->name() + " returned " + std::to_string(estimates.size()) +
-                                          " outputs for " + std::to_string(requests.size()) + " requests"));
-        }
-        for (size_t f = 0; f < estimates.size(); ++f) {
-          SampleRecord& r = records[static_cast<size_t>(seq * F) + f];
-          estimator::Estimate& e = estimates[f];
-          if (e.valid && e.vertices.rows() != V) {
-            return fail(base::InvalidArgumentError(stage + ": " + learned->name() + " returned " +
-                                                   std::to_string(e.vertices.rows()) + " vertices, the body model has " +
-                                                   std::to_string(V)));
-          }
-          r.pred_valid = e.valid;
-          if (e.valid) {
-            r.pred_vertices = std::move(e.vertices);
-            r.camera = {static_cast<float>(e.camera.s), static_cast<float>(e.camera.tx), static_cast<float>(e.camera.ty)};
-            r.pred_rotations = e.rotmat;
-            r.pred_pose = e.pose;
-            r.pred_betas = std::move(e.betas);
-            auto j17 = model->Regress("h36m", r.pred_vertices);
-            if (!j17.ok()) return fail(j17.status());
-            r.pred_j17 = std::move(*j17);
-            r.pred_iou = PredictionMaskIoU(r.pred_vertices, model->faces(), e.camera, requests[f].box, gt_masks[f]);
-          }
-          if (!sample_done()) return;
-        }
-      },
-      options.threads);
-
-  if (!first_error.ok()) {
-    std::error_code ec;
-    fs::remove_all(fs::path(out_dir) / "images", ec);
-    fs::remove_all(fs::path(out_dir) / "masks", ec);
-    return first_error;
   }
 
-  // A learned estimator's failures, classified after the fact against the truth; the collapse reference is the
-  // split's mean ground-truth pose.
-  if (learned != nullptr) {
-    std::vector<body::RotationSet> truths(static_cast<size_t>(N));
-    for (int64_t i = 0; i < N; ++i) truths[static_cast<size_t>(i)] = body::PoseToRotations(records[static_cast<size_t>(i)].pose.data());
-    const body::RotationSet reference = MeanPose(truths);
-    for (int64_t i = 0; i < N; ++i) {
-      SampleRecord& r = records[static_cast<size_t>(i)];
-      if (!r.pred_valid) {
-        r.failure_class = std::string(ToString(FailureClass::kNone));
+  // One sequence: scene, frames (images and masks written as they are rendered), predictions.
+  void RunSequence(int64_t seq) {
+    const int F = options_.frames;
+    const int64_t N = static_cast<int64_t>(records_.size());
+    const estimator::ImageEstimator* learned = options_.image_estimator;
+    const base::Rng seq_rng = root_.Fork(static_cast<uint64_t>(seq));
+    auto scene = SequenceScene::Create(model_, backgrounds_, scene_options_, F, seq_rng.Fork(0));
+    if (!scene.ok()) return Fail(scene.status());
+    motions_[static_cast<size_t>(seq)] = scene->info().motion;
+    base::Rng est_rng = seq_rng.Fork(1);
+    std::unique_ptr<EstimatorState> state = estimator_.NewSequence(est_rng);
+    const int frames_here = static_cast<int>(std::min<int64_t>(F, N - seq * F));
+    std::vector<estimator::EstimateRequest> requests;
+    std::vector<cv::Mat> gt_masks;
+    for (int f = 0; f < frames_here && !stop_; ++f) {
+      auto frame = scene->Render(f);
+      if (!frame.ok()) return Fail(frame.status());
+      std::optional<EstimatorOutput> pred;
+      if (learned == nullptr) {
+        base::Rng frame_rng = seq_rng.Fork(1000 + static_cast<uint64_t>(f));
+        auto p = estimator_.Predict(frame->truth, frame->factors, state.get(), frame_rng);
+        if (!p.ok()) return Fail(p.status());
+        pred = std::move(*p);
+      }
+      const std::string name = SampleName(static_cast<int>(seq), f);
+      base::Status s = WriteImagePng(out_dir_ + "/images/" + name, frame->image);
+      if (s.ok()) s = WriteOpenCvPng(out_dir_ + "/masks/" + name, frame->mask, /*bilevel=*/true);
+      if (!s.ok()) return Fail(s);
+
+      SampleRecord& r = records_[static_cast<size_t>(seq * F + f)];
+      RecordTruth(*frame, &r);
+      if (learned != nullptr) {
+        // Only the image and the box go to the network.
+        r.difficulty = estimator_.Difficulty(frame->factors);
+        requests.push_back({frame->image, frame->truth.crop});
+        gt_masks.push_back(frame->mask);
         continue;
       }
-      FailureInput in;
-      in.pred_rotmat = r.pred_rotations;
-      in.truth_rotmat = truths[static_cast<size_t>(i)];
-      in.pred_joints_h36m = r.pred_j17;
-      in.truth_s24 = r.S;
-      in.mask_iou = r.pred_iou;
-      in.reference = reference;
-      r.failure_class = std::string(ToString(ClassifyPrediction(in, options.failure_classes).failure_class));
+      RecordSimPrediction(std::move(*pred), &r);
+      if (!SampleDone()) return;
+    }
+    if (learned == nullptr || stop_) return;
+    EstimateSequence(seq, requests, gt_masks);
+  }
+
+  // A learned estimator: the sequence's frames in one EstimateBatch call, one call at a time (the network uses
+  // every core; the other workers keep rendering meanwhile).
+  void EstimateSequence(int64_t seq, const std::vector<estimator::EstimateRequest>& requests,
+                        const std::vector<cv::Mat>& gt_masks) {
+    const estimator::ImageEstimator* learned = options_.image_estimator;
+    const int V = model_.num_vertices();
+    std::vector<estimator::Estimate> estimates;
+    {
+      std::lock_guard<std::mutex> lock(estimate_mutex_);
+      estimates = learned->EstimateBatch(requests);
+    }
+    if (estimates.size() != requests.size()) {
+      return Fail(base::InternalError(stage_ + ": " + learned->name() + " returned " + std::to_string(estimates.size()) +
+                                      " outputs for " + std::to_string(requests.size()) + " requests"));
+    }
+    for (size_t f = 0; f < estimates.size(); ++f) {
+      SampleRecord& r = records_[static_cast<size_t>(seq * options_.frames) + f];
+      estimator::Estimate& e = estimates[f];
+      if (e.valid && e.vertices.rows() != V) {
+        return Fail(base::InvalidArgumentError(stage_ + ": " + learned->name() + " returned " +
+                                               std::to_string(e.vertices.rows()) + " vertices, the body model has " +
+                                               std::to_string(V)));
+      }
+      r.pred_valid = e.valid;
+      if (e.valid) {
+        r.pred_vertices = std::move(e.vertices);
+        r.camera = {static_cast<float>(e.camera.s), static_cast<float>(e.camera.tx), static_cast<float>(e.camera.ty)};
+        r.pred_rotations = e.rotmat;
+        r.pred_pose = e.pose;
+        r.pred_betas = std::move(e.betas);
+        auto j17 = model_.Regress("h36m", r.pred_vertices);
+        if (!j17.ok()) return Fail(j17.status());
+        r.pred_j17 = std::move(*j17);
+        r.pred_iou = PredictionMaskIoU(r.pred_vertices, model_.faces(), e.camera, requests[f].box, gt_masks[f]);
+      }
+      if (!SampleDone()) return;
     }
   }
 
-  // Assemble the arrays.
-  const auto t_write = std::chrono::steady_clock::now();
+  const SynthOptions& options_;
+  const SceneOptions& scene_options_;
+  const body::BodyModel& model_;
+  const BackgroundLibrary& backgrounds_;
+  const SimGraphCmr& estimator_;
+  const std::string& out_dir_;
+  const base::Rng& root_;
+  std::vector<SampleRecord>& records_;
+  std::vector<MotionType>& motions_;
+  const std::string stage_;
+  std::atomic<bool> stop_{false};
+  std::atomic<int64_t> done_{0};
+  std::mutex mutex_;  // guards first_error_ and the progress callback
+  base::Status first_error_;
+  std::mutex estimate_mutex_;
+};
+
+// A learned estimator's failures, classified after the fact against the truth; the collapse reference is the
+// split's mean ground-truth pose.
+void ClassifyPostHoc(const FailureClassOptions& options, std::vector<SampleRecord>* records) {
+  const size_t N = records->size();
+  std::vector<body::RotationSet> truths(N);
+  for (size_t i = 0; i < N; ++i) truths[i] = body::PoseToRotations((*records)[i].pose.data());
+  const body::RotationSet reference = MeanPose(truths);
+  for (size_t i = 0; i < N; ++i) {
+    SampleRecord& r = (*records)[i];
+    if (!r.pred_valid) {
+      r.failure_class = std::string(ToString(FailureClass::kNone));
+      continue;
+    }
+    FailureInput in;
+    in.pred_rotmat = r.pred_rotations;
+    in.truth_rotmat = truths[i];
+    in.pred_joints_h36m = r.pred_j17;
+    in.truth_s24 = r.S;
+    in.mask_iou = r.pred_iou;
+    in.reference = reference;
+    r.failure_class = std::string(ToString(ClassifyPrediction(in, options).failure_class));
+  }
+}
+
+// The records as the arrays of dataset.npz and predictions.npz (N samples, B betas, V vertices, PB predicted
+// betas; an invalid estimate is a NaN row).
+struct SplitArrays {
+  int64_t N = 0;
+  int B = 0, V = 0, PB = 0;
+  std::vector<std::string> imgname, maskname, failure;
+  std::vector<double> center, scale, S, part, pose, shape, has_smpl, total;
+  std::vector<int64_t> seq_id, frame_id;
+  std::vector<std::vector<double>> factors;
+  std::vector<float> pred_vertices, pred_camera, pred_rotmat, pred_betas, pred_pose;
+};
+
+// Assembles the arrays and counts failures and invalid estimates into `summary` (whose failure_counts it starts
+// with every label at 0).
+SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int V, bool learned,
+                           SynthSummary* summary) {
+  SplitArrays a;
+  const int64_t N = static_cast<int64_t>(records.size());
   const int B = static_cast<int>(records[0].betas.size());
   // pred_betas' width: the estimator's betas count (sim-graphcmr: B). A valid output with fewer is padded with
   // zeros (the body model's convention for missing betas); an invalid output's row is NaN.
-  int PB = learned == nullptr ? B : 0;
+  int PB = learned ? 0 : B;
   for (const SampleRecord& r : records) {
     if (r.pred_valid) PB = std::max(PB, static_cast<int>(r.pred_betas.size()));
   }
   if (PB == 0) PB = B;  // no valid output at all
+  a.N = N;
+  a.B = B;
+  a.V = V;
+  a.PB = PB;
   constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
-  std::vector<std::string> imgname(static_cast<size_t>(N)), maskname(static_cast<size_t>(N)), failure(static_cast<size_t>(N));
-  std::vector<double> center(static_cast<size_t>(2 * N)), scale(static_cast<size_t>(N)), S(static_cast<size_t>(N * 96)),
-      part(static_cast<size_t>(N * 72)), pose(static_cast<size_t>(N * 72)), shape(static_cast<size_t>(N * B)),
-      has_smpl(static_cast<size_t>(N), 1.0), total(static_cast<size_t>(N));
-  std::vector<int64_t> seq_id(static_cast<size_t>(N)), frame_id(static_cast<size_t>(N));
-  std::vector<std::vector<double>> factors(kHiddenFactorNames.size(), std::vector<double>(static_cast<size_t>(N)));
-  std::vector<float> pred_vertices(static_cast<size_t>(N) * V * 3, kNaNf), pred_camera(static_cast<size_t>(N * 3), kNaNf),
-      pred_rotmat(static_cast<size_t>(N * 216), kNaNf), pred_betas(static_cast<size_t>(N * PB), kNaNf),
-      pred_pose(static_cast<size_t>(N * 72), kNaNf);
-  SynthSummary summary;
-  summary.estimator = learned != nullptr ? learned->name() : estimator->name();
-  summary.posthoc_failures = learned != nullptr;
-  if (learned != nullptr) {
-    for (int i = 0; i < kNumFailureClasses; ++i) summary.failure_counts[std::string(ToString(static_cast<FailureClass>(i)))] = 0;
+  const size_t n = static_cast<size_t>(N);
+  a.imgname.resize(n);
+  a.maskname.resize(n);
+  a.failure.resize(n);
+  a.center.resize(2 * n);
+  a.scale.resize(n);
+  a.S.resize(n * 96);
+  a.part.resize(n * 72);
+  a.pose.resize(n * 72);
+  a.shape.resize(n * static_cast<size_t>(B));
+  a.has_smpl.assign(n, 1.0);
+  a.total.resize(n);
+  a.seq_id.resize(n);
+  a.frame_id.resize(n);
+  a.factors.assign(kHiddenFactorNames.size(), std::vector<double>(n));
+  a.pred_vertices.assign(n * static_cast<size_t>(V) * 3, kNaNf);
+  a.pred_camera.assign(n * 3, kNaNf);
+  a.pred_rotmat.assign(n * 216, kNaNf);
+  a.pred_betas.assign(n * static_cast<size_t>(PB), kNaNf);
+  a.pred_pose.assign(n * 72, kNaNf);
+  if (learned) {
+    for (int i = 0; i < kNumFailureClasses; ++i) summary->failure_counts[std::string(ToString(static_cast<FailureClass>(i)))] = 0;
   } else {
-    for (int i = 0; i < kNumFailureModes; ++i) summary.failure_counts[std::string(ToString(static_cast<FailureMode>(i)))] = 0;
+    for (int i = 0; i < kNumFailureModes; ++i) summary->failure_counts[std::string(ToString(static_cast<FailureMode>(i)))] = 0;
   }
   for (int64_t i = 0; i < N; ++i) {
     const SampleRecord& r = records[static_cast<size_t>(i)];
+    const size_t u = static_cast<size_t>(i);
     const int seq = static_cast<int>(i / F), fr = static_cast<int>(i % F);
     const std::string name = SampleName(seq, fr);
-    imgname[static_cast<size_t>(i)] = "images/" + name;
-    maskname[static_cast<size_t>(i)] = "masks/" + name;
-    failure[static_cast<size_t>(i)] = learned != nullptr ? r.failure_class : std::string(ToString(r.failure));
-    ++summary.failure_counts[failure[static_cast<size_t>(i)]];
-    seq_id[static_cast<size_t>(i)] = seq;
-    frame_id[static_cast<size_t>(i)] = fr;
-    center[static_cast<size_t>(2 * i)] = r.center.x();
-    center[static_cast<size_t>(2 * i + 1)] = r.center.y();
-    scale[static_cast<size_t>(i)] = r.scale;
-    for (int k = 0; k < 96; ++k) S[static_cast<size_t>(i * 96 + k)] = r.S.data()[k];
-    for (int k = 0; k < 72; ++k) part[static_cast<size_t>(i * 72 + k)] = r.part.data()[k];
-    for (int k = 0; k < 72; ++k) pose[static_cast<size_t>(i * 72 + k)] = r.pose[static_cast<size_t>(k)];
-    for (int k = 0; k < B; ++k) shape[static_cast<size_t>(i * B + k)] = r.betas[static_cast<size_t>(k)];
-    for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) factors[k][static_cast<size_t>(i)] = r.factors[k];
-    total[static_cast<size_t>(i)] = r.difficulty;
+    a.imgname[u] = "images/" + name;
+    a.maskname[u] = "masks/" + name;
+    a.failure[u] = learned ? r.failure_class : std::string(ToString(r.failure));
+    ++summary->failure_counts[a.failure[u]];
+    a.seq_id[u] = seq;
+    a.frame_id[u] = fr;
+    a.center[2 * u] = r.center.x();
+    a.center[2 * u + 1] = r.center.y();
+    a.scale[u] = r.scale;
+    for (int k = 0; k < 96; ++k) a.S[u * 96 + static_cast<size_t>(k)] = r.S.data()[k];
+    for (int k = 0; k < 72; ++k) a.part[u * 72 + static_cast<size_t>(k)] = r.part.data()[k];
+    for (int k = 0; k < 72; ++k) a.pose[u * 72 + static_cast<size_t>(k)] = r.pose[static_cast<size_t>(k)];
+    for (int k = 0; k < B; ++k) a.shape[u * static_cast<size_t>(B) + static_cast<size_t>(k)] = r.betas[static_cast<size_t>(k)];
+    for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) a.factors[k][u] = r.factors[k];
+    a.total[u] = r.difficulty;
     if (!r.pred_valid) {  // a NaN row, never zeros (estimator/predictions_file.h)
-      ++summary.invalid_estimates;
+      ++summary->invalid_estimates;
       continue;
     }
-    std::copy_n(r.pred_vertices.data(), static_cast<size_t>(V) * 3, pred_vertices.data() + static_cast<size_t>(i) * V * 3);
-    std::copy_n(r.camera.data(), 3, pred_camera.data() + i * 3);
+    std::copy_n(r.pred_vertices.data(), static_cast<size_t>(V) * 3, a.pred_vertices.data() + u * static_cast<size_t>(V) * 3);
+    std::copy_n(r.camera.data(), 3, a.pred_camera.data() + u * 3);
     for (int j = 0; j < 24; ++j) {
-      for (int a = 0; a < 3; ++a) {
-        for (int b = 0; b < 3; ++b) {
-          pred_rotmat[static_cast<size_t>(i * 216 + (j * 3 + a) * 3 + b)] = r.pred_rotations[static_cast<size_t>(j)](a, b);
+      for (int x = 0; x < 3; ++x) {
+        for (int y = 0; y < 3; ++y) {
+          a.pred_rotmat[u * 216 + static_cast<size_t>((j * 3 + x) * 3 + y)] = r.pred_rotations[static_cast<size_t>(j)](x, y);
         }
       }
     }
-    std::copy_n(r.pred_pose.data(), 72, pred_pose.data() + i * 72);
+    std::copy_n(r.pred_pose.data(), 72, a.pred_pose.data() + u * 72);
     for (int k = 0; k < PB; ++k) {
-      pred_betas[static_cast<size_t>(i * PB + k)] =
+      a.pred_betas[u * static_cast<size_t>(PB) + static_cast<size_t>(k)] =
           k < static_cast<int>(r.pred_betas.size()) ? r.pred_betas[static_cast<size_t>(k)] : 0.f;
     }
   }
-  records.clear();
-  records.shrink_to_fit();
+  return a;
+}
 
+// dataset.npz (the GraphCMR/SPIN layout plus sequence ids, hidden factors and failure labels).
+io::NpzWriter DatasetNpz(const SplitArrays& a) {
+  const int64_t N = a.N;
   io::NpzWriter ds;
-  ds.Add("imgname", io::NpyArray::FromStrings(imgname));
-  ds.Add("center", io::NpyArray::FromFloat64({N, 2}, center.data()));
-  ds.Add("scale", io::NpyArray::FromFloat64({N}, scale.data()));
-  ds.Add("S", io::NpyArray::FromFloat64({N, 24, 4}, S.data()));
-  ds.Add("part", io::NpyArray::FromFloat64({N, 24, 3}, part.data()));
-  ds.Add("pose", io::NpyArray::FromFloat64({N, 72}, pose.data()));
-  ds.Add("shape", io::NpyArray::FromFloat64({N, B}, shape.data()));
-  ds.Add("has_smpl", io::NpyArray::FromFloat64({N}, has_smpl.data()));
-  ds.Add("maskname", io::NpyArray::FromStrings(maskname));
-  ds.Add("seq_id", io::NpyArray::FromInt64({N}, seq_id.data()));
-  ds.Add("frame", io::NpyArray::FromInt64({N}, frame_id.data()));
+  ds.Add("imgname", io::NpyArray::FromStrings(a.imgname));
+  ds.Add("center", io::NpyArray::FromFloat64({N, 2}, a.center.data()));
+  ds.Add("scale", io::NpyArray::FromFloat64({N}, a.scale.data()));
+  ds.Add("S", io::NpyArray::FromFloat64({N, 24, 4}, a.S.data()));
+  ds.Add("part", io::NpyArray::FromFloat64({N, 24, 3}, a.part.data()));
+  ds.Add("pose", io::NpyArray::FromFloat64({N, 72}, a.pose.data()));
+  ds.Add("shape", io::NpyArray::FromFloat64({N, a.B}, a.shape.data()));
+  ds.Add("has_smpl", io::NpyArray::FromFloat64({N}, a.has_smpl.data()));
+  ds.Add("maskname", io::NpyArray::FromStrings(a.maskname));
+  ds.Add("seq_id", io::NpyArray::FromInt64({N}, a.seq_id.data()));
+  ds.Add("frame", io::NpyArray::FromInt64({N}, a.frame_id.data()));
   for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) {
-    ds.Add(std::string("difficulty_") + kHiddenFactorNames[k], io::NpyArray::FromFloat64({N}, factors[k].data()));
+    ds.Add(std::string("difficulty_") + kHiddenFactorNames[k], io::NpyArray::FromFloat64({N}, a.factors[k].data()));
   }
-  ds.Add("difficulty_total", io::NpyArray::FromFloat64({N}, total.data()));
-  ds.Add("failure_mode", io::NpyArray::FromStrings(failure));
+  ds.Add("difficulty_total", io::NpyArray::FromFloat64({N}, a.total.data()));
+  ds.Add("failure_mode", io::NpyArray::FromStrings(a.failure));
+  return ds;
+}
 
+// predictions.npz (GraphCMR's output names).
+io::NpzWriter PredictionsNpz(const SplitArrays& a) {
+  const int64_t N = a.N;
   io::NpzWriter pr;
-  pr.Add("pred_vertices", io::NpyArray::FromFloat32({N, V, 3}, pred_vertices.data()));
-  pr.Add("pred_camera", io::NpyArray::FromFloat32({N, 3}, pred_camera.data()));
-  pr.Add("pred_rotmat", io::NpyArray::FromFloat32({N, 24, 3, 3}, pred_rotmat.data()));
-  pr.Add("pred_betas", io::NpyArray::FromFloat32({N, PB}, pred_betas.data()));
-  pr.Add("pred_pose", io::NpyArray::FromFloat32({N, 72}, pred_pose.data()));
+  pr.Add("pred_vertices", io::NpyArray::FromFloat32({N, a.V, 3}, a.pred_vertices.data()));
+  pr.Add("pred_camera", io::NpyArray::FromFloat32({N, 3}, a.pred_camera.data()));
+  pr.Add("pred_rotmat", io::NpyArray::FromFloat32({N, 24, 3, 3}, a.pred_rotmat.data()));
+  pr.Add("pred_betas", io::NpyArray::FromFloat32({N, a.PB}, a.pred_betas.data()));
+  pr.Add("pred_pose", io::NpyArray::FromFloat32({N, 72}, a.pred_pose.data()));
+  return pr;
+}
 
-  for (int i = 0; i < K; ++i) ++summary.motion_counts[std::string(ToString(motions[static_cast<size_t>(i)]))];
+// meta.json: what was generated, with which options, and the split's counts.
+nlohmann::json SplitMeta(const SynthOptions& options, const SceneOptions& scene_options,
+                         const BackgroundLibrary& backgrounds, bool real, const std::string& body_model_meta,
+                         const body::BodyModel& model, const SynthSummary& summary, int K, int F, int64_t N) {
+  const bool learned = options.image_estimator != nullptr;
   nlohmann::json meta = {
       {"generator", "posewatch synth"},
       {"version", POSEWATCH_VERSION},
@@ -619,17 +707,17 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
       {"backgrounds", backgrounds.Describe()},
       {"real_backgrounds", real},
       {"body_model", body_model_meta},
-      {"body_model_name", model->name()},
-      {"num_vertices", V},
+      {"body_model_name", model.name()},
+      {"num_vertices", model.num_vertices()},
       {"estimator", summary.estimator},
-      {"estimator_options", learned != nullptr ? nlohmann::json(nullptr) : EstimatorJson(options.estimator)},
-      {"failure_labels", learned != nullptr ? "post-hoc" : "simulated"},
+      {"estimator_options", learned ? nlohmann::json(nullptr) : EstimatorJson(options.estimator)},
+      {"failure_labels", learned ? "post-hoc" : "simulated"},
       {"scene_options", SceneJson(scene_options)},
       {"failure_counts", summary.failure_counts},
       {"motion_counts", summary.motion_counts},
       {"hidden_factors", std::vector<std::string>(kHiddenFactorNames.begin(), kHiddenFactorNames.end())},
   };
-  if (learned != nullptr) {
+  if (learned) {
     const FailureClassOptions& c = options.failure_classes;
     meta["failure_class_options"] = {{"turned_min_yaw_deg", c.turned_min_yaw_deg},
                                      {"swap_min_gain", c.swap_min_gain},
@@ -642,10 +730,65 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
                                      {"camera_max_rec_mm", c.camera_max_rec_mm}};
     meta["invalid_estimates"] = summary.invalid_estimates;
   }
+  return meta;
+}
+
+}  // namespace
+
+base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const std::string& out_dir) {
+  const auto t_start = std::chrono::steady_clock::now();
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  POSEWATCH_ASSIGN_OR_RETURN(const bool non_empty, CheckOutputDirectory(options, out_dir));
+  // Body model, backgrounds and estimator first: nothing in out_dir is touched when they fail.
+  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model, LoadBodyModel(options.body_model));
+  const std::string body_model_meta = BodyModelMeta(options.body_model);
+  if (!model->HasRegressor("h36m")) {
+    return base::FailedPreconditionError(options.body_model +
+                                         ": body model has no J_regressor_h36m; add it to the .npz (GraphCMR's "
+                                         "J_regressor_h36m.npy) to generate ground-truth joints");
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(BackgroundLibrary backgrounds, BackgroundLibrary::Create(options.backgrounds, options.bg_pool));
+  POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<SimGraphCmr> estimator, SimGraphCmr::Create(*model, options.estimator));
+  POSEWATCH_RETURN_IF_ERROR(CheckImageEstimator(options, *model));
+  POSEWATCH_RETURN_IF_ERROR(PrepareOutputDirectory(out_dir, non_empty));
+  const SceneOptions scene_options = options.EffectiveScene();
+  const bool real = scene_options.domain == Domain::kStudio ? backgrounds.studio_source() == BackgroundSource::kReal
+                                                             : backgrounds.street_source() == BackgroundSource::kReal;
+  POSEWATCH_LOG(kInfo) << "synth " << ToString(options.domain) << ": " << options.NumSamples() << " samples ("
+                       << options.NumSequences() << " sequences of " << options.frames << " frames), seed " << options.seed << ", backgrounds: " << backgrounds.Describe();
+
+  const int K = options.NumSequences(), F = options.frames;
+  const int64_t N = options.NumSamples();
+  std::vector<SampleRecord> records(static_cast<size_t>(N));
+  std::vector<MotionType> motions(static_cast<size_t>(K));
+  // Domain-salted root: the same seed gives unrelated studio and street splits.
+  const base::Rng root(base::Mix64(options.seed) ^ (options.domain == Domain::kStudio ? 0x51ULL : 0x57ULL));
+  SplitRenderer renderer(options, scene_options, *model, backgrounds, *estimator, out_dir, root, &records, &motions);
+  const base::Status rendered = renderer.Run(SequenceOrder(backgrounds, scene_options, K, F, root));
+  if (!rendered.ok()) {
+    std::error_code ec;
+    fs::remove_all(fs::path(out_dir) / "images", ec);
+    fs::remove_all(fs::path(out_dir) / "masks", ec);
+    return rendered;
+  }
+  const estimator::ImageEstimator* learned = options.image_estimator;
+  if (learned != nullptr) ClassifyPostHoc(options.failure_classes, &records);
+
+  // Assemble the arrays and write them.
+  const auto t_write = std::chrono::steady_clock::now();
+  SynthSummary summary;
+  summary.estimator = learned != nullptr ? learned->name() : estimator->name();
+  summary.posthoc_failures = learned != nullptr;
+  const SplitArrays arrays = AssembleArrays(records, F, model->num_vertices(), learned != nullptr, &summary);
+  records.clear();
+  records.shrink_to_fit();
+  for (int i = 0; i < K; ++i) ++summary.motion_counts[std::string(ToString(motions[static_cast<size_t>(i)]))];
+  const nlohmann::json meta =
+      SplitMeta(options, scene_options, backgrounds, real, body_model_meta, *model, summary, K, F, N);
   // predictions first, dataset.npz last: a directory with dataset.npz is complete.
-  POSEWATCH_RETURN_IF_ERROR(pr.Write(out_dir + "/predictions.npz", /*compressed=*/false));
+  POSEWATCH_RETURN_IF_ERROR(PredictionsNpz(arrays).Write(out_dir + "/predictions.npz", /*compressed=*/false));
   POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(out_dir + "/meta.json", meta.dump(2) + "\n"));
-  POSEWATCH_RETURN_IF_ERROR(ds.Write(out_dir + "/dataset.npz", /*compressed=*/false));
+  POSEWATCH_RETURN_IF_ERROR(DatasetNpz(arrays).Write(out_dir + "/dataset.npz", /*compressed=*/false));
 
   const auto t_end = std::chrono::steady_clock::now();
   summary.domain = options.domain;
@@ -676,57 +819,144 @@ base::Status ContactSheetOptions::Validate() const {
   return base::Status::Ok();
 }
 
-base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSheetOptions& options) {
-  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+namespace {
+
+// What a contact sheet reads from a split: dataset.npz, predictions.npz and meta.json's names.
+struct SheetInputs {
+  int64_t n = 0;
+  std::vector<std::string> imgname, maskname, failure;
+  io::Array<double> center, scale;
+  io::Array<float> S, cams, verts;
+  std::string model_name, domain, estimator_name;
+};
+
+base::StatusOr<SheetInputs> ReadSheetInputs(const std::string& dir, const std::string& body_model) {
+  SheetInputs in;
   POSEWATCH_ASSIGN_OR_RETURN(io::NpzReader ds, io::NpzReader::Open(dir + "/dataset.npz"));
   POSEWATCH_ASSIGN_OR_RETURN(io::NpzReader pr, io::NpzReader::Open(dir + "/predictions.npz"));
-  POSEWATCH_ASSIGN_OR_RETURN(std::vector<std::string> imgname, ds.GetStrings("imgname", {-1}));
-  const int64_t n = static_cast<int64_t>(imgname.size());
+  POSEWATCH_ASSIGN_OR_RETURN(in.imgname, ds.GetStrings("imgname", {-1}));
+  const int64_t n = static_cast<int64_t>(in.imgname.size());
+  in.n = n;
   if (n == 0) return base::InvalidArgumentError(dir + "/dataset.npz: no samples");
-  POSEWATCH_ASSIGN_OR_RETURN(std::vector<std::string> maskname, ds.GetStrings("maskname", {n}));
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> center, ds.GetFloat64("center", {n, 2}));
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> scale, ds.GetFloat64("scale", {n}));
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> S, ds.GetFloat32("S", {n, 24, 4}));
-  std::vector<std::string> failure(static_cast<size_t>(n), "");
-  if (ds.Has("failure_mode")) { POSEWATCH_ASSIGN_OR_RETURN(failure, ds.GetStrings("failure_mode", {n})); }
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> cams, pr.GetFloat32("pred_camera", {n, 3}));
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> verts, pr.GetFloat32("pred_vertices", {n, -1, 3}));
+  POSEWATCH_ASSIGN_OR_RETURN(in.maskname, ds.GetStrings("maskname", {n}));
+  POSEWATCH_ASSIGN_OR_RETURN(in.center, ds.GetFloat64("center", {n, 2}));
+  POSEWATCH_ASSIGN_OR_RETURN(in.scale, ds.GetFloat64("scale", {n}));
+  POSEWATCH_ASSIGN_OR_RETURN(in.S, ds.GetFloat32("S", {n, 24, 4}));
+  in.failure.assign(static_cast<size_t>(n), "");
+  if (ds.Has("failure_mode")) { POSEWATCH_ASSIGN_OR_RETURN(in.failure, ds.GetStrings("failure_mode", {n})); }
+  POSEWATCH_ASSIGN_OR_RETURN(in.cams, pr.GetFloat32("pred_camera", {n, 3}));
+  POSEWATCH_ASSIGN_OR_RETURN(in.verts, pr.GetFloat32("pred_vertices", {n, -1, 3}));
 
-  std::string model_name = options.body_model;
-  std::string domain, estimator_name;
+  in.model_name = body_model;
   if (base::PathExists(dir + "/meta.json")) {
     POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(dir + "/meta.json"));
     try {
       const auto meta = nlohmann::json::parse(text);
-      if (model_name.empty() && meta.contains("body_model")) model_name = meta["body_model"].get<std::string>();
-      if (meta.contains("domain")) domain = meta["domain"].get<std::string>();
-      if (meta.contains("estimator") && meta["estimator"].is_string()) estimator_name = meta["estimator"].get<std::string>();
+      if (in.model_name.empty() && meta.contains("body_model")) in.model_name = meta["body_model"].get<std::string>();
+      if (meta.contains("domain")) in.domain = meta["domain"].get<std::string>();
+      if (meta.contains("estimator") && meta["estimator"].is_string()) in.estimator_name = meta["estimator"].get<std::string>();
     } catch (const std::exception& e) {
       return base::DataLossError(dir + "/meta.json: not valid JSON: " + e.what());
     }
   }
-  if (model_name.empty()) model_name = "builtin";
-  std::shared_ptr<const body::BodyModel> model;
-  if (model_name == "builtin" || model_name == "posewatch-body") {
-    model = std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  } else {
-    POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(model_name));
-    model = std::make_shared<const body::BodyModel>(std::move(loaded));
+  if (in.model_name.empty()) in.model_name = "builtin";
+  return in;
+}
+
+// One sample's tile: the image with the person box; the GT silhouette and the network's 224 crop (what the
+// estimator sees) with the GT and predicted silhouettes, both zoomed on the box; a label line below.
+base::StatusOr<cv::Mat> SampleTile(const std::string& dir, const SheetInputs& in, const body::BodyModel& model,
+                                   int64_t i, int ph) {
+  const int64_t V = in.verts.dim(1);
+  const std::string img_path = dir + "/" + in.imgname[static_cast<size_t>(i)];
+  const std::string mask_path = dir + "/" + in.maskname[static_cast<size_t>(i)];
+  cv::Mat image = cv::imread(img_path, cv::IMREAD_COLOR);
+  if (image.empty()) return base::NotFoundError(img_path + ": cannot read image listed in 'imgname'");
+  cv::Mat gt = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
+  if (gt.empty()) return base::NotFoundError(mask_path + ": cannot read mask listed in 'maskname'");
+  geometry::Points3f pv = Eigen::Map<const geometry::Points3f>(in.verts.data.data() + i * V * 3, V, 3);
+  geometry::WeakPerspectiveCamera cam{in.cams.data[static_cast<size_t>(3 * i)], in.cams.data[static_cast<size_t>(3 * i + 1)],
+                                      in.cams.data[static_cast<size_t>(3 * i + 2)]};
+  geometry::CropWindow win;
+  win.center_px = Eigen::Vector2d(in.center.data[static_cast<size_t>(2 * i)], in.center.data[static_cast<size_t>(2 * i + 1)]);
+  win.scale = in.scale.data[static_cast<size_t>(i)];
+  cv::Mat pred_full = cv::Mat::zeros(image.rows, image.cols, CV_8UC1);
+  cv::Mat pred_crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC1);
+  if (cam.IsFinite() && win.IsValid()) {
+    POSEWATCH_ASSIGN_OR_RETURN(pred_crop, render::RenderSilhouetteWeak(pv, model.faces(), cam));
+    cv::Mat full = render::UncropMask(pred_crop, win, image.cols, image.rows);
+    if (!full.empty()) pred_full = full;
   }
-  const int64_t V = verts.dim(1);
+  const double iou = metrics::MaskIoU(pred_full.ptr<uint8_t>(), gt.ptr<uint8_t>(), static_cast<int64_t>(gt.total()));
+  POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j17, model.Regress("h36m", pv));
+  metrics::GtJoints24 s24;
+  std::copy_n(in.S.data.data() + i * 96, 96, s24.data());
+  const metrics::JointLosses jl = metrics::ComputeJointLosses(j17, s24);
+
+  cv::Mat boxed = image.clone();
+  const double h = 200.0 * win.scale;
+  cv::rectangle(boxed, cv::Rect(static_cast<int>(win.center_px.x() - h / 2), static_cast<int>(win.center_px.y() - h / 2),
+                                static_cast<int>(h), static_cast<int>(h)),
+                cv::Scalar(0, 255, 255), 2);
+  cv::Mat crop = render::CropImage(image, win), gt_crop = render::CropImage(gt, win);
+  if (crop.empty() || gt_crop.empty()) {
+    crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC3);
+    gt_crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC1);
+  }
+  cv::Mat gt_bin = gt_crop > 127, gt_bgr;
+  cv::cvtColor(gt_bin, gt_bgr, cv::COLOR_GRAY2BGR);
+  cv::Mat overlay = crop.clone();
+  for (int r = 0; r < overlay.rows; ++r) {
+    const uint8_t* g = gt_bin.ptr<uint8_t>(r);
+    const uint8_t* p = pred_crop.ptr<uint8_t>(r);
+    cv::Vec3b* o = overlay.ptr<cv::Vec3b>(r);
+    for (int c = 0; c < overlay.cols; ++c) {
+      if (!g[c] && !p[c]) continue;
+      const cv::Vec3b tint = (g[c] && p[c]) ? cv::Vec3b(0, 220, 0) : (p[c] ? cv::Vec3b(0, 0, 255) : cv::Vec3b(255, 80, 0));
+      for (int k2 = 0; k2 < 3; ++k2) o[c][k2] = static_cast<uint8_t>((o[c][k2] + tint[k2]) / 2);
+    }
+  }
+  const int w = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.cols) * ph / image.rows)));
+  cv::Mat tile(ph + 22, w + 2 * ph + 4, CV_8UC3, cv::Scalar(32, 32, 32));
+  int x = 0;
+  for (const cv::Mat* panel : {&boxed, &gt_bgr, &overlay}) {
+    const int pw = panel == &boxed ? w : ph;
+    cv::Mat small;
+    cv::resize(*panel, small, cv::Size(pw, ph), 0, 0, panel == &boxed ? cv::INTER_AREA : cv::INTER_LINEAR);
+    small.copyTo(tile(cv::Rect(x, 0, pw, ph)));
+    x += pw + 2;
+  }
+  const std::string& failure = in.failure[static_cast<size_t>(i)];
+  std::ostringstream label;
+  label << "#" << i << "  MPJPE " << std::fixed << std::setprecision(0) << jl.mpjpe_mm << " mm  IoU "
+        << std::setprecision(2) << iou << "  " << failure;
+  cv::putText(tile, label.str(), cv::Point(4, ph + 16), cv::FONT_HERSHEY_SIMPLEX, 0.45,
+              failure == "none" || failure.empty() ? cv::Scalar(230, 230, 230) : cv::Scalar(80, 80, 255), 1,
+              cv::LINE_AA);
+  return tile;
+}
+
+}  // namespace
+
+base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSheetOptions& options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  POSEWATCH_ASSIGN_OR_RETURN(SheetInputs in, ReadSheetInputs(dir, options.body_model));
+  const int64_t n = in.n;
+  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model, LoadBodyModel(in.model_name));
+  const int64_t V = in.verts.dim(1);
   if (V != model->num_vertices()) {
     return base::InvalidArgumentError(dir + "/predictions.npz: pred_vertices has " + std::to_string(V) +
-                                      " vertices, the body model '" + model_name + "' has " +
+                                      " vertices, the body model '" + in.model_name + "' has " +
                                       std::to_string(model->num_vertices()));
   }
 
   // Which samples, and their labels: a learned estimator's split is labelled with the post-hoc classes of its
   // current predictions; --worst ranks every sample by MPJPE.
-  const bool posthoc = !estimator_name.empty() && estimator_name != "sim-graphcmr";
+  const bool posthoc = !in.estimator_name.empty() && in.estimator_name != "sim-graphcmr";
   std::vector<int64_t> picked;
   if (options.worst || posthoc) {
-    POSEWATCH_ASSIGN_OR_RETURN(SplitStatistics stats, ComputeSplitStatistics(dir, model_name));
-    if (posthoc && static_cast<int64_t>(stats.failure_class.size()) == n) failure = stats.failure_class;
+    POSEWATCH_ASSIGN_OR_RETURN(SplitStatistics stats, ComputeSplitStatistics(dir, in.model_name));
+    if (posthoc && static_cast<int64_t>(stats.failure_class.size()) == n) in.failure = stats.failure_class;
     if (options.worst) {
       std::vector<int64_t> order(static_cast<size_t>(n));
       for (int64_t i = 0; i < n; ++i) order[static_cast<size_t>(i)] = i;
@@ -742,86 +972,20 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
   const int shown = static_cast<int>(std::min<int64_t>(options.max_samples, n));
   const int per_row = std::min(options.samples_per_row, shown);
   const int rows = (shown + per_row - 1) / per_row;
-  const int ph = options.panel_height;
   std::vector<cv::Mat> tiles;
   for (int k = 0; k < shown; ++k) {
     const int64_t i = !picked.empty() ? picked[static_cast<size_t>(k)]
                       : shown == 1   ? 0
                                      : static_cast<int64_t>(k) * (n - 1) / (shown - 1);
-    const std::string img_path = dir + "/" + imgname[static_cast<size_t>(i)];
-    const std::string mask_path = dir + "/" + maskname[static_cast<size_t>(i)];
-    cv::Mat image = cv::imread(img_path, cv::IMREAD_COLOR);
-    if (image.empty()) return base::NotFoundError(img_path + ": cannot read image listed in 'imgname'");
-    cv::Mat gt = cv::imread(mask_path, cv::IMREAD_GRAYSCALE);
-    if (gt.empty()) return base::NotFoundError(mask_path + ": cannot read mask listed in 'maskname'");
-    geometry::Points3f pv = Eigen::Map<const geometry::Points3f>(verts.data.data() + i * V * 3, V, 3);
-    geometry::WeakPerspectiveCamera cam{cams.data[static_cast<size_t>(3 * i)], cams.data[static_cast<size_t>(3 * i + 1)],
-                                        cams.data[static_cast<size_t>(3 * i + 2)]};
-    geometry::CropWindow win;
-    win.center_px = Eigen::Vector2d(center.data[static_cast<size_t>(2 * i)], center.data[static_cast<size_t>(2 * i + 1)]);
-    win.scale = scale.data[static_cast<size_t>(i)];
-    cv::Mat pred_full = cv::Mat::zeros(image.rows, image.cols, CV_8UC1);
-    cv::Mat pred_crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC1);
-    if (cam.IsFinite() && win.IsValid()) {
-      POSEWATCH_ASSIGN_OR_RETURN(pred_crop, render::RenderSilhouetteWeak(pv, model->faces(), cam));
-      cv::Mat full = render::UncropMask(pred_crop, win, image.cols, image.rows);
-      if (!full.empty()) pred_full = full;
-    }
-    const double iou = metrics::MaskIoU(pred_full.ptr<uint8_t>(), gt.ptr<uint8_t>(), static_cast<int64_t>(gt.total()));
-    POSEWATCH_ASSIGN_OR_RETURN(geometry::Points3f j17, model->Regress("h36m", pv));
-    metrics::GtJoints24 s24;
-    std::copy_n(S.data.data() + i * 96, 96, s24.data());
-    const metrics::JointLosses jl = metrics::ComputeJointLosses(j17, s24);
-
-    // Panels: the image with the person box; the GT silhouette and the network's 224 crop (what the estimator
-    // sees) with the GT and predicted silhouettes, both zoomed on the box.
-    cv::Mat boxed = image.clone();
-    const double h = 200.0 * win.scale;
-    cv::rectangle(boxed, cv::Rect(static_cast<int>(win.center_px.x() - h / 2), static_cast<int>(win.center_px.y() - h / 2),
-                                  static_cast<int>(h), static_cast<int>(h)),
-                  cv::Scalar(0, 255, 255), 2);
-    cv::Mat crop = render::CropImage(image, win), gt_crop = render::CropImage(gt, win);
-    if (crop.empty() || gt_crop.empty()) {
-      crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC3);
-      gt_crop = cv::Mat::zeros(geometry::kDefaultCropSize, geometry::kDefaultCropSize, CV_8UC1);
-    }
-    cv::Mat gt_bin = gt_crop > 127, gt_bgr;
-    cv::cvtColor(gt_bin, gt_bgr, cv::COLOR_GRAY2BGR);
-    cv::Mat overlay = crop.clone();
-    for (int r = 0; r < overlay.rows; ++r) {
-      const uint8_t* g = gt_bin.ptr<uint8_t>(r);
-      const uint8_t* p = pred_crop.ptr<uint8_t>(r);
-      cv::Vec3b* o = overlay.ptr<cv::Vec3b>(r);
-      for (int c = 0; c < overlay.cols; ++c) {
-        if (!g[c] && !p[c]) continue;
-        const cv::Vec3b tint = (g[c] && p[c]) ? cv::Vec3b(0, 220, 0) : (p[c] ? cv::Vec3b(0, 0, 255) : cv::Vec3b(255, 80, 0));
-        for (int k2 = 0; k2 < 3; ++k2) o[c][k2] = static_cast<uint8_t>((o[c][k2] + tint[k2]) / 2);
-      }
-    }
-    const int w = std::max(1, static_cast<int>(std::lround(static_cast<double>(image.cols) * ph / image.rows)));
-    cv::Mat tile(ph + 22, w + 2 * ph + 4, CV_8UC3, cv::Scalar(32, 32, 32));
-    int x = 0;
-    for (const cv::Mat* panel : {&boxed, &gt_bgr, &overlay}) {
-      const int pw = panel == &boxed ? w : ph;
-      cv::Mat small;
-      cv::resize(*panel, small, cv::Size(pw, ph), 0, 0, panel == &boxed ? cv::INTER_AREA : cv::INTER_LINEAR);
-      small.copyTo(tile(cv::Rect(x, 0, pw, ph)));
-      x += pw + 2;
-    }
-    std::ostringstream label;
-    label << "#" << i << "  MPJPE " << std::fixed << std::setprecision(0) << jl.mpjpe_mm << " mm  IoU "
-          << std::setprecision(2) << iou << "  " << failure[static_cast<size_t>(i)];
-    cv::putText(tile, label.str(), cv::Point(4, ph + 16), cv::FONT_HERSHEY_SIMPLEX, 0.45,
-                failure[static_cast<size_t>(i)] == "none" || failure[static_cast<size_t>(i)].empty() ? cv::Scalar(230, 230, 230)
-                                                                                                  : cv::Scalar(80, 80, 255),
-                1, cv::LINE_AA);
+    POSEWATCH_ASSIGN_OR_RETURN(cv::Mat tile, SampleTile(dir, in, *model, i, options.panel_height));
     tiles.push_back(tile);
   }
   const int tw = tiles[0].cols, th = tiles[0].rows;
   const int header = 24;
   cv::Mat sheet(header + rows * (th + 4), per_row * (tw + 6), CV_8UC3, cv::Scalar(16, 16, 16));
-  std::string title = "posewatch synth " + domain + (estimator_name.empty() ? "" : " / " + estimator_name) + "  (" +
-                      std::to_string(n) + " samples" + (options.worst ? ", the " + std::to_string(shown) + " worst by MPJPE" : "") +
+  std::string title = "posewatch synth " + in.domain + (in.estimator_name.empty() ? "" : " / " + in.estimator_name) +
+                      "  (" + std::to_string(n) + " samples" +
+                      (options.worst ? ", the " + std::to_string(shown) + " worst by MPJPE" : "") +
                       "): image + box | GT mask | crop: green both, red predicted, blue GT";
   cv::putText(sheet, title, cv::Point(6, 17), cv::FONT_HERSHEY_SIMPLEX, 0.45, cv::Scalar(255, 255, 255), 1, cv::LINE_AA);
   for (size_t k = 0; k < tiles.size(); ++k) {
