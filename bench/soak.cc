@@ -109,7 +109,13 @@ int64_t RunOnline(int64_t frames, int ids, std::vector<Sample>* samples) {
     const monitors::FrameVerdict v = suite->Evaluate(frame, &streams[static_cast<size_t>(s)], &prepared);
     const monitors::MonitorOutput* time = v.Find("time");
     if (time != nullptr && time->valid && time->score == 0.0) ++first_sightings;
-    if ((t + 1) % 1000 == 0) samples->push_back({"online", t + 1, RssKib()});
+    if ((t + 1) % 1000 == 0) {
+      samples->push_back({"online", t + 1, RssKib()});
+      // Progress on stderr (stdout is the report), so that a run stopped early still says how far it got.
+      if ((t + 1) % 10000 == 0) {
+        std::fprintf(stderr, "online: %lld frames, RSS %.0f KiB\n", static_cast<long long>(t + 1), RssKib());
+      }
+    }
   }
   return first_sightings;
 }
@@ -185,6 +191,9 @@ void RunScore(const std::string& dir, int64_t n, std::vector<Sample>* samples) {
   options.progress = [&](const base::ProgressUpdate& u) {
     if (u.done >= next) {
       samples->push_back({"score", u.done, RssKib()});
+      if (u.done % 5000 < 1000) {
+        std::fprintf(stderr, "score: %lld samples, RSS %.0f KiB\n", static_cast<long long>(u.done), RssKib());
+      }
       next += 1000;
     }
     return true;
