@@ -1,5 +1,6 @@
 #include "io/npy_header.h"
 
+#include <algorithm>
 #include <cctype>
 #include <limits>
 #include <map>
@@ -19,6 +20,11 @@ using base::UnimplementedError;
 constexpr bool kHostLittleEndian = __BYTE_ORDER__ == __ORDER_LITTLE_ENDIAN__;
 // Deep nesting can only come from a hostile file; numpy's descr lists nest two or three levels.
 constexpr int kMaxNesting = 16;
+// Items a tuple or list, and entries a dict, may hold: the dimension limit, and at least this many (a header
+// holds 3 keys and up to NpyLimits::max_ndim extents; unsupported structured descr lists get room to be named as
+// such). Without a cap a 1 MiB header of "1, 1, ..." built ~350 000 parsed values (~100 bytes each, 36 MB) only
+// to be rejected for its dimension count (issue 15: bench_io's shape-tuple row).
+constexpr size_t kMinSequenceItems = 1024;
 
 // The subset of Python literals a .npy header can contain.
 struct PyValue {
@@ -48,7 +54,8 @@ std::string KindName(PyValue::Kind kind) {
 // Recursive-descent parser over the header text. Every error is kDataLoss with the byte offset.
 class LiteralParser {
  public:
-  LiteralParser(std::string_view text, const std::string& context) : text_(text), context_(context) {}
+  LiteralParser(std::string_view text, const std::string& context, size_t max_items)
+      : text_(text), context_(context), max_items_(max_items) {}
 
   StatusOr<PyValue> ParseDocument() {
     SkipSpace();
@@ -199,6 +206,11 @@ class LiteralParser {
         ++pos_;
         break;
       }
+      if (v.items.size() >= max_items_) {
+        return OutOfRangeError(context_ + ": a " + (close == ')' ? "tuple" : "list") +
+                               " in the .npy header has more than " + std::to_string(max_items_) +
+                               " items (the limit follows the dimension limit) at offset " + std::to_string(pos_));
+      }
       POSEWATCH_ASSIGN_OR_RETURN(PyValue item, ParseValue(depth + 1));
       v.items.push_back(std::move(item));
       SkipSpace();
@@ -226,6 +238,7 @@ class LiteralParser {
         ++pos_;
         return v;
       }
+      if (v.entries.size() >= max_items_) return Error("dict has more than " + std::to_string(max_items_) + " keys");
       if (Peek() != '\'' && Peek() != '"') return Error("dict keys must be strings");
       POSEWATCH_ASSIGN_OR_RETURN(PyValue key, ParseString());
       SkipSpace();
@@ -247,6 +260,7 @@ class LiteralParser {
 
   std::string_view text_;
   const std::string& context_;
+  size_t max_items_;
   size_t pos_ = 0;
 };
 
@@ -371,7 +385,8 @@ StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, c
 }
 
 StatusOr<NpyHeader> ParseHeaderDict(std::string_view text, const std::string& context, const NpyLimits& limits) {
-  LiteralParser parser(text, context);
+  LiteralParser parser(text, context,
+                       std::max(kMinSequenceItems, static_cast<size_t>(std::max(limits.max_ndim, 0))));
   POSEWATCH_ASSIGN_OR_RETURN(PyValue dict, parser.ParseDocument());
   const std::string prefix = context + ": malformed .npy header: ";
   const PyValue* descr = nullptr;

@@ -124,6 +124,41 @@ TEST(ParseHeaderDict, ReportsSizesBeyondLimitsAsOutOfRange) {
   EXPECT_EQ(deep.status().code(), StatusCode::kOutOfRange);
 }
 
+// issue 15 (bench_io's shape-tuple row): a header of ~350 000 extents was parsed into as many values (~36 MB)
+// before its dimension count was checked. Sequences and dicts now stop at max(1024, max_ndim) items.
+TEST(ParseHeaderDict, StopsAtATupleLongerThanTheItemCapWithOutOfRange) {
+  std::string text = "{'descr': '<f4', 'fortran_order': False, 'shape': (";
+  for (int i = 0; i < 300000; ++i) text += "1, ";
+  text += "), }";
+  auto h = Parse(text);
+  ASSERT_EQ(h.status().code(), StatusCode::kOutOfRange);
+  EXPECT_NE(h.status().message().find("more than 1024 items"), std::string::npos) << h.status().message();
+  // Stopped at the cap: the offset in the message is near item 1024, not at the end of the text.
+  EXPECT_NE(h.status().message().find("at offset " + std::to_string(text.find('(') + 1 + 1024 * 3)),
+            std::string::npos) << h.status().message();
+  // Up to the dimension limit (33 extents, 2 000 with a raised limit) the dimension check still speaks.
+  std::string dims33 = "{'descr': '<f4', 'fortran_order': False, 'shape': (";
+  for (int i = 0; i < 33; ++i) dims33 += "1, ";
+  auto d = Parse(dims33 + "), }");
+  EXPECT_EQ(d.status().code(), StatusCode::kOutOfRange);
+  EXPECT_NE(d.status().message().find("33 dimensions"), std::string::npos) << d.status().message();
+  NpyLimits limits;
+  limits.max_ndim = 2000;
+  std::string dims2000 = "{'descr': '<f4', 'fortran_order': False, 'shape': (";
+  for (int i = 0; i < 2000; ++i) dims2000 += "1, ";
+  auto ok = Parse(dims2000 + "), }", limits);
+  ASSERT_TRUE(ok.ok()) << ok.status().ToString();
+  EXPECT_EQ(ok->shape.size(), 2000u);
+}
+
+TEST(ParseHeaderDict, StopsAtADictLongerThanTheItemCapWithDataLoss) {
+  std::string text = "{";
+  for (int i = 0; i < 5000; ++i) text += "'k" + std::to_string(i) + "': 0, ";
+  auto h = Parse(text + "}");
+  ASSERT_EQ(h.status().code(), StatusCode::kDataLoss);
+  EXPECT_NE(h.status().message().find("dict has more than 1024 keys"), std::string::npos) << h.status().message();
+}
+
 TEST(ParseDescr, MapsEveryNumpyTypeString) {
   struct Case {
     const char* descr;
