@@ -160,6 +160,9 @@ StatusOr<CsvTable> ParseCsv(std::string_view text, const std::string& source) {
     cell.clear();
     records.push_back(std::move(record));
     record.clear();
+    // Every record has the header's width (checked below): one allocation of that size per row, not the
+    // doubling growth's five (and 16 slots for 10 cells), which bench_io's million-cell row paid.
+    record.reserve(records.front().size());
     record_lines.push_back(record_line);
   };
   while (i < n) {
