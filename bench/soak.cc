@@ -14,6 +14,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
+#include <malloc.h>
 #include <unistd.h>
 
 #include <chrono>
@@ -23,6 +24,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <memory>
 #include <random>
 #include <string>
 #include <vector>
@@ -39,6 +41,13 @@ namespace fs = std::filesystem;
 using namespace posewatch;
 
 namespace {
+
+/// Bytes the heap has handed out and not taken back (glibc mallinfo2: arena chunks in use plus mmapped blocks),
+/// malloc's per-chunk overhead included.
+double HeapBytesInUse() {
+  const struct mallinfo2 m = mallinfo2();
+  return static_cast<double>(m.uordblks) + static_cast<double>(m.hblkhd);
+}
 
 double RssKib() {
   std::ifstream in("/proc/self/status");
@@ -198,27 +207,32 @@ void RunScore(const std::string& dir, int64_t n, std::vector<Sample>* samples) {
     }
     return true;
   };
+  const double heap_before = HeapBytesInUse();
   auto table = monitors::ScoreDataset(*ds, *suite, options);
   if (!table.ok()) throw std::runtime_error(table.status().ToString());
   if (static_cast<int64_t>(table->rows.size()) != n) throw std::runtime_error("score: wrong row count");
   // The result table grows by design (one row per sample): its heap bytes per row, so that the curve can be
-  // judged net of it. Strings count beyond the small-string buffer; malloc's own overhead is not counted.
-  double bytes = 0;
-  for (const monitors::ScoreRow& row : table->rows) {
-    bytes += static_cast<double>(row.outputs.capacity() * sizeof(monitors::MonitorOutput));
-    for (const monitors::MonitorOutput& out : row.outputs) {
-      for (const std::string* str : {&out.monitor, &out.reason}) {
-        if (str->capacity() > 15) bytes += static_cast<double>(str->capacity() + 1);
-      }
-    }
-    if (row.frame_reason.capacity() > 15) bytes += static_cast<double>(row.frame_reason.capacity() + 1);
-  }
-  const double per_row_kib = bytes / static_cast<double>(n) / 1024.0;
-  std::printf("score:  the result table holds %.3f KiB per row (%.0f KiB per 1000 rows), part of the raw slope\n",
-              per_row_kib, per_row_kib * 1000);
+  // judged net of it. Measured as the heap in use with the table alive minus after freeing it (malloc's
+  // per-chunk overhead and the row array included).
+  auto result = std::make_unique<monitors::ScoreTable>(std::move(*table));
+  const double heap_with_table = HeapBytesInUse();
+  result.reset();
+  const double heap_after = HeapBytesInUse();
+  const double per_row_kib = (heap_with_table - heap_after) / static_cast<double>(n) / 1024.0;
+  std::printf("score:  the result table holds %.3f KiB per row (%.0f KiB per 1000 rows), part of the raw slope; "
+              "heap in use %+.0f KiB over the run with the table freed\n",
+              per_row_kib, per_row_kib * 1000, (heap_after - heap_before) / 1024.0);
   for (Sample& x : *samples) {
     if (x.phase == "score") x.net_kib = x.rss_kib - static_cast<double>(x.frame) * per_row_kib;
   }
+  // A second identical run, its table freed too: a leak per sample would show as heap (and RSS) above the first.
+  const double rss_after_first = RssKib();
+  options.progress = nullptr;
+  auto again = monitors::ScoreDataset(*ds, *suite, options);
+  if (!again.ok()) throw std::runtime_error(again.status().ToString());
+  *again = monitors::ScoreTable{};
+  std::printf("score:  a second identical run: heap in use %+.0f KiB, RSS %+.0f KiB against the first's end "
+              "(both tables freed)\n", (HeapBytesInUse() - heap_after) / 1024.0, RssKib() - rss_after_first);
 }
 
 /// Two panels (online, score): RSS in MiB against frames, with the fitted slope in the title.
