@@ -279,6 +279,10 @@ class CheckpointIo {
     POSEWATCH_ASSIGN_OR_RETURN(const std::string text,
                                internal::OpenCheckpoint(path, kCheckpointFormat, "an ATOM checkpoint", &archive));
     const json state = json::parse(text);
+    // OpenCheckpoint checked the format only: a missing fingerprint would throw out of here (issue 15).
+    if (!state.contains("fingerprint") || !state.at("fingerprint").is_object()) {
+      return base::DataLossError(path + ": checkpoint is incomplete or corrupt: key 'state.fingerprint' missing");
+    }
     const std::string diff = FirstDifference(fingerprint, state.at("fingerprint"));
     if (!diff.empty()) {
       return base::FailedPreconditionError(path + ": the checkpoint belongs to a different run: " + diff +

@@ -200,6 +200,10 @@ base::Status LoadCheckpoint(const std::string& path, const json& fingerprint, Tr
   POSEWATCH_ASSIGN_OR_RETURN(const std::string text, internal::OpenCheckpoint(path, kCheckpointFormat,
                                                                               "a posewatch-hmr checkpoint", &archive));
   json state = json::parse(text);
+  // OpenCheckpoint checked the format only: a missing fingerprint would throw out of here (issue 15).
+  if (!state.contains("fingerprint") || !state.at("fingerprint").is_object()) {
+    return base::DataLossError(path + ": checkpoint is incomplete or corrupt: key 'state.fingerprint' missing");
+  }
   if (state.at("fingerprint") != fingerprint) {
     std::string diff;
     for (auto it = fingerprint.begin(); it != fingerprint.end(); ++it) {
