@@ -278,7 +278,10 @@ std::string ShapeRepr(const std::vector<int64_t>& shape) {
 }  // namespace
 
 StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, const NpyLimits& limits) {
-  const std::string quoted = "'" + std::string(descr) + "'";
+  // Shortened: a 1 MiB descr must not become a 1 MiB error message (bench_io's long-descr row; issue 15).
+  constexpr size_t kShown = 40;
+  std::string quoted = "'" + std::string(descr.substr(0, kShown));
+  quoted += descr.size() > kShown ? "...' (" + std::to_string(descr.size()) + " characters)" : std::string("'");
   if (descr.empty()) return DataLossError(context + ": malformed .npy header: descr is an empty string");
   char order = '|';
   std::string_view rest = descr;

@@ -205,6 +205,14 @@ TEST(ParseDescr, ReportsAbsurdStringWidthAsOutOfRange) {
   EXPECT_EQ(ParseDescr("|S99999999999999999999999", "t.npy", {}).status().code(), StatusCode::kOutOfRange);
 }
 
+TEST(ParseDescr, ShortensALongDescrInItsErrorMessage) {
+  const std::string descr = "<" + std::string(100000, 'f');
+  auto d = ParseDescr(descr, "t.npy", NpyLimits{});
+  ASSERT_EQ(d.status().code(), StatusCode::kDataLoss);
+  EXPECT_LT(d.status().message().size(), 200u) << d.status().message().substr(0, 300);
+  EXPECT_NE(d.status().message().find("(100001 characters)"), std::string::npos) << d.status().message();
+}
+
 TEST(PayloadBytes, MultipliesShapeByItemSize) {
   EXPECT_EQ(PayloadBytes({2, 3, 4}, 8, "t", {}).value(), 192);
   EXPECT_EQ(PayloadBytes({}, 8, "t", {}).value(), 8);  // 0-d: one element
