@@ -125,6 +125,9 @@ def main():
         seed("npy", "empty_3x0x5_%s.npy" % tag, npy(">i8", (3, 0, 5), b"", fortran))
         seed("npy", "big_endian_2x3_%s.npy" % tag, npy(">f8", (2, 3), struct.pack(">6d", *range(6)), fortran))
     seed("npy", "unicode_2.npy", npy("<U3", (2,), "abcdé\0".encode("utf-32-le")))
+    # Issue 15 (bench_io): a shape tuple past the parser's item cap (1024) and a descr longer than its message excerpt.
+    seed("npy_header", "tuple_1100_extents.txt", header_dict("<f4", tuple([1] * 1100)))
+    seed("npy_header", "descr_2000_chars.txt", header_dict("<" + "f" * 2000, (1,)))
     # The tiny dataset's files.
     seed("body_model", "tiny.npz", tiny_body_model())
     seed("npz", "tiny_predictions_stored.npz", tiny_predictions(0, 2))
