@@ -130,7 +130,8 @@ void BM_NpyHostileHeader(benchmark::State& state) {
   state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(file.size()));
 }
 BENCHMARK(BM_NpyHostileHeader)
-    ->ArgsProduct({{0, 1, 2, 3, 4}, {(int64_t{1} << 20) - 128, (int64_t{1} << 19), (int64_t{1} << 18), (int64_t{1} << 17)}})
+    ->ArgsProduct({{0, 1, 2, 3, 4},
+                   {(int64_t{1} << 20) - 128, (int64_t{1} << 19), (int64_t{1} << 18), (int64_t{1} << 17)}})
     ->ArgNames({"kind", "bytes"})
     ->Unit(benchmark::kMillisecond);
 
@@ -181,7 +182,13 @@ void BM_CsvMillionCells(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * cells);
   state.SetBytesProcessed(state.iterations() * static_cast<int64_t>(text.size()));
 }
-BENCHMARK(BM_CsvMillionCells)->Arg(125000)->Arg(250000)->Arg(500000)->Arg(1000000)->ArgName("cells")->Unit(benchmark::kMillisecond);
+BENCHMARK(BM_CsvMillionCells)
+    ->Arg(125000)
+    ->Arg(250000)
+    ->Arg(500000)
+    ->Arg(1000000)
+    ->ArgName("cells")
+    ->Unit(benchmark::kMillisecond);
 
 }  // namespace
 
