@@ -74,7 +74,10 @@ base::StatusOr<json> LoadCheckpoint(const std::string& path, const char* format,
   torch::serialize::InputArchive archive;
   POSEWATCH_ASSIGN_OR_RETURN(const std::string text, OpenCheckpoint(path, format, kind, &archive));
   const json state = json::parse(text);
-  if (!state.contains("fingerprint")) return base::DataLossError(path + ": key 'state.fingerprint' missing");
+  // OpenCheckpoint checked the format only: a missing fingerprint would throw out of here (issue 15).
+  if (!state.contains("fingerprint") || !state.at("fingerprint").is_object()) {
+    return base::DataLossError(path + ": checkpoint is incomplete or corrupt: key 'state.fingerprint' missing");
+  }
   const std::string diff = FirstDifference(fingerprint, state.at("fingerprint"));
   if (!diff.empty()) {
     return base::FailedPreconditionError(path + ": the checkpoint belongs to a different run: " + diff +

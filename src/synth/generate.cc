@@ -287,18 +287,9 @@ std::string SynthSummary::FullReport() const {
 
 namespace {
 
-// A body model by name: the built-in one ("builtin" or "posewatch-body", not owned) or an SMPL-layout .npz file.
-base::StatusOr<std::shared_ptr<const body::BodyModel>> LoadBodyModel(const std::string& name) {
-  if (name == "builtin" || name == "posewatch-body") {
-    return std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  }
-  POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(name));
-  return std::shared_ptr<const body::BodyModel>(std::make_shared<const body::BodyModel>(std::move(loaded)));
-}
-
 // What meta.json records as the body model: "builtin" or the file's absolute path.
 std::string BodyModelMeta(const std::string& name) {
-  if (name == "builtin" || name == "posewatch-body") return "builtin";
+  if (body::BodyModel::IsBuiltinName(name)) return "builtin";
   std::error_code ec;
   const std::string absolute = fs::absolute(name, ec).lexically_normal().string();
   return ec ? name : absolute;
@@ -740,7 +731,8 @@ base::StatusOr<SynthSummary> GenerateSplit(const SynthOptions& options, const st
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   POSEWATCH_ASSIGN_OR_RETURN(const bool non_empty, CheckOutputDirectory(options, out_dir));
   // Body model, backgrounds and estimator first: nothing in out_dir is touched when they fail.
-  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model, LoadBodyModel(options.body_model));
+  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model,
+                             body::BodyModel::LoadShared(options.body_model));
   const std::string body_model_meta = BodyModelMeta(options.body_model);
   if (!model->HasRegressor("h36m")) {
     return base::FailedPreconditionError(options.body_model +
@@ -942,7 +934,8 @@ base::StatusOr<cv::Mat> DrawContactSheet(const std::string& dir, const ContactSh
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   POSEWATCH_ASSIGN_OR_RETURN(SheetInputs in, ReadSheetInputs(dir, options.body_model));
   const int64_t n = in.n;
-  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model, LoadBodyModel(in.model_name));
+  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model,
+                             body::BodyModel::LoadShared(in.model_name));
   const int64_t V = in.verts.dim(1);
   if (V != model->num_vertices()) {
     return base::InvalidArgumentError(dir + "/predictions.npz: pred_vertices has " + std::to_string(V) +

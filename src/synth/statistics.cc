@@ -30,11 +30,7 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 base::StatusOr<std::shared_ptr<const body::BodyModel>> ModelFor(const std::string& name) {
-  if (name.empty() || name == "builtin" || name == "posewatch-body") {
-    return std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  }
-  POSEWATCH_ASSIGN_OR_RETURN(body::BodyModel loaded, body::BodyModel::LoadNpz(name));
-  return std::shared_ptr<const body::BodyModel>(std::make_shared<const body::BodyModel>(std::move(loaded)));
+  return body::BodyModel::LoadShared(name.empty() ? std::string("builtin") : name);
 }
 
 }  // namespace
