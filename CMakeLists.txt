@@ -51,7 +51,7 @@ include(GNUInstallDirs)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d videoio)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d videoio video objdetect highgui)
 # Debian's libzip CMake config references the zipcmp tools it does not ship; use pkg-config.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
@@ -74,7 +74,7 @@ endif()
 
 # Modules in dependency order (a module may depend only on modules before it). A module folder that does not
 # exist yet, or whose posewatch:: dependencies are not built, is skipped with a warning.
-set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors learn eval report pipeline)
+set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors learn eval report pipeline video)
 foreach(module IN LISTS POSEWATCH_MODULES)
   if(module STREQUAL "learn" AND NOT POSEWATCH_WITH_TORCH)
     continue()

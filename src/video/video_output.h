@@ -1,0 +1,58 @@
+// src/video/video_output.h (private) — reading a video file and writing the annotated one, OpenCV's videoio
+// behind Status.
+#pragma once
+
+#include <opencv2/core.hpp>
+#include <opencv2/videoio.hpp>
+
+#include <memory>
+#include <string>
+
+#include "posewatch/base/file.h"
+#include "posewatch/base/status.h"
+
+namespace posewatch::video {
+
+class VideoSource {
+ public:
+  /// Errors: kNotFound (no such file), kInvalidArgument (a directory), kDataLoss (OpenCV cannot open it or
+  /// decode its first frame), each naming the file.
+  static base::StatusOr<VideoSource> Open(const std::string& path);
+  /// The next frame (the first one was decoded by Open and is returned first). false at the end.
+  /// Errors: kDataLoss for a decoded frame that is not 8-bit BGR.
+  base::StatusOr<bool> Read(cv::Mat* frame);
+  int width() const { return width_; }
+  int height() const { return height_; }
+  /// Frames per second from the container; 25 when it does not say.
+  double fps() const { return fps_; }
+  /// Frame count from the container; 0 when unknown.
+  int64_t frame_count() const { return frame_count_; }
+
+ private:
+  std::string path_;
+  std::shared_ptr<cv::VideoCapture> capture_;
+  cv::Mat first_;
+  bool first_pending_ = false;
+  int width_ = 0, height_ = 0;
+  double fps_ = 25.0;
+  int64_t frame_count_ = 0;
+};
+
+/// MJPG AVI through an AtomicFile: the target appears only on Commit.
+class AnnotatedVideoWriter {
+ public:
+  /// Errors: kNotFound (directory), kInternal (OpenCV cannot open a writer).
+  static base::StatusOr<std::unique_ptr<AnnotatedVideoWriter>> Open(const std::string& path, double fps,
+                                                                    cv::Size size);
+  base::Status Write(const cv::Mat& frame);
+  base::Status Commit();
+  int64_t frames_written() const { return frames_; }
+
+ private:
+  explicit AnnotatedVideoWriter(base::AtomicFile file) : file_(std::move(file)) {}
+  base::AtomicFile file_;
+  cv::VideoWriter writer_;
+  int64_t frames_ = 0;
+};
+
+}  // namespace posewatch::video
