@@ -1,6 +1,7 @@
 # posewatch — the two commands that do everything on a fresh Debian 12 machine:
 #   make demo   install what is missing, build, run the main job on the embedded default, write the report
 #   make test   install what is missing, build (Release, tests on), run the whole test suite
+#   make watch  after make demo: `posewatch watch` on opencv-doc's real street video vtest.avi (README "Real video")
 # Reliability (README "Reliability"; separate build folders, never part of `make test`):
 #   make fuzz [FUZZ_SECONDS=20]   libFuzzer harnesses (clang, ASan+UBSan) over the committed corpora
 #   make sanitize                 unit tests under ASan+UBSan, concurrency tests under TSan
@@ -11,7 +12,7 @@ CMAKE_FLAGS ?=
 
 FUZZ_SECONDS ?= 20
 
-.PHONY: all deps configure build test demo bench clean fuzz sanitize soak
+.PHONY: all deps configure build test demo watch bench clean fuzz sanitize soak
 
 all: build
 
@@ -31,6 +32,18 @@ test: build
 
 demo: build
 	$(BUILD_DIR)/bin/posewatch demo $(DEMO_ARGS)
+
+# The networks `make demo` trained (override with WATCH_ESTIMATOR= / WATCH_ATOM=); skipped without opencv-doc.
+VTEST ?= /usr/share/doc/opencv-doc/examples/data/vtest.avi
+WATCH_ESTIMATOR ?= out/demo/models/estimator.pt
+WATCH_ATOM ?= out/demo/models/atom.pt
+WATCH_OUT ?= out/watch
+watch: build
+	@if [ ! -f $(VTEST) ]; then echo "make watch: $(VTEST) is missing (apt install opencv-doc); skipped"; exit 0; fi; \
+	if [ ! -f $(WATCH_ESTIMATOR) ] || [ ! -f $(WATCH_ATOM) ]; then \
+	  echo "make watch: $(WATCH_ESTIMATOR) / $(WATCH_ATOM) missing: run make demo first (or set WATCH_ESTIMATOR=, WATCH_ATOM=)"; exit 1; fi; \
+	$(BUILD_DIR)/bin/posewatch watch --video $(VTEST) --estimator $(WATCH_ESTIMATOR) --atom $(WATCH_ATOM) \
+	  --seg bgsub --reject canny=0.9 --out $(WATCH_OUT) $(WATCH_ARGS)
 
 bench: build
 	@for b in $(BUILD_DIR)/bin/bench_*; do echo "== $$b"; $$b; done

@@ -23,6 +23,7 @@ posewatch_cli_command(commands/train_command.cc DEPS posewatch::learn posewatch:
 posewatch_cli_command(commands/estimate_command.cc DEPS posewatch::learn posewatch::estimator posewatch::data)
 posewatch_cli_command(commands/train_segmenter_command.cc DEPS posewatch::learn posewatch::synth posewatch::data)
 posewatch_cli_command(commands/train_estimator_command.cc DEPS posewatch::learn posewatch::data)
+posewatch_cli_command(commands/watch_command.cc DEPS posewatch::video posewatch::learn posewatch::monitors)
 
 list(REMOVE_DUPLICATES POSEWATCH_CLI_DEPS)
 add_executable(posewatch_cli ${POSEWATCH_CLI_SOURCES})

@@ -1,0 +1,175 @@
+// `posewatch watch` — the online loop on a real video: people found and tracked, each person's mesh estimated,
+// every monitor run per person and frame, verdicts drawn over the video (video/watch.h).
+//
+//   posewatch watch --video /usr/share/doc/opencv-doc/examples/data/vtest.avi
+//       --estimator out/demo/models/estimator.pt --atom out/demo/models/atom.pt --seg bgsub
+//       --reject canny=0.9 --out out/watch                                          (one command line)
+//   posewatch watch --video street.mp4 --estimator est.pt --boxes det.txt --out out/watch --frames 100:400
+//
+// Outputs in --out: annotated.avi, persons.csv, index.html (+ crops/), summary.json; one summary line on stdout.
+// A missing or undecodable video fails before any network is loaded (exit 1, the message names the file).
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+
+#include "../command.h"
+#include "posewatch/base/file.h"
+#include "posewatch/base/logging.h"
+#include "posewatch/learn/atom_monitor.h"
+#include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/monitors/reject_rules.h"
+#include "posewatch/monitors/suite.h"
+#include "posewatch/video/foreground_masks.h"
+#include "posewatch/video/person_detector.h"
+#include "posewatch/video/tracker.h"
+#include "posewatch/video/watch.h"
+
+namespace posewatch::cli {
+namespace {
+
+// "A:B" -> [A, B); "A:" -> [A, end); ":B" -> [0, B).
+base::Status ParseFrames(const std::string& text, int64_t* first, int64_t* end) {
+  const size_t colon = text.find(':');
+  auto parse = [&](const std::string& s, int64_t* out) {
+    if (s.empty()) return true;
+    char* e = nullptr;
+    const long long v = std::strtoll(s.c_str(), &e, 10);
+    if (e == s.c_str() || *e != '\0' || v < 0) return false;
+    *out = v;
+    return true;
+  };
+  if (colon == std::string::npos || !parse(text.substr(0, colon), first) || !parse(text.substr(colon + 1), end) ||
+      (*end >= 0 && *end <= *first)) {
+    return base::InvalidArgumentError("--frames " + text + ": expected A:B with 0 <= A < B (B or A may be left out)");
+  }
+  return base::Status::Ok();
+}
+
+// A rules file, or MONITOR=MAX_BADNESS.
+base::Status AddRejectRule(const std::string& text, std::vector<monitors::RejectRule>* rules) {
+  const size_t eq = text.find('=');
+  if (eq == std::string::npos || base::PathExists(text)) {
+    base::StatusOr<std::vector<monitors::RejectRule>> read = monitors::ReadRejectRules(text);
+    if (!read.ok()) return base::Status(read.status().code(), "--reject " + text + ": " + read.status().message());
+    rules->insert(rules->end(), read->begin(), read->end());
+    return base::Status::Ok();
+  }
+  char* end = nullptr;
+  const double max_badness = std::strtod(text.c_str() + eq + 1, &end);
+  if (end == nullptr || *end != '\0' || !std::isfinite(max_badness) || eq == 0) {
+    return base::InvalidArgumentError("--reject " + text + ": expected RULES.json or MONITOR=MAX_BADNESS, e.g. canny=0.9");
+  }
+  monitors::RejectRule rule;
+  rule.monitor = text.substr(0, eq);
+  rule.max_badness = max_badness;
+  rules->push_back(rule);
+  return base::Status::Ok();
+}
+
+class WatchCommand : public Command {
+ public:
+  std::string name() const override { return "watch"; }
+  std::string help() const override {
+    return "Run the online loop on a video: detect and track people, estimate each mesh, run the monitors, and "
+           "write an annotated video, a per-person CSV and an HTML page";
+  }
+  void Configure(CLI::App& app) override {
+    app.add_option("--video", video_, "Video file (e.g. /usr/share/doc/opencv-doc/examples/data/vtest.avi)")->required();
+    app.add_option("--estimator", estimator_, "posewatch-hmr model file (train-estimator's .pt)")->required();
+    app.add_option("--atom", atom_, "Also run ATOM from this model file (posewatch train's .pt)");
+    app.add_option("--monitors", monitors_, "Built-in monitors, comma-separated (feature,canny,time,seg)")
+        ->capture_default_str();
+    app.add_option("--seg", seg_, "Segmentation for SegIoU: none or bgsub (the background-subtraction foreground; "
+                                  "adds seg to --monitors)")
+        ->check(CLI::IsMember({"none", "bgsub"}))
+        ->capture_default_str();
+    app.add_option("--reject", reject_, "Reject rules: a RULES.json from calibrate, or MONITOR=MAX_BADNESS (repeatable)");
+    app.add_option("--out", out_, "Output directory")->required();
+    app.add_option("--frames", frames_, "Frames A:B to watch (B exclusive; default all)");
+    app.add_option("--boxes", boxes_, "Person boxes from a MOT-challenge CSV (frame,id,left,top,width,height,conf,...) "
+                                      "instead of the built-in detector");
+    app.add_option("--detector", detector_, "Built-in detector: bgsub, bgsub+hog (HOG splits wide blobs) or hog "
+                                            "(whole frame, for moving cameras; slow)")
+        ->check(CLI::IsMember({"bgsub", "bgsub+hog", "hog"}))
+        ->capture_default_str();
+    app.add_flag("--live", live_, "Show the annotated frames in a window (skipped without a display)");
+    app.add_flag("--no-video", no_video_, "Do not write annotated.avi");
+    app.add_option("--device", device_, "cpu, cuda or cuda:N (estimator and ATOM)")->capture_default_str();
+  }
+
+  base::Status Run(const GlobalFlags& global) override {
+    // The video first: a bad file fails in milliseconds, before any network is loaded.
+    POSEWATCH_ASSIGN_OR_RETURN(video::VideoInfo info, video::ProbeVideo(video_));
+    video::WatchOptions o;
+    o.video_path = video_;
+    o.out_dir = out_;
+    o.live = live_;
+    o.write_video = !no_video_;
+    if (!frames_.empty()) POSEWATCH_RETURN_IF_ERROR(ParseFrames(frames_, &o.first_frame, &o.end_frame));
+
+    learn::HmrEstimator::LoadOptions load;
+    load.device = device_;
+    base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = learn::HmrEstimator::Load(estimator_, load);
+    if (!est.ok()) {
+      return base::Status(est.status().code(),
+                          "--estimator " + estimator_ + ": cannot load a posewatch-hmr estimator: " + est.status().message());
+    }
+    monitors::MonitorSuite::Options so;
+    so.body_model = (*est)->body_model_ptr();
+    so.monitors = SplitCommaList(monitors_);
+    if (seg_ == "bgsub") {
+      o.segmentation = std::make_shared<video::ForegroundSegmentation>();
+      so.segmentation = o.segmentation;
+      if (std::find(so.monitors.begin(), so.monitors.end(), "seg") == so.monitors.end()) so.monitors.push_back("seg");
+    }
+    if (!atom_.empty()) {
+      learn::AtomMonitor::Options ao;
+      ao.device = device_;
+      base::StatusOr<std::unique_ptr<learn::AtomMonitor>> atom = learn::AtomMonitor::Load(atom_, ao);
+      if (!atom.ok()) {
+        return base::Status(atom.status().code(), "--atom " + atom_ + ": cannot load an ATOM model: " + atom.status().message());
+      }
+      so.extra_monitors.push_back(std::shared_ptr<const monitors::Monitor>(std::move(*atom)));
+    }
+    for (const std::string& r : reject_) POSEWATCH_RETURN_IF_ERROR(AddRejectRule(r, &so.reject));
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, monitors::MonitorSuite::Create(so));
+
+    std::unique_ptr<video::PersonDetector> detector;
+    if (!boxes_.empty()) {
+      base::StatusOr<std::unique_ptr<video::MotBoxesDetector>> d = video::MotBoxesDetector::Open(boxes_, {});
+      if (!d.ok()) return base::Status(d.status().code(), "--boxes " + boxes_ + ": " + d.status().message());
+      detector = std::move(*d);
+    } else if (detector_ == "hog") {
+      POSEWATCH_ASSIGN_OR_RETURN(detector, video::HogPeopleDetector::Create({}));
+    } else {
+      video::BackgroundSubtractionDetector::Options d;
+      d.hog_split = detector_ == "bgsub+hog";
+      POSEWATCH_ASSIGN_OR_RETURN(detector, video::BackgroundSubtractionDetector::Create(d));
+    }
+    POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<video::IouTracker> tracker, video::IouTracker::Create({}));
+
+    base::ConsoleProgressBar bar(ProgressOptions(global));
+    o.progress = bar.Callback();
+    base::StatusOr<video::WatchSummary> s = video::WatchVideo(o, *detector, *tracker, **est, suite);
+    bar.Finish();
+    if (!s.ok()) return s.status();
+    std::printf("%s: %dx%d, %s\n", video_.c_str(), info.width, info.height, s->BriefReport().c_str());
+    std::printf("wrote %s/{annotated.avi,persons.csv,index.html,summary.json}\n", out_.c_str());
+    return base::Status::Ok();
+  }
+
+ private:
+  std::string video_, estimator_, atom_, out_, frames_, boxes_;
+  std::string monitors_ = "feature,canny,time";
+  std::string seg_ = "none";
+  std::string detector_ = "bgsub+hog";
+  std::string device_ = "cpu";
+  std::vector<std::string> reject_;
+  bool live_ = false;
+  bool no_video_ = false;
+};
+
+}  // namespace
+POSEWATCH_REGISTER_COMMAND(WatchCommand)
+}  // namespace posewatch::cli
