@@ -52,3 +52,8 @@ if(TARGET posewatch_monitors)
   target_link_libraries(bench_soak PRIVATE posewatch::monitors posewatch::data posewatch::io opencv_imgcodecs)
   target_include_directories(bench_soak PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/tests)
 endif()
+
+# video: the watch loop on vtest.avi without the networks (decode, detect, track, classical monitors, reference).
+if(TARGET posewatch_video)
+  posewatch_add_benchmark(video SOURCES video_bench.cc DEPS posewatch::video posewatch::body)
+endif()
