@@ -105,12 +105,6 @@ bool HasDisplay() {
   return (x != nullptr && *x != '\0') || (w != nullptr && *w != '\0');
 }
 
-std::string IntervalText(const eval::Interval& i) {
-  if (!std::isfinite(i.estimate)) return "n/a";
-  if (!std::isfinite(i.lo)) return Fmt(i.estimate);
-  return Fmt(i.estimate) + " [" + Fmt(i.lo) + ", " + Fmt(i.hi) + "]";
-}
-
 base::StatusOr<std::vector<ReferenceCorrelation>> Correlate(const std::vector<PersonRow>& rows,
                                                             const std::vector<std::string>& names,
                                                             const WatchOptions& options) {
