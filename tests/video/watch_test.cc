@@ -145,6 +145,9 @@ TEST(WatchVideo, OptionsDefaultsNeedOnlyThePathsAndConstraintsAreChecked) {
 }
 
 TEST(WatchCommand, ExitsOneNamingTheFileForAMissingOrUnreadableVideo) {
+#ifndef POSEWATCH_CLI_HAS_WATCH
+  GTEST_SKIP() << "posewatch watch is built only with the learn module (LibTorch)";
+#endif
   ScopedTempDir dir("watch_cli");
   const auto missing = posewatch::testing::RunCli("watch --video " + dir.File("nope.avi") +
                                                   " --estimator " + dir.File("est.pt") + " --out " + dir.File("out"));
