@@ -16,32 +16,11 @@
 #include "posewatch/body/rotation.h"
 #include "posewatch/estimator/image_estimator.h"
 #include "posewatch/video/box.h"
+#include "testing/temp_dir.h"
 
 namespace posewatch::video::testing {
 
-/// A fresh directory under $TMPDIR (ctest sets it to build/test-tmp), removed with everything in it when the
-/// object goes out of scope.
-class ScopedTempDir {
- public:
-  explicit ScopedTempDir(const std::string& tag) {
-    static std::atomic<int> counter{0};
-    path_ = std::filesystem::temp_directory_path() /
-            ("posewatch_video_" + tag + "_" + std::to_string(::getpid()) + "_" + std::to_string(counter++));
-    std::filesystem::remove_all(path_);
-    std::filesystem::create_directories(path_);
-  }
-  ~ScopedTempDir() {
-    std::error_code ec;
-    std::filesystem::remove_all(path_, ec);
-  }
-  ScopedTempDir(const ScopedTempDir&) = delete;
-  ScopedTempDir& operator=(const ScopedTempDir&) = delete;
-  std::string path() const { return path_.string(); }
-  std::string File(const std::string& name) const { return (path_ / name).string(); }
-
- private:
-  std::filesystem::path path_;
-};
+using posewatch::testing::ScopedTempDir;  // tests/testing/temp_dir.h
 
 /// A 320 x 240 street: a static textured background and two people (dark bodies with a head) walking toward
 /// each other along nearly the same row; person 0 passes in front of person 1 around frame 40.

@@ -6,7 +6,7 @@
 #include <map>
 #include <set>
 
-#include "cli_runner.h"
+#include "testing/cli_runner.h"
 #include "posewatch/io/csv.h"
 #include "posewatch/monitors/suite.h"
 #include "posewatch/video/watch.h"
