@@ -350,7 +350,10 @@ int main(int argc, char** argv) {
     for (const Sample& x : samples) out << x.phase << "," << x.frame << "," << x.rss_kib << "," << x.net_kib << "\n";
   }
   if (!png.empty()) DrawPng(samples, png, s_online, s_score);
-  const bool flat = std::abs(s_online) <= max_slope && std::abs(s_score) <= max_slope;
-  std::printf("%s (limit %.1f KiB per 1000 frames)\n", flat ? "FLAT" : "GROWING", max_slope);
+  // Growth is what a leak looks like; memory that falls after warm-up (the allocator returning pages, the score
+  // slope net of the table's own bytes estimated from its heap size) is not a failure.
+  const bool flat = s_online <= max_slope && s_score <= max_slope;
+  std::printf("%s (limit: a slope of at most %+.1f KiB per 1000 frames)\n", flat ? "NOT GROWING" : "GROWING",
+              max_slope);
   return flat ? 0 : 1;
 }
