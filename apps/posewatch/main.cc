@@ -3,7 +3,8 @@
 // Two executables are built from this file (apps/posewatch/CMakeLists.txt):
 //   posewatch       the core: the commands that need neither LibTorch nor OpenCV's video I/O (body, losses,
 //                   score, calibrate, evaluate, demo), so they start in milliseconds. For a command of
-//                   kFullCommands, or `score` with a flag of kFullScoreFlags, or the top-level --help, it execs
+//                   kFullCommands, or `score` with a flag of kFullScoreFlags or a --monitors name beyond the built-in
+//                   ones (it may be a learned monitor), or the top-level --help, it execs
 //                   posewatch-full from its own folder with the same arguments.
 //   posewatch-full  every command (POSEWATCH_CLI_FULL); in LibTorch builds it registers learn's monitor and
 //                   segmentation factories (ATOM, the built-in segmenter) before parsing.
@@ -42,6 +43,8 @@ constexpr std::string_view kFullCommands[] = {"synth", "train", "train-estimator
 constexpr std::string_view kLearnCommands[] = {"train", "train-estimator", "train-segmenter", "estimate"};
 // `score` flags that load a network (the learn module's factories): such a score runs in posewatch-full.
 constexpr std::string_view kFullScoreFlags[] = {"--atom", "--seg-model"};
+// The monitors the core's `score` builds itself (monitors::kBuiltinMonitorNames; the core does not link learn).
+constexpr std::string_view kCoreMonitors[] = {"feature", "canny", "time", "seg"};
 // Global options that take a value (their value is not the subcommand).
 constexpr std::string_view kGlobalOptionsWithValue[] = {"--threads", "--log-level"};
 
@@ -82,6 +85,18 @@ CommandLine Inspect(int argc, char** argv) {
       if (a == flag || (a.size() > flag.size() && a.substr(0, flag.size()) == flag && a[flag.size()] == '=')) {
         c.full_score_flag = true;
       }
+    }
+    // --monitors naming anything but a built-in monitor may name a learned one (its factory is in
+    // posewatch-full; an unknown name is then reported with the factories that exist).
+    std::string_view monitors;
+    if (a == "--monitors" && i + 1 < argc) monitors = argv[i + 1];
+    if (a.substr(0, 11) == "--monitors=") monitors = a.substr(11);
+    while (!monitors.empty()) {
+      const size_t comma = monitors.find(',');
+      const std::string_view name = monitors.substr(0, comma);
+      if (!name.empty() && !Contains(kCoreMonitors, name)) c.full_score_flag = true;
+      if (comma == std::string_view::npos) break;
+      monitors.remove_prefix(comma + 1);
     }
   }
   if (!c.command.empty()) c.top_level_help = false;
