@@ -239,6 +239,7 @@ TEST(BinSpec, ParsesHeightEdgesAndRejectsBadOnes) {
   }
 }
 
+using posewatch::testing::CliFails;
 using posewatch::testing::CliResult;
 CliResult RunCli(const std::string& args) { return posewatch::testing::RunCli(args, /*quiet=*/false); }
 
@@ -361,21 +362,11 @@ TEST(CalibrateCommand, BadFlagsExitWithAnErrorNamingTheFlag) {
   const std::string base = "calibrate --data " + f.studio + " --scores " + f.studio_scores + " --out " +
                            TempDir("calibrate_bad") + "/r.json";
   EXPECT_EQ(RunCli(base + " --monitor canny --epsilon 0.1 --alpha 0.05").code, 2);  // mutually exclusive
-  CliResult none = RunCli(base + " --monitor canny");
-  EXPECT_EQ(none.code, 1);
-  EXPECT_NE(none.out.find("--epsilon"), std::string::npos) << none.out;
-  CliResult fail = RunCli(base + " --monitor canny --epsilon 0.1 --failure 'mpjpe_mm<150'");
-  EXPECT_EQ(fail.code, 1);
-  EXPECT_NE(fail.out.find("--failure"), std::string::npos) << fail.out;
-  CliResult grid = RunCli(base + " --monitor canny --alpha 0.05 --grid-split validation");
-  EXPECT_EQ(grid.code, 1);
-  EXPECT_NE(grid.out.find("--grid-split"), std::string::npos) << grid.out;
-  CliResult monitor = RunCli(base + " --monitor bogus --epsilon 0.1");
-  EXPECT_EQ(monitor.code, 1);
-  EXPECT_NE(monitor.out.find("bogus"), std::string::npos) << monitor.out;
-  CliResult bins = RunCli(base + " --monitor canny --epsilon 0.1 --bins height:5");
-  EXPECT_EQ(bins.code, 1);
-  EXPECT_NE(bins.out.find("--bins"), std::string::npos) << bins.out;
+  EXPECT_TRUE(CliFails(base + " --monitor canny", 1, "--epsilon"));
+  EXPECT_TRUE(CliFails(base + " --monitor canny --epsilon 0.1 --failure 'mpjpe_mm<150'", 1, "--failure"));
+  EXPECT_TRUE(CliFails(base + " --monitor canny --alpha 0.05 --grid-split validation", 1, "--grid-split"));
+  EXPECT_TRUE(CliFails(base + " --monitor bogus --epsilon 0.1", 1, "bogus"));
+  EXPECT_TRUE(CliFails(base + " --monitor canny --epsilon 0.1 --bins height:5", 1, "--bins"));
 }
 
 }  // namespace

@@ -298,6 +298,7 @@ TEST(ScoreOptions, ValidatesThreads) {
 // ---------------------------------------------------------------------------------------------------------
 // The command.
 
+using posewatch::testing::CliFails;
 using posewatch::testing::CliResult;
 using posewatch::testing::RunCli;
 
@@ -321,20 +322,12 @@ TEST(ScoreCommand, WritesOneRowPerSampleWithSegFromPrecomputedMasks) {
 
 TEST(ScoreCommand, ConfigurationErrorsExitWithOneAndSayWhy) {
   const std::string base = "score --data " + DatasetDir() + " --out " + DatasetDir() + "/x.csv";
-  CliResult seg = RunCli(base + " --monitors seg");
-  EXPECT_EQ(seg.code, 1);
-  EXPECT_NE(seg.out.find("--seg-masks"), std::string::npos) << seg.out;
-  CliResult atom = RunCli(base + " --monitors canny,atom");
-  EXPECT_EQ(atom.code, 1);
-  EXPECT_NE(atom.out.find("--atom"), std::string::npos) << atom.out;
-  CliResult unknown = RunCli(base + " --monitors canny,bogus");
-  EXPECT_EQ(unknown.code, 1);
-  EXPECT_NE(unknown.out.find("bogus"), std::string::npos) << unknown.out;
+  EXPECT_TRUE(CliFails(base + " --monitors seg", 1, "--seg-masks"));
+  EXPECT_TRUE(CliFails(base + " --monitors canny,atom", 1, "--atom"));
+  EXPECT_TRUE(CliFails(base + " --monitors canny,bogus", 1, "bogus"));
   CliResult twice = RunCli(base + " --monitors canny,canny");
   EXPECT_EQ(twice.code, 1);
-  CliResult missing = RunCli("score --data /nonexistent/posewatch --out /tmp/x.csv");
-  EXPECT_EQ(missing.code, 1);
-  EXPECT_NE(missing.out.find("/nonexistent/posewatch"), std::string::npos) << missing.out;
+  EXPECT_TRUE(CliFails("score --data /nonexistent/posewatch --out /tmp/x.csv", 1, "/nonexistent/posewatch"));
 }
 
 TEST(ScoreCommand, RejectAddsDecisionColumnsWithTheRulesReasonAndGuarantee) {
@@ -377,15 +370,10 @@ TEST(ScoreCommand, RejectAddsDecisionColumnsWithTheRulesReasonAndGuarantee) {
   EXPECT_FALSE(io::ReadCsv(out)->ColumnIndex("decision").ok());
   // A rules file that is not one, or names a monitor that does not run: exit 1 naming the flag and the file.
   std::ofstream(DatasetDir() + "/bad_rules.json") << R"({"schema": "x"})";
-  CliResult bad = RunCli("score --data " + DatasetDir() + " --monitors canny --reject " + DatasetDir() +
-                         "/bad_rules.json --out " + out);
-  EXPECT_EQ(bad.code, 1);
-  EXPECT_NE(bad.out.find("--reject"), std::string::npos) << bad.out;
-  EXPECT_NE(bad.out.find("bad_rules.json"), std::string::npos) << bad.out;
-  CliResult missing_monitor = RunCli("score --data " + DatasetDir() + " --monitors canny --reject " + rules +
-                                     " --out " + out);
-  EXPECT_EQ(missing_monitor.code, 1);
-  EXPECT_NE(missing_monitor.out.find("'time' is not in the suite"), std::string::npos) << missing_monitor.out;
+  const std::string reject = "score --data " + DatasetDir() + " --monitors canny --out " + out + " --reject ";
+  EXPECT_TRUE(CliFails(reject + DatasetDir() + "/bad_rules.json", 1, "--reject"));
+  EXPECT_TRUE(CliFails(reject + DatasetDir() + "/bad_rules.json", 1, "bad_rules.json"));
+  EXPECT_TRUE(CliFails(reject + rules, 1, "'time' is not in the suite"));
 }
 
 TEST(ScoreCommand, UsageErrorsExitWithTwo) {

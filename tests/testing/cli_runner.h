@@ -7,6 +7,7 @@
 // together. code is the exit status, -1 when the process did not exit normally (a signal).
 #pragma once
 
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 
 #include <array>
@@ -30,6 +31,22 @@ inline CliResult RunCli(const std::string& args, bool quiet = true) {
   while (size_t n = fread(buf.data(), 1, buf.size(), pipe)) out.append(buf.data(), n);
   const int status = pclose(pipe);
   return {WIFEXITED(status) ? WEXITSTATUS(status) : -1, out};
+}
+
+/// Runs `posewatch <args>` and checks that it exits with `code` and that its output contains `needle` (the file,
+/// field or flag the message must name). For EXPECT_TRUE / ASSERT_TRUE; a failure shows the command's output.
+///   EXPECT_TRUE(testing::CliFails("score --data " + dir + " --monitors seg", 1, "--seg-masks"));
+inline ::testing::AssertionResult CliFails(const std::string& args, int code, const std::string& needle) {
+  const CliResult r = RunCli(args);
+  if (r.code != code) {
+    return ::testing::AssertionFailure() << "posewatch " << args << ": exit " << r.code << ", expected " << code
+                                         << "\n" << r.out;
+  }
+  if (r.out.find(needle) == std::string::npos) {
+    return ::testing::AssertionFailure() << "posewatch " << args << ": output does not name '" << needle << "'\n"
+                                         << r.out;
+  }
+  return ::testing::AssertionSuccess();
 }
 
 }  // namespace posewatch::testing
