@@ -6,6 +6,9 @@ posewatch_add_module(learn
     stop_reason.cc
     training_loop.cc
     checkpoint.cc
+    distributed.cc
+    process_group.cc
+    sync_batch_norm.cc
     atom_net.cc
     atom_model.cc
     atom_examples.cc

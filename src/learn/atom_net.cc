@@ -1,5 +1,7 @@
 #include "learn/atom_net.h"
 
+#include "learn/process_group.h"
+#include "learn/sync_batch_norm.h"
 #include "posewatch/base/file.h"
 
 #include <nlohmann/json.hpp>
@@ -52,6 +54,12 @@ void InitWeights(nn::Module& root) {
   }
 }
 
+// A residual block's shortcut (1x1 convolution, BatchNorm), its BatchNorm through Normalize.
+torch::Tensor Shortcut(nn::Sequential& downsample, const torch::Tensor& x) {
+  torch::Tensor y = downsample->ptr(0)->as<nn::Conv2d>()->forward(x);
+  return Normalize(*downsample->ptr(1)->as<nn::BatchNorm2d>(), y);
+}
+
 }  // namespace
 
 BasicBlockImpl::BasicBlockImpl(int64_t in_planes, int64_t planes, int64_t stride) {
@@ -64,9 +72,9 @@ BasicBlockImpl::BasicBlockImpl(int64_t in_planes, int64_t planes, int64_t stride
 }
 
 torch::Tensor BasicBlockImpl::forward(torch::Tensor x) {
-  torch::Tensor identity = downsample ? downsample->forward(x) : x;
-  torch::Tensor y = torch::relu(bn1->forward(conv1->forward(x)));
-  y = bn2->forward(conv2->forward(y));
+  torch::Tensor identity = downsample ? Shortcut(downsample, x) : x;
+  torch::Tensor y = torch::relu(Normalize(*bn1, conv1->forward(x)));
+  y = Normalize(*bn2, conv2->forward(y));
   return torch::relu(y + identity);
 }
 
@@ -82,10 +90,10 @@ BottleneckImpl::BottleneckImpl(int64_t in_planes, int64_t planes, int64_t stride
 }
 
 torch::Tensor BottleneckImpl::forward(torch::Tensor x) {
-  torch::Tensor identity = downsample ? downsample->forward(x) : x;
-  torch::Tensor y = torch::relu(bn1->forward(conv1->forward(x)));
-  y = torch::relu(bn2->forward(conv2->forward(y)));
-  y = bn3->forward(conv3->forward(y));
+  torch::Tensor identity = downsample ? Shortcut(downsample, x) : x;
+  torch::Tensor y = torch::relu(Normalize(*bn1, conv1->forward(x)));
+  y = torch::relu(Normalize(*bn2, conv2->forward(y)));
+  y = Normalize(*bn3, conv3->forward(y));
   return torch::relu(y + identity);
 }
 
@@ -118,7 +126,7 @@ ResNetImpl::ResNetImpl(Backbone backbone, int64_t in_channels, int64_t w) {
 }
 
 torch::Tensor ResNetImpl::forward(torch::Tensor x) {
-  x = torch::relu(stem_bn->forward(stem->forward(x)));
+  x = torch::relu(Normalize(*stem_bn, stem->forward(x)));
   x = torch::max_pool2d(x, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
   x = layer4->forward(layer3->forward(layer2->forward(layer1->forward(x))));
   return torch::adaptive_avg_pool2d(x, {1, 1}).flatten(1);
@@ -218,7 +226,7 @@ torch::Tensor AtomNetImpl::forward(torch::Tensor images, torch::Tensor vector, c
   if (arch.use_mask) x = torch::cat({grey, images.narrow(1, 1, 1) * 2.0 - 1.0}, 1);
   torch::Tensor features = fast != nullptr ? fast->forward(x) : encoder->forward(x);
   torch::Tensor v = arch.use_joints ? vector : vector.narrow(1, kNumJointValues, 3);
-  v = vector_bn->forward(v);
+  v = Normalize(*vector_bn, v);
   return head->forward(torch::cat({features, v}, 1));
 }
 
@@ -307,6 +315,8 @@ base::Status TorchError(const std::string& context, const std::exception& e) {
   // c10 messages carry a C++ backtrace after the first line; keep the first line.
   const size_t nl = what.find('\n');
   if (nl != std::string::npos) what = what.substr(0, nl);
+  // A collective inside forward or backward (synchronised BatchNorm) lost its peers: not a bug of ours.
+  if (dynamic_cast<const DistributedError*>(&e) != nullptr) return base::UnavailableError(context + ": " + what);
   return base::InternalError(context + ": LibTorch: " + what);
 }
 

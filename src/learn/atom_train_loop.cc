@@ -16,6 +16,8 @@
 #include "learn/atom_net.h"
 #include "learn/atom_train_json.h"
 #include "learn/checkpoint.h"
+#include "learn/process_group.h"
+#include "learn/sync_batch_norm.h"
 #include "learn/training_loop.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
@@ -42,7 +44,7 @@ const internal::FingerprintFields kFingerprintFields = {
                     "learning_rate", "weight_decay", "final_lr_fraction", "early_stopping_patience",
                     "selection_start_fraction", "selection_targets", "seed"},
     /*bookkeeping=*/{"checkpoint_path", "resume", "remove_checkpoint_when_done", "prepare_threads",
-                     "max_train_seconds", "eval_batch_size"}};
+                     "max_train_seconds", "eval_batch_size", "distributed"}};
 
 TargetStats ComputeTargetStats(const std::vector<TargetVector>& targets) {
   TargetStats stats;
@@ -87,6 +89,17 @@ std::pair<torch::Tensor, torch::Tensor> CollateTargets(const std::vector<const T
 torch::Tensor MaskedMse(const torch::Tensor& pred, const torch::Tensor& target, const torch::Tensor& mask) {
   torch::Tensor diff = (pred - target) * mask;
   return diff.pow(2).sum() / mask.sum().clamp_min(1.0);
+}
+
+// The distributed form of MaskedMse: this rank's squared errors over the *global* number of targets, times the
+// world size, so that the ranks' averaged gradients are those of MaskedMse over the global batch.
+base::StatusOr<torch::Tensor> GlobalMaskedMse(internal::Communicator* comm, const torch::Tensor& pred,
+                                              const torch::Tensor& target, const torch::Tensor& mask) {
+  if (comm == nullptr) return MaskedMse(pred, target, mask);
+  POSEWATCH_ASSIGN_OR_RETURN(const std::vector<double> count,
+                             internal::SumAcrossRanks(comm, {mask.sum().item<double>()}, "counting the batch's targets"));
+  torch::Tensor diff = (pred - target) * mask;
+  return diff.pow(2).sum() * (static_cast<double>(comm->world_size()) / std::max(1.0, count[0]));
 }
 
 // Validation loss (standardised), per-target Pearson correlation in raw units, and the selection score.
@@ -136,10 +149,11 @@ Validation ScoreValidation(const std::vector<TargetVector>& predictions, const s
   return v;
 }
 
-// A batch ready for the network.
+// This rank's part of a global batch, ready for the network.
 struct Batch {
   torch::Tensor images, vector, targets, mask;
   int64_t augmented = 0;
+  int64_t global_count = 0;  // examples of the step over every rank
   base::Status status;
 };
 
@@ -252,8 +266,10 @@ std::vector<TargetVector> TargetsOf(const std::vector<AtomExample>& examples) {
 class AtomTrainer {
  public:
   AtomTrainer(const AtomExampleSource& train, const AtomTrainOptions& options, AtomModel* model,
-              std::vector<AtomExample> validation, const TargetStats& stats)
-      : train_(train),
+              std::vector<AtomExample> validation, const TargetStats& stats, internal::Communicator* comm)
+      : comm_(comm),
+        world_(comm != nullptr ? comm->world_size() : 1),
+        train_(train),
         options_(options),
         model_(model),
         impl_(internal::AtomModelAccess::impl(*model)),
@@ -261,12 +277,13 @@ class AtomTrainer {
         validation_(std::move(validation)),
         validation_targets_(TargetsOf(validation_)),
         stats_(stats),
-        plan_(internal::PlanEpoch(train.size(), options.batch_size)),
+        plan_(internal::PlanEpoch(train.size(), static_cast<int64_t>(options.batch_size) * world_, world_)),
         prepare_threads_(options.prepare_threads > 0 ? options.prepare_threads
                                                      : std::max(1, base::NumThreads() / 2)),
         fingerprint_(MakeFingerprint(options, train.size(), static_cast<int64_t>(validation_.size()))),
         optimizer_(net_.parameters(),
-                   torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay)) {
+                   torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay)),
+        averager_(comm, net_.parameters()) {
     summary_.train_examples = train.size();
     summary_.validation_examples = static_cast<int64_t>(validation_.size());
   }
@@ -287,6 +304,7 @@ class AtomTrainer {
                            << state_.epoch + 1 << " step " << state_.step;
     }
     impl_.info.target_stats = stats_;
+    POSEWATCH_RETURN_IF_ERROR(AgreeOnStart());
     summary_.stop_reason = StopReason::kCompleted;
     stop_ = state_.epoch >= options_.epochs;
     // A checkpoint taken after an early stop: nothing left to do.
@@ -315,13 +333,19 @@ class AtomTrainer {
     state_.history.push_back(rec);
     LogEpoch(rec);
     StartNextEpoch();
-    DecideStop();
+    POSEWATCH_RETURN_IF_ERROR(DecideStopOnEveryRank());
     POSEWATCH_RETURN_IF_ERROR(SaveCheckpoint());
     std::ostringstream detail;
     detail << "val r " << FormatR(v.score) << (rec.best ? " (best)" : "");
-    if (!internal::ContinueTraining(options_.progress, {stage + " validated", plan_.examples, plan_.examples,
-                                                        detail.str()}) &&
-        !stop_) {
+    bool go = internal::ContinueTraining(options_.progress,
+                                         {stage + " validated", plan_.examples, plan_.examples, detail.str()}) &&
+              !pending_stop_;
+    if (comm_ != nullptr) {
+      POSEWATCH_ASSIGN_OR_RETURN(const StepAgreement agreed, Agree(go, 0.0, 0));
+      go = agreed.go;
+      pending_stop_ = false;
+    }
+    if (!go && !stop_) {
       return Cancel("after epoch " + std::to_string(epoch + 1), /*save=*/false);  // saved above
     }
     return base::Status::Ok();
@@ -350,13 +374,48 @@ class AtomTrainer {
     json j = internal::Fingerprint(json::parse(options.ToJson()), kFingerprintFields);
     j["train_examples"] = n_train;
     j["validation_examples"] = n_val;
+    // The world size sets the global batch; a single-process fingerprint stays what it always was.
+    if (options.distributed.enabled()) j["world_size"] = options.distributed.world_size;
     return j;
+  }
+
+  // Distributed: every rank resumed at the same point (the checkpoint must be visible to all), then rank 0's
+  // weights everywhere.
+  base::Status AgreeOnStart() {
+    if (comm_ == nullptr) return base::Status::Ok();
+    const std::vector<double> mine = {static_cast<double>(state_.epoch), static_cast<double>(state_.step)};
+    POSEWATCH_ASSIGN_OR_RETURN(const std::vector<double> sum,
+                               internal::SumAcrossRanks(comm_, mine, "agreeing on the starting step"));
+    if (sum[0] != mine[0] * world_ || sum[1] != mine[1] * world_) {
+      return base::FailedPreconditionError(
+          "distributed rank " + std::to_string(comm_->rank()) + ": the ranks start at different steps (this rank at "
+          "epoch " + std::to_string(state_.epoch + 1) + " step " + std::to_string(state_.step) +
+          "): with --resume every rank must read the same checkpoint " + options_.checkpoint_path +
+          " (a shared file system across machines)");
+    }
+    return internal::BroadcastModule(comm_, net_);
+  }
+
+  bool IsRankZero() const { return comm_ == nullptr || comm_->rank() == 0; }
+
+  // Every rank's vote (true = go on) and this step's loss and augmented count summed over the ranks.
+  struct StepAgreement {
+    bool go = true;
+    double loss = 0.0;       // mean over the ranks
+    int64_t augmented = 0;   // over the ranks
+  };
+  base::StatusOr<StepAgreement> Agree(bool go, double loss, int64_t augmented) {
+    if (comm_ == nullptr) return StepAgreement{go, loss, augmented};
+    POSEWATCH_ASSIGN_OR_RETURN(
+        const std::vector<double> sum,
+        internal::SumAcrossRanks(comm_, {go ? 0.0 : 1.0, loss, static_cast<double>(augmented)}, "ending a step"));
+    return StepAgreement{sum[0] == 0.0, sum[1] / world_, static_cast<int64_t>(std::llround(sum[2]))};
   }
 
   internal::CheckpointParts Parts() { return {&net_, &optimizer_, &state_.best_state}; }
 
   base::Status SaveCheckpoint() {
-    if (options_.checkpoint_path.empty()) return base::Status::Ok();
+    if (options_.checkpoint_path.empty() || !IsRankZero()) return base::Status::Ok();
     return internal::SaveCheckpoint(options_.checkpoint_path, kCheckpointFormat,
                                     state_.ToJson(fingerprint_, stats_), Parts());
   }
@@ -382,8 +441,12 @@ class AtomTrainer {
   // Prepares (augments, in worker threads) and collates the examples of one step.
   Batch PrepareBatch(const std::vector<int64_t>& order, int epoch, int64_t step) const {
     Batch batch;
-    const int64_t begin = step * options_.batch_size;
-    const int64_t count = std::min<int64_t>(options_.batch_size, train_.size() - begin);
+    const int64_t global_batch = static_cast<int64_t>(options_.batch_size) * world_;
+    const int64_t global_begin = step * global_batch;
+    batch.global_count = std::min<int64_t>(global_batch, train_.size() - global_begin);
+    const internal::Slice mine = internal::RankSlice(comm_, global_begin, batch.global_count);
+    const int64_t begin = mine.begin;
+    const int64_t count = mine.count;
     std::vector<AtomExample> ex(static_cast<size_t>(count));
     std::vector<base::Status> st(static_cast<size_t>(count));
     base::ParallelFor(
@@ -441,21 +504,28 @@ class AtomTrainer {
       Batch batch = next.get();
       POSEWATCH_RETURN_IF_ERROR(batch.status);
       if (state_.step + 1 < plan_.steps) next = std::async(std::launch::async, prepare, state_.step + 1);
-      const double loss_value = OptimiseStep(batch);
-      state_.loss_sum += loss_value;
+      POSEWATCH_ASSIGN_OR_RETURN(const double local_loss, OptimiseStep(batch));
+      // Distributed, a stop (Ctrl-C, or the callback's false at the previous step) is this step's vote, so that
+      // every rank stops after the same step.
+      const bool local_go = !pending_stop_ && !base::CancellationRequested();
+      POSEWATCH_ASSIGN_OR_RETURN(const StepAgreement agreed, Agree(local_go, local_loss, batch.augmented));
+      state_.loss_sum += agreed.loss;
       state_.loss_steps += 1;
-      state_.seen += batch.images.size(0);
-      state_.augmented += batch.augmented;
+      state_.seen += batch.global_count;
+      state_.augmented += agreed.augmented;
       state_.step += 1;
       times->seconds += Seconds(t0, Clock::now());
-      times->examples += batch.images.size(0);
+      times->examples += batch.global_count;
       state_.train_seconds += Seconds(t0, Clock::now());
       std::ostringstream detail;
       detail << "loss " << std::fixed << std::setprecision(3) << state_.loss_sum / state_.loss_steps;
       if (!state_.history.empty()) detail << " val r " << FormatR(state_.history.back().validation_score);
       detail << " " << std::setprecision(1) << (times->seconds > 0 ? times->examples / times->seconds : 0.0)
              << " img/s";
-      if (!internal::ContinueTraining(options_.progress, {stage, state_.seen, plan_.examples, detail.str()})) {
+      const bool callback_go = internal::ContinueTraining(options_.progress,
+                                                          {stage, state_.seen, plan_.examples, detail.str()});
+      if (comm_ != nullptr && !callback_go) pending_stop_ = true;  // voted at the next agreement
+      if (!agreed.go || (comm_ == nullptr && !callback_go)) {
         if (next.valid()) next.wait();
         return Cancel("in epoch " + std::to_string(epoch + 1) + " after step " + std::to_string(state_.step));
       }
@@ -463,12 +533,14 @@ class AtomTrainer {
     return base::Status::Ok();
   }
 
-  // One optimisation step; returns the batch's loss.
-  double OptimiseStep(const Batch& batch) {
+  // One optimisation step; returns this rank's loss (distributed: its share scaled so that the ranks' mean is
+  // the global batch's loss).
+  base::StatusOr<double> OptimiseStep(const Batch& batch) {
     optimizer_.zero_grad();
     torch::Tensor pred = net_.forward(batch.images, batch.vector);
-    torch::Tensor loss = MaskedMse(pred, batch.targets, batch.mask);
+    POSEWATCH_ASSIGN_OR_RETURN(torch::Tensor loss, GlobalMaskedMse(comm_, pred, batch.targets, batch.mask));
     loss.backward();
+    POSEWATCH_RETURN_IF_ERROR(averager_.Finish());
     optimizer_.step();
     return loss.item<double>();
   }
@@ -476,16 +548,26 @@ class AtomTrainer {
   // The validation split's predictions (raw units) scored against its targets.
   base::StatusOr<Validation> ValidateEpoch() {
     net_.eval();
-    std::vector<TargetVector> predictions;
+    const int64_t n_val = static_cast<int64_t>(validation_.size());
+    // Distributed: each rank predicts its slice; the others' rows are zero, so the sum over ranks is every row.
+    const internal::Slice mine = internal::RankSlice(comm_, 0, n_val);
+    std::vector<TargetVector> predictions(static_cast<size_t>(n_val), TargetVector{});
     {
       c10::InferenceMode guard;
-      const int64_t n_val = static_cast<int64_t>(validation_.size());
-      for (int64_t start = 0; start < n_val; start += options_.eval_batch_size) {
-        const int64_t n = std::min<int64_t>(options_.eval_batch_size, n_val - start);
+      for (int64_t start = mine.begin; start < mine.begin + mine.count; start += options_.eval_batch_size) {
+        const int64_t n = std::min<int64_t>(options_.eval_batch_size, mine.begin + mine.count - start);
         std::vector<const PackedInput*> ptrs;
         for (int64_t k = 0; k < n; ++k) ptrs.push_back(&validation_[static_cast<size_t>(start + k)].input);
         POSEWATCH_ASSIGN_OR_RETURN(std::vector<TargetVector> p, model_->PredictPacked(ptrs));
-        predictions.insert(predictions.end(), p.begin(), p.end());
+        std::copy(p.begin(), p.end(), predictions.begin() + start);
+      }
+    }
+    if (comm_ != nullptr) {
+      std::vector<double> flat;
+      for (const TargetVector& p : predictions) flat.insert(flat.end(), p.begin(), p.end());
+      POSEWATCH_ASSIGN_OR_RETURN(flat, internal::SumAcrossRanks(comm_, flat, "gathering validation predictions"));
+      for (size_t i = 0; i < predictions.size(); ++i) {
+        for (int t = 0; t < kNumTargets; ++t) predictions[i][t] = flat[i * kNumTargets + t];
       }
     }
     return ScoreValidation(predictions, validation_targets_, stats_, options_.selection_targets);
@@ -540,6 +622,18 @@ class AtomTrainer {
     state_.seen = 0;
   }
 
+  // Rank 0's decision (its clock decides the time budget) on every rank.
+  base::Status DecideStopOnEveryRank() {
+    DecideStop();
+    if (comm_ == nullptr) return base::Status::Ok();
+    std::vector<double> decision = {IsRankZero() && stop_ ? 1.0 : 0.0,
+                                    IsRankZero() ? static_cast<double>(summary_.stop_reason) : 0.0};
+    POSEWATCH_ASSIGN_OR_RETURN(decision, internal::SumAcrossRanks(comm_, decision, "agreeing whether to stop"));
+    stop_ = decision[0] != 0.0;
+    summary_.stop_reason = static_cast<StopReason>(static_cast<int>(decision[1]));
+    return base::Status::Ok();
+  }
+
   void DecideStop() {
     if (state_.epoch >= options_.epochs) {
       stop_ = true;
@@ -552,6 +646,8 @@ class AtomTrainer {
     }
   }
 
+  internal::Communicator* const comm_;  // null: one process
+  const int world_;
   const AtomExampleSource& train_;
   const AtomTrainOptions& options_;
   AtomModel* model_;
@@ -565,9 +661,11 @@ class AtomTrainer {
   const json fingerprint_;
   torch::optim::AdamW optimizer_;
   const Clock::time_point run_start_ = Clock::now();
+  internal::GradientAverager averager_;
   TrainerState state_;
   AtomTrainSummary summary_;
   bool stop_ = false;
+  bool pending_stop_ = false;  // distributed: the callback asked to stop; voted at the next agreement
 };
 
 }  // namespace
@@ -600,20 +698,23 @@ base::StatusOr<AtomTrainSummary> TrainOnExamples(const AtomExampleSource& train,
                                                  const AtomTrainOptions& options, AtomModel* model) {
   POSEWATCH_RETURN_IF_ERROR(CheckInputs(train, validation, options, model));
   EnsureTorchThreadsConfigured();
+  POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<internal::Communicator> comm,
+                             internal::Communicator::Connect(options.distributed));
   // Unaugmented targets of both splits (for statistics and validation) and the validation inputs, once.
   POSEWATCH_ASSIGN_OR_RETURN(const std::vector<TargetVector> train_targets, LoadTargets(train, "training example"));
   const TargetStats stats = ComputeTargetStats(train_targets);
   POSEWATCH_ASSIGN_OR_RETURN(std::vector<AtomExample> val_examples, LoadUnaugmented(validation, "validation example"));
   AtomTrainSummary summary;
   try {
-    AtomTrainer trainer(train, options, model, std::move(val_examples), stats);
+    internal::ScopedSyncBatchNorm sync_batch_norm(comm.get());
+    AtomTrainer trainer(train, options, model, std::move(val_examples), stats, comm.get());
     POSEWATCH_RETURN_IF_ERROR(trainer.Resume());
     while (!trainer.stopped()) POSEWATCH_RETURN_IF_ERROR(trainer.RunEpoch());
     summary = trainer.Finish();
   } catch (const std::exception& e) {
     return internal::TorchError("ATOM training", e);
   }
-  if (options.remove_checkpoint_when_done && !options.checkpoint_path.empty()) {
+  if (options.remove_checkpoint_when_done && !options.checkpoint_path.empty() && options.distributed.rank == 0) {
     std::error_code ec;
     std::filesystem::remove(options.checkpoint_path, ec);
   }

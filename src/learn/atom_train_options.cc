@@ -61,6 +61,7 @@ base::Status AtomTrainOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(architecture.Validate());
   POSEWATCH_RETURN_IF_ERROR(augmentation.Validate());
   POSEWATCH_RETURN_IF_ERROR(image_augmentation.Validate());
+  POSEWATCH_RETURN_IF_ERROR(distributed.Validate());
   constexpr const char* o = "AtomTrainOptions";
   constexpr double kInf = std::numeric_limits<double>::infinity();
   POSEWATCH_RETURN_IF_ERROR(base::CheckIntRange(o, "epochs", epochs, 1, 10000));
@@ -132,6 +133,8 @@ std::string AtomTrainOptions::ToJson() const {
   j["checkpoint_path"] = checkpoint_path;
   j["resume"] = resume;
   j["remove_checkpoint_when_done"] = remove_checkpoint_when_done;
+  // Only a distributed run records it, so that single-process files are unchanged.
+  if (distributed.enabled()) j["distributed"] = json::parse(distributed.ToJson());
   return j.dump();
 }
 

@@ -8,12 +8,12 @@ namespace posewatch::learn {
 
 namespace internal {
 
-EpochPlan PlanEpoch(int64_t n, int64_t batch_size) {
+EpochPlan PlanEpoch(int64_t n, int64_t batch_size, int64_t min_remainder) {
   EpochPlan plan;
   if (n <= 0 || batch_size <= 0) return plan;
   const int64_t full = n / batch_size;
   const int64_t remainder = n % batch_size;
-  const bool keep_remainder = remainder >= kMinBatchForBatchNorm;
+  const bool keep_remainder = remainder >= std::max(kMinBatchForBatchNorm, min_remainder);
   plan.steps = full + (keep_remainder ? 1 : 0);
   plan.examples = full * batch_size + (keep_remainder ? remainder : 0);
   return plan;

@@ -44,12 +44,13 @@ inline double Seconds(Clock::time_point a, Clock::time_point b) {
 inline constexpr int64_t kMinBatchForBatchNorm = 2;
 
 /// The optimisation steps of one epoch over n examples in batches of `batch_size`: the full batches plus the
-/// final partial one when it holds at least kMinBatchForBatchNorm examples.
+/// final partial one when it holds at least `min_remainder` examples (kMinBatchForBatchNorm; a distributed run
+/// asks for at least one per rank as well, the batch being split between the ranks).
 struct EpochPlan {
   int64_t steps = 0;     ///< optimisation steps per epoch
   int64_t examples = 0;  ///< examples trained per epoch (n minus a dropped remainder)
 };
-EpochPlan PlanEpoch(int64_t n, int64_t batch_size);
+EpochPlan PlanEpoch(int64_t n, int64_t batch_size, int64_t min_remainder = kMinBatchForBatchNorm);
 
 /// Cosine decay from `peak` at t = 0 to peak · final_fraction at t = 1 (t clamped to [0, 1]).
 double CosineDecay(double peak, double final_fraction, double t);

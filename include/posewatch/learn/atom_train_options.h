@@ -19,6 +19,7 @@
 #include "posewatch/base/progress.h"
 #include "posewatch/base/status.h"
 #include "posewatch/learn/atom_model.h"
+#include "posewatch/learn/distributed.h"
 
 namespace posewatch::learn {
 
@@ -101,8 +102,9 @@ struct AtomTrainOptions {
   /// Passes over the training split. Range [1, 10000]. Default 8: ~1000 samples x 8 epochs of ResNet-18 at 128 px
   /// is about 2 minutes on 2 cores.
   int epochs = 8;
-  /// Examples per optimisation step. Range [2, 4096] (BatchNorm needs 2). Default 32. A final partial batch of
-  /// one example is dropped.
+  /// Examples per optimisation step and rank (a distributed step trains distributed.world_size · batch_size).
+  /// Range [2, 4096] (BatchNorm needs 2). Default 32. A final partial batch of one example (or, distributed, of
+  /// fewer examples than ranks) is dropped.
   int batch_size = 32;
   /// Adam's initial learning rate. Range (0, 1]. Default 1e-3 (Adam's usual value; the paper does not say).
   double learning_rate = 1e-3;
@@ -145,6 +147,9 @@ struct AtomTrainOptions {
   /// validation. Returning false, or base::CancellationRequested(), stops at the next step: the checkpoint is
   /// saved and the call returns kCancelled.
   base::ProgressCallback progress;
+  /// Data-parallel training across processes (learn/distributed.h). Default: one process. The world size is part
+  /// of the resume fingerprint (it sets the global batch); the rank and the address are not.
+  DistributedOptions distributed;
 
   base::Status Validate() const;
   /// The options as a JSON object text (progress omitted) — stored in the model file and the checkpoint.
