@@ -14,6 +14,8 @@
 #include "hmr_loss.h"
 #include "hmr_net.h"
 #include "learn/checkpoint.h"
+#include "learn/process_group.h"
+#include "learn/sync_batch_norm.h"
 #include "learn/training_loop.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
@@ -83,7 +85,7 @@ const internal::FingerprintFields kFingerprintFields = {
                     "context", "epochs", "batch_size", "learning_rate", "weight_decay", "warmup_fraction",
                     "final_lr_fraction", "time_budget_s", "seed", "body_model", "loss", "augment",
                     "procedural_backgrounds"},
-    /*bookkeeping=*/{"checkpoint_path", "resume"}};
+    /*bookkeeping=*/{"checkpoint_path", "resume", "distributed"}};
 
 struct TrainerState {
   int64_t step = 0;         // global steps done
@@ -97,18 +99,21 @@ struct TrainerState {
 };
 
 // Held-out MPJPE / REC (GraphCMR's 14 joints) of the current weights, without augmentation.
-void Validate(internal::HmrNetImpl& net, const internal::TorchBody& body, const internal::HmrSampleSet& set,
-              int input_size, HmrEpochRecord* r) {
+// Distributed: each rank measures its slice of the held-out samples and the per-sample losses are summed across
+// ranks (the other ranks' entries are zero), so every rank gets the same record.
+base::Status Validate(internal::HmrNetImpl& net, const internal::TorchBody& body, const internal::HmrSampleSet& set,
+                      int input_size, internal::Communicator* comm, HmrEpochRecord* r) {
   r->val_mpjpe_median_mm = r->val_mpjpe_mean_mm = r->val_rec_median_mm = std::nan("");
-  if (set.samples.empty()) return;
+  if (set.samples.empty()) return base::Status::Ok();
   net.eval();
-  std::vector<double> mpjpe, rec;
+  const int64_t n = static_cast<int64_t>(set.samples.size());
+  const internal::Slice mine = internal::RankSlice(comm, 0, n);
+  std::vector<double> mpjpe(static_cast<size_t>(n), 0.0), rec(static_cast<size_t>(n), 0.0);
   const int nb = net.arch.num_betas;
   {
     torch::NoGradGuard no_grad;
-    const int64_t n = static_cast<int64_t>(set.samples.size());
-    for (int64_t start = 0; start < n; start += 64) {
-      std::vector<int64_t> idx(static_cast<size_t>(std::min<int64_t>(64, n - start)));
+    for (int64_t start = mine.begin; start < mine.begin + mine.count; start += 64) {
+      std::vector<int64_t> idx(static_cast<size_t>(std::min<int64_t>(64, mine.begin + mine.count - start)));
       std::iota(idx.begin(), idx.end(), start);
       const internal::HmrBatch b = internal::MakeBatch(set, idx, input_size, nullptr, 0, 0);
       const int64_t B = b.images.size(0);
@@ -127,17 +132,25 @@ void Validate(internal::HmrNetImpl& net, const internal::TorchBody& body, const 
           gt(g, 3) = 1.f;
         }
         const metrics::JointLosses jl = metrics::ComputeJointLosses(pred, gt);
-        mpjpe.push_back(jl.mpjpe_mm);
-        rec.push_back(jl.rec_mm);
+        mpjpe[static_cast<size_t>(idx[static_cast<size_t>(k)])] = jl.mpjpe_mm;
+        rec[static_cast<size_t>(idx[static_cast<size_t>(k)])] = jl.rec_mm;
       }
     }
   }
   net.train();
+  if (comm != nullptr) {
+    std::vector<double> both = mpjpe;
+    both.insert(both.end(), rec.begin(), rec.end());
+    POSEWATCH_ASSIGN_OR_RETURN(both, internal::SumAcrossRanks(comm, both, "gathering validation losses"));
+    std::copy(both.begin(), both.begin() + n, mpjpe.begin());
+    std::copy(both.begin() + n, both.end(), rec.begin());
+  }
   r->val_mpjpe_median_mm = Median(mpjpe);
   double sum = 0.0;
   for (double v : mpjpe) sum += v;
   r->val_mpjpe_mean_mm = sum / static_cast<double>(mpjpe.size());
   r->val_rec_median_mm = Median(rec);
+  return base::Status::Ok();
 }
 
 json StateToJson(const json& fingerprint, const TrainerState& s, const HmrMeanParameters& mean) {
@@ -220,6 +233,7 @@ base::Status HmrTrainOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "time_budget_s", time_budget_s, 0, 1e7));
   if (body_model.empty()) return base::InvalidArgumentError("HmrTrainOptions.body_model: expected 'builtin' or a path, found ''");
   POSEWATCH_RETURN_IF_ERROR(loss.Validate());
+  POSEWATCH_RETURN_IF_ERROR(distributed.Validate());
   POSEWATCH_RETURN_IF_ERROR(augment.Validate());
   if (resume && checkpoint_path.empty()) {
     return base::InvalidArgumentError("HmrTrainOptions.resume: requires a checkpoint_path");
@@ -265,6 +279,8 @@ std::string HmrTrainOptions::ToJson() const {
                   {"max_noise", augment.max_noise}};
   j["checkpoint_path"] = checkpoint_path;
   j["resume"] = resume;
+  // Only a distributed run records it, so that single-process files are unchanged.
+  if (distributed.enabled()) j["distributed"] = json::parse(distributed.ToJson());
   return j.dump();
 }
 
@@ -390,8 +406,12 @@ base::Status PrepareHmrSamples(const HmrTrainOptions& options, const std::vector
 class HmrTrainer {
  public:
   HmrTrainer(const HmrTrainOptions& options, const internal::HmrSampleSet& train,
-             const internal::HmrSampleSet& validation, HmrEstimator& estimator, const HmrMeanParameters& mean)
-      : options_(options),
+             const internal::HmrSampleSet& validation, HmrEstimator& estimator, const HmrMeanParameters& mean,
+             internal::Communicator* comm)
+      : comm_(comm),
+        world_(comm != nullptr ? comm->world_size() : 1),
+        global_batch_(static_cast<int64_t>(options.batch_size) * world_),
+        options_(options),
         train_(train),
         validation_(validation),
         impl_(internal::HmrAccess::impl(estimator)),
@@ -399,16 +419,33 @@ class HmrTrainer {
         body_(*impl_.body),
         mean_(mean),
         n_(static_cast<int64_t>(train.samples.size())),
-        steps_per_epoch_(n_ / options.batch_size),
-        fingerprint_(internal::Fingerprint(json::parse(options.ToJson()), kFingerprintFields)),
+        steps_per_epoch_(n_ / global_batch_),
+        fingerprint_(MakeFingerprint(options)),
         optimizer_(net_.parameters(),
-                   torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay)) {
+                   torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay)),
+        averager_(comm, net_.parameters()) {
     st_.total_steps = steps_per_epoch_ * options.epochs;
-    total_samples_hint_ = st_.total_steps * options.batch_size;
+    total_samples_hint_ = st_.total_steps * global_batch_;
     net_.train();
   }
 
+  // Resume when asked; distributed, every rank must start at the same step, with rank 0's weights.
   base::Status Resume() {
+    POSEWATCH_RETURN_IF_ERROR(ResumeFromCheckpoint());
+    if (comm_ == nullptr) return base::Status::Ok();
+    const std::vector<double> mine = {static_cast<double>(st_.step), static_cast<double>(st_.total_steps)};
+    POSEWATCH_ASSIGN_OR_RETURN(const std::vector<double> sum,
+                               internal::SumAcrossRanks(comm_, mine, "agreeing on the starting step"));
+    if (sum[0] != mine[0] * world_ || sum[1] != mine[1] * world_) {
+      return base::FailedPreconditionError(
+          "distributed rank " + std::to_string(comm_->rank()) + ": the ranks start at different steps (this rank at "
+          "step " + std::to_string(st_.step) + "): with --resume every rank must read the same checkpoint " +
+          options_.checkpoint_path + " (a shared file system across machines)");
+    }
+    return internal::BroadcastModule(comm_, net_);
+  }
+
+  base::Status ResumeFromCheckpoint() {
     if (!options_.resume || !base::PathExists(options_.checkpoint_path)) return base::Status::Ok();
     POSEWATCH_ASSIGN_OR_RETURN(const json state,
                                internal::LoadCheckpoint(options_.checkpoint_path, kCheckpointFormat,
@@ -438,23 +475,37 @@ class HmrTrainer {
     const internal::HmrLoss l = internal::ComputeHmrLoss(options_.loss, net_, body_, batch);
     optimizer_.zero_grad();
     l.total.backward();
+    POSEWATCH_RETURN_IF_ERROR(averager_.Finish());
     optimizer_.step();
+    // Distributed: the ranks' mean loss and MPJPE, and one vote to go on (Ctrl-C here, or the callback's false
+    // at the previous step), so that every rank stops after the same step.
+    double loss_value = l.total.item<double>(), mpjpe = l.mpjpe_mm;
+    bool go_on = !base::CancellationRequested() && !pending_stop_;
+    if (comm_ != nullptr) {
+      POSEWATCH_ASSIGN_OR_RETURN(const std::vector<double> sum,
+                                 internal::SumAcrossRanks(comm_, {loss_value, mpjpe, go_on ? 0.0 : 1.0},
+                                                          "ending a step"));
+      loss_value = sum[0] / world_;
+      mpjpe = sum[1] / world_;
+      go_on = sum[2] == 0.0;
+    }
     ++st_.step;
-    st_.seen += options_.batch_size;
-    st_.epoch_loss_sum += l.total.item<double>();
-    st_.epoch_mpjpe_sum += l.mpjpe_mm;
+    st_.seen += global_batch_;
+    st_.epoch_loss_sum += loss_value;
+    st_.epoch_mpjpe_sum += mpjpe;
     ++st_.epoch_steps;
     st_.train_seconds += Seconds(t0, Clock::now());
-    PlanBudget();
+    POSEWATCH_RETURN_IF_ERROR(PlanBudget());
     char detail[160];
-    std::snprintf(detail, sizeof(detail), "loss %.3f  MPJPE %.0f mm  lr %.1e", l.total.item<double>(), l.mpjpe_mm,
-                  lr);
-    const bool go = internal::ContinueTraining(
+    std::snprintf(detail, sizeof(detail), "loss %.3f  MPJPE %.0f mm  lr %.1e", loss_value, mpjpe, lr);
+    const bool callback_go = internal::ContinueTraining(
         options_.progress, {"train-estimator epoch " + std::to_string(epoch + 1) + "/" +
                                 std::to_string((st_.total_steps + steps_per_epoch_ - 1) / steps_per_epoch_),
-                            st_.seen, std::max(total_samples_hint_, st_.total_steps * options_.batch_size), detail});
+                            st_.seen, std::max(total_samples_hint_, st_.total_steps * global_batch_), detail});
+    if (comm_ != nullptr && !callback_go) pending_stop_ = true;  // voted at the next step
+    const bool go = comm_ != nullptr ? go_on : (go_on && callback_go);
     if (st_.step % steps_per_epoch_ == 0 || st_.step == st_.total_steps) {
-      EndEpoch(static_cast<int>(epoch), lr);
+      POSEWATCH_RETURN_IF_ERROR(EndEpoch(static_cast<int>(epoch), lr));
       POSEWATCH_RETURN_IF_ERROR(SaveCheckpoint());
     }
     if (!go) {
@@ -477,8 +528,15 @@ class HmrTrainer {
  private:
   internal::CheckpointParts Parts() { return {&net_, &optimizer_, nullptr}; }
 
+  static json MakeFingerprint(const HmrTrainOptions& options) {
+    json j = internal::Fingerprint(json::parse(options.ToJson()), kFingerprintFields);
+    // The world size sets the global batch; a single-process fingerprint stays what it always was.
+    if (options.distributed.enabled()) j["world_size"] = options.distributed.world_size;
+    return j;
+  }
+
   base::Status SaveCheckpoint() {
-    if (options_.checkpoint_path.empty()) return base::Status::Ok();
+    if (options_.checkpoint_path.empty() || (comm_ != nullptr && comm_->rank() != 0)) return base::Status::Ok();
     return internal::SaveCheckpoint(options_.checkpoint_path, kCheckpointFormat,
                                     StateToJson(fingerprint_, st_, mean_), Parts());
   }
@@ -496,30 +554,40 @@ class HmrTrainer {
       }
       order_epoch_ = epoch;
     }
+    // This rank's slice of the step's global batch.
     const int64_t in_epoch = st_.step % steps_per_epoch_;
-    return std::vector<int64_t>(order_.begin() + in_epoch * options_.batch_size,
-                                order_.begin() + (in_epoch + 1) * options_.batch_size);
+    const internal::Slice mine = internal::RankSlice(comm_, in_epoch * global_batch_, global_batch_);
+    return std::vector<int64_t>(order_.begin() + mine.begin, order_.begin() + mine.begin + mine.count);
   }
 
   // A time budget fixes the plan once, after 20 steps of the first run: the steps that fit, at most the epochs.
-  void PlanBudget() {
-    if (!(options_.time_budget_s > 0.0) || st_.step != 20 || !st_.history.empty()) return;
+  // Distributed, rank 0's clock decides for every rank.
+  base::Status PlanBudget() {
+    if (!(options_.time_budget_s > 0.0) || st_.step != 20 || !st_.history.empty()) return base::Status::Ok();
     const double per_step = st_.train_seconds / 20.0;
     const int64_t fit = static_cast<int64_t>(options_.time_budget_s / (per_step * 1.04));  // 4 % for validation
     st_.total_steps = std::max<int64_t>(20, std::min(st_.total_steps, fit));
+    if (comm_ != nullptr) {
+      POSEWATCH_ASSIGN_OR_RETURN(
+          const std::vector<double> planned,
+          internal::SumAcrossRanks(comm_, {comm_->rank() == 0 ? static_cast<double>(st_.total_steps) : 0.0},
+                                   "agreeing on the time budget's steps"));
+      st_.total_steps = static_cast<int64_t>(planned[0]);
+    }
     POSEWATCH_LOG(kInfo) << "time budget " << options_.time_budget_s << " s: " << st_.total_steps << " steps ("
                          << (static_cast<double>(st_.total_steps) / steps_per_epoch_) << " epochs) at " << per_step
                          << " s/step";
+    return base::Status::Ok();
   }
 
-  void EndEpoch(int epoch, double lr) {
+  base::Status EndEpoch(int epoch, double lr) {
     const auto tv = Clock::now();
     HmrEpochRecord r;
     r.epoch = epoch + 1;
     r.learning_rate = lr;
     r.train_loss = st_.epoch_loss_sum / static_cast<double>(st_.epoch_steps);
     r.train_mpjpe_mm = st_.epoch_mpjpe_sum / static_cast<double>(st_.epoch_steps);
-    Validate(net_, body_, validation_, options_.architecture.input_size, &r);
+    POSEWATCH_RETURN_IF_ERROR(Validate(net_, body_, validation_, options_.architecture.input_size, comm_, &r));
     st_.train_seconds += Seconds(tv, Clock::now());
     r.seconds = st_.train_seconds;
     r.samples_seen = st_.seen;
@@ -529,8 +597,12 @@ class HmrTrainer {
     POSEWATCH_LOG(kInfo) << "train-estimator epoch " << r.epoch << ": loss " << r.train_loss
                          << ", held-out MPJPE median " << r.val_mpjpe_median_mm << " mm (mean " << r.val_mpjpe_mean_mm
                          << "), " << r.seconds << " s";
+    return base::Status::Ok();
   }
 
+  internal::Communicator* const comm_;  // null: one process
+  const int world_;
+  const int64_t global_batch_;  // batch_size · world size
   const HmrTrainOptions& options_;
   const internal::HmrSampleSet& train_;
   const internal::HmrSampleSet& validation_;
@@ -542,6 +614,8 @@ class HmrTrainer {
   const int64_t steps_per_epoch_;
   const json fingerprint_;
   torch::optim::AdamW optimizer_;
+  internal::GradientAverager averager_;
+  bool pending_stop_ = false;  // distributed: the callback asked to stop; voted at the next step
   TrainerState st_;
   int64_t total_samples_hint_ = 0;
   std::vector<int64_t> order_;
@@ -554,14 +628,17 @@ base::StatusOr<HmrTrainResult> TrainHmr(const HmrTrainOptions& options,
                                         const std::vector<const data::Dataset*>& datasets) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   EnsureTorchThreadsConfigured();
+  POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<internal::Communicator> comm,
+                             internal::Communicator::Connect(options.distributed));
   const auto t_data0 = Clock::now();
   POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const body::BodyModel> model, RunBodyModel(options, datasets));
   internal::HmrSampleSet train, validation;
   POSEWATCH_RETURN_IF_ERROR(PrepareHmrSamples(options, datasets, *model, &train, &validation));
   const int64_t n = static_cast<int64_t>(train.samples.size());
-  if (n < options.batch_size) {
+  const int64_t global_batch = static_cast<int64_t>(options.batch_size) * options.distributed.world_size;
+  if (n < global_batch) {
     return base::InvalidArgumentError("TrainHmr: " + std::to_string(n) + " training samples, fewer than a batch (" +
-                                      std::to_string(options.batch_size) + ")");
+                                      std::to_string(global_batch) + (options.distributed.enabled() ? " over all ranks" : "") + ")");
   }
   HmrTrainResult result;
   result.summary.seconds_data = Seconds(t_data0, Clock::now());
@@ -576,7 +653,8 @@ base::StatusOr<HmrTrainResult> TrainHmr(const HmrTrainOptions& options,
   info.training_options_json = options.ToJson();
   POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<HmrEstimator> est, HmrEstimator::Create(info, model, options.seed));
   try {
-    HmrTrainer trainer(options, train, validation, *est, info.mean);
+    internal::ScopedSyncBatchNorm sync_batch_norm(comm.get());
+    HmrTrainer trainer(options, train, validation, *est, info.mean, comm.get());
     POSEWATCH_RETURN_IF_ERROR(trainer.Resume());
     while (!trainer.done()) POSEWATCH_RETURN_IF_ERROR(trainer.Step());
     trainer.Finish(&result.summary);

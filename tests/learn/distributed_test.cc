@@ -16,12 +16,14 @@
 #include <vector>
 
 #include "learn/atom_net.h"
+#include "learn/hmr_net.h"
 #include "learn/process_group.h"
 #include "learn/sync_batch_norm.h"
 #include "learn/toy_examples.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_train_loop.h"
 #include "posewatch/learn/atom_train_options.h"
+#include "posewatch/learn/hmr_training.h"
 
 namespace posewatch::learn {
 namespace {
@@ -513,6 +515,47 @@ TEST(DistributedTraining, OneProcessWithDistributedDefaultsIsTheOrdinaryRun) {
   ASSERT_TRUE(a.status.ok() && b.status.ok()) << a.status.message() << b.status.message();
   for (size_t k = 0; k < a.weights.size(); ++k) EXPECT_TRUE(torch::equal(a.weights[k], b.weights[k]));
   EXPECT_EQ(o.ToJson().find("distributed"), std::string::npos);  // single-process files are unchanged
+}
+
+// posewatch-hmr on 2 ranks: both finish with the same weights and the same curve, the global batch is counted.
+TEST(DistributedTraining, TwoRanksTrainTheEstimatorToTheSameWeights) {
+  HmrTrainOptions o;
+  o.architecture.base_width = 8;
+  o.architecture.input_size = 32;
+  o.architecture.regressor_hidden = 64;
+  o.samples = 48;
+  o.validation_samples = 8;
+  o.batch_size = 8;
+  o.epochs = 2;
+  o.learning_rate = 3e-3;
+  o.procedural_backgrounds = true;
+  o.seed = 3;
+  const int port = FreePort();
+  std::vector<std::unique_ptr<base::StatusOr<HmrTrainResult>>> results(2);
+  std::vector<std::thread> threads;
+  for (int r = 0; r < 2; ++r) {
+    threads.emplace_back([&, r] {
+      HmrTrainOptions mine = o;
+      mine.distributed = RankOptions(r, 2, port);
+      results[r] = std::make_unique<base::StatusOr<HmrTrainResult>>(TrainHmr(mine, {}));
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  for (const auto& r : results) ASSERT_TRUE(r->ok()) << r->status().message();
+  const HmrTrainSummary& a = (*results[0])->summary;
+  const HmrTrainSummary& b = (*results[1])->summary;
+  ASSERT_EQ(a.epochs.size(), 2u);  // 48 samples / (2 × 8) = 3 steps per epoch
+  EXPECT_EQ(a.epochs.back().samples_seen, 2 * 48);
+  for (size_t e = 0; e < a.epochs.size(); ++e) {
+    EXPECT_EQ(a.epochs[e].train_loss, b.epochs[e].train_loss);
+    EXPECT_EQ(a.epochs[e].val_mpjpe_median_mm, b.epochs[e].val_mpjpe_median_mm);
+    EXPECT_TRUE(std::isfinite(a.epochs[e].val_mpjpe_median_mm));
+  }
+  const auto pa = internal::HmrAccess::impl(*(*results[0])->model).net->parameters();
+  const auto pb = internal::HmrAccess::impl(*(*results[1])->model).net->parameters();
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t k = 0; k < pa.size(); ++k) EXPECT_TRUE(torch::equal(pa[k], pb[k])) << k;
+  EXPECT_NE(a.options_json.find("\"world_size\":2"), std::string::npos) << a.options_json;
 }
 
 }  // namespace

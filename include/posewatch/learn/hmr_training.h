@@ -42,6 +42,7 @@
 #include "posewatch/base/progress.h"
 #include "posewatch/base/status.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/learn/distributed.h"
 #include "posewatch/learn/hmr_estimator.h"
 #include "posewatch/learn/stop_reason.h"
 
@@ -111,7 +112,7 @@ struct HmrTrainOptions {
   /// Epochs over the training samples, [1, 1000]. Default 12 (about an hour on the 2-core development machine;
   /// README learning curve).
   int epochs = 12;
-  /// Batch size, [2, 1024]. Default 32.
+  /// Batch size per rank, [2, 1024] (a distributed step trains distributed.world_size · batch_size). Default 32.
   int batch_size = 32;
   /// Peak learning rate, (0, 1]. Default 6e-4 (AdamW).
   double learning_rate = 6e-4;
@@ -139,6 +140,11 @@ struct HmrTrainOptions {
   bool resume = false;
   /// Called with (done, total) units of work (data generation, then samples trained); false cancels.
   base::ProgressCallback progress;
+  /// Data-parallel training across processes (learn/distributed.h). Default: one process. Every rank generates or
+  /// reads the whole sample set; each trains its slice of every global batch. The 2D keypoint term is normalised
+  /// by each rank's own visible-joint count (as DistributedDataParallel would), the other terms are means over
+  /// equal per-rank batches, so the averaged gradient is the global batch's when all joints are visible.
+  DistributedOptions distributed;
 
   base::Status Validate() const;
   /// The options as a JSON object text (stored in the model file and the summary).
