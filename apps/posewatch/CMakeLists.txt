@@ -15,6 +15,7 @@ posewatch_cli_command(commands/body_command.cc CORE DEPS posewatch::body posewat
                       opencv_imgcodecs)
 posewatch_cli_command(commands/calibrate_command.cc CORE DEPS posewatch::pipeline posewatch::monitors
                       posewatch::eval nlohmann_json::nlohmann_json)
+posewatch_cli_command(commands/launch_command.cc CORE DEPS posewatch::base)
 posewatch_cli_command(commands/evaluate_command.cc CORE DEPS posewatch::pipeline posewatch::eval posewatch::io
                       nlohmann_json::nlohmann_json)
 # synth --estimator FILE.pt loads the learned estimator when the learn module (LibTorch) is built.

@@ -44,6 +44,10 @@ class Command {
   virtual void Configure(CLI::App& app) = 0;
   /// Runs after flags were parsed and threads configured. Non-OK -> exit code 1 and the message on stderr.
   virtual base::Status Run(const GlobalFlags& global) = 0;
+  /// The exit code for a failed Run: 130 for kCancelled (Ctrl-C), else 1. `launch` returns its failed rank's.
+  virtual int ExitCodeFor(const base::Status& status) const {
+    return status.code() == base::StatusCode::kCancelled ? 130 : 1;
+  }
   /// Set by main(): the parsed CLI11 node of this command (to see which nested subcommand was chosen).
   CLI::App* app = nullptr;
 };

@@ -235,7 +235,7 @@ int main(int argc, char** argv) {
     }
     if (!status.ok()) {
       std::cerr << "posewatch " << cmd->name() << ": error: " << status.ToString() << "\n";
-      return status.code() == base::StatusCode::kCancelled ? 130 : 1;
+      return cmd->ExitCodeFor(status);
     }
     return 0;
   }

@@ -1,5 +1,6 @@
 // End-to-end tests of `posewatch train` and `posewatch train-segmenter` (and the score hook of the registry) on a
-// small synthetic split. Skipped when the CLI has not been built.
+// small synthetic split, and of distributed training through `posewatch launch` (real processes on 127.0.0.1).
+// Skipped when the CLI has not been built.
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <signal.h>
@@ -7,7 +8,9 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <chrono>
 #include <cstdio>
+#include <thread>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -180,6 +183,144 @@ TEST_F(LearnCli, ScoreRunsAtomAndTheSegmenterThroughTheRegistry) {
   std::getline(in, header);
   EXPECT_NE(header.find("atom_badness"), std::string::npos) << header;
   EXPECT_NE(header.find("seg_badness"), std::string::npos) << header;
+}
+
+// --- posewatch launch: data-parallel training in local processes ----------------------------------------------
+
+// Starts `posewatch <args>` with its output to `log`; returns the pid.
+pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> all = {Cli()};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, 2, 1);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, Cli(), &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  return rc == 0 ? pid : -1;
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Waits up to `seconds` for `text` in the log.
+bool WaitForLog(const std::string& log, const std::string& text, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(seconds * 1e3));
+  while (std::chrono::steady_clock::now() < end) {
+    if (ReadAll(log).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return false;
+}
+
+// The launcher's children (the ranks), from /proc.
+std::vector<pid_t> Children(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/task/" + std::to_string(pid) + "/children");
+  std::vector<pid_t> kids;
+  pid_t k = 0;
+  while (in >> k) kids.push_back(k);
+  return kids;
+}
+
+TEST_F(LearnCli, LaunchTrainsOnTwoRanksAndOnlyRankZeroWritesTheModel) {
+  const std::string model = OutDir() + "/atom_two_ranks.pt";
+  CliRun r = RunCli("launch --nproc 2 -- train --data " + SplitDir() + " --out " + model + " --epochs 1" + kSmall);
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("rank 0 of 2 (global batch 8)"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("model written to"), r.output.rfind("model written to")) << "one rank writes: " << r.output;
+  auto loaded = AtomModel::Load(model);
+  ASSERT_TRUE(loaded.ok()) << loaded.status().ToString();
+  EXPECT_NE(loaded->info().training_options_json.find("\"world_size\":2"), std::string::npos)
+      << loaded->info().training_options_json;
+  EXPECT_FALSE(fs::exists(model + ".ckpt"));
+}
+
+TEST_F(LearnCli, KillingOneRankMakesTheLaunchFailWithinAMinuteNamingIt) {
+  const std::string log = OutDir() + "/launch_kill.log";
+  const pid_t launcher = Spawn({"launch", "--nproc", "2", "--", "train", "--data", SplitDir(), "--out",
+                                OutDir() + "/atom_killed.pt", "--epochs", "1000", "--patience", "0", "--input-size",
+                                "32", "--batch", "4"},
+                               log);
+  ASSERT_GT(launcher, 0);
+  ASSERT_TRUE(WaitForLog(log, "ATOM epoch 1/1000", 120.0)) << ReadAll(log);
+  const std::vector<pid_t> ranks = Children(launcher);
+  ASSERT_EQ(ranks.size(), 2u) << ReadAll(log);
+  const auto killed_at = std::chrono::steady_clock::now();
+  ASSERT_EQ(kill(ranks[1], SIGKILL), 0);
+  int status = 0;
+  bool exited = false;
+  while (std::chrono::steady_clock::now() - killed_at < std::chrono::seconds(60)) {
+    if (waitpid(launcher, &status, WNOHANG) == launcher) {
+      exited = true;
+      break;
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  if (!exited) {
+    kill(launcher, SIGKILL);
+    waitpid(launcher, &status, 0);
+  }
+  ASSERT_TRUE(exited) << "the launcher did not exit within 60 s of a rank's death\n" << ReadAll(log);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 128 + SIGKILL);
+  EXPECT_NE(ReadAll(log).find("rank 1 (pid " + std::to_string(ranks[1]) + ") was killed by signal 9"),
+            std::string::npos)
+      << ReadAll(log);
+  EXPECT_FALSE(fs::exists(OutDir() + "/atom_killed.pt"));
+}
+
+TEST_F(LearnCli, CtrlCReachesEveryRankAndTheLaunchResumes) {
+  const std::string model = OutDir() + "/atom_launch_interrupted.pt";
+  fs::remove(model + ".ckpt");
+  const std::string log = OutDir() + "/launch_interrupted.log";
+  const std::vector<std::string> train = {"train", "--data", SplitDir(), "--out", model, "--epochs", "400",
+                                          "--patience", "0", "--input-size", "32", "--batch", "4"};
+  std::vector<std::string> args = {"launch", "--nproc", "2", "--"};
+  args.insert(args.end(), train.begin(), train.end());
+  const pid_t launcher = Spawn(args, log);
+  ASSERT_GT(launcher, 0);
+  ASSERT_TRUE(WaitForLog(log, "ATOM epoch 1/400", 120.0)) << ReadAll(log);
+  kill(launcher, SIGINT);
+  int status = 0;
+  waitpid(launcher, &status, 0);
+  ASSERT_TRUE(WIFEXITED(status));
+  EXPECT_EQ(WEXITSTATUS(status), 130) << ReadAll(log);  // both ranks cancelled after the same step
+  EXPECT_NE(ReadAll(log).find("forwarding it to the ranks"), std::string::npos) << ReadAll(log);
+  EXPECT_TRUE(fs::exists(model + ".ckpt")) << ReadAll(log);
+  EXPECT_FALSE(fs::exists(model));
+  // Every rank resumes from rank 0's checkpoint; a time budget (bookkeeping) ends the run after one more epoch.
+  std::string cmd = "launch --nproc 2 --";
+  for (const std::string& a : train) cmd += " " + a;
+  CliRun r = RunCli(cmd + " --resume --time-budget 0.001");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("resuming ATOM training"), std::string::npos) << r.output;
+  EXPECT_TRUE(fs::exists(model));
+}
+
+TEST_F(LearnCli, DistributedFlagsAndLaunchUsageErrorsNameTheFlag) {
+  const std::string base = "train --data " + SplitDir() + " --out " + OutDir() + "/x.pt" + kSmall;
+  CliRun r = RunCli(base + " --world-size 2 --rank 2");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("--rank 2"), std::string::npos) << r.output;
+  r = RunCli(base + " --world-size 2 --rank 1 --master nohostport");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("--master"), std::string::npos) << r.output;
+  r = RunCli("launch --nproc 2 --nnodes 2 -- " + base);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("--master"), std::string::npos) << r.output;
+  r = RunCli("launch --nproc 2 --nnodes 2 --node-rank 2 --master 127.0.0.1:1 -- " + base);
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("--node-rank"), std::string::npos) << r.output;
+  r = RunCli("launch --nproc 2");
+  EXPECT_EQ(r.code, 2) << r.output;
 }
 
 }  // namespace

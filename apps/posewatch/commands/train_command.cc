@@ -4,6 +4,7 @@
 //   posewatch train --data out/demo/studio --out out/demo/atom_noaug.pt --ablation noAug
 //   posewatch train --data out/demo/studio --out atom.pt --preset full --device cuda     # ResNet-50 at 224
 //   posewatch train --data out/demo/studio --out atom.pt --resume                        # after Ctrl-C
+//   posewatch launch --nproc 2 -- train --data out/demo/studio --out atom.pt             # 2 ranks (data-parallel)
 //
 // Writes MODEL (the model file), MODEL's stem + ".train.json" (the training summary, per-epoch table included) and,
 // while running, MODEL + ".ckpt" (removed when training finishes). The per-epoch table goes to stdout.
@@ -13,6 +14,7 @@
 #include <iostream>
 
 #include "../command.h"
+#include "../distributed_flags.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/data/dataset.h"
@@ -87,9 +89,13 @@ class TrainCommand : public Command {
     app.add_flag("--resume", resume_, "Continue from MODEL.ckpt if it exists (same data and options)");
     app.add_option("--device", device_, "cpu, cuda or cuda:N (CUDA needs a CUDA build of LibTorch)")
         ->capture_default_str();
+    distributed_.Add(app);
   }
 
-  base::Status Run(const GlobalFlags& global) override {
+  base::Status Run(const GlobalFlags& all_ranks_global) override {
+    POSEWATCH_ASSIGN_OR_RETURN(const learn::DistributedOptions dist, distributed_.Resolve());
+    const GlobalFlags global = DistributedFlags::ForRank(all_ranks_global, dist);
+    const bool writes = dist.rank == 0;  // only rank 0 writes the model and the summary
     const int threads = learn::ConfigureTorchThreads();
     POSEWATCH_RETURN_IF_ERROR(learn::CheckDevice(device_));
     learn::AtomTrainingOptions o =
@@ -114,10 +120,11 @@ class TrainCommand : public Command {
     learn::ApplyAblation(ablation, &t);
     t.checkpoint_path = out_ + ".ckpt";
     t.resume = resume_;
+    t.distributed = dist;
     POSEWATCH_RETURN_IF_ERROR(o.Validate());
     const std::filesystem::path parent = std::filesystem::path(out_).parent_path();
     if (!parent.empty()) POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(parent.string()));
-    if (!resume_ && base::PathExists(t.checkpoint_path)) {
+    if (writes && !resume_ && base::PathExists(t.checkpoint_path)) {
       POSEWATCH_LOG(kWarning) << t.checkpoint_path << " exists from an interrupted run; starting over "
                               << "(use --resume to continue it)";
     }
@@ -127,10 +134,14 @@ class TrainCommand : public Command {
     t.progress = bar.Callback();
     POSEWATCH_LOG(kInfo) << "training ATOM (" << learn::ToString(t.architecture.backbone) << " at "
                          << t.architecture.input_size << " px, ablation " << learn::ToString(ablation) << ") on "
-                         << ds.spec().name << " (" << ds.size() << " samples), " << threads << " threads, " << device_;
+                         << ds.spec().name << " (" << ds.size() << " samples), " << threads << " threads, " << device_
+                         << (dist.enabled() ? ", rank 0 of " + std::to_string(dist.world_size) + " (global batch " +
+                                                  std::to_string(t.batch_size * dist.world_size) + ")"
+                                            : std::string());
     base::StatusOr<learn::AtomTrainingResult> result = learn::TrainAtom(ds, o);
     bar.Finish();
     if (!result.ok()) return result.status();
+    if (!writes) return base::Status::Ok();
     POSEWATCH_RETURN_IF_ERROR(result->model.Save(out_));
     const std::string summary_path = SummaryPath(out_);
     POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(summary_path, result->summary.ToJson()));
@@ -161,6 +172,7 @@ class TrainCommand : public Command {
   int64_t max_train_ = 0;
   bool resume_ = false;
   std::string device_ = "cpu";
+  DistributedFlags distributed_;
   CLI::Option* backbone_opt_ = nullptr;
   CLI::Option* input_opt_ = nullptr;
   CLI::Option* epochs_opt_ = nullptr;

@@ -11,6 +11,7 @@
 #include <iostream>
 
 #include "../command.h"
+#include "../distributed_flags.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/data/dataset.h"
@@ -60,11 +61,16 @@ class TrainEstimatorCommand : public Command {
     app.add_flag("--procedural-backgrounds", procedural_, "Render over procedural rooms, not the opencv-doc photos");
     app.add_option("--body-model", body_model_, "builtin or an SMPL-layout .npz with J_regressor_h36m")
         ->capture_default_str();
+    distributed_.Add(app);
   }
 
-  base::Status Run(const GlobalFlags& global) override {
+  base::Status Run(const GlobalFlags& all_ranks_global) override {
+    POSEWATCH_ASSIGN_OR_RETURN(const learn::DistributedOptions dist, distributed_.Resolve());
+    const GlobalFlags global = DistributedFlags::ForRank(all_ranks_global, dist);
+    const bool writes = dist.rank == 0;  // only rank 0 writes the model and the curve
     learn::ConfigureTorchThreads();
     learn::HmrTrainOptions o;
+    o.distributed = dist;
     POSEWATCH_ASSIGN_OR_RETURN(o.architecture.backbone, learn::BackboneFromString(backbone_));
     o.architecture.input_size = input_size_;
     o.samples = samples_;
@@ -97,6 +103,7 @@ class TrainEstimatorCommand : public Command {
     base::StatusOr<learn::HmrTrainResult> r = learn::TrainHmr(o, ptrs);
     bar.Finish();
     if (!r.ok()) return r.status();
+    if (!writes) return base::Status::Ok();
     POSEWATCH_RETURN_IF_ERROR(r->model->Save(out_));
     const fs::path p(out_);
     const std::string summary_path = (p.parent_path() / (p.stem().string() + ".train.json")).string();
@@ -126,6 +133,7 @@ class TrainEstimatorCommand : public Command {
   bool resume_ = false;
   bool procedural_ = false;
   std::string body_model_ = "builtin";
+  DistributedFlags distributed_;
 };
 
 }  // namespace
