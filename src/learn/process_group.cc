@@ -240,9 +240,16 @@ GradientAverager::GradientAverager(Communicator* comm, std::vector<torch::Tensor
     b.params.push_back(k);
     bytes += p.numel() * static_cast<int64_t>(p.element_size());
   }
+  int64_t values = 0;
   for (Bucket& b : buckets_) {
     const int64_t total = b.offsets.back() + parameters_[b.params.back()].numel();
     b.flat = torch::zeros({total}, parameters_[b.params.front()].options().requires_grad(false));
+    values += total;
+  }
+  if (comm_->rank() == 0) {
+    POSEWATCH_LOG(kInfo) << "distributed: " << comm_->world_size() << " ranks; " << values << " parameters in "
+                         << buckets_.size() << " bucket(s), " << static_cast<double>(values) * 4.0 / 1e6
+                         << " MB all-reduced per step";
   }
   for (size_t k = 0; k < n; ++k) {
     if (!parameters_[k].requires_grad()) continue;
