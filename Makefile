@@ -12,7 +12,7 @@ CMAKE_FLAGS ?=
 
 FUZZ_SECONDS ?= 20
 
-.PHONY: all deps configure build test demo watch bench clean fuzz sanitize soak
+.PHONY: all deps configure build test demo watch bench bench-distributed clean fuzz sanitize soak
 
 all: build
 
@@ -47,6 +47,10 @@ watch: build
 
 bench: build
 	@for b in $(BUILD_DIR)/bin/bench_*; do echo "== $$b"; $$b; done
+
+# ATOM training throughput: one process against `posewatch launch --nproc 2` (README "Training on several machines").
+bench-distributed: build
+	bash bench/distributed_train.sh
 
 fuzz:
 	@POSEWATCH_DEPS_FUZZ=1 bash scripts/install-deps.sh
