@@ -1,10 +1,12 @@
 // src/learn/hmr_loss.cc — the estimator's training loss (see hmr_loss.h).
 #include "hmr_loss.h"
 
+#include <algorithm>
+
 namespace posewatch::learn::internal {
 
 HmrLoss ComputeHmrLoss(const HmrLossWeights& w, internal::HmrNetImpl& net, const internal::TorchBody& body,
-                     const internal::HmrBatch& b) {
+                     const internal::HmrBatch& b, double visible_joints_per_rank) {
   const int64_t B = b.images.size(0);
   const int nb = net.arch.num_betas;
   const torch::Tensor x = internal::ImagesToFloat(b.images, torch::Device(torch::kCPU));
@@ -21,7 +23,9 @@ HmrLoss ComputeHmrLoss(const HmrLossWeights& w, internal::HmrNetImpl& net, const
   const torch::Tensor proj =
       cam.narrow(1, 0, 1).unsqueeze(-1) * (j17.narrow(2, 0, 2) + cam.narrow(1, 1, 2).unsqueeze(1));
   const torch::Tensor conf = b.joints2d.narrow(2, 2, 1);
-  const torch::Tensor l2d = (conf * (proj - b.joints2d.narrow(2, 0, 2)).abs()).sum() / (2.0 * conf.sum()).clamp_min(1.0);
+  const torch::Tensor err2d = (conf * (proj - b.joints2d.narrow(2, 0, 2)).abs()).sum();
+  const torch::Tensor l2d = visible_joints_per_rank < 0.0 ? err2d / (2.0 * conf.sum()).clamp_min(1.0)
+                                                          : err2d / std::max(1.0, 2.0 * visible_joints_per_rank);
   total = total + w.joints2d * l2d;
   if (w.vertices > 0.0) {
     torch::Tensor gt_vertices;

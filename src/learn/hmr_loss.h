@@ -15,7 +15,10 @@ struct HmrLoss {
   double mpjpe_mm = 0.0;  ///< mean pelvis-centred 17-joint error of the batch, mm
 };
 
-/// Forward pass of `net` on the batch and the weighted loss of its last regressor iteration.
-HmrLoss ComputeHmrLoss(const HmrLossWeights& weights, HmrNetImpl& net, const TorchBody& body, const HmrBatch& batch);
+/// Forward pass of `net` on the batch and the weighted loss of its last regressor iteration. The 2D term is
+/// normalised by the batch's visible-joint count, or, when `visible_joints_per_rank` >= 0 (distributed training:
+/// the mean over the ranks of their counts), by that, so that the ranks' averaged gradient is the global batch's.
+HmrLoss ComputeHmrLoss(const HmrLossWeights& weights, HmrNetImpl& net, const TorchBody& body, const HmrBatch& batch,
+                       double visible_joints_per_rank = -1.0);
 
 }  // namespace posewatch::learn::internal

@@ -472,7 +472,14 @@ class HmrTrainer {
     const double lr = internal::WarmupCosineLearningRate(options_.learning_rate, options_.final_lr_fraction,
                                                          options_.warmup_fraction, st_.step, st_.total_steps);
     internal::SetLearningRate(optimizer_, lr);
-    const internal::HmrLoss l = internal::ComputeHmrLoss(options_.loss, net_, body_, batch);
+    double visible_per_rank = -1.0;  // one process: the batch's own count
+    if (comm_ != nullptr) {
+      const double mine = batch.joints2d.narrow(2, 2, 1).sum().item<double>();
+      POSEWATCH_ASSIGN_OR_RETURN(const std::vector<double> total,
+                                 internal::SumAcrossRanks(comm_, {mine}, "counting the batch's visible joints"));
+      visible_per_rank = total[0] / world_;
+    }
+    const internal::HmrLoss l = internal::ComputeHmrLoss(options_.loss, net_, body_, batch, visible_per_rank);
     optimizer_.zero_grad();
     l.total.backward();
     POSEWATCH_RETURN_IF_ERROR(averager_.Finish());

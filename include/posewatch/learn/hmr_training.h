@@ -142,8 +142,8 @@ struct HmrTrainOptions {
   base::ProgressCallback progress;
   /// Data-parallel training across processes (learn/distributed.h). Default: one process. Every rank generates or
   /// reads the whole sample set; each trains its slice of every global batch. The 2D keypoint term is normalised
-  /// by each rank's own visible-joint count (as DistributedDataParallel would), the other terms are means over
-  /// equal per-rank batches, so the averaged gradient is the global batch's when all joints are visible.
+  /// by the global batch's visible-joint count and the other terms are means over equal per-rank batches, so the
+  /// ranks' averaged gradient is the global batch's.
   DistributedOptions distributed;
 
   base::Status Validate() const;
