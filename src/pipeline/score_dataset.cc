@@ -4,6 +4,8 @@
 #include <opencv2/core/utility.hpp>
 
 #include <atomic>
+#include <cmath>
+#include <limits>
 #include <mutex>
 #include <optional>
 
@@ -16,6 +18,10 @@ base::Status ScoreOptions::Validate() const {
   if (threads < 0 || threads > 4096) {
     return base::InvalidArgumentError("ScoreOptions.threads: expected an integer in [0, 4096], found " +
                                       std::to_string(threads));
+  }
+  if (shard.has_value()) {
+    base::Status s = shard->Validate();
+    if (!s.ok()) return base::InvalidArgumentError("ScoreOptions.shard: " + s.message());
   }
   return base::Status::Ok();
 }
@@ -65,28 +71,53 @@ base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const moni
   ScoreTable table;
   table.monitors = suite.monitor_names();
   table.has_decisions = !suite.options().reject.empty();
-  const int64_t n = dataset.size();
-  table.rows.resize(static_cast<size_t>(n));
 
   // Sequences: runs of equal seq_id >= 0 in sequence order; a sample without a sequence is alone.
   const std::vector<int64_t> order = dataset.SequenceOrder();
-  std::vector<std::pair<size_t, size_t>> groups;  // [begin, end) into order
-  for (size_t b = 0; b < order.size();) {
-    size_t e = b + 1;
-    const int64_t seq = dataset.sample(order[b]).seq_id;
-    if (seq >= 0) {
-      while (e < order.size() && dataset.sample(order[e]).seq_id == seq) ++e;
+  std::vector<std::pair<size_t, size_t>> groups = SequenceGroups(dataset, order);  // [begin, end) into order
+
+  // A shard keeps its own sequences (whole); its rows are its samples in index order.
+  std::vector<int64_t> row_of(order.size());  // sample index -> position in table.rows (-1: another shard's)
+  if (options.shard.has_value()) {
+    std::vector<int64_t> frames;
+    frames.reserve(groups.size());
+    for (const auto& [b, e] : groups) frames.push_back(static_cast<int64_t>(e - b));
+    const std::vector<int> shard_of = AssignSequencesToShards(frames, options.shard->count);
+    ScoreShardInfo info;
+    info.shard = *options.shard;
+    info.dataset = dataset.spec().name;
+    info.samples = dataset.size();
+    info.fingerprint = DatasetFingerprint(dataset);
+    info.settings_json = options.shard_settings_json;
+    std::vector<std::pair<size_t, size_t>> mine;
+    std::fill(row_of.begin(), row_of.end(), -1);
+    for (size_t g = 0; g < groups.size(); ++g) {
+      if (shard_of[g] != options.shard->index) continue;
+      mine.push_back(groups[g]);
+      const int64_t seq = dataset.sample(order[groups[g].first]).seq_id;
+      if (seq >= 0) info.sequences.push_back(seq);
+      for (size_t k = groups[g].first; k < groups[g].second; ++k) row_of[static_cast<size_t>(order[k])] = 0;
     }
-    groups.emplace_back(b, e);
-    b = e;
+    groups = std::move(mine);
+    int64_t next = 0;
+    for (int64_t& r : row_of) {
+      if (r >= 0) r = next++;
+    }
+    info.rows = next;
+    table.shard = std::move(info);
+  } else {
+    for (size_t i = 0; i < row_of.size(); ++i) row_of[i] = static_cast<int64_t>(i);
   }
+  const int64_t n = table.shard.has_value() ? table.shard->rows : dataset.size();
+  table.rows.resize(static_cast<size_t>(n));
 
   std::atomic<int64_t> done{0};
   std::atomic<bool> stop{false};
   std::mutex error_mutex;
   base::Status first_error;
   std::mutex progress_mutex;
-  const std::string stage = "score " + dataset.spec().name;
+  const std::string stage =
+      "score " + dataset.spec().name + (options.shard ? " shard " + options.shard->ToString() : std::string());
   const int64_t report_every = std::max<int64_t>(1, n / 1000);
 
   // Parallel sequences: OpenCV's own pool off inside them (restored on return), whoever calls us.
@@ -110,9 +141,12 @@ base::StatusOr<ScoreTable> ScoreDataset(const data::Dataset& dataset, const moni
             return;
           }
           monitors::FrameVerdict verdict = suite.Evaluate(*frame, &state, &prepared);
-          ScoreRow& row = table.rows[static_cast<size_t>(i)];
+          ScoreRow& row = table.rows[static_cast<size_t>(row_of[static_cast<size_t>(i)])];
           row.index = i;
           row.outputs = std::move(verdict.outputs);
+          if (!options.record_times) {
+            for (monitors::MonitorOutput& o : row.outputs) o.time_ms = std::numeric_limits<double>::quiet_NaN();
+          }
           row.frame_reason = std::move(verdict.frame_reason);
           row.decision = verdict.decision;
           row.decision_reason = std::move(verdict.decision_reason);

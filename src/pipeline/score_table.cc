@@ -8,6 +8,8 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "posewatch/base/file.h"
+
 namespace posewatch::pipeline {
 namespace {
 
@@ -58,7 +60,17 @@ io::CsvTable ScoreTable::ToCsvTable() const {
   return table;
 }
 
-base::Status ScoreTable::WriteCsv(const std::string& path) const { return io::WriteCsv(path, ToCsvTable()); }
+std::string ScoreTable::ToCsvText() const {
+  std::string text;
+  if (shard.has_value()) text = shard->ToLine() + "\n";
+  // Exactly what io::WriteCsv writes, so that an unsharded table and merged shards are the same bytes.
+  text += io::SerializeCsv(ToCsvTable());
+  return text;
+}
+
+base::Status ScoreTable::WriteCsv(const std::string& path) const {
+  return base::WriteFileAtomically(path, ToCsvText());
+}
 
 std::vector<std::string> ScoreTable::InvalidSummary() const {
   std::vector<std::string> lines;
@@ -83,7 +95,13 @@ std::vector<std::string> ScoreTable::InvalidSummary() const {
 }
 
 base::StatusOr<ScoreCsv> ReadScoreCsv(const std::string& path, int64_t expected_rows) {
-  POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable table, io::ReadCsv(path));
+  POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(path));
+  if (LooksLikeScoreShard(text)) {
+    return base::InvalidArgumentError(path + ": is one shard of `posewatch score --shard K/N` (its first line is "
+                                      "the shard metadata); join the shards with `posewatch merge-scores --out "
+                                      "FILE.csv SHARD.csv...` first");
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable table, io::ParseCsv(text, path));
   const int64_t n = table.num_rows();
   if (expected_rows >= 0 && n != expected_rows) {
     return base::InvalidArgumentError(path + ": has " + std::to_string(n) + " rows, the dataset has " +

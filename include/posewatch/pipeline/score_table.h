@@ -13,13 +13,18 @@
 // verdict's reason, with the calibrated guarantee when the rules have one).
 // Numbers use io::FormatCsvDouble (9 significant digits); NaN — an invalid output's badness, a loss the monitor
 // does not predict — is an empty cell; valid is 1 or 0; ms is the wall time of that monitor in milliseconds,
-// excluding the shared preparation. All four prediction columns are present for every monitor.
+// excluding the shared preparation (empty when ScoreOptions::record_times is false: `score --no-times`). All four
+// prediction columns are present for every monitor.
+//
+// A shard's table (`score --shard K/N`, `shard` set) is written with one metadata line before the header and only
+// the shard's rows (pipeline/score_shard.h); `posewatch merge-scores` (pipeline/merge_scores.h) joins the shards.
 //
 // Thread-safety: plain values; the functions are reentrant.
 #pragma once
 
 #include <array>
 #include <cstdint>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -27,6 +32,7 @@
 #include "posewatch/io/csv.h"
 #include "posewatch/monitors/monitor.h"
 #include "posewatch/monitors/suite.h"
+#include "posewatch/pipeline/score_shard.h"
 
 namespace posewatch::pipeline {
 
@@ -49,12 +55,17 @@ struct ScoreRow {
 
 struct ScoreTable {
   std::vector<std::string> monitors;  ///< monitor names, suite order
-  std::vector<ScoreRow> rows;         ///< dataset index order, one per sample
+  std::vector<ScoreRow> rows;         ///< dataset index order, one per sample (per sample of the shard)
   bool has_decisions = false;         ///< the suite had reject rules: CSV gets decision, decision_reason
+  /// Set for one shard of a sharded run: the metadata line WriteCsv puts before the header. Its `rows` is
+  /// rows.size() by construction.
+  std::optional<ScoreShardInfo> shard;
 
-  /// The CSV table described in the file comment.
+  /// The CSV table described in the file comment (without the shard line).
   io::CsvTable ToCsvTable() const;
-  /// Writes ToCsvTable() atomically. Errors: those of io::WriteCsv.
+  /// The file's text: the shard line when `shard` is set, then io::SerializeCsv(ToCsvTable()).
+  std::string ToCsvText() const;
+  /// Writes ToCsvText() atomically. Errors: those of base::WriteFileAtomically.
   base::Status WriteCsv(const std::string& path) const;
   /// Per monitor, the number of invalid rows and the most frequent reason, e.g.
   /// "time: 12 of 400 invalid (most often: unknown person id (person_id < 0))". For logs.
@@ -80,8 +91,9 @@ struct ScoreCsv {
 /// Reads a score CSV written by ScoreTable::WriteCsv (or by hand in its layout; only `index` and one
 /// `<monitor>_badness` column are required). `expected_rows` >= 0 checks the row count (the dataset's size).
 /// Errors (kInvalidArgument naming the file): a row count other than expected_rows, an `index` column that is not
-/// 0, 1, 2, ... (rows must be in dataset index order), no `<monitor>_badness` column; those of io::ReadCsv and of
-/// the column accessors (a cell that is not a number names its row and column).
+/// 0, 1, 2, ... (rows must be in dataset index order), no `<monitor>_badness` column, a shard file of
+/// `score --shard` (it names `posewatch merge-scores`); those of io::ReadCsv and of the column accessors (a cell
+/// that is not a number names its row and column).
 base::StatusOr<ScoreCsv> ReadScoreCsv(const std::string& path, int64_t expected_rows = -1);
 
 }  // namespace posewatch::pipeline
