@@ -2,7 +2,7 @@
 //
 // Two executables are built from this file (apps/posewatch/CMakeLists.txt):
 //   posewatch       the core: the commands that need neither LibTorch nor OpenCV's video I/O (body, losses,
-//                   score, calibrate, evaluate, demo), so they start in milliseconds. For a command of
+//                   score, merge-scores, calibrate, evaluate, demo), so they start in milliseconds. For a command of
 //                   kFullCommands, or `score` with a flag of kFullScoreFlags or a --monitors name beyond the built-in
 //                   ones (it may be a learned monitor), or the top-level --help, it execs
 //                   posewatch-full from its own folder with the same arguments.

@@ -1,6 +1,12 @@
 // `posewatch score` — run the monitors over every sample of a dataset and write one CSV row per sample.
 //
 //   posewatch score --data out/demo/studio --monitors feature,canny,time,seg --seg-masks masks/ --out scores.csv
+//   posewatch score --data out/demo/studio --shard 1/4 --no-times --out scores.1.csv   # machine 1 of 0..3
+//
+// --shard K/N scores the whole sequences of shard K (pipeline/score_shard.h: the rule, the file's metadata line);
+// `posewatch merge-scores` joins the N files. The shard line records the flags below that change the numbers
+// (ShardSettingsJson) so that merge refuses shards scored differently; paths are not recorded (each machine may
+// mount the data elsewhere) — the same model and rules files on every machine are the caller's part.
 //
 // Extending: BuildSuiteFromFlags() below turns the flags into a MonitorSuite. Built-in monitors are configured
 // here; any other name in --monitors (e.g. "atom") and --seg-model go through the factories of
@@ -14,6 +20,8 @@
 #include <cstdio>
 #include <iostream>
 
+#include <nlohmann/json.hpp>
+
 #include "../command.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
@@ -22,6 +30,7 @@
 #include "posewatch/monitors/registry.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/pipeline/score_dataset.h"
+#include "posewatch/pipeline/score_shard.h"
 #include "posewatch/monitors/segmentation.h"
 #include "posewatch/monitors/suite.h"
 
@@ -43,6 +52,8 @@ struct ScoreFlags {
   std::string time_shape_average = "paper_half";
   std::string reject;  ///< rules file from `posewatch calibrate` ("" = no decisions)
   std::string domain;  ///< deployment domain for domain-binned rules ("" = the dataset's domain)
+  std::string shard;   ///< "K/N" ("" = the whole dataset)
+  bool no_times = false;  ///< leave the _ms columns empty (byte-identical output across runs and shards)
 };
 
 /// The segmentation source SegIoU uses: precomputed masks, or a registered model factory (learn module).
@@ -66,6 +77,26 @@ std::pair<std::string, std::string> SplitAtomFlag(const std::string& flag) {
   const size_t eq = flag.find('=');
   if (eq == std::string::npos || eq == 0) return {"atom", flag};
   return {flag.substr(0, eq), flag.substr(eq + 1)};
+}
+
+/// The flags that change the numbers, for a shard's metadata line (merge-scores compares them). Paths are left
+/// out on purpose: the machines of one run may mount the data, models and rules in different places.
+std::string ShardSettingsJson(const ScoreFlags& flags, const data::DatasetOverrides& overrides) {
+  std::vector<std::string> atom_names;
+  for (const std::string& a : flags.atom) atom_names.push_back(SplitAtomFlag(a).first);
+  nlohmann::json j = {
+      {"monitors", flags.monitors},
+      {"atom", atom_names},
+      {"seg", !flags.seg_masks.empty() ? "masks" : !flags.seg_model.empty() ? "model" : "none"},
+      {"seg_mask_space", flags.seg_mask_space},
+      {"time_history", flags.time_history},
+      {"time_shape_average", flags.time_shape_average},
+      {"reject", !flags.reject.empty()},
+      {"domain", flags.domain},
+      {"mesh", overrides.mesh},
+      {"times", !flags.no_times},
+  };
+  return j.dump();
 }
 
 /// A monitor that is not built in (e.g. "atom"), from its registered factory.
@@ -177,6 +208,19 @@ class ScoreCommand : public Command {
                    "TimeM shape average: paper_half (the paper's (new + avg) / 2) or cumulative_mean")
         ->check(CLI::IsMember({"paper_half", "cumulative_mean"}))
         ->capture_default_str();
+    app.add_option("--shard", f_.shard,
+                   "K/N: score only shard K of N (K is 0-based, like a torch.distributed rank: 0/2 and 1/2), "
+                   "whole sequences cut contiguously and balanced by frame count; the file starts with a "
+                   "metadata line, and `posewatch merge-scores` joins the N files into the unsharded table")
+        ->check(CLI::Validator(
+            [](std::string& value) {
+              base::StatusOr<pipeline::ScoreShard> shard = pipeline::ParseScoreShard(value);
+              return shard.ok() ? std::string() : shard.status().message();
+            },
+            "K/N"));
+    app.add_flag("--no-times", f_.no_times,
+                 "Leave the <m>_ms columns empty: the file is then the same bytes for any --threads, machine and "
+                 "--shard split (merged shards cmp-equal to an unsharded run)");
   }
 
   base::Status Run(const GlobalFlags& global) override {
@@ -185,14 +229,27 @@ class ScoreCommand : public Command {
     base::ConsoleProgressBar bar(ProgressOptions(global));
     pipeline::ScoreOptions options;
     options.progress = bar.Callback();
+    options.record_times = !f_.no_times;
+    if (!f_.shard.empty()) {
+      base::StatusOr<pipeline::ScoreShard> shard = pipeline::ParseScoreShard(f_.shard);
+      if (!shard.ok()) return shard.status().WithContext("--shard");
+      options.shard = *shard;
+      options.shard_settings_json = ShardSettingsJson(f_, overrides_);
+    }
     base::StatusOr<pipeline::ScoreTable> table = pipeline::ScoreDataset(ds, suite, options);
     bar.Finish();
     if (!table.ok()) return table.status();
     POSEWATCH_RETURN_IF_ERROR(table->WriteCsv(f_.out));
     for (const std::string& line : table->InvalidSummary()) POSEWATCH_LOG(kInfo) << line;
 
-    std::printf("dataset %s: %lld samples -> %s\n", ds.spec().name.c_str(), static_cast<long long>(ds.size()),
-                f_.out.c_str());
+    if (table->shard.has_value()) {
+      std::printf("dataset %s shard %s: %zu of %lld samples (%zu sequences) -> %s\n", ds.spec().name.c_str(),
+                  table->shard->shard.ToString().c_str(), table->rows.size(), static_cast<long long>(ds.size()),
+                  table->shard->sequences.size(), f_.out.c_str());
+    } else {
+      std::printf("dataset %s: %lld samples -> %s\n", ds.spec().name.c_str(), static_cast<long long>(ds.size()),
+                  f_.out.c_str());
+    }
     for (size_t k = 0; k < table->monitors.size(); ++k) {
       int64_t valid = 0;
       double ms = 0.0;
@@ -201,8 +258,13 @@ class ScoreCommand : public Command {
         ms += row.outputs[k].time_ms;
       }
       const double n = static_cast<double>(std::max<size_t>(1, table->rows.size()));
-      std::printf("  %-8s valid %lld/%zu  mean %.3f ms/frame\n", table->monitors[k].c_str(),
-                  static_cast<long long>(valid), table->rows.size(), ms / n);
+      if (f_.no_times) {
+        std::printf("  %-8s valid %lld/%zu\n", table->monitors[k].c_str(), static_cast<long long>(valid),
+                    table->rows.size());
+      } else {
+        std::printf("  %-8s valid %lld/%zu  mean %.3f ms/frame\n", table->monitors[k].c_str(),
+                    static_cast<long long>(valid), table->rows.size(), ms / n);
+      }
     }
     if (table->has_decisions) {
       int64_t accepted = 0;
