@@ -9,6 +9,7 @@
 #include "posewatch/eval/loss_kind.h"
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/naming.h"
+#include "posewatch/pipeline/score_table.h"
 #include "posewatch/pipeline/study.h"
 #include <nlohmann/json.hpp>
 
@@ -94,10 +95,9 @@ class EvaluateCommand : public Command {
       if (!losses_.empty()) in.losses = losses_[i];
       in.overrides = overrides_;  // applies to every --data
       for (const auto& path : in.scores) {
-        POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable t, io::ReadCsv(path));
-        for (const auto& c : t.columns()) {
-          if (c.size() > 8 && c.compare(c.size() - 8, 8, "_badness") == 0) monitor_names.insert(c.substr(0, c.size() - 8));
-        }
+        // Through the score reader, so that a file it refuses (a shard of `score --shard`) is named here.
+        POSEWATCH_ASSIGN_OR_RETURN(pipeline::ScoreCsv csv, pipeline::ReadScoreCsv(path));
+        for (const pipeline::ScoreCsvMonitor& m : csv.monitors) monitor_names.insert(m.name);
       }
       inputs.push_back(std::move(in));
     }
