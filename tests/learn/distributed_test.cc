@@ -441,17 +441,17 @@ TEST(DistributedTraining, OneStepsGradientOfTwoRanksIsTheGradientOfTheWholeBatch
   EXPECT_LT(worst, 1e-4);
 }
 
-// The issue's acceptance test: 2 ranks × batch 8 against 1 process × batch 16, same data and seed, 2 epochs of
-// 2 steps each (32 training examples; mesh augmentation on, from per-example streams). The gradients agree to
+// The issue's acceptance test: 2 ranks × batch 16 against 1 process × batch 32, same data and seed, 2 epochs of
+// 2 steps each (64 training examples; mesh augmentation on, from per-example streams). The gradients agree to
 // float summation order (the test above); AdamW, though, divides each gradient by its own running magnitude, so
 // an element whose gradient is about zero takes a step of ±lr whose sign is that rounding noise. Measured here:
-// 0.3 % of the 707 408 weights differ by more than 1e-4 after 4 steps (at most 2 · lr · steps), the validation
-// score by 2e-4 and 5e-4 at the two epochs, the ranks' weights are identical bit for bit. Tolerances: 1 % of the
-// weights beyond 1e-4, 1e-3 on the validation score and the training loss (the issue asked 1e-4 on the
-// correlation: missed by this Adam effect, README "Training on several machines").
-TEST(DistributedTraining, TwoRanksOfBatch8FollowOneProcessOfBatch16) {
-  VaryingCameraSource train(32, 32, 2, 0), val(12, 32, 2, 1000);
-  const RunResult single = TrainOnce(SmallOptions(16), train, val);
+// 277 of the 707 408 weights (0.04 %) differ by more than 1e-4 after 4 steps (at most 2 · lr · steps), the
+// validation score by 1.9e-4 and 0.9e-4 at the two epochs, the training loss by 1e-5; the ranks' weights are
+// identical bit for bit. Tolerances: 0.1 % of the weights beyond 1e-4, 5e-4 on the validation score (the issue
+// asked 1e-4: missed by this Adam effect, README "Training on several machines"), 1e-4 on the training loss.
+TEST(DistributedTraining, TwoRanksOfBatch16FollowOneProcessOfBatch32) {
+  VaryingCameraSource train(64, 32, 2, 0), val(24, 32, 2, 1000);
+  const RunResult single = TrainOnce(SmallOptions(32), train, val);
   ASSERT_TRUE(single.status.ok()) << single.status.message();
 
   const int port = FreePort();
@@ -459,14 +459,14 @@ TEST(DistributedTraining, TwoRanksOfBatch8FollowOneProcessOfBatch16) {
   std::vector<std::unique_ptr<AtomModel>> models;
   // Rank 1 starts from other weights: rank 0's broadcast must replace them.
   for (int r = 0; r < 2; ++r) {
-    AtomTrainOptions o = SmallOptions(8);
+    AtomTrainOptions o = SmallOptions(16);
     o.seed += static_cast<uint64_t>(r) * 1000;
     models.push_back(NewModel(o));
   }
   std::vector<std::thread> threads;
   for (int r = 0; r < 2; ++r) {
     threads.emplace_back([&, r] {
-      AtomTrainOptions o = SmallOptions(8);
+      AtomTrainOptions o = SmallOptions(16);
       o.distributed = RankOptions(r, 2, port);
       ranks[r] = Train(o, train, val, models[r].get());
     });
@@ -476,7 +476,7 @@ TEST(DistributedTraining, TwoRanksOfBatch8FollowOneProcessOfBatch16) {
 
   double max_diff = 0.0, max_step = 0.0, diff_sq = 0.0, step_sq = 0.0;
   int64_t far = 0, total = 0;
-  auto init = AtomModel::Create(SmallOptions(16).architecture, 23);
+  auto init = AtomModel::Create(SmallOptions(32).architecture, 23);
   ASSERT_TRUE(init.ok());
   const std::vector<torch::Tensor> start = internal::AtomModelAccess::impl(*init).net->parameters();
   ASSERT_EQ(ranks[0].weights.size(), single.weights.size());
@@ -491,15 +491,18 @@ TEST(DistributedTraining, TwoRanksOfBatch8FollowOneProcessOfBatch16) {
   }
   std::cout << "[ measured ] relative L2 " << std::sqrt(diff_sq / step_sq) << ", weights off by > 1e-4: " << far
             << " of " << total << "\n";
-  std::cout << "[ measured ] max |weight(2 ranks x 8) - weight(1 x 16)| = " << max_diff
+  std::cout << "[ measured ] max |weight(2 ranks x 16) - weight(1 x 32)| = " << max_diff
             << " after 4 steps; largest weight change of the run " << max_step << "\n";
   EXPECT_GT(max_step, 1e-3);  // the run did move the weights
-  EXPECT_LT(static_cast<double>(far), 0.01 * static_cast<double>(total));
+  EXPECT_LT(static_cast<double>(far), 0.001 * static_cast<double>(total));
   ASSERT_EQ(ranks[0].summary.epochs.size(), single.summary.epochs.size());
   for (size_t e = 0; e < single.summary.epochs.size(); ++e) {
-    EXPECT_NEAR(ranks[0].summary.epochs[e].validation_score, single.summary.epochs[e].validation_score, 1e-3);
+    std::cout << "[ measured ] epoch " << e + 1 << ": validation score " << ranks[0].summary.epochs[e].validation_score
+              << " (2 ranks) vs " << single.summary.epochs[e].validation_score << " (1 process), train loss "
+              << ranks[0].summary.epochs[e].train_loss << " vs " << single.summary.epochs[e].train_loss << "\n";
+    EXPECT_NEAR(ranks[0].summary.epochs[e].validation_score, single.summary.epochs[e].validation_score, 5e-4);
     EXPECT_EQ(ranks[0].summary.epochs[e].validation_score, ranks[1].summary.epochs[e].validation_score);
-    EXPECT_NEAR(ranks[0].summary.epochs[e].train_loss, single.summary.epochs[e].train_loss, 1e-3);
+    EXPECT_NEAR(ranks[0].summary.epochs[e].train_loss, single.summary.epochs[e].train_loss, 1e-4);
     EXPECT_NEAR(ranks[0].summary.epochs[e].augmented_fraction, single.summary.epochs[e].augmented_fraction, 1e-12);
   }
   EXPECT_EQ(ranks[0].summary.best_epoch, single.summary.best_epoch);
