@@ -321,6 +321,9 @@ TEST_F(LearnCli, DistributedFlagsAndLaunchUsageErrorsNameTheFlag) {
   EXPECT_NE(r.output.find("--node-rank"), std::string::npos) << r.output;
   r = RunCli("launch --nproc 2");
   EXPECT_EQ(r.code, 2) << r.output;
+  r = RunCli("launch --nproc 2 -- score --data " + SplitDir() + " --out " + OutDir() + "/s.csv");
+  EXPECT_EQ(r.code, 1) << r.output;
+  EXPECT_NE(r.output.find("--shard"), std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -103,7 +103,8 @@ class LaunchCommand : public Command {
     app.add_option("--grace", grace_s_, "Seconds between SIGTERM and SIGKILL when stopping the other ranks")
         ->check(CLI::Range(0.0, 3600.0))
         ->capture_default_str();
-    app.add_option("command", command_, "The posewatch command to run on every rank, after --")->required();
+    app.add_option("command", command_, "The command to run on every rank, after --: train or train-estimator")
+        ->required();
   }
 
   base::Status Run(const GlobalFlags& global) override {
@@ -111,7 +112,14 @@ class LaunchCommand : public Command {
       return base::InvalidArgumentError("--node-rank " + std::to_string(node_rank_) + ": expected < --nnodes " +
                                         std::to_string(nnodes_));
     }
-    if (command_.front() == "launch") return base::InvalidArgumentError("launch: the command cannot be launch itself");
+    // Only the data-parallel commands: any other would run N times over the same outputs.
+    const std::string& sub = command_.front();
+    if (sub != "train" && sub != "train-estimator") {
+      return base::InvalidArgumentError("launch: expected the command train or train-estimator after --, found '" +
+                                        sub + "'" +
+                                        (sub == "score" ? " (score a dataset on several machines with --shard K/N)"
+                                                        : ""));
+    }
     std::string addr = "127.0.0.1";
     int port = 0;
     if (master_.empty()) {
