@@ -382,18 +382,9 @@ class AtomTrainer {
   // Distributed: every rank resumed at the same point (the checkpoint must be visible to all), then rank 0's
   // weights everywhere.
   base::Status AgreeOnStart() {
-    if (comm_ == nullptr) return base::Status::Ok();
-    const std::vector<double> mine = {static_cast<double>(state_.epoch), static_cast<double>(state_.step)};
-    POSEWATCH_ASSIGN_OR_RETURN(const std::vector<double> sum,
-                               internal::SumAcrossRanks(comm_, mine, "agreeing on the starting step"));
-    if (sum[0] != mine[0] * world_ || sum[1] != mine[1] * world_) {
-      return base::FailedPreconditionError(
-          "distributed rank " + std::to_string(comm_->rank()) + ": the ranks start at different steps (this rank at "
-          "epoch " + std::to_string(state_.epoch + 1) + " step " + std::to_string(state_.step) +
-          "): with --resume every rank must read the same checkpoint " + options_.checkpoint_path +
-          " (a shared file system across machines)");
-    }
-    return internal::BroadcastModule(comm_, net_);
+    return internal::StartTogether(comm_, net_, {static_cast<double>(state_.epoch), static_cast<double>(state_.step)},
+                                   "epoch " + std::to_string(state_.epoch + 1) + " step " + std::to_string(state_.step),
+                                   options_.checkpoint_path);
   }
 
   bool IsRankZero() const { return comm_ == nullptr || comm_->rank() == 0; }

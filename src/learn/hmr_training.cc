@@ -432,17 +432,10 @@ class HmrTrainer {
   // Resume when asked; distributed, every rank must start at the same step, with rank 0's weights.
   base::Status Resume() {
     POSEWATCH_RETURN_IF_ERROR(ResumeFromCheckpoint());
-    if (comm_ == nullptr) return base::Status::Ok();
-    const std::vector<double> mine = {static_cast<double>(st_.step), static_cast<double>(st_.total_steps)};
-    POSEWATCH_ASSIGN_OR_RETURN(const std::vector<double> sum,
-                               internal::SumAcrossRanks(comm_, mine, "agreeing on the starting step"));
-    if (sum[0] != mine[0] * world_ || sum[1] != mine[1] * world_) {
-      return base::FailedPreconditionError(
-          "distributed rank " + std::to_string(comm_->rank()) + ": the ranks start at different steps (this rank at "
-          "step " + std::to_string(st_.step) + "): with --resume every rank must read the same checkpoint " +
-          options_.checkpoint_path + " (a shared file system across machines)");
-    }
-    return internal::BroadcastModule(comm_, net_);
+    return internal::StartTogether(comm_, net_,
+                                   {static_cast<double>(st_.step), static_cast<double>(st_.total_steps)},
+                                   "step " + std::to_string(st_.step) + " of " + std::to_string(st_.total_steps),
+                                   options_.checkpoint_path);
   }
 
   base::Status ResumeFromCheckpoint() {

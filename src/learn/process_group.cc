@@ -206,6 +206,28 @@ base::Status BroadcastModule(Communicator* comm, torch::nn::Module& module) {
   return comm->Broadcast(tensors, 0, "broadcasting rank 0's weights");
 }
 
+base::Status StartTogether(Communicator* comm, torch::nn::Module& module, const std::vector<double>& position,
+                           const std::string& position_text, const std::string& checkpoint_path) {
+  if (comm == nullptr) return base::Status::Ok();
+  // max(v) == -max(-v) on every rank exactly when all ranks hold v.
+  torch::Tensor t = torch::empty({2 * static_cast<int64_t>(position.size())}, torch::kFloat64);
+  for (size_t i = 0; i < position.size(); ++i) {
+    t[static_cast<int64_t>(i)] = position[i];
+    t[static_cast<int64_t>(position.size() + i)] = -position[i];
+  }
+  std::vector<torch::Tensor> one{t};
+  POSEWATCH_RETURN_IF_ERROR(comm->AllReduceMax(one, "agreeing on the starting step"));
+  for (size_t i = 0; i < position.size(); ++i) {
+    if (t[static_cast<int64_t>(i)].item<double>() != -t[static_cast<int64_t>(position.size() + i)].item<double>()) {
+      return base::FailedPreconditionError(
+          "distributed rank " + std::to_string(comm->rank()) + ": the ranks start at different steps (this rank at " +
+          position_text + "): with --resume every rank must read the same checkpoint " + checkpoint_path +
+          " (a shared file system across machines)");
+    }
+  }
+  return BroadcastModule(comm, module);
+}
+
 base::StatusOr<std::vector<double>> SumAcrossRanks(Communicator* comm, const std::vector<double>& values,
                                                    const std::string& what) {
   if (comm == nullptr || values.empty()) return values;

@@ -89,6 +89,13 @@ Slice RankSlice(const Communicator* comm, int64_t begin, int64_t count);
 /// Rank 0's parameters and buffers into every rank's `module` (no-op for null comm).
 base::Status BroadcastModule(Communicator* comm, torch::nn::Module& module);
 
+/// The start of a distributed run: checks that every rank holds the same `position` (the trainer's epoch and step
+/// after --resume; `position_text` says this rank's in words), then broadcasts rank 0's weights. Errors:
+/// kFailedPrecondition naming the checkpoint every rank must read when the ranks start at different points. Null
+/// comm: Ok.
+base::Status StartTogether(Communicator* comm, torch::nn::Module& module, const std::vector<double>& position,
+                           const std::string& position_text, const std::string& checkpoint_path);
+
 /// Sums `values` (one double per entry) across ranks (identity for null comm).
 base::StatusOr<std::vector<double>> SumAcrossRanks(Communicator* comm, const std::vector<double>& values,
                                                    const std::string& what);

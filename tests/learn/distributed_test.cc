@@ -212,6 +212,29 @@ TEST(Communicator, MissingRankFailsTheRendezvousWithinTheTimeout) {
   EXPECT_LT(std::chrono::steady_clock::now() - start, std::chrono::seconds(15));
 }
 
+TEST(StartTogether, RanksAtDifferentStepsFailNamingTheCheckpointAndEqualOnesGetRankZerosWeights) {
+  std::vector<torch::nn::Linear> nets;
+  for (int r = 0; r < 3; ++r) {
+    torch::manual_seed(40 + r);
+    nets.emplace_back(3, 2);
+  }
+  const torch::Tensor rank0_weight = nets[0]->weight.detach().clone();
+  std::vector<base::Status> same = RunRanks(3, [&](int rank, Communicator* comm) {
+    return internal::StartTogether(comm, *nets[static_cast<size_t>(rank)], {2.0, 5.0}, "epoch 3 step 5", "m.ckpt");
+  });
+  for (const base::Status& st : same) EXPECT_TRUE(st.ok()) << st.message();
+  for (int r = 1; r < 3; ++r) EXPECT_TRUE(torch::equal(nets[static_cast<size_t>(r)]->weight, rank0_weight));
+  // 3 ranks at steps 0, 1, 2: their sum is 3 x 1, which a sum-based check would let rank 1 pass.
+  std::vector<base::Status> differ = RunRanks(3, [&](int rank, Communicator* comm) {
+    return internal::StartTogether(comm, *nets[static_cast<size_t>(rank)], {static_cast<double>(rank)},
+                                   "step " + std::to_string(rank), "m.ckpt");
+  });
+  for (const base::Status& st : differ) {
+    EXPECT_EQ(st.code(), base::StatusCode::kFailedPrecondition) << st.message();
+    EXPECT_NE(st.message().find("m.ckpt"), std::string::npos) << st.message();
+  }
+}
+
 TEST(GradientAverager, AveragedGradientsEqualTheMeanOfTheRanksGradients) {
   std::vector<std::vector<torch::Tensor>> averaged(2), local(2);
   const std::vector<base::Status> s = RunRanks(2, [&](int rank, Communicator* comm) {

@@ -77,6 +77,50 @@ class LearnCli : public ::testing::Test {
 
 const std::string kSmall = " --input-size 32 --batch 4 --seed 3";
 
+// Starts `posewatch <args>` with its output to `log`; returns the pid.
+pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
+  std::vector<std::string> all = {Cli()};
+  all.insert(all.end(), args.begin(), args.end());
+  std::vector<char*> argv;
+  for (auto& a : all) argv.push_back(a.data());
+  argv.push_back(nullptr);
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, 2, 1);
+  pid_t pid = 0;
+  const int rc = posix_spawn(&pid, Cli(), &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  return rc == 0 ? pid : -1;
+}
+
+std::string ReadAll(const std::string& path) {
+  std::ifstream in(path);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Waits up to `seconds` for `text` in the log.
+bool WaitForLog(const std::string& log, const std::string& text, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(seconds * 1e3));
+  while (std::chrono::steady_clock::now() < end) {
+    if (ReadAll(log).find(text) != std::string::npos) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  }
+  return false;
+}
+
+// The launcher's children (the ranks), from /proc.
+std::vector<pid_t> Children(pid_t pid) {
+  std::ifstream in("/proc/" + std::to_string(pid) + "/task/" + std::to_string(pid) + "/children");
+  std::vector<pid_t> kids;
+  pid_t k = 0;
+  while (in >> k) kids.push_back(k);
+  return kids;
+}
+
+
 TEST_F(LearnCli, TrainWritesModelAndSummaryAndPrintsTheTable) {
   const std::string model = OutDir() + "/atom_nomask.pt";
   CliRun r = RunCli("train --data " + SplitDir() + " --out " + model + " --epochs 2 --ablation noMask" + kSmall);
@@ -108,27 +152,11 @@ TEST_F(LearnCli, CtrlCSavesACheckpointAndResumeFinishes) {
   fs::remove(model + ".ckpt");
   const std::string log = OutDir() + "/interrupted.log";
   // Start a long run, wait for the first epoch to finish, then send SIGINT as Ctrl-C would.
-  std::vector<std::string> args = {Cli(), "--threads", "1", "train", "--data", SplitDir(), "--out", model,
-                                   "--epochs", "500", "--patience", "0", "--input-size", "32", "--batch", "4"};
-  std::vector<char*> argv;
-  for (auto& a : args) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_addopen(&actions, 1, "/dev/null", O_WRONLY, 0);
-  pid_t pid = 0;
-  ASSERT_EQ(posix_spawn(&pid, Cli(), &actions, nullptr, argv.data(), environ), 0);
-  posix_spawn_file_actions_destroy(&actions);
-  bool saw_epoch = false;
-  for (int i = 0; i < 1200 && !saw_epoch; ++i) {  // up to 120 s
-    usleep(100 * 1000);
-    std::ifstream in(log);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    saw_epoch = ss.str().find("ATOM epoch 1/500") != std::string::npos;
-  }
-  ASSERT_TRUE(saw_epoch) << "the run did not finish its first epoch in time";
+  const pid_t pid = Spawn({"--threads", "1", "train", "--data", SplitDir(), "--out", model, "--epochs", "500",
+                           "--patience", "0", "--input-size", "32", "--batch", "4"},
+                          log);
+  ASSERT_GT(pid, 0);
+  ASSERT_TRUE(WaitForLog(log, "ATOM epoch 1/500", 120.0)) << "the run did not finish its first epoch in time";
   kill(pid, SIGINT);
   int status = 0;
   waitpid(pid, &status, 0);
@@ -186,49 +214,6 @@ TEST_F(LearnCli, ScoreRunsAtomAndTheSegmenterThroughTheRegistry) {
 }
 
 // --- posewatch launch: data-parallel training in local processes ----------------------------------------------
-
-// Starts `posewatch <args>` with its output to `log`; returns the pid.
-pid_t Spawn(const std::vector<std::string>& args, const std::string& log) {
-  std::vector<std::string> all = {Cli()};
-  all.insert(all.end(), args.begin(), args.end());
-  std::vector<char*> argv;
-  for (auto& a : all) argv.push_back(a.data());
-  argv.push_back(nullptr);
-  posix_spawn_file_actions_t actions;
-  posix_spawn_file_actions_init(&actions);
-  posix_spawn_file_actions_addopen(&actions, 2, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-  posix_spawn_file_actions_adddup2(&actions, 2, 1);
-  pid_t pid = 0;
-  const int rc = posix_spawn(&pid, Cli(), &actions, nullptr, argv.data(), environ);
-  posix_spawn_file_actions_destroy(&actions);
-  return rc == 0 ? pid : -1;
-}
-
-std::string ReadAll(const std::string& path) {
-  std::ifstream in(path);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-// Waits up to `seconds` for `text` in the log.
-bool WaitForLog(const std::string& log, const std::string& text, double seconds) {
-  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(static_cast<int64_t>(seconds * 1e3));
-  while (std::chrono::steady_clock::now() < end) {
-    if (ReadAll(log).find(text) != std::string::npos) return true;
-    std::this_thread::sleep_for(std::chrono::milliseconds(100));
-  }
-  return false;
-}
-
-// The launcher's children (the ranks), from /proc.
-std::vector<pid_t> Children(pid_t pid) {
-  std::ifstream in("/proc/" + std::to_string(pid) + "/task/" + std::to_string(pid) + "/children");
-  std::vector<pid_t> kids;
-  pid_t k = 0;
-  while (in >> k) kids.push_back(k);
-  return kids;
-}
 
 TEST_F(LearnCli, LaunchTrainsOnTwoRanksAndOnlyRankZeroWritesTheModel) {
   const std::string model = OutDir() + "/atom_two_ranks.pt";
