@@ -15,7 +15,12 @@ namespace {
 
 // The Hamming kernel is built twice on x86-64 Linux with GCC: with the POPCNT instruction and without, chosen
 // at load time (ifunc). Without POPCNT, __builtin_popcountll is a libgcc call, 6x slower on ORB descriptors.
-#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__)
+// Not under ThreadSanitizer: GCC instruments the generated ifunc resolver, which the dynamic loader runs while
+// relocating the program, before TSan's runtime is set up, so every program that links this file died with
+// SIGSEGV before main (monitors_test, pipeline_test, the CLI; issue 15's TSan run). A 3-line target_clones
+// program does the same with gcc 12 -fsanitize=thread and runs with -fsanitize=address or undefined.
+#if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
+    !defined(__SANITIZE_THREAD__)
 #define POSEWATCH_POPCNT_CLONES __attribute__((target_clones("popcnt", "default")))
 #else
 #define POSEWATCH_POPCNT_CLONES
