@@ -7,6 +7,7 @@
 #                                        that selects no test fails the run (ctest --no-tests=error), and so does
 #                                        a TSan filter that matches no test (run_tsan below)
 #   SANITIZE_SKIP_TSAN=1                 only the ASan/UBSan run
+#   SANITIZE_SKIP_ASAN=1                 only the TSan run
 set -euo pipefail
 cd "$(dirname "$0")/.."
 JOBS=${JOBS:-$(nproc)}
@@ -16,15 +17,17 @@ common=(-G Ninja -DCMAKE_BUILD_TYPE=Release -DPOSEWATCH_BUILD_TESTS=ON -DPOSEWAT
         -DPOSEWATCH_WITH_TORCH=OFF)
 
 # --- ASan + UBSan: the unit tests (and the CLI, so the CLI tests and the bad-input suite run instrumented).
-[ -f build-asan/build.ninja ] || cmake -S . -B build-asan "${common[@]}" -DPOSEWATCH_SANITIZE=address,undefined >/dev/null
-cmake --build build-asan -j "$JOBS"
-export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
-export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
-export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
-export POSEWATCH_BAD_INPUT_AS_LIMIT_MB=0  # ASan reserves terabytes of shadow memory: no RLIMIT_AS
-start=$(date +%s)
-(cd build-asan && ctest --output-on-failure --no-tests=error -j "$JOBS" ${LABELS:+-L "$LABELS"})
-echo "sanitize: ASan+UBSan tests passed in $(( $(date +%s) - start )) s${LABELS:+ (labels $LABELS)}"
+if [ "${SANITIZE_SKIP_ASAN:-0}" != 1 ]; then
+  [ -f build-asan/build.ninja ] || cmake -S . -B build-asan "${common[@]}" -DPOSEWATCH_SANITIZE=address,undefined >/dev/null
+  cmake --build build-asan -j "$JOBS"
+  export ASAN_OPTIONS="detect_leaks=1:abort_on_error=1:strict_string_checks=1:detect_stack_use_after_return=1"
+  export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
+  export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
+  export POSEWATCH_BAD_INPUT_AS_LIMIT_MB=0  # ASan reserves terabytes of shadow memory: no RLIMIT_AS
+  start=$(date +%s)
+  (cd build-asan && ctest --output-on-failure --no-tests=error -j "$JOBS" ${LABELS:+-L "$LABELS"})
+  echo "sanitize: ASan+UBSan tests passed in $(( $(date +%s) - start )) s${LABELS:+ (labels $LABELS)}"
+fi
 [ "${SANITIZE_SKIP_TSAN:-0}" = 1 ] && exit 0
 
 # --- TSan: the concurrency tests.
