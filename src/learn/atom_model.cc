@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "learn/atom_net.h"
+#include "learn/json_fields.h"
 #include "posewatch/base/file.h"
 #include "posewatch/learn/torch_runtime.h"
 
@@ -214,40 +215,40 @@ std::string AtomModelInfo::ToJson() const {
 base::StatusOr<AtomModelInfo> AtomModelInfo::FromJson(const std::string& json_text) {
   json j = json::parse(json_text, nullptr, /*allow_exceptions=*/false);
   if (j.is_discarded() || !j.is_object()) return base::DataLossError("model metadata is not a JSON object");
-  if (j.value("format", "") != kFormatName) {
-    return base::DataLossError("model metadata: key 'format' expected '" + std::string(kFormatName) + "', found '" +
-                               j.value("format", std::string("<missing>")) + "'");
+  if (internal::JsonStringOr(j, "format", "") != kFormatName) {
+    return base::DataLossError("model metadata: key 'format' expected '" + std::string(kFormatName) + "', found " +
+                               internal::JsonFound(j, "format"));
   }
-  if (j.value("version", 0) != kFormatVersion) {
+  if (internal::JsonIntegerOr<int64_t>(j, "version", -1) != kFormatVersion) {
     return base::DataLossError("model metadata: key 'version' expected " + std::to_string(kFormatVersion) +
-                               ", found " + std::to_string(j.value("version", 0)));
+                               ", found " + internal::JsonFound(j, "version"));
   }
   AtomModelInfo info;
   try {
     const json& a = j.at("architecture");
     POSEWATCH_ASSIGN_OR_RETURN(info.architecture.backbone, BackboneFromString(a.at("backbone").get<std::string>()));
-    info.architecture.input_size = a.at("input_size").get<int>();
-    info.architecture.base_width = a.at("base_width").get<int>();
+    info.architecture.input_size = internal::JsonInteger<int>(a.at("input_size"));
+    info.architecture.base_width = internal::JsonInteger<int>(a.at("base_width"));
     info.architecture.use_mask = a.at("use_mask").get<bool>();
     info.architecture.use_joints = a.at("use_joints").get<bool>();
-    info.architecture.head_hidden = a.at("head_hidden").get<std::vector<int>>();
+    info.architecture.head_hidden = internal::JsonIntegers<int>(a.at("head_hidden"));
     info.target_stats.mean = TargetsFromJson(j.at("target_mean"));
     info.target_stats.stddev = TargetsFromJson(j.at("target_stddev"));
-    info.crop_size = j.at("crop_size").get<int>();
+    info.crop_size = internal::JsonInteger<int>(j.at("crop_size"));
     info.regressor = j.at("regressor").get<std::string>();
     info.body_model = j.at("body_model").get<std::string>();
-    info.body_model_vertices = j.at("body_model_vertices").get<int64_t>();
+    info.body_model_vertices = internal::JsonInteger<int64_t>(j.at("body_model_vertices"));
     info.ablation = j.at("ablation").get<std::string>();
     info.dataset_name = j.at("dataset").at("name").get<std::string>();
     info.dataset_path = j.at("dataset").at("path").get<std::string>();
-    info.dataset_size = j.at("dataset").at("size").get<int64_t>();
+    info.dataset_size = internal::JsonInteger<int64_t>(j.at("dataset").at("size"));
     for (char c : j.at("split").get<std::string>()) {
       if (c != 't' && c != 'v' && c != 'e') return base::DataLossError("model metadata: key 'split' has a bad code");
       info.split.push_back(c == 't' ? 0 : c == 'v' ? 1 : 2);
     }
     if (!j.at("training_options").is_null()) info.training_options_json = j.at("training_options").dump();
     if (!j.at("training_summary").is_null()) info.training_summary_json = j.at("training_summary").dump();
-  } catch (const json::exception& e) {
+  } catch (const std::exception& e) {  // json::exception, or std::out_of_range from JsonInteger
     return base::DataLossError(std::string("model metadata: ") + e.what());
   }
   base::Status arch = info.architecture.Validate();

@@ -5,6 +5,7 @@
 #include <stdexcept>
 
 #include "learn/atom_net.h"
+#include "learn/json_fields.h"
 #include "posewatch/base/file.h"
 
 namespace posewatch::learn::internal {
@@ -90,7 +91,7 @@ base::StatusOr<json> LoadCheckpoint(const std::string& path, const char* format,
     parts.net->load(model_archive);
     parts.optimizer->load(optimizer_archive);
     if (parts.extra != nullptr) {
-      const size_t count = state.at("best_tensors").get<size_t>();
+      const size_t count = JsonInteger<size_t>(state.at("best_tensors"));
       torch::serialize::InputArchive extra_archive;
       archive.read("best", extra_archive);
       parts.extra->clear();

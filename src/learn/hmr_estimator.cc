@@ -8,6 +8,7 @@
 #include <utility>
 
 #include "hmr_net.h"
+#include "learn/json_fields.h"
 #include "posewatch/base/file.h"
 #include "posewatch/body/rotation.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -78,9 +79,9 @@ std::string HmrModelInfo::ToJson() const {
 base::StatusOr<HmrModelInfo> HmrModelInfo::FromJson(const std::string& json_text) {
   const json j = json::parse(json_text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) return base::DataLossError("model metadata: not a JSON object");
-  if (j.value("format", "") != kFormat) {
-    return base::DataLossError("model metadata key 'format': expected '" + std::string(kFormat) + "', found '" +
-                               j.value("format", std::string("(none)")) + "'");
+  if (internal::JsonStringOr(j, "format", "") != kFormat) {
+    return base::DataLossError("model metadata key 'format': expected '" + std::string(kFormat) + "', found " +
+                               internal::JsonFound(j, "format"));
   }
   HmrModelInfo info;
   std::string key;
@@ -88,11 +89,11 @@ base::StatusOr<HmrModelInfo> HmrModelInfo::FromJson(const std::string& json_text
     key = "architecture";
     const json& a = j.at("architecture");
     POSEWATCH_ASSIGN_OR_RETURN(info.architecture.backbone, BackboneFromString(a.at("backbone").get<std::string>()));
-    info.architecture.input_size = a.at("input_size").get<int>();
-    info.architecture.base_width = a.at("base_width").get<int>();
-    info.architecture.iterations = a.at("iterations").get<int>();
-    info.architecture.regressor_hidden = a.at("regressor_hidden").get<int>();
-    info.architecture.num_betas = a.at("num_betas").get<int>();
+    info.architecture.input_size = internal::JsonInteger<int>(a.at("input_size"));
+    info.architecture.base_width = internal::JsonInteger<int>(a.at("base_width"));
+    info.architecture.iterations = internal::JsonInteger<int>(a.at("iterations"));
+    info.architecture.regressor_hidden = internal::JsonInteger<int>(a.at("regressor_hidden"));
+    info.architecture.num_betas = internal::JsonInteger<int>(a.at("num_betas"));
     key = "mean";
     const json& m = j.at("mean");
     const auto rot = m.at("rot6d").get<std::vector<float>>();
@@ -103,10 +104,10 @@ base::StatusOr<HmrModelInfo> HmrModelInfo::FromJson(const std::string& json_text
     if (cam.size() != 3) return base::DataLossError("model metadata key 'mean.camera': expected 3 values");
     std::copy(cam.begin(), cam.end(), info.mean.camera.begin());
     key = "crop_size";
-    info.crop_size = j.at("crop_size").get<int>();
+    info.crop_size = internal::JsonInteger<int>(j.at("crop_size"));
     key = "body_model";
     info.body_model = j.at("body_model").get<std::string>();
-    info.body_model_vertices = j.at("body_model_vertices").get<int64_t>();
+    info.body_model_vertices = internal::JsonInteger<int64_t>(j.at("body_model_vertices"));
     if (j.contains("training_options") && !j["training_options"].is_null()) info.training_options_json = j["training_options"].dump();
     if (j.contains("training_summary") && !j["training_summary"].is_null()) info.training_summary_json = j["training_summary"].dump();
   } catch (const std::exception& e) {

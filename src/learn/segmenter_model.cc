@@ -10,6 +10,7 @@
 #include <cmath>
 
 #include "learn/atom_net.h"
+#include "learn/json_fields.h"
 #include "learn/segmenter_net.h"
 #include "posewatch/base/file.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -78,18 +79,19 @@ std::string SegmenterInfo::ToJson() const {
 base::StatusOr<SegmenterInfo> SegmenterInfo::FromJson(const std::string& text) {
   json j = json::parse(text, nullptr, false);
   if (j.is_discarded() || !j.is_object()) return base::DataLossError("segmenter metadata is not a JSON object");
-  if (j.value("format", "") != kFormatName || j.value("version", 0) != kFormatVersion) {
+  if (internal::JsonStringOr(j, "format", "") != kFormatName ||
+      internal::JsonIntegerOr<int64_t>(j, "version", -1) != kFormatVersion) {
     return base::DataLossError("segmenter metadata: keys 'format'/'version' expected '" + std::string(kFormatName) +
                                "' / " + std::to_string(kFormatVersion));
   }
   SegmenterInfo info;
   try {
-    info.architecture.input_size = j.at("architecture").at("input_size").get<int>();
-    info.architecture.base_width = j.at("architecture").at("base_width").get<int>();
+    info.architecture.input_size = internal::JsonInteger<int>(j.at("architecture").at("input_size"));
+    info.architecture.base_width = internal::JsonInteger<int>(j.at("architecture").at("base_width"));
     info.heldout_iou = j.at("heldout_iou").get<std::map<std::string, double>>();
     if (!j.at("training_options").is_null()) info.training_options_json = j.at("training_options").dump();
     if (!j.at("training_summary").is_null()) info.training_summary_json = j.at("training_summary").dump();
-  } catch (const json::exception& e) {
+  } catch (const std::exception& e) {  // json::exception, or std::out_of_range from JsonInteger
     return base::DataLossError(std::string("segmenter metadata: ") + e.what());
   }
   base::Status s = info.architecture.Validate();

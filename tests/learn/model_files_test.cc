@@ -1,15 +1,17 @@
 // Truncated and corrupted model and checkpoint files of `learn` (issue 15): each load must answer a Status —
 // kDataLoss naming the file for anything that is not a whole archive — and never throw out of the call or crash
 // inside LibTorch. The files are real archives written by Save / a cancelled training, then cut or bit-flipped.
-// (No libFuzzer harness for these files yet: LibTorch is not instrumented, and a clang build of the learn module
-// did not fit the session that wrote this; these cases are the deterministic part of what it would cover.)
+// fuzz/learn_models_fuzzer.cc fuzzes the same loaders; these cases are its deterministic part, and the
+// MetadataField... / StateField... cases hold the bugs found while writing it.
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
 #include <torch/torch.h>
 
 #include <fstream>
 #include <iterator>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "learn/toy_examples.h"
@@ -188,6 +190,103 @@ TEST(SegmenterFile, TruncatedOrCorruptIsDataLossNeverACrash) {
   ASSERT_TRUE(seg->Save(dir.file("seg.pt")).ok());
   CheckCutsAndFlips(dir, ReadBytes(dir.file("seg.pt")), "seg.pt",
                     [](const std::string& p) { return SegmenterModel::Load(p).status(); });
+}
+
+// Metadata JSON of the right shape with a field of the wrong type or an out-of-range number (found reading the
+// loaders for the learn_models fuzz harness and reproduced with it, issue 15): `"format": 5` made nlohmann's
+// value() throw type_error out of the loaders, and a float such as 1e300 in an integer field was converted with
+// an undefined cast. Each must be kDataLoss naming the file.
+void WriteMetadataOnly(const std::string& path, const char* key, const std::string& json_text) {
+  torch::serialize::OutputArchive ar;
+  ar.write(key, c10::IValue(json_text));
+  ar.save_to(path);
+}
+
+// The variants of a model's metadata `meta` that the loaders must refuse as kDataLoss.
+std::vector<std::pair<std::string, std::string>> BadMetadata(const std::string& meta, bool has_version) {
+  const nlohmann::json good = nlohmann::json::parse(meta);
+  std::vector<std::pair<std::string, std::string>> out;
+  auto with = [&](const std::string& what, auto edit) {
+    nlohmann::json j = good;
+    edit(j);
+    out.emplace_back(what, j.dump());
+  };
+  with("format a number", [](nlohmann::json& j) { j["format"] = 5; });
+  with("format an array", [](nlohmann::json& j) { j["format"] = {1, 2}; });
+  if (has_version) with("version a string", [](nlohmann::json& j) { j["version"] = "1"; });
+  if (has_version) with("version 1e300", [](nlohmann::json& j) { j["version"] = 1e300; });
+  with("input_size 1e300", [](nlohmann::json& j) { j["architecture"]["input_size"] = 1e300; });
+  with("input_size -1e300", [](nlohmann::json& j) { j["architecture"]["input_size"] = -1e300; });
+  with("base_width 2^32 + 8", [](nlohmann::json& j) { j["architecture"]["base_width"] = 4294967304ULL; });
+  with("base_width 8.5", [](nlohmann::json& j) { j["architecture"]["base_width"] = 8.5; });
+  return out;
+}
+
+template <typename Load>
+void CheckBadMetadata(const ScopedDir& dir, const char* key, const std::string& meta, bool has_version, Load load) {
+  const std::string path = dir.file("bad_meta.pt");
+  for (const auto& [what, text] : BadMetadata(meta, has_version)) {
+    WriteMetadataOnly(path, key, text);
+    base::Status s;
+    ASSERT_NO_THROW(s = load(path)) << what;
+    EXPECT_EQ(s.code(), StatusCode::kDataLoss) << what << ": " << s.ToString();
+    EXPECT_NE(s.message().find(path), std::string::npos) << what << ": " << s.ToString();
+  }
+}
+
+TEST(AtomModelFile, MetadataFieldOfTheWrongTypeOrRangeIsDataLossNotAnException) {
+  ScopedDir dir("model_files");
+  auto model = AtomModel::Create(TinyAtom(), 3);
+  ASSERT_TRUE(model.ok());
+  CheckBadMetadata(dir, "posewatch_metadata", model->info().ToJson(), /*has_version=*/true,
+                   [](const std::string& p) { return AtomModel::Load(p).status(); });
+}
+
+TEST(HmrEstimatorFile, MetadataFieldOfTheWrongTypeOrRangeIsDataLossNotAnException) {
+  ScopedDir dir("model_files");
+  HmrModelInfo info;
+  info.architecture.base_width = 8;
+  info.architecture.input_size = 32;
+  info.architecture.regressor_hidden = 32;
+  auto builtin =
+      std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
+  auto est = HmrEstimator::Create(info, builtin, 4);
+  ASSERT_TRUE(est.ok()) << est.status().ToString();
+  CheckBadMetadata(dir, "posewatch_hmr_metadata", (*est)->info().ToJson(), /*has_version=*/false,
+                   [](const std::string& p) { return HmrEstimator::Load(p).status(); });
+}
+
+TEST(SegmenterFile, MetadataFieldOfTheWrongTypeOrRangeIsDataLossNotAnException) {
+  ScopedDir dir("model_files");
+  SegmenterArchitecture arch;
+  arch.input_size = 32;
+  arch.base_width = 4;
+  auto seg = SegmenterModel::Create(arch, 2);
+  ASSERT_TRUE(seg.ok()) << seg.status().ToString();
+  CheckBadMetadata(dir, "posewatch_segmenter_metadata", seg->info().ToJson(), /*has_version=*/true,
+                   [](const std::string& p) { return SegmenterModel::Load(p).status(); });
+}
+
+// A checkpoint whose state has a format of another type (a best-tensor count of 1e300, the other case, needs a
+// whole checkpoint: fuzz/corpus/learn_models/ckpt_best_tensors_1e300 holds it).
+TEST(AtomCheckpointFile, StateFieldOfTheWrongTypeOrRangeIsDataLoss) {
+  ScopedDir dir("model_files");
+  testing::ToyExampleSource train(16, 32, 2, 0), val(8, 32, 2, 1000);
+  for (const char* state : {"{\"format\": 5}", "{\"format\": [\"x\"]}"}) {
+    const std::string ckpt = dir.file("bad_state.ckpt");
+    torch::serialize::OutputArchive ar;
+    ar.write("state", c10::IValue(std::string(state)));
+    ar.save_to(ckpt);
+    AtomTrainOptions o = SmallTraining(ckpt);
+    o.resume = true;
+    o.remove_checkpoint_when_done = false;
+    auto model = AtomModel::Create(o.architecture, o.seed);
+    ASSERT_TRUE(model.ok());
+    base::Status s;
+    ASSERT_NO_THROW(s = TrainOnExamples(train, val, o, &*model).status()) << state;
+    EXPECT_EQ(s.code(), StatusCode::kDataLoss) << state << ": " << s.ToString();
+    EXPECT_NE(s.message().find(ckpt), std::string::npos) << s.ToString();
+  }
 }
 
 }  // namespace
