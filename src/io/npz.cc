@@ -1,10 +1,12 @@
 #include <sys/stat.h>
 #include <zip.h>
 
+#include <algorithm>
 #include <cerrno>
 #include <cstring>
 #include <memory>
 #include <unordered_set>
+#include <vector>
 
 #include "io/npy_reader.h"
 #include "posewatch/base/file.h"
@@ -350,6 +352,32 @@ StatusOr<std::string> NpzWriter::Serialize(bool compressed) const {
 Status NpzWriter::Write(const std::string& path, bool compressed) const {
   POSEWATCH_ASSIGN_OR_RETURN(std::string bytes, Serialize(compressed));
   return base::WriteFileAtomically(path, bytes);
+}
+
+Status VerifyZipArchive(const std::string& path) {
+  POSEWATCH_RETURN_IF_ERROR(StatArchive(path).status());  // libzip opens an empty file as an empty archive
+  POSEWATCH_ASSIGN_OR_RETURN(ZipPtr zip, OpenArchive(path));
+  const zip_int64_t n = zip_get_num_entries(zip.get(), 0);
+  std::vector<uint8_t> buffer(64 * 1024);
+  for (zip_int64_t i = 0; i < n; ++i) {
+    const char* name = zip_get_name(zip.get(), static_cast<zip_uint64_t>(i), 0);
+    const std::string context = path + ": member '" + (name != nullptr ? name : "?") + "'";
+    zip_stat_t st;
+    zip_stat_init(&st);
+    if (zip_stat_index(zip.get(), static_cast<zip_uint64_t>(i), 0, &st) != 0 || !(st.valid & ZIP_STAT_SIZE)) {
+      return DataLossError(context + ": corrupt zip directory entry: " + zip_strerror(zip.get()));
+    }
+    zip_file_t* file = zip_fopen_index(zip.get(), static_cast<zip_uint64_t>(i), 0);
+    if (file == nullptr) return DataLossError(context + ": cannot open: " + zip_strerror(zip.get()));
+    ZipMemberSource source(ZipFilePtr(file), static_cast<int64_t>(st.size), context);
+    for (int64_t left = static_cast<int64_t>(st.size); left > 0;) {
+      const int64_t chunk = std::min<int64_t>(left, static_cast<int64_t>(buffer.size()));
+      POSEWATCH_RETURN_IF_ERROR(source.Read(buffer.data(), chunk));
+      left -= chunk;
+    }
+    POSEWATCH_RETURN_IF_ERROR(source.Finish());
+  }
+  return Status::Ok();
 }
 
 }  // namespace posewatch::io

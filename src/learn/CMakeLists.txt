@@ -26,7 +26,7 @@ posewatch_add_module(learn
     hmr_data.cc
     hmr_loss.cc
     hmr_training.cc
-  DEPS posewatch::base posewatch::body posewatch::render posewatch::data posewatch::synth posewatch::metrics posewatch::monitors posewatch::eval posewatch::geometry
+  DEPS posewatch::base posewatch::io posewatch::body posewatch::render posewatch::data posewatch::synth posewatch::metrics posewatch::monitors posewatch::eval posewatch::geometry
        Eigen3::Eigen opencv_core opencv_imgproc nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})
 if(TARGET posewatch_learn)
   # LibTorch headers take ~20 s per file to parse on 2 cores; one precompiled header for the module.

@@ -1,6 +1,8 @@
 #include "learn/atom_net.h"
 
+#include "learn/json_fields.h"
 #include "posewatch/base/file.h"
+#include "posewatch/io/npy.h"
 
 #include <nlohmann/json.hpp>
 
@@ -286,6 +288,11 @@ base::Status SaveArchive(torch::nn::Module& module, const char* metadata_key, co
 
 base::StatusOr<std::string> LoadArchive(const std::string& path, const torch::Device& device, const char* metadata_key,
                                         const std::string& kind, torch::serialize::InputArchive* archive) {
+  // LibTorch does not check the records' checksums, and its TorchScript parser crashes (SIGSEGV) on some corrupt
+  // code records (the learn_models fuzz harness, issue 15): check every record before LibTorch reads one.
+  if (base::Status zip = io::VerifyZipArchive(path); !zip.ok()) {
+    return base::DataLossError(zip.message() + " (not a whole LibTorch archive)");
+  }
   try {
     archive->load_from(path, device);
   } catch (const std::exception& e) {
@@ -313,6 +320,9 @@ base::Status TorchError(const std::string& context, const std::exception& e) {
 base::StatusOr<std::string> OpenCheckpoint(const std::string& path, const char* format, const std::string& kind,
                                            torch::serialize::InputArchive* archive) {
   std::string text;
+  if (base::Status zip = io::VerifyZipArchive(path); !zip.ok()) {  // as in LoadArchive
+    return base::DataLossError(zip.message() + " (not a whole checkpoint)");
+  }
   try {
     archive->load_from(path);
     c10::IValue value;
@@ -324,7 +334,7 @@ base::StatusOr<std::string> OpenCheckpoint(const std::string& path, const char* 
     return base::DataLossError(path + ": not a readable checkpoint (" + TorchError("", e).message() + ")");
   }
   const nlohmann::json state = nlohmann::json::parse(text, nullptr, false);
-  if (state.is_discarded() || !state.is_object() || state.value("format", "") != format) {
+  if (state.is_discarded() || !state.is_object() || JsonStringOr(state, "format", "") != format) {
     return base::DataLossError(path + ": key 'state.format' is not '" + std::string(format) + "'");
   }
   return text;

@@ -317,5 +317,49 @@ TEST(NpzWriter, EmptyWriterProducesAnEmptyArchive) {
   EXPECT_TRUE(npz->keys().empty());
 }
 
+// VerifyZipArchive (issue 15): the check the learn module runs before LibTorch reads an archive, since LibTorch
+// does not check the records' CRC-32s and its TorchScript parser crashed on a corrupt code record.
+TEST(VerifyZipArchive, AcceptsAWholeArchiveAndRefusesAFlippedDataByteNamingTheMember) {
+  fs::create_directories(TempDir());
+  std::vector<float> values(4096);
+  for (size_t i = 0; i < values.size(); ++i) values[i] = static_cast<float>(i);
+  NpzWriter w;
+  w.Add("first", NpyArray::FromFloat32({16}, values.data()));
+  w.Add("big", NpyArray::FromFloat32({4096}, values.data()));
+  const base::StatusOr<std::string> bytes = w.Serialize(/*compressed=*/false);
+  ASSERT_TRUE(bytes.ok()) << bytes.status().ToString();
+  const std::string path = TempDir() + "/verify.npz";
+  ASSERT_TRUE(base::WriteFileAtomically(path, *bytes).ok());
+  EXPECT_TRUE(VerifyZipArchive(path).ok()) << VerifyZipArchive(path).ToString();
+  // A byte in the middle of member "big"'s float data: the zip structure is intact, only the checksum differs.
+  const size_t at = bytes->find("big.npy") + 2000;
+  ASSERT_LT(at, bytes->size() - 200);
+  std::string flipped = *bytes;
+  flipped[at] = static_cast<char>(flipped[at] ^ 0x10);
+  ASSERT_TRUE(base::WriteFileAtomically(path, flipped).ok());
+  const base::Status s = VerifyZipArchive(path);
+  EXPECT_EQ(s.code(), StatusCode::kDataLoss) << s.ToString();
+  EXPECT_NE(s.message().find(path + ": member 'big.npy'"), std::string::npos) << s.ToString();
+  EXPECT_NE(s.message().find("checksum"), std::string::npos) << s.ToString();
+}
+
+TEST(VerifyZipArchive, TruncatedArchiveIsDataLossAndAMissingFileNotFound) {
+  fs::create_directories(TempDir());
+  NpzWriter w;
+  const float v[3] = {1, 2, 3};
+  w.Add("a", NpyArray::FromFloat32({3}, v));
+  const base::StatusOr<std::string> bytes = w.Serialize(/*compressed=*/false);
+  ASSERT_TRUE(bytes.ok());
+  const std::string path = TempDir() + "/verify_cut.npz";
+  for (size_t cut : {size_t{0}, size_t{10}, bytes->size() / 2, bytes->size() - 1}) {
+    ASSERT_TRUE(base::WriteFileAtomically(path, bytes->substr(0, cut)).ok());
+    const base::Status s = VerifyZipArchive(path);
+    EXPECT_EQ(s.code(), StatusCode::kDataLoss) << "cut at " << cut << ": " << s.ToString();
+    EXPECT_NE(s.message().find(path), std::string::npos) << s.ToString();
+  }
+  EXPECT_EQ(VerifyZipArchive(TempDir() + "/no_such.npz").code(), StatusCode::kNotFound);
+}
+
+
 }  // namespace
 }  // namespace posewatch::io
