@@ -12,6 +12,17 @@ set(fuzz_deps_body_model posewatch::body)
 set(fuzz_deps_dataset_json posewatch::data)
 set(fuzz_deps_predictions posewatch::data)
 set(fuzz_deps_score_csv posewatch::pipeline posewatch::data)
+# The learn module's model and checkpoint loaders, with LibTorch only (POSEWATCH_WITH_TORCH=ON; LibTorch itself is
+# Debian's uninstrumented build). Its seeds are written at run time by fuzz_learn_models_seeds (no committed
+# corpus: even the smallest networks are hundreds of KiB).
+if(TARGET posewatch_learn)
+  list(APPEND POSEWATCH_FUZZERS learn_models)
+  set(fuzz_deps_learn_models posewatch::learn)
+  add_executable(fuzz_learn_models_seeds learn_models_seeds.cc)
+  target_link_libraries(fuzz_learn_models_seeds PRIVATE posewatch::learn)
+  target_include_directories(fuzz_learn_models_seeds PRIVATE ${PROJECT_SOURCE_DIR}/src ${PROJECT_SOURCE_DIR}/fuzz)
+  set_target_properties(fuzz_learn_models_seeds PROPERTIES RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/fuzz)
+endif()
 
 foreach(name IN LISTS POSEWATCH_FUZZERS)
   add_executable(fuzz_${name} ${name}_fuzzer.cc)

@@ -4,25 +4,40 @@
 # committed seed corpus (fuzz/corpus/<name>) with its dictionary (fuzz/dicts/<name>.dict). Prints, per harness,
 # the executions, the coverage (libFuzzer's cov = edges, ft = features) and the crashes; a crash input is kept in
 # build-fuzz/artifacts/ and the script exits 1. The summary also goes to build-fuzz/fuzz_summary.md.
-# The seed corpora are made by fuzz/make_seeds.py (committed; `python3 fuzz/make_seeds.py` rewrites them).
+# The seed corpora are made by fuzz/make_seeds.py (committed; `python3 fuzz/make_seeds.py` rewrites them), except
+# learn_models' (the learn module's model and checkpoint loaders): fuzz_learn_models_seeds writes it into
+# build-fuzz/seeds/learn_models/ before each run, since even the smallest networks are hundreds of KiB.
+# learn_models needs LibTorch (Debian's libtorch-dev): the build is configured with POSEWATCH_WITH_TORCH=ON when
+# LibTorch's CMake package is installed (FUZZ_WITH_TORCH=OFF skips it) and the harness is then in the default list.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER=${FUZZ_SECONDS:-20}
 BUILD=${FUZZ_BUILD_DIR:-build-fuzz}
 JOBS=${JOBS:-$(nproc)}
 ALL="npy_header npy npz csv body_model dataset_json predictions score_csv image_header"
-FUZZERS=${FUZZERS:-$ALL}
 CXX_CLANG=$(command -v clang++-14 || command -v clang++ || true)
 if [ -z "$CXX_CLANG" ]; then
   echo "run-fuzz: clang++ not found (sudo apt-get install clang-14 libclang-rt-14-dev)" >&2; exit 1
 fi
+WITH_TORCH=${FUZZ_WITH_TORCH:-}
+if [ -z "$WITH_TORCH" ]; then
+  WITH_TORCH=OFF
+  compgen -G "/usr/lib/*/cmake/Torch/TorchConfig.cmake" >/dev/null && WITH_TORCH=ON
+fi
 if [ ! -f "$BUILD/build.ninja" ]; then
   CC=${CXX_CLANG/++/} CXX=$CXX_CLANG cmake -S . -B "$BUILD" -G Ninja -DCMAKE_BUILD_TYPE=Release \
     -DPOSEWATCH_BUILD_FUZZERS=ON -DPOSEWATCH_BUILD_TESTS=OFF -DPOSEWATCH_BUILD_BENCHMARKS=OFF \
-    -DPOSEWATCH_WITH_TORCH=OFF >/dev/null
+    -DPOSEWATCH_BUILD_PYTHON=OFF -DPOSEWATCH_WITH_TORCH="$WITH_TORCH" >/dev/null
 fi
+if grep -q '^POSEWATCH_WITH_TORCH:BOOL=ON' "$BUILD/CMakeCache.txt"; then
+  ALL="$ALL learn_models"
+fi
+FUZZERS=${FUZZERS:-$ALL}
 targets=""
-for f in $FUZZERS; do targets="$targets fuzz_$f"; done
+for f in $FUZZERS; do
+  targets="$targets fuzz_$f"
+  [ -f "fuzz/${f}_seeds.cc" ] && targets="$targets fuzz_${f}_seeds"
+done
 cmake --build "$BUILD" -j "$JOBS" --target $targets
 # Uninstrumented system libraries (OpenCV, libzip) allocate outside ASan's view of leaks at exit; leaks inside
 # posewatch are still reported by the per-input leak check (-detect_leaks=1).
@@ -42,13 +57,25 @@ for f in $FUZZERS; do
   dict=""
   [ -f "fuzz/dicts/$f.dict" ] && dict="-dict=fuzz/dicts/$f.dict"
   log="$BUILD/fuzz_$f.log"
+  seeds="fuzz/corpus/$f"
+  max_len=65536
+  if [ -f "fuzz/${f}_seeds.cc" ]; then
+    # Seeds written by the harness's own writer; -max_len must cover the largest, or libFuzzer cuts it.
+    # Small committed inputs (fuzz/corpus/<name>/, the bugs found so far) join them.
+    seeds="$BUILD/seeds/$f"
+    rm -rf "$seeds"
+    ASAN_OPTIONS=detect_leaks=0 "$BUILD/fuzz/fuzz_${f}_seeds" "$seeds"
+    largest=$(find "$seeds" -type f -printf '%s\n' | sort -n | tail -1)
+    max_len=$(( largest + largest / 4 ))
+    [ -d "fuzz/corpus/$f" ] && seeds="$seeds fuzz/corpus/$f"
+  fi
   # A harness removes its scratch folder at a normal exit only (a crash or a timeout kill leaves it): give each
   # run a TMPDIR of its own and remove it afterwards.
   scratch="$BUILD/tmp/$f"
   rm -rf "$scratch" && mkdir -p "$scratch"
   set +e
-  TMPDIR="$(pwd)/$scratch" "$BUILD/fuzz/fuzz_$f" "$work" "fuzz/corpus/$f" $dict -max_total_time="$SECONDS_PER" -print_final_stats=1 \
-    -timeout=10 -rss_limit_mb=2048 -max_len=65536 -artifact_prefix="$BUILD/artifacts/$f-" >"$log" 2>&1
+  TMPDIR="$(pwd)/$scratch" "$BUILD/fuzz/fuzz_$f" "$work" $seeds $dict -max_total_time="$SECONDS_PER" -print_final_stats=1 \
+    -timeout=10 -rss_limit_mb=2048 -max_len="$max_len" -artifact_prefix="$BUILD/artifacts/$f-" >"$log" 2>&1
   rc=$?
   set -e
   rm -rf "$scratch"

@@ -1,0 +1,113 @@
+// Fuzzes the model and checkpoint loaders of `learn` (issue 15): AtomModel::Load, HmrEstimator::Load,
+// SegmenterModel::Load and the trainers' checkpoint loader internal::LoadCheckpoint, on whole files.
+//
+//   input = one selector byte (0 ATOM, 1 posewatch-hmr, 2 segmenter, 3 checkpoint; taken modulo 4) + the file
+//   make fuzz FUZZERS=learn_models          # seeds: fuzz_learn_models_seeds (learn_models_seeds.cc) at run time
+//
+// Properties: nothing throws out of a loader (its contract is Status) and nothing crashes; an error is kDataLoss
+// (kInvalidArgument too for posewatch-hmr, whose betas may exceed the body model's; kFailedPrecondition too for a
+// checkpoint of another run) and its message names the file; a model that loads saves and loads back with the
+// same architecture, and a checkpoint that loads returns a state object with the fingerprint it was checked for.
+// LibTorch itself is not instrumented (Debian's build): ASan and UBSan watch posewatch code and libFuzzer's
+// coverage is posewatch code's edges, so a memory error inside LibTorch shows only when it crashes.
+// HmrEstimator::Load gets body_model = "builtin": the file's own body-model path would send the fuzzer reading
+// whatever files the mutated path names.
+#include <torch/torch.h>
+
+#include <cstdint>
+#include <string>
+
+#include "fuzz_util.h"
+#include "learn/checkpoint.h"
+#include "learn_models_seeds.h"
+#include "posewatch/body/body_model.h"
+#include "posewatch/learn/atom_model.h"
+#include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/segmenter_model.h"
+
+using namespace posewatch;
+using base::StatusCode;
+
+namespace {
+
+bool NamesFile(const base::Status& s, const std::string& path) {
+  return s.message().find(path) != std::string::npos;
+}
+
+void CheckError(const base::Status& s, const std::string& path, const char* loader, bool invalid_argument_ok,
+                bool failed_precondition_ok) {
+  const bool code_ok = s.code() == StatusCode::kDataLoss ||
+                       (invalid_argument_ok && s.code() == StatusCode::kInvalidArgument) ||
+                       (failed_precondition_ok && s.code() == StatusCode::kFailedPrecondition);
+  FUZZ_CHECK(code_ok, std::string(loader) + ": unexpected code: " + s.ToString());
+  FUZZ_CHECK(NamesFile(s, path), std::string(loader) + ": error does not name the file: " + s.ToString());
+}
+
+void FuzzAtom(const std::string& path) {
+  base::StatusOr<learn::AtomModel> m = learn::AtomModel::Load(path);
+  if (!m.ok()) return CheckError(m.status(), path, "AtomModel::Load", false, false);
+  const std::string saved = fuzz::ScratchDir() + "/saved_atom.pt";
+  const base::Status s = m->Save(saved);
+  FUZZ_CHECK(s.ok(), s.ToString());
+  base::StatusOr<learn::AtomModel> back = learn::AtomModel::Load(saved);
+  FUZZ_CHECK(back.ok(), "a saved ATOM model does not load back: " + back.status().ToString());
+  FUZZ_CHECK(back->info().architecture == m->info().architecture, "ATOM architecture changed in save -> load");
+}
+
+void FuzzHmr(const std::string& path) {
+  learn::HmrEstimator::LoadOptions options;
+  options.body_model = "builtin";
+  auto m = learn::HmrEstimator::Load(path, options);
+  if (!m.ok()) return CheckError(m.status(), path, "HmrEstimator::Load", true, false);
+  const std::string saved = fuzz::ScratchDir() + "/saved_hmr.pt";
+  const base::Status s = (*m)->Save(saved);
+  FUZZ_CHECK(s.ok(), s.ToString());
+  auto back = learn::HmrEstimator::Load(saved, options);
+  FUZZ_CHECK(back.ok(), "a saved posewatch-hmr model does not load back: " + back.status().ToString());
+  FUZZ_CHECK((*back)->info().architecture == (*m)->info().architecture,
+             "posewatch-hmr architecture changed in save -> load");
+}
+
+void FuzzSegmenter(const std::string& path) {
+  base::StatusOr<learn::SegmenterModel> m = learn::SegmenterModel::Load(path);
+  if (!m.ok()) return CheckError(m.status(), path, "SegmenterModel::Load", false, false);
+  const std::string saved = fuzz::ScratchDir() + "/saved_seg.pt";
+  const base::Status s = m->Save(saved);
+  FUZZ_CHECK(s.ok(), s.ToString());
+  base::StatusOr<learn::SegmenterModel> back = learn::SegmenterModel::Load(saved);
+  FUZZ_CHECK(back.ok(), "a saved segmenter does not load back: " + back.status().ToString());
+  FUZZ_CHECK(back->info().architecture == m->info().architecture, "segmenter architecture changed in save -> load");
+}
+
+void FuzzCheckpoint(const std::string& path) {
+  fuzz::CheckpointParts parts;
+  base::StatusOr<nlohmann::json> state =
+      learn::internal::LoadCheckpoint(path, fuzz::kSeedCheckpointFormat, "a fuzz checkpoint",
+                                      fuzz::SeedCheckpointFingerprint(), parts.parts());
+  if (!state.ok()) return CheckError(state.status(), path, "LoadCheckpoint", false, true);
+  FUZZ_CHECK(state->is_object() && state->contains("fingerprint") &&
+                 state->at("fingerprint") == fuzz::SeedCheckpointFingerprint(),
+             "a checkpoint that loads has another fingerprint than the one checked");
+}
+
+}  // namespace
+
+// The built-in body model is generated on first use (seconds under ASan): once here, not in the first input's
+// time budget (-timeout).
+extern "C" int LLVMFuzzerInitialize(int*, char***) {
+  (void)body::BodyModel::Builtin();
+  return 0;
+}
+
+extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
+  if (size == 0) return 0;
+  const std::string path = fuzz::WriteScratch(
+      "model.pt", std::string_view(reinterpret_cast<const char*>(data) + 1, size - 1));
+  switch (data[0] % 4) {
+    case 0: FuzzAtom(path); break;
+    case 1: FuzzHmr(path); break;
+    case 2: FuzzSegmenter(path); break;
+    default: FuzzCheckpoint(path); break;
+  }
+  return 0;
+}
