@@ -24,6 +24,10 @@ if [ "${SANITIZE_SKIP_ASAN:-0}" != 1 ]; then
   export LSAN_OPTIONS="suppressions=$supp/lsan.supp:print_suppressions=0"
   export UBSAN_OPTIONS="print_stacktrace=1:halt_on_error=1"
   export POSEWATCH_BAD_INPUT_AS_LIMIT_MB=0  # ASan reserves terabytes of shadow memory: no RLIMIT_AS
+  # OpenCV's gPhoto2 backend, the last one cv::VideoCapture tries for a file no other backend reads, probes USB
+  # cameras through libgphoto2 and libusb, which leak ~22 KB per probe from a plugin they have unloaded by exit
+  # (so LSan sees no module name to suppress); WatchVideo.FailsWithNotFound...Unreadable... hit it. Off here.
+  export OPENCV_VIDEOIO_PRIORITY_GPHOTO2=0
   start=$(date +%s)
   (cd build-asan && ctest --output-on-failure --no-tests=error -j "$JOBS" ${LABELS:+-L "$LABELS"})
   echo "sanitize: ASan+UBSan tests passed in $(( $(date +%s) - start )) s${LABELS:+ (labels $LABELS)}"

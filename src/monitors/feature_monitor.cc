@@ -16,8 +16,8 @@ namespace {
 // The Hamming kernel is built twice on x86-64 Linux with GCC: with the POPCNT instruction and without, chosen
 // at load time (ifunc). Without POPCNT, __builtin_popcountll is a libgcc call, 6x slower on ORB descriptors.
 // Not under ThreadSanitizer: GCC instruments the generated ifunc resolver, which the dynamic loader runs while
-// relocating the program, before TSan's runtime is set up, so every program that links this file died with
-// SIGSEGV before main (monitors_test, pipeline_test, the CLI; issue 15's TSan run). A 3-line target_clones
+// relocating the program, before TSan's runtime is set up: monitors_test died with SIGSEGV before main in issue
+// 15's TSan run, and so would any program linking this file under TSan. A 3-line target_clones
 // program does the same with gcc 12 -fsanitize=thread and runs with -fsanitize=address or undefined.
 #if defined(__GNUC__) && !defined(__clang__) && defined(__x86_64__) && defined(__linux__) && \
     !defined(__SANITIZE_THREAD__)
