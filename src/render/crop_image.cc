@@ -43,7 +43,13 @@ cv::Mat CropImage(const cv::Mat& image, const geometry::CropWindow& window, int 
   if (ww <= 0 || wh <= 0) return cv::Mat();
   try {
     cv::Mat out;
-    if (std::max(ww, wh) <= kMaxPaddedSide) {
+    const int interp = (ww > crop_size || wh > crop_size) ? cv::INTER_AREA : cv::INTER_LINEAR;
+    if (b.x0 >= 0 && b.y0 >= 0 && b.x1 <= image.cols && b.y1 <= image.rows) {
+      // The window lies inside the image: resize straight from it. cv::resize reads only the pixels of its input
+      // (it clamps at the input's own edge, never beyond a view), so this is the padded copy below without the
+      // copy — a window-sized allocation and memcpy per person per frame.
+      cv::resize(image(cv::Rect(b.x0, b.y0, ww, wh)), out, cv::Size(crop_size, crop_size), 0, 0, interp);
+    } else if (std::max(ww, wh) <= kMaxPaddedSide) {
       cv::Mat padded(wh, ww, image.type(), cv::Scalar::all(0));
       const int ox0 = std::max(0, b.x0), ox1 = std::min(image.cols, b.x1);
       const int oy0 = std::max(0, b.y0), oy1 = std::min(image.rows, b.y1);
@@ -51,7 +57,6 @@ cv::Mat CropImage(const cv::Mat& image, const geometry::CropWindow& window, int 
         image(cv::Rect(ox0, oy0, ox1 - ox0, oy1 - oy0))
             .copyTo(padded(cv::Rect(ox0 - b.x0, oy0 - b.y0, ox1 - ox0, oy1 - oy0)));
       }
-      const int interp = (ww > crop_size || wh > crop_size) ? cv::INTER_AREA : cv::INTER_LINEAR;
       cv::resize(padded, out, cv::Size(crop_size, crop_size), 0, 0, interp);
     } else {
       // Destination pixel centre j + 0.5 samples window coordinate (j + 0.5) * ww / crop (pixel-centre

@@ -97,6 +97,23 @@ TEST(CropImage, SmallerWindowIsUpscaledBilinearly) {
   }
 }
 
+TEST(CropImage, WindowInsideTheImageEqualsResizingACopyOfIt) {
+  // Inside the image CropImage resizes straight from a view of the window (no copy); cv::resize must then give
+  // the bytes it gives on a standalone copy of the window — the image around the view must not leak in.
+  for (int type : {CV_8UC3, CV_8UC1}) {
+    const cv::Mat img = RandomImage(480, 640, type, 11);
+    for (const CropWindow& win : {CropWindow{{330.0, 250.0}, 1.6}, CropWindow{{300.0, 200.0}, 0.5},
+                                  CropWindow{{320.0, 240.0}, 1.12}, CropWindow{{170.3, 310.7}, 1.31}}) {
+      const CropWindow::Bounds b = win.PixelBounds(224);
+      ASSERT_TRUE(b.x0 >= 0 && b.y0 >= 0 && b.x1 <= img.cols && b.y1 <= img.rows);
+      cv::Mat copy = img(cv::Rect(b.x0, b.y0, b.width(), b.height())).clone(), want;
+      const int interp = b.width() > 224 || b.height() > 224 ? cv::INTER_AREA : cv::INTER_LINEAR;
+      cv::resize(copy, want, cv::Size(224, 224), 0, 0, interp);
+      EXPECT_EQ(CountDiff(CropImage(img, win), want), 0) << "window side " << b.width() << ", type " << type;
+    }
+  }
+}
+
 TEST(CropImage, HugeWindowIsWarpedWithoutAPaddedCopy) {
   const cv::Mat img(400, 400, CV_8UC1, cv::Scalar(255));
   const CropWindow win{{200.0, 200.0}, 100.0};  // a 20 000 px window; the image covers ~4.5 crop pixels
