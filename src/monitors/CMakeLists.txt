@@ -5,6 +5,7 @@ posewatch_add_module(monitors
   SOURCES
     monitor_util.cc
     frame_prep.cc
+    edges.cc
     canny_monitor.cc
     feature_monitor.cc
     time_monitor.cc

@@ -23,18 +23,6 @@ void CheckPair(const cv::Mat& grey, const cv::Mat& silhouette, const char* who) 
 
 }  // namespace
 
-base::Status CannyOptions::Validate() const {
-  if (!(low >= 0.0 && low <= high && high <= 10000.0)) {
-    std::ostringstream msg;
-    msg << "CannyOptions: expected 0 <= low <= high <= 10000, found low=" << low << " high=" << high;
-    return base::InvalidArgumentError(msg.str());
-  }
-  if (aperture != 3 && aperture != 5 && aperture != 7) {
-    return base::InvalidArgumentError("CannyOptions.aperture: expected 3, 5 or 7, found " + std::to_string(aperture));
-  }
-  return base::Status::Ok();
-}
-
 base::Status CannyMonitor::Options::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(canny.Validate().WithContext("CannyMonitor::Options.canny"));
   if (dilation_px < 1 || dilation_px > 31 || dilation_px % 2 == 0) {
@@ -62,12 +50,15 @@ double CannyMonitor::EdgeOverlapFraction(const cv::Mat& silhouette_edges, const 
   for (int r = 0; r < silhouette_edges.rows; ++r) {
     const uint8_t* s = silhouette_edges.ptr<uint8_t>(r);
     const uint8_t* d = image_edges_dilated.ptr<uint8_t>(r);
+    // Branch-free so that the compiler vectorises it (edge pixels are scattered: the branch mispredicts).
+    int row_contour = 0, row_hit = 0;
     for (int c = 0; c < silhouette_edges.cols; ++c) {
-      if (s[c] != 0) {
-        ++contour;
-        hit += d[c] != 0;
-      }
+      const int on = s[c] != 0;
+      row_contour += on;
+      row_hit += on & static_cast<int>(d[c] != 0);
     }
+    contour += row_contour;
+    hit += row_hit;
   }
   return contour == 0 ? kNaN : static_cast<double>(hit) / static_cast<double>(contour);
 }
@@ -75,24 +66,29 @@ double CannyMonitor::EdgeOverlapFraction(const cv::Mat& silhouette_edges, const 
 double CannyMonitor::OverlapScore(const cv::Mat& grey, const cv::Mat& silhouette) const {
   CheckPair(grey, silhouette, "CannyMonitor::OverlapScore");
   // Per-thread scratch so that the per-frame path does not allocate once warm.
-  thread_local cv::Mat binary, sil_edges, img_edges, dilated;
-  const CannyOptions& c = options_.canny;
-  cv::compare(silhouette, 0, binary, cv::CMP_GT);  // any nonzero -> 255, so 0/1 masks work too
-  cv::Canny(binary, sil_edges, c.low, c.high, c.aperture, c.l2_gradient);
-  cv::Canny(grey, img_edges, c.low, c.high, c.aperture, c.l2_gradient);
+  thread_local EdgeImages edges;
+  ComputeEdges(grey, silhouette, options_.canny, 0, &edges);
+  return OverlapScore(edges);
+}
+
+double CannyMonitor::OverlapScore(const EdgeImages& edges) const {
+  thread_local cv::Mat dilated;
   if (options_.dilation_px > 1) {
-    cv::dilate(img_edges, dilated, kernel_);
+    // The views' zero border (if any) cannot change a dilation: 0 is the smallest value.
+    cv::dilate(edges.image, dilated, kernel_);
   } else {
-    img_edges.copyTo(dilated);
+    edges.image.copyTo(dilated);
   }
-  return EdgeOverlapFraction(sil_edges, dilated);
+  return EdgeOverlapFraction(edges.silhouette, dilated);
 }
 
 MonitorOutput CannyMonitor::Evaluate(const PreparedFrame& frame, StreamState*) const noexcept {
   return internal::Fenced(options_.name, [&]() -> MonitorOutput {
     const std::string missing = internal::MissingInputs(frame, true, true, false, false);
     if (!missing.empty()) return internal::InvalidOutput(options_.name, missing);
-    const double score = OverlapScore(frame.crop_grey, frame.silhouette);
+    // The preparer's shared edges when they were made with these parameters (same bytes as computing them here).
+    const double score = frame.edges.Has(options_.canny) ? OverlapScore(frame.edges)
+                                                          : OverlapScore(frame.crop_grey, frame.silhouette);
     if (!std::isfinite(score)) {
       return internal::InvalidOutput(options_.name, "the silhouette has no Canny contour inside the crop");
     }

@@ -3,6 +3,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cstring>
+#if defined(__GNUC__) && defined(__x86_64__)
+#include <immintrin.h>
+#endif
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -50,6 +53,39 @@ void BestTwoHamming(const uint8_t* q, const uint8_t* rows, int n, size_t step, i
   *second_out = second;
   *best_row_out = best_row;
 }
+
+#if defined(__GNUC__) && defined(__x86_64__)
+#define POSEWATCH_HAVE_AVX512_HAMMING 1
+/// BestTwoHamming for ORB's 32-byte descriptors with AVX-512 VPOPCNTDQ: one XOR and one vector popcount per row
+/// instead of four 64-bit ones. Integer arithmetic: the same distances, rows and ties as the portable loop.
+__attribute__((target("avx512f,avx512vl,avx512vpopcntdq"))) void BestTwoHamming32Avx512(
+    const uint8_t* q, const uint8_t* rows, int n, size_t step, int* best_out, int* second_out, int* best_row_out) {
+  int best = std::numeric_limits<int>::max(), second = std::numeric_limits<int>::max(), best_row = -1;
+  const __m256i qv = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(q));
+  for (int j = 0; j < n; ++j) {
+    const __m256i r = _mm256_loadu_si256(reinterpret_cast<const __m256i*>(rows + static_cast<size_t>(j) * step));
+    const __m256i c = _mm256_popcnt_epi64(_mm256_xor_si256(qv, r));
+    const __m128i h = _mm_add_epi64(_mm256_castsi256_si128(c), _mm256_extracti128_si256(c, 1));
+    const int d = static_cast<int>(_mm_cvtsi128_si64(h) + _mm_extract_epi64(h, 1));
+    if (d < best) {
+      second = best;
+      best = d;
+      best_row = j;
+    } else if (d < second) {
+      second = d;
+    }
+  }
+  *best_out = best;
+  *second_out = second;
+  *best_row_out = best_row;
+}
+
+bool CpuHasAvx512Popcount() {
+  static const bool has = __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl") &&
+                          __builtin_cpu_supports("avx512vpopcntdq");
+  return has;
+}
+#endif
 
 }  // namespace
 
@@ -118,8 +154,16 @@ FeatureMatchCounts FeatureMonitor::CountInliers(const std::vector<cv::KeyPoint>&
   const double max_d2 = max_distance_px * max_distance_px;
   for (int i = 0; i < silhouette_descriptors.rows; ++i) {
     int best = 0, second = 0, best_j = -1;
-    BestTwoHamming(silhouette_descriptors.ptr<uint8_t>(i), image_descriptors.ptr<uint8_t>(0), image_descriptors.rows,
-                   image_descriptors.step[0], bytes, &best, &second, &best_j);
+#ifdef POSEWATCH_HAVE_AVX512_HAMMING
+    if (bytes == 32 && CpuHasAvx512Popcount()) {
+      BestTwoHamming32Avx512(silhouette_descriptors.ptr<uint8_t>(i), image_descriptors.ptr<uint8_t>(0),
+                             image_descriptors.rows, image_descriptors.step[0], &best, &second, &best_j);
+    } else
+#endif
+    {
+      BestTwoHamming(silhouette_descriptors.ptr<uint8_t>(i), image_descriptors.ptr<uint8_t>(0),
+                     image_descriptors.rows, image_descriptors.step[0], bytes, &best, &second, &best_j);
+    }
     const bool ratio_ok = image_descriptors.rows == 1 || static_cast<double>(best) < ratio * second;
     if (!ratio_ok) continue;
     const cv::Point2f dp = silhouette_keypoints[static_cast<size_t>(i)].pt - image_keypoints[static_cast<size_t>(best_j)].pt;
@@ -135,24 +179,55 @@ FeatureMatchCounts FeatureMonitor::Match(const cv::Mat& grey, const cv::Mat& sil
         << "x" << grey.rows << " and silhouette " << silhouette.cols << "x" << silhouette.rows;
     throw std::invalid_argument(msg.str());
   }
-  thread_local cv::Mat binary, edges, padded, sil_desc, img_desc;
-  thread_local std::vector<cv::KeyPoint> sil_kps, img_kps;
-  const CannyOptions& c = options_.canny;
+  // Canny straight into the middle of a zero buffer: the padding ORB needs, without a copy.
+  thread_local EdgeImages edges;
+  ComputeEdges(grey, silhouette, options_.canny, options_.border_pad_px, &edges);
+  return Match(edges);
+}
+
+FeatureMatchCounts FeatureMonitor::Match(const EdgeImages& edges) const {
   const int pad = options_.border_pad_px;
-  cv::Ptr<cv::ORB> orb =
-      cv::ORB::create(options_.orb_features, static_cast<float>(options_.orb_scale_factor), options_.orb_levels,
-                      options_.orb_patch_size, 0, 2, cv::ORB::HARRIS_SCORE, options_.orb_patch_size,
-                      options_.orb_fast_threshold);
-  auto detect = [&](const cv::Mat& edge_src, std::vector<cv::KeyPoint>& kps, cv::Mat& desc) {
-    cv::Canny(edge_src, edges, c.low, c.high, c.aperture, c.l2_gradient);
-    if (pad > 0) cv::copyMakeBorder(edges, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT, cv::Scalar(0));
+  // The ORB detector of these parameters, made once per thread (not per call); remade when another monitor with
+  // other parameters runs on the thread.
+  struct CachedOrb {
+    int features = -1, levels = -1, patch = -1, fast = -1;
+    double scale = 0.0;
+    cv::Ptr<cv::ORB> orb;
+  };
+  thread_local CachedOrb cached;
+  if (cached.orb.empty() || cached.features != options_.orb_features || cached.levels != options_.orb_levels ||
+      cached.patch != options_.orb_patch_size || cached.fast != options_.orb_fast_threshold ||
+      cached.scale != options_.orb_scale_factor) {
+    cached.orb = cv::ORB::create(options_.orb_features, static_cast<float>(options_.orb_scale_factor),
+                                 options_.orb_levels, options_.orb_patch_size, 0, 2, cv::ORB::HARRIS_SCORE,
+                                 options_.orb_patch_size, options_.orb_fast_threshold);
+    cached.features = options_.orb_features;
+    cached.levels = options_.orb_levels;
+    cached.patch = options_.orb_patch_size;
+    cached.fast = options_.orb_fast_threshold;
+    cached.scale = options_.orb_scale_factor;
+  }
+  thread_local cv::Mat padded, sil_desc, img_desc;
+  thread_local std::vector<cv::KeyPoint> sil_kps, img_kps;
+  auto detect = [&](const cv::Mat& view, std::vector<cv::KeyPoint>& kps, cv::Mat& desc) {
+    // ORB must see exactly the view plus `pad` zero pixels and nothing around them (it extends its input by
+    // reflection, and a view inside a larger buffer would show it the buffer instead): the whole buffer when the
+    // edges were made with this border, else a copy.
+    // (`padded` is this thread's own buffer and is never made to share the edges' data: writing into it must not
+    // touch a prepared frame.)
+    cv::Mat input;
+    if (edges.border_px == pad) {
+      input = EdgeImages::Padded(view, pad);
+    } else {
+      cv::copyMakeBorder(view, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT | cv::BORDER_ISOLATED, cv::Scalar(0));
+      input = padded;
+    }
     kps.clear();
-    orb->detectAndCompute(pad > 0 ? padded : edges, cv::noArray(), kps, desc);
+    cached.orb->detectAndCompute(input, cv::noArray(), kps, desc);
     for (cv::KeyPoint& kp : kps) kp.pt -= cv::Point2f(static_cast<float>(pad), static_cast<float>(pad));
   };
-  cv::compare(silhouette, 0, binary, cv::CMP_GT);
-  detect(binary, sil_kps, sil_desc);
-  detect(grey, img_kps, img_desc);
+  detect(edges.silhouette, sil_kps, sil_desc);
+  detect(edges.image, img_kps, img_desc);
   return CountInliers(sil_kps, sil_desc, img_kps, img_desc, options_.ratio, options_.max_distance_px);
 }
 
@@ -160,7 +235,9 @@ MonitorOutput FeatureMonitor::Evaluate(const PreparedFrame& frame, StreamState*)
   return internal::Fenced(options_.name, [&]() -> MonitorOutput {
     const std::string missing = internal::MissingInputs(frame, true, true, false, false);
     if (!missing.empty()) return internal::InvalidOutput(options_.name, missing);
-    const FeatureMatchCounts counts = Match(frame.crop_grey, frame.silhouette);
+    // The preparer's shared edges when they were made with these parameters (same bytes as computing them here).
+    const FeatureMatchCounts counts =
+        frame.edges.Has(options_.canny) ? Match(frame.edges) : Match(frame.crop_grey, frame.silhouette);
     if (counts.silhouette_keypoints == 0) {
       return internal::InvalidOutput(options_.name, "no ORB keypoint on the silhouette's contours");
     }

@@ -41,6 +41,11 @@ base::Status FramePreparer::Options::Validate() const {
         "FramePreparer::Options.expected_image_size: expected 0x0 (any) or a positive size, found " +
         SizeString(expected_image_size.width, expected_image_size.height));
   }
+  if (edges) POSEWATCH_RETURN_IF_ERROR(edges->Validate().WithContext("FramePreparer::Options.edges"));
+  if (edge_border_px < 0 || edge_border_px > 255) {
+    return base::InvalidArgumentError("FramePreparer::Options.edge_border_px: expected an integer in [0, 255], found " +
+                                      std::to_string(edge_border_px));
+  }
   return base::Status::Ok();
 }
 
@@ -224,6 +229,12 @@ void FramePreparer::Prepare(const Frame& frame, PreparedFrame* out) const noexce
       out->silhouette.setTo(0);
     }
 
+    // Shared edge images (CannyM, FeatureM).
+    out->edges.canny.reset();
+    if (options_.edges && !out->crop_grey.empty()) {
+      ComputeEdges(out->crop_grey, out->silhouette, *options_.edges, options_.edge_border_px, &out->edges);
+    }
+
     // Joints: J17 = R * V, pelvis-centred.
     if (out->mesh_ok) {
       out->joints_h36m.resize(kH36mJoints, 3);
@@ -247,9 +258,11 @@ void FramePreparer::Prepare(const Frame& frame, PreparedFrame* out) const noexce
     }
   } catch (const std::exception& e) {
     out->has_image = out->mesh_ok = out->camera_ok = out->crop_ok = out->silhouette_ok = false;
+    out->edges.canny.reset();
     AddReason(&out->reason, std::string("internal error while preparing the frame: ") + e.what());
   } catch (...) {
     out->has_image = out->mesh_ok = out->camera_ok = out->crop_ok = out->silhouette_ok = false;
+    out->edges.canny.reset();
     AddReason(&out->reason, "internal error while preparing the frame");
   }
   out->prepare_ms = watch.ElapsedMs();

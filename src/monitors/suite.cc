@@ -167,7 +167,22 @@ base::Status MonitorSuite::Options::Validate() const {
 
 base::StatusOr<MonitorSuite> MonitorSuite::Create(Options options) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
-  POSEWATCH_ASSIGN_OR_RETURN(FramePreparer preparer, FramePreparer::Create(options.body_model, options.prepare));
+  // CannyM and FeatureM share one pair of edge images per frame (edges.h), made with FeatureM's parameters and
+  // padding when it is listed, else CannyM's. A monitor whose parameters differ computes its own.
+  FramePreparer::Options prepare = options.prepare;
+  const auto listed = [&](const char* m) {
+    return std::find(options.monitors.begin(), options.monitors.end(), m) != options.monitors.end();
+  };
+  if (!prepare.edges) {
+    if (listed("feature")) {
+      prepare.edges = options.feature.canny;
+      prepare.edge_border_px = options.feature.border_pad_px;
+    } else if (listed("canny")) {
+      prepare.edges = options.canny.canny;
+      prepare.edge_border_px = 0;
+    }
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(FramePreparer preparer, FramePreparer::Create(options.body_model, prepare));
   std::vector<std::shared_ptr<const Monitor>> monitors;
   for (const std::string& m : options.monitors) {
     if (m == "feature") {

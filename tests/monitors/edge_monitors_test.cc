@@ -7,12 +7,16 @@
 
 #include "monitors/monitors_test_util.h"
 #include "posewatch/monitors/canny_monitor.h"
+#include "posewatch/base/rng.h"
+#include "posewatch/monitors/edges.h"
 #include "posewatch/monitors/feature_monitor.h"
+#include "posewatch/monitors/frame_prep.h"
 
 namespace posewatch::monitors {
 namespace {
 
 using testing::DrawFigure;
+using testing::DrawBlob;
 
 /// A clean-background grey image with the figure in grey 190, and the figure's silhouette shifted by (dx, dy).
 struct Scene {
@@ -209,6 +213,202 @@ TEST(FeatureMonitorOptions, DefaultsAreValidAndEachConstraintIsChecked) {
   FeatureMonitor::Options bad;
   bad.ratio = 2.0;
   EXPECT_EQ(FeatureMonitor::Create(bad).status().code(), C::kInvalidArgument);
+}
+
+
+// --- Shared edge images (issue 18: Canny once per frame for CannyM and FeatureM) -------------------------------
+
+/// A busy scene: textured background, the figure textured too, the silhouette shifted by `seed`-dependent pixels
+/// (many ORB keypoints on both edge images, like a real crop).
+Scene BusyScene(uint64_t seed) {
+  base::Rng rng(seed);
+  Scene s(static_cast<int>(seed % 7) - 3, static_cast<int>(seed % 5) - 2);
+  for (int r = 0; r < s.grey.rows; ++r) {
+    for (int c = 0; c < s.grey.cols; ++c) {
+      const double v = s.grey.at<uint8_t>(r, c) + 35 * std::sin(c * 0.11 + seed) * std::cos(r * 0.09) + rng.Normal(0, 14);
+      s.grey.at<uint8_t>(r, c) = cv::saturate_cast<uint8_t>(v);
+    }
+  }
+  DrawBlob(s.silhouette, 20, -10, cv::Scalar(255));
+  return s;
+}
+
+/// FeatureM as it was written before the edges were shared (Canny, copyMakeBorder, a new ORB per call): the
+/// reference the faster path must match exactly.
+FeatureMatchCounts ReferenceFeatureMatch(const FeatureMonitor::Options& o, const cv::Mat& grey, const cv::Mat& sil) {
+  cv::Mat binary, edges, padded, sil_desc, img_desc;
+  std::vector<cv::KeyPoint> sil_kps, img_kps;
+  const int pad = o.border_pad_px;
+  cv::Ptr<cv::ORB> orb = cv::ORB::create(o.orb_features, static_cast<float>(o.orb_scale_factor), o.orb_levels,
+                                         o.orb_patch_size, 0, 2, cv::ORB::HARRIS_SCORE, o.orb_patch_size,
+                                         o.orb_fast_threshold);
+  auto detect = [&](const cv::Mat& src, std::vector<cv::KeyPoint>& kps, cv::Mat& desc) {
+    cv::Canny(src, edges, o.canny.low, o.canny.high, o.canny.aperture, o.canny.l2_gradient);
+    if (pad > 0) cv::copyMakeBorder(edges, padded, pad, pad, pad, pad, cv::BORDER_CONSTANT, cv::Scalar(0));
+    orb->detectAndCompute(pad > 0 ? padded : edges, cv::noArray(), kps, desc);
+    for (cv::KeyPoint& kp : kps) kp.pt -= cv::Point2f(static_cast<float>(pad), static_cast<float>(pad));
+  };
+  cv::compare(sil, 0, binary, cv::CMP_GT);
+  detect(binary, sil_kps, sil_desc);
+  detect(grey, img_kps, img_desc);
+  return FeatureMonitor::CountInliers(sil_kps, sil_desc, img_kps, img_desc, o.ratio, o.max_distance_px);
+}
+
+/// CannyM as it was written before the edges were shared.
+double ReferenceCannyScore(const CannyMonitor::Options& o, const cv::Mat& grey, const cv::Mat& sil) {
+  cv::Mat binary, sil_edges, img_edges, dilated;
+  cv::compare(sil, 0, binary, cv::CMP_GT);
+  cv::Canny(binary, sil_edges, o.canny.low, o.canny.high, o.canny.aperture, o.canny.l2_gradient);
+  cv::Canny(grey, img_edges, o.canny.low, o.canny.high, o.canny.aperture, o.canny.l2_gradient);
+  const cv::Mat kernel = cv::getStructuringElement(cv::MORPH_RECT, cv::Size(o.dilation_px, o.dilation_px));
+  if (o.dilation_px > 1) {
+    cv::dilate(img_edges, dilated, kernel);
+  } else {
+    dilated = img_edges;
+  }
+  return CannyMonitor::EdgeOverlapFraction(sil_edges, dilated);
+}
+
+bool SameCounts(const FeatureMatchCounts& a, const FeatureMatchCounts& b) {
+  return a.silhouette_keypoints == b.silhouette_keypoints && a.image_keypoints == b.image_keypoints &&
+         a.inliers == b.inliers;
+}
+
+TEST(ComputeEdges, WritesCannyInsideAZeroBorderOfTheWholeBuffer) {
+  const Scene s = BusyScene(1);
+  EdgeImages e;
+  ComputeEdges(s.grey, s.silhouette, CannyOptions{}, 31, &e);
+  ASSERT_TRUE(e.Has(CannyOptions{}));
+  cv::Mat expected;
+  cv::Canny(s.grey, expected, 100, 200, 3, false);
+  EXPECT_EQ(cv::countNonZero(e.image != expected), 0);
+  const cv::Mat padded = e.Padded(e.image);
+  ASSERT_EQ(padded.size(), cv::Size(224 + 62, 224 + 62));
+  EXPECT_EQ(padded.data, e.image_buffer.data) << "the padded view is the whole buffer, not a copy";
+  EXPECT_EQ(cv::countNonZero(padded), cv::countNonZero(e.image)) << "the border is zero";
+  CannyOptions other;
+  other.low = 50;
+  EXPECT_FALSE(e.Has(other));
+  // A second frame reuses the buffers.
+  const uchar* before = e.image_buffer.data;
+  ComputeEdges(BusyScene(2).grey, s.silhouette, CannyOptions{}, 31, &e);
+  EXPECT_EQ(e.image_buffer.data, before);
+  EXPECT_THROW(ComputeEdges(s.grey, cv::Mat(), CannyOptions{}, 31, &e), std::invalid_argument);
+}
+
+TEST(FeatureMonitor, MatchEqualsThePipelineBeforeEdgesWereShared) {
+  for (int levels : {8, 3, 1}) {
+    for (int pad : {31, 0, 12}) {
+      FeatureMonitor::Options o;
+      o.orb_levels = levels;
+      o.border_pad_px = pad;
+      FeatureMonitor feature(o);
+      for (uint64_t seed = 1; seed <= 4; ++seed) {
+        const Scene s = BusyScene(seed);
+        const FeatureMatchCounts want = ReferenceFeatureMatch(o, s.grey, s.silhouette);
+        ASSERT_GT(want.silhouette_keypoints, 10);
+        EXPECT_TRUE(SameCounts(feature.Match(s.grey, s.silhouette), want)) << levels << " levels, pad " << pad;
+        // From shared edges with the same border (no copy) and with another border (copied).
+        for (int border : {pad, 31, 0}) {
+          EdgeImages e;
+          ComputeEdges(s.grey, s.silhouette, o.canny, border, &e);
+          EXPECT_TRUE(SameCounts(feature.Match(e), want)) << levels << " levels, pad " << pad << ", border " << border;
+        }
+      }
+    }
+  }
+}
+
+TEST(CannyMonitor, ScoreEqualsThePipelineBeforeEdgesWereShared) {
+  for (int dilation : {5, 1, 9}) {
+    CannyMonitor::Options o;
+    o.dilation_px = dilation;
+    CannyMonitor canny(o);
+    for (uint64_t seed = 1; seed <= 4; ++seed) {
+      const Scene s = BusyScene(seed);
+      const double want = ReferenceCannyScore(o, s.grey, s.silhouette);
+      EXPECT_EQ(canny.OverlapScore(s.grey, s.silhouette), want);
+      for (int border : {0, 31}) {
+        EdgeImages e;
+        ComputeEdges(s.grey, s.silhouette, o.canny, border, &e);
+        EXPECT_EQ(canny.OverlapScore(e), want) << "dilation " << dilation << ", border " << border;
+      }
+    }
+  }
+}
+
+TEST(EdgeMonitors, EvaluateGivesTheSameVerdictWithAndWithoutThePreparersEdges) {
+  FramePreparer::Options shared;
+  shared.edges = CannyOptions{};
+  FramePreparer plain(*testing::SquareModel(), {}), sharing(*testing::SquareModel(), shared);
+  CannyMonitor::Options other_canny;
+  other_canny.canny.low = 60;  // parameters that differ from the shared edges': computes its own
+  CannyMonitor canny({}), canny_other(other_canny);
+  FeatureMonitor feature({});
+  for (uint64_t seed = 1; seed <= 3; ++seed) {
+    Frame f = testing::SquareFrame();
+    base::Rng rng(seed);
+    for (int r = 0; r < f.image.rows; ++r) {
+      for (int c = 0; c < f.image.cols; ++c) {
+        f.image.at<cv::Vec3b>(r, c) += cv::Vec3b::all(static_cast<uint8_t>(std::abs(rng.Normal(0, 20))));
+      }
+    }
+    const PreparedFrame a = plain.Prepare(f), b = sharing.Prepare(f);
+    ASSERT_FALSE(a.edges.canny.has_value());
+    ASSERT_TRUE(b.edges.Has(CannyOptions{}));
+    for (const Monitor* m : {static_cast<const Monitor*>(&canny), static_cast<const Monitor*>(&canny_other),
+                             static_cast<const Monitor*>(&feature)}) {
+      const MonitorOutput x = m->Evaluate(a, nullptr), y = m->Evaluate(b, nullptr);
+      EXPECT_EQ(x.valid, y.valid) << m->name();
+      EXPECT_EQ(x.reason, y.reason) << m->name();
+      if (x.valid) EXPECT_EQ(x.score, y.score) << m->name() << " seed " << seed;
+    }
+  }
+}
+
+
+TEST(FeatureMonitor, CountInliersEqualsABruteForceCountOnRandomDescriptors) {
+  // 32-byte rows take the vectorised Hamming kernel where the CPU has one, 31-byte rows the portable loop; both
+  // must count exactly what the rule says.
+  for (int bytes : {32, 31}) {
+    base::Rng rng(static_cast<uint64_t>(bytes));
+    const int ns = 150, ni = 170;
+    cv::Mat sd(ns, bytes, CV_8UC1), id(ni, bytes, CV_8UC1);
+    for (int r = 0; r < ni; ++r) {
+      for (int c = 0; c < bytes; ++c) id.at<uint8_t>(r, c) = static_cast<uint8_t>(rng.UniformInt(256));
+    }
+    for (int r = 0; r < ns; ++r) {
+      // Near copies of image rows (a few bits flipped), so that the ratio test passes for some.
+      const int src = static_cast<int>(rng.UniformInt(ni));
+      for (int c = 0; c < bytes; ++c) {
+        uint8_t v = id.at<uint8_t>(src, c);
+        if (rng.UniformInt(4) == 0) v ^= static_cast<uint8_t>(1u << rng.UniformInt(8));
+        sd.at<uint8_t>(r, c) = r % 3 == 0 ? static_cast<uint8_t>(rng.UniformInt(256)) : v;
+      }
+    }
+    std::vector<cv::KeyPoint> sk(ns), ik(ni);
+    for (auto& k : sk) k.pt = cv::Point2f(static_cast<float>(rng.UniformInt(224)), static_cast<float>(rng.UniformInt(224)));
+    for (auto& k : ik) k.pt = cv::Point2f(static_cast<float>(rng.UniformInt(224)), static_cast<float>(rng.UniformInt(224)));
+    int64_t want = 0;
+    for (int i = 0; i < ns; ++i) {
+      int best = 1 << 30, second = 1 << 30, best_j = -1;
+      for (int j = 0; j < ni; ++j) {
+        const int d = static_cast<int>(cv::norm(sd.row(i), id.row(j), cv::NORM_HAMMING));
+        if (d < best) {
+          second = best;
+          best = d;
+          best_j = j;
+        } else if (d < second) {
+          second = d;
+        }
+      }
+      const cv::Point2f dp = sk[static_cast<size_t>(i)].pt - ik[static_cast<size_t>(best_j)].pt;
+      want += best < 0.75 * second && dp.x * dp.x + dp.y * dp.y < 100.0 * 100.0;
+    }
+    const FeatureMatchCounts got = FeatureMonitor::CountInliers(sk, sd, ik, id, 0.75, 100.0);
+    EXPECT_GT(want, 10) << bytes;
+    EXPECT_EQ(got.inliers, want) << bytes << "-byte descriptors";
+  }
 }
 
 }  // namespace

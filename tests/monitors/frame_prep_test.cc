@@ -146,6 +146,26 @@ TEST(FramePreparerOptions, DefaultsAreValidAndEachConstraintIsChecked) {
   EXPECT_EQ(code([](auto& o) { o.regressor = ""; }), C::kInvalidArgument);
   EXPECT_EQ(code([](auto& o) { o.raster.z_near_m = 0.0; }), C::kInvalidArgument);
   EXPECT_EQ(code([](auto& o) { o.expected_image_size = cv::Size(640, 0); }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.edges = CannyOptions{}; o.edges->aperture = 4; }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.edge_border_px = -1; }), C::kInvalidArgument);
+  EXPECT_EQ(code([](auto& o) { o.edge_border_px = 256; }), C::kInvalidArgument);
+}
+
+TEST(FramePreparer, EdgesAreMadeOnlyWhenAskedAndOnlyWithACrop) {
+  FramePreparer::Options o;
+  o.edges = CannyOptions{};
+  FramePreparer with(*testing::SquareModel(), o), without(*testing::SquareModel(), {});
+  Frame f = testing::SquareFrame();
+  PreparedFrame pf = with.Prepare(f);
+  ASSERT_TRUE(pf.edges.Has(CannyOptions{}));
+  EXPECT_EQ(pf.edges.border_px, 31);
+  EXPECT_GT(cv::countNonZero(pf.edges.image), 0);
+  EXPECT_GT(cv::countNonZero(pf.edges.silhouette), 0);
+  EXPECT_FALSE(without.Prepare(f).edges.canny.has_value());
+  // The same buffers for a frame without an image: the edges of the previous frame must not survive.
+  f.image = cv::Mat();
+  with.Prepare(f, &pf);
+  EXPECT_FALSE(pf.edges.canny.has_value());
 }
 
 }  // namespace

@@ -17,23 +17,10 @@
 #include <string>
 
 #include "posewatch/base/status.h"
+#include "posewatch/monitors/edges.h"
 #include "posewatch/monitors/monitor.h"
 
 namespace posewatch::monitors {
-
-/// Parameters of cv::Canny, shared by CannyM and FeatureM. The paper gives none.
-struct CannyOptions {
-  /// Hysteresis low threshold on the gradient magnitude (8-bit grey levels). Default 100 (the customary
-  /// OpenCV example value). Range [0, high].
-  double low = 100.0;
-  /// Hysteresis high threshold. Default 200. Range [low, 10000].
-  double high = 200.0;
-  /// Sobel aperture: 3, 5 or 7. Default 3.
-  int aperture = 3;
-  /// Use the L2 gradient norm instead of L1. Default false (OpenCV's default).
-  bool l2_gradient = false;
-  base::Status Validate() const;
-};
 
 class CannyMonitor : public Monitor {
  public:
@@ -60,6 +47,8 @@ class CannyMonitor : public Monitor {
   /// The score on raw inputs: `grey` CV_8UC1 and `silhouette` CV_8UC1 (nonzero = covered) of the same size.
   /// Returns NaN when the silhouette has no contour pixel. Throws std::invalid_argument on mismatched inputs.
   double OverlapScore(const cv::Mat& grey, const cv::Mat& silhouette) const;
+  /// The score from edge images already computed (with these Options' canny parameters; not checked).
+  double OverlapScore(const EdgeImages& edges) const;
 
   /// Fraction of the nonzero pixels of `silhouette_edges` that are nonzero in `image_edges_dilated` (both
   /// CV_8UC1, same size); NaN when silhouette_edges has no nonzero pixel.

@@ -9,8 +9,8 @@
 //   monitors::FeatureMonitor feature({});
 //   monitors::MonitorOutput out = feature.Evaluate(prepared, nullptr);   // stateless
 //
-// Thread-safety: immutable; Evaluate is const and may run concurrently (each call creates its own ORB
-// detector; scratch images are per thread).
+// Thread-safety: immutable; Evaluate is const and may run concurrently (the ORB detector and the scratch images
+// are per thread).
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -78,6 +78,9 @@ class FeatureMonitor : public Monitor {
   /// The whole pipeline on raw inputs: `grey` CV_8UC1 and `silhouette` CV_8UC1 (nonzero = covered), same size.
   /// Throws std::invalid_argument on mismatched inputs.
   FeatureMatchCounts Match(const cv::Mat& grey, const cv::Mat& silhouette) const;
+  /// The same from edge images already computed (with these Options' canny parameters; not checked). Pads for
+  /// ORB without a copy when edges.border_px equals border_pad_px.
+  FeatureMatchCounts Match(const EdgeImages& edges) const;
 
   /// The matching rule alone. `silhouette_descriptors` / `image_descriptors` are CV_8U rows of equal width
   /// (ORB: 32 bytes), one per keypoint. For each silhouette keypoint the two image keypoints with the

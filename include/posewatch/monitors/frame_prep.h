@@ -18,6 +18,8 @@
 //   camera_ok     pred_camera finite and s > 0
 //   crop_ok       crop center/scale finite, scale > 0, and (with an image) the window overlaps the image
 //   silhouette_ok the rendered silhouette has at least one pixel (needs mesh_ok and camera_ok)
+// With Options::edges, also the Canny edges of the grey crop and of the silhouette (PreparedFrame::edges), for
+// CannyM and FeatureM to share; computed whenever the crop images are.
 // The silhouette and joints do not need the image; the crop images need has_image and crop_ok.
 //
 // Thread-safety: immutable after construction; Prepare is const and may run concurrently on distinct
@@ -27,6 +29,7 @@
 #include <opencv2/core.hpp>
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -49,6 +52,13 @@ class FramePreparer {
     /// Expected size of Frame::image (a stream's camera resolution); an image of another size is not used
     /// (has_image = false, the reason names both sizes). Default 0x0 = any size.
     cv::Size expected_image_size = cv::Size(0, 0);
+    /// Canny parameters of the shared edge images (PreparedFrame::edges, see edges.h); unset = none computed.
+    /// Default unset; MonitorSuite sets it to FeatureM's (else CannyM's) parameters when either is listed, so
+    /// that Canny runs twice per frame instead of four times.
+    std::optional<CannyOptions> edges;
+    /// Zero border around the shared edge images, px, in [0, 255]. Default 31 = FeatureM's border_pad_px, which
+    /// then pads for ORB without a copy (MonitorSuite sets it to FeatureM's value).
+    int edge_border_px = 31;
     base::Status Validate() const;
   };
 

@@ -35,6 +35,7 @@
 #include "posewatch/body/rotation.h"
 #include "posewatch/geometry/camera.h"
 #include "posewatch/geometry/types.h"
+#include "posewatch/monitors/edges.h"
 
 namespace posewatch::monitors {
 
@@ -76,6 +77,9 @@ struct PreparedFrame {
   geometry::Points3f joints_h36m;
   /// Silhouette area in pixels.
   int64_t silhouette_area = 0;
+  /// Canny edges of crop_grey and of the silhouette, when FramePreparer::Options::edges asked for them and the
+  /// frame has a crop (edges.canny unset otherwise). CannyM and FeatureM reuse them (see edges.h).
+  EdgeImages edges;
   bool has_image = false;        ///< the frame had a usable image
   bool mesh_ok = false;          ///< vertex count matches the body model and all values are finite
   bool camera_ok = false;        ///< camera finite and s > 0
