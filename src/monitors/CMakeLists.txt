@@ -6,6 +6,7 @@ posewatch_add_module(monitors
     monitor_util.cc
     frame_prep.cc
     edges.cc
+    monitor.cc
     canny_monitor.cc
     feature_monitor.cc
     time_monitor.cc

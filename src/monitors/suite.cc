@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "monitors/monitor_util.h"
+#include "posewatch/base/threads.h"
 
 namespace posewatch::monitors {
 namespace {
@@ -233,19 +234,7 @@ FrameVerdict MonitorSuite::Evaluate(const Frame& frame, StreamState* state, Prep
     verdict.frame_reason = prepared->reason;
     verdict.prepare_ms = prepared->prepare_ms;
     verdict.outputs.reserve(monitors_.size());
-    for (const auto& monitor : monitors_) {
-      MonitorOutput out;
-      try {
-        out = monitor->Evaluate(*prepared, state);
-      } catch (const std::exception& e) {  // an extra monitor that broke its noexcept promise
-        out = internal::InvalidOutput(monitor->name(), std::string("internal error: ") + e.what());
-      } catch (...) {
-        out = internal::InvalidOutput(monitor->name(), "internal error: unknown exception");
-      }
-      if (out.monitor.empty()) out.monitor = monitor->name();
-      if (!out.valid) out.badness = kNaN;
-      verdict.outputs.push_back(std::move(out));
-    }
+    for (size_t m = 0; m < monitors_.size(); ++m) verdict.outputs.push_back(RunOne(m, *prepared, state));
     Decide(frame, &verdict);
   } catch (const std::exception& e) {
     verdict.frame_valid = false;
@@ -256,6 +245,113 @@ FrameVerdict MonitorSuite::Evaluate(const Frame& frame, StreamState* state, Prep
   }
   verdict.total_ms = watch.ElapsedMs();
   return verdict;
+}
+
+MonitorOutput MonitorSuite::RunOne(size_t m, const PreparedFrame& prepared, StreamState* state) const noexcept {
+  const auto& monitor = monitors_[m];
+  MonitorOutput out;
+  try {
+    out = monitor->Evaluate(prepared, state);
+  } catch (const std::exception& e) {  // an extra monitor that broke its noexcept promise
+    out = internal::InvalidOutput(monitor->name(), std::string("internal error: ") + e.what());
+  } catch (...) {
+    out = internal::InvalidOutput(monitor->name(), "internal error: unknown exception");
+  }
+  if (out.monitor.empty()) out.monitor = monitor->name();
+  if (!out.valid) out.badness = kNaN;
+  return out;
+}
+
+std::vector<FrameVerdict> MonitorSuite::EvaluateBatch(const std::vector<Frame>& frames,
+                                                      const std::vector<StreamState*>& states,
+                                                      std::vector<PreparedFrame>* prepared, int threads) const noexcept {
+  const size_t n = frames.size();
+  std::vector<FrameVerdict> verdicts(n);
+  try {
+    if (states.size() != n) {
+      for (FrameVerdict& v : verdicts) {
+        v.frame_reason = "EvaluateBatch: " + std::to_string(n) + " frames but " + std::to_string(states.size()) +
+                         " stream states (expected one per frame)";
+      }
+      return verdicts;
+    }
+    if (n == 0) return verdicts;  // no persons: no monitor runs (a batching monitor is not called with nothing)
+    std::vector<PreparedFrame> local;
+    if (prepared == nullptr) prepared = &local;
+    prepared->resize(n);
+    // A state shared by two persons: TimeM would see both in one history, and in parallel the state would race.
+    // Evaluate person by person, in order, which is what the contract promises anyway.
+    std::set<StreamState*> distinct;
+    bool shared = false;
+    for (StreamState* s : states) shared = shared || (s != nullptr && !distinct.insert(s).second);
+    if (shared) {
+      for (size_t i = 0; i < n; ++i) verdicts[i] = Evaluate(frames[i], states[i], &(*prepared)[i]);
+      return verdicts;
+    }
+    std::vector<size_t> per_person, batched;
+    for (size_t m = 0; m < monitors_.size(); ++m) (monitors_[m]->batches() ? batched : per_person).push_back(m);
+
+    // 1. Per person, in parallel: preparation and the monitors that do not batch.
+    std::vector<double> own_ms(n, 0.0);
+    base::ParallelFor(
+        static_cast<int64_t>(n),
+        [&](int64_t k) {
+          const size_t i = static_cast<size_t>(k);
+          internal::Stopwatch watch;
+          FrameVerdict& v = verdicts[i];
+          PreparedFrame& pf = (*prepared)[i];
+          preparer_.Prepare(frames[i], &pf);
+          v.frame_valid = pf.valid();
+          v.frame_reason = pf.reason;
+          v.prepare_ms = pf.prepare_ms;
+          v.outputs.resize(monitors_.size());
+          for (size_t m : per_person) v.outputs[m] = RunOne(m, pf, states[i]);
+          own_ms[i] = watch.ElapsedMs();
+        },
+        threads);
+
+    // 2. Each batching monitor once over all persons.
+    std::vector<const PreparedFrame*> pfs(n);
+    for (size_t i = 0; i < n; ++i) pfs[i] = &(*prepared)[i];
+    for (size_t m : batched) {
+      const auto& monitor = monitors_[m];
+      std::vector<MonitorOutput> outs;
+      try {
+        outs = monitor->EvaluateBatch(pfs, states);
+      } catch (...) {  // an extra monitor that broke its noexcept promise
+        outs.clear();
+      }
+      for (size_t i = 0; i < n; ++i) {
+        MonitorOutput out = i < outs.size() ? std::move(outs[i])
+                                            : internal::InvalidOutput(monitor->name(),
+                                                                      "internal error: EvaluateBatch returned " +
+                                                                          std::to_string(outs.size()) + " outputs for " +
+                                                                          std::to_string(n) + " frames");
+        if (out.monitor.empty()) out.monitor = monitor->name();
+        if (!out.valid) out.badness = kNaN;
+        verdicts[i].outputs[m] = std::move(out);
+      }
+    }
+
+    // 3. Decisions.
+    for (size_t i = 0; i < n; ++i) {
+      FrameVerdict& v = verdicts[i];
+      v.total_ms = own_ms[i];
+      for (size_t m : batched) v.total_ms += v.outputs[m].time_ms;
+      Decide(frames[i], &v);
+    }
+  } catch (const std::exception& e) {
+    for (FrameVerdict& v : verdicts) {
+      v.frame_valid = false;
+      v.frame_reason = std::string("internal error: ") + e.what();
+    }
+  } catch (...) {
+    for (FrameVerdict& v : verdicts) {
+      v.frame_valid = false;
+      v.frame_reason = "internal error";
+    }
+  }
+  return verdicts;
 }
 
 void MonitorSuite::Decide(const Frame& frame, FrameVerdict* verdict) const {

@@ -302,5 +302,221 @@ TEST(Decision, HasStableNames) {
   EXPECT_EQ(ToString(Decision::kNoThreshold), "no_threshold");
 }
 
+
+// --- EvaluateBatch: the persons of one image at once (issue 18) ------------------------------------------------
+
+/// A monitor that batches, as ATOM does: EvaluateBatch judges all frames in one call (and counts the calls);
+/// Evaluate gives the same outputs one at a time.
+class BatchAreaMonitor : public Monitor {
+ public:
+  std::string name() const override { return "atom"; }
+  bool batches() const override { return true; }
+  MonitorOutput Evaluate(const PreparedFrame& f, StreamState*) const noexcept override {
+    ++single_calls;
+    return Judge(f);
+  }
+  std::vector<MonitorOutput> EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
+                                           const std::vector<StreamState*>&) const noexcept override {
+    ++batch_calls;
+    std::vector<MonitorOutput> outs;
+    for (const PreparedFrame* f : frames) outs.push_back(Judge(*f));
+    return outs;
+  }
+  mutable std::atomic<int> single_calls{0}, batch_calls{0};
+
+ private:
+  static MonitorOutput Judge(const PreparedFrame& f) {
+    MonitorOutput o;
+    o.valid = f.silhouette_ok && f.frame->pred_camera.tx < 0.5;
+    o.reason = o.valid ? "" : "no silhouette or tx >= 0.5";
+    o.badness = o.score = o.valid ? 1000.0 / static_cast<double>(f.silhouette_area) + f.frame->pred_camera.tx : kNaN;
+    o.predicted.mask_iou = o.valid ? 0.5 + f.frame->pred_camera.ty : kNaN;
+    return o;
+  }
+};
+
+/// A batching monitor that breaks its contract by returning one output too few.
+class ShortBatchMonitor : public BatchAreaMonitor {
+ public:
+  std::string name() const override { return "short"; }
+  std::vector<MonitorOutput> EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
+                                           const std::vector<StreamState*>& states) const noexcept override {
+    std::vector<MonitorOutput> outs = BatchAreaMonitor::EvaluateBatch(frames, states);
+    if (!outs.empty()) outs.pop_back();
+    return outs;
+  }
+};
+
+/// Person p at time t of a street scene: each moves and changes shape a little; p = 2 loses its camera at t = 2
+/// and p = 3 has no image at t = 1, so invalid frames are in the batch.
+Frame PersonAt(int p, int t) {
+  Frame f = SquareFrame();
+  f.person_id = 10 + p;
+  f.pred_camera.tx = 0.03 * t - 0.05 * p + (p == 1 && t == 3 ? 0.6 : 0.0);  // p 1, t 3: the batch monitor says invalid
+  f.pred_camera.ty = 0.01 * p;
+  f.pred_camera.s = 1.0 + 0.05 * p;
+  f.pred_betas = std::vector<float>{0.1f * t, -0.05f * p};
+  if (p == 2 && t == 2) f.pred_camera.s = NAN;
+  if (p == 3 && t == 1) f.image = cv::Mat();
+  // Texture so that FeatureM has keypoints and the scores differ per person.
+  if (!f.image.empty()) {
+    cv::Mat noise(f.image.size(), CV_8UC3);
+    cv::theRNG().state = 100 + 7 * p + t;
+    cv::randu(noise, cv::Scalar::all(0), cv::Scalar::all(60));
+    cv::Mat base = SquareFrame().image;
+    cv::add(base, noise, f.image);
+  }
+  return f;
+}
+
+void ExpectSameOutput(const MonitorOutput& a, const MonitorOutput& b, const std::string& where) {
+  EXPECT_EQ(a.monitor, b.monitor) << where;
+  EXPECT_EQ(a.valid, b.valid) << where;
+  EXPECT_EQ(a.reason, b.reason) << where;
+  auto same = [](double x, double y) { return (std::isnan(x) && std::isnan(y)) || x == y; };
+  EXPECT_TRUE(same(a.badness, b.badness)) << where << ": " << a.badness << " vs " << b.badness;
+  EXPECT_TRUE(same(a.score, b.score)) << where;
+  EXPECT_TRUE(same(a.predicted.mask_iou, b.predicted.mask_iou)) << where;
+}
+
+void ExpectSameVerdict(const FrameVerdict& a, const FrameVerdict& b, const std::string& where) {
+  EXPECT_EQ(a.frame_valid, b.frame_valid) << where;
+  EXPECT_EQ(a.frame_reason, b.frame_reason) << where;
+  EXPECT_EQ(a.decision, b.decision) << where;
+  EXPECT_EQ(a.decision_reason, b.decision_reason) << where;
+  ASSERT_EQ(a.outputs.size(), b.outputs.size()) << where;
+  for (size_t m = 0; m < a.outputs.size(); ++m) ExpectSameOutput(a.outputs[m], b.outputs[m], where + " " + a.outputs[m].monitor);
+}
+
+MonitorSuite::Options BatchSuiteOptions(std::shared_ptr<const Monitor> batching) {
+  MonitorSuite::Options o = AllBuiltins();
+  o.extra_monitors = {std::make_shared<AreaMonitor>(), std::move(batching)};
+  o.extra_monitors[0] = std::make_shared<RenamedMonitor>(o.extra_monitors[0], "area");
+  o.reject = {{"canny", 0.3, true}, {"atom", 0.1, true}, {"time", 0.5, false}};
+  return o;
+}
+
+TEST(MonitorSuite, EvaluateBatchGivesTheSameVerdictsAsEvaluatePerPerson) {
+  auto batching = std::make_shared<BatchAreaMonitor>();
+  MonitorSuite suite = MakeSuite(BatchSuiteOptions(batching));
+  constexpr int kPersons = 4, kFrames = 5;
+  std::vector<StreamState> one_by_one(kPersons), batched(kPersons);
+  std::vector<PreparedFrame> prepared;
+  int valid_atom = 0, rejected = 0;
+  for (int t = 0; t < kFrames; ++t) {
+    std::vector<Frame> frames;
+    std::vector<StreamState*> states;
+    for (int p = 0; p < kPersons; ++p) {
+      frames.push_back(PersonAt(p, t));
+      states.push_back(&batched[static_cast<size_t>(p)]);
+    }
+    const std::vector<FrameVerdict> vs = suite.EvaluateBatch(frames, states, &prepared, 3);
+    ASSERT_EQ(vs.size(), static_cast<size_t>(kPersons));
+    ASSERT_EQ(prepared.size(), static_cast<size_t>(kPersons));
+    for (int p = 0; p < kPersons; ++p) {
+      const FrameVerdict want = suite.Evaluate(frames[static_cast<size_t>(p)], &one_by_one[static_cast<size_t>(p)]);
+      ExpectSameVerdict(vs[static_cast<size_t>(p)], want, "person " + std::to_string(p) + " frame " + std::to_string(t));
+      EXPECT_EQ(prepared[static_cast<size_t>(p)].frame, &frames[static_cast<size_t>(p)]);
+      valid_atom += vs[static_cast<size_t>(p)].Find("atom")->valid;
+      rejected += vs[static_cast<size_t>(p)].decision == Decision::kReject;
+    }
+  }
+  // The comparison covered valid and invalid outputs of the batching monitor, and both decisions.
+  EXPECT_GT(valid_atom, 0);
+  EXPECT_LT(valid_atom, kPersons * kFrames);
+  EXPECT_GT(rejected, 0);
+  EXPECT_LT(rejected, kPersons * kFrames);
+}
+
+TEST(MonitorSuite, EvaluateBatchRunsABatchingMonitorOncePerCall) {
+  auto batching = std::make_shared<BatchAreaMonitor>();
+  MonitorSuite::Options o = BatchSuiteOptions(std::make_shared<RenamedMonitor>(batching, "atom"));
+  MonitorSuite suite = MakeSuite(o);
+  std::vector<Frame> frames = {PersonAt(0, 0), PersonAt(1, 0), PersonAt(2, 0)};
+  std::vector<StreamState> streams(3);
+  const std::vector<FrameVerdict> vs = suite.EvaluateBatch(frames, {&streams[0], &streams[1], &streams[2]});
+  EXPECT_EQ(batching->batch_calls.load(), 1) << "through RenamedMonitor too";
+  EXPECT_EQ(batching->single_calls.load(), 0);
+  for (const FrameVerdict& v : vs) {
+    EXPECT_EQ(v.Find("atom")->monitor, "atom");
+    EXPECT_TRUE(v.Find("time")->valid) << "each person has its own stream state";
+    EXPECT_GE(v.total_ms, v.prepare_ms);
+  }
+  EXPECT_TRUE(suite.EvaluateBatch({}, {}).empty());
+  EXPECT_EQ(batching->batch_calls.load(), 1) << "no persons, no call";
+}
+
+TEST(MonitorSuite, EvaluateBatchWithMismatchedStatesGivesReasonedVerdicts) {
+  MonitorSuite suite = MakeSuite(AllBuiltins());
+  StreamState a;
+  const std::vector<FrameVerdict> vs = suite.EvaluateBatch({PersonAt(0, 0), PersonAt(1, 0)}, {&a});
+  ASSERT_EQ(vs.size(), 2u);
+  for (const FrameVerdict& v : vs) {
+    EXPECT_FALSE(v.frame_valid);
+    EXPECT_NE(v.frame_reason.find("2 frames but 1 stream states"), std::string::npos) << v.frame_reason;
+  }
+}
+
+TEST(MonitorSuite, EvaluateBatchWithAStateSharedByTwoPersonsMatchesEvaluateInOrder) {
+  MonitorSuite suite = MakeSuite(AllBuiltins());
+  StreamState shared, reference;
+  for (int t = 0; t < 3; ++t) {
+    std::vector<Frame> frames = {PersonAt(0, t), PersonAt(1, t), PersonAt(0, t + 10)};
+    const std::vector<FrameVerdict> vs = suite.EvaluateBatch(frames, {&shared, &shared, &shared});
+    for (size_t i = 0; i < frames.size(); ++i) {
+      ExpectSameVerdict(vs[i], suite.Evaluate(frames[i], &reference), "person " + std::to_string(i));
+    }
+  }
+  // Null states are not shared: TimeM is invalid for each, the others judge.
+  const std::vector<FrameVerdict> vs = suite.EvaluateBatch({PersonAt(0, 0), PersonAt(1, 0)}, {nullptr, nullptr});
+  for (const FrameVerdict& v : vs) {
+    EXPECT_FALSE(v.Find("time")->valid);
+    EXPECT_TRUE(v.Find("canny")->valid);
+  }
+}
+
+TEST(MonitorSuite, EvaluateBatchTurnsAShortBatchIntoInvalidOutputs) {
+  MonitorSuite::Options o = AllBuiltins();
+  o.extra_monitors = {std::make_shared<ShortBatchMonitor>()};
+  MonitorSuite suite = MakeSuite(o);
+  std::vector<StreamState> streams(2);
+  const std::vector<FrameVerdict> vs = suite.EvaluateBatch({PersonAt(0, 0), PersonAt(1, 0)}, {&streams[0], &streams[1]});
+  EXPECT_TRUE(vs[0].Find("short")->valid);
+  EXPECT_FALSE(vs[1].Find("short")->valid);
+  EXPECT_TRUE(std::isnan(vs[1].Find("short")->badness));
+  EXPECT_NE(vs[1].Find("short")->reason.find("1 outputs for 2 frames"), std::string::npos) << vs[1].Find("short")->reason;
+}
+
+TEST(Monitor, DefaultEvaluateBatchIsEvaluateOnEachFrame) {
+  AreaMonitor area;
+  EXPECT_FALSE(area.batches());
+  FramePreparer prep(*SquareModel(), {});
+  Frame a = PersonAt(0, 0), b = PersonAt(2, 2);  // b: NaN camera, no silhouette
+  const PreparedFrame pa = prep.Prepare(a), pb = prep.Prepare(b);
+  const std::vector<MonitorOutput> outs = area.EvaluateBatch({&pa, &pb}, {nullptr, nullptr});
+  ASSERT_EQ(outs.size(), 2u);
+  ExpectSameOutput(outs[0], area.Evaluate(pa, nullptr), "a");
+  ExpectSameOutput(outs[1], area.Evaluate(pb, nullptr), "b");
+  const std::vector<MonitorOutput> bad = area.EvaluateBatch({&pa, &pb}, {nullptr});
+  ASSERT_EQ(bad.size(), 2u);
+  EXPECT_FALSE(bad[0].valid);
+  EXPECT_NE(bad[0].reason.find("2 frames but 1 states"), std::string::npos) << bad[0].reason;
+}
+
+TEST(MonitorSuite, SharesOnePairOfEdgeImagesBetweenFeatureAndCanny) {
+  MonitorSuite suite = MakeSuite(AllBuiltins());
+  EXPECT_TRUE(suite.preparer().options().edges.has_value());
+  EXPECT_EQ(suite.preparer().options().edge_border_px, suite.options().feature.border_pad_px);
+  StreamState stream;
+  PreparedFrame pf;
+  const Frame f = PersonAt(0, 0);
+  suite.Evaluate(f, &stream, &pf);
+  EXPECT_TRUE(pf.edges.Has(suite.options().feature.canny));
+  MonitorSuite::Options o = AllBuiltins();
+  o.monitors = {"time"};
+  o.segmentation.reset();
+  EXPECT_FALSE(MakeSuite(o).preparer().options().edges.has_value()) << "no edge monitor, no edges";
+}
+
 }  // namespace
 }  // namespace posewatch::monitors

@@ -141,6 +141,18 @@ class Monitor {
   /// Judges one prepared frame. Never throws. `state` may be nullptr for stateless monitors; a stateful
   /// monitor given nullptr returns valid = false.
   virtual MonitorOutput Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept = 0;
+
+  /// Whether EvaluateBatch does better than Evaluate in a loop (ATOM: one batch-N forward pass instead of N
+  /// batch-1 passes). MonitorSuite::EvaluateBatch runs such a monitor once per image over all its persons and
+  /// every other monitor person by person. Default false.
+  virtual bool batches() const { return false; }
+  /// Judges the persons of one image at once: result[i] judges frames[i] with states[i] (frames and states of
+  /// equal length; a state may be nullptr; non-null states distinct). Contract: the same outputs as Evaluate on
+  /// each person in order, up to floating-point reassociation that the overriding monitor documents; time_ms of
+  /// each output is its share of the batch. Never throws (an output that cannot be made is invalid with a
+  /// reason). Default: Evaluate in a loop.
+  virtual std::vector<MonitorOutput> EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
+                                                   const std::vector<StreamState*>& states) const noexcept;
 };
 
 }  // namespace posewatch::monitors

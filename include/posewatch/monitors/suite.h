@@ -16,11 +16,16 @@
 //   monitors::FrameVerdict v = suite.Evaluate(frame, &stream);
 //   if (v.decision == monitors::Decision::kReject) drop(frame);   // v.decision_reason says why
 //
+// EvaluateBatch does the same for all persons of one image (each with its own StreamState): batch-capable monitors
+// (ATOM) run once over the whole image, the others per person in parallel — what `posewatch watch` calls per frame.
+//
+//   std::vector<monitors::FrameVerdict> vs = suite.EvaluateBatch(persons, states);   // vs[i] for persons[i]
+//
 // Evaluate never throws: an empty or off-image silhouette, a NaN or negative camera, an image of unexpected
 // size, an unknown person id all come back as outputs with valid = false and a reason.
 //
-// Thread-safety: a MonitorSuite is immutable; Evaluate is const and may be called concurrently from several
-// threads provided each call has its own StreamState (one per stream; frames of one stream in order, from one
+// Thread-safety: a MonitorSuite is immutable; Evaluate and EvaluateBatch are const and may be called concurrently
+// from several threads provided each call has its own StreamStates (one per stream; frames of one stream in order, from one
 // thread at a time). Copies of a suite share its monitors (shared_ptr<const Monitor>).
 #pragma once
 
@@ -49,7 +54,7 @@ bool IsBuiltinMonitor(std::string_view name);
 
 /// A monitor under another name: lets one factory (e.g. ATOM's) provide several monitors of a suite ("atom",
 /// "atom_noaug", ...) — what `score --atom NAME=FILE` and Python's atom={NAME: FILE} build. Evaluate delegates and
-/// renames the output.
+/// renames the outputs (EvaluateBatch too).
 class RenamedMonitor : public Monitor {
  public:
   RenamedMonitor(std::shared_ptr<const Monitor> inner, std::string name)
@@ -59,6 +64,13 @@ class RenamedMonitor : public Monitor {
     MonitorOutput out = inner_->Evaluate(frame, state);
     out.monitor = name_;
     return out;
+  }
+  bool batches() const override { return inner_->batches(); }
+  std::vector<MonitorOutput> EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
+                                           const std::vector<StreamState*>& states) const noexcept override {
+    std::vector<MonitorOutput> outs = inner_->EvaluateBatch(frames, states);
+    for (MonitorOutput& o : outs) o.monitor = name_;
+    return outs;
   }
 
  private:
@@ -171,6 +183,20 @@ class MonitorSuite {
   /// As above, also returning the prepared frame in `prepared` (reused buffers; must not be null).
   FrameVerdict Evaluate(const Frame& frame, StreamState* state, PreparedFrame* prepared) const noexcept;
 
+  /// The persons of one image at once: result[i] judges frames[i] with states[i] (one StreamState per person,
+  /// e.g. per track; a state may be nullptr). Monitors that batch (Monitor::batches(): ATOM) run once over all
+  /// persons; the others run person by person, the persons in parallel on up to `threads` threads (0 =
+  /// base::NumThreads()). `prepared` (may be nullptr) receives each person's prepared frame (resized to
+  /// frames.size(), buffers reused across calls).
+  /// Contract: the same verdicts as calling Evaluate on each person in order (batched monitors agree with their
+  /// one-by-one outputs to the tolerance they document, see learn::AtomMonitor), except for times: a person's
+  /// total_ms is its preparation plus its own monitors plus its share (time_ms) of each batched monitor. A
+  /// non-null state given to two persons makes the call run them one after another through Evaluate. Never
+  /// throws: frames and states of different lengths give every person a verdict with frame_valid = false and a
+  /// reason.
+  std::vector<FrameVerdict> EvaluateBatch(const std::vector<Frame>& frames, const std::vector<StreamState*>& states,
+                                          std::vector<PreparedFrame>* prepared = nullptr, int threads = 0) const noexcept;
+
   /// Monitor names in output order.
   std::vector<std::string> monitor_names() const;
   const std::vector<std::shared_ptr<const Monitor>>& monitors() const { return monitors_; }
@@ -181,6 +207,8 @@ class MonitorSuite {
   MonitorSuite(Options options, FramePreparer preparer, std::vector<std::shared_ptr<const Monitor>> monitors)
       : options_(std::move(options)), preparer_(std::move(preparer)), monitors_(std::move(monitors)) {}
   void Decide(const Frame& frame, FrameVerdict* verdict) const;
+  /// Runs monitors_[m] on a prepared frame, fencing exceptions of extra monitors; the output's name and NaN rule.
+  MonitorOutput RunOne(size_t m, const PreparedFrame& prepared, StreamState* state) const noexcept;
 
   Options options_;
   FramePreparer preparer_;
