@@ -5,7 +5,11 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <filesystem>
+#include <iostream>
+#include <utility>
+#include <vector>
 
 #include "learn/tiny_split.h"
 #include "posewatch/data/true_losses.h"
@@ -13,6 +17,7 @@
 #include "posewatch/learn/registry.h"
 #include "posewatch/monitors/frame_prep.h"
 #include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/suite.h"
 
 namespace posewatch::learn {
 namespace {
@@ -313,6 +318,123 @@ TEST(AtomMonitor, FrameWithoutImageIsInvalidWithAReason) {
   EXPECT_FALSE(out.valid);
   EXPECT_TRUE(std::isnan(out.badness));
   EXPECT_NE(out.reason.find("no image"), std::string::npos) << out.reason;
+}
+
+/// Frames of the tiny split's samples (their predictions, crops and images), plus two that ATOM cannot judge.
+std::vector<monitors::Frame> TinyFrames(int n) {
+  const data::Dataset& ds = TinySplit();
+  std::vector<monitors::Frame> frames;
+  for (int i = 0; i < n; ++i) {
+    const int64_t k = i % ds.size();
+    auto pred = ds.prediction(k);
+    auto image = ds.LoadImage(k);
+    EXPECT_TRUE(pred.ok() && image.ok());
+    monitors::Frame f;
+    f.image = *image;
+    f.crop = ds.sample(k).crop;
+    f.pred_vertices = pred->vertices;
+    f.pred_camera = pred->camera;
+    f.pred_camera.tx += 0.01 * i;  // distinct inputs even where the split repeats
+    f.person_id = i;
+    frames.push_back(f);
+  }
+  frames.push_back(frames[0]);
+  frames.back().image = cv::Mat();  // no image
+  frames.push_back(frames[1]);
+  frames.back().pred_camera.s = std::nan("");  // not finite
+  return frames;
+}
+
+bool CloseTo(double batched, double single) {
+  return std::abs(batched - single) <= AtomMonitor::kBatchTolerance * std::max(1.0, std::abs(single));
+}
+
+TEST(AtomMonitor, EvaluateBatchMatchesEvaluateOneByOne) {
+  auto monitor = AtomMonitor::Load(Trained().path, {});
+  ASSERT_TRUE(monitor.ok()) << monitor.status().ToString();
+  EXPECT_TRUE((*monitor)->batches());
+  auto prep = monitors::FramePreparer::Create(TinySplit().body_model(), {});
+  ASSERT_TRUE(prep.ok());
+  const std::vector<monitors::Frame> frames = TinyFrames(6);
+  std::vector<monitors::PreparedFrame> prepared(frames.size());
+  std::vector<const monitors::PreparedFrame*> ptrs;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    prep->Prepare(frames[i], &prepared[i]);
+    ptrs.push_back(&prepared[i]);
+  }
+  const std::vector<monitors::MonitorOutput> batched =
+      (*monitor)->EvaluateBatch(ptrs, std::vector<monitors::StreamState*>(frames.size(), nullptr));
+  ASSERT_EQ(batched.size(), frames.size());
+  double largest = 0.0;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const monitors::MonitorOutput single = (*monitor)->Evaluate(prepared[i], nullptr);
+    const monitors::MonitorOutput& b = batched[i];
+    EXPECT_EQ(b.monitor, "atom");
+    ASSERT_EQ(b.valid, single.valid) << i;
+    EXPECT_EQ(b.reason, single.reason) << i;
+    if (!single.valid) {
+      EXPECT_TRUE(std::isnan(b.badness));
+      continue;
+    }
+    const std::vector<std::pair<double, double>> pairs = {{b.predicted.mask_iou, single.predicted.mask_iou},
+                                                          {b.predicted.mpjpe_mm, single.predicted.mpjpe_mm},
+                                                          {b.predicted.rec_mm, single.predicted.rec_mm},
+                                                          {b.predicted.shape_mm, single.predicted.shape_mm},
+                                                          {b.badness, single.badness}};
+    for (const auto& [x, y] : pairs) {
+      EXPECT_TRUE(CloseTo(x, y)) << "frame " << i << ": batched " << x << " vs one by one " << y;
+      largest = std::max(largest, std::abs(x - y) / std::max(1.0, std::abs(y)));
+    }
+    EXPECT_GT(b.time_ms, 0.0);
+  }
+  std::cout << "largest batched vs one-by-one difference (relative): " << largest << "\n";
+  EXPECT_FALSE(batched[frames.size() - 2].valid);
+  EXPECT_NE(batched[frames.size() - 2].reason.find("no image"), std::string::npos);
+  EXPECT_FALSE(batched[frames.size() - 1].valid);
+  // States of another length: every output invalid with a reason, nothing thrown.
+  const auto mismatched = (*monitor)->EvaluateBatch(ptrs, {nullptr});
+  ASSERT_EQ(mismatched.size(), frames.size());
+  EXPECT_FALSE(mismatched[0].valid);
+  EXPECT_NE(mismatched[0].reason.find("states"), std::string::npos) << mismatched[0].reason;
+  EXPECT_TRUE((*monitor)->EvaluateBatch({}, {}).empty());
+}
+
+TEST(AtomMonitor, SuiteEvaluateBatchMatchesEvaluatePerPersonWithAtom) {
+  auto monitor = AtomMonitor::Load(Trained().path, {});
+  ASSERT_TRUE(monitor.ok());
+  monitors::MonitorSuite::Options o;
+  o.body_model = TinySplit().body_model_ptr();
+  o.monitors = {"feature", "canny", "time"};
+  o.extra_monitors = {std::shared_ptr<const monitors::Monitor>(std::move(*monitor))};
+  o.reject = {{"atom", 60.0, true}};
+  auto suite = monitors::MonitorSuite::Create(o);
+  ASSERT_TRUE(suite.ok()) << suite.status().ToString();
+  const std::vector<monitors::Frame> frames = TinyFrames(5);
+  std::vector<monitors::StreamState> a(frames.size()), b(frames.size());
+  std::vector<monitors::StreamState*> states;
+  for (auto& s : b) states.push_back(&s);
+  const std::vector<monitors::FrameVerdict> vs = suite->EvaluateBatch(frames, states);
+  ASSERT_EQ(vs.size(), frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const monitors::FrameVerdict want = suite->Evaluate(frames[i], &a[i]);
+    ASSERT_EQ(vs[i].outputs.size(), want.outputs.size());
+    for (size_t m = 0; m < want.outputs.size(); ++m) {
+      const auto& x = vs[i].outputs[m];
+      const auto& y = want.outputs[m];
+      EXPECT_EQ(x.monitor, y.monitor);
+      ASSERT_EQ(x.valid, y.valid) << i << " " << y.monitor;
+      EXPECT_EQ(x.reason, y.reason);
+      if (!y.valid) continue;
+      if (y.monitor == "atom") {
+        EXPECT_TRUE(CloseTo(x.badness, y.badness)) << i;
+      } else {
+        EXPECT_EQ(x.badness, y.badness) << i << " " << y.monitor;
+      }
+    }
+    // Decisions agree unless a batched badness sits within the tolerance of the threshold.
+    const monitors::MonitorOutput* atom = want.Find("atom");
+    if (!atom->valid || !CloseTo(atom->badness, 60.0)) EXPECT_EQ(vs[i].decision, want.decision) << i;
+  }
 }
 
 TEST(AtomMonitor, BadnessOfIouIsOneMinusIouAndWeightsUseStandardisedPredictions) {

@@ -6,7 +6,8 @@
 //
 // Evaluate packs the prepared frame (grey crop, predicted silhouette, H36M-17 joints, camera) at the model's input
 // size and runs one batch-1 forward pass under inference mode on the model's device, with LibTorch's threads set
-// for the machine. `predicted` carries all four losses; `badness` is one of them (default MPJPE; IoU enters as
+// for the machine; EvaluateBatch packs the persons of one image and runs one batch-N pass (what
+// MonitorSuite::EvaluateBatch and `posewatch watch` use). `predicted` carries all four losses; `badness` is one of them (default MPJPE; IoU enters as
 // 1 - IoU) or a weighted sum of standardised predictions; `score` is the raw prediction of the badness target
 // (NaN for a weighted combination).
 //
@@ -56,6 +57,18 @@ class AtomMonitor : public monitors::Monitor {
   std::string name() const override { return options_.name; }
   monitors::MonitorOutput Evaluate(const monitors::PreparedFrame& frame,
                                    monitors::StreamState* state) const noexcept override;
+  /// One batch-N forward pass over the frames that can be judged (the others invalid with their reason, as in
+  /// Evaluate); `states` are unused (ATOM is stateless) but must have the frames' length. Outputs agree with
+  /// Evaluate one by one to the float32 reassociation of a batch-N convolution (kBatchTolerance). time_ms is the
+  /// call's time (packing and the pass) divided evenly over the frames. Never throws.
+  std::vector<monitors::MonitorOutput> EvaluateBatch(const std::vector<const monitors::PreparedFrame*>& frames,
+                                                     const std::vector<monitors::StreamState*>& states) const
+      noexcept override;
+  bool batches() const override { return true; }
+
+  /// Largest difference between a batched and a one-by-one prediction, relative to max(1, |prediction|), that
+  /// the tests accept: oneDNN picks its convolution kernels by batch size, so sums are taken in another order.
+  static constexpr double kBatchTolerance = 1e-4;
 
   const AtomModel& model() const { return *model_; }
   const Options& options() const { return options_; }
