@@ -287,6 +287,7 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
   int64_t index = 0;
   DetectedFrames frames(&source, &detector, options.foreground, options.first_frame, options.end_frame,
                         options.overlap_detection);
+  std::vector<monitors::PreparedFrame> prepared;  // per person of the current frame; buffers reused across frames
   Clock::time_point watch_start = Clock::now();
   while (true) {
     DetectedFrame df = frames.Next();
@@ -316,11 +317,10 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
     const double t_s = source.fps() > 0 ? static_cast<double>(index) / source.fps() : NAN;
     cv::Mat annotated = writer || live ? frame.clone() : cv::Mat();
     double monitors_ms = 0.0, reference_ms = 0.0, annotate_ms = 0.0;
-    // The monitors, person by person in parallel (each track has its own StreamState: TimeM's history of that
-    // id), then the reference of each.
+    // The monitors over the frame's people (each track has its own StreamState: TimeM's history of that id), then
+    // the reference of each.
     const size_t n_people = people.size();
     std::vector<monitors::Frame> mframes(n_people);
-    std::vector<monitors::PreparedFrame> prepared(n_people);
     std::vector<monitors::FrameVerdict> verdicts(n_people);
     std::vector<double> evaluate_ms(n_people, 0.0), real_ious(n_people, NAN);
     std::vector<monitors::StreamState*> states(n_people);
@@ -329,15 +329,9 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
       states[i] = &streams[people[i].track_id];
     }
     t0 = Clock::now();
-    base::ParallelFor(
-        static_cast<int64_t>(n_people),
-        [&](int64_t k) {
-          const size_t i = static_cast<size_t>(k);
-          const Clock::time_point t1 = Clock::now();
-          verdicts[i] = suite.Evaluate(mframes[i], states[i], &prepared[i]);
-          evaluate_ms[i] = MsSince(t1);
-        },
-        options.threads);
+    // One call for the frame's people: ATOM runs one batch-N pass, the other monitors person by person in parallel.
+    verdicts = suite.EvaluateBatch(mframes, states, &prepared, options.threads);
+    for (size_t i = 0; i < n_people; ++i) evaluate_ms[i] = verdicts[i].total_ms;
     monitors_ms = MsSince(t0);
     t0 = Clock::now();
     for (size_t i = 0; i < n_people; ++i) {
