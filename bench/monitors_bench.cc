@@ -206,6 +206,22 @@ void BM_SuiteAllClassical(benchmark::State& state) {
 }
 BENCHMARK(BM_SuiteAllClassical)->Unit(benchmark::kMicrosecond);
 
+// The three classical monitors of the issue-18 comparison with a straightforward Python + OpenCV version (feature,
+// canny, time; preparation included). In a suite CannyM and FeatureM share one pair of Canny edge images.
+void BM_SuiteFeatureCannyTime(benchmark::State& state) {
+  MonitorSuite::Options o;
+  o.body_model = Scene().model;
+  o.monitors = {"feature", "canny", "time"};
+  auto suite = MonitorSuite::Create(o);
+  if (!suite.ok()) throw std::runtime_error(suite.status().ToString());
+  StreamState stream;
+  for (auto _ : state) {
+    FrameVerdict v = suite->Evaluate(Scene().frame, &stream);
+    benchmark::DoNotOptimize(v);
+  }
+}
+BENCHMARK(BM_SuiteFeatureCannyTime)->Unit(benchmark::kMicrosecond);
+
 }  // namespace
 }  // namespace posewatch::monitors
 
