@@ -37,3 +37,6 @@ per_rank=$(( T / N > 0 ? T / N : 1 ))
 "$BIN" --quiet launch --nproc "$N" --threads-per-rank "$per_rank" -- "${common[@]}" --batch $(( B / N )) \
   --out "$WORK/ranks.pt" >/dev/null
 report "$N ranks x $per_rank thread(s), batch $(( B / N )) each" "$WORK/ranks.train.json"
+"$BIN" --quiet launch --nproc "$N" --threads-per-rank "$per_rank" -- "${common[@]}" --batch $(( B / N )) \
+  --no-sync-bn --out "$WORK/ranks_nosync.pt" >/dev/null
+report "  the same, --no-sync-bn" "$WORK/ranks_nosync.train.json"

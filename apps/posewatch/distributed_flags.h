@@ -43,6 +43,10 @@ class DistributedFlags {
         ->check(CLI::Range(1.0, 86400.0))
         ->capture_default_str()
         ->group("Distributed");
+    app.add_flag("--no-sync-bn", no_sync_bn_,
+                 "BatchNorm statistics per rank (DDP's default) instead of the global batch's: fewer all-reduces, "
+                 "but no longer the single process's trajectory")
+        ->group("Distributed");
   }
 
   base::StatusOr<learn::DistributedOptions> Resolve() const {
@@ -54,6 +58,7 @@ class DistributedFlags {
       POSEWATCH_RETURN_IF_ERROR(learn::ParseMasterAddress(master_, "--master", &o));
     }
     o.timeout_seconds = timeout_s_;
+    o.sync_batch_norm = !no_sync_bn_;
     if (o.rank >= o.world_size) {
       return base::InvalidArgumentError("--rank " + std::to_string(o.rank) + ": expected a rank below the world size " +
                                         std::to_string(o.world_size) + " (--world-size or $WORLD_SIZE)");
@@ -78,6 +83,7 @@ class DistributedFlags {
   int local_rank_ = 0;
   std::string master_;
   double timeout_s_ = learn::DistributedOptions{}.timeout_seconds;
+  bool no_sync_bn_ = false;
   CLI::Option* world_opt_ = nullptr;
   CLI::Option* rank_opt_ = nullptr;
   CLI::Option* local_opt_ = nullptr;

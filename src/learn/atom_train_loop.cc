@@ -376,6 +376,7 @@ class AtomTrainer {
     j["validation_examples"] = n_val;
     // The world size sets the global batch; a single-process fingerprint stays what it always was.
     if (options.distributed.enabled()) j["world_size"] = options.distributed.world_size;
+    if (options.distributed.enabled() && !options.distributed.sync_batch_norm) j["sync_batch_norm"] = false;
     return j;
   }
 
@@ -538,6 +539,7 @@ class AtomTrainer {
 
   // The validation split's predictions (raw units) scored against its targets.
   base::StatusOr<Validation> ValidateEpoch() {
+    if (!options_.distributed.sync_batch_norm) POSEWATCH_RETURN_IF_ERROR(internal::BroadcastBuffers(comm_, net_));
     net_.eval();
     const int64_t n_val = static_cast<int64_t>(validation_.size());
     // Distributed: each rank predicts its slice; the others' rows are zero, so the sum over ranks is every row.
@@ -697,7 +699,7 @@ base::StatusOr<AtomTrainSummary> TrainOnExamples(const AtomExampleSource& train,
   POSEWATCH_ASSIGN_OR_RETURN(std::vector<AtomExample> val_examples, LoadUnaugmented(validation, "validation example"));
   AtomTrainSummary summary;
   try {
-    internal::ScopedSyncBatchNorm sync_batch_norm(comm.get());
+    internal::ScopedSyncBatchNorm sync_batch_norm(options.distributed.sync_batch_norm ? comm.get() : nullptr);
     AtomTrainer trainer(train, options, model, std::move(val_examples), stats, comm.get());
     POSEWATCH_RETURN_IF_ERROR(trainer.Resume());
     while (!trainer.stopped()) POSEWATCH_RETURN_IF_ERROR(trainer.RunEpoch());

@@ -45,6 +45,7 @@ std::string DistributedOptions::ToJson() const {
   j["local_rank"] = local_rank;
   j["master"] = master_addr + ":" + std::to_string(master_port);
   j["timeout_seconds"] = timeout_seconds;
+  j["sync_batch_norm"] = sync_batch_norm;
   return j.dump();
 }
 

@@ -532,6 +532,7 @@ class HmrTrainer {
     json j = internal::Fingerprint(json::parse(options.ToJson()), kFingerprintFields);
     // The world size sets the global batch; a single-process fingerprint stays what it always was.
     if (options.distributed.enabled()) j["world_size"] = options.distributed.world_size;
+    if (options.distributed.enabled() && !options.distributed.sync_batch_norm) j["sync_batch_norm"] = false;
     return j;
   }
 
@@ -587,6 +588,7 @@ class HmrTrainer {
     r.learning_rate = lr;
     r.train_loss = st_.epoch_loss_sum / static_cast<double>(st_.epoch_steps);
     r.train_mpjpe_mm = st_.epoch_mpjpe_sum / static_cast<double>(st_.epoch_steps);
+    if (!options_.distributed.sync_batch_norm) POSEWATCH_RETURN_IF_ERROR(internal::BroadcastBuffers(comm_, net_));
     POSEWATCH_RETURN_IF_ERROR(Validate(net_, body_, validation_, options_.architecture.input_size, comm_, &r));
     st_.train_seconds += Seconds(tv, Clock::now());
     r.seconds = st_.train_seconds;
@@ -653,7 +655,7 @@ base::StatusOr<HmrTrainResult> TrainHmr(const HmrTrainOptions& options,
   info.training_options_json = options.ToJson();
   POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<HmrEstimator> est, HmrEstimator::Create(info, model, options.seed));
   try {
-    internal::ScopedSyncBatchNorm sync_batch_norm(comm.get());
+    internal::ScopedSyncBatchNorm sync_batch_norm(options.distributed.sync_batch_norm ? comm.get() : nullptr);
     HmrTrainer trainer(options, train, validation, *est, info.mean, comm.get());
     POSEWATCH_RETURN_IF_ERROR(trainer.Resume());
     while (!trainer.done()) POSEWATCH_RETURN_IF_ERROR(trainer.Step());

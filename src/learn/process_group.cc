@@ -206,6 +206,12 @@ base::Status BroadcastModule(Communicator* comm, torch::nn::Module& module) {
   return comm->Broadcast(tensors, 0, "broadcasting rank 0's weights");
 }
 
+base::Status BroadcastBuffers(Communicator* comm, torch::nn::Module& module) {
+  if (comm == nullptr) return base::Status::Ok();
+  std::vector<torch::Tensor> tensors = module.buffers();
+  return comm->Broadcast(tensors, 0, "broadcasting rank 0's BatchNorm statistics");
+}
+
 base::Status StartTogether(Communicator* comm, torch::nn::Module& module, const std::vector<double>& position,
                            const std::string& position_text, const std::string& checkpoint_path) {
   if (comm == nullptr) return base::Status::Ok();

@@ -88,6 +88,9 @@ Slice RankSlice(const Communicator* comm, int64_t begin, int64_t count);
 
 /// Rank 0's parameters and buffers into every rank's `module` (no-op for null comm).
 base::Status BroadcastModule(Communicator* comm, torch::nn::Module& module);
+/// Rank 0's buffers only (BatchNorm running statistics): before validation when BatchNorm is not synchronised,
+/// so that every rank validates the model rank 0 saves (no-op for null comm).
+base::Status BroadcastBuffers(Communicator* comm, torch::nn::Module& module);
 
 /// The start of a distributed run: checks that every rank holds the same `position` (the trainer's epoch and step
 /// after --resume; `position_text` says this rank's in words), then broadcasts rank 0's weights. Errors:

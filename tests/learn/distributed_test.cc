@@ -531,6 +531,35 @@ TEST(DistributedTraining, TwoRanksOfBatch16FollowOneProcessOfBatch32) {
   EXPECT_EQ(ranks[0].summary.best_epoch, single.summary.best_epoch);
 }
 
+// --no-sync-bn: per-rank BatchNorm statistics (DDP's default). The ranks still end with the same weights (the
+// gradients are averaged) and, rank 0's statistics broadcast before each validation, the same model and scores;
+// the run is no longer the single process's.
+TEST(DistributedTraining, WithoutSyncBatchNormTheRanksStillAgree) {
+  VaryingCameraSource train(64, 32, 2, 0), val(24, 32, 2, 1000);
+  const int port = FreePort();
+  std::vector<RunResult> ranks(2);
+  std::vector<std::unique_ptr<AtomModel>> models;
+  for (int r = 0; r < 2; ++r) models.push_back(NewModel(SmallOptions(16)));
+  std::vector<std::thread> threads;
+  for (int r = 0; r < 2; ++r) {
+    threads.emplace_back([&, r] {
+      AtomTrainOptions o = SmallOptions(16);
+      o.distributed = RankOptions(r, 2, port);
+      o.distributed.sync_batch_norm = false;
+      ranks[r] = Train(o, train, val, models[r].get());
+    });
+  }
+  for (std::thread& t : threads) t.join();
+  for (const RunResult& r : ranks) ASSERT_TRUE(r.status.ok()) << r.status.message();
+  for (size_t k = 0; k < ranks[0].weights.size(); ++k) EXPECT_TRUE(torch::equal(ranks[0].weights[k], ranks[1].weights[k]));
+  for (size_t e = 0; e < ranks[0].summary.epochs.size(); ++e) {
+    EXPECT_EQ(ranks[0].summary.epochs[e].validation_score, ranks[1].summary.epochs[e].validation_score);
+  }
+  const std::vector<torch::Tensor> b0 = internal::AtomModelAccess::impl(*models[0]).net->buffers();
+  const std::vector<torch::Tensor> b1 = internal::AtomModelAccess::impl(*models[1]).net->buffers();
+  for (size_t k = 0; k < b0.size(); ++k) EXPECT_TRUE(torch::equal(b0[k], b1[k])) << k;
+}
+
 TEST(DistributedTraining, OneProcessWithDistributedDefaultsIsTheOrdinaryRun) {
   ToyExampleSource train(16, 32, 2, 0), val(8, 32, 2, 1000);
   AtomTrainOptions o = SmallOptions(8);

@@ -14,8 +14,9 @@
 //   same on every rank (the seed and the epoch); rank r takes its own slice of every global batch, so the ranks
 //   see distinct examples and together exactly the examples a single process with the global batch sees.
 // - Gradients are averaged across ranks in buckets, each bucket's all-reduce starting during backward as soon as
-//   its gradients are ready. BatchNorm is synchronised: its mean and variance are those of the global batch
-//   (forward and backward), so 2 ranks × batch 16 follow 1 process × batch 32 up to float summation order.
+//   its gradients are ready. BatchNorm is synchronised (unless sync_batch_norm is false): its mean and variance are
+//   those of the global batch (forward and backward), so 2 ranks × batch 16 follow 1 process × batch 32 up to
+//   float summation order.
 // - Validation is split across ranks and its predictions gathered, so every rank computes the same score and
 //   makes the same best-epoch, early-stopping and time-budget decisions (rank 0's clock decides the budget).
 // - Only rank 0 writes checkpoints and the model file (atomically). `--resume`: every rank reads the checkpoint,
@@ -47,6 +48,12 @@ struct DistributedOptions {
   /// Longest wait, in seconds, for the rendezvous and for any one collective before the run fails with
   /// kUnavailable. Range [1, 86400]. Default 60.
   double timeout_seconds = 60.0;
+  /// Synchronise BatchNorm across ranks (the global batch's statistics; see the contract above). false = each
+  /// rank normalises with its own batch's statistics, as DistributedDataParallel does by default: two
+  /// latency-bound all-reduces per BatchNorm layer and step fewer (42 for a ResNet-18; about 1.7 ms each on this
+  /// 2-core machine's loopback), but the run no longer follows the single process with the global batch.
+  /// Default true.
+  bool sync_batch_norm = true;
 
   bool enabled() const { return world_size > 1; }
   /// kInvalidArgument naming the field, the range and the value.
