@@ -16,6 +16,7 @@
 #include "learn/atom_net.h"
 #include "learn/atom_train_json.h"
 #include "learn/checkpoint.h"
+#include "learn/json_fields.h"
 #include "learn/process_group.h"
 #include "learn/sync_batch_norm.h"
 #include "learn/training_loop.h"
@@ -194,16 +195,16 @@ struct TrainerState {
   }
   // Throws nlohmann::json::exception on a missing field.
   void FromJson(const json& j, TargetStats* stats) {
-    epoch = j.at("epoch").get<int>();
-    step = j.at("step").get<int64_t>();
+    epoch = internal::JsonInteger<int>(j.at("epoch"));
+    step = internal::JsonInteger<int64_t>(j.at("step"));
     loss_sum = j.at("loss_sum").get<double>();
-    loss_steps = j.at("loss_steps").get<int64_t>();
-    augmented = j.at("augmented").get<int64_t>();
-    seen = j.at("seen").get<int64_t>();
+    loss_steps = internal::JsonInteger<int64_t>(j.at("loss_steps"));
+    augmented = internal::JsonInteger<int64_t>(j.at("augmented"));
+    seen = internal::JsonInteger<int64_t>(j.at("seen"));
     train_seconds = j.at("train_seconds").get<double>();
     best_score = internal::NumberOr(j.at("best_score"), -std::numeric_limits<double>::infinity());
-    best_epoch = j.at("best_epoch").get<int>();
-    since_best = j.at("since_best").get<int>();
+    best_epoch = internal::JsonInteger<int>(j.at("best_epoch"));
+    since_best = internal::JsonInteger<int>(j.at("since_best"));
     stats->mean = internal::TargetsFromJson(j.at("target_mean"));
     stats->stddev = internal::TargetsFromJson(j.at("target_stddev"));
     history.clear();

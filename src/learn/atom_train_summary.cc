@@ -8,6 +8,7 @@
 #include <sstream>
 
 #include "learn/atom_train_json.h"
+#include "learn/json_fields.h"
 #include "posewatch/learn/atom_train_loop.h"
 
 namespace posewatch::learn {
@@ -44,7 +45,7 @@ json AtomEpochToJson(const AtomEpochRecord& r) {
 
 AtomEpochRecord AtomEpochFromJson(const json& j) {
   AtomEpochRecord r;
-  r.epoch = j.at("epoch").get<int>();
+  r.epoch = internal::JsonInteger<int>(j.at("epoch"));
   r.learning_rate = j.at("learning_rate").get<double>();
   r.train_loss = NumberOr(j.at("train_loss"), std::nan(""));
   r.validation_loss = NumberOr(j.at("validation_loss"), std::nan(""));
@@ -115,16 +116,16 @@ base::StatusOr<AtomTrainSummary> AtomTrainSummary::FromJson(const std::string& j
   AtomTrainSummary s;
   try {
     for (const json& r : j.at("epochs")) s.epochs.push_back(internal::AtomEpochFromJson(r));
-    s.best_epoch = j.at("best_epoch").get<int>();
+    s.best_epoch = internal::JsonInteger<int>(j.at("best_epoch"));
     s.best_validation_score = internal::NumberOr(j.at("best_validation_score"), std::nan(""));
     base::StatusOr<StopReason> reason = StopReasonFromString(j.at("stop_reason").get<std::string>());
     if (!reason.ok()) return base::DataLossError("training summary: " + reason.status().message());
     s.stop_reason = *reason;
-    s.train_examples = j.at("train_examples").get<int64_t>();
-    s.validation_examples = j.at("validation_examples").get<int64_t>();
+    s.train_examples = internal::JsonInteger<int64_t>(j.at("train_examples"));
+    s.validation_examples = internal::JsonInteger<int64_t>(j.at("validation_examples"));
     s.total_seconds = j.at("total_seconds").get<double>();
     s.resumed = j.at("resumed").get<bool>();
-  } catch (const json::exception& e) {
+  } catch (const std::exception& e) {
     return base::DataLossError(std::string("training summary: ") + e.what());
   }
   return s;

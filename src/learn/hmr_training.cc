@@ -14,6 +14,7 @@
 #include "hmr_loss.h"
 #include "hmr_net.h"
 #include "learn/checkpoint.h"
+#include "learn/json_fields.h"
 #include "learn/process_group.h"
 #include "learn/sync_batch_norm.h"
 #include "learn/training_loop.h"
@@ -55,7 +56,7 @@ json EpochJson(const HmrEpochRecord& r) {
 HmrEpochRecord EpochFrom(const json& j) {
   const double nan = std::nan("");
   HmrEpochRecord r;
-  r.epoch = j.at("epoch").get<int>();
+  r.epoch = internal::JsonInteger<int>(j.at("epoch"));
   r.learning_rate = j.at("learning_rate").get<double>();
   r.train_loss = NumberOr(j.at("train_loss"), nan);
   r.train_mpjpe_mm = NumberOr(j.at("train_mpjpe_mm"), nan);
@@ -63,7 +64,7 @@ HmrEpochRecord EpochFrom(const json& j) {
   r.val_mpjpe_mean_mm = NumberOr(j.at("val_mpjpe_mean_mm"), nan);
   r.val_rec_median_mm = NumberOr(j.at("val_rec_median_mm"), nan);
   r.seconds = j.at("seconds").get<double>();
-  r.samples_seen = j.at("samples_seen").get<int64_t>();
+  r.samples_seen = internal::JsonInteger<int64_t>(j.at("samples_seen"));
   return r;
 }
 
@@ -174,13 +175,13 @@ json StateToJson(const json& fingerprint, const TrainerState& s, const HmrMeanPa
 
 // Throws nlohmann::json::exception on a missing field.
 void StateFromJson(const json& state, TrainerState* s) {
-  s->step = state.at("step").get<int64_t>();
-  s->total_steps = state.at("total_steps").get<int64_t>();
+  s->step = internal::JsonInteger<int64_t>(state.at("step"));
+  s->total_steps = internal::JsonInteger<int64_t>(state.at("total_steps"));
   s->train_seconds = state.at("train_seconds").get<double>();
   s->epoch_loss_sum = state.at("epoch_loss_sum").get<double>();
   s->epoch_mpjpe_sum = state.at("epoch_mpjpe_sum").get<double>();
-  s->epoch_steps = state.at("epoch_steps").get<int64_t>();
-  s->seen = state.at("seen").get<int64_t>();
+  s->epoch_steps = internal::JsonInteger<int64_t>(state.at("epoch_steps"));
+  s->seen = internal::JsonInteger<int64_t>(state.at("seen"));
   s->history.clear();
   for (const json& r : state.at("history")) s->history.push_back(EpochFrom(r));
 }

@@ -439,5 +439,21 @@ TEST(AtomTrainSummary, JsonRoundTripsAndReportsListEveryEpoch) {
   EXPECT_NE(report.find("best epoch 1"), std::string::npos) << report;
 }
 
+// A corrupt summary (a model file's or a hand-edited one) with a number beyond the integer's range: kDataLoss,
+// not the undefined float-to-int cast of nlohmann's get<int>().
+TEST(AtomTrainSummary, IntegerFieldOutOfRangeIsDataLossNotUndefinedBehaviour) {
+  AtomTrainSummary s;
+  s.best_epoch = 1;
+  std::string text = s.ToJson();
+  const std::string key = "\"best_epoch\":1";
+  const size_t at = text.find(key);
+  ASSERT_NE(at, std::string::npos) << text;
+  text.replace(at, key.size(), "\"best_epoch\":1e300");
+  auto back = AtomTrainSummary::FromJson(text);
+  ASSERT_FALSE(back.ok());
+  EXPECT_EQ(back.status().code(), base::StatusCode::kDataLoss) << back.status().message();
+  EXPECT_NE(back.status().message().find("1e+300"), std::string::npos) << back.status().message();
+}
+
 }  // namespace
 }  // namespace posewatch::learn
