@@ -191,11 +191,8 @@ void BM_SegIoU(benchmark::State& state) {
 }
 BENCHMARK(BM_SegIoU)->Arg(0)->Arg(1)->Unit(benchmark::kMicrosecond);
 
-void BM_SuiteAllClassical(benchmark::State& state) {
-  MonitorSuite::Options o;
-  o.body_model = Scene().model;
-  o.monitors = {"feature", "canny", "time", "seg"};
-  o.segmentation = std::make_shared<FixedMasks>(Scene().crop_masks);
+// MonitorSuite::Evaluate on the scene's frame, one stream, with options `o`.
+void RunSuite(benchmark::State& state, const MonitorSuite::Options& o) {
   auto suite = MonitorSuite::Create(o);
   if (!suite.ok()) throw std::runtime_error(suite.status().ToString());
   StreamState stream;
@@ -203,6 +200,14 @@ void BM_SuiteAllClassical(benchmark::State& state) {
     FrameVerdict v = suite->Evaluate(Scene().frame, &stream);
     benchmark::DoNotOptimize(v);
   }
+}
+
+void BM_SuiteAllClassical(benchmark::State& state) {
+  MonitorSuite::Options o;
+  o.body_model = Scene().model;
+  o.monitors = {"feature", "canny", "time", "seg"};
+  o.segmentation = std::make_shared<FixedMasks>(Scene().crop_masks);
+  RunSuite(state, o);
 }
 BENCHMARK(BM_SuiteAllClassical)->Unit(benchmark::kMicrosecond);
 
@@ -212,13 +217,7 @@ void BM_SuiteFeatureCannyTime(benchmark::State& state) {
   MonitorSuite::Options o;
   o.body_model = Scene().model;
   o.monitors = {"feature", "canny", "time"};
-  auto suite = MonitorSuite::Create(o);
-  if (!suite.ok()) throw std::runtime_error(suite.status().ToString());
-  StreamState stream;
-  for (auto _ : state) {
-    FrameVerdict v = suite->Evaluate(Scene().frame, &stream);
-    benchmark::DoNotOptimize(v);
-  }
+  RunSuite(state, o);
 }
 BENCHMARK(BM_SuiteFeatureCannyTime)->Unit(benchmark::kMicrosecond);
 

@@ -87,6 +87,17 @@ AtomArchitecture TinyAtom() {
   return a;
 }
 
+// A narrow posewatch-hmr (base width 8, 32 px, regressor 32) on the built-in body model.
+base::StatusOr<std::unique_ptr<HmrEstimator>> TinyHmr() {
+  HmrModelInfo info;
+  info.architecture.base_width = 8;
+  info.architecture.input_size = 32;
+  info.architecture.regressor_hidden = 32;
+  auto builtin =
+      std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
+  return HmrEstimator::Create(info, builtin, 4);
+}
+
 TEST(AtomModelFile, TruncatedOrCorruptIsDataLossNeverACrash) {
   ScopedDir dir("model_files");
   auto model = AtomModel::Create(TinyAtom(), 3);
@@ -98,13 +109,7 @@ TEST(AtomModelFile, TruncatedOrCorruptIsDataLossNeverACrash) {
 
 TEST(HmrEstimatorFile, TruncatedOrCorruptIsDataLossNeverACrash) {
   ScopedDir dir("model_files");
-  HmrModelInfo info;
-  info.architecture.base_width = 8;
-  info.architecture.input_size = 32;
-  info.architecture.regressor_hidden = 32;
-  auto builtin =
-      std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  auto est = HmrEstimator::Create(info, builtin, 4);
+  auto est = TinyHmr();
   ASSERT_TRUE(est.ok()) << est.status().ToString();
   ASSERT_TRUE((*est)->Save(dir.file("hmr.pt")).ok());
   CheckCutsAndFlips(dir, ReadBytes(dir.file("hmr.pt")), "hmr.pt",
@@ -244,13 +249,7 @@ TEST(AtomModelFile, MetadataFieldOfTheWrongTypeOrRangeIsDataLossNotAnException) 
 
 TEST(HmrEstimatorFile, MetadataFieldOfTheWrongTypeOrRangeIsDataLossNotAnException) {
   ScopedDir dir("model_files");
-  HmrModelInfo info;
-  info.architecture.base_width = 8;
-  info.architecture.input_size = 32;
-  info.architecture.regressor_hidden = 32;
-  auto builtin =
-      std::shared_ptr<const body::BodyModel>(&body::BodyModel::Builtin(), [](const body::BodyModel*) {});
-  auto est = HmrEstimator::Create(info, builtin, 4);
+  auto est = TinyHmr();
   ASSERT_TRUE(est.ok()) << est.status().ToString();
   CheckBadMetadata(dir, "posewatch_hmr_metadata", (*est)->info().ToJson(), /*has_version=*/false,
                    [](const std::string& p) { return HmrEstimator::Load(p).status(); });
