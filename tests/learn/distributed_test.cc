@@ -19,6 +19,7 @@
 #include "learn/hmr_net.h"
 #include "learn/process_group.h"
 #include "learn/sync_batch_norm.h"
+#include "learn/tiny_hmr_options.h"
 #include "learn/toy_examples.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_train_loop.h"
@@ -574,17 +575,8 @@ TEST(DistributedTraining, OneProcessWithDistributedDefaultsIsTheOrdinaryRun) {
 
 // posewatch-hmr on 2 ranks: both finish with the same weights and the same curve, the global batch is counted.
 TEST(DistributedTraining, TwoRanksTrainTheEstimatorToTheSameWeights) {
-  HmrTrainOptions o;
-  o.architecture.base_width = 8;
-  o.architecture.input_size = 32;
-  o.architecture.regressor_hidden = 64;
-  o.samples = 48;
-  o.validation_samples = 8;
-  o.batch_size = 8;
+  HmrTrainOptions o = testing::TinyHmrOptions();
   o.epochs = 2;
-  o.learning_rate = 3e-3;
-  o.procedural_backgrounds = true;
-  o.seed = 3;
   const int port = FreePort();
   std::vector<std::unique_ptr<base::StatusOr<HmrTrainResult>>> results(2);
   std::vector<std::thread> threads;

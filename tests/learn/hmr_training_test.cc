@@ -9,6 +9,7 @@
 
 #include "learn/hmr_data.h"
 #include "learn/torch_body.h"
+#include "learn/tiny_hmr_options.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/hmr_training.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -125,21 +126,7 @@ TEST(HmrData, TheImageMovesWithTheTwoDimensionalLabels) {
   }
 }
 
-HmrTrainOptions TinyOptions() {
-  HmrTrainOptions o;
-  o.architecture.base_width = 8;
-  o.architecture.input_size = 32;
-  o.architecture.regressor_hidden = 64;
-  o.samples = 48;
-  o.validation_samples = 8;
-  o.frames_per_sequence = 4;
-  o.batch_size = 8;
-  o.epochs = 8;
-  o.learning_rate = 3e-3;
-  o.procedural_backgrounds = true;
-  o.seed = 3;
-  return o;
-}
+HmrTrainOptions TinyOptions() { return testing::TinyHmrOptions(); }
 
 TEST(TrainHmr, TinyRunLossFallsAndRecordsTheCurve) {
   ConfigureTorchThreads(1);
