@@ -355,11 +355,11 @@ def load_dataset(directory):
 
 
 def read_table(path, what, n):
-    """Reads a posewatch CSV joined by 'index' into {column: (n,) str list or None}; refuses shards."""
+    """Reads a posewatch CSV (`what` = its option) and where each dataset index's row is; refuses score shards."""
     try:
         with open(path, encoding="utf-8", newline="") as f:
             first = f.readline()
-            if first.startswith("#"):
+            if what == "--scores" and first.startswith("#"):
                 raise InputError(f"{path}: is one shard of `posewatch score --shard K/N` (its first line is the shard "
                                  "metadata); join the shards with `posewatch merge-scores --out FILE.csv SHARD.csv...` "
                                  "first")
