@@ -20,7 +20,8 @@ loss's variance. This script separates them. Per monitor (one Markdown table row
   EMA r          Pearson of a causal exponential moving average of the score (per sequence, in `frame` order:
                  ema_0 = s_0, ema_t = a·s_t + (1 − a)·ema_{t−1}) vs the loss; running-mean r: the same with the
                  mean of frames 0..t. Both see only the past, as an online monitor would.
-  AUROC fail     failure = loss > --threshold (Mask IoU: IoU < threshold); AUROC turned: positives = the
+  AUROC fail     failure = loss > --threshold (Mask IoU: IoU < threshold; default: posewatch evaluate's,
+                 MPJPE 150 mm, REC 100 mm, shape 150 mm, Mask IoU 0.5); AUROC turned: positives = the
                  `turned` failure class of dataset.npz's failure_mode ("n/a" without one). Ties count half.
   rej 20 %       % of the mean loss removed by rejecting the 20 % of frames the monitor rates worst (ties at the
                  cut: the expectation over their order, as `posewatch evaluate` does); oracle: the same rejecting
@@ -43,7 +44,7 @@ split). The sequences are those groups.
 
 Intervals: 95 % percentile bootstrap OVER SEQUENCES — each of --bootstrap resamples draws the split's sequences with
 replacement (whole sequences, because frames of one sequence are not independent: resampling frames would make the
-intervals far too narrow) and recomputes every statistic on it. numpy's default_rng(--seed) draws them, the same
+intervals too narrow) and recomputes every statistic on it. numpy's default_rng(--seed) draws them, the same
 resamples for every monitor, so the output is reproducible and monitors are compared on the same resamples. An
 interval is left out ("0.41" alone) when fewer than half of the resamples give a finite value.
 
@@ -128,15 +129,15 @@ def sequence_groups(seq_id):
 def split_mask(seq_id, split):
     """Boolean mask of the samples in `split` ("test" or "all"), exactly posewatch's data::SplitBySequence."""
     n = len(seq_id)
-    if split == "all":
+    if split == "all" or n == 0:
         return np.ones(n, dtype=bool)
     group = sequence_groups(seq_id)
-    sizes = np.bincount(group, minlength=int(group.max()) + 1 if n else 0)
-    # Same expressions as posewatch so that a boundary that falls exactly on a sample falls the same way.
+    sizes = np.bincount(group)
+    # Same expression as posewatch, so that a boundary that falls exactly on a sample falls the same way.
     val_end = (TRAIN_FRACTION + VALIDATION_FRACTION) * float(n)
-    assigned = np.concatenate([[0], np.cumsum(sizes)[:-1]]) if n else np.zeros(0)
-    # A group belongs to the split its first sample's position falls in; only "test" (>= val_end) is needed here.
-    return (assigned >= val_end)[group] if n else np.zeros(0, dtype=bool)
+    assigned = np.concatenate([[0], np.cumsum(sizes)[:-1]])  # samples in the groups before each group
+    # A group goes where its first sample's position falls: train, validation, or test from val_end on.
+    return (assigned >= val_end)[group]
 
 
 # ---------------------------------------------------------------------------------------------------------------
