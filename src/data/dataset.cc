@@ -33,6 +33,8 @@ struct PredictionChunk {
   std::vector<float> pose;      // [rows,72] axis-angle or empty (used when rotmat is empty)
   std::vector<float> betas;     // [rows,B] or empty
   int64_t num_betas = 0;
+  std::vector<float> features;  // [rows,F] pred_features or empty
+  int64_t num_features = 0;
 };
 
 }  // namespace internal
@@ -397,6 +399,11 @@ StatusOr<std::shared_ptr<const PredictionChunk>> LoadChunk(const std::string& pa
                                         " betas, the body model has " + std::to_string(model_num_betas));
     }
   }
+  if (npz.Has("pred_features")) {
+    POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> f, npz.GetFloat32("pred_features", {rows, -1}));
+    chunk->num_features = f.dim(1);
+    chunk->features = std::move(f.data);
+  }
   if (source == MeshSource::kParameters && (chunk->betas.empty() || (chunk->rotmat.empty() && chunk->pose.empty()))) {
     return base::NotFoundError(path + ": the mesh source is 'parameters' but the file lacks " +
                                std::string(chunk->betas.empty() ? "betas ('pred_betas' or 'betas')"
@@ -660,6 +667,12 @@ const body::BodyModel& Dataset::ground_truth_model(const Sample& sample) const {
 
 bool Dataset::has_predictions() const { return predictions_ != nullptr; }
 
+StatusOr<int64_t> Dataset::NumPredictionFeatures() const {
+  if (!predictions_ || predictions_->files.empty()) return int64_t{0};
+  POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const PredictionChunk> chunk, predictions_->Chunk(0));
+  return chunk->num_features;
+}
+
 MeshSource Dataset::mesh_source() const { return predictions_ ? predictions_->source : MeshSource::kAuto; }
 
 int64_t Dataset::num_prediction_files() const {
@@ -694,6 +707,10 @@ StatusOr<Prediction> Dataset::prediction(int64_t i) const {
   if (!chunk->betas.empty()) {
     out.betas = std::vector<float>(chunk->betas.begin() + r * chunk->num_betas,
                                    chunk->betas.begin() + (r + 1) * chunk->num_betas);
+  }
+  if (!chunk->features.empty()) {
+    out.features = std::vector<float>(chunk->features.begin() + r * chunk->num_features,
+                                      chunk->features.begin() + (r + 1) * chunk->num_features);
   }
   if (!chunk->vertices.empty()) {
     out.vertices =

@@ -4,7 +4,10 @@
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <algorithm>
+#include <array>
 #include <cmath>
+#include <cstdio>
 #include <utility>
 
 #include "hmr_net.h"
@@ -147,13 +150,14 @@ HmrNetImpl::HmrNetImpl(const HmrArchitecture& architecture, const HmrMeanParamet
   mean_params = register_buffer("mean_params", torch::tensor(m, torch::kFloat32).reshape({1, P}));
 }
 
-std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastEncoder* fast) {
+std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastEncoder* fast, torch::Tensor* pooled) {
   static const float kMean[3] = {0.485f, 0.456f, 0.406f};
   static const float kStd[3] = {0.229f, 0.224f, 0.225f};
   const torch::Tensor mean = torch::tensor({kMean[0], kMean[1], kMean[2]}, images.options()).reshape({1, 3, 1, 1});
   const torch::Tensor std = torch::tensor({kStd[0], kStd[1], kStd[2]}, images.options()).reshape({1, 3, 1, 1});
   const torch::Tensor x = (images - mean) / std;
   const torch::Tensor features = fast != nullptr ? fast->forward(x) : encoder->forward(x);
+  if (pooled != nullptr) *pooled = features;
   torch::Tensor params = mean_params.expand({images.size(0), mean_params.size(1)});
   std::vector<torch::Tensor> out;
   for (int it = 0; it < arch.iterations; ++it) {
@@ -284,15 +288,107 @@ int64_t HmrEstimator::NumParameters() const {
   return n;
 }
 
+namespace {
+
+// SMPL's left/right joint pairs (the built-in model has SMPL's tree and order): what a horizontally mirrored
+// image turns each joint into.
+constexpr std::array<int, 24> kMirrorJoint = {0,  2,  1,  3,  5,  4,  6,  8,  7,  9,  11, 10,
+                                              12, 14, 13, 15, 17, 16, 19, 18, 21, 20, 23, 22};
+
+double AngleDeg(const Eigen::Matrix3f& a, const Eigen::Matrix3f& b) {
+  const double c = std::clamp((static_cast<double>((a.transpose() * b).trace()) - 1.0) / 2.0, -1.0, 1.0);
+  return std::acos(c) * 180.0 / body::kPi;
+}
+
+body::RotationSet RotationsOf(const float* p) {
+  body::RotationSet r;
+  for (int j = 0; j < 24; ++j) {
+    Eigen::Matrix<float, 6, 1> six;
+    for (int q = 0; q < 6; ++q) six(q) = p[6 * j + q];
+    r[static_cast<size_t>(j)] = body::SixDToMatrix(six);
+  }
+  return r;
+}
+
+// How far the network's answer for the mirrored crop, mirrored back, is from its answer for the crop. A network
+// sure of a body's pose gives the mirror image of its answer; one that cannot tell front from back (its dominant
+// failure) often gives another global orientation.
+void FlipBlock(const body::RotationSet& r, const float* p, const float* pf, int nb, int64_t P, float* out) {
+  const body::RotationSet rf = RotationsOf(pf);
+  const Eigen::Matrix3f M = Eigen::Vector3f(-1.f, 1.f, 1.f).asDiagonal();
+  double local_sum = 0.0, local_max = 0.0;
+  Eigen::Matrix3f global_back;
+  for (int j = 0; j < 24; ++j) {
+    const Eigen::Matrix3f back = M * rf[static_cast<size_t>(kMirrorJoint[static_cast<size_t>(j)])] * M;
+    const double a = AngleDeg(r[static_cast<size_t>(j)], back);
+    if (j == 0) {
+      out[0] = static_cast<float>(a);
+      global_back = back;
+    } else {
+      local_sum += a;
+      local_max = std::max(local_max, a);
+    }
+  }
+  out[1] = static_cast<float>(local_sum / 23.0);
+  out[2] = static_cast<float>(local_max);
+  double db = 0.0;
+  for (int b = 0; b < nb; ++b) db += std::pow(static_cast<double>(p[internal::kRot6dSize + b] - pf[internal::kRot6dSize + b]), 2);
+  out[3] = static_cast<float>(std::sqrt(db));
+  out[4] = p[P - 3] - pf[P - 3];
+  out[5] = p[P - 2] + pf[P - 2];  // tx mirrors to -tx
+  out[6] = p[P - 1] - pf[P - 1];
+  // The relative global rotation (crop answer -> mirrored answer), 6-D: which way the two disagree.
+  const Eigen::Matrix3f rel = r[0].transpose() * global_back;
+  for (int c = 0; c < 2; ++c) {
+    for (int q = 0; q < 3; ++q) out[7 + 3 * c + q] = rel(q, c);
+  }
+}
+
+}  // namespace
+
+int HmrEstimator::num_features() const {
+  const HmrArchitecture& a = info_.architecture;
+  const int pooled = a.backbone == Backbone::kResNet50 ? 32 * a.base_width : 8 * a.base_width;
+  return pooled + a.iterations * a.num_parameters() + kFlipFeatures;
+}
+
+std::string HmrEstimator::FeaturesLayout() const {
+  const HmrArchitecture& a = info_.architecture;
+  const int pooled = a.backbone == Backbone::kResNet50 ? 32 * a.base_width : 8 * a.base_width;
+  return std::string(kHmrEstimatorName) + "/1 pooled:" + std::to_string(pooled) + " ief:" +
+         std::to_string(a.iterations) + "x" + std::to_string(a.num_parameters()) + " flip:" +
+         std::to_string(kFlipFeatures);
+}
+
+std::string HmrEstimator::fingerprint() const {
+  // FNV-1a over every parameter and buffer, in registration order: the same weights give the same hash.
+  uint64_t h = 1469598103934665603ull;
+  auto mix = [&h](const torch::Tensor& t) {
+    const torch::Tensor c = t.detach().to(torch::kCPU).to(torch::kFloat32).contiguous();
+    const auto* b = reinterpret_cast<const unsigned char*>(c.data_ptr<float>());
+    for (int64_t i = 0; i < c.numel() * 4; ++i) h = (h ^ b[i]) * 1099511628211ull;
+  };
+  try {
+    torch::NoGradGuard no_grad;
+    for (const auto& p : impl_->net->parameters()) mix(p);
+    for (const auto& b : impl_->net->buffers()) mix(b);
+  } catch (const std::exception&) {
+    return "";
+  }
+  char text[17];
+  std::snprintf(text, sizeof(text), "%016llx", static_cast<unsigned long long>(h));
+  return text;
+}
+
 std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
     const std::vector<estimator::EstimateRequest>& requests) const {
   std::vector<estimator::Estimate> result(requests.size());
   const HmrArchitecture& arch = info_.architecture;
   const int S = arch.input_size;
   const int64_t plane = static_cast<int64_t>(S) * S;
-  // Pack the valid requests.
+  // Pack the valid requests; their mirrored crops follow them in the same batch (the flip features).
   std::vector<size_t> rows;
-  std::vector<uint8_t> pixels;
+  std::vector<uint8_t> pixels, mirrored;
   for (size_t i = 0; i < requests.size(); ++i) {
     const estimator::EstimateRequest& r = requests[i];
     if (r.image.empty() || r.image.type() != CV_8UC3) {
@@ -311,12 +407,23 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
     rows.push_back(i);
     pixels.resize(rows.size() * 3 * plane);
     internal::PackRgb(crop, S, pixels.data() + (rows.size() - 1) * 3 * plane);
+    if (flip_features_) {
+      cv::Mat flipped;
+      cv::flip(crop, flipped, 1);
+      mirrored.resize(rows.size() * 3 * plane);
+      internal::PackRgb(flipped, S, mirrored.data() + (rows.size() - 1) * 3 * plane);
+    }
   }
   const int64_t n = static_cast<int64_t>(rows.size());
   if (n == 0) return result;
   const int64_t P = arch.num_parameters();
   const int nb = arch.num_betas;
-  std::vector<float> params(static_cast<size_t>(n * P));
+  const int64_t passes = flip_features_ ? 2 : 1;
+  pixels.insert(pixels.end(), mirrored.begin(), mirrored.end());
+  // Per pass row: the parameters after each iteration, then the pooled features.
+  std::vector<std::vector<float>> iterations(static_cast<size_t>(arch.iterations));
+  std::vector<float> pooled;
+  int64_t D = 0;
   try {
     c10::InferenceMode guard;
     std::shared_ptr<const internal::FastEncoder> fast;
@@ -329,25 +436,30 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
       }
       fast = impl_->fast;
     }
-    const torch::Tensor px = torch::from_blob(pixels.data(), {n, 3, S, S}, torch::kUInt8);
+    const torch::Tensor px = torch::from_blob(pixels.data(), {passes * n, 3, S, S}, torch::kUInt8);
     const torch::Tensor x = internal::ImagesToFloat(px, impl_->device);
-    const torch::Tensor out = impl_->net->forward(x, fast.get()).back().to(torch::kCPU).contiguous();
-    std::copy(out.data_ptr<float>(), out.data_ptr<float>() + n * P, params.begin());
+    torch::Tensor feat;
+    const std::vector<torch::Tensor> out = impl_->net->forward(x, fast.get(), &feat);
+    for (size_t it = 0; it < out.size(); ++it) {
+      const torch::Tensor o = out[it].to(torch::kCPU).contiguous();
+      iterations[it].assign(o.data_ptr<float>(), o.data_ptr<float>() + passes * n * P);
+    }
+    const torch::Tensor f = feat.to(torch::kCPU).to(torch::kFloat32).contiguous();
+    D = f.size(1);
+    pooled.assign(f.data_ptr<float>(), f.data_ptr<float>() + n * D);
   } catch (const std::exception& e) {
     const std::string why = internal::TorchError("HmrEstimator::EstimateBatch", e).message();
     for (size_t i : rows) result[i].reason = why;
     return result;
   }
+  const std::vector<float>& params = iterations.back();
+  const std::vector<float> mean = internal::MeanParameterVector(info_.mean, nb);
   // Rotations (Gram–Schmidt in double as body/rotation.h does), axis-angle, betas, camera, mesh.
   std::vector<body::RotationSet> rotsets(static_cast<size_t>(n));
   std::vector<float> betas(static_cast<size_t>(n * nb));
   for (int64_t k = 0; k < n; ++k) {
     const float* p = params.data() + k * P;
-    for (int j = 0; j < 24; ++j) {
-      Eigen::Matrix<float, 6, 1> six;
-      for (int q = 0; q < 6; ++q) six(q) = p[6 * j + q];
-      rotsets[static_cast<size_t>(k)][static_cast<size_t>(j)] = body::SixDToMatrix(six);
-    }
+    rotsets[static_cast<size_t>(k)] = RotationsOf(p);
     for (int b = 0; b < nb; ++b) betas[static_cast<size_t>(k * nb + b)] = p[internal::kRot6dSize + b];
   }
   std::vector<body::BodyOutput> meshes(static_cast<size_t>(n));
@@ -370,6 +482,19 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
     e.camera.tx = p[P - 2];
     e.camera.ty = p[P - 1];
     e.vertices = std::move(meshes[static_cast<size_t>(k)].vertices);
+    if (!flip_features_) continue;
+    // Features: pooled encoder output, each iteration's update, the flip block (features_layout()).
+    e.features.resize(static_cast<size_t>(D + arch.iterations * P + kFlipFeatures));
+    float* out = e.features.data();
+    std::copy_n(pooled.data() + k * D, D, out);
+    out += D;
+    for (int it = 0; it < arch.iterations; ++it) {
+      const float* cur = iterations[static_cast<size_t>(it)].data() + k * P;
+      const float* prev = it == 0 ? mean.data() : iterations[static_cast<size_t>(it - 1)].data() + k * P;
+      for (int64_t q = 0; q < P; ++q) out[q] = cur[q] - prev[q];
+      out += P;
+    }
+    FlipBlock(e.rotmat, p, params.data() + (n + k) * P, nb, P, out);
   }
   return result;
 }

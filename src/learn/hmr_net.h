@@ -20,10 +20,12 @@ namespace posewatch::learn::internal {
 inline constexpr int64_t kRot6dSize = 24 * 6;
 
 /// The network. forward(images [B,3,S,S] float RGB in [0,1]) -> the parameters after each IEF iteration
-/// ([B,P] each; the last is the output). ImageNet normalisation happens inside.
+/// ([B,P] each; the last is the output). ImageNet normalisation happens inside. `pooled`, when given, receives the
+/// encoder's pooled features [B,D] (what white-box monitors read).
 struct HmrNetImpl : torch::nn::Module {
   HmrNetImpl(const HmrArchitecture& architecture, const HmrMeanParameters& mean);
-  std::vector<torch::Tensor> forward(torch::Tensor images, const FastEncoder* fast = nullptr);
+  std::vector<torch::Tensor> forward(torch::Tensor images, const FastEncoder* fast = nullptr,
+                                     torch::Tensor* pooled = nullptr);
   HmrArchitecture arch;
   ResNet encoder{nullptr};
   torch::nn::Linear fc1{nullptr}, fc2{nullptr}, decoder{nullptr};

@@ -18,6 +18,7 @@ Frame ToMonitorFrame(const estimator::EstimateRequest& request, const estimator:
   f.pred_camera = estimate.camera;
   f.pred_rotmat = estimate.rotmat;
   f.pred_betas = estimate.betas;
+  if (!estimate.features.empty()) f.pred_features = estimate.features;
   return f;
 }
 

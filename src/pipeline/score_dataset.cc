@@ -53,6 +53,7 @@ base::StatusOr<monitors::Frame> FrameFromSample(const data::Dataset& dataset, in
   frame.pred_camera = pred.camera;
   frame.pred_rotmat = std::move(pred.rotmat);
   frame.pred_betas = std::move(pred.betas);
+  frame.pred_features = std::move(pred.features);
   frame.person_id = s.seq_id;
   frame.index = i;
   frame.image_name = s.imgname;

@@ -182,6 +182,7 @@ struct SampleRecord {
   body::RotationSet pred_rotations{};
   std::array<float, 72> pred_pose{};
   std::vector<float> pred_betas;
+  std::vector<float> pred_features;  // Estimate::features of a learned estimator (empty: none)
   // learned estimator only
   bool pred_valid = true;            // false: the network gave no output (a NaN row)
   geometry::Points3f pred_j17;       // H36M-17 joints of the predicted mesh
@@ -496,6 +497,7 @@ class SplitRenderer {
         r.pred_rotations = e.rotmat;
         r.pred_pose = e.pose;
         r.pred_betas = std::move(e.betas);
+        r.pred_features = std::move(e.features);
         auto j17 = model_.Regress("h36m", r.pred_vertices);
         if (!j17.ok()) return Fail(j17.status());
         r.pred_j17 = std::move(*j17);
@@ -550,12 +552,12 @@ void ClassifyPostHoc(const FailureClassOptions& options, std::vector<SampleRecor
 // betas; an invalid estimate is a NaN row).
 struct SplitArrays {
   int64_t N = 0;
-  int B = 0, V = 0, PB = 0;
+  int B = 0, V = 0, PB = 0, PF = 0;
   std::vector<std::string> imgname, maskname, failure;
   std::vector<double> center, scale, S, part, pose, shape, has_smpl, total;
   std::vector<int64_t> seq_id, frame_id;
   std::vector<std::vector<double>> factors;
-  std::vector<float> pred_vertices, pred_camera, pred_rotmat, pred_betas, pred_pose;
+  std::vector<float> pred_vertices, pred_camera, pred_rotmat, pred_betas, pred_pose, pred_features;
 };
 
 // Assembles the arrays and counts failures and invalid estimates into `summary` (whose failure_counts it starts
@@ -572,6 +574,12 @@ SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int 
     if (r.pred_valid) PB = std::max(PB, static_cast<int>(r.pred_betas.size()));
   }
   if (PB == 0) PB = B;  // no valid output at all
+  // pred_features' width: every valid output of one estimator has the same (estimator/image_estimator.h).
+  int PF = 0;
+  for (const SampleRecord& r : records) {
+    if (r.pred_valid) PF = std::max(PF, static_cast<int>(r.pred_features.size()));
+  }
+  a.PF = PF;
   a.N = N;
   a.B = B;
   a.V = V;
@@ -597,6 +605,7 @@ SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int 
   a.pred_rotmat.assign(n * 216, kNaNf);
   a.pred_betas.assign(n * static_cast<size_t>(PB), kNaNf);
   a.pred_pose.assign(n * 72, kNaNf);
+  a.pred_features.assign(n * static_cast<size_t>(PF), kNaNf);
   if (learned) {
     for (int i = 0; i < kNumFailureClasses; ++i) summary->failure_counts[std::string(ToString(static_cast<FailureClass>(i)))] = 0;
   } else {
@@ -640,6 +649,9 @@ SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int 
       a.pred_betas[u * static_cast<size_t>(PB) + static_cast<size_t>(k)] =
           k < static_cast<int>(r.pred_betas.size()) ? r.pred_betas[static_cast<size_t>(k)] : 0.f;
     }
+    if (static_cast<int>(r.pred_features.size()) == PF) {
+      std::copy_n(r.pred_features.data(), static_cast<size_t>(PF), a.pred_features.data() + u * static_cast<size_t>(PF));
+    }
   }
   return a;
 }
@@ -676,6 +688,7 @@ io::NpzWriter PredictionsNpz(const SplitArrays& a) {
   pr.Add("pred_rotmat", io::NpyArray::FromFloat32({N, 24, 3, 3}, a.pred_rotmat.data()));
   pr.Add("pred_betas", io::NpyArray::FromFloat32({N, a.PB}, a.pred_betas.data()));
   pr.Add("pred_pose", io::NpyArray::FromFloat32({N, 72}, a.pred_pose.data()));
+  if (a.PF > 0) pr.Add("pred_features", io::NpyArray::FromFloat32({N, a.PF}, a.pred_features.data()));
   return pr;
 }
 
@@ -720,6 +733,10 @@ nlohmann::json SplitMeta(const SynthOptions& options, const SceneOptions& scene_
                                      {"camera_max_mpjpe_mm", c.camera_max_mpjpe_mm},
                                      {"camera_max_rec_mm", c.camera_max_rec_mm}};
     meta["invalid_estimates"] = summary.invalid_estimates;
+    // Which network labelled the split, and what its pred_features hold: a learned monitor trained on several
+    // splits refuses to mix networks.
+    meta["estimator_fingerprint"] = options.image_estimator->fingerprint();
+    meta["features_layout"] = options.image_estimator->features_layout();
   }
   return meta;
 }

@@ -102,12 +102,16 @@ TEST_F(EstimateCli, WritesTheFileContractRowIBeingSampleI) {
   EXPECT_NE(r.out.find("6 samples by posewatch-hmr"), std::string::npos) << r.out;
   auto npz = io::NpzReader::Open(out);
   ASSERT_TRUE(npz.ok()) << npz.status().ToString();
+  // posewatch-hmr also writes its features (the white-box probe's input, learn/probe_model.h).
   EXPECT_EQ(npz->keys(), (std::vector<std::string>{"pred_vertices", "pred_camera", "pred_rotmat", "pred_betas",
-                                                    "pred_pose"}));
+                                                    "pred_pose", "pred_features"}));
   const int64_t V = body::BodyModel::Builtin().num_vertices();
+  auto model = learn::HmrEstimator::Load(TinyModelFile());
+  ASSERT_TRUE(model.ok());
+  const int64_t F = (*model)->num_features();
   for (const auto& [key, shape] : std::vector<std::pair<std::string, std::vector<int64_t>>>{
            {"pred_vertices", {6, V, 3}}, {"pred_camera", {6, 3}}, {"pred_rotmat", {6, 24, 3, 3}},
-           {"pred_betas", {6, 10}}, {"pred_pose", {6, 72}}}) {
+           {"pred_betas", {6, 10}}, {"pred_pose", {6, 72}}, {"pred_features", {6, F}}}) {
     auto a = npz->Read(key);
     ASSERT_TRUE(a.ok()) << key;
     EXPECT_EQ(a->dtype(), io::DType::kFloat32) << key;

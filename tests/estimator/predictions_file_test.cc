@@ -110,7 +110,7 @@ TEST(WritePredictionsNpz, MismatchedExtentsAreInvalidArgumentNamingTheRow) {
   EXPECT_NE(s.message().find("estimate 1 has V=6"), std::string::npos) << s.message();
   s = WritePredictionsNpz(dir + "/b.npz", {RowEstimate(0, 5, 2)}, {5, 3});
   EXPECT_EQ(s.code(), base::StatusCode::kInvalidArgument);
-  EXPECT_NE(s.message().find("estimate 0: expected V=5, B=3, found V=5, B=2"), std::string::npos) << s.message();
+  EXPECT_NE(s.message().find("estimate 0: expected V=5, B=3, F=0, found V=5, B=2, F=0"), std::string::npos) << s.message();
   EXPECT_EQ(WritePredictionsNpz(dir + "/c.npz", {}, {0, 3}).code(), base::StatusCode::kInvalidArgument);
   EXPECT_FALSE(std::filesystem::exists(dir + "/a.npz"));
   EXPECT_EQ(WritePredictionsNpz(dir + "/no/such/dir/d.npz", {RowEstimate(0, 5, 2)}).code(),
@@ -147,6 +147,32 @@ TEST(WritePredictionsNpz, ReadsBackThroughThePredictionsOverrideWithNaNRowsAsNoO
   EXPECT_TRUE(std::isnan(losses->per_sample[2].mpjpe_mm));
   EXPECT_TRUE(std::isnan(losses->per_sample[2].rec_mm));
   EXPECT_EQ(losses->per_sample[2].mask_iou, 0.0);
+}
+
+}  // namespace
+}  // namespace posewatch::estimator
+
+namespace posewatch::estimator {
+namespace {
+
+TEST(WritePredictionsNpz, WritesFeaturesWhenTheEstimatesCarryThemWithNaNRowsForInvalid) {
+  const std::string path = FreshTempDir("features") + "/pred.npz";
+  std::vector<Estimate> es = {RowEstimate(0, 5, 2), Estimate{}, RowEstimate(2, 5, 2)};
+  es[0].features = {1.f, 2.f, 3.f};
+  es[2].features = {4.f, 5.f, 6.f};
+  ASSERT_TRUE(WritePredictionsNpz(path, es).ok());
+  auto npz = io::NpzReader::Open(path);
+  ASSERT_TRUE(npz.ok());
+  auto f = npz->GetFloat32("pred_features", {3, 3});
+  ASSERT_TRUE(f.ok()) << f.status().ToString();
+  EXPECT_EQ(f->data[0], 1.f);
+  EXPECT_TRUE(std::isnan(f->data[3]));
+  EXPECT_EQ(f->data[8], 6.f);
+  // Two valid estimates with different feature lengths cannot share one array.
+  es[2].features = {4.f};
+  auto s = WritePredictionsNpz(path, es);
+  EXPECT_EQ(s.code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("F=1"), std::string::npos) << s.message();
 }
 
 }  // namespace

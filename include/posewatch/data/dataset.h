@@ -78,6 +78,9 @@ struct Prediction {
   geometry::WeakPerspectiveCamera camera;       ///< pred_camera [s, tx, ty] (SPIN: camera)
   std::optional<body::RotationSet> rotmat;      ///< pred_rotmat [24,3,3] (SPIN: pose, converted)
   std::optional<std::vector<float>> betas;      ///< pred_betas [B] (SPIN: betas)
+  /// pred_features [F]: the estimator's internals for white-box monitors (estimator/predictions_file.h); absent
+  /// when the file has no such array.
+  std::optional<std::vector<float>> features;
 };
 
 /// Which predicted mesh the losses and monitors use.
@@ -159,6 +162,9 @@ class Dataset {
   const body::BodyModel& ground_truth_model(const Sample& sample) const;
 
   bool has_predictions() const;
+  /// F of the predictions' `pred_features` array (0 when the file has none or there are no predictions); reads
+  /// the first prediction file of a folder. Errors: that file's read errors.
+  base::StatusOr<int64_t> NumPredictionFeatures() const;
   /// The mesh source in use after resolving kAuto (kAuto when there are no predictions).
   MeshSource mesh_source() const;
   /// Number of prediction files (1 for a single .npz, the batch count for a folder, 0 without predictions).

@@ -61,6 +61,10 @@ struct Estimate {
   body::RotationSet rotmat{};             ///< pred_rotmat [24,3,3]
   std::array<float, 72> pose{};           ///< pred_pose [72], axis-angle of rotmat
   std::vector<float> betas;               ///< pred_betas [B]
+  /// The network's own view of the input (pred_features [F] float32), for white-box monitors that read an
+  /// estimator's internals; empty when the estimator exposes none. Its layout is the estimator's
+  /// (ImageEstimator::features_layout()); every valid estimate of one estimator has the same F.
+  std::vector<float> features;
 };
 
 class ImageEstimator {
@@ -70,6 +74,13 @@ class ImageEstimator {
   virtual std::string name() const = 0;
   /// The body model whose topology the vertices have (the monitors need the same one).
   virtual const body::BodyModel& body_model() const = 0;
+  /// What Estimate::features holds, as one line (e.g. "posewatch-hmr/1 pooled:512 ief:3x157 flip:12"); "" when the
+  /// estimator writes no features. Recorded beside the features so that a monitor trained on one layout refuses
+  /// another.
+  virtual std::string features_layout() const { return ""; }
+  /// A short hash identifying these weights ("" = unknown). Datasets labelled by one estimator record it, so that
+  /// training data from two different networks is not mixed by mistake.
+  virtual std::string fingerprint() const { return ""; }
   /// The largest batch EstimateBatch processes at once (callers may pass more; they are chunked).
   virtual int max_batch() const { return 32; }
   /// One output per request, in order. Never throws; invalid requests give valid = false.

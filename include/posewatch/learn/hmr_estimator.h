@@ -123,6 +123,23 @@ class HmrEstimator : public estimator::ImageEstimator {
   std::vector<estimator::Estimate> EstimateBatch(
       const std::vector<estimator::EstimateRequest>& requests) const override;
 
+  /// Estimate::features of every valid estimate (features_layout()): the encoder's pooled features [D], each
+  /// IEF iteration's parameter update [iterations x P] and the flip block [kFlipFeatures] — the angles between
+  /// the answer for the crop and the mirrored answer for the mirrored crop (global orientation, mean and largest
+  /// local rotation, degrees), their betas distance, camera differences and relative global rotation (6-D).
+  /// The mirrored crop runs in the same batch as the crop, so features double the network's work; without them
+  /// (set_features(false)) the outputs are the same and Estimate::features is empty.
+  static constexpr int kFlipFeatures = 13;
+  int num_features() const;
+  std::string features_layout() const override { return flip_features_ ? FeaturesLayout() : ""; }
+  std::string FeaturesLayout() const;
+  /// FNV-1a over the weights, 16 hex digits.
+  std::string fingerprint() const override;
+  /// Whether EstimateBatch computes Estimate::features. Default true: `estimate` and `synth --estimator` write
+  /// what the default learned monitor needs. Not thread-safe against concurrent EstimateBatch calls.
+  void set_features(bool on) { flip_features_ = on; }
+  bool features() const { return flip_features_; }
+
   const HmrModelInfo& info() const { return info_; }
   HmrModelInfo& mutable_info() { return info_; }
   int64_t NumParameters() const;
@@ -134,6 +151,7 @@ class HmrEstimator : public estimator::ImageEstimator {
   HmrModelInfo info_;
   std::shared_ptr<const body::BodyModel> body_model_;
   std::unique_ptr<Impl> impl_;
+  bool flip_features_ = true;
   friend struct internal::HmrAccess;
 };
 

@@ -56,6 +56,9 @@ struct Frame {
   /// Optional parametric outputs (GraphCMR `pred_rotmat`, `pred_betas`); TimeM's shape term needs betas.
   std::optional<body::RotationSet> pred_rotmat;
   std::optional<std::vector<float>> pred_betas;
+  /// Optional estimator internals (Estimate::features, the predictions file's `pred_features`) for white-box
+  /// learned monitors; the others ignore it.
+  std::optional<std::vector<float>> pred_features;
   /// Track id of the person (TimeM keeps one history per id); -1 = unknown (TimeM then cannot judge).
   int64_t person_id = -1;
   /// Time of the frame in seconds (monotonic within a stream); NaN = unknown. Frame order is what matters.
