@@ -29,6 +29,9 @@ posewatch_add_module(learn
     hmr_data.cc
     hmr_loss.cc
     hmr_training.cc
+    probe_model.cc
+    probe_monitor.cc
+    probe_training.cc
   DEPS posewatch::base posewatch::io posewatch::body posewatch::render posewatch::data posewatch::synth posewatch::metrics posewatch::monitors posewatch::eval posewatch::geometry
        Eigen3::Eigen opencv_core opencv_imgproc nlohmann_json::nlohmann_json ${TORCH_LIBRARIES})
 if(TARGET posewatch_learn)

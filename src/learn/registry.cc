@@ -4,6 +4,7 @@
 #include <cctype>
 
 #include "posewatch/learn/atom_monitor.h"
+#include "posewatch/learn/probe_monitor.h"
 #include "posewatch/learn/segmentation_sources.h"
 #include "posewatch/monitors/registry.h"
 
@@ -20,6 +21,20 @@ bool RegisterLearnFactories() {
   monitors::RegisterMonitorFactory(
       "atom", [](const monitors::FactoryArgs& args) -> base::StatusOr<std::shared_ptr<const monitors::Monitor>> {
         if (args.model_path.empty()) return base::InvalidArgumentError("atom: no model file given (--atom FILE)");
+        // The file says its kind: a probe (outputs / features) or the paper's image ATOM.
+        if (ProbeModel::IsProbeFile(args.model_path)) {
+          POSEWATCH_ASSIGN_OR_RETURN(ProbeModel probe, ProbeModel::Load(args.model_path));
+          if (args.body_model != nullptr && probe.info().body_model_vertices > 0 &&
+              probe.info().body_model_vertices != args.body_model->num_vertices()) {
+            return base::InvalidArgumentError(
+                args.model_path + ": the probe was trained on meshes of " +
+                std::to_string(probe.info().body_model_vertices) + " vertices, the data's body model '" +
+                args.body_model->name() + "' has " + std::to_string(args.body_model->num_vertices()));
+          }
+          POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<ProbeMonitor> m,
+                                     ProbeMonitor::Create(std::make_shared<const ProbeModel>(std::move(probe)), {}));
+          return std::shared_ptr<const monitors::Monitor>(std::move(m));
+        }
         POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(args.model_path));
         if (args.body_model != nullptr && model.info().body_model_vertices > 0 &&
             model.info().body_model_vertices != args.body_model->num_vertices()) {
