@@ -18,6 +18,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
 #include <iostream>
 
 #include <nlohmann/json.hpp>
@@ -28,6 +29,7 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/temporal_monitor.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/pipeline/score_shard.h"
@@ -48,6 +50,9 @@ struct ScoreFlags {
   /// ATOM models for the registered "atom" factory: "FILE" (monitor "atom") or "NAME=FILE" (monitor NAME, e.g.
   /// "atom_noaug=noaug.pt" for the ablations of Table II). Each one runs; "atom" in --monitors is optional.
   std::vector<std::string> atom;
+  /// Causal per-track averages (monitors/temporal_monitor.h): "NAME" or "NAME=ALPHA" of an --atom monitor; each
+  /// adds the monitor NAME_ema beside NAME.
+  std::vector<std::string> ema;
   int time_history = monitors::TimeMonitor::Options{}.history;
   std::string time_shape_average = "paper_half";
   std::string reject;  ///< rules file from `posewatch calibrate` ("" = no decisions)
@@ -96,6 +101,7 @@ std::string ShardSettingsJson(const ScoreFlags& flags, const data::DatasetOverri
       {"mesh", overrides.mesh},
       {"times", !flags.no_times},
   };
+  if (!flags.ema.empty()) j["ema"] = flags.ema;
   return j.dump();
 }
 
@@ -140,6 +146,28 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
     POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor("atom", path, dataset));
     if (name != m->name()) m = std::make_shared<monitors::RenamedMonitor>(std::move(m), name);
     o.extra_monitors.push_back(std::move(m));
+  }
+  for (const std::string& flag : flags.ema) {
+    const size_t eq = flag.find('=');
+    const std::string name = flag.substr(0, eq);
+    monitors::TemporalMonitor::Options to;
+    if (eq != std::string::npos) {
+      char* end = nullptr;
+      const std::string value = flag.substr(eq + 1);
+      to.alpha = std::strtod(value.c_str(), &end);
+      if (value.empty() || end == nullptr || *end != '\0') {
+        return base::InvalidArgumentError("--ema '" + flag + "': expected NAME or NAME=ALPHA with ALPHA in (0, 1]");
+      }
+    }
+    auto inner = std::find_if(o.extra_monitors.begin(), o.extra_monitors.end(),
+                              [&](const auto& m) { return m->name() == name; });
+    if (inner == o.extra_monitors.end()) {
+      return base::InvalidArgumentError("--ema '" + flag + "': '" + name + "' is not a running --atom monitor (" +
+                                        std::to_string(o.extra_monitors.size()) + " given)");
+    }
+    base::StatusOr<std::shared_ptr<const monitors::TemporalMonitor>> t = monitors::TemporalMonitor::Create(*inner, to);
+    if (!t.ok()) return t.status().WithContext("--ema '" + flag + "'");
+    o.extra_monitors.push_back(std::move(t).value());
   }
   if (o.monitors.empty() && o.extra_monitors.empty()) {
     return base::InvalidArgumentError("--monitors: expected at least one of feature, canny, time, seg, atom");
@@ -201,6 +229,10 @@ class ScoreCommand : public Command {
     app.add_option("--atom", f_.atom,
                    "ATOM model: FILE (monitor 'atom') or NAME=FILE (e.g. atom_noaug=noaug.pt); repeatable; "
                    "LibTorch builds");
+    app.add_option("--ema", f_.ema,
+                   "NAME or NAME=ALPHA: also run the causal per-track moving average of the --atom monitor NAME "
+                   "(alpha default 0.3) as the monitor NAME_ema; repeatable")
+        ->expected(1, -1);
     app.add_option("--time-history", f_.time_history, "TimeM history length h (frames)")
         ->check(CLI::Range(1, 1000))
         ->capture_default_str();
