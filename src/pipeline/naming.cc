@@ -8,7 +8,8 @@ const std::map<std::string, std::string>& PaperDisplayNames() {
   static const std::map<std::string, std::string> names = {
       {"feature", "FeatureM"},  {"canny", "CannyM"},        {"time", "TimeM"},
       {"seg", "SegIoU (MRcnnM)"}, {"atom", "ATOM"},         {"atom_noaug", "noAug"},
-      {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}, {"oracle", "oracle"}};
+      {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}, {"oracle", "oracle"},
+      {"probe", "Probe (white-box)"}, {"probe_outputs", "Probe (black-box)"}};
   return names;
 }
 

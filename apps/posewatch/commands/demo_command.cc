@@ -7,9 +7,12 @@
 //   1. synth: studio (in-distribution) and street (out-of-distribution) splits — their predictions.npz written by
 //      the learned estimator from the rendered images and boxes (--estimator learned or FILE.pt) or by
 //      sim-graphcmr (--estimator sim) — and a segmenter training set drawn from the `train` background pool with
-//      other seeds;
+//      other seeds; with a learned estimator also extra labelled studio splits (train pool, seeds of their own)
+//      for the probe;
 //   2. train-segmenter: the built-in person segmenter (SegIoU's mask source);
-//   3. train: ATOM and its ablations noAug, noMask, noJoint on the studio split's first 50 % (+10 % validation);
+//   3. train: the paper's ATOM (--arch paper) and its ablations noAug, noMask, noJoint on the studio split's
+//      first 50 % (+10 % validation); with a learned estimator also the probes (learn/probe_training.h), white-box
+//      (`probe`, the estimator's features) and black-box (`probe_outputs`), on the same parts plus the extra splits;
 //   4. score: every monitor on every split;
 //   5. evaluate: Tables I–III, the extended metrics and the HTML report.
 // A stage whose outputs exist and whose command line is unchanged is reused (its stamp in OUT/.stages/);
@@ -54,6 +57,9 @@ struct Preset {
   int input_size = 0;           ///< train: --input-size, px
   int atom_epochs = 0;          ///< train: --epochs
   int seg_epochs = 0;           ///< train-segmenter: --epochs
+  int label_splits = 0;         ///< extra labelled studio splits for the probe (a learned estimator only)
+  int label_sequences = 0;      ///< each: --sequences
+  int label_frames = 0;         ///< each: --frames per sequence
 };
 
 // quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples.
@@ -76,6 +82,10 @@ Preset QuickPreset() {
   p.input_size = 128;
   p.atom_epochs = 8;
   p.seg_epochs = 8;
+  // 200 more sequences labelled by the network for the probe: 40 of them select its epoch.
+  p.label_splits = 2;
+  p.label_sequences = 100;
+  p.label_frames = 10;
   return p;
 }
 
@@ -95,6 +105,9 @@ Preset FullPreset() {
   p.input_size = 224;
   p.atom_epochs = 30;
   p.seg_epochs = 20;
+  p.label_splits = 4;
+  p.label_sequences = 250;
+  p.label_frames = 20;
   return p;
 }
 
@@ -193,6 +206,7 @@ class DemoCommand : public Command {
     }
     auto synth = [&](const std::string& name, const std::string& domain, int seqs, int frames, int k,
                      const std::string& pool, bool evaluation) {
+      // `evaluation`: labelled by the watched network (evaluation splits and the probe's extra splits).
       std::vector<std::string> args = {"synth", "--domain", domain, "--sequences", std::to_string(seqs), "--frames",
                                        std::to_string(frames), "--seed", seed(k), "--bg-pool", pool, "--out",
                                        o + "/" + name, "--force"};
@@ -207,6 +221,15 @@ class DemoCommand : public Command {
     synth("street", "street", p.street_sequences, p.street_frames, 2, "eval", true);
     synth("segtrain_studio", "studio", p.seg_sequences, p.seg_frames, 101, "train", false);
     synth("segtrain_street", "street", p.seg_sequences, p.seg_frames, 102, "train", false);
+    // The probe's extra labelled splits: studio people over the train background pool, seeds of their own.
+    std::vector<std::string> label_dirs;
+    if (!estimator_file.empty()) {
+      for (int k = 0; k < p.label_splits; ++k) {
+        const std::string name = "labels" + std::to_string(k + 1);
+        synth(name, "studio", p.label_sequences, p.label_frames, 201 + k, "train", true);
+        label_dirs.push_back(o + "/" + name);
+      }
+    }
     const std::string seg_model = o + "/models/segmenter.pt";
     stages.push_back({"train-segmenter",
                       {"train-segmenter", "--data", o + "/segtrain_studio", "--data", o + "/segtrain_street", "--out",
@@ -219,10 +242,20 @@ class DemoCommand : public Command {
       const std::string path = o + "/models/" + mname + ".pt";
       stages.push_back({"train " + mname,
                         {"train", "--data", o + "/studio", "--out", path, "--backbone", p.backbone, "--input-size",
-                         std::to_string(p.input_size), "--epochs", std::to_string(p.atom_epochs), "--ablation",
-                         ablation, "--seed", seed(4)},
+                         std::to_string(p.input_size), "--epochs", std::to_string(p.atom_epochs), "--arch", "paper",
+                         "--ablation", ablation, "--seed", seed(4)},
                         {path},
                         learned ? "" : no_torch, ""});
+    }
+    // The probes watch what the network computed (white-box) or only what it output (black-box); they need the
+    // network's predictions files, so a sim-graphcmr demo has none.
+    std::vector<std::pair<std::string, std::string>> probes;
+    if (!estimator_file.empty()) probes = {{"probe", "features"}, {"probe_outputs", "outputs"}};
+    for (const auto& [mname, arch] : probes) {
+      const std::string path = o + "/models/" + mname + ".pt";
+      std::vector<std::string> args = {"train", "--data", o + "/studio", "--out", path, "--arch", arch, "--seed", seed(6)};
+      for (const std::string& d : label_dirs) args.insert(args.end(), {"--extra-data", d});
+      stages.push_back({"train " + mname, args, {path}, learned ? "" : no_torch, ""});
     }
     for (const std::string split : {"studio", "street"}) {
       std::vector<std::string> args = {"score", "--data", o + "/" + split, "--out", o + "/scores_" + split + ".csv"};
@@ -231,6 +264,9 @@ class DemoCommand : public Command {
         for (const auto& [mname, ablation] : atoms) {
           args.insert(args.end(), {"--atom", mname == "atom" ? o + "/models/atom.pt"
                                                              : mname + "=" + o + "/models/" + mname + ".pt"});
+        }
+        for (const auto& [mname, arch] : probes) {
+          args.insert(args.end(), {"--atom", mname + "=" + o + "/models/" + mname + ".pt"});
         }
       } else {
         args.insert(args.end(), {"--monitors", "feature,canny,time"});

@@ -1,7 +1,10 @@
-// `posewatch train` — train ATOM (paper §IV) on a dataset split, with mesh augmentation, checkpoints and resume.
+// `posewatch train` — train a learned monitor on a dataset split: the probe (learn/probe_training.h; white-box on
+// the estimator's features when the predictions carry them) or the paper's ATOM (§IV: image, mesh augmentation,
+// checkpoints and resume).
 //
-//   posewatch train --data out/demo/studio --out out/demo/atom.pt
-//   posewatch train --data out/demo/studio --out out/demo/atom_noaug.pt --ablation noAug
+//   posewatch train --data out/demo/studio --out out/demo/probe.pt --extra-data out/demo/labels1   # the default
+//   posewatch train --data out/demo/studio --out out/demo/atom.pt --arch paper
+//   posewatch train --data out/demo/studio --out out/demo/atom_noaug.pt --ablation noAug            # implies paper
 //   posewatch train --data out/demo/studio --out atom.pt --preset full --device cuda     # ResNet-50 at 224
 //   posewatch train --data out/demo/studio --out atom.pt --resume                        # after Ctrl-C
 //   posewatch launch --nproc 2 -- train --data out/demo/studio --out atom.pt             # 2 ranks (data-parallel)
@@ -20,6 +23,7 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/learn/atom_train_dataset.h"
+#include "posewatch/learn/probe_training.h"
 #include "posewatch/learn/registry.h"
 #include "posewatch/learn/torch_runtime.h"
 
@@ -36,8 +40,9 @@ class TrainCommand : public Command {
  public:
   std::string name() const override { return "train"; }
   std::string help() const override {
-    return "Train ATOM, the learned monitor (ResNet on grey crop + predicted silhouette, joints and camera -> the four "
-           "losses), with mesh augmentation";
+    return "Train a learned monitor: the probe (the estimator's outputs, and its features when the predictions carry "
+           "them -> the four losses) or, with --arch paper, ATOM (ResNet on grey crop + predicted silhouette, joints "
+           "and camera, with mesh augmentation)";
   }
   void Configure(CLI::App& app) override {
     const learn::AtomTrainingOptions d;
@@ -46,6 +51,20 @@ class TrainCommand : public Command {
     data::AddDatasetOverrideFlags(app, &overrides_);
     app.add_option("--out", out_, "Model file to write (atomically); the summary goes to <stem>.train.json beside it")
         ->required();
+    app.add_option("--arch", arch_,
+                   "auto (default): features when the predictions carry pred_features, else paper; features: the "
+                   "white-box probe (outputs + the estimator's features); outputs: the black-box probe (outputs "
+                   "only); paper: the paper's image ATOM")
+        ->check(CLI::IsMember({"auto", "features", "outputs", "paper"}))
+        ->capture_default_str();
+    app.add_option("--extra-data", extra_data_,
+                   "Probe: additional labelled splits of the same estimator (synth --estimator, seeds of their own); "
+                   "every sequence is used, the last 20 % of each for validation; repeatable")
+        ->expected(1, -1);
+    app.add_option("--ranking-weight", ranking_weight_,
+                   "Probe: weight of a pairwise ranking term on the MPJPE output beside the MSE (0 = MSE alone)")
+        ->check(CLI::Range(0.0, 100.0))
+        ->capture_default_str();
     app.add_option("--preset", preset_, "cpu: ResNet-18 at 128 px (default); full: ResNet-50 at 224 px, as the paper")
         ->check(CLI::IsMember({"cpu", "full"}))
         ->capture_default_str();
@@ -56,10 +75,12 @@ class TrainCommand : public Command {
                      ->check(CLI::Range(32, 512));
     epochs_opt_ = app.add_option("--epochs", epochs_, "Maximum epochs (default: the preset's; 8 / 30)")
                       ->check(CLI::Range(1, 10000));
-    app.add_option("--batch", batch_, "Batch size")->check(CLI::Range(2, 4096))->capture_default_str();
-    app.add_option("--lr", lr_, "Initial learning rate of Adam (cosine schedule)")
-        ->check(CLI::Range(1e-7, 1.0))
-        ->capture_default_str();
+    batch_opt_ = app.add_option("--batch", batch_, "Batch size (probe default 256)")
+                     ->check(CLI::Range(2, 65536))
+                     ->capture_default_str();
+    lr_opt_ = app.add_option("--lr", lr_, "Initial learning rate of Adam (cosine schedule)")
+                  ->check(CLI::Range(1e-7, 1.0))
+                  ->capture_default_str();
     app.add_option("--ablation", ablation_, "none, noAug (no augmentation), noJoint (no joints), noMask (no silhouette)")
         ->check(CLI::IsMember({"none", "noAug", "noJoint", "noMask"}))
         ->capture_default_str();
@@ -93,6 +114,25 @@ class TrainCommand : public Command {
   }
 
   base::Status Run(const GlobalFlags& all_ranks_global) override {
+    if (arch_ != "paper") {
+      POSEWATCH_ASSIGN_OR_RETURN(data::Dataset probe_ds, data::Dataset::Open(data_, overrides_));
+      std::string arch = arch_;
+      if (arch == "auto") {
+        POSEWATCH_ASSIGN_OR_RETURN(const int64_t features, probe_ds.NumPredictionFeatures());
+        arch = ablation_ != "none" ? "paper" : features > 0 ? "features" : "paper";
+        POSEWATCH_LOG(kInfo) << "--arch auto: " << arch
+                             << (features > 0 ? " (the predictions carry pred_features)"
+                                              : " (the predictions carry no pred_features)");
+      } else if (ablation_ != "none") {
+        return base::InvalidArgumentError("--ablation " + ablation_ + " is an ablation of the paper's ATOM: use it "
+                                          "with --arch paper (or without --arch), not --arch " + arch_);
+      }
+      if (arch != "paper") return RunProbe(all_ranks_global, std::move(probe_ds), arch);
+    }
+    if (!extra_data_.empty()) {
+      return base::InvalidArgumentError("--extra-data trains the probe; the paper's ATOM (--arch paper) trains on the "
+                                        "--data split alone");
+    }
     POSEWATCH_ASSIGN_OR_RETURN(const learn::DistributedOptions dist, distributed_.Resolve());
     const GlobalFlags global = DistributedFlags::ForRank(all_ranks_global, dist);
     const bool writes = dist.rank == 0;  // only rank 0 writes the model and the summary
@@ -154,7 +194,46 @@ class TrainCommand : public Command {
   }
 
  private:
+  base::Status RunProbe(const GlobalFlags& global, data::Dataset ds, const std::string& arch) {
+    learn::ProbeTrainOptions o;
+    POSEWATCH_ASSIGN_OR_RETURN(o.architecture.inputs, learn::ProbeInputsFromString(arch));
+    if (epochs_opt_->count() > 0) o.epochs = epochs_;
+    o.seed = seed_;
+    o.ranking_weight = ranking_weight_;
+    if (lr_opt_->count() > 0) o.learning_rate = lr_;
+    if (batch_opt_->count() > 0) o.batch_size = batch_;
+    POSEWATCH_RETURN_IF_ERROR(o.Validate());
+    const std::filesystem::path parent = std::filesystem::path(out_).parent_path();
+    if (!parent.empty() && !base::PathExists(parent.string())) {
+      return base::NotFoundError("--out " + out_ + ": the folder " + parent.string() + " does not exist");
+    }
+    std::vector<data::Dataset> extra;
+    for (const std::string& path : extra_data_) {
+      base::StatusOr<data::Dataset> e = data::Dataset::Open(path);
+      if (!e.ok()) return e.status().WithContext("--extra-data");
+      extra.push_back(std::move(e).value());
+    }
+    std::vector<const data::Dataset*> extra_ptr;
+    for (const data::Dataset& e : extra) extra_ptr.push_back(&e);
+    base::ConsoleProgressBar bar(ProgressOptions(global));
+    o.progress = bar.Callback();
+    POSEWATCH_LOG(kInfo) << "training the " << arch << " probe on " << ds.spec().name << " (" << ds.size()
+                         << " samples) and " << extra.size() << " extra split(s)";
+    base::StatusOr<learn::ProbeTrainingResult> r = learn::TrainProbe(ds, extra_ptr, o);
+    bar.Finish();
+    if (!r.ok()) return r.status();
+    POSEWATCH_RETURN_IF_ERROR(r->model.Save(out_));
+    const std::string summary_path = SummaryPath(out_);
+    POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(summary_path, r->summary.ToJson()));
+    std::cout << r->summary.FullReport();
+    std::cout << "model written to " << out_ << ", summary to " << summary_path << "\n";
+    return base::Status::Ok();
+  }
+
   std::string data_;
+  std::string arch_ = "auto";
+  std::vector<std::string> extra_data_;
+  double ranking_weight_ = 0.0;
   data::DatasetOverrides overrides_;
   std::string out_;
   std::string preset_ = "cpu";
@@ -174,6 +253,8 @@ class TrainCommand : public Command {
   std::string device_ = "cpu";
   DistributedFlags distributed_;
   CLI::Option* backbone_opt_ = nullptr;
+  CLI::Option* batch_opt_ = nullptr;
+  CLI::Option* lr_opt_ = nullptr;
   CLI::Option* input_opt_ = nullptr;
   CLI::Option* epochs_opt_ = nullptr;
   CLI::Option* patience_opt_ = nullptr;
