@@ -357,6 +357,35 @@ TEST(CalibrateCommand, DefaultSplitIsTheValidationSplit) {
   EXPECT_NEAR(j["calibration"]["per_bin"][0]["expected_coverage"].get<double>(), 2.0 / 6.0, 1e-12);
 }
 
+TEST(CalibrateCommand, SplitAllCalibratesOnEverySampleOfADedicatedDataset) {
+  // All frames failures: k = floor(0.5 (n + 1)) over all n samples, so the coverage is (k - 1) / n.
+  const Fixture& f = GetFixture();
+  auto ds = data::Dataset::Open(f.studio);
+  ASSERT_TRUE(ds.ok());
+  const int64_t n = ds->size();
+  const std::string rules = TempDir("calibrate_all") + "/rules.json";
+  CliResult cal = RunCli("calibrate --data " + f.studio + " --scores " + f.studio_scores +
+                         " --monitor canny --failure 'mpjpe_mm>0' --epsilon 0.5 --unit frame --split all --out " +
+                         rules);
+  ASSERT_EQ(cal.code, 0) << cal.out;
+  auto text = base::ReadFileToString(rules);
+  ASSERT_TRUE(text.ok());
+  const nlohmann::json j = nlohmann::json::parse(*text);
+  EXPECT_EQ(j["calibration"]["split"], "all");
+  EXPECT_EQ(j["calibration"]["grid_split"], "none");
+  EXPECT_EQ(j["calibration"]["per_bin"][0]["num_calibration_samples"], n);
+  const int64_t k = (n + 1) / 2;
+  EXPECT_NEAR(j["calibration"]["per_bin"][0]["expected_coverage"].get<double>(),
+              static_cast<double>(k - 1) / static_cast<double>(n), 1e-12);
+  // A rule that needs a reference the whole dataset does not leave is refused, naming the flag.
+  EXPECT_TRUE(CliFails("calibrate --data " + f.studio + " --scores " + f.studio_scores +
+                           " --monitor canny --failure 'mpjpe_mm>0' --alpha 0.1 --split all --out " + rules,
+                       1, "--split all"));
+  EXPECT_TRUE(CliFails("calibrate --data " + f.studio + " --scores " + f.studio_scores +
+                           " --monitor canny,feature --failure 'mpjpe_mm>0' --epsilon 0.1 --split all --out " + rules,
+                       1, "--split all"));
+}
+
 TEST(CalibrateCommand, BadFlagsExitWithAnErrorNamingTheFlag) {
   const Fixture& f = GetFixture();
   const std::string base = "calibrate --data " + f.studio + " --scores " + f.studio_scores + " --out " +

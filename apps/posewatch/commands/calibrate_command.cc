@@ -116,7 +116,10 @@ class CalibrateCommand : public Command {
                    "Mondrian bins: none, height (box height px; default edges 0,80,150,inf), height:E0,E1,..., or "
                    "domain (one bin per --data)")
         ->capture_default_str();
-    app.add_option("--split", split_, "Calibration split: train, validation or test")->capture_default_str();
+    app.add_option("--split", split_,
+                   "Calibration split: train, validation or test (the paper's 50/10/40 parts), or all: every sample "
+                   "of a dedicated calibration dataset (one monitor with --epsilon: no grid split is needed)")
+        ->capture_default_str();
     app.add_option("--grid-split", grid_split_,
                    "Unlabelled reference split for the selective-risk grid and the joint map of several monitors")
         ->capture_default_str();
@@ -145,16 +148,32 @@ class CalibrateCommand : public Command {
     if (!failure.ok()) return failure.status().WithContext("--failure");
     base::StatusOr<pipeline::BinSpec> bins = pipeline::BinSpec::Parse(bins_);
     if (!bins.ok()) return bins.status().WithContext("--bins");
-    base::StatusOr<data::Split> split = SplitFromString("--split", split_);
-    if (!split.ok()) return split.status();
-    base::StatusOr<data::Split> grid_split = SplitFromString("--grid-split", grid_split_);
-    if (!grid_split.ok()) return grid_split.status();
-    if (*grid_split == *split) {
-      return base::InvalidArgumentError("--grid-split '" + grid_split_ + "' must differ from --split '" + split_ +
-                                        "' (the grid must not see the calibration data)");
-    }
     const std::vector<std::string> monitor_names = SplitCommaList(monitor_);
     if (monitor_names.empty()) return base::InvalidArgumentError("--monitor: no monitor name given");
+    // --split all: the whole dataset calibrates. The selective-risk grid and the joint map of several monitors
+    // need an unlabelled reference the calibration never saw, which a dataset used whole does not leave.
+    const bool whole = split_ == "all";
+    if (whole && (!std::isnan(alpha_) || monitor_names.size() > 1)) {
+      return base::InvalidArgumentError(
+          "--split all: the selective-risk grid (--alpha) and the joint rule of several monitors need an unlabelled "
+          "reference split that the calibration does not use; calibrate one monitor with --epsilon, or use "
+          "--split validation / test with --grid-split train");
+    }
+    std::vector<data::Split> cal_splits, grid_splits;
+    if (whole) {
+      cal_splits = {data::Split::kTrain, data::Split::kValidation, data::Split::kTest};
+    } else {
+      base::StatusOr<data::Split> split = SplitFromString("--split", split_);
+      if (!split.ok()) return split.status().WithContext("expected train, validation, test or all");
+      base::StatusOr<data::Split> grid_split = SplitFromString("--grid-split", grid_split_);
+      if (!grid_split.ok()) return grid_split.status();
+      if (*grid_split == *split) {
+        return base::InvalidArgumentError("--grid-split '" + grid_split_ + "' must differ from --split '" + split_ +
+                                          "' (the grid must not see the calibration data)");
+      }
+      cal_splits = {*split};
+      grid_splits = {*grid_split};
+    }
 
     eval::RuleOptions ro;
     eval::ConformalOptions& co = ro.mondrian.conformal;
@@ -198,10 +217,10 @@ class CalibrateCommand : public Command {
       POSEWATCH_ASSIGN_OR_RETURN(pipeline::StudyDataset sd, pipeline::LoadStudyDataset(in, ds, so));
       const int64_t offset = static_cast<int64_t>(d) * 1000000000LL;
       POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool c,
-                                 pipeline::MakeCalibrationPool(sd, monitor_names, *failure, *bins, {*split},
+                                 pipeline::MakeCalibrationPool(sd, monitor_names, *failure, *bins, cal_splits,
                                                                static_cast<int>(d), offset));
       POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool r,
-                                 pipeline::MakeCalibrationPool(sd, monitor_names, *failure, *bins, {*grid_split},
+                                 pipeline::MakeCalibrationPool(sd, monitor_names, *failure, *bins, grid_splits,
                                                                static_cast<int>(d), offset));
       POSEWATCH_RETURN_IF_ERROR(pipeline::AppendPool(&cal, c));
       POSEWATCH_RETURN_IF_ERROR(pipeline::AppendPool(&ref, r));
@@ -264,7 +283,7 @@ class CalibrateCommand : public Command {
         {"failure", failure->Describe()},
         {"unit", std::string(eval::ToString(co.unit))},
         {"split", split_},
-        {"grid_split", grid_split_},
+        {"grid_split", whole ? std::string("none") : grid_split_},
         {"grid_points", grid_points_},
         {"monitors", monitor_names},
         {"combination", monitor_names.size() > 1
