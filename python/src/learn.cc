@@ -29,6 +29,7 @@ struct EstimateArrays {
   py::array_t<float> vertices, camera, rotmat, betas, pose;
   py::array_t<bool> valid;
   py::list reasons;
+  py::object features = py::none();  ///< [N,F] / [F] pred_features, when the estimator writes them
 };
 
 EstimateArrays MakeArrays(const std::vector<estimator::Estimate>& estimates, int64_t V, int64_t B,
@@ -74,6 +75,27 @@ EstimateArrays MakeArrays(const std::vector<estimator::Estimate>& estimates, int
     std::memcpy(b + i * B, e.betas.data(), sizeof(float) * static_cast<size_t>(B));
     std::memcpy(p + i * 72, e.pose.data(), sizeof(float) * 72);
   }
+  // The estimator's features (white-box probe input): F from the first valid estimate; NaN rows for the others.
+  int64_t F = 0;
+  for (const estimator::Estimate& e : estimates) {
+    if (e.valid && !e.features.empty()) {
+      F = static_cast<int64_t>(e.features.size());
+      break;
+    }
+  }
+  if (F > 0) {
+    py::array_t<float> f(shape({F}));
+    float* fd = f.mutable_data();
+    for (int64_t i = 0; i < n; ++i) {
+      const estimator::Estimate& e = estimates[static_cast<size_t>(i)];
+      if (a.valid.data()[i] && static_cast<int64_t>(e.features.size()) == F) {
+        std::memcpy(fd + i * F, e.features.data(), sizeof(float) * static_cast<size_t>(F));
+      } else {
+        std::fill(fd + i * F, fd + (i + 1) * F, kNaN);
+      }
+    }
+    a.features = std::move(f);
+  }
   return a;
 }
 
@@ -84,6 +106,7 @@ py::dict ToDict(EstimateArrays&& a, bool batched) {
   d["pred_rotmat"] = std::move(a.rotmat);
   d["pred_betas"] = std::move(a.betas);
   d["pred_pose"] = std::move(a.pose);
+  if (!a.features.is_none()) d["pred_features"] = std::move(a.features);
   if (batched) {
     d["valid"] = std::move(a.valid);
     d["reason"] = std::move(a.reasons);
@@ -275,7 +298,8 @@ point) default to the rest pose upright in the camera frame, zero betas and came
            R"doc(The network's output for one person: image [H,W,3] uint8 BGR (the full frame, viewed without a
 copy), center [2] and scale (the box, GraphCMR/SPIN: side / 200) in its pixels. Returns a dict: pred_vertices
 [V,3], pred_camera [3] [s, tx, ty], pred_rotmat [24,3,3], pred_betas [B], pred_pose [72] (float32, GraphCMR's
-conventions), valid (bool) and reason ('' when valid; NaN arrays when not). The GIL is released.)doc")
+conventions), pred_features [F] (the network's internals, for MonitorSuite.evaluate(..., pred_features=) with a
+white-box probe), valid (bool) and reason ('' when valid; NaN arrays when not). The GIL is released.)doc")
       .def("estimate_batch", &EstimateBatch, py::arg("images"), py::arg("centers"), py::arg("scales"),
            R"doc(estimate() of N people at once (max_batch per network call, as `posewatch estimate`): images (N
 [H,W,3] uint8 BGR images; the same image may repeat), centers [N,2], scales [N]. Returns the same keys with a

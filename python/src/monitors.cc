@@ -185,7 +185,7 @@ SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const bo
 void FrameArgs(const monitors::MonitorSuite& suite, const py::handle& image, const py::handle& center,
                const py::handle& scale, const py::handle& pred_vertices, const py::handle& pred_camera,
                const py::handle& pred_betas, int64_t person_id, const py::handle& pred_rotmat, double timestamp_s,
-               monitors::Frame* frame, py::array* keep) {
+               const py::handle& pred_features, monitors::Frame* frame, py::array* keep) {
   frame->image = image.is_none() ? cv::Mat() : ImageArg(image, "image", keep);
   frame->crop = CropArg(center, scale);
   const int64_t V = suite.preparer().body_model().num_vertices();
@@ -207,6 +207,12 @@ void FrameArgs(const monitors::MonitorSuite& suite, const py::handle& image, con
     frame->pred_rotmat = rs;
   } else {
     frame->pred_rotmat.reset();
+  }
+  if (!pred_features.is_none()) {
+    FloatArray f = FloatArg(pred_features, "pred_features", {-1}, "F");
+    frame->pred_features = std::vector<float>(f.data(), f.data() + f.size());
+  } else {
+    frame->pred_features.reset();
   }
   frame->person_id = person_id;
   frame->timestamp_s = timestamp_s;
@@ -230,11 +236,11 @@ monitors::FrameVerdict EvaluateLocked(const monitors::MonitorSuite& suite, const
 monitors::FrameVerdict Evaluate(const SuiteHandle& self, const py::handle& image, const py::handle& center,
                                 const py::handle& scale, const py::handle& pred_vertices, const py::handle& pred_camera,
                                 const py::handle& pred_betas, int64_t person_id, const py::handle& state,
-                                const py::handle& pred_rotmat, double timestamp_s) {
+                                const py::handle& pred_rotmat, double timestamp_s, const py::handle& pred_features) {
   monitors::Frame frame;
   py::array keep;
   FrameArgs(*self.suite, image, center, scale, pred_vertices, pred_camera, pred_betas, person_id, pred_rotmat,
-            timestamp_s, &frame, &keep);
+            timestamp_s, pred_features, &frame, &keep);
   StreamStateHandle* s = StateArg(state, "state");
   py::gil_scoped_release release;
   return EvaluateLocked(*self.suite, frame, s);
@@ -526,13 +532,14 @@ void DefineMonitors(py::module_& m) {
       .def("evaluate", &Evaluate, py::arg("image"), py::arg("center"), py::arg("scale"), py::arg("pred_vertices"),
            py::arg("pred_camera"), py::arg("pred_betas") = py::none(), py::arg("person_id") = -1,
            py::arg("state") = py::none(), py::kw_only(), py::arg("pred_rotmat") = py::none(),
-           py::arg("timestamp") = std::nan(""),
+           py::arg("timestamp") = std::nan(""), py::arg("pred_features") = py::none(),
            R"doc(Runs every monitor on one frame and returns a FrameVerdict (never raises on a bad frame).
 
 image: [H,W,3] uint8 BGR (or [H,W] grey; None = no image: pixel monitors are invalid), viewed without a copy;
 center [2], scale: the person's box (GraphCMR/SPIN); pred_vertices [V,3] float (V = the body model's);
 pred_camera [3] [s, tx, ty]; pred_betas [B] (TimeM's shape term) or None; person_id: track id (-1 unknown);
-state: the stream's StreamState (None: TimeM is invalid). Argument errors raise InvalidArgumentError naming
+state: the stream's StreamState (None: TimeM is invalid); pred_features [F] float: the estimator's internals for a
+white-box probe (HmrEstimator.estimate's "pred_features"), or None. Argument errors raise InvalidArgumentError naming
 the argument. The GIL is released while the monitors run.)doc")
       .def("evaluate_batch", &EvaluateBatch, py::arg("images"), py::arg("centers"), py::arg("scales"),
            py::arg("pred_vertices"), py::arg("pred_cameras"), py::arg("pred_betas") = py::none(),
@@ -600,7 +607,7 @@ CLI's CSV there. Returns a ScoreTable. The GIL is released.)doc");
           monitors::Frame frame;
           py::array keep;
           FrameArgs(*self.suite, image, center, scale, pred_vertices, pred_camera, pred_betas, person_id, py::none(),
-                    std::nan(""), &frame, &keep);
+                    std::nan(""), py::none(), &frame, &keep);
           py::gil_scoped_release release;
           std::lock_guard<std::mutex> lock(state.mutex);
           const auto t0 = std::chrono::steady_clock::now();

@@ -84,6 +84,17 @@ def test_outputs_are_the_body_model_at_the_predicted_rotations_and_betas(tiny, s
     assert np.abs(again["vertices"] - out["pred_vertices"]).max() < 1e-4
 
 
+def test_estimates_carry_the_networks_features_for_a_white_box_probe(tiny, studio):
+    est, _ = tiny
+    image = studio.image(0)
+    out = est.estimate_batch([image, image], np.array([[320.0, 240.0], [320.0, 240.0]]), np.array([1.2, -1.0]))
+    f = out["pred_features"]
+    assert f.dtype == np.float32 and f.ndim == 2 and f.shape[0] == 2 and f.shape[1] > 0
+    assert np.isfinite(f[0]).all() and np.isnan(f[1]).all()  # the invalid request's row is NaN
+    one = est.estimate(image, [320.0, 240.0], 1.2)
+    assert np.abs(one["pred_features"] - f[0]).max() < 1e-4
+
+
 def test_unusable_boxes_are_invalid_results_and_bad_arguments_raise(tiny, studio):
     est, _ = tiny
     image = studio.image(0)
