@@ -20,3 +20,7 @@ add_test(NAME scripts.monitor_diagnostics
          COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_monitor_diagnostics.py)
 set_tests_properties(scripts.monitor_diagnostics PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
                      ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
+add_test(NAME scripts.rejection_outcome
+         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_rejection_outcome.py)
+set_tests_properties(scripts.rejection_outcome PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
+                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
