@@ -44,7 +44,7 @@ constexpr std::string_view kLearnCommands[] = {"train", "train-estimator", "trai
 // `score` flags that load a network (the learn module's factories): such a score runs in posewatch-full.
 constexpr std::string_view kFullScoreFlags[] = {"--atom", "--seg-model"};
 // The monitors the core's `score` builds itself (monitors::kBuiltinMonitorNames; the core does not link learn).
-constexpr std::string_view kCoreMonitors[] = {"feature", "canny", "time", "seg"};
+constexpr std::string_view kCoreMonitors[] = {"feature", "canny", "time", "seg", "motion"};
 // Global options that take a value (their value is not the subcommand).
 constexpr std::string_view kGlobalOptionsWithValue[] = {"--threads", "--log-level"};
 

@@ -17,5 +17,6 @@ posewatch_add_module(monitors
     estimate_frame.cc
     reject_rules.cc
     temporal_monitor.cc
+    motion_monitor.cc
   DEPS posewatch::base posewatch::io posewatch::body posewatch::geometry posewatch::render posewatch::estimator
        opencv_core opencv_imgproc opencv_features2d opencv_imgcodecs nlohmann_json::nlohmann_json)

@@ -126,6 +126,7 @@ base::Status MonitorSuite::Options::Validate() const {
   if (listed("feature")) POSEWATCH_RETURN_IF_ERROR(feature.Validate().WithContext("MonitorSuite::Options.feature"));
   if (listed("canny")) POSEWATCH_RETURN_IF_ERROR(canny.Validate().WithContext("MonitorSuite::Options.canny"));
   if (listed("time")) POSEWATCH_RETURN_IF_ERROR(time.Validate().WithContext("MonitorSuite::Options.time"));
+  if (listed("motion")) POSEWATCH_RETURN_IF_ERROR(motion.Validate().WithContext("MonitorSuite::Options.motion"));
   if (listed("seg")) {
     POSEWATCH_RETURN_IF_ERROR(seg.Validate().WithContext("MonitorSuite::Options.seg"));
     if (segmentation == nullptr) {
@@ -136,7 +137,11 @@ base::Status MonitorSuite::Options::Validate() const {
   // Output names: the built-ins' configured names, then the extras'.
   std::set<std::string> out_names;
   for (const std::string& m : monitors) {
-    const std::string n = m == "feature" ? feature.name : m == "canny" ? canny.name : m == "time" ? time.name : seg.name;
+    const std::string n = m == "feature" ? feature.name
+                          : m == "canny" ? canny.name
+                          : m == "time"  ? time.name
+                          : m == "motion" ? motion.name
+                                          : seg.name;
     if (!out_names.insert(n).second) {
       return base::InvalidArgumentError("MonitorSuite::Options: two monitors are named '" + n + "'");
     }
@@ -198,6 +203,9 @@ base::StatusOr<MonitorSuite> MonitorSuite::Create(Options options) {
     } else if (m == "seg") {
       POSEWATCH_ASSIGN_OR_RETURN(SegIouMonitor s, SegIouMonitor::Create(options.segmentation, options.seg));
       monitors.push_back(std::make_shared<const SegIouMonitor>(std::move(s)));
+    } else if (m == "motion") {
+      POSEWATCH_ASSIGN_OR_RETURN(MotionMonitor mm, MotionMonitor::Create(options.motion));
+      monitors.push_back(std::make_shared<const MotionMonitor>(std::move(mm)));
     }
   }
   for (const auto& extra : options.extra_monitors) monitors.push_back(extra);

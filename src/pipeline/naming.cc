@@ -9,7 +9,7 @@ const std::map<std::string, std::string>& PaperDisplayNames() {
       {"feature", "FeatureM"},  {"canny", "CannyM"},        {"time", "TimeM"},
       {"seg", "SegIoU (MRcnnM)"}, {"atom", "ATOM"},         {"atom_noaug", "noAug"},
       {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}, {"oracle", "oracle"},
-      {"probe", "Probe (white-box)"}, {"probe_outputs", "Probe (black-box)"}};
+      {"probe", "Probe (white-box)"}, {"probe_outputs", "Probe (black-box)"}, {"motion", "MotionM"}};
   return names;
 }
 

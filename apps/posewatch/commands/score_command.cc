@@ -170,7 +170,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
     o.extra_monitors.push_back(std::move(t).value());
   }
   if (o.monitors.empty() && o.extra_monitors.empty()) {
-    return base::InvalidArgumentError("--monitors: expected at least one of feature, canny, time, seg, atom");
+    return base::InvalidArgumentError("--monitors: expected at least one of feature, canny, time, seg, motion, atom");
   }
   const bool seg = std::find(o.monitors.begin(), o.monitors.end(), "seg") != o.monitors.end();
   if (seg) {
@@ -211,7 +211,7 @@ class ScoreCommand : public Command {
     app.add_option("--domain", f_.domain,
                    "Deployment domain for domain-binned rules (default: the dataset's domain)");
     app.add_option("--monitors", f_.monitors,
-                   "Comma-separated monitors: feature, canny, time, seg (needs --seg-masks or --seg-model), "
+                   "Comma-separated monitors: feature, canny, time, seg (needs --seg-masks or --seg-model), motion, "
                    "atom (needs --atom)")
         ->delimiter(',')
         ->capture_default_str();

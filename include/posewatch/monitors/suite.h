@@ -43,12 +43,13 @@
 #include "posewatch/monitors/monitor.h"
 #include "posewatch/monitors/seg_monitor.h"
 #include "posewatch/monitors/segmentation.h"
+#include "posewatch/monitors/motion_monitor.h"
 #include "posewatch/monitors/time_monitor.h"
 
 namespace posewatch::monitors {
 
 /// Names of the built-in monitors, in the suite's default order.
-inline constexpr std::string_view kBuiltinMonitorNames[] = {"feature", "canny", "time", "seg"};
+inline constexpr std::string_view kBuiltinMonitorNames[] = {"feature", "canny", "time", "seg", "motion"};
 /// Whether `name` is one of kBuiltinMonitorNames.
 bool IsBuiltinMonitor(std::string_view name);
 
@@ -157,6 +158,7 @@ class MonitorSuite {
     CannyMonitor::Options canny;
     TimeMonitor::Options time;
     SegIouMonitor::Options seg;
+    MotionMonitor::Options motion;
     /// Where SegIoU's person masks come from; required when "seg" is listed.
     std::shared_ptr<const SegmentationSource> segmentation;
     /// Monitors built elsewhere (ATOM from the learn module, user monitors), run after the built-ins. Names
