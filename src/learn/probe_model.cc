@@ -100,6 +100,7 @@ base::Status BuildProbeVector(const ProbeArchitecture& arch, const ProbeInput& i
     for (int c = 0; c < 3; ++c) *p++ = in.joints_h36m(j, c);
   }
   if (arch.inputs == ProbeInputs::kFeatures) p = std::copy(in.features.begin(), in.features.end(), p);
+  if (arch.motion) p = std::copy(in.motion.begin(), in.motion.end(), p);
   for (float* q = out; q < p; ++q) {
     if (!std::isfinite(*q)) {
       return base::InvalidArgumentError("probe input: value " + std::to_string(q - out) + " is not finite");
@@ -149,6 +150,7 @@ std::string ProbeModelInfo::ToJson() const {
   a["dropout"] = architecture.dropout;
   a["num_betas"] = architecture.num_betas;
   a["num_features"] = architecture.num_features;
+  a["motion"] = architecture.motion;
   j["architecture"] = a;
   j["input_mean"] = input_mean;
   j["input_std"] = input_std;
@@ -188,6 +190,7 @@ base::StatusOr<ProbeModelInfo> ProbeModelInfo::FromJson(const std::string& json_
     info.architecture.dropout = a.at("dropout").get<double>();
     info.architecture.num_betas = internal::JsonInteger<int>(a.at("num_betas"));
     info.architecture.num_features = internal::JsonInteger<int>(a.at("num_features"));
+    info.architecture.motion = a.at("motion").get<bool>();
     info.input_mean = j.at("input_mean").get<std::vector<float>>();
     info.input_std = j.at("input_std").get<std::vector<float>>();
     info.target_stats.mean = TargetsFromJson(j.at("target_mean"));

@@ -25,7 +25,14 @@ base::StatusOr<std::unique_ptr<ProbeMonitor>> ProbeMonitor::Create(std::shared_p
                                                                    Options options) {
   if (model == nullptr) return base::InvalidArgumentError("ProbeMonitor::Create: model is null");
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
-  return std::unique_ptr<ProbeMonitor>(new ProbeMonitor(std::move(model), std::move(options)));
+  std::optional<monitors::MotionMonitor> motion;
+  if (model->info().architecture.motion) {
+    monitors::MotionMonitor::Options mo;
+    mo.name = options.name + "/motion";  // its own state slot
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::MotionMonitor m, monitors::MotionMonitor::Create(mo));
+    motion = std::move(m);
+  }
+  return std::unique_ptr<ProbeMonitor>(new ProbeMonitor(std::move(model), std::move(options), std::move(motion)));
 }
 
 base::StatusOr<std::unique_ptr<ProbeMonitor>> ProbeMonitor::Load(const std::string& path, Options options) {
@@ -68,6 +75,12 @@ std::vector<monitors::MonitorOutput> ProbeMonitor::EvaluateBatch(
       if (!in.ok()) {
         outs[i] = Invalid(options_.name, in.status().message());
         continue;
+      }
+      if (motion_) {
+        base::StatusOr<monitors::MotionCue> cue = motion_->Cue(*frames[i]->frame, states[i]);
+        if (cue.ok() && cue->judged) {
+          in->motion = {1.f, static_cast<float>(cue->cosine), static_cast<float>(cue->speed)};
+        }
       }
       std::vector<float> check(static_cast<size_t>(arch.input_size()));
       const base::Status s = BuildProbeVector(arch, *in, check.data());

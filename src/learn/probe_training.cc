@@ -24,6 +24,8 @@
 #include "posewatch/base/threads.h"
 #include "posewatch/data/true_losses.h"
 #include "posewatch/eval/correlation.h"
+#include "posewatch/io/image_header.h"
+#include "posewatch/monitors/motion_monitor.h"
 #include "posewatch/learn/torch_runtime.h"
 #include "training_loop.h"
 
@@ -61,6 +63,33 @@ struct Examples {
   int64_t skipped = 0;
 };
 
+// The motion cue of every sample, its sequence replayed in time order as a stream would deliver it (the same
+// MotionMonitor the probe runs online; the focal length is the images' width, as online).
+base::StatusOr<std::vector<monitors::MotionCue>> MotionCues(const data::Dataset& ds) {
+  std::vector<monitors::MotionCue> cues(static_cast<size_t>(ds.size()));
+  if (ds.size() == 0) return cues;
+  monitors::MotionMonitor::Options mo;
+  const std::string first = ds.spec().image_root + "/" + ds.sample(0).imgname;
+  base::StatusOr<io::ImageSize> size = io::ReadImageSize(first);
+  if (!size.ok()) return size.status().WithContext("the probe's motion cue needs the image width");
+  mo.focal_px = size->width;
+  POSEWATCH_ASSIGN_OR_RETURN(monitors::MotionMonitor motion, monitors::MotionMonitor::Create(mo));
+  monitors::StreamState stream;
+  for (int64_t i : ds.SequenceOrder()) {
+    const data::Sample& s = ds.sample(i);
+    if (s.seq_id < 0) continue;
+    POSEWATCH_ASSIGN_OR_RETURN(data::Prediction p, ds.prediction(i));
+    if (!p.rotmat) continue;
+    monitors::Frame f;
+    f.person_id = s.seq_id;
+    f.crop = s.crop;
+    f.pred_rotmat = p.rotmat;
+    base::StatusOr<monitors::MotionCue> c = motion.Cue(f, &stream);
+    if (c.ok()) cues[static_cast<size_t>(i)] = *c;
+  }
+  return cues;
+}
+
 base::Status AddExamples(const data::Dataset& ds, const std::vector<int64_t>& samples, const ProbeArchitecture& arch,
                          int64_t seq_offset, Examples* out) {
   if (!ds.has_predictions()) {
@@ -84,6 +113,10 @@ base::Status AddExamples(const data::Dataset& ds, const std::vector<int64_t>& sa
   }
   data::DatasetLossOptions lo;
   POSEWATCH_ASSIGN_OR_RETURN(data::DatasetLosses losses, data::ComputeDatasetLosses(ds, lo));
+  std::vector<monitors::MotionCue> cues;
+  if (arch.motion) {
+    POSEWATCH_ASSIGN_OR_RETURN(cues, MotionCues(ds));
+  }
   const int64_t D = arch.input_size();
   std::vector<float> row(static_cast<size_t>(D));
   for (int64_t i : samples) {
@@ -103,6 +136,10 @@ base::Status AddExamples(const data::Dataset& ds, const std::vector<int64_t>& sa
     const Eigen::RowVector3f pelvis = in.joints_h36m.row(0);
     in.joints_h36m.rowwise() -= pelvis;
     if (p.features) in.features = std::move(*p.features);
+    if (arch.motion && cues[static_cast<size_t>(i)].judged) {
+      const monitors::MotionCue& c = cues[static_cast<size_t>(i)];
+      in.motion = {1.f, static_cast<float>(c.cosine), static_cast<float>(c.speed)};
+    }
     if (!BuildProbeVector(arch, in, row.data()).ok()) {  // a NaN row of an invalid output
       ++out->skipped;
       continue;
@@ -204,6 +241,7 @@ base::Status ProbeTrainOptions::Validate() const {
 
 std::string ProbeTrainOptions::ToJson() const {
   json j = {{"inputs", std::string(ToString(architecture.inputs))},
+            {"motion", architecture.motion},
             {"hidden", architecture.hidden},
             {"dropout", architecture.dropout},
             {"epochs", epochs},

@@ -19,7 +19,15 @@ class TemporalState : public MonitorState {
  public:
   std::unordered_map<int64_t, Average> tracks;
   uint64_t clock = 0;
+  // The wrapped monitor's own memory, apart from the stream's: the same monitor may also run unwrapped in the
+  // suite, and a stateful one must not see each frame twice.
+  StreamState inner;
 };
+
+TemporalState* StateOf(StreamState* state, const std::string& name) {
+  if (state == nullptr) return nullptr;
+  return &state->Get<TemporalState>(name, [] { return std::make_unique<TemporalState>(); });
+}
 
 double Mix(double alpha, double x, double ema) {
   if (!std::isfinite(x)) return ema;
@@ -52,8 +60,7 @@ MonitorOutput TemporalMonitor::Smooth(const PreparedFrame& frame, MonitorOutput 
   const int64_t id = frame.frame != nullptr ? frame.frame->person_id : -1;
   if (!raw.valid || state == nullptr || id < 0) return raw;
   try {
-    // The wrapped monitor may keep its own state under its name; ours lives under this monitor's name.
-    TemporalState& s = state->Get<TemporalState>(name_, [] { return std::make_unique<TemporalState>(); });
+    TemporalState& s = *StateOf(state, name_);
     ++s.clock;
     auto it = s.tracks.find(id);
     if (it == s.tracks.end()) {
@@ -85,12 +92,36 @@ MonitorOutput TemporalMonitor::Smooth(const PreparedFrame& frame, MonitorOutput 
 }
 
 MonitorOutput TemporalMonitor::Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept {
-  return Smooth(frame, inner_->Evaluate(frame, state), state);
+  StreamState* inner = nullptr;
+  try {
+    TemporalState* s = StateOf(state, name_);
+    inner = s != nullptr ? &s->inner : nullptr;
+  } catch (...) {
+    MonitorOutput out;
+    out.monitor = name_;
+    out.reason = "internal error: temporal state";
+    return out;
+  }
+  return Smooth(frame, inner_->Evaluate(frame, inner), state);
 }
 
 std::vector<MonitorOutput> TemporalMonitor::EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
                                                           const std::vector<StreamState*>& states) const noexcept {
-  std::vector<MonitorOutput> outs = inner_->EvaluateBatch(frames, states);
+  std::vector<StreamState*> inner(states.size(), nullptr);
+  try {
+    for (size_t i = 0; i < states.size(); ++i) {
+      TemporalState* s = StateOf(states[i], name_);
+      inner[i] = s != nullptr ? &s->inner : nullptr;
+    }
+  } catch (...) {
+    std::vector<MonitorOutput> outs(frames.size());
+    for (MonitorOutput& o : outs) {
+      o.monitor = name_;
+      o.reason = "internal error: temporal state";
+    }
+    return outs;
+  }
+  std::vector<MonitorOutput> outs = inner_->EvaluateBatch(frames, inner);
   for (size_t i = 0; i < outs.size(); ++i) {
     if (i < frames.size() && frames[i] != nullptr && states.size() == frames.size()) {
       outs[i] = Smooth(*frames[i], std::move(outs[i]), states[i]);

@@ -290,6 +290,37 @@ TEST_F(LabelledSplits, ModelFileRoundTripsAndScoresThroughTheAtomFactory) {
   EXPECT_TRUE(std::isnan(none.badness));
 }
 
+TEST_F(LabelledSplits, AMotionProbeFollowsTheTrackAndStillJudgesAFrameWithoutOne) {
+  const data::Dataset main = Open("main");
+  ProbeTrainOptions o = TinyOptions();
+  o.architecture.motion = true;
+  auto r = TrainProbe(main, {}, o);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_TRUE(r->model.info().architecture.motion);
+  EXPECT_EQ(r->model.info().architecture.input_size(), 144 + 10 + 3 + 51 + est_->num_features() + 3);
+  ASSERT_TRUE(r->model.Save(dir_->file("motion.pt")).ok());
+  auto m = ProbeMonitor::Load(dir_->file("motion.pt"), {});
+  ASSERT_TRUE(m.ok()) << m.status().ToString();
+  auto prep = monitors::FramePreparer::Create(main.body_model_ptr(), monitors::FramePreparer::Options{});
+  ASSERT_TRUE(prep.ok());
+  monitors::StreamState stream;
+  for (int64_t i : main.SequenceOrder()) {
+    auto p = main.prediction(i);
+    ASSERT_TRUE(p.ok());
+    monitors::Frame f;
+    f.pred_vertices = p->vertices;
+    f.pred_camera = p->camera;
+    f.pred_rotmat = p->rotmat;
+    f.pred_betas = p->betas;
+    f.pred_features = p->features;
+    f.crop = main.sample(i).crop;
+    f.person_id = main.sample(i).seq_id;
+    monitors::PreparedFrame pf = prep->Prepare(f);
+    EXPECT_TRUE((*m)->Evaluate(pf, &stream).valid) << i;
+    EXPECT_TRUE((*m)->Evaluate(pf, nullptr).valid) << i;  // no track: the cue is "not judged", not an error
+  }
+}
+
 TEST(ProbeModelFile, AnAtomFileIsNotAProbe) {
   ScopedDir dir("probe_kind");
   AtomArchitecture a;

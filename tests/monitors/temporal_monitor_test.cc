@@ -113,6 +113,38 @@ TEST(TemporalMonitor, ForgetsTheLeastRecentlySeenTrack) {
   EXPECT_DOUBLE_EQ(v[3], 50);  // track 1 was forgotten when track 3 arrived
 }
 
+// A stateful monitor: its badness counts the frames it has seen in this StreamState.
+class CountingMonitor : public Monitor {
+ public:
+  struct Count : MonitorState {
+    int n = 0;
+  };
+  std::string name() const override { return "count"; }
+  MonitorOutput Evaluate(const PreparedFrame&, StreamState* state) const noexcept override {
+    MonitorOutput out;
+    out.monitor = "count";
+    out.valid = state != nullptr;
+    if (state != nullptr) out.badness = ++state->Get<Count>("count", [] { return std::make_unique<Count>(); }).n;
+    return out;
+  }
+};
+
+TEST(TemporalMonitor, AStatefulMonitorRunningAlsoUnwrappedSeesEachFrameOnce) {
+  auto inner = std::make_shared<CountingMonitor>();
+  TemporalMonitor::Options o;
+  o.alpha = 1.0;  // no averaging: the wrapper shows what the wrapped monitor said
+  auto wrapped = TemporalMonitor::Create(inner, o);
+  ASSERT_TRUE(wrapped.ok());
+  StreamState state;
+  const Frame f = At(1, 0);
+  PreparedFrame pf;
+  pf.frame = &f;
+  for (int t = 1; t <= 3; ++t) {
+    EXPECT_DOUBLE_EQ(inner->Evaluate(pf, &state).badness, t);
+    EXPECT_DOUBLE_EQ((*wrapped)->Evaluate(pf, &state).badness, t);
+  }
+}
+
 TEST(TemporalMonitor, OptionsValidate) {
   TemporalMonitor::Options o;
   EXPECT_TRUE(o.Validate().ok());

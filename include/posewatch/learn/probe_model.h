@@ -65,11 +65,16 @@ struct ProbeArchitecture {
   int num_betas = 10;
   /// F of pred_features (kFeatures; 0 for kOutputs), [0, 1 << 20].
   int num_features = 0;
+  /// Also read the track's motion cue (monitors/motion_monitor.h: judged, cosine between the facing and the
+  /// walking direction, speed), which makes the probe stateful: online it follows each person id in the
+  /// StreamState. Default false.
+  bool motion = false;
 
   base::Status Validate() const;
   /// The length of the input vector.
   int input_size() const {
-    return kProbeRotationValues + num_betas + 3 + 17 * 3 + (inputs == ProbeInputs::kFeatures ? num_features : 0);
+    return kProbeRotationValues + num_betas + 3 + 17 * 3 + (inputs == ProbeInputs::kFeatures ? num_features : 0) +
+           (motion ? 3 : 0);
   }
 };
 
@@ -80,6 +85,7 @@ struct ProbeInput {
   std::array<float, 3> camera{};     ///< [s, tx, ty]
   geometry::Points3f joints_h36m;    ///< [17,3] m, pelvis-centred
   std::vector<float> features;       ///< [F] pred_features (kFeatures)
+  std::array<float, 3> motion{};     ///< the motion cue: judged (0/1), cosine, speed (ProbeArchitecture::motion)
 };
 
 /// The input vector of `in` for `arch` (arch.input_size() floats, unstandardised). Errors: kInvalidArgument when

@@ -8,18 +8,22 @@
 //
 // Validity: the frame needs a valid mesh (for the joints), a usable camera and Frame::pred_rotmat; a white-box
 // (features) probe also needs Frame::pred_features of the length it was trained on. Otherwise valid = false with
-// the reason — never an exception, and never a guess from a partial input. It does not read the image.
+// the reason — never an exception, and never a guess from a partial input. It does not read the image. A probe
+// trained with the motion cue (ProbeArchitecture::motion) follows each person id in the StreamState like MotionM
+// (a frame without a state or an id gets the cue "not judged", as a standing person does).
 //
 // Thread-safety: immutable; Evaluate may be called concurrently.
 #pragma once
 
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
 #include "posewatch/base/status.h"
 #include "posewatch/learn/probe_model.h"
 #include "posewatch/monitors/monitor.h"
+#include "posewatch/monitors/motion_monitor.h"
 
 namespace posewatch::learn {
 
@@ -50,10 +54,11 @@ class ProbeMonitor : public monitors::Monitor {
   const ProbeModel& model() const { return *model_; }
 
  private:
-  ProbeMonitor(std::shared_ptr<const ProbeModel> model, Options options)
-      : model_(std::move(model)), options_(std::move(options)) {}
+  ProbeMonitor(std::shared_ptr<const ProbeModel> model, Options options, std::optional<monitors::MotionMonitor> motion)
+      : model_(std::move(model)), options_(std::move(options)), motion_(std::move(motion)) {}
   std::shared_ptr<const ProbeModel> model_;
   Options options_;
+  std::optional<monitors::MotionMonitor> motion_;  // the motion cue's track memory (ProbeArchitecture::motion)
 };
 
 }  // namespace posewatch::learn

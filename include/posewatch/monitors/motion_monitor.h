@@ -32,6 +32,15 @@
 
 namespace posewatch::monitors {
 
+/// What the track's motion says about one frame (MotionMonitor::Cue): judged = the track moved fast enough, long
+/// enough and the mesh does not face up or down; then cosine = the score above and speed in person heights per
+/// frame. Learned monitors read it as an input (learn/probe_model.h).
+struct MotionCue {
+  bool judged = false;
+  double cosine = 0.0;
+  double speed = 0.0;
+};
+
 class MotionMonitor : public Monitor {
  public:
   struct Options {
@@ -57,6 +66,9 @@ class MotionMonitor : public Monitor {
   /// Needs Frame::pred_rotmat, a usable crop window, a StreamState and a person id >= 0 (else valid = false with
   /// the reason). Predicts no loss.
   MonitorOutput Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept override;
+  /// Adds the frame to its track (state slot options().name) and returns the cue. Errors: kInvalidArgument with
+  /// Evaluate's reasons (no state, no id, no rotations, invalid crop window).
+  base::StatusOr<MotionCue> Cue(const Frame& frame, StreamState* state) const;
   const Options& options() const { return options_; }
 
  private:

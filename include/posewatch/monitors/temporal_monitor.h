@@ -15,7 +15,8 @@
 // Contract: an invalid output of the wrapped monitor is passed on (invalid, its reason) and does not enter the
 // average; a frame without a person id (-1) gets the wrapped monitor's own output (nothing to average over);
 // `score` is the wrapped monitor's raw score of the frame. At most `max_tracks` ids are remembered per stream
-// (the least recently seen is forgotten).
+// (the least recently seen is forgotten). A stateful wrapped monitor keeps its memory inside this monitor's slot
+// of the StreamState, apart from its own slot, so the same monitor can also run unwrapped in one suite.
 //
 // Thread-safety: immutable; Evaluate may be called concurrently with distinct states.
 #pragma once
