@@ -190,7 +190,8 @@ base::StatusOr<ProbeModelInfo> ProbeModelInfo::FromJson(const std::string& json_
     info.architecture.dropout = a.at("dropout").get<double>();
     info.architecture.num_betas = internal::JsonInteger<int>(a.at("num_betas"));
     info.architecture.num_features = internal::JsonInteger<int>(a.at("num_features"));
-    info.architecture.motion = a.at("motion").get<bool>();
+    // Absent in files written before the motion cue existed: those probes read no motion.
+    info.architecture.motion = a.contains("motion") && a.at("motion").get<bool>();
     info.input_mean = j.at("input_mean").get<std::vector<float>>();
     info.input_std = j.at("input_std").get<std::vector<float>>();
     info.target_stats.mean = TargetsFromJson(j.at("target_mean"));
@@ -243,6 +244,32 @@ torch::Tensor ProbeNetImpl::forward(torch::Tensor x) {
     if (arch.dropout > 0.0) x = torch::dropout(x, arch.dropout, is_training());
   }
   return head->forward(x);
+}
+
+std::shared_ptr<const ProbeWeights> ProbeWeights::From(ProbeNetImpl& net) {
+  torch::NoGradGuard no_grad;
+  auto w = std::make_shared<ProbeWeights>();
+  auto add = [&](torch::nn::Linear& l) {
+    const torch::Tensor W = l->weight.detach().to(torch::kCPU).to(torch::kFloat32).contiguous();
+    const torch::Tensor b = l->bias.detach().to(torch::kCPU).to(torch::kFloat32).contiguous();
+    w->weight.push_back(Eigen::Map<const Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic, Eigen::RowMajor>>(
+        W.data_ptr<float>(), W.size(0), W.size(1)));
+    w->bias.push_back(Eigen::Map<const Eigen::VectorXf>(b.data_ptr<float>(), b.size(0)));
+  };
+  for (auto& l : net.layers) add(l);
+  add(net.head);
+  return w;
+}
+
+Eigen::MatrixXf ProbeWeights::Forward(const Eigen::MatrixXf& x) const {
+  Eigen::MatrixXf h = x;
+  for (size_t k = 0; k < weight.size(); ++k) {
+    Eigen::MatrixXf y = weight[k] * h;
+    y.colwise() += bias[k];
+    if (k + 1 < weight.size()) y = y.cwiseMax(0.f);  // dropout is the identity at inference
+    h = std::move(y);
+  }
+  return h;
 }
 
 }  // namespace internal
@@ -337,13 +364,21 @@ base::StatusOr<std::vector<TargetVector>> ProbeModel::PredictVectors(const std::
     }
   }
   try {
-    c10::InferenceMode guard;
-    const torch::Tensor y = impl_->net->forward(torch::from_blob(z.data(), {n, D}, torch::kFloat32)).contiguous();
-    const float* p = y.data_ptr<float>();
+    std::shared_ptr<const internal::ProbeWeights> w;
+    {
+      std::lock_guard<std::mutex> lock(impl_->weights_mutex);
+      const int64_t version = internal::StateVersion(*impl_->net);
+      if (impl_->weights == nullptr || impl_->weights_version != version) {
+        impl_->weights = internal::ProbeWeights::From(*impl_->net);
+        impl_->weights_version = version;
+      }
+      w = impl_->weights;
+    }
+    const Eigen::MatrixXf y = w->Forward(Eigen::Map<const Eigen::MatrixXf>(z.data(), D, n));
     for (int64_t i = 0; i < n; ++i) {
       for (int t = 0; t < kNumTargets; ++t) {
         const size_t u = static_cast<size_t>(t);
-        const double v = p[i * kNumTargets + t] * info.target_stats.stddev[u] + info.target_stats.mean[u];
+        const double v = y(t, i) * info.target_stats.stddev[u] + info.target_stats.mean[u];
         out[static_cast<size_t>(i)][u] = ProbeTargetInverse(static_cast<Target>(t), v);
       }
     }

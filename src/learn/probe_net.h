@@ -3,6 +3,10 @@
 
 #include <torch/torch.h>
 
+#include <Eigen/Core>
+
+#include <memory>
+#include <mutex>
 #include <vector>
 
 #include "posewatch/learn/probe_model.h"
@@ -23,9 +27,24 @@ TORCH_MODULE(ProbeNet);
 
 namespace posewatch::learn {
 
+namespace internal {
+/// The MLP's weights as Eigen matrices: inference without LibTorch's thread pool, whose start-up and hand-offs
+/// cost milliseconds per call for a network this small (more when several streams call at once).
+struct ProbeWeights {
+  std::vector<Eigen::MatrixXf> weight;  // [out, in] per layer
+  std::vector<Eigen::VectorXf> bias;
+  static std::shared_ptr<const ProbeWeights> From(ProbeNetImpl& net);
+  /// x [D, n] standardised -> [4, n].
+  Eigen::MatrixXf Forward(const Eigen::MatrixXf& x) const;
+};
+}  // namespace internal
+
 struct ProbeModel::Impl {
   ProbeModelInfo info;
   internal::ProbeNet net{nullptr};
+  std::mutex weights_mutex;
+  std::shared_ptr<const internal::ProbeWeights> weights;  // rebuilt when the net's StateVersion changes
+  int64_t weights_version = -1;
 };
 
 namespace internal {

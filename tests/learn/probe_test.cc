@@ -9,6 +9,7 @@
 #include <sstream>
 #include <unistd.h>
 
+#include "learn/probe_net.h"
 #include "posewatch/body/builtin_model.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/estimator/predictions_file.h"
@@ -359,6 +360,30 @@ TEST(ProbeArchitecture, OptionsValidate) {
   o.extra_validation_fraction = 1.0;
   EXPECT_FALSE(o.Validate().ok());
   EXPECT_FALSE(ProbeInputsFromString("pixels").ok());
+}
+
+TEST(ProbeModel, EigenInferenceEqualsTheLibTorchForward) {
+  ProbeModelInfo info;
+  info.architecture.inputs = ProbeInputs::kOutputs;
+  info.architecture.hidden = {32, 16};
+  auto model = ProbeModel::Create(info, 7);
+  ASSERT_TRUE(model.ok());
+  const int64_t D = info.architecture.input_size(), n = 5;
+  std::vector<float> x(static_cast<size_t>(n * D));
+  for (size_t k = 0; k < x.size(); ++k) x[k] = std::cos(0.11f * static_cast<float>(k));
+  auto fast = model->PredictVectors(x, n);
+  ASSERT_TRUE(fast.ok());
+  internal::ProbeNet& net = internal::ProbeAccess::impl(*model).net;
+  torch::NoGradGuard no_grad;
+  const torch::Tensor y = net->forward(torch::from_blob(x.data(), {n, D}, torch::kFloat32)).contiguous();
+  for (int64_t i = 0; i < n; ++i) {
+    for (int t = 0; t < kNumTargets; ++t) {
+      const double v = y[i][t].item<double>();  // standardised, untransformed (unit statistics): raw = inverse(v)
+      EXPECT_NEAR((*fast)[static_cast<size_t>(i)][static_cast<size_t>(t)],
+                  ProbeTargetInverse(static_cast<Target>(t), v), 1e-5 * std::max(1.0, std::abs(v)))
+          << i << " " << t;
+    }
+  }
 }
 
 TEST(ProbeTargets, TransformRoundTrips) {
