@@ -9,7 +9,8 @@ const std::map<std::string, std::string>& PaperDisplayNames() {
       {"feature", "FeatureM"},  {"canny", "CannyM"},        {"time", "TimeM"},
       {"seg", "SegIoU (MRcnnM)"}, {"atom", "ATOM"},         {"atom_noaug", "noAug"},
       {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}, {"oracle", "oracle"},
-      {"probe", "Probe (white-box)"}, {"probe_outputs", "Probe (black-box)"}, {"motion", "MotionM"}};
+      {"probe", "Probe (white-box)"}, {"probe_outputs", "Probe (black-box)"}, {"motion", "MotionM"},
+      {"probe_ema", "Probe (white-box), causal EMA"}};
   return names;
 }
 

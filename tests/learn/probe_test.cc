@@ -294,7 +294,7 @@ TEST_F(LabelledSplits, ModelFileRoundTripsAndScoresThroughTheAtomFactory) {
 TEST_F(LabelledSplits, AMotionProbeFollowsTheTrackAndStillJudgesAFrameWithoutOne) {
   const data::Dataset main = Open("main");
   ProbeTrainOptions o = TinyOptions();
-  o.architecture.motion = true;
+  EXPECT_TRUE(o.architecture.motion);  // the default
   auto r = TrainProbe(main, {}, o);
   ASSERT_TRUE(r.ok()) << r.status().ToString();
   EXPECT_TRUE(r->model.info().architecture.motion);
@@ -351,6 +351,8 @@ TEST(ProbeArchitecture, OptionsValidate) {
   EXPECT_FALSE(a.Validate().ok());
   a.inputs = ProbeInputs::kOutputs;
   EXPECT_TRUE(a.Validate().ok());
+  EXPECT_EQ(a.input_size(), 144 + 10 + 3 + 51 + 3);  // the motion cue is read by default
+  a.motion = false;
   EXPECT_EQ(a.input_size(), 144 + 10 + 3 + 51);
   ProbeTrainOptions o;
   EXPECT_TRUE(o.Validate().ok());

@@ -260,7 +260,9 @@ class DemoCommand : public Command {
     for (const std::string split : {"studio", "street"}) {
       std::vector<std::string> args = {"score", "--data", o + "/" + split, "--out", o + "/scores_" + split + ".csv"};
       if (learned) {
-        args.insert(args.end(), {"--monitors", "feature,canny,time,seg,atom", "--seg-model", seg_model});
+        args.insert(args.end(), {"--monitors", std::string("feature,canny,time,seg,") +
+                                                   (estimator_file.empty() ? "" : "motion,") + "atom",
+                                 "--seg-model", seg_model});
         for (const auto& [mname, ablation] : atoms) {
           args.insert(args.end(), {"--atom", mname == "atom" ? o + "/models/atom.pt"
                                                              : mname + "=" + o + "/models/" + mname + ".pt"});
@@ -268,6 +270,7 @@ class DemoCommand : public Command {
         for (const auto& [mname, arch] : probes) {
           args.insert(args.end(), {"--atom", mname + "=" + o + "/models/" + mname + ".pt"});
         }
+        if (!probes.empty()) args.insert(args.end(), {"--ema", "probe"});
       } else {
         args.insert(args.end(), {"--monitors", "feature,canny,time"});
       }

@@ -61,9 +61,9 @@ class TrainCommand : public Command {
                    "Probe: additional labelled splits of the same estimator (synth --estimator, seeds of their own); "
                    "every sequence is used, the last 20 % of each for validation; repeatable")
         ->expected(1, -1);
-    app.add_flag("--probe-motion", probe_motion_,
-                 "Probe: also read the track's motion cue (MotionM: does the mesh face the way the person walks); "
-                 "the probe then follows each person id over time");
+    app.add_flag("--no-probe-motion", no_probe_motion_,
+                 "Probe: leave out the track's motion cue (MotionM: does the mesh face the way the person walks), "
+                 "which the probe reads by default and for which it follows each person id over time");
     app.add_option("--ranking-weight", ranking_weight_,
                    "Probe: weight of a pairwise ranking term on the MPJPE output beside the MSE (0 = MSE alone)")
         ->check(CLI::Range(0.0, 100.0))
@@ -203,7 +203,7 @@ class TrainCommand : public Command {
     if (epochs_opt_->count() > 0) o.epochs = epochs_;
     o.seed = seed_;
     o.ranking_weight = ranking_weight_;
-    o.architecture.motion = probe_motion_;
+    o.architecture.motion = !no_probe_motion_;
     if (lr_opt_->count() > 0) o.learning_rate = lr_;
     if (batch_opt_->count() > 0) o.batch_size = batch_;
     POSEWATCH_RETURN_IF_ERROR(o.Validate());
@@ -238,7 +238,7 @@ class TrainCommand : public Command {
   std::string arch_ = "auto";
   std::vector<std::string> extra_data_;
   double ranking_weight_ = 0.0;
-  bool probe_motion_ = false;
+  bool no_probe_motion_ = false;
   data::DatasetOverrides overrides_;
   std::string out_;
   std::string preset_ = "cpu";

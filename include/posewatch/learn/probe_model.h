@@ -67,8 +67,9 @@ struct ProbeArchitecture {
   int num_features = 0;
   /// Also read the track's motion cue (monitors/motion_monitor.h: judged, cosine between the facing and the
   /// walking direction, speed), which makes the probe stateful: online it follows each person id in the
-  /// StreamState. Default false.
-  bool motion = false;
+  /// StreamState (a frame without an id or a state reads "not judged", as a standing person does). Default true:
+  /// it raised the validation MPJPE r of both probes the most of every input tried (README Results).
+  bool motion = true;
 
   base::Status Validate() const;
   /// The length of the input vector.
