@@ -33,6 +33,7 @@ enum class StatusCode {
   kDataLoss,            ///< a file is truncated, corrupt, or lies about its content
   kInternal,            ///< a dependency (LibTorch, OpenCV, libzip) failed unexpectedly
   kUnavailable,         ///< a resource (device, optional package) is not present on this machine
+  kResourceExhausted,   ///< the disk is full or a file-size limit was reached while writing an output
 };
 
 /// "OK", "INVALID_ARGUMENT", ...
@@ -78,6 +79,7 @@ Status UnimplementedError(std::string message);
 Status DataLossError(std::string message);
 Status InternalError(std::string message);
 Status UnavailableError(std::string message);
+Status ResourceExhaustedError(std::string message);
 
 /// Thrown by StatusOr::value() on a non-OK status: a programming error at the call site, not a data error.
 class BadStatusOrAccess : public std::logic_error {
