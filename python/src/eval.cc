@@ -11,6 +11,8 @@
 #include "common.h"
 #include "data_handles.h"
 #include "monitors_handles.h"
+#include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
 #include "posewatch/eval/loss_kind.h"
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/naming.h"
@@ -26,10 +28,11 @@ bool IsPathLike(const py::handle& obj) { return py::isinstance<py::str>(obj) || 
 
 // " (synthetic <domain>, N samples, seed S, estimator)" for a synthetic split folder, as the CLI's header shows.
 std::string SyntheticSplitInfo(const std::string& dir) {
-  std::ifstream in(dir + "/meta.json");
-  if (!in) return "";
+  if (!base::PathExists(dir + "/meta.json")) return "";
   try {
-    const nlohmann::json j = nlohmann::json::parse(in);
+    base::StatusOr<nlohmann::json> parsed = base::ReadJsonFile(dir + "/meta.json");
+    if (!parsed.ok() || !parsed->is_object()) return "";
+    const nlohmann::json& j = *parsed;
     std::ostringstream os;
     os << " (synthetic " << j.value("domain", std::string("?")) << ", " << j.value("samples", 0) << " samples, seed "
        << j.value("seed", uint64_t{0}) << ", " << j.value("estimator", std::string("?")) << ")";

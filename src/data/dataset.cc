@@ -12,6 +12,8 @@
 #include <unordered_map>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
+#include "posewatch/base/quote.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/io/image_header.h"
@@ -80,7 +82,7 @@ StatusOr<MeshSource> MeshSourceFromString(std::string_view name) {
     if (name == ToString(m)) return m;
   }
   return base::InvalidArgumentError("mesh source: expected auto, pred_vertices, pred_vertices_smpl or parameters, "
-                                    "found '" + std::string(name) + "'");
+                                    "found " + base::QuoteForMessage(name));
 }
 
 Status SplitOptions::Validate() const {
@@ -139,13 +141,7 @@ bool EndsWith(const std::string& s, const std::string& suffix) {
 }
 
 StatusOr<DatasetSpec> SpecFromJson(const std::string& json_path) {
-  POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(json_path));
-  nlohmann::json j;
-  try {
-    j = nlohmann::json::parse(text);
-  } catch (const std::exception& e) {
-    return base::DataLossError(json_path + ": not valid JSON: " + e.what());
-  }
+  POSEWATCH_ASSIGN_OR_RETURN(nlohmann::json j, base::ReadJsonFile(json_path));
   if (!j.is_object()) return base::InvalidArgumentError(json_path + ": expected a JSON object at top level");
   std::string dir = fs::path(json_path).parent_path().string();
   if (dir.empty()) dir = ".";
@@ -157,8 +153,8 @@ StatusOr<DatasetSpec> SpecFromJson(const std::string& json_path) {
   for (auto it = j.begin(); it != j.end(); ++it) {
     if (std::find_if(std::begin(kKnown), std::end(kKnown), [&](const char* k) { return it.key() == k; }) ==
         std::end(kKnown)) {
-      return base::InvalidArgumentError(json_path + ": unknown key '" + it.key() +
-                                        "' (expected name, dataset, predictions, image_root, mask_root, body_model, "
+      return base::InvalidArgumentError(json_path + ": unknown key " + base::QuoteForMessage(it.key()) +
+                                        " (expected name, dataset, predictions, image_root, mask_root, body_model, "
                                         "body_model_male, body_model_female, regressor, mesh, in_distribution, "
                                         "domain, synthetic)");
     }
@@ -230,9 +226,8 @@ StatusOr<DatasetSpec> SpecFromDirectory(const std::string& dir) {
   if (spec.name.empty() || spec.name == ".") spec.name = fs::path(dir).lexically_normal().parent_path().filename();
   const std::string meta_path = dir + "/meta.json";
   if (base::PathExists(meta_path)) {
-    POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(meta_path));
-    try {
-      const auto meta = nlohmann::json::parse(text);
+    POSEWATCH_ASSIGN_OR_RETURN(const nlohmann::json meta, base::ReadJsonFile(meta_path));
+    if (meta.is_object()) {
       if (meta.contains("domain") && meta["domain"].is_string()) spec.domain = meta["domain"];
       if (meta.contains("body_model") && meta["body_model"].is_string()) spec.body_model = meta["body_model"];
       if (meta.contains("in_distribution") && meta["in_distribution"].is_boolean()) {
@@ -241,8 +236,6 @@ StatusOr<DatasetSpec> SpecFromDirectory(const std::string& dir) {
         spec.in_distribution = false;
       }
       spec.synthetic = true;
-    } catch (const std::exception& e) {
-      return base::DataLossError(meta_path + ": not valid JSON: " + e.what());
     }
   }
   return spec;

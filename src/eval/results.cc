@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
 
 namespace posewatch::eval {
 namespace {
@@ -864,9 +865,7 @@ base::Status EvaluationResults::WriteJson(const std::string& path) const {
 }
 
 base::StatusOr<EvaluationResults> EvaluationResults::ReadJson(const std::string& path) {
-  POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(path));
-  json j = json::parse(text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded()) return base::DataLossError(path + ": not valid JSON");
+  POSEWATCH_ASSIGN_OR_RETURN(json j, base::ReadJsonFile(path));
   base::StatusOr<EvaluationResults> r = FromJson(j);
   if (!r.ok()) return r.status().WithContext(path);
   return r;

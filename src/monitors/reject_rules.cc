@@ -5,6 +5,8 @@
 #include <cmath>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
+#include "posewatch/base/logging.h"
 
 namespace posewatch::monitors {
 namespace {
@@ -30,7 +32,7 @@ base::Status ReadNumber(const json& obj, const char* key, const std::string& pat
     return base::Status::Ok();
   }
   return base::InvalidArgumentError(path + "." + key + ": expected a number, \"inf\" or \"-inf\", found " +
-                                    TypeName(v) + " " + v.dump());
+                                    TypeName(v) + " " + base::JsonForMessage(v));
 }
 
 }  // namespace
@@ -64,7 +66,7 @@ json RejectRulesToJson(const std::vector<RejectRule>& rules, const json& calibra
 base::StatusOr<std::vector<RejectRule>> RejectRulesFromJson(const json& j) {
   if (!j.is_object() || !j.contains("schema") || j.at("schema") != kRejectRulesSchema) {
     return base::InvalidArgumentError(std::string("schema: expected \"") + kRejectRulesSchema + "\", found " +
-                                      (j.is_object() && j.contains("schema") ? j.at("schema").dump() : "none"));
+                                      (j.is_object() && j.contains("schema") ? base::JsonForMessage(j.at("schema")) : "none"));
   }
   if (!j.contains("rules") || !j.at("rules").is_array()) {
     return base::InvalidArgumentError("rules: expected an array, found " +
@@ -78,24 +80,28 @@ base::StatusOr<std::vector<RejectRule>> RejectRulesFromJson(const json& j) {
     if (!r.is_object()) return base::InvalidArgumentError(path + ": expected an object, found " + TypeName(r));
     RejectRule rule;
     if (!r.contains("monitor") || !r.at("monitor").is_string() || r.at("monitor").get<std::string>().empty()) {
-      return base::InvalidArgumentError(path + ".monitor: expected a monitor name");
+      return base::InvalidArgumentError(path + ".monitor: expected a monitor name, found " +
+                                        (r.contains("monitor") ? base::JsonForMessage(r.at("monitor")) : "nothing"));
     }
     rule.monitor = r.at("monitor").get<std::string>();
     POSEWATCH_RETURN_IF_ERROR(ReadNumber(r, "max_badness", path, &rule.max_badness));
     if (r.contains("reject_if_invalid")) {
       if (!r.at("reject_if_invalid").is_boolean()) {
         return base::InvalidArgumentError(path + ".reject_if_invalid: expected true or false, found " +
-                                          r.at("reject_if_invalid").dump());
+                                          base::JsonForMessage(r.at("reject_if_invalid")));
       }
       rule.reject_if_invalid = r.at("reject_if_invalid").get<bool>();
     }
     if (r.contains("bin")) {
       const json& b = r.at("bin");
       if (!b.is_object() || !b.contains("feature") || !b.at("feature").is_string()) {
-        return base::InvalidArgumentError(path + ".bin: expected {\"feature\": ...}, found " + b.dump());
+        return base::InvalidArgumentError(path + ".bin: expected {\"feature\": ...}, found " + base::JsonForMessage(b));
       }
       base::StatusOr<RuleBin::Feature> f = RuleBinFeatureFromString(b.at("feature").get<std::string>());
-      if (!f.ok()) return f.status().WithContext(path + ".bin.feature");
+      if (!f.ok()) {
+        return base::InvalidArgumentError(path + ".bin.feature: expected all, box_height_px or domain, found " +
+                                          base::JsonForMessage(b.at("feature")));
+      }
       rule.bin.feature = *f;
       if (rule.bin.feature == RuleBin::Feature::kBoxHeightPx) {
         POSEWATCH_RETURN_IF_ERROR(ReadNumber(b, "min_px", path + ".bin", &rule.bin.min_px));
@@ -124,15 +130,15 @@ base::Status WriteRejectRules(const std::string& path, const std::vector<RejectR
 }
 
 base::StatusOr<std::vector<RejectRule>> ReadRejectRules(const std::string& path) {
-  POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(path));
-  json j;
-  try {
-    j = json::parse(text);
-  } catch (const std::exception& e) {
-    return base::DataLossError(path + ": not valid JSON (" + e.what() + ")");
-  }
+  base::JsonLimits limits;
+  limits.max_bytes = kMaxRejectRulesBytes;
+  POSEWATCH_ASSIGN_OR_RETURN(json j, base::ReadJsonFile(path, limits));
   base::StatusOr<std::vector<RejectRule>> rules = RejectRulesFromJson(j);
   if (!rules.ok()) return rules.status().WithContext(path);
+  if (rules->empty()) {
+    // Valid, but a suite given no rule decides nothing: every frame comes out "no_threshold".
+    POSEWATCH_LOG(kWarning) << path << ": holds no rules (\"rules\": []): nothing will be accepted or rejected";
+  }
   return rules;
 }
 

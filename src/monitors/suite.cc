@@ -7,6 +7,7 @@
 #include <sstream>
 
 #include "monitors/monitor_util.h"
+#include "posewatch/base/quote.h"
 #include "posewatch/base/threads.h"
 
 namespace posewatch::monitors {
@@ -60,8 +61,8 @@ base::StatusOr<RuleBin::Feature> RuleBinFeatureFromString(std::string_view name)
   for (RuleBin::Feature f : {RuleBin::Feature::kAll, RuleBin::Feature::kBoxHeightPx, RuleBin::Feature::kDomain}) {
     if (name == ToString(f)) return f;
   }
-  return base::InvalidArgumentError("unknown bin feature '" + std::string(name) +
-                                    "'; expected all, box_height_px or domain");
+  return base::InvalidArgumentError("unknown bin feature " + base::QuoteForMessage(name) +
+                                    "; expected all, box_height_px or domain");
 }
 
 bool RuleBin::Contains(double box_height_px, std::string_view suite_domain) const {
@@ -154,8 +155,11 @@ base::Status MonitorSuite::Options::Validate() const {
   for (size_t i = 0; i < reject.size(); ++i) {
     const RejectRule& r = reject[i];
     if (out_names.count(r.monitor) == 0) {
-      return base::InvalidArgumentError("MonitorSuite::Options.reject[" + std::to_string(i) + "]: monitor '" +
-                                        r.monitor + "' is not in the suite");
+      std::string running;
+      for (const std::string& n : out_names) running += (running.empty() ? "" : ", ") + n;
+      return base::InvalidArgumentError("MonitorSuite::Options.reject[" + std::to_string(i) + "]: monitor " +
+                                        base::QuoteForMessage(r.monitor) + " is not in the suite (running: " +
+                                        running + ")");
     }
     if (std::isnan(r.max_badness)) {
       return base::InvalidArgumentError("MonitorSuite::Options.reject[" + std::to_string(i) +

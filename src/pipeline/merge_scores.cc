@@ -8,6 +8,8 @@
 #include <string_view>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
+#include "posewatch/base/quote.h"
 
 namespace posewatch::pipeline {
 namespace {
@@ -72,15 +74,15 @@ std::string FirstDifference(const nlohmann::json& a, const nlohmann::json& b, st
   for (const auto& [key, value] : a.items()) {
     auto it = b.find(key);
     if (it == b.end() || *it != value) {
-      *va = value.dump();
-      *vb = it == b.end() ? "nothing" : it->dump();
+      *va = base::JsonForMessage(value);
+      *vb = it == b.end() ? "nothing" : base::JsonForMessage(*it);
       return key;
     }
   }
   for (const auto& [key, value] : b.items()) {
     if (!a.contains(key)) {
       *va = "nothing";
-      *vb = value.dump();
+      *vb = base::JsonForMessage(value);
       return key;
     }
   }
@@ -94,23 +96,30 @@ base::Status CheckSameRun(const Shard& a, const Shard& b) {
     return Disagree(a, b, "shard count N", std::to_string(x.shard.count) + " (shard " + x.shard.ToString() + ")",
                     std::to_string(y.shard.count) + " (shard " + y.shard.ToString() + ")");
   }
-  if (x.rule != y.rule) return Disagree(a, b, "assignment rule", "'" + x.rule + "'", "'" + y.rule + "'");
-  if (x.dataset != y.dataset) return Disagree(a, b, "dataset", "'" + x.dataset + "'", "'" + y.dataset + "'");
+  if (x.rule != y.rule) {
+    return Disagree(a, b, "assignment rule", base::QuoteForMessage(x.rule), base::QuoteForMessage(y.rule));
+  }
+  if (x.dataset != y.dataset) {
+    return Disagree(a, b, "dataset", base::QuoteForMessage(x.dataset), base::QuoteForMessage(y.dataset));
+  }
   if (x.samples != y.samples) {
     return Disagree(a, b, "dataset samples", std::to_string(x.samples), std::to_string(y.samples));
   }
   if (x.fingerprint != y.fingerprint) {
-    return Disagree(a, b, "dataset fingerprint (image names and sequences)", x.fingerprint, y.fingerprint);
+    return Disagree(a, b, "dataset fingerprint (image names and sequences)", base::QuoteForMessage(x.fingerprint),
+                    base::QuoteForMessage(y.fingerprint));
   }
   const std::string ma = Monitors(a.table.columns()), mb = Monitors(b.table.columns());
-  if (ma != mb) return Disagree(a, b, "monitors", "'" + ma + "'", "'" + mb + "'");
+  if (ma != mb) return Disagree(a, b, "monitors", base::QuoteForMessage(ma), base::QuoteForMessage(mb));
   const std::vector<std::string>& ca = a.table.columns();
   const std::vector<std::string>& cb = b.table.columns();
   for (size_t c = 0; c < std::max(ca.size(), cb.size()); ++c) {
-    const std::string ea = c < ca.size() ? "'" + ca[c] + "'" : "no column";
-    const std::string eb = c < cb.size() ? "'" + cb[c] + "'" : "no column";
-    if (ea != eb) return Disagree(a, b, "header column " + std::to_string(c + 1), ea, eb);
+    if (c < ca.size() && c < cb.size() && ca[c] == cb[c]) continue;
+    const std::string ea = c < ca.size() ? base::QuoteForMessage(ca[c]) : "no column";
+    const std::string eb = c < cb.size() ? base::QuoteForMessage(cb[c]) : "no column";
+    return Disagree(a, b, "header column " + std::to_string(c + 1), ea, eb);
   }
+  // FromLine dumped these from a value it parsed with ParseJson's caps: valid, and of bounded depth.
   const nlohmann::json sa = nlohmann::json::parse(x.settings_json), sb = nlohmann::json::parse(y.settings_json);
   std::string va, vb;
   const std::string key = FirstDifference(sa, sb, &va, &vb);
@@ -149,8 +158,18 @@ base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& pa
                                       " is missing; given " + given);
   }
 
-  // Sample indices and sequences: each in one file.
+  // Sample indices and sequences: each in one file. The sample count sizes a table below, so it is checked
+  // against the rows the files hold first (a count in a file is a claim, the rows are the data): more samples
+  // than rows means some sample is in no shard. (Fewer is found below, as a sample given twice.)
   const int64_t samples = shards.front().info.samples;
+  int64_t total_rows = 0;
+  for (const Shard& s : shards) total_rows += s.table.num_rows();
+  if (samples > total_rows) {
+    return base::DataLossError("merge-scores: the metadata lines record a dataset of " + std::to_string(samples) +
+                               " samples, the " + std::to_string(shards.size()) + " shard files hold " +
+                               std::to_string(total_rows) + " rows in all (first file " + shards.front().path +
+                               "; edited or truncated files?)");
+  }
   std::vector<std::pair<int, int64_t>> source(static_cast<size_t>(samples), {-1, -1});  // (file, row)
   std::map<int64_t, int> file_of_sequence;
   for (size_t f = 0; f < shards.size(); ++f) {
@@ -167,8 +186,8 @@ base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& pa
       const double i = index[r];
       if (!(i >= 0 && i < static_cast<double>(samples)) || std::floor(i) != i) {
         return base::InvalidArgumentError(s.path + ": row " + std::to_string(r + 1) + ": column 'index': expected "
-                                          "a sample index in [0, " + std::to_string(samples) + "), found '" +
-                                          s.table.row(static_cast<int64_t>(r))[0] + "'");
+                                          "a sample index in [0, " + std::to_string(samples) + "), found " +
+                                          base::QuoteForMessage(s.table.row(static_cast<int64_t>(r))[0]));
       }
       auto& slot = source[static_cast<size_t>(i)];
       if (slot.first >= 0) {

@@ -7,6 +7,9 @@
 #include <limits>
 #include <stdexcept>
 
+#include "posewatch/base/json_reader.h"
+#include "posewatch/base/quote.h"
+
 namespace posewatch::pipeline {
 namespace {
 
@@ -50,11 +53,11 @@ base::StatusOr<ScoreShard> ParseScoreShard(std::string_view text) {
   int64_t k = 0, n = 0;
   if (slash == std::string_view::npos || !ParseSmallCount(text.substr(0, slash), &k) ||
       !ParseSmallCount(text.substr(slash + 1), &n)) {
-    return base::InvalidArgumentError("'" + std::string(text) +
-                                      "': expected K/N with decimal integers 0 <= K < N (K is 0-based, e.g. 0/4)");
+    return base::InvalidArgumentError(base::QuoteForMessage(text) +
+                                      ": expected K/N with decimal integers 0 <= K < N (K is 0-based, e.g. 0/4)");
   }
   if (n > kMaxScoreShards || k > kMaxScoreShards) {
-    return base::InvalidArgumentError("'" + std::string(text) + "': expected a shard count N in [1, " +
+    return base::InvalidArgumentError(base::QuoteForMessage(text) + ": expected a shard count N in [1, " +
                                       std::to_string(kMaxScoreShards) + "]");
   }
   ScoreShard shard;
@@ -131,11 +134,17 @@ std::string ScoreShardInfo::ToLine() const {
 base::StatusOr<ScoreShardInfo> ScoreShardInfo::FromLine(std::string_view line, const std::string& source) {
   const std::string what = source + ": line 1 (the shard metadata of `posewatch score --shard`)";
   if (line.empty() || line[0] != '#') {
-    return base::InvalidArgumentError(what + ": expected '#' followed by a JSON object, found '" +
-                                      std::string(line.substr(0, 40)) + "'");
+    return base::InvalidArgumentError(what + ": expected '#' followed by a JSON object, found " +
+                                      base::QuoteForMessage(line, 40));
   }
-  nlohmann::json j = nlohmann::json::parse(line.substr(1), nullptr, false);
-  if (!j.is_object()) return base::InvalidArgumentError(what + ": expected a JSON object after '#'");
+  base::JsonLimits limits;
+  limits.max_bytes = kMaxScoreShardLineBytes;
+  base::StatusOr<nlohmann::json> parsed = base::ParseJson(line.substr(1), what, limits);
+  if (!parsed.ok()) return base::InvalidArgumentError(parsed.status().message());
+  nlohmann::json& j = *parsed;
+  if (!j.is_object()) {
+    return base::InvalidArgumentError(what + ": expected a JSON object after '#', found " + base::JsonForMessage(j));
+  }
   auto field = [&](const char* key, nlohmann::json::value_t type, const char* expected) -> base::Status {
     auto it = j.find(key);
     const bool ok = it != j.end() &&
@@ -143,7 +152,7 @@ base::StatusOr<ScoreShardInfo> ScoreShardInfo::FromLine(std::string_view line, c
                                             it->type() == nlohmann::json::value_t::number_unsigned));
     if (!ok) {
       return base::InvalidArgumentError(what + ": key '" + key + "': expected " + expected + ", found " +
-                                        (it == j.end() ? std::string("nothing") : it->dump()));
+                                        (it == j.end() ? std::string("nothing") : base::JsonForMessage(*it)));
     }
     return base::Status::Ok();
   };
@@ -151,7 +160,7 @@ base::StatusOr<ScoreShardInfo> ScoreShardInfo::FromLine(std::string_view line, c
   POSEWATCH_RETURN_IF_ERROR(field("schema", V::string, "a string"));
   if (j["schema"] != kScoreShardSchema) {
     return base::InvalidArgumentError(what + ": key 'schema': expected \"" + kScoreShardSchema + "\", found " +
-                                      j["schema"].dump());
+                                      base::JsonForMessage(j["schema"]));
   }
   for (const char* key : {"shard", "count", "samples", "rows"}) {
     POSEWATCH_RETURN_IF_ERROR(field(key, V::number_integer, "an integer"));
@@ -179,7 +188,8 @@ base::StatusOr<ScoreShardInfo> ScoreShardInfo::FromLine(std::string_view line, c
   }
   for (const nlohmann::json& s : j["sequences"]) {
     if (!s.is_number_integer() || s.get<int64_t>() < 0) {
-      return base::InvalidArgumentError(what + ": key 'sequences': expected sequence ids >= 0, found " + s.dump());
+      return base::InvalidArgumentError(what + ": key 'sequences': expected sequence ids >= 0, found " +
+                                        base::JsonForMessage(s));
     }
     info.sequences.push_back(s.get<int64_t>());
   }

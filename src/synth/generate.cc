@@ -19,6 +19,7 @@
 #include <sstream>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/base/version.h"
@@ -841,9 +842,8 @@ base::StatusOr<SheetInputs> ReadSheetInputs(const std::string& dir, const std::s
 
   in.model_name = body_model;
   if (base::PathExists(dir + "/meta.json")) {
-    POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(dir + "/meta.json"));
+    POSEWATCH_ASSIGN_OR_RETURN(const nlohmann::json meta, base::ReadJsonFile(dir + "/meta.json"));
     try {
-      const auto meta = nlohmann::json::parse(text);
       if (in.model_name.empty() && meta.contains("body_model")) in.model_name = meta["body_model"].get<std::string>();
       if (meta.contains("domain")) in.domain = meta["domain"].get<std::string>();
       if (meta.contains("estimator") && meta["estimator"].is_string()) in.estimator_name = meta["estimator"].get<std::string>();

@@ -13,6 +13,7 @@
 #include <sstream>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/geometry/camera.h"
@@ -61,9 +62,8 @@ base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, c
   st.dir = dir;
   std::string model_name = body_model;
   if (base::PathExists(dir + "/meta.json")) {
-    POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(dir + "/meta.json"));
+    POSEWATCH_ASSIGN_OR_RETURN(const nlohmann::json meta, base::ReadJsonFile(dir + "/meta.json"));
     try {
-      const auto meta = nlohmann::json::parse(text);
       if (meta.contains("domain") && meta["domain"].is_string()) st.domain = meta["domain"].get<std::string>();
       if (meta.contains("estimator") && meta["estimator"].is_string()) st.estimator = meta["estimator"].get<std::string>();
       if (model_name.empty() && meta.contains("body_model") && meta["body_model"].is_string()) {

@@ -10,6 +10,7 @@
 
 #include "monitors/monitors_test_util.h"
 #include "posewatch/base/file.h"
+#include "posewatch/base/logging.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/monitors/suite.h"
 
@@ -177,6 +178,56 @@ TEST(RejectRules, BadFilesNameThePathAndTheField) {
   EXPECT_EQ(corrupt.status().code(), base::StatusCode::kDataLoss);
   EXPECT_NE(corrupt.status().message().find(path.string()), std::string::npos);
   EXPECT_EQ(ReadRejectRules("/nonexistent/rules.json").status().code(), base::StatusCode::kNotFound);
+}
+
+// Outside JSON through base::ReadJsonFile: nesting that would crash a later dump(), a file beyond the cap, values
+// quoted in bounded size, and an empty rules list that is valid but said out loud.
+TEST(RejectRules, HostileFilesAreRefusedWithBoundedMessagesAndAnEmptyListIsAWarning) {
+  const std::string dir = (fs::temp_directory_path() / ("posewatch_rules_hostile_" + std::to_string(::getpid()))).string();
+  fs::create_directories(dir);
+  const std::string deep = dir + "/deep.json", big = dir + "/big.json", longv = dir + "/long.json",
+                    empty = dir + "/empty.json";
+  const std::string head = std::string("{\"schema\": \"") + kRejectRulesSchema + "\", \"rules\": ";
+  ASSERT_TRUE(base::WriteFileAtomically(deep, head + std::string(1000000, '[') + std::string(1000000, ']') + "}").ok());
+  ASSERT_TRUE(base::WriteFileAtomically(big, head + "[]" + std::string(kMaxRejectRulesBytes, ' ') + "}").ok());
+  ASSERT_TRUE(base::WriteFileAtomically(
+      longv, head + "[{\"monitor\": \"canny\", \"max_badness\": \"" + std::string(1 << 20, 'h') + "\"}]}").ok());
+  ASSERT_TRUE(base::WriteFileAtomically(empty, head + "[]}").ok());
+  const auto d = ReadRejectRules(deep);
+  EXPECT_EQ(d.status().code(), base::StatusCode::kDataLoss);
+  EXPECT_NE(d.status().message().find(deep + ": JSON nested deeper than"), std::string::npos) << d.status().message();
+  const auto b = ReadRejectRules(big);
+  EXPECT_EQ(b.status().code(), base::StatusCode::kOutOfRange);
+  EXPECT_NE(b.status().message().find(big), std::string::npos) << b.status().message();
+  const auto l = ReadRejectRules(longv);
+  EXPECT_EQ(l.status().code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(l.status().message().find("rules[0].max_badness"), std::string::npos) << l.status().message().substr(0, 300);
+  EXPECT_LT(l.status().message().size(), 4096u);
+  std::vector<std::string> warnings;
+  base::SetLogSink([&](base::LogLevel level, const std::string& m) {
+    if (level == base::LogLevel::kWarning) warnings.push_back(m);
+  });
+  const auto e = ReadRejectRules(empty);
+  base::SetLogSink(nullptr);
+  ASSERT_TRUE(e.ok()) << e.status().ToString();
+  EXPECT_TRUE(e->empty());
+  ASSERT_EQ(warnings.size(), 1u);
+  EXPECT_NE(warnings[0].find(empty + ": holds no rules"), std::string::npos) << warnings[0];
+  fs::remove_all(dir);
+}
+
+TEST(MonitorSuiteOptions, RuleForAMonitorNotRunningListsTheRunningOnes) {
+  MonitorSuite::Options o;
+  o.body_model = SquareModel();
+  o.monitors = {"canny", "time"};
+  RejectRule r = HeightRule(0, INFINITY, 0.5);
+  r.monitor = std::string("atom\0", 5) + std::string(100000, 'x');
+  o.reject = {r};
+  const base::Status s = o.Validate();
+  EXPECT_EQ(s.code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(s.message().find("'atom\\x00xx"), std::string::npos) << s.message().substr(0, 300);
+  EXPECT_NE(s.message().find("(running: canny, time)"), std::string::npos) << s.message().substr(0, 300);
+  EXPECT_LT(s.message().size(), 4096u);
 }
 
 TEST(MonitorSuiteOptions, RejectRuleThresholdMayBeInfiniteButNotNaN) {

@@ -391,6 +391,30 @@ TEST_F(MergeRefuses, APlainScoreCsv) {
 TEST_F(MergeRefuses, ATruncatedShard) {
   EXPECT_TRUE(Refuses({"s0", "s1_truncated"}, base::StatusCode::kDataLoss, Path("s1_truncated")));
 }
+TEST_F(MergeRefuses, ASampleCountBeyondTheRowsBeforeAllocatingForIt) {
+  // 10^15 samples claimed: a table of that size would be a bad_alloc; the rows the files hold refuse it first.
+  for (const std::string& name : {std::string("s0"), std::string("s1")}) {
+    std::string forged = ReadAll(Path(name));
+    const size_t at = forged.find("\"samples\":");
+    ASSERT_LT(at, forged.find('\n'));
+    const size_t end = forged.find_first_of(",}", at);
+    forged.replace(at, end - at, "\"samples\":1000000000000000");
+    ASSERT_TRUE(base::WriteFileAtomically(Path(name + "_huge"), forged).ok());
+  }
+  EXPECT_TRUE(Refuses({"s0_huge", "s1_huge"}, base::StatusCode::kDataLoss, "1000000000000000 samples"));
+}
+TEST_F(MergeRefuses, DeeplyNestedOrHugeMetadataWithBoundedMessages) {
+  const std::string rest = ReadAll(Path("s0")).substr(ReadAll(Path("s0")).find('\n'));
+  ASSERT_TRUE(base::WriteFileAtomically(Path("deep"), "#{\"settings\":" + std::string(500000, '[') +
+                                                          std::string(500000, ']') + "}" + rest).ok());
+  EXPECT_TRUE(Refuses({"deep"}, base::StatusCode::kInvalidArgument, "nested deeper than 64 levels"));
+  ASSERT_TRUE(base::WriteFileAtomically(Path("long_schema"), "#{\"schema\":\"" + std::string(1 << 20, 's') +
+                                                                 std::string("\\u0000") + "\"}" + rest).ok());
+  auto merged = MergeScoreShards({Path("long_schema")});
+  ASSERT_FALSE(merged.ok());
+  EXPECT_NE(merged.status().message().find("key 'schema'"), std::string::npos) << merged.status().message().substr(0, 300);
+  EXPECT_LT(merged.status().message().size(), 4096u);
+}
 TEST_F(MergeRefuses, ASampleInTwoShards) {
   // Shard 0's rows under a metadata line that says 1/2: the shard indices are covered, the samples are not.
   std::string forged = ReadAll(Path("s0"));

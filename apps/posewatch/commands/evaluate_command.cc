@@ -5,6 +5,8 @@
 #include <sstream>
 
 #include "../command.h"
+#include "posewatch/base/file.h"
+#include "posewatch/base/json_reader.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/eval/loss_kind.h"
 #include "posewatch/io/csv.h"
@@ -171,10 +173,11 @@ class EvaluateCommand : public Command {
  private:
   // " (synthetic <domain>, N samples, seed S)" for a synthetic split folder with a readable meta.json, else "".
   static std::string SyntheticSplitInfo(const std::string& dir) {
-    std::ifstream in(dir + "/meta.json");
-    if (!in) return "";
+    if (!base::PathExists(dir + "/meta.json")) return "";
     try {
-      const nlohmann::json j = nlohmann::json::parse(in);
+      base::StatusOr<nlohmann::json> parsed = base::ReadJsonFile(dir + "/meta.json");
+      if (!parsed.ok() || !parsed->is_object()) return "";
+      const nlohmann::json& j = *parsed;
       std::ostringstream os;
       os << " (synthetic " << j.value("domain", std::string("?")) << ", " << j.value("samples", 0) << " samples, seed "
          << j.value("seed", uint64_t{0}) << ", " << j.value("estimator", std::string("?")) << ")";

@@ -26,6 +26,8 @@
 namespace posewatch::monitors {
 
 inline constexpr const char* kRejectRulesSchema = "posewatch.reject_rules/1";
+/// The largest rules file ReadRejectRules reads: 4 MiB, a thousand times what calibrate writes for its finest bins.
+inline constexpr size_t kMaxRejectRulesBytes = size_t{4} << 20;
 
 /// The whole file as JSON; `calibration` goes under "calibration" (null = omitted).
 nlohmann::json RejectRulesToJson(const std::vector<RejectRule>& rules, const nlohmann::json& calibration);
@@ -35,8 +37,10 @@ base::StatusOr<std::vector<RejectRule>> RejectRulesFromJson(const nlohmann::json
 /// Writes RejectRulesToJson pretty-printed, atomically. Errors as base::WriteFileAtomically.
 base::Status WriteRejectRules(const std::string& path, const std::vector<RejectRule>& rules,
                               const nlohmann::json& calibration);
-/// Reads a rules file. Errors: as base::ReadFileToString; kDataLoss for invalid JSON; RejectRulesFromJson's
-/// errors with the file name as context.
+/// Reads a rules file through base::ReadJsonFile (at most kMaxRejectRulesBytes, bounded nesting). An empty rules
+/// list is valid and logged as a warning (it decides nothing). Errors: base::ReadJsonFile's (kOutOfRange for a
+/// file beyond the cap, kDataLoss for invalid or too deeply nested JSON); RejectRulesFromJson's errors with the
+/// file name as context; values are quoted in bounded size (base::JsonForMessage).
 base::StatusOr<std::vector<RejectRule>> ReadRejectRules(const std::string& path);
 
 }  // namespace posewatch::monitors

@@ -43,6 +43,9 @@ inline constexpr const char* kScoreShardSchema = "posewatch.score_shard/1";
 inline constexpr const char* kScoreShardRule = "contiguous_by_frames/1";
 /// The most shards a run may be cut into (a sanity bound: far above any cluster this is meant for).
 inline constexpr int kMaxScoreShards = 100000;
+/// The longest metadata line FromLine parses: 64 MiB, room for the sequence ids of a dataset of millions of
+/// sequences; the line is otherwise a few hundred bytes.
+inline constexpr size_t kMaxScoreShardLineBytes = size_t{64} << 20;
 
 /// Shard `index` of `count`. K is 0-based like a torch.distributed rank: the shards of N = 3 are 0/3, 1/3, 2/3.
 struct ScoreShard {
@@ -93,7 +96,8 @@ struct ScoreShardInfo {
   /// Throws std::invalid_argument when settings_json is not a JSON object (a caller's bug).
   std::string ToLine() const;
   /// Inverse of ToLine. Errors: kInvalidArgument naming `source` and the key for a line that is not one (no '#',
-  /// invalid JSON, another schema, a missing or mistyped key, an invalid shard).
+  /// invalid JSON, JSON nested deeper or longer than base::ParseJson's caps, another schema, a missing or
+  /// mistyped key, an invalid shard); values are quoted in bounded size.
   static base::StatusOr<ScoreShardInfo> FromLine(std::string_view line, const std::string& source);
 };
 
