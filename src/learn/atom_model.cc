@@ -10,6 +10,7 @@
 #include "learn/atom_net.h"
 #include "learn/json_fields.h"
 #include "posewatch/base/file.h"
+#include "posewatch/base/quote.h"
 #include "posewatch/learn/torch_runtime.h"
 
 namespace posewatch::learn {
@@ -57,8 +58,8 @@ base::StatusOr<Backbone> BackboneFromString(std::string_view name) {
   if (n == "resnet18") return Backbone::kResNet18;
   if (n == "resnet34") return Backbone::kResNet34;
   if (n == "resnet50") return Backbone::kResNet50;
-  return base::InvalidArgumentError("backbone '" + std::string(name) +
-                                    "' is not one of resnet18, resnet34, resnet50");
+  return base::InvalidArgumentError("backbone " + base::QuoteForMessage(name) +
+                                    " is not one of resnet18, resnet34, resnet50");
 }
 
 std::string_view ToString(Target target) {
@@ -77,8 +78,8 @@ base::StatusOr<Target> TargetFromString(std::string_view name) {
   if (n == "mpjpe_mm" || n == "mpjpe") return Target::kMpjpe;
   if (n == "rec_mm" || n == "rec") return Target::kRec;
   if (n == "shape_mm" || n == "shape") return Target::kShape;
-  return base::InvalidArgumentError("target '" + std::string(name) +
-                                    "' is not one of mask_iou, mpjpe_mm, rec_mm, shape_mm");
+  return base::InvalidArgumentError("target " + base::QuoteForMessage(name) +
+                                    " is not one of mask_iou, mpjpe_mm, rec_mm, shape_mm");
 }
 
 base::Status AtomArchitecture::Validate() const {
@@ -213,8 +214,8 @@ std::string AtomModelInfo::ToJson() const {
 }
 
 base::StatusOr<AtomModelInfo> AtomModelInfo::FromJson(const std::string& json_text) {
-  json j = json::parse(json_text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object()) return base::DataLossError("model metadata is not a JSON object");
+  POSEWATCH_ASSIGN_OR_RETURN(json j, internal::ParseRecord(json_text, "model metadata"));
+  if (!j.is_object()) return base::DataLossError("model metadata is not a JSON object");
   if (internal::JsonStringOr(j, "format", "") != kFormatName) {
     return base::DataLossError("model metadata: key 'format' expected '" + std::string(kFormatName) + "', found " +
                                internal::JsonFound(j, "format"));

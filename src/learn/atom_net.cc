@@ -343,9 +343,11 @@ base::StatusOr<std::string> OpenCheckpoint(const std::string& path, const char* 
   } catch (const std::exception& e) {
     return base::DataLossError(path + ": not a readable checkpoint (" + TorchError("", e).message() + ")");
   }
-  const nlohmann::json state = nlohmann::json::parse(text, nullptr, false);
-  if (state.is_discarded() || !state.is_object() || JsonStringOr(state, "format", "") != format) {
-    return base::DataLossError(path + ": key 'state.format' is not '" + std::string(format) + "'");
+  base::StatusOr<nlohmann::json> state = ParseRecord(text, path + ": checkpoint state");
+  if (!state.ok()) return state.status();
+  if (!state->is_object() || JsonStringOr(*state, "format", "") != format) {
+    return base::DataLossError(path + ": key 'state.format': expected '" + std::string(format) + "', found " +
+                               JsonFound(*state, "format"));
   }
   return text;
 }

@@ -111,8 +111,8 @@ std::string AtomTrainSummary::ToJson() const {
 }
 
 base::StatusOr<AtomTrainSummary> AtomTrainSummary::FromJson(const std::string& json_text) {
-  json j = json::parse(json_text, nullptr, false);
-  if (j.is_discarded() || !j.is_object()) return base::DataLossError("training summary is not a JSON object");
+  POSEWATCH_ASSIGN_OR_RETURN(json j, internal::ParseRecord(json_text, "training summary"));
+  if (!j.is_object()) return base::DataLossError("training summary is not a JSON object");
   AtomTrainSummary s;
   try {
     for (const json& r : j.at("epochs")) s.epochs.push_back(internal::AtomEpochFromJson(r));

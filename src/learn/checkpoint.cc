@@ -42,7 +42,7 @@ std::string FirstDifference(const json& a, const json& b, const std::string& pre
   }
   if (a != b) {
     std::string key = prefix.empty() ? std::string("value") : prefix.substr(0, prefix.size() - 1);
-    return key + ": this run has " + a.dump() + ", the checkpoint " + b.dump();
+    return key + ": this run has " + base::JsonForMessage(a) + ", the checkpoint " + base::JsonForMessage(b);
   }
   return "";
 }
@@ -74,7 +74,8 @@ base::StatusOr<json> LoadCheckpoint(const std::string& path, const char* format,
                                     const json& fingerprint, const CheckpointParts& parts) {
   torch::serialize::InputArchive archive;
   POSEWATCH_ASSIGN_OR_RETURN(const std::string text, OpenCheckpoint(path, format, kind, &archive));
-  const json state = json::parse(text);
+  // OpenCheckpoint parsed it with ParseRecord's caps already: this cannot fail, and the value is safe to copy.
+  POSEWATCH_ASSIGN_OR_RETURN(const json state, ParseRecord(text, path + ": checkpoint state"));
   // OpenCheckpoint checked the format only: a missing fingerprint would throw out of here (issue 15).
   if (!state.contains("fingerprint") || !state.at("fingerprint").is_object()) {
     return base::DataLossError(path + ": checkpoint is incomplete or corrupt: key 'state.fingerprint' missing");

@@ -10,6 +10,7 @@
 #include "hmr_net.h"
 #include "learn/json_fields.h"
 #include "posewatch/base/file.h"
+#include "posewatch/base/quote.h"
 #include "posewatch/body/rotation.h"
 #include "posewatch/learn/torch_runtime.h"
 #include "posewatch/render/crop_image.h"
@@ -77,8 +78,8 @@ std::string HmrModelInfo::ToJson() const {
 }
 
 base::StatusOr<HmrModelInfo> HmrModelInfo::FromJson(const std::string& json_text) {
-  const json j = json::parse(json_text, nullptr, false);
-  if (j.is_discarded() || !j.is_object()) return base::DataLossError("model metadata: not a JSON object");
+  POSEWATCH_ASSIGN_OR_RETURN(const json j, internal::ParseRecord(json_text, "model metadata"));
+  if (!j.is_object()) return base::DataLossError("model metadata: not a JSON object");
   if (internal::JsonStringOr(j, "format", "") != kFormat) {
     return base::DataLossError("model metadata key 'format': expected '" + std::string(kFormat) + "', found " +
                                internal::JsonFound(j, "format"));
@@ -245,8 +246,9 @@ base::StatusOr<std::unique_ptr<HmrEstimator>> HmrEstimator::Load(const std::stri
   std::shared_ptr<const body::BodyModel> model = std::move(loaded).value();
   if (info->body_model_vertices != 0 && model->num_vertices() != info->body_model_vertices) {
     return base::InvalidArgumentError(path + ": the estimator was trained with a " +
-                                      std::to_string(info->body_model_vertices) + "-vertex body model, found '" +
-                                      body_path + "' with " + std::to_string(model->num_vertices()));
+                                      std::to_string(info->body_model_vertices) + "-vertex body model, found " +
+                                      base::QuoteForMessage(body_path) + " with " +
+                                      std::to_string(model->num_vertices()));
   }
   if (info->architecture.num_betas > model->num_betas()) {
     return base::InvalidArgumentError(path + ": the estimator regresses " +

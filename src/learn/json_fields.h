@@ -19,7 +19,19 @@
 #include <type_traits>
 #include <vector>
 
+#include "posewatch/base/json_reader.h"
+#include "posewatch/base/status.h"
+
 namespace posewatch::learn::internal {
+
+/// A metadata or state record of a model or checkpoint file, parsed with base::ParseJson's caps (bounded size and
+/// nesting, so that every later dump(), copy and comparison of it is safe even when the file's checksums are
+/// valid and its JSON was altered). Errors: kDataLoss "<what>: ..." (invalid, too deep or too long JSON).
+inline base::StatusOr<nlohmann::json> ParseRecord(std::string_view text, std::string_view what) {
+  base::StatusOr<nlohmann::json> j = base::ParseJson(text, what);
+  if (!j.ok()) return base::DataLossError(j.status().message());
+  return j;
+}
 
 /// `v` as an Int when it is an integer, or a floating-point number with an integral value, inside Int's range.
 /// Throws std::out_of_range naming the value otherwise, nlohmann::json::type_error for a non-number.
@@ -80,12 +92,11 @@ Int JsonIntegerOr(const nlohmann::json& j, const char* key, Int fallback) {
   }
 }
 
-/// What a message says was found at j[key]: the JSON text of the value (capped at 40 characters), or "<missing>".
+/// What a message says was found at j[key]: the JSON text of the value (base::JsonForMessage, capped at 40
+/// bytes), or "<missing>".
 inline std::string JsonFound(const nlohmann::json& j, const char* key) {
   if (!j.is_object() || !j.contains(key)) return "<missing>";
-  std::string text = j.at(key).dump();
-  if (text.size() > 40) text = text.substr(0, 40) + "... (" + std::to_string(text.size()) + " characters)";
-  return text;
+  return base::JsonForMessage(j.at(key), 40);
 }
 
 }  // namespace posewatch::learn::internal

@@ -11,6 +11,7 @@
 
 #include "learn/atom_net.h"
 #include "posewatch/base/file.h"
+#include "posewatch/io/npy.h"
 #include "posewatch/learn/torch_runtime.h"
 
 namespace posewatch::learn {
@@ -71,6 +72,12 @@ base::StatusOr<std::shared_ptr<TorchScriptSegmentationSource>> TorchScriptSegmen
   src->options_ = options;
   src->impl_ = std::make_unique<Impl>();
   src->impl_->device = torch::Device(options.device);
+  // As for every LibTorch archive posewatch opens (LoadArchive, OpenCheckpoint): LibTorch does not check the
+  // records' CRC-32s and its TorchScript parser crashes on some corrupt code records, so every record is checked
+  // before torch::jit::load reads one.
+  if (base::Status zip = io::VerifyZipArchive(options.path); !zip.ok()) {
+    return base::DataLossError(zip.message() + " (not a whole TorchScript archive)");
+  }
   try {
     src->impl_->module = torch::jit::load(options.path, src->impl_->device);
     src->impl_->module.eval();

@@ -77,22 +77,37 @@ std::string SegmenterInfo::ToJson() const {
 }
 
 base::StatusOr<SegmenterInfo> SegmenterInfo::FromJson(const std::string& text) {
-  json j = json::parse(text, nullptr, false);
-  if (j.is_discarded() || !j.is_object()) return base::DataLossError("segmenter metadata is not a JSON object");
-  if (internal::JsonStringOr(j, "format", "") != kFormatName ||
-      internal::JsonIntegerOr<int64_t>(j, "version", -1) != kFormatVersion) {
-    return base::DataLossError("segmenter metadata: keys 'format'/'version' expected '" + std::string(kFormatName) +
-                               "' / " + std::to_string(kFormatVersion));
+  POSEWATCH_ASSIGN_OR_RETURN(json j, internal::ParseRecord(text, "segmenter metadata"));
+  if (!j.is_object()) return base::DataLossError("segmenter metadata is not a JSON object");
+  if (internal::JsonStringOr(j, "format", "") != kFormatName) {
+    return base::DataLossError("segmenter metadata key 'format': expected '" + std::string(kFormatName) +
+                               "', found " + internal::JsonFound(j, "format"));
+  }
+  if (internal::JsonIntegerOr<int64_t>(j, "version", -1) != kFormatVersion) {
+    return base::DataLossError("segmenter metadata key 'version': expected " + std::to_string(kFormatVersion) +
+                               ", found " + internal::JsonFound(j, "version"));
   }
   SegmenterInfo info;
+  std::string key;  // the key being read, for the message
   try {
+    key = "architecture.input_size";
     info.architecture.input_size = internal::JsonInteger<int>(j.at("architecture").at("input_size"));
+    key = "architecture.base_width";
     info.architecture.base_width = internal::JsonInteger<int>(j.at("architecture").at("base_width"));
-    info.heldout_iou = j.at("heldout_iou").get<std::map<std::string, double>>();
+    key = "heldout_iou";
+    for (const auto& [name, iou] : j.at("heldout_iou").items()) {
+      if (!iou.is_number()) {
+        return base::DataLossError("segmenter metadata key 'heldout_iou." + base::EscapeForMessage(name, 40) +
+                                   "': expected a number (the held-out IoU), found " + base::JsonForMessage(iou, 40));
+      }
+      info.heldout_iou[name] = iou.get<double>();
+    }
+    key = "training_options";
     if (!j.at("training_options").is_null()) info.training_options_json = j.at("training_options").dump();
+    key = "training_summary";
     if (!j.at("training_summary").is_null()) info.training_summary_json = j.at("training_summary").dump();
   } catch (const std::exception& e) {  // json::exception, or std::out_of_range from JsonInteger
-    return base::DataLossError(std::string("segmenter metadata: ") + e.what());
+    return base::DataLossError("segmenter metadata key '" + key + "': " + e.what());
   }
   base::Status s = info.architecture.Validate();
   if (!s.ok()) return base::DataLossError("segmenter metadata: " + s.message());

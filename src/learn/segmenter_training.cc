@@ -10,6 +10,7 @@
 #include <cstdio>
 #include <iomanip>
 #include <limits>
+#include <set>
 #include <sstream>
 
 #include "learn/atom_net.h"
@@ -231,6 +232,17 @@ base::Status PrepareSegmenterData(const std::vector<const data::Dataset*>& datas
     const std::vector<data::Split> split = data::SplitBySequence(ds, so);
     std::vector<int64_t> tr, ho;
     for (int64_t i : with_mask) (split[static_cast<size_t>(i)] == data::Split::kTrain ? tr : ho).push_back(i);
+    // Refused here, before any epoch: a split that holds out nothing would train and then write a model whose
+    // held-out IoU is undefined (NaN), which no loader of it could take as a number.
+    if (ho.empty()) {
+      std::set<int64_t> sequences;
+      for (int64_t i : with_mask) sequences.insert(ds.sample(i).seq_id);
+      return base::FailedPreconditionError(
+          ds.spec().dataset_npz + ": too small to hold out a sequence: its " + std::to_string(with_mask.size()) +
+          " samples with masks are in " + std::to_string(sequences.size()) +
+          " sequence(s), and holding out heldout_fraction = " + std::to_string(options.heldout_fraction) +
+          " of them leaves none for the held-out IoU (give a split with more sequences, or a larger --heldout)");
+    }
     tr = internal::EvenlySpaced(tr, options.max_images_per_dataset);
     std::vector<SegImage> tr_images, ho_images;
     base::ReportProgress(options.progress,

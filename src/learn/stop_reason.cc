@@ -3,6 +3,8 @@
 
 #include <string>
 
+#include "posewatch/base/quote.h"
+
 namespace posewatch::learn {
 
 std::string_view ToString(StopReason reason) {
@@ -20,8 +22,8 @@ base::StatusOr<StopReason> StopReasonFromString(std::string_view name) {
                        StopReason::kCancelled}) {
     if (ToString(r) == name) return r;
   }
-  return base::InvalidArgumentError("stop reason '" + std::string(name) +
-                                    "': expected completed, early_stopping, time_budget or cancelled");
+  return base::InvalidArgumentError("stop reason " + base::QuoteForMessage(name) +
+                                    ": expected completed, early_stopping, time_budget or cancelled");
 }
 
 }  // namespace posewatch::learn

@@ -224,6 +224,15 @@ std::vector<std::pair<std::string, std::string>> BadMetadata(const std::string& 
   with("input_size -1e300", [](nlohmann::json& j) { j["architecture"]["input_size"] = -1e300; });
   with("base_width 2^32 + 8", [](nlohmann::json& j) { j["architecture"]["base_width"] = 4294967304ULL; });
   with("base_width 8.5", [](nlohmann::json& j) { j["architecture"]["base_width"] = 8.5; });
+  // Altered JSON inside an archive whose checksums are valid: nesting that would overflow the stack in the first
+  // dump() or copy (training_options is dumped back into the loaded info), and a megabyte value the message
+  // must not quote whole.
+  nlohmann::json placeholder = good;
+  placeholder["training_options"] = "@DEEP@";
+  std::string deep = placeholder.dump();
+  deep.replace(deep.find("\"@DEEP@\""), 8, std::string(200000, '[') + std::string(200000, ']'));
+  out.emplace_back("training_options nested 200000 deep", deep);
+  with("format a 1 MiB string", [](nlohmann::json& j) { j["format"] = std::string(1 << 20, 'f'); });
   return out;
 }
 
@@ -236,6 +245,7 @@ void CheckBadMetadata(const ScopedDir& dir, const char* key, const std::string& 
     ASSERT_NO_THROW(s = load(path)) << what;
     EXPECT_EQ(s.code(), StatusCode::kDataLoss) << what << ": " << s.ToString();
     EXPECT_NE(s.message().find(path), std::string::npos) << what << ": " << s.ToString();
+    EXPECT_LT(s.message().size(), 4096u) << what;
   }
 }
 
@@ -266,15 +276,33 @@ TEST(SegmenterFile, MetadataFieldOfTheWrongTypeOrRangeIsDataLossNotAnException) 
                    [](const std::string& p) { return SegmenterModel::Load(p).status(); });
 }
 
+// What a trainer on a split too small to hold out a sequence used to write: a held-out IoU of NaN, stored as
+// null. The loader refuses it naming the field (and train-segmenter now refuses such a split before training).
+TEST(SegmenterFile, HeldOutIouThatIsNoNumberIsDataLossNamingTheField) {
+  ScopedDir dir("model_files");
+  SegmenterArchitecture arch;
+  arch.input_size = 32;
+  arch.base_width = 4;
+  auto seg = SegmenterModel::Create(arch, 2);
+  ASSERT_TRUE(seg.ok()) << seg.status().ToString();
+  nlohmann::json meta = nlohmann::json::parse(seg->info().ToJson());
+  meta["heldout_iou"] = {{"studio", nullptr}};
+  WriteMetadataOnly(dir.file("null_iou.pt"), "posewatch_segmenter_metadata", meta.dump());
+  const base::Status s = SegmenterModel::Load(dir.file("null_iou.pt")).status();
+  EXPECT_EQ(s.code(), StatusCode::kDataLoss) << s.ToString();
+  EXPECT_NE(s.message().find("heldout_iou.studio"), std::string::npos) << s.ToString();
+}
+
 // A checkpoint whose state has a format of another type (a best-tensor count of 1e300, the other case, needs a
 // whole checkpoint: fuzz/corpus/learn_models/ckpt_best_tensors_1e300 holds it).
 TEST(AtomCheckpointFile, StateFieldOfTheWrongTypeOrRangeIsDataLoss) {
   ScopedDir dir("model_files");
   testing::ToyExampleSource train(16, 32, 2, 0), val(8, 32, 2, 1000);
-  for (const char* state : {"{\"format\": 5}", "{\"format\": [\"x\"]}"}) {
+  const std::string deep = "{\"format\": " + std::string(200000, '[') + std::string(200000, ']') + "}";
+  for (const std::string& state : {std::string("{\"format\": 5}"), std::string("{\"format\": [\"x\"]}"), deep}) {
     const std::string ckpt = dir.file("bad_state.ckpt");
     torch::serialize::OutputArchive ar;
-    ar.write("state", c10::IValue(std::string(state)));
+    ar.write("state", c10::IValue(state));
     ar.save_to(ckpt);
     AtomTrainOptions o = SmallTraining(ckpt);
     o.resume = true;
@@ -282,8 +310,9 @@ TEST(AtomCheckpointFile, StateFieldOfTheWrongTypeOrRangeIsDataLoss) {
     auto model = AtomModel::Create(o.architecture, o.seed);
     ASSERT_TRUE(model.ok());
     base::Status s;
-    ASSERT_NO_THROW(s = TrainOnExamples(train, val, o, &*model).status()) << state;
-    EXPECT_EQ(s.code(), StatusCode::kDataLoss) << state << ": " << s.ToString();
+    ASSERT_NO_THROW(s = TrainOnExamples(train, val, o, &*model).status()) << state.substr(0, 40);
+    EXPECT_EQ(s.code(), StatusCode::kDataLoss) << state.substr(0, 40) << ": " << s.ToString();
+    EXPECT_LT(s.message().size(), 4096u);
     EXPECT_NE(s.message().find(ckpt), std::string::npos) << s.ToString();
   }
 }
