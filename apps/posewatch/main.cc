@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <cerrno>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -164,6 +165,9 @@ base::ConsoleProgressBar::Options ProgressOptions(const GlobalFlags& global) {
 
 int main(int argc, char** argv) {
   using namespace posewatch;
+  // A write beyond a file-size limit (ulimit -f) then fails with EFBIG, which the writers report naming the file,
+  // instead of killing the process with SIGXFSZ mid-write. Inherited by posewatch-full across the exec.
+  std::signal(SIGXFSZ, SIG_IGN);
 #ifdef POSEWATCH_CLI_FULL
 #ifdef POSEWATCH_CLI_HAS_LEARN
   learn::RegisterLearnFactories();  // ATOM ("atom") and the model segmenters ("model") for score / watch

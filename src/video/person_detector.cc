@@ -10,6 +10,7 @@
 #include <sstream>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/quote.h"
 
 namespace posewatch::video {
 
@@ -250,7 +251,7 @@ base::Status MotBoxesDetector::Options::Validate() const {
 
 base::StatusOr<std::unique_ptr<MotBoxesDetector>> MotBoxesDetector::Open(const std::string& path, Options options) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
-  POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(path));
+  POSEWATCH_ASSIGN_OR_RETURN(std::string text, base::ReadFileToString(path, kMaxMotFileBytes));
   std::unique_ptr<MotBoxesDetector> d(new MotBoxesDetector());
   d->path_ = path;
   d->options_ = options;
@@ -271,9 +272,10 @@ base::StatusOr<std::unique_ptr<MotBoxesDetector>> MotBoxesDetector::Open(const s
       char* end = nullptr;
       const double x = std::strtod(f.c_str(), &end);
       while (end && (*end == ' ' || *end == '\t')) ++end;
-      if (end == f.c_str() || (end && *end != '\0') || !std::isfinite(x)) {
+      // The whole field must be the number: strtod stops at a NUL byte, which must not hide what follows it.
+      if (end == f.c_str() || end != f.c_str() + f.size() || !std::isfinite(x)) {
         return base::DataLossError(path + ":" + std::to_string(line_no) + ": field " + std::to_string(field_no) +
-                                   ": expected a number, found '" + f + "'");
+                                   ": expected a number, found " + base::QuoteForMessage(f));
       }
       v.push_back(x);
     }
@@ -282,8 +284,17 @@ base::StatusOr<std::unique_ptr<MotBoxesDetector>> MotBoxesDetector::Open(const s
                                  ": expected at least 7 fields (frame,id,left,top,width,height,conf), found " +
                                  std::to_string(v.size()));
     }
-    if (v[0] < 1.0 || v[0] != std::floor(v[0])) {
-      return base::DataLossError(path + ":" + std::to_string(line_no) + ": frame: expected an integer >= 1, found " + std::to_string(v[0]));
+    if (v[0] < 1.0 || v[0] > kMaxMotFrame || v[0] != std::floor(v[0])) {
+      return base::DataLossError(path + ":" + std::to_string(line_no) + ": frame: expected an integer in [1, 1e9], found " +
+                                 base::QuoteForMessage(std::to_string(v[0]), 40));
+    }
+    for (int k = 2; k <= 5; ++k) {
+      if (std::abs(v[static_cast<size_t>(k)]) > kMaxMotCoordinatePx) {
+        static const char* const kNames[] = {"", "", "left", "top", "width", "height"};
+        return base::DataLossError(path + ":" + std::to_string(line_no) + ": " + kNames[k] +
+                                   ": expected a value in [-1e6, 1e6] px, found " +
+                                   base::QuoteForMessage(std::to_string(v[static_cast<size_t>(k)]), 40));
+      }
     }
     if (!(v[4] > 0.0) || !(v[5] > 0.0)) {
       return base::DataLossError(path + ":" + std::to_string(line_no) + ": width/height: expected > 0, found " +
@@ -294,6 +305,17 @@ base::StatusOr<std::unique_ptr<MotBoxesDetector>> MotBoxesDetector::Open(const s
     ++d->num_boxes_;
   }
   return d;
+}
+
+std::string MotBoxesDetector::InputBeyondVideo(int64_t video_frames) const {
+  // Keys are 1-based frames: frame f + 1 is video frame f.
+  auto it = by_frame_.upper_bound(video_frames);
+  if (it == by_frame_.end()) return "";
+  int64_t boxes = 0;
+  for (auto j = it; j != by_frame_.end(); ++j) boxes += static_cast<int64_t>(j->second.size());
+  return "box file " + path_ + ": " + std::to_string(boxes) + " box(es) name frames " + std::to_string(it->first) +
+         " to " + std::to_string(by_frame_.rbegin()->first) + " (1-based), beyond the video's " +
+         std::to_string(video_frames) + " frames: they were not used (a box file of another video?)";
 }
 
 base::StatusOr<std::vector<Box>> MotBoxesDetector::Detect(const cv::Mat& frame_bgr, int64_t frame_index) {

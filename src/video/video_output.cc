@@ -3,6 +3,20 @@
 #include <cmath>
 #include <sys/stat.h>
 
+namespace {
+
+// The size of `path` in bytes, -1 when it cannot be read.
+int64_t FileSize(const std::string& path) {
+  struct stat st {};
+  return ::stat(path.c_str(), &st) == 0 ? static_cast<int64_t>(st.st_size) : -1;
+}
+
+// Frames written between two checks that the file grew: OpenCV's AVI writers buffer at most a few tens of KiB,
+// and even a tiny MJPG frame is a few hundred bytes, so 256 frames always reach the disk.
+constexpr int64_t kFramesPerGrowthCheck = 256;
+
+}  // namespace
+
 namespace posewatch::video {
 
 base::StatusOr<VideoSource> VideoSource::Open(const std::string& path) {
@@ -73,11 +87,39 @@ base::Status AnnotatedVideoWriter::Write(const cv::Mat& frame) {
     return base::InternalError("annotated video " + file_.target_path() + ": OpenCV: " + e.what());
   }
   ++frames_;
+  if (frames_ - frames_at_check_ >= kFramesPerGrowthCheck) {
+    const int64_t size = FileSize(file_.temp_path());
+    if (size_at_check_ >= 0 && size <= size_at_check_) {
+      writer_.release();
+      return base::ResourceExhaustedError(
+          "annotated video " + file_.target_path() + ": the file stopped growing at " + std::to_string(size) +
+          " bytes after " + std::to_string(frames_) + " frames (the disk is full or a file-size limit was reached)");
+    }
+    size_at_check_ = size;
+    frames_at_check_ = frames_;
+  }
   return base::Status::Ok();
 }
 
+base::Status AnnotatedVideoWriter::Truncated(int64_t frames_found) const {
+  return base::ResourceExhaustedError("annotated video " + file_.target_path() + ": the written file holds " +
+                                      std::to_string(frames_found) + " of the " + std::to_string(frames_) +
+                                      " frames written (the disk is full or a file-size limit was reached); "
+                                      "nothing was kept");
+}
+
 base::Status AnnotatedVideoWriter::Commit() {
-  writer_.release();
+  try {
+    writer_.release();
+    // Read back: every frame must decode. A truncated file opens (its header was written first) and ends early.
+    cv::VideoCapture check(file_.temp_path(), cv::CAP_ANY);
+    if (!check.isOpened()) return Truncated(0);
+    int64_t found = 0;
+    while (found < frames_ && check.grab()) ++found;
+    if (found < frames_) return Truncated(found);
+  } catch (const cv::Exception& e) {
+    return base::DataLossError("annotated video " + file_.target_path() + ": reading it back: OpenCV: " + e.what());
+  }
   return file_.Commit();
 }
 

@@ -99,6 +99,13 @@ void PutLabel(cv::Mat* image, const std::string& text, cv::Point at, const cv::S
   cv::putText(*image, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv::LINE_AA);
 }
 
+// A box coordinate as a drawing coordinate: clamped before the cast (a float beyond int's range is undefined
+// behaviour to cast), far enough outside any frame that the drawing is the same.
+int ToPixel(double v) {
+  if (!std::isfinite(v)) return 0;
+  return static_cast<int>(std::clamp(v, -1e7, 1e7));
+}
+
 bool HasDisplay() {
   const char* x = std::getenv("DISPLAY");
   const char* w = std::getenv("WAYLAND_DISPLAY");
@@ -244,9 +251,12 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
                                         const monitors::MonitorSuite& suite) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   POSEWATCH_ASSIGN_OR_RETURN(VideoSource source, VideoSource::Open(options.video_path));
-  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(options.out_dir));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckOutputDirectory(options.out_dir));
+  // A run that fails leaves no empty --out behind.
+  base::CreatedDirectories folders;
+  POSEWATCH_RETURN_IF_ERROR(folders.Create(options.out_dir));
   const std::string crops_dir = options.out_dir + "/crops";
-  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(crops_dir));
+  POSEWATCH_RETURN_IF_ERROR(folders.Create(crops_dir));
 
   WatchSummary summary;
   summary.video_path = options.video_path;
@@ -401,8 +411,7 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
           BlendMask(&annotated, render::UncropMask(pf.silhouette, requests[i].box, frame.cols, frame.rows),
                     colour, 0.45);
         }
-        const cv::Rect r(static_cast<int>(p.box.x), static_cast<int>(p.box.y), static_cast<int>(p.box.width),
-                         static_cast<int>(p.box.height));
+        const cv::Rect r(ToPixel(p.box.x), ToPixel(p.box.y), ToPixel(p.box.width), ToPixel(p.box.height));
         cv::rectangle(annotated, r, colour, 1);
         PutLabel(&annotated, "id " + std::to_string(p.track_id), cv::Point(r.x, r.y - 2), colour, 0.4);
         const std::string why = Explanation(e, v);
@@ -459,6 +468,22 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
     }
   }
   const double wall_ms = MsSince(watch_start);
+  // The silent ways a video can come up short, said out loud (the run itself is still valid for what it read).
+  const int64_t decoded = frames.decoded();
+  const bool ended_early = options.end_frame < 0 || decoded < options.end_frame;
+  if (options.end_frame < 0 && source.frame_count() > 0 && decoded < source.frame_count()) {
+    POSEWATCH_LOG(kWarning) << "video " << options.video_path << ": ended after " << decoded << " frames, its "
+                            << "container says " << source.frame_count() << " (a truncated or damaged file?); "
+                            << "watched " << watched << " frames";
+  } else if (options.end_frame >= 0 && decoded < options.end_frame) {
+    POSEWATCH_LOG(kWarning) << "video " << options.video_path << ": ended after " << decoded
+                            << " frames, before the end frame " << options.end_frame << " asked for; watched "
+                            << watched << " frames";
+  }
+  if (ended_early) {
+    const std::string beyond = detector.InputBeyondVideo(decoded);
+    if (!beyond.empty()) POSEWATCH_LOG(kWarning) << beyond;
+  }
   if (watched == 0) {
     return base::InvalidArgumentError("watch: " + options.video_path + " has no frame in the range asked for (first frame " +
                                       std::to_string(options.first_frame) + ", the video has " + std::to_string(frames.decoded()) +
@@ -478,6 +503,7 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
   if (writer) POSEWATCH_RETURN_IF_ERROR(writer->Commit());
   POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(options.out_dir + "/summary.json", summary.ToJson()));
   POSEWATCH_RETURN_IF_ERROR(WriteWatchReport(options, summary, rows, accepted_crops.items, rejected_crops.items));
+  folders.Keep();
   return summary;
 }
 

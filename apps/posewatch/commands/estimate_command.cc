@@ -10,6 +10,7 @@
 #include <cstdio>
 
 #include "../command.h"
+#include "posewatch/base/file.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/estimator/estimate_dataset.h"
@@ -41,6 +42,8 @@ class EstimateCommand : public Command {
     data::AddDatasetOverrideFlags(app, &overrides_);
   }
   base::Status Run(const GlobalFlags& global) override {
+    // Before the work: an --out that cannot be written fails now, not after every sample was estimated.
+    if (base::Status out = base::CheckOutputFile(out_); !out.ok()) return out.WithContext("--out");
     learn::HmrEstimator::LoadOptions load;
     load.device = device_;
     base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = learn::HmrEstimator::Load(model_, load);

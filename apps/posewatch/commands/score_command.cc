@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include "../command.h"
+#include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
@@ -224,6 +225,8 @@ class ScoreCommand : public Command {
   }
 
   base::Status Run(const GlobalFlags& global) override {
+    // Before the work: an --out that cannot be written fails now, not after every sample was scored.
+    if (base::Status out = base::CheckOutputFile(f_.out); !out.ok()) return out.WithContext("--out");
     POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(f_.data, overrides_));
     POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, BuildSuiteFromFlags(f_, ds));
     base::ConsoleProgressBar bar(ProgressOptions(global));

@@ -87,8 +87,12 @@ class TrainEstimatorCommand : public Command {
     o.checkpoint_path = out_ + ".ckpt";
     o.resume = resume_;
     POSEWATCH_RETURN_IF_ERROR(o.Validate());
+    // --out is checked before the work and its folders made only once the inputs opened; a run that fails
+    // leaves none of them behind empty (a checkpoint in them is kept, for --resume).
     const fs::path out_dir = fs::path(out_).parent_path();
-    if (!out_dir.empty()) POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir.string()));
+    if (!out_dir.empty()) {
+      if (base::Status s = base::CheckOutputDirectory(out_dir.string()); !s.ok()) return s.WithContext("--out");
+    }
     if (fs::is_directory(out_)) return base::InvalidArgumentError("--out " + out_ + ": is a directory, expected a file");
     std::vector<data::Dataset> datasets;
     for (const std::string& d : data_) {
@@ -96,6 +100,8 @@ class TrainEstimatorCommand : public Command {
       if (!ds.ok()) return ds.status().WithContext("--data " + d);
       datasets.push_back(std::move(ds).value());
     }
+    base::CreatedDirectories made;
+    if (!out_dir.empty()) POSEWATCH_RETURN_IF_ERROR(made.Create(out_dir.string()));
     std::vector<const data::Dataset*> ptrs;
     for (const data::Dataset& ds : datasets) ptrs.push_back(&ds);
     base::ConsoleProgressBar bar(ProgressOptions(global));
@@ -103,6 +109,7 @@ class TrainEstimatorCommand : public Command {
     base::StatusOr<learn::HmrTrainResult> r = learn::TrainHmr(o, ptrs);
     bar.Finish();
     if (!r.ok()) return r.status();
+    made.Keep();  // also on ranks that write nothing: rank 0 writes into these folders
     if (!writes) return base::Status::Ok();
     POSEWATCH_RETURN_IF_ERROR(r->model->Save(out_));
     const fs::path p(out_);

@@ -16,6 +16,7 @@
 #include "../command.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
+#include "posewatch/base/quote.h"
 #include "posewatch/learn/atom_monitor.h"
 #include "posewatch/learn/hmr_estimator.h"
 #include "posewatch/monitors/reject_rules.h"
@@ -41,7 +42,8 @@ base::Status ParseFrames(const std::string& text, int64_t* first, int64_t* end) 
   };
   if (colon == std::string::npos || !parse(text.substr(0, colon), first) || !parse(text.substr(colon + 1), end) ||
       (*end >= 0 && *end <= *first)) {
-    return base::InvalidArgumentError("--frames " + text + ": expected A:B with 0 <= A < B (B or A may be left out)");
+    return base::InvalidArgumentError("--frames " + base::QuoteForMessage(text) +
+                                      ": expected A:B with 0 <= A < B (B or A may be left out)");
   }
   return base::Status::Ok();
 }
@@ -51,14 +53,15 @@ base::Status AddRejectRule(const std::string& text, std::vector<monitors::Reject
   const size_t eq = text.find('=');
   if (eq == std::string::npos || base::PathExists(text)) {
     base::StatusOr<std::vector<monitors::RejectRule>> read = monitors::ReadRejectRules(text);
-    if (!read.ok()) return base::Status(read.status().code(), "--reject " + text + ": " + read.status().message());
+    if (!read.ok()) return base::Status(read.status().code(), "--reject: " + read.status().message());
     rules->insert(rules->end(), read->begin(), read->end());
     return base::Status::Ok();
   }
   char* end = nullptr;
   const double max_badness = std::strtod(text.c_str() + eq + 1, &end);
   if (end == nullptr || *end != '\0' || !std::isfinite(max_badness) || eq == 0) {
-    return base::InvalidArgumentError("--reject " + text + ": expected RULES.json or MONITOR=MAX_BADNESS, e.g. canny=0.9");
+    return base::InvalidArgumentError("--reject " + base::QuoteForMessage(text) +
+                                      ": expected RULES.json or MONITOR=MAX_BADNESS, e.g. canny=0.9");
   }
   monitors::RejectRule rule;
   rule.monitor = text.substr(0, eq);
@@ -101,6 +104,8 @@ class WatchCommand : public Command {
   base::Status Run(const GlobalFlags& global) override {
     // The video first: a bad file fails in milliseconds, before any network is loaded.
     POSEWATCH_ASSIGN_OR_RETURN(video::VideoInfo info, video::ProbeVideo(video_));
+    // And the output folder: a read-only or misspelt --out fails before the networks load, not after the video.
+    if (base::Status out = base::CheckOutputDirectory(out_); !out.ok()) return out.WithContext("--out");
     video::WatchOptions o;
     o.video_path = video_;
     o.out_dir = out_;
@@ -133,7 +138,9 @@ class WatchCommand : public Command {
       so.extra_monitors.push_back(std::shared_ptr<const monitors::Monitor>(std::move(*atom)));
     }
     for (const std::string& r : reject_) POSEWATCH_RETURN_IF_ERROR(AddRejectRule(r, &so.reject));
-    POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, monitors::MonitorSuite::Create(so));
+    base::StatusOr<monitors::MonitorSuite> created = monitors::MonitorSuite::Create(so);
+    if (!created.ok() && !reject_.empty()) return created.status().WithContext("--reject");
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, std::move(created));
 
     std::unique_ptr<video::PersonDetector> detector;
     if (!boxes_.empty()) {

@@ -84,6 +84,10 @@ class PersonDetector {
   /// The last Detect's foreground mask (CV_8UC1, 255 = foreground) when the detector models the background;
   /// empty otherwise.
   virtual cv::Mat foreground() const { return {}; }
+  /// A warning about input the detector holds for frames past the end of the video (a box file naming frame 900
+  /// of a 600-frame video: those boxes are never used), given the number of frames the video turned out to have;
+  /// "" when there is none.
+  virtual std::string InputBeyondVideo(int64_t video_frames) const { return ""; }
 };
 
 /// OpenCV's HOG + linear SVM people detector (Dalal & Triggs 2005; cv::HOGDescriptor::getDefaultPeopleDetector,
@@ -165,6 +169,13 @@ class BackgroundSubtractionDetector : public PersonDetector {
 /// allowed.
 class MotBoxesDetector : public PersonDetector {
  public:
+  /// The largest box file read: 1 GiB (MOT17's largest det.txt is a few MB).
+  static constexpr size_t kMaxMotFileBytes = size_t{1} << 30;
+  /// The largest frame number accepted (1-based): far beyond any video, and exact as a double and an int64.
+  static constexpr double kMaxMotFrame = 1e9;
+  /// The largest |left|, |top|, width and height accepted, px: boxes may reach outside the image, but a value
+  /// beyond this is no pixel coordinate (and would overflow the integer casts of drawing and cropping).
+  static constexpr double kMaxMotCoordinatePx = 1e6;
   struct Options {
     /// Boxes with a score below this are dropped. Default 0 (keep all, including gt.txt's "considered" rows
     /// of conf 1; its ignored rows have conf 0 and are dropped only with min_score > 0).
@@ -173,12 +184,15 @@ class MotBoxesDetector : public PersonDetector {
     double nms_iou = 1.0;
     base::Status Validate() const;
   };
-  /// Reads the whole file. Errors: kNotFound (missing file), kDataLoss naming the file, line and field for a
-  /// malformed line (fewer than 7 fields, a non-number, frame < 1, width or height <= 0).
+  /// Reads the whole file (at most kMaxMotFileBytes). Errors: kNotFound (missing file), kOutOfRange (a bigger
+  /// file), kDataLoss naming the file, line and field for a malformed line (fewer than 7 fields, a non-number, a
+  /// NUL byte, frame outside [1, kMaxMotFrame], a coordinate outside ±kMaxMotCoordinatePx, width or height <= 0);
+  /// the offending field is quoted in bounded size.
   static base::StatusOr<std::unique_ptr<MotBoxesDetector>> Open(const std::string& path, Options options);
   std::string name() const override { return "boxes:" + path_; }
   /// The file's boxes for frame_index + 1 (the frame is not looked at, except that it must not be empty).
   base::StatusOr<std::vector<Box>> Detect(const cv::Mat& frame_bgr, int64_t frame_index) override;
+  std::string InputBeyondVideo(int64_t video_frames) const override;
   /// Number of boxes read.
   int64_t num_boxes() const { return num_boxes_; }
 
