@@ -5,7 +5,11 @@
 //     result row for the expected degenerate inputs (NaN cameras, NaN vertices: monitors answer valid = 0);
 //   - stderr names the file / field / flag (each case lists the words it must contain);
 //   - no crash (signal), no "unexpected exception" (an exception escaping the library), no INTERNAL error;
-//   - no half-written output: the output path of a failed run does not exist (or holds no result files).
+//   - no half-written output: the output path of a failed run does not exist (or holds no result files), and
+//     what was there before is still there (cases with a `check`);
+//   - every line of stderr (each message) is under 4 KiB, whatever the input quoted.
+// Cases can run the CLI under a file-size limit (a full disk, as far as the writers can tell) or, when the suite
+// runs as root, as an unprivileged user (so that a read-only folder is read-only to it).
 // The fixture is one tiny synthetic split made by `posewatch synth` once per build of the CLI (in the build folder);
 // each case works on its own copy in a temporary folder removed when the case ends.
 //
@@ -14,6 +18,8 @@
 #include <fcntl.h>
 #include <gtest/gtest.h>
 #include <opencv2/imgcodecs.hpp>
+#include <opencv2/videoio.hpp>
+#include <sys/sysmacros.h>
 #include <signal.h>
 #include <sys/file.h>
 #include <sys/resource.h>
@@ -48,6 +54,13 @@ constexpr int64_t kDefaultAsLimitMb = 3072;
 constexpr int kTimeoutSeconds = 120;
 constexpr int kSequences = 5;
 constexpr int kSamples = 2 * kSequences;
+constexpr size_t kMaxMessageBytes = 4096;
+
+/// Process limits of one case's run.
+struct RunLimits {
+  int64_t file_size_bytes = 0;  ///< RLIMIT_FSIZE (0 = none): writes beyond it fail with EFBIG
+  bool unprivileged = false;    ///< when running as root, drop to uid/gid 65534 (nobody) before the exec
+};
 
 struct RunResult {
   int code = -1;       // exit status, or -1 when killed by a signal
@@ -71,7 +84,7 @@ std::string Slurp(const std::string& path) {
 }
 
 /// Runs the CLI with `args` (no shell), stdout and stderr to files in `dir`, under the limits above.
-RunResult RunCli(const std::vector<std::string>& args, const std::string& dir) {
+RunResult RunCli(const std::vector<std::string>& args, const std::string& dir, const RunLimits& limits = {}) {
   const std::string out_path = dir + "/.stdout", err_path = dir + "/.stderr";
   const int64_t as_limit = AsLimitBytes();
   const pid_t pid = fork();
@@ -84,6 +97,14 @@ RunResult RunCli(const std::vector<std::string>& args, const std::string& dir) {
     const int e = open(err_path.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
     dup2(o, 1);
     dup2(e, 2);
+    if (limits.file_size_bytes > 0) {
+      rlimit lim{static_cast<rlim_t>(limits.file_size_bytes), static_cast<rlim_t>(limits.file_size_bytes)};
+      setrlimit(RLIMIT_FSIZE, &lim);
+    }
+    if (limits.unprivileged && geteuid() == 0 &&
+        (setresgid(65534, 65534, 65534) != 0 || setresuid(65534, 65534, 65534) != 0)) {
+      _exit(126);
+    }
     std::vector<char*> argv;
     std::string cli = POSEWATCH_CLI_PATH;
     argv.push_back(cli.data());
@@ -166,6 +187,11 @@ const std::string& BaseSplit() {
         const RunResult r = RunCli(args, dir);
         if (r.code != 0) throw std::runtime_error(args[1] + " failed: " + r.err);
       }
+#ifdef POSEWATCH_BAD_INPUT_MODELS
+      fs::remove_all(dir + "/models");
+      const std::string make_models = std::string(POSEWATCH_BAD_INPUT_MODELS) + " " + dir + "/models";
+      if (std::system(make_models.c_str()) != 0) throw std::runtime_error(make_models + " failed");
+#endif
       std::ofstream(done) << "ok\n";
     }
     flock(lock, LOCK_UN);
@@ -211,6 +237,7 @@ struct CaseDir {
   std::string split;  // dir/split, a copy of the base split
   std::string scores; // dir/scores.csv, a copy of the base scores
   std::string losses; // dir/losses.csv
+  std::string models; // the fixture's network files (read only; LibTorch builds): estimator.pt, segmenter.pt, ...
   std::string Path(const std::string& name) const { return dir + "/" + name; }
   std::string FirstImage() const { return split + "/images/" + FirstFile(split + "/images"); }
   std::string FirstMask() const { return split + "/masks/" + FirstFile(split + "/masks"); }
@@ -237,6 +264,12 @@ struct Case {
   /// For kInvalidRow: the column that must be 0 in row `invalid_row`.
   std::string invalid_column;
   int invalid_row = 0;
+  /// Limits of the run (a file-size limit, an unprivileged user).
+  RunLimits limits = {};
+  /// Checks after the run beyond the common ones (what existed before is untouched, ...); empty = none.
+  std::function<void(const CaseDir&)> check = nullptr;
+  /// The case needs the fixture's network files (skipped in builds without LibTorch).
+  bool needs_models = false;
 };
 
 std::string Expand(const std::string& s, const CaseDir& c) {
@@ -247,7 +280,239 @@ std::string Expand(const std::string& s, const CaseDir& c) {
 
 using Args = std::vector<std::string>;
 
+/// A small MJPG video of `frames` noise frames (noise: each frame compresses to several KiB), 64 x 64 px.
+void WriteVideo(const std::string& path, int frames) {
+  cv::VideoWriter w(path, cv::VideoWriter::fourcc('M', 'J', 'P', 'G'), 10.0, cv::Size(64, 64), true);
+  if (!w.isOpened()) throw std::runtime_error("OpenCV cannot write MJPG to " + path);
+  cv::RNG rng(7);
+  for (int f = 0; f < frames; ++f) {
+    cv::Mat m(64, 64, CV_8UC3);
+    rng.fill(m, cv::RNG::UNIFORM, 0, 256);
+    w.write(m);
+  }
+}
+
+/// A MOT box file with one person in each of frames 1..frames (1-based, as MOT counts).
+std::string MotBoxes(int frames) {
+  std::string text;
+  for (int f = 1; f <= frames; ++f) text += std::to_string(f) + ",1,12,8,30,48,1,-1,-1,-1\n";
+  return text;
+}
+
+/// `posewatch watch` on the case's video.avi with its boxes.txt and the fixture's estimator, into {DIR}/out.
+Args WatchArgs(const CaseDir& c, std::vector<std::string> extra = {}) {
+  Args a{"watch", "--video", c.Path("video.avi"), "--estimator", c.models + "/estimator.pt", "--boxes",
+         c.Path("boxes.txt"), "--out", c.Path("out")};
+  a.insert(a.end(), extra.begin(), extra.end());
+  return a;
+}
+
+void WatchInputs(const CaseDir& c, int frames) {
+  WriteVideo(c.Path("video.avi"), frames);
+  WriteBytes(c.Path("boxes.txt"), MotBoxes(frames));
+}
+
+std::string RulesHead() { return "{\"schema\": \"posewatch.reject_rules/1\", \"rules\": "; }
+
+/// Flips the middle byte of a LibTorch archive: inside the weights' record, which is most of the file, so that
+/// record's CRC-32 no longer matches.
+void FlipMiddleByte(const std::string& path) {
+  std::string bytes = base::ReadFileToString(path).value();
+  bytes[bytes.size() / 2] = static_cast<char>(bytes[bytes.size() / 2] ^ 0x55);
+  WriteBytes(path, bytes);
+}
+
 const std::string kEvilHeader = io::testing::OverflowingEmptyShapeHeader();
+
+/// The classes of the reliability probe of the JSON, video and output paths: one case (at least) per class.
+void AddReliabilityCases(const std::function<void(Case)>& add) {
+  const auto score_to = [](const std::string& out) {
+    return [out](const CaseDir& c) {
+      return Args{"score", "--data", c.split, "--monitors", "feature,canny,time", "--out", Expand(out, c)};
+    };
+  };
+  const auto score_rules = [](const CaseDir& c) {
+    return Args{"score", "--data", c.split, "--monitors", "feature,canny,time", "--reject", c.Path("rules.json"),
+                "--out", c.Path("s.csv")};
+  };
+  const auto deep = [](size_t n) { return std::string(n, '[') + std::string(n, ']'); };
+  // ---------------------------------------------------------------- JSON nested a million deep (dump() crashed)
+  add({"ScoreRejectRulesNestedAMillionDeep",
+       [deep](const CaseDir& c) { WriteBytes(c.Path("rules.json"), RulesHead() + deep(1000000) + "}"); }, score_rules,
+       Expect::kRuntimeError, {"--reject", "{DIR}/rules.json", "nested deeper than"}, "{DIR}/s.csv"});
+  add({"MergeScoresShardMetadataNestedAMillionDeep",
+       [deep](const CaseDir& c) {
+         WriteBytes(c.Path("shard0.csv"), "#{\"settings\": " + deep(1000000) + "}\nindex\n0\n");
+       },
+       [](const CaseDir& c) { return Args{"merge-scores", "--out", c.Path("m.csv"), c.Path("shard0.csv")}; },
+       Expect::kRuntimeError, {"{DIR}/shard0.csv", "nested deeper than"}, "{DIR}/m.csv"});
+  add({"EstimateModelMetadataNestedDeepWithValidChecksums", nullptr,
+       [](const CaseDir& c) {
+         return Args{"estimate", "--model", c.models + "/deep_meta_estimator.pt", "--data", c.split, "--out",
+                     c.Path("p.npz")};
+       },
+       Expect::kRuntimeError, {"--model", "deep_meta_estimator.pt", "nested deeper than"}, "{DIR}/p.npz", "", 0, {},
+       nullptr, true});
+  // ---------------------------------------------------------------- a corrupt model through the TorchScript fallback
+  add({"ScoreSegModelCorruptThroughTheTorchScriptFallback",
+       [](const CaseDir& c) {
+         fs::copy_file(c.models + "/segmenter.pt", c.Path("seg.pt"));
+         FlipMiddleByte(c.Path("seg.pt"));
+       },
+       [](const CaseDir& c) {
+         return Args{"score", "--data", c.split, "--monitors", "seg", "--seg-model", c.Path("seg.pt"), "--out",
+                     c.Path("s.csv")};
+       },
+       Expect::kRuntimeError, {"{DIR}/seg.pt", "not a whole TorchScript archive"}, "{DIR}/s.csv", "", 0, {}, nullptr,
+       true});
+  // ---------------------------------------------------------------- outputs that are not regular files; unwritable
+  add({"ScoreOutputIsACharacterDevice",
+       [](const CaseDir& c) {
+         // A node of our own with /dev/null's numbers, never the system's: a regression must not replace that.
+         if (mknod(c.Path("null.csv").c_str(), S_IFCHR | 0666, makedev(1, 3)) != 0) {
+           WriteBytes(c.Path(".skip"), std::string("mknod (no CAP_MKNOD here?): ") + std::strerror(errno));
+         }
+       },
+       score_to("{DIR}/null.csv"), Expect::kRuntimeError, {"--out", "{DIR}/null.csv", "character device"}, "", "", 0,
+       {},
+       [](const CaseDir& c) {
+         struct stat st {};
+         EXPECT_EQ(lstat(c.Path("null.csv").c_str(), &st), 0);
+         EXPECT_TRUE(S_ISCHR(st.st_mode)) << "the device node was replaced";
+       }});
+  add({"ScoreOutputIsAFifo", [](const CaseDir& c) { ASSERT_EQ(mkfifo(c.Path("fifo.csv").c_str(), 0644), 0); },
+       score_to("{DIR}/fifo.csv"), Expect::kRuntimeError, {"--out", "{DIR}/fifo.csv", "FIFO"}, "", "", 0, {},
+       [](const CaseDir& c) {
+         struct stat st {};
+         EXPECT_EQ(lstat(c.Path("fifo.csv").c_str(), &st), 0);
+         EXPECT_TRUE(S_ISFIFO(st.st_mode)) << "the FIFO was replaced";
+       }});
+  add({"ScoreOutputIsASymlinkToAnExistingFile",
+       [](const CaseDir& c) {
+         WriteBytes(c.Path("precious.csv"), "keep me\n");
+         fs::create_symlink(c.Path("precious.csv"), c.Path("link.csv"));
+       },
+       score_to("{DIR}/link.csv"), Expect::kRuntimeError, {"--out", "{DIR}/link.csv", "symbolic link"}, "", "", 0, {},
+       [](const CaseDir& c) {
+         EXPECT_TRUE(fs::is_symlink(c.Path("link.csv")));
+         EXPECT_EQ(Slurp(c.Path("precious.csv")), "keep me\n");
+       }});
+  add({"LossesOutputInAReadOnlyFolder",
+       [](const CaseDir& c) {
+         fs::create_directories(c.Path("ro"));
+         WriteBytes(c.Path("ro/l.csv"), "old\n");
+         chmod(c.Path("ro").c_str(), 0555);
+       },
+       [](const CaseDir& c) { return Args{"losses", "--data", c.split, "--out", c.Path("ro/l.csv")}; },
+       Expect::kRuntimeError, {"{DIR}/ro/l.csv", "Permission denied"}, "", "", 0, {0, true},
+       [](const CaseDir& c) {
+         EXPECT_EQ(Slurp(c.Path("ro/l.csv")), "old\n");
+         chmod(c.Path("ro").c_str(), 0755);
+       }});
+  add({"ScoreOutputOnAFullDisk", [](const CaseDir& c) { WriteBytes(c.Path("s.csv"), "old\n"); },
+       score_to("{DIR}/s.csv"), Expect::kRuntimeError, {"{DIR}/s.csv", "file-size limit"}, "", "", 0, {1024, false},
+       [](const CaseDir& c) { EXPECT_EQ(Slurp(c.Path("s.csv")), "old\n") << "the previous output was destroyed"; }});
+  // ---------------------------------------------------------------- broken output reported as written
+  add({"WatchAnnotatedVideoOnAFullDisk", [](const CaseDir& c) { WatchInputs(c, 40); },
+       [](const CaseDir& c) { return WatchArgs(c); }, Expect::kRuntimeError,
+       {"{DIR}/out/annotated.avi", "frames written"}, "{DIR}/out/annotated.avi", "", 0, {64 * 1024, false}, nullptr,
+       true});
+  // ---------------------------------------------------------------- a model its own loader would refuse
+  add({"TrainSegmenterOnASplitTooSmallToHoldOut", nullptr,
+       [](const CaseDir& c) {
+         return Args{"train-segmenter", "--data", c.split, "--heldout", "0.01", "--epochs", "1", "--out",
+                     c.Path("seg.pt")};
+       },
+       Expect::kRuntimeError, {"dataset.npz", "too small to hold out a sequence", "--heldout"}, "{DIR}/seg.pt", "", 0,
+       {}, nullptr, true});
+  // ---------------------------------------------------------------- counts and sizes checked before allocating
+  add({"MergeScoresHugeSampleCount",
+       [](const CaseDir& c) {
+         const RunResult r = RunCli({"--quiet", "score", "--data", c.split, "--monitors", "canny", "--shard", "0/1",
+                                     "--out", c.Path("shard0.csv")},
+                                    c.dir);
+         if (r.code != 0) throw std::runtime_error(r.err);
+         std::string text = Slurp(c.Path("shard0.csv"));
+         const size_t at = text.find("\"samples\":");
+         text.replace(at, text.find_first_of(",}", at) - at, "\"samples\":1000000000000000");
+         WriteBytes(c.Path("shard0.csv"), text);
+       },
+       [](const CaseDir& c) { return Args{"merge-scores", "--out", c.Path("m.csv"), c.Path("shard0.csv")}; },
+       Expect::kRuntimeError, {"1000000000000000 samples", "{DIR}/shard0.csv"}, "{DIR}/m.csv"});
+  add({"ScoreRejectRulesBeyondTheSizeCap",
+       [](const CaseDir& c) { WriteBytes(c.Path("rules.json"), RulesHead() + "[]" + std::string(5 << 20, ' ') + "}"); },
+       score_rules, Expect::kRuntimeError, {"--reject", "{DIR}/rules.json", "bytes"}, "{DIR}/s.csv"});
+  // ---------------------------------------------------------------- silent results, now said
+  add({"ScoreEmptyRulesListWarns", [](const CaseDir& c) { WriteBytes(c.Path("rules.json"), RulesHead() + "[]}"); },
+       score_rules, Expect::kSuccess, {"{DIR}/rules.json", "holds no rules"}, ""});
+  add({"WatchTruncatedVideoSaysItEndedEarly",
+       [](const CaseDir& c) {
+         WatchInputs(c, 40);
+         const std::string bytes = Slurp(c.Path("video.avi"));
+         WriteBytes(c.Path("video.avi"), bytes.substr(0, bytes.size() / 2));
+       },
+       [](const CaseDir& c) { return WatchArgs(c, {"--no-video"}); }, Expect::kSuccess,
+       {"{DIR}/video.avi", "ended after", "container says 40"}, "", "", 0, {}, nullptr, true});
+  add({"WatchBoxesForFramesTheVideoDoesNotHave",
+       [](const CaseDir& c) {
+         WatchInputs(c, 10);
+         WriteBytes(c.Path("boxes.txt"), MotBoxes(10) + "500,2,1,1,20,30,1,-1,-1,-1\n");
+       },
+       [](const CaseDir& c) { return WatchArgs(c, {"--no-video"}); }, Expect::kSuccess,
+       {"{DIR}/boxes.txt", "frames 500 to 500", "beyond the video's 10 frames"}, "", "", 0, {}, nullptr, true});
+  // ---------------------------------------------------------------- messages that quoted megabytes; --reject
+  add({"ScoreRejectRulesWithAMegabyteValue",
+       [](const CaseDir& c) {
+         WriteBytes(c.Path("rules.json"), RulesHead() + "[{\"monitor\": \"canny\", \"max_badness\": \"" +
+                                              std::string(1 << 20, 'h') + "\"}]}");
+       },
+       score_rules, Expect::kRuntimeError, {"{DIR}/rules.json", "rules[0].max_badness", "1048578 bytes"},
+       "{DIR}/s.csv"});
+  add({"WatchBoxesFieldWithNulBytes",
+       [](const CaseDir& c) {
+         WatchInputs(c, 10);
+         WriteBytes(c.Path("boxes.txt"), "1,1,12" + std::string("\0\0", 2) + std::string(1 << 20, '7') + ",8,30,48,1\n");
+       },
+       [](const CaseDir& c) { return WatchArgs(c); }, Expect::kRuntimeError,
+       {"--boxes", "{DIR}/boxes.txt", "field 3", "'12\\x00\\x00777"}, "{DIR}/out", "", 0, {}, nullptr, true});
+  add({"WatchRejectForAMonitorThatIsNotRunning", [](const CaseDir& c) { WatchInputs(c, 10); },
+       [](const CaseDir& c) { return WatchArgs(c, {"--reject", "atom=0.5"}); }, Expect::kRuntimeError,
+       {"--reject", "'atom'", "running: canny, feature, time"}, "{DIR}/out", "", 0, {}, nullptr, true});
+  // ---------------------------------------------------------------- late failures and leftovers
+  add({"ScoreOutputFolderMissingFailsBeforeTheWork", nullptr, score_to("{DIR}/nope/s.csv"), Expect::kRuntimeError,
+       {"--out", "{DIR}/nope/s.csv", "does not exist"}, "{DIR}/nope"});
+  add({"EstimateOutputFolderMissingFailsBeforeTheWork", nullptr,
+       [](const CaseDir& c) {
+         return Args{"estimate", "--model", c.models + "/estimator.pt", "--data", c.split, "--out",
+                     c.Path("nope/p.npz")};
+       },
+       Expect::kRuntimeError, {"--out", "{DIR}/nope/p.npz", "does not exist"}, "{DIR}/nope", "", 0, {}, nullptr, true});
+  add({"WatchFailingLateLeavesNoOutFolder", [](const CaseDir& c) { WatchInputs(c, 10); },
+       [](const CaseDir& c) { return WatchArgs(c, {"--frames", "1000:2000"}); }, Expect::kRuntimeError,
+       {"{DIR}/video.avi", "no frame in the range"}, "{DIR}/out", "", 0, {}, nullptr, true});
+  add({"TrainEstimatorFailingCreatesNoParentsOfOut", nullptr,
+       [](const CaseDir& c) {
+         return Args{"train-estimator", "--data", c.Path("nope"), "--epochs", "1", "--out", c.Path("a/b/est.pt")};
+       },
+       Expect::kRuntimeError, {"--data", "{DIR}/nope"}, "{DIR}/a", "", 0, {}, nullptr, true});
+  // ---------------------------------------------------------------- huge floats that were cast to integers
+  add({"WatchBoxesWithACoordinateBeyondAnyImage",
+       [](const CaseDir& c) {
+         WatchInputs(c, 10);
+         WriteBytes(c.Path("boxes.txt"), "1,1,1e300,8,30,48,1\n");
+       },
+       [](const CaseDir& c) { return WatchArgs(c); }, Expect::kRuntimeError,
+       {"--boxes", "{DIR}/boxes.txt", "left: expected a value in [-1e6, 1e6] px"}, "{DIR}/out", "", 0, {}, nullptr,
+       true});
+  add({"WatchBoxesWithAFrameBeyondAnyVideo",
+       [](const CaseDir& c) {
+         WatchInputs(c, 10);
+         WriteBytes(c.Path("boxes.txt"), "1e300,1,1,8,30,48,1\n");
+       },
+       [](const CaseDir& c) { return WatchArgs(c); }, Expect::kRuntimeError,
+       {"--boxes", "{DIR}/boxes.txt", "frame: expected an integer in [1, 1e9]"}, "{DIR}/out", "", 0, {}, nullptr,
+       true});
+}
 
 std::vector<Case> AllCases() {
   std::vector<Case> cases;
@@ -612,6 +877,7 @@ std::vector<Case> AllCases() {
   add({"DemoUnknownPreset", nullptr,
        [](const CaseDir& c) { return Args{"demo", "--preset", "huge", "--out", c.Path("demo")}; }, Expect::kUsageError,
        {"--preset"}, "{DIR}/demo"});
+  AddReliabilityCases(add);
   return cases;
 }
 
@@ -631,9 +897,19 @@ TEST_P(BadInput, AnswersCleanlyNamingTheCulprit) {
   fs::copy(BaseSplit() + "/split", c.split, fs::copy_options::recursive);
   fs::copy_file(BaseSplit() + "/scores.csv", c.scores);
   fs::copy_file(BaseSplit() + "/losses.csv", c.losses);
+  c.models = BaseSplit() + "/models";
+  if (k.needs_models && !fs::exists(c.models + "/estimator.pt")) {
+    fs::remove_all(c.dir);
+    GTEST_SKIP() << "needs the network files of a LibTorch build (bad_input_models)";
+  }
   if (k.setup) k.setup(c);
+  if (fs::exists(c.Path(".skip"))) {
+    const std::string why = Slurp(c.Path(".skip"));
+    fs::remove_all(c.dir);
+    GTEST_SKIP() << why;
+  }
 
-  const RunResult r = RunCli(k.args(c), c.dir);
+  const RunResult r = RunCli(k.args(c), c.dir, k.limits);
   ASSERT_FALSE(r.timed_out) << k.name << ": no answer within " << kTimeoutSeconds << " s";
   ASSERT_EQ(r.signal, 0) << k.name << ": killed by signal " << r.signal << " (" << strsignal(r.signal)
                          << ")\nstderr:\n" << r.err;
@@ -641,6 +917,12 @@ TEST_P(BadInput, AnswersCleanlyNamingTheCulprit) {
   EXPECT_EQ(r.err.find("INTERNAL"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("AddressSanitizer"), std::string::npos) << r.err;
   EXPECT_EQ(r.err.find("runtime error:"), std::string::npos) << r.err;  // UBSan
+  {
+    std::istringstream lines(r.err);
+    for (std::string line; std::getline(lines, line);) {
+      EXPECT_LT(line.size(), kMaxMessageBytes) << "a message of " << line.size() << " bytes: " << line.substr(0, 200);
+    }
+  }
   switch (k.expect) {
     case Expect::kRuntimeError: EXPECT_EQ(r.code, 1) << r.err; break;
     case Expect::kUsageError: EXPECT_EQ(r.code, 2) << r.err; break;
@@ -670,10 +952,11 @@ TEST_P(BadInput, AnswersCleanlyNamingTheCulprit) {
   } else if (!k.output.empty()) {
     EXPECT_FALSE(fs::exists(Expand(k.output, c))) << "a failed run left " << Expand(k.output, c);
   }
+  if (k.check) k.check(c);
   // No stray temporary files of the atomic writers beside the outputs.
-  for (const auto& e : fs::directory_iterator(c.dir)) {
+  for (const auto& e : fs::recursive_directory_iterator(c.dir)) {
     const std::string name = e.path().filename().string();
-    EXPECT_EQ(name.find(".tmp"), std::string::npos) << "temporary file left: " << name;
+    EXPECT_EQ(name.find(".tmp"), std::string::npos) << "temporary file left: " << e.path().string();
   }
   fs::remove_all(c.dir);
 }
