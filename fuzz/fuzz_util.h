@@ -32,6 +32,9 @@
 
 namespace posewatch::fuzz {
 
+/// The bound every error message must stay under, whatever the input quotes (the CLI bad-input suite's too).
+inline constexpr size_t kMaxMessageBytes = 4096;
+
 /// This process's scratch folder, created on first use and removed when the process exits normally.
 inline const std::string& ScratchDir() {
   static const std::string dir = [] {

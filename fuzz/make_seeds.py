@@ -19,7 +19,7 @@ import zipfile
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 OUT = os.path.join(ROOT, "fuzz", "corpus")
-FIXTURES = os.path.join(ROOT, "tests", "data", "io")
+FIXTURES = os.path.join(ROOT, "tests", "fixtures", "io")
 SMPL_PARENTS = [-1, 0, 0, 0, 1, 2, 3, 4, 5, 6, 7, 8, 9, 9, 9, 12, 13, 14, 16, 17, 18, 19, 20, 21]
 OVERFLOW_SHAPE = "(1099511627776, 1099511627776, 0)"
 SEP = b"\n--8<--\n"  # fuzz/fuzz_util.h SplitParts
@@ -104,7 +104,10 @@ def tiny_predictions(first, count, compressed=False):
 
 
 def main():
-    shutil.rmtree(OUT, ignore_errors=True)
+    # Every corpus but learn_models' (fuzz/make_learn_corpus.py writes that one).
+    for h in os.listdir(OUT) if os.path.isdir(OUT) else []:
+        if h != "learn_models":
+            shutil.rmtree(os.path.join(OUT, h), ignore_errors=True)
     # numpy-written fixtures, good and malformed (tests/fixtures/io/make_fixtures.py).
     for name in sorted(os.listdir(FIXTURES)):
         with open(os.path.join(FIXTURES, name), "rb") as f:
@@ -159,6 +162,39 @@ def main():
          '"mesh": "pred_vertices", "in_distribution": false}')
     seed("dataset_json", "minimal.json", '{"dataset": "dataset.npz", "body_model": "body.npz"}')
     seed("dataset_json", "bad_type.json", '{"dataset": 3, "synthetic": "yes"}')
+    # Reject rules (monitors/reject_rules.h): what calibrate writes, hand-edited variants, and the hostile shapes
+    # of the reliability probe (nesting past the reader's depth cap, a long value, an empty list).
+    rules = ('{"schema": "posewatch.reject_rules/1", "rules": ['
+             '{"monitor": "canny", "max_badness": 0.8, "reject_if_invalid": true, "bin": {"feature": "all"}, '
+             '"guarantee": "failure recall >= 0.9"}, '
+             '{"monitor": "feature", "max_badness": "inf", "bin": {"feature": "box_height_px", "min_px": 80, '
+             '"max_px": "inf"}}, '
+             '{"monitor": "time", "max_badness": -1, "bin": {"feature": "domain", "domain": "street"}}], '
+             '"calibration": {"n": 200, "epsilon": 0.1}}')
+    seed("reject_rules", "calibrated.json", rules)
+    seed("reject_rules", "empty_list.json", '{"schema": "posewatch.reject_rules/1", "rules": []}')
+    seed("reject_rules", "wrong_types.json",
+         '{"schema": "posewatch.reject_rules/1", "rules": [{"monitor": 3, "max_badness": "high", "bin": 7}]}')
+    seed("reject_rules", "nested_100.json", '{"schema": "posewatch.reject_rules/1", "rules": ' + "[" * 100 + "]" * 100 + "}")
+    seed("reject_rules", "long_value.json",
+         '{"schema": "posewatch.reject_rules/1", "rules": [{"monitor": "canny", "max_badness": "' + "h" * 5000 + '"}]}')
+    # Score shard metadata lines (pipeline/score_shard.h).
+    line = ('#{"count":2,"dataset":"studio","fingerprint":"fnv1a64:0123456789abcdef","rows":2,'
+            '"rule":"contiguous_by_frames/1","samples":4,"schema":"posewatch.score_shard/1","sequences":[0,3],'
+            '"settings":{"monitors":"canny","time_history":5},"shard":0}')
+    seed("shard_line", "shard0of2.txt", line)
+    seed("shard_line", "one_shard.txt", line.replace('"count":2', '"count":1').replace('"samples":4', '"samples":2'))
+    seed("shard_line", "huge_samples.txt", line.replace('"samples":4', '"samples":1000000000000000'))
+    seed("shard_line", "nested_100.txt", line.replace('"settings":{', '"settings":{"x":' + "[" * 100 + "]" * 100 + ','))
+    seed("shard_line", "wrong_types.txt", '#{"schema":"posewatch.score_shard/1","shard":"0","count":1e300}')
+    # MOT-challenge box files (video/person_detector.h): det.txt / gt.txt rows, comments, CRLF, and the rows the
+    # reader refuses (a NUL inside a field, a frame or a coordinate beyond any video).
+    seed("mot_boxes", "det.txt", "1,-1,794.2,47.5,71.2,174.8,67.5,-1,-1,-1\n1,-1,164.1,19.6,66.5,163.2,29.4,-1,-1,-1\n"
+                                 "2,-1,875.4,39.9,25.3,145.0,19.6,-1,-1,-1\n")
+    seed("mot_boxes", "gt_crlf_comments.txt", "# frame,id,left,top,width,height,conf\r\n1,1,912,484,97,109,0,7,1\r\n"
+                                              "\r\n3,2,-20,-10,60,120,1,1,0.9\r\n")
+    seed("mot_boxes", "nul_in_field.txt", b"1,1,12\x00\x00777,8,30,48,1\n")
+    seed("mot_boxes", "huge_values.txt", "1e300,1,1,8,30,48,1\n1,1,1e300,8,30,48,1\n1,1,5,5,1e7,48,1\n")
     for h in sorted(os.listdir(OUT)):
         print("%-13s %3d seeds" % (h, len(os.listdir(os.path.join(OUT, h)))))
 

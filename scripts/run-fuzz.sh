@@ -7,14 +7,15 @@
 # The seed corpora are made by fuzz/make_seeds.py (committed; `python3 fuzz/make_seeds.py` rewrites them), except
 # learn_models' (the learn module's model and checkpoint loaders): fuzz_learn_models_seeds writes it into
 # build-fuzz/seeds/learn_models/ before each run, since even the smallest networks are hundreds of KiB.
-# learn_models needs LibTorch (Debian's libtorch-dev): the build is configured with POSEWATCH_WITH_TORCH=ON when
+# learn_metadata's seeds (the JSON records of those files) come the same way from fuzz_learn_metadata_seeds.
+# learn_models and learn_metadata need LibTorch (Debian's libtorch-dev): the build is configured with POSEWATCH_WITH_TORCH=ON when
 # LibTorch's CMake package is installed (FUZZ_WITH_TORCH=OFF skips it) and the harness is then in the default list.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 SECONDS_PER=${FUZZ_SECONDS:-20}
 BUILD=${FUZZ_BUILD_DIR:-build-fuzz}
 JOBS=${JOBS:-$(nproc)}
-ALL="npy_header npy npz csv body_model dataset_json predictions score_csv image_header"
+ALL="npy_header npy npz csv body_model dataset_json predictions score_csv image_header reject_rules shard_line mot_boxes"
 CXX_CLANG=$(command -v clang++-14 || command -v clang++ || true)
 if [ -z "$CXX_CLANG" ]; then
   echo "run-fuzz: clang++ not found (sudo apt-get install clang-14 libclang-rt-14-dev)" >&2; exit 1
@@ -30,7 +31,7 @@ if [ ! -f "$BUILD/build.ninja" ]; then
     -DPOSEWATCH_BUILD_PYTHON=OFF -DPOSEWATCH_WITH_TORCH="$WITH_TORCH" >/dev/null
 fi
 if grep -q '^POSEWATCH_WITH_TORCH:BOOL=ON' "$BUILD/CMakeCache.txt"; then
-  ALL="$ALL learn_models"
+  ALL="$ALL learn_models learn_metadata"
 fi
 FUZZERS=${FUZZERS:-$ALL}
 targets=""
@@ -67,6 +68,7 @@ for f in $FUZZERS; do
     ASAN_OPTIONS=detect_leaks=0 "$BUILD/fuzz/fuzz_${f}_seeds" "$seeds"
     largest=$(find "$seeds" -type f -printf '%s\n' | sort -n | tail -1)
     max_len=$(( largest + largest / 4 ))
+    [ "$max_len" -lt 65536 ] && max_len=65536  # small JSON seeds (learn_metadata): room for mutations to grow
     [ -d "fuzz/corpus/$f" ] && seeds="$seeds fuzz/corpus/$f"
   fi
   # A harness removes its scratch folder at a normal exit only (a crash or a timeout kill leaves it): give each
