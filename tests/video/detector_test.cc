@@ -129,6 +129,43 @@ TEST(MotBoxesDetector, FailsNamingFileAndLineForAMalformedLine) {
   EXPECT_EQ(MotBoxesDetector::Open(dir.File("missing.txt"), {}).status().code(), base::StatusCode::kNotFound);
 }
 
+TEST(MotBoxesDetector, RefusesNulBytesAndValuesBeyondAnyVideoWithBoundedMessages) {
+  ScopedTempDir dir("mot_hostile");
+  {
+    std::ofstream out(dir.File("nul.txt"), std::ios::binary);
+    out << "1,-1,12" << std::string("\0\0", 2) << std::string(100000, '7') << ",20,30,60,0.9\n";
+  }
+  const auto nul = MotBoxesDetector::Open(dir.File("nul.txt"), {});
+  ASSERT_EQ(nul.status().code(), base::StatusCode::kDataLoss);
+  // strtod stops at the NUL: the field was read as 12 before.
+  EXPECT_NE(nul.status().message().find("field 3: expected a number, found '12\\x00\\x00777"), std::string::npos)
+      << nul.status().message().substr(0, 300);
+  EXPECT_LT(nul.status().message().size(), 400u);
+  std::ofstream(dir.File("frame.txt")) << "1e300,-1,10,20,30,60,0.9\n";
+  const auto frame = MotBoxesDetector::Open(dir.File("frame.txt"), {});
+  EXPECT_EQ(frame.status().code(), base::StatusCode::kDataLoss);
+  EXPECT_NE(frame.status().message().find("frame: expected an integer in [1, 1e9]"), std::string::npos);
+  EXPECT_LT(frame.status().message().size(), 400u);
+  std::ofstream(dir.File("left.txt")) << "1,-1,-1e300,20,30,60,0.9\n";
+  const auto left = MotBoxesDetector::Open(dir.File("left.txt"), {});
+  EXPECT_EQ(left.status().code(), base::StatusCode::kDataLoss);
+  EXPECT_NE(left.status().message().find("left: expected a value in [-1e6, 1e6] px"), std::string::npos);
+  std::ofstream(dir.File("wide.txt")) << "1,-1,10,20,2e6,60,0.9\n";
+  EXPECT_EQ(MotBoxesDetector::Open(dir.File("wide.txt"), {}).status().code(), base::StatusCode::kDataLoss);
+}
+
+TEST(MotBoxesDetector, NamesTheBoxesBeyondTheEndOfTheVideo) {
+  ScopedTempDir dir("mot_beyond");
+  std::ofstream(dir.File("det.txt")) << "1,-1,10,20,30,60,1\n12,-1,10,20,30,60,1\n40,-1,10,20,30,60,1\n"
+                                        "40,-1,50,20,30,60,1\n";
+  auto det = MotBoxesDetector::Open(dir.File("det.txt"), {}).value();
+  EXPECT_EQ(det->InputBeyondVideo(40), "");
+  const std::string note = det->InputBeyondVideo(10);
+  EXPECT_NE(note.find("3 box(es) name frames 12 to 40 (1-based), beyond the video's 10 frames"), std::string::npos)
+      << note;
+  EXPECT_NE(note.find(dir.File("det.txt")), std::string::npos) << note;
+}
+
 TEST(RealMaskIoU, IsOneForASilhouetteEqualToTheForegroundAndNaNWithoutForeground) {
   // A window whose 224 crop maps 1:1 onto image pixels [0, 224): centre 112, scale 224 / 200.
   geometry::CropWindow w;
