@@ -6,13 +6,14 @@
 #   make fuzz [FUZZ_SECONDS=20]   libFuzzer harnesses (clang, ASan+UBSan) over the committed corpora
 #   make sanitize                 unit tests under ASan+UBSan, concurrency tests under TSan
 #   make soak                     bench_soak: RSS over 100 000 online frames and a long score, docs/soak_rss.png
+#   make ci-reliability           what .ci/run adds after make test: fuzz smoke + ASan parser tests and bad-input suite
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
 FUZZ_SECONDS ?= 20
 
-.PHONY: all deps configure build test demo watch bench bench-distributed clean fuzz sanitize soak
+.PHONY: all deps configure build test demo watch bench bench-distributed clean fuzz sanitize soak ci-reliability
 
 all: build
 
@@ -59,8 +60,11 @@ fuzz:
 sanitize: deps
 	bash scripts/run-sanitize.sh
 
+ci-reliability:
+	bash scripts/ci-reliability.sh
+
 soak: build
 	$(BUILD_DIR)/bin/bench_soak --csv $(BUILD_DIR)/soak_rss.csv --png docs/soak_rss.png
 
 clean:
-	rm -rf $(BUILD_DIR) build-fuzz build-asan build-tsan
+	rm -rf $(BUILD_DIR) build-fuzz build-asan build-tsan build-ci
