@@ -482,7 +482,9 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
   }
   if (ended_early) {
     const std::string beyond = detector.InputBeyondVideo(decoded);
-    if (!beyond.empty()) POSEWATCH_LOG(kWarning) << beyond;
+    if (!beyond.empty()) {
+      POSEWATCH_LOG(kWarning) << beyond;
+    }
   }
   if (watched == 0) {
     return base::InvalidArgumentError("watch: " + options.video_path + " has no frame in the range asked for (first frame " +
