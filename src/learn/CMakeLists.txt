@@ -3,6 +3,7 @@
 posewatch_add_module(learn
   SOURCES
     torch_runtime.cc
+    precision.cc
     stop_reason.cc
     training_loop.cc
     checkpoint.cc
