@@ -284,6 +284,12 @@ int64_t AtomModel::NumParameters() const {
   return n;
 }
 
+void AtomModel::set_precision(Precision precision) {
+  impl_->net->bf16 = ResolvePrecision(precision) == Precision::kBf16;
+}
+
+Precision AtomModel::precision() const { return impl_->net->bf16 ? Precision::kBf16 : Precision::kFp32; }
+
 base::StatusOr<AtomModel> AtomModel::Create(const AtomArchitecture& architecture, uint64_t seed) {
   POSEWATCH_RETURN_IF_ERROR(architecture.Validate());
   EnsureTorchThreadsConfigured();
@@ -308,6 +314,7 @@ base::StatusOr<AtomModel> AtomModel::Clone() const {
     impl->net->to(impl->device);
     internal::RestoreState(*impl->net, internal::SnapshotState(*impl_->net));
     impl->net->train(impl_->net->is_training());
+    impl->net->bf16 = impl_->net->bf16;
   } catch (const std::exception& e) {
     return internal::TorchError("cloning the ATOM network", e);
   }
@@ -336,6 +343,7 @@ base::StatusOr<AtomModel> AtomModel::Load(const std::string& path, const LoadOpt
     impl->net->to(impl->device);
     impl->net->load(archive);
     impl->net->eval();
+    impl->net->bf16 = ResolvePrecision(options.precision) == Precision::kBf16;
   } catch (const std::exception& e) {
     return base::DataLossError(path + ": weights do not match the recorded architecture (" +
                                std::string(ToString(impl->info.architecture.backbone)) + ", input " +
@@ -372,8 +380,8 @@ base::StatusOr<std::vector<TargetVector>> AtomModel::PredictPacked(
     if (impl_->device.is_cpu() && !impl_->net->is_training()) {
       const int64_t version = internal::StateVersion(*impl_->net->encoder);
       std::lock_guard<std::mutex> lock(impl_->fast_mutex);
-      if (impl_->fast == nullptr || impl_->fast_version != version) {
-        impl_->fast = internal::FastEncoder::Build(*impl_->net->encoder);
+      if (impl_->fast == nullptr || impl_->fast_version != version || impl_->fast->bf16() != impl_->net->bf16) {
+        impl_->fast = internal::FastEncoder::Build(*impl_->net->encoder, impl_->net->bf16);
         impl_->fast_version = version;
       }
       fast = impl_->fast;

@@ -1,5 +1,6 @@
 #include "learn/atom_net.h"
 
+#include "learn/autocast.h"
 #include "learn/json_fields.h"
 #include "learn/process_group.h"
 #include "learn/sync_batch_norm.h"
@@ -150,7 +151,7 @@ AtomNetImpl::AtomNetImpl(const AtomArchitecture& architecture) : arch(architectu
   InitWeights(*this);
 }
 
-FastEncoder::Conv FastEncoder::Fold(nn::Conv2dImpl& conv, nn::BatchNorm2dImpl& bn) {
+FastEncoder::Conv FastEncoder::Fold(nn::Conv2dImpl& conv, nn::BatchNorm2dImpl& bn, bool bf16) {
   torch::NoGradGuard no_grad;
   const torch::Tensor scale = bn.weight / torch::sqrt(bn.running_var + bn.options.eps());
   const torch::Tensor w = (conv.weight * scale.view({-1, 1, 1, 1})).contiguous();
@@ -159,31 +160,33 @@ FastEncoder::Conv FastEncoder::Fold(nn::Conv2dImpl& conv, nn::BatchNorm2dImpl& b
   const auto& st = conv.options.stride();
   c.stride = {st->at(0), st->at(1)};
   c.padding = {w.size(2) / 2, w.size(3) / 2};  // every convolution of the ResNet pads by half its kernel
-  c.weight = at::mkldnn_reorder_conv2d_weight(w.to_mkldnn(), c.padding, c.stride, {1, 1}, 1);
+  c.weight = at::mkldnn_reorder_conv2d_weight(bf16 ? w.to_mkldnn(at::kBFloat16) : w.to_mkldnn(), c.padding, c.stride,
+                                              {1, 1}, 1);
   return c;
 }
 
-std::shared_ptr<const FastEncoder> FastEncoder::Build(ResNetImpl& encoder) {
+std::shared_ptr<const FastEncoder> FastEncoder::Build(ResNetImpl& encoder, bool bf16) {
   if (!at::hasMKLDNN()) return nullptr;
   auto fast = std::shared_ptr<FastEncoder>(new FastEncoder());
-  fast->stem_ = Fold(*encoder.stem, *encoder.stem_bn);
-  auto downsample = [](nn::Sequential& ds, Block* b) {
+  fast->bf16_ = bf16;
+  fast->stem_ = Fold(*encoder.stem, *encoder.stem_bn, bf16);
+  auto downsample = [bf16](nn::Sequential& ds, Block* b) {
     if (ds.is_empty()) return;
     auto conv = std::dynamic_pointer_cast<nn::Conv2dImpl>(ds->ptr(0));
     auto bn = std::dynamic_pointer_cast<nn::BatchNorm2dImpl>(ds->ptr(1));
     if (conv == nullptr || bn == nullptr) throw std::logic_error("FastEncoder: unexpected downsample layers");
     b->has_downsample = true;
-    b->downsample = Fold(*conv, *bn);
+    b->downsample = Fold(*conv, *bn, bf16);
   };
   for (nn::Sequential* layer : {&encoder.layer1, &encoder.layer2, &encoder.layer3, &encoder.layer4}) {
     for (const auto& m : (*layer)->children()) {
       Block b;
       if (auto basic = std::dynamic_pointer_cast<BasicBlockImpl>(m)) {
-        b.convs = {Fold(*basic->conv1, *basic->bn1), Fold(*basic->conv2, *basic->bn2)};
+        b.convs = {Fold(*basic->conv1, *basic->bn1, bf16), Fold(*basic->conv2, *basic->bn2, bf16)};
         downsample(basic->downsample, &b);
       } else if (auto bottle = std::dynamic_pointer_cast<BottleneckImpl>(m)) {
-        b.convs = {Fold(*bottle->conv1, *bottle->bn1), Fold(*bottle->conv2, *bottle->bn2),
-                   Fold(*bottle->conv3, *bottle->bn3)};
+        b.convs = {Fold(*bottle->conv1, *bottle->bn1, bf16), Fold(*bottle->conv2, *bottle->bn2, bf16),
+                   Fold(*bottle->conv3, *bottle->bn3, bf16)};
         downsample(bottle->downsample, &b);
       } else {
         throw std::logic_error("FastEncoder: unexpected block type");
@@ -199,7 +202,7 @@ torch::Tensor FastEncoder::Apply(const Conv& c, const torch::Tensor& x) const {
 }
 
 torch::Tensor FastEncoder::forward(const torch::Tensor& input) const {
-  torch::Tensor x = input.contiguous().to_mkldnn();
+  torch::Tensor x = bf16_ ? input.contiguous().to_mkldnn(at::kBFloat16) : input.contiguous().to_mkldnn();
   x = at::relu(Apply(stem_, x));
   x = at::max_pool2d(x, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
   for (const Block& b : blocks_) {
@@ -211,7 +214,8 @@ torch::Tensor FastEncoder::forward(const torch::Tensor& input) const {
     }
     x = at::relu(y + identity);
   }
-  return at::adaptive_avg_pool2d(x, {1, 1}).to_dense().flatten(1);
+  const torch::Tensor pooled = at::adaptive_avg_pool2d(x, {1, 1});
+  return (bf16_ ? pooled.to_dense(at::kFloat) : pooled.to_dense()).flatten(1);
 }
 
 int64_t StateVersion(nn::Module& module) {
@@ -226,7 +230,14 @@ torch::Tensor AtomNetImpl::forward(torch::Tensor images, torch::Tensor vector, c
   torch::Tensor grey = (images.narrow(1, 0, 1) - 0.45) / 0.225;
   torch::Tensor x = grey;
   if (arch.use_mask) x = torch::cat({grey, images.narrow(1, 1, 1) * 2.0 - 1.0}, 1);
-  torch::Tensor features = fast != nullptr ? fast->forward(x) : encoder->forward(x);
+  torch::Tensor features;
+  if (fast != nullptr) {
+    features = fast->forward(x);
+  } else {
+    ScopedAutocast autocast(bf16);
+    features = encoder->forward(x);
+  }
+  features = features.to(torch::kFloat32);  // the same tensor in fp32
   torch::Tensor v = arch.use_joints ? vector : vector.narrow(1, kNumJointValues, 3);
   v = Normalize(*vector_bn, v);
   return head->forward(torch::cat({features, v}, 1));

@@ -56,13 +56,15 @@ TORCH_MODULE(ResNet);
 // it, the weights reordered once into oneDNN's blocked layout, activations kept as oneDNN tensors. Same results
 // as ResNetImpl::forward in eval mode to float rounding (~1e-7), about twice as fast at batch 1 on CPU (the
 // regular path reorders every weight on every call). Immutable; a copy: weights changed later are not seen
-// (StateVersion tells when to rebuild).
+// (StateVersion tells when to rebuild). With `bf16`, the folded weights and the activations are bfloat16 oneDNN
+// tensors (the folding itself is float32, the biases stay float32): the bf16 variant of the same path.
 class FastEncoder {
  public:
   /// nullptr when this LibTorch has no oneDNN (MKLDNN) support.
-  static std::shared_ptr<const FastEncoder> Build(ResNetImpl& encoder);
-  /// x: [B, C, H, W] float32 dense, CPU. Returns the pooled features [B, feature_dim], dense.
+  static std::shared_ptr<const FastEncoder> Build(ResNetImpl& encoder, bool bf16 = false);
+  /// x: [B, C, H, W] float32 dense, CPU. Returns the pooled features [B, feature_dim], float32 dense.
   torch::Tensor forward(const torch::Tensor& x) const;
+  bool bf16() const { return bf16_; }
 
  private:
   struct Conv {
@@ -75,8 +77,9 @@ class FastEncoder {
     bool has_downsample = false;
     Conv downsample;
   };
-  static Conv Fold(torch::nn::Conv2dImpl& conv, torch::nn::BatchNorm2dImpl& bn);
+  static Conv Fold(torch::nn::Conv2dImpl& conv, torch::nn::BatchNorm2dImpl& bn, bool bf16);
   torch::Tensor Apply(const Conv& c, const torch::Tensor& x) const;
+  bool bf16_ = false;
   Conv stem_;
   std::vector<Block> blocks_;
 };
@@ -90,6 +93,9 @@ struct AtomNetImpl : torch::nn::Module {
   /// With `fast` (eval mode, CPU only), the encoder part runs through it instead of `encoder`.
   torch::Tensor forward(torch::Tensor images, torch::Tensor vector, const FastEncoder* fast = nullptr);
   AtomArchitecture arch;
+  /// Run the encoder under bf16 autocast (learn/precision.h); the head and the output stay float32. Not part of
+  /// the weights or the file: the model's precision, set by its owner.
+  bool bf16 = false;
   ResNet encoder{nullptr};
   torch::nn::BatchNorm1d vector_bn{nullptr};
   torch::nn::Sequential head{nullptr};

@@ -11,6 +11,7 @@
 #include <utility>
 
 #include "hmr_net.h"
+#include "learn/autocast.h"
 #include "learn/json_fields.h"
 #include "posewatch/base/file.h"
 #include "posewatch/body/rotation.h"
@@ -156,7 +157,14 @@ std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastE
   const torch::Tensor mean = torch::tensor({kMean[0], kMean[1], kMean[2]}, images.options()).reshape({1, 3, 1, 1});
   const torch::Tensor std = torch::tensor({kStd[0], kStd[1], kStd[2]}, images.options()).reshape({1, 3, 1, 1});
   const torch::Tensor x = (images - mean) / std;
-  const torch::Tensor features = fast != nullptr ? fast->forward(x) : encoder->forward(x);
+  torch::Tensor features;
+  if (fast != nullptr) {
+    features = fast->forward(x);
+  } else {
+    internal::ScopedAutocast autocast(bf16);
+    features = encoder->forward(x);
+  }
+  features = features.to(torch::kFloat32);  // the same tensor in fp32
   if (pooled != nullptr) *pooled = features;
   torch::Tensor params = mean_params.expand({images.size(0), mean_params.size(1)});
   std::vector<torch::Tensor> out;
@@ -265,6 +273,7 @@ base::StatusOr<std::unique_ptr<HmrEstimator>> HmrEstimator::Load(const std::stri
     impl->net->load(archive);
     impl->net->to(device);
     impl->net->eval();
+    impl->net->bf16 = ResolvePrecision(options.precision) == Precision::kBf16;
     if (model->HasRegressor("h36m")) {
       impl->body = std::make_unique<internal::TorchBody>(*model);
       impl->body->To(device);
@@ -281,6 +290,12 @@ base::StatusOr<std::unique_ptr<HmrEstimator>> HmrEstimator::Load(const std::stri
 base::Status HmrEstimator::Save(const std::string& path) const {
   return internal::SaveArchive(*impl_->net, kMetadataKey, info_.ToJson(), path, "the estimator");
 }
+
+void HmrEstimator::set_precision(Precision precision) {
+  impl_->net->bf16 = ResolvePrecision(precision) == Precision::kBf16;
+}
+
+Precision HmrEstimator::precision() const { return impl_->net->bf16 ? Precision::kBf16 : Precision::kFp32; }
 
 int64_t HmrEstimator::NumParameters() const {
   int64_t n = 0;
@@ -430,8 +445,8 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
     if (impl_->device.is_cpu() && !impl_->net->is_training()) {
       const int64_t version = internal::StateVersion(*impl_->net->encoder);
       std::lock_guard<std::mutex> lock(impl_->fast_mutex);
-      if (impl_->fast == nullptr || impl_->fast_version != version) {
-        impl_->fast = internal::FastEncoder::Build(*impl_->net->encoder);
+      if (impl_->fast == nullptr || impl_->fast_version != version || impl_->fast->bf16() != impl_->net->bf16) {
+        impl_->fast = internal::FastEncoder::Build(*impl_->net->encoder, impl_->net->bf16);
         impl_->fast_version = version;
       }
       fast = impl_->fast;

@@ -27,6 +27,9 @@ struct HmrNetImpl : torch::nn::Module {
   std::vector<torch::Tensor> forward(torch::Tensor images, const FastEncoder* fast = nullptr,
                                      torch::Tensor* pooled = nullptr);
   HmrArchitecture arch;
+  /// Run the encoder under bf16 autocast (learn/precision.h); the IEF regressor and the outputs stay float32 (it
+  /// is a few percent of the work, and its updates accumulate). Not part of the weights or the file.
+  bool bf16 = false;
   ResNet encoder{nullptr};
   torch::nn::Linear fc1{nullptr}, fc2{nullptr}, decoder{nullptr};
   torch::Tensor mean_params;  // buffer [1,P]

@@ -128,6 +128,12 @@ base::StatusOr<SegmenterModel> SegmenterModel::Create(const SegmenterArchitectur
   return SegmenterModel(std::move(impl));
 }
 
+void SegmenterModel::set_precision(Precision precision) {
+  impl_->net->bf16 = ResolvePrecision(precision) == Precision::kBf16;
+}
+
+Precision SegmenterModel::precision() const { return impl_->net->bf16 ? Precision::kBf16 : Precision::kFp32; }
+
 base::Status SegmenterModel::Save(const std::string& path) const {
   return internal::SaveArchive(*impl_->net, kMetadataKey, impl_->info.ToJson(), path, "the segmenter");
 }

@@ -4,6 +4,7 @@
 
 #include <torch/torch.h>
 
+#include "learn/autocast.h"
 #include "posewatch/learn/segmenter_model.h"
 
 namespace posewatch::learn {
@@ -49,8 +50,11 @@ struct SegNetImpl : nn::Module {
                .mode(torch::kBilinear)
                .align_corners(false));
   }
+  // With `bf16`, everything after the input normalisation runs under bf16 autocast (learn/precision.h); the
+  // logits come back float32, so the losses and probabilities stay float32.
   torch::Tensor forward(torch::Tensor x) {
     x = (x - mean) / stddev;
+    ScopedAutocast autocast(bf16);
     torch::Tensor s0 = e0b->forward(e0a->forward(x));
     torch::Tensor s1 = e1b->forward(e1a->forward(s0));
     torch::Tensor s2 = e2b->forward(e2a->forward(s1));
@@ -58,8 +62,10 @@ struct SegNetImpl : nn::Module {
     torch::Tensor y = d2->forward(torch::cat({Up(s3, s2), s2}, 1));
     y = d1->forward(torch::cat({Up(y, s1), s1}, 1));
     y = d0->forward(torch::cat({Up(y, s0), s0}, 1));
-    return head->forward(y);  // [B,1,S,S] logits
+    return head->forward(y).to(torch::kFloat32);  // [B,1,S,S] logits
   }
+  /// The model's precision (not part of the weights or the file).
+  bool bf16 = false;
   ConvBnRelu e0a{nullptr}, e0b{nullptr}, e1a{nullptr}, e1b{nullptr}, e2a{nullptr}, e2b{nullptr}, e3a{nullptr},
       e3b{nullptr}, d2{nullptr}, d1{nullptr}, d0{nullptr};
   nn::Conv2d head{nullptr};

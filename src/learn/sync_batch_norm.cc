@@ -102,9 +102,12 @@ class SyncBatchNormFunction : public torch::autograd::Function<SyncBatchNormFunc
 };
 
 template <typename Impl>
-torch::Tensor NormalizeImpl(Impl& bn, const torch::Tensor& x) {
+torch::Tensor NormalizeImpl(Impl& bn, const torch::Tensor& x_in) {
   Communicator* comm = g_sync;
-  if (comm == nullptr || !bn.is_training()) return bn.forward(x);
+  if (comm == nullptr || !bn.is_training()) return bn.forward(x_in);
+  // Under bf16 autocast the activations arrive in bfloat16: the synchronised statistics and their gradient sums
+  // are float32 arithmetic, as BatchNorm's own kernel does (the next convolution casts back).
+  const torch::Tensor x = x_in.scalar_type() == torch::kBFloat16 ? x_in.to(torch::kFloat32) : x_in;
   const auto& o = bn.options;
   const GlobalStats g = ComputeGlobalStats(comm, x);
   if (o.track_running_stats() && bn.running_mean.defined()) {

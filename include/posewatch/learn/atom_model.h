@@ -33,6 +33,7 @@
 #include "posewatch/base/status.h"
 #include "posewatch/geometry/camera.h"
 #include "posewatch/geometry/types.h"
+#include "posewatch/learn/precision.h"
 
 namespace posewatch::learn {
 
@@ -177,6 +178,10 @@ class AtomModel {
   struct LoadOptions {
     /// "cpu", "cuda" or "cuda:N". Default "cpu". "cuda" on a build/machine without CUDA is kUnavailable.
     std::string device = "cpu";
+    /// Arithmetic of Predict (learn/precision.h). Default kFp32: a library caller gets the float32 results
+    /// unless it asks; the CLI's --precision defaults to auto (bf16 where the CPU has it; README "Mixed
+    /// precision"). bf16 predictions differ from fp32 ones by the tolerance the tests document.
+    Precision precision = Precision::kFp32;
   };
   /// Reads a model file. Errors: kNotFound (missing), kDataLoss (not a posewatch ATOM file, corrupt, or weights
   /// that do not match the recorded architecture — the message names the file and the parameter),
@@ -198,6 +203,11 @@ class AtomModel {
   base::Status ToDevice(const std::string& device);
   /// Number of trainable scalars.
   int64_t NumParameters() const;
+  /// Sets the arithmetic of Predict (and of the encoder's forward in training, which the trainer sets from its
+  /// options): ResolvePrecision(precision), so kAuto or kBf16 without CPU support become kFp32. Not thread-safe
+  /// against concurrent Predict calls. precision() is the resolved one: kFp32 or kBf16.
+  void set_precision(Precision precision);
+  Precision precision() const;
 
   /// Predicted losses (raw units, Target order) for a batch, under inference mode. Inputs are packed with
   /// PackInput at the model's input size. Errors: kInvalidArgument from PackInput (the message names the batch

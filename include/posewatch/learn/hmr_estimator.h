@@ -29,6 +29,7 @@
 #include "posewatch/body/body_model.h"
 #include "posewatch/estimator/image_estimator.h"
 #include "posewatch/learn/atom_model.h"  // Backbone
+#include "posewatch/learn/precision.h"
 
 namespace posewatch::learn {
 
@@ -103,6 +104,9 @@ class HmrEstimator : public estimator::ImageEstimator {
     /// Body model to use instead of the one recorded in the file ("" = the recorded one; "builtin" or a path).
     /// Its vertex count must equal the recorded one.
     std::string body_model;
+    /// Arithmetic of EstimateBatch (learn/precision.h). Default kFp32: outputs and Estimate::features exactly as
+    /// before unless a caller asks; the CLI's --precision defaults to auto (README "Mixed precision").
+    Precision precision = Precision::kFp32;
   };
   /// Reads a model file. Errors: kNotFound (missing file, missing body model file), kDataLoss (not a posewatch-hmr
   /// file — e.g. an ATOM model —, corrupt, or weights that do not match the architecture; the message names the
@@ -139,6 +143,13 @@ class HmrEstimator : public estimator::ImageEstimator {
   /// what the default learned monitor needs. Not thread-safe against concurrent EstimateBatch calls.
   void set_features(bool on) { flip_features_ = on; }
   bool features() const { return flip_features_; }
+
+  /// Sets the arithmetic of EstimateBatch and of the encoder in training: ResolvePrecision(precision) (kAuto and
+  /// kBf16 without CPU support become kFp32). bf16 changes the outputs and Estimate::features within the
+  /// tolerance the tests document. Not thread-safe against concurrent EstimateBatch calls. precision() is the
+  /// resolved one: kFp32 or kBf16.
+  void set_precision(Precision precision);
+  Precision precision() const;
 
   const HmrModelInfo& info() const { return info_; }
   HmrModelInfo& mutable_info() { return info_; }

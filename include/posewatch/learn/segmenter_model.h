@@ -23,6 +23,7 @@
 #include <vector>
 
 #include "posewatch/base/status.h"
+#include "posewatch/learn/precision.h"
 
 namespace posewatch::learn {
 
@@ -69,6 +70,11 @@ class SegmenterModel {
   const SegmenterInfo& info() const;
   SegmenterInfo& mutable_info();
   int64_t NumParameters() const;
+  /// The arithmetic of PersonProbability and of training's forward (learn/precision.h): ResolvePrecision(p), so
+  /// kAuto or kBf16 without CPU support become kFp32. Default kFp32. Not thread-safe against concurrent
+  /// PersonProbability calls. precision() is the resolved one.
+  void set_precision(Precision precision);
+  Precision precision() const;
 
   /// Person probability for RGB crops (each square CV_8UC3, RGB order, any side >= 8), as CV_32FC1 maps of the
   /// crops' sizes, values in [0, 1]. Errors: kInvalidArgument naming the batch index (wrong type or shape),
