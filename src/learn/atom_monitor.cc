@@ -27,6 +27,7 @@ base::Status AtomMonitor::Options::Validate() const {
     }
   }
   if (name.empty()) return base::InvalidArgumentError("AtomMonitor::Options.name: expected a name, found ''");
+  POSEWATCH_RETURN_IF_ERROR(CheckPrecision("AtomMonitor::Options", precision));
   return CheckDevice(device).code() == base::StatusCode::kInvalidArgument ? CheckDevice(device) : base::Status::Ok();
 }
 
@@ -40,7 +41,7 @@ base::StatusOr<std::unique_ptr<AtomMonitor>> AtomMonitor::Create(std::shared_ptr
 
 base::StatusOr<std::unique_ptr<AtomMonitor>> AtomMonitor::Load(const std::string& path, Options options) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
-  POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(path, {options.device}));
+  POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(path, {options.device, options.precision}));
   return Create(std::make_shared<const AtomModel>(std::move(model)), std::move(options));
 }
 

@@ -45,7 +45,7 @@ const internal::FingerprintFields kFingerprintFields = {
                     "learning_rate", "weight_decay", "final_lr_fraction", "early_stopping_patience",
                     "selection_start_fraction", "selection_targets", "seed"},
     /*bookkeeping=*/{"checkpoint_path", "resume", "remove_checkpoint_when_done", "prepare_threads",
-                     "max_train_seconds", "eval_batch_size", "distributed"}};
+                     "max_train_seconds", "eval_batch_size", "distributed", "precision"}};
 
 TargetStats ComputeTargetStats(const std::vector<TargetVector>& targets) {
   TargetStats stats;
@@ -378,6 +378,8 @@ class AtomTrainer {
     // The world size sets the global batch; a single-process fingerprint stays what it always was.
     if (options.distributed.enabled()) j["world_size"] = options.distributed.world_size;
     if (options.distributed.enabled() && !options.distributed.sync_batch_norm) j["sync_batch_norm"] = false;
+    // What the run computes in, not what was asked ("auto" differs between CPUs); fp32 fingerprints unchanged.
+    if (ResolvePrecision(options.precision) == Precision::kBf16) j["precision"] = "bf16";
     return j;
   }
 
@@ -699,6 +701,7 @@ base::StatusOr<AtomTrainSummary> TrainOnExamples(const AtomExampleSource& train,
   const TargetStats stats = ComputeTargetStats(train_targets);
   POSEWATCH_ASSIGN_OR_RETURN(std::vector<AtomExample> val_examples, LoadUnaugmented(validation, "validation example"));
   AtomTrainSummary summary;
+  model->set_precision(options.precision);
   try {
     internal::ScopedSyncBatchNorm sync_batch_norm(options.distributed.sync_batch_norm ? comm.get() : nullptr);
     AtomTrainer trainer(train, options, model, std::move(val_examples), stats, comm.get());

@@ -62,6 +62,7 @@ base::Status AtomTrainOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(augmentation.Validate());
   POSEWATCH_RETURN_IF_ERROR(image_augmentation.Validate());
   POSEWATCH_RETURN_IF_ERROR(distributed.Validate());
+  POSEWATCH_RETURN_IF_ERROR(CheckPrecision("AtomTrainOptions", precision));
   constexpr const char* o = "AtomTrainOptions";
   constexpr double kInf = std::numeric_limits<double>::infinity();
   POSEWATCH_RETURN_IF_ERROR(base::CheckIntRange(o, "epochs", epochs, 1, 10000));
@@ -130,6 +131,7 @@ std::string AtomTrainOptions::ToJson() const {
   j["seed"] = seed;
   j["prepare_threads"] = prepare_threads;
   j["eval_batch_size"] = eval_batch_size;
+  j["precision"] = std::string(ToString(precision));
   j["checkpoint_path"] = checkpoint_path;
   j["resume"] = resume;
   j["remove_checkpoint_when_done"] = remove_checkpoint_when_done;

@@ -86,7 +86,7 @@ const internal::FingerprintFields kFingerprintFields = {
                     "context", "epochs", "batch_size", "learning_rate", "weight_decay", "warmup_fraction",
                     "final_lr_fraction", "time_budget_s", "seed", "body_model", "loss", "augment",
                     "procedural_backgrounds"},
-    /*bookkeeping=*/{"checkpoint_path", "resume", "distributed"}};
+    /*bookkeeping=*/{"checkpoint_path", "resume", "distributed", "precision"}};
 
 struct TrainerState {
   int64_t step = 0;         // global steps done
@@ -236,6 +236,7 @@ base::Status HmrTrainOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(loss.Validate());
   POSEWATCH_RETURN_IF_ERROR(distributed.Validate());
   POSEWATCH_RETURN_IF_ERROR(augment.Validate());
+  POSEWATCH_RETURN_IF_ERROR(CheckPrecision(o, precision));
   if (resume && checkpoint_path.empty()) {
     return base::InvalidArgumentError("HmrTrainOptions.resume: requires a checkpoint_path");
   }
@@ -278,6 +279,7 @@ std::string HmrTrainOptions::ToJson() const {
                   {"downsample_probability", augment.downsample_probability},
                   {"min_downsample", augment.min_downsample},
                   {"max_noise", augment.max_noise}};
+  j["precision"] = std::string(ToString(precision));
   j["checkpoint_path"] = checkpoint_path;
   j["resume"] = resume;
   // Only a distributed run records it, so that single-process files are unchanged.
@@ -534,6 +536,9 @@ class HmrTrainer {
     // The world size sets the global batch; a single-process fingerprint stays what it always was.
     if (options.distributed.enabled()) j["world_size"] = options.distributed.world_size;
     if (options.distributed.enabled() && !options.distributed.sync_batch_norm) j["sync_batch_norm"] = false;
+    // What the run computes in, not what was asked ("auto" means different things on different CPUs); an fp32
+    // fingerprint stays what it always was.
+    if (ResolvePrecision(options.precision) == Precision::kBf16) j["precision"] = "bf16";
     return j;
   }
 
@@ -655,6 +660,7 @@ base::StatusOr<HmrTrainResult> TrainHmr(const HmrTrainOptions& options,
   info.body_model = datasets.empty() ? options.body_model : datasets.front()->spec().body_model;
   info.training_options_json = options.ToJson();
   POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<HmrEstimator> est, HmrEstimator::Create(info, model, options.seed));
+  est->set_precision(options.precision);
   try {
     internal::ScopedSyncBatchNorm sync_batch_norm(options.distributed.sync_batch_norm ? comm.get() : nullptr);
     HmrTrainer trainer(options, train, validation, *est, info.mean, comm.get());

@@ -35,7 +35,8 @@ bool RegisterLearnFactories() {
                                      ProbeMonitor::Create(std::make_shared<const ProbeModel>(std::move(probe)), {}));
           return std::shared_ptr<const monitors::Monitor>(std::move(m));
         }
-        POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(args.model_path));
+        POSEWATCH_ASSIGN_OR_RETURN(const Precision precision, PrecisionFromString(args.precision));
+        POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(args.model_path, {"cpu", precision}));
         if (args.body_model != nullptr && model.info().body_model_vertices > 0 &&
             model.info().body_model_vertices != args.body_model->num_vertices()) {
           return base::InvalidArgumentError(
@@ -58,7 +59,8 @@ bool RegisterLearnFactories() {
       "model",
       [](const monitors::FactoryArgs& args) -> base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> {
         if (args.model_path.empty()) return base::InvalidArgumentError("seg: no model file given (--seg-model FILE)");
-        return OpenSegmentationModel(args.model_path);
+        POSEWATCH_ASSIGN_OR_RETURN(const Precision precision, PrecisionFromString(args.precision));
+        return OpenSegmentationModel(args.model_path, "cpu", precision);
       });
   return true;
 }

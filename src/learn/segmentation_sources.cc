@@ -175,10 +175,13 @@ base::StatusOr<monitors::PersonMasks> TorchScriptSegmentationSource::Segment(con
 }
 
 base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> OpenSegmentationModel(const std::string& path,
-                                                                                         const std::string& device) {
+                                                                                         const std::string& device,
+                                                                                         Precision precision) {
+  POSEWATCH_RETURN_IF_ERROR(CheckPrecision("OpenSegmentationModel", precision));
   if (!base::PathExists(path)) return base::NotFoundError(path + ": no such segmentation model file");
   base::StatusOr<SegmenterModel> builtin = SegmenterModel::Load(path, device);
   if (builtin.ok()) {
+    builtin->set_precision(precision);
     auto model = std::make_shared<const SegmenterModel>(std::move(builtin).value());
     POSEWATCH_ASSIGN_OR_RETURN(auto src, BuiltinSegmentationSource::Create(model, 0.5, path));
     return std::shared_ptr<const monitors::SegmentationSource>(src);

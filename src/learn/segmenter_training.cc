@@ -46,6 +46,7 @@ base::Status SegmenterTrainOptions::Validate() const {
                                                 std::numeric_limits<int64_t>::max()));
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "colour_jitter", colour_jitter, 0.0, 1.0));
   POSEWATCH_RETURN_IF_ERROR(base::CheckIntRange(o, "cache_threads", cache_threads, 0, 256));
+  POSEWATCH_RETURN_IF_ERROR(CheckPrecision(o, precision));
   return base::Status::Ok();
 }
 
@@ -60,7 +61,8 @@ std::string SegmenterTrainOptions::ToJson() const {
             {"max_images_per_dataset", max_images_per_dataset},
             {"flip", flip},
             {"colour_jitter", colour_jitter},
-            {"seed", seed}};
+            {"seed", seed},
+            {"precision", std::string(ToString(precision))}};
   return j.dump();
 }
 
@@ -340,6 +342,7 @@ base::StatusOr<SegmenterTrainResult> TrainSegmenter(const std::vector<const data
   if (data.train.size() < 2) return base::FailedPreconditionError("TrainSegmenter: fewer than 2 training images");
 
   POSEWATCH_ASSIGN_OR_RETURN(SegmenterModel model, SegmenterModel::Create(options.architecture, options.seed));
+  model.set_precision(options.precision);
   internal::SegNetImpl& net = *SegmenterAccess::impl(model).net;
   const base::Rng base_rng(base::Mix64(options.seed ^ kSegmenterSalt));
   const int64_t n = static_cast<int64_t>(data.train.size());

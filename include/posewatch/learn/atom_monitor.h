@@ -41,6 +41,8 @@ class AtomMonitor : public monitors::Monitor {
     std::string name = "atom";
     /// Device of Load ("cpu", "cuda", "cuda:N"). Default "cpu".
     std::string device = "cpu";
+    /// Arithmetic of Load's model (AtomModel::LoadOptions::precision). Default kFp32; Create keeps the model's own.
+    Precision precision = Precision::kFp32;
     /// Run one forward pass at a time (a mutex around inference). Default true: callers that evaluate frames of
     /// several streams in parallel threads would otherwise start LibTorch's intra-op threads once per caller and
     /// oversubscribe the cores; serialised, each pass uses all intra-op threads.

@@ -135,6 +135,11 @@ struct AtomTrainOptions {
   int prepare_threads = 0;
   /// Batch size for validation inference. Range [1, 4096]. Default 64.
   int eval_batch_size = 64;
+  /// Arithmetic of training and validation (learn/precision.h): bf16 runs the encoder under bf16 autocast with
+  /// float32 master weights, a float32 head and a float32 loss. Default kFp32 (library callers keep the float32
+  /// trajectory); the CLI's --precision defaults to auto. The resolved precision is part of the resume
+  /// fingerprint and stays with the trained model.
+  Precision precision = Precision::kFp32;
   /// Where the checkpoint is written atomically after every epoch (and on cancellation). "" = no checkpoints.
   std::string checkpoint_path;
   /// Continue from checkpoint_path when it exists (its recorded options must match; kFailedPrecondition names

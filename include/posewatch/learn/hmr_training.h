@@ -134,6 +134,11 @@ struct HmrTrainOptions {
   bool procedural_backgrounds = false;
   HmrLossWeights loss;
   HmrAugmentOptions augment;
+  /// Arithmetic of training (learn/precision.h): bf16 runs the encoder's forward and backward under bf16 autocast
+  /// with float32 master weights, a float32 regressor and float32 losses. Default kFp32 (library callers keep the
+  /// float32 trajectory); the CLI's --precision defaults to auto. The resolved precision is part of the resume
+  /// fingerprint (a bf16 checkpoint continues only in bf16) and stays with the returned model.
+  Precision precision = Precision::kFp32;
   /// Checkpoint file ("" = none), written atomically after every epoch and when cancelled.
   std::string checkpoint_path;
   /// Continue from checkpoint_path when it exists (the options that shape the run must be equal).

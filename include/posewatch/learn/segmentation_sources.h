@@ -91,8 +91,10 @@ class TorchScriptSegmentationSource : public monitors::SegmentationSource {
 };
 
 /// Opens a segmentation model file: a posewatch segmenter file becomes a BuiltinSegmentationSource, any other
-/// TorchScript file a TorchScriptSegmentationSource with default options. Errors: kNotFound, kDataLoss (neither).
+/// TorchScript file a TorchScriptSegmentationSource with default options. `precision` applies to a posewatch
+/// segmenter (SegmenterModel::set_precision); a TorchScript file runs as it was exported. Errors: kNotFound,
+/// kDataLoss (neither), kInvalidArgument (precision).
 base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> OpenSegmentationModel(
-    const std::string& path, const std::string& device = "cpu");
+    const std::string& path, const std::string& device = "cpu", Precision precision = Precision::kFp32);
 
 }  // namespace posewatch::learn

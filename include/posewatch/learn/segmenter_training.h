@@ -50,6 +50,10 @@ struct SegmenterTrainOptions {
   uint64_t seed = 0;
   /// Threads that decode and crop the images once. 0 = base::NumThreads().
   int cache_threads = 0;
+  /// Arithmetic of the forward and backward passes (learn/precision.h): bf16 runs the U-Net under bf16 autocast
+  /// with float32 weights and a float32 loss. Default kFp32 (library callers get the float32 trajectory); the
+  /// CLI's --precision defaults to auto. The returned model keeps the resolved precision.
+  Precision precision = Precision::kFp32;
   /// Called after every step and after each evaluation; false or Ctrl-C stops cleanly with kCancelled.
   base::ProgressCallback progress;
   base::Status Validate() const;

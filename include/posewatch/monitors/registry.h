@@ -42,6 +42,9 @@ struct FactoryArgs {
   std::shared_ptr<const body::BodyModel> body_model;
   /// The crop side of the frames it will see (FramePreparer::Options::crop_size).
   int crop_size = geometry::kDefaultCropSize;
+  /// Arithmetic of a learned monitor's network: "fp32" (default), "bf16" or "auto" (learn/precision.h; a
+  /// factory of a network that has no bf16 path ignores it).
+  std::string precision = "fp32";
 };
 
 using MonitorFactory = std::function<base::StatusOr<std::shared_ptr<const Monitor>>(const FactoryArgs&)>;
