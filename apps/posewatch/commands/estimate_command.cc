@@ -10,6 +10,7 @@
 #include <cstdio>
 
 #include "../command.h"
+#include "../precision_flag.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/estimator/estimate_dataset.h"
@@ -39,10 +40,12 @@ class EstimateCommand : public Command {
         ->capture_default_str();
     app.add_option("--device", device_, "cpu, cuda or cuda:N")->capture_default_str();
     data::AddDatasetOverrideFlags(app, &overrides_);
+    precision_.Add(app, "the estimator's encoder");
   }
   base::Status Run(const GlobalFlags& global) override {
     learn::HmrEstimator::LoadOptions load;
     load.device = device_;
+    POSEWATCH_ASSIGN_OR_RETURN(load.precision, learn::PrecisionFromString(precision_.text()));
     base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = learn::HmrEstimator::Load(model_, load);
     if (!est.ok()) {
       return base::Status(est.status().code(), "--model " + model_ + ": cannot load a posewatch-hmr estimator: " +
@@ -78,6 +81,7 @@ class EstimateCommand : public Command {
   int batch_ = 0;
   std::string device_ = "cpu";
   data::DatasetOverrides overrides_;
+  PrecisionFlag precision_;
 };
 
 }  // namespace

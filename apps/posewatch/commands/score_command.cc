@@ -24,6 +24,7 @@
 #include <nlohmann/json.hpp>
 
 #include "../command.h"
+#include "../precision_flag.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
@@ -59,6 +60,7 @@ struct ScoreFlags {
   std::string domain;  ///< deployment domain for domain-binned rules ("" = the dataset's domain)
   std::string shard;   ///< "K/N" ("" = the whole dataset)
   bool no_times = false;  ///< leave the _ms columns empty (byte-identical output across runs and shards)
+  std::string precision = "auto";  ///< the learned monitors' and segmenter's arithmetic (fp32, bf16, auto)
 };
 
 /// The segmentation source SegIoU uses: precomputed masks, or a registered model factory (learn module).
@@ -72,6 +74,7 @@ base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> MakeSegmenta
     monitors::FactoryArgs args;
     args.model_path = flags.seg_model;
     args.body_model = dataset.body_model_ptr();
+    args.precision = flags.precision;
     return monitors::MakeRegisteredSegmentation("model", args);
   }
   return base::InvalidArgumentError("--monitors: 'seg' needs --seg-masks PATH or --seg-model FILE");
@@ -102,16 +105,20 @@ std::string ShardSettingsJson(const ScoreFlags& flags, const data::DatasetOverri
       {"times", !flags.no_times},
   };
   if (!flags.ema.empty()) j["ema"] = flags.ema;
+  // bf16 changes a network's numbers; shards without a network keep their settings line as it was.
+  if (!flags.atom.empty() || !flags.seg_model.empty()) j["precision"] = flags.precision;
   return j.dump();
 }
 
 /// A monitor that is not built in (e.g. "atom"), from its registered factory.
 base::StatusOr<std::shared_ptr<const monitors::Monitor>> MakeExtraMonitor(const std::string& name,
                                                                           const std::string& model_path,
-                                                                          const data::Dataset& dataset) {
+                                                                          const data::Dataset& dataset,
+                                                                          const std::string& precision) {
   monitors::FactoryArgs args;
   args.body_model = dataset.body_model_ptr();
   args.model_path = model_path;
+  args.precision = precision;
   return monitors::MakeRegisteredMonitor(name, args);
 }
 
@@ -130,7 +137,8 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
     } else if (name == "atom") {
       if (flags.atom.empty()) return base::InvalidArgumentError("--monitors: 'atom' needs --atom FILE");
     } else {
-      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor(name, "", dataset));
+      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m,
+                                 MakeExtraMonitor(name, "", dataset, flags.precision));
       o.extra_monitors.push_back(std::move(m));
     }
   }
@@ -143,7 +151,8 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
                                         "' is already used; give each model its own NAME=FILE");
     }
     atom_names.push_back(name);
-    POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, MakeExtraMonitor("atom", path, dataset));
+    POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m,
+                               MakeExtraMonitor("atom", path, dataset, flags.precision));
     if (name != m->name()) m = std::make_shared<monitors::RenamedMonitor>(std::move(m), name);
     o.extra_monitors.push_back(std::move(m));
   }
@@ -229,6 +238,7 @@ class ScoreCommand : public Command {
     app.add_option("--atom", f_.atom,
                    "ATOM model: FILE (monitor 'atom') or NAME=FILE (e.g. atom_noaug=noaug.pt); repeatable; "
                    "LibTorch builds");
+    PrecisionFlag::AddTo(app, &f_.precision, "the learned networks (--atom, --seg-model)");
     app.add_option("--ema", f_.ema,
                    "NAME or NAME=ALPHA: also run the causal per-track moving average of the --atom monitor NAME "
                    "(alpha default 0.3) as the monitor NAME_ema; repeatable")

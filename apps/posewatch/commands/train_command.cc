@@ -18,11 +18,13 @@
 
 #include "../command.h"
 #include "../distributed_flags.h"
+#include "../precision_flag.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/learn/atom_train_dataset.h"
+#include "posewatch/learn/precision.h"
 #include "posewatch/learn/probe_training.h"
 #include "posewatch/learn/registry.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -110,6 +112,7 @@ class TrainCommand : public Command {
     app.add_flag("--resume", resume_, "Continue from MODEL.ckpt if it exists (same data and options)");
     app.add_option("--device", device_, "cpu, cuda or cuda:N (CUDA needs a CUDA build of LibTorch)")
         ->capture_default_str();
+    precision_.Add(app, "ATOM's training and validation (the probe, a small MLP, always runs in fp32)");
     distributed_.Add(app);
   }
 
@@ -161,6 +164,7 @@ class TrainCommand : public Command {
     t.checkpoint_path = out_ + ".ckpt";
     t.resume = resume_;
     t.distributed = dist;
+    POSEWATCH_ASSIGN_OR_RETURN(t.precision, learn::PrecisionFromString(precision_.text()));
     POSEWATCH_RETURN_IF_ERROR(o.Validate());
     const std::filesystem::path parent = std::filesystem::path(out_).parent_path();
     if (!parent.empty()) POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(parent.string()));
@@ -252,6 +256,7 @@ class TrainCommand : public Command {
   bool resume_ = false;
   std::string device_ = "cpu";
   DistributedFlags distributed_;
+  PrecisionFlag precision_;
   CLI::Option* backbone_opt_ = nullptr;
   CLI::Option* batch_opt_ = nullptr;
   CLI::Option* lr_opt_ = nullptr;

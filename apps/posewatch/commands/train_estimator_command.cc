@@ -12,11 +12,13 @@
 
 #include "../command.h"
 #include "../distributed_flags.h"
+#include "../precision_flag.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/learn/hmr_training.h"
+#include "posewatch/learn/precision.h"
 #include "posewatch/learn/torch_runtime.h"
 
 namespace posewatch::cli {
@@ -61,6 +63,7 @@ class TrainEstimatorCommand : public Command {
     app.add_flag("--procedural-backgrounds", procedural_, "Render over procedural rooms, not the opencv-doc photos");
     app.add_option("--body-model", body_model_, "builtin or an SMPL-layout .npz with J_regressor_h36m")
         ->capture_default_str();
+    precision_.Add(app, "training (the encoder's forward and backward)");
     distributed_.Add(app);
   }
 
@@ -86,6 +89,7 @@ class TrainEstimatorCommand : public Command {
     o.procedural_backgrounds = procedural_;
     o.checkpoint_path = out_ + ".ckpt";
     o.resume = resume_;
+    POSEWATCH_ASSIGN_OR_RETURN(o.precision, learn::PrecisionFromString(precision_.text()));
     POSEWATCH_RETURN_IF_ERROR(o.Validate());
     const fs::path out_dir = fs::path(out_).parent_path();
     if (!out_dir.empty()) POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir.string()));
@@ -134,6 +138,7 @@ class TrainEstimatorCommand : public Command {
   bool procedural_ = false;
   std::string body_model_ = "builtin";
   DistributedFlags distributed_;
+  PrecisionFlag precision_;
 };
 
 }  // namespace

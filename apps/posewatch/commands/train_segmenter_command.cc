@@ -13,10 +13,12 @@
 #include <memory>
 
 #include "../command.h"
+#include "../precision_flag.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/learn/precision.h"
 #include "posewatch/learn/segmenter_model.h"
 #include "posewatch/learn/segmenter_training.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -64,6 +66,7 @@ class TrainSegmenterCommand : public Command {
         ->capture_default_str();
     app.add_option("--seed", seed_, "Seed of the generated data, initialisation and jitter")->capture_default_str();
     app.add_flag("--force", force_, "Regenerate the training splits even when they exist");
+    precision_.Add(app, "training (the whole U-Net)");
   }
 
   base::Status Run(const GlobalFlags& global) override {
@@ -76,6 +79,7 @@ class TrainSegmenterCommand : public Command {
     o.learning_rate = lr_;
     o.heldout_fraction = heldout_;
     o.seed = seed_;
+    POSEWATCH_ASSIGN_OR_RETURN(o.precision, learn::PrecisionFromString(precision_.text()));
     POSEWATCH_RETURN_IF_ERROR(o.Validate());
     const fs::path out_dir = fs::path(out_).parent_path();
     if (!out_dir.empty()) POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_dir.string()));
@@ -140,6 +144,7 @@ class TrainSegmenterCommand : public Command {
   double heldout_ = learn::SegmenterTrainOptions{}.heldout_fraction;
   uint64_t seed_ = 0;
   bool force_ = false;
+  PrecisionFlag precision_;
 };
 
 }  // namespace

@@ -14,6 +14,7 @@
 #include <cstdlib>
 
 #include "../command.h"
+#include "../precision_flag.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/learn/atom_monitor.h"
@@ -96,6 +97,7 @@ class WatchCommand : public Command {
     app.add_flag("--live", live_, "Show the annotated frames in a window (skipped without a display)");
     app.add_flag("--no-video", no_video_, "Do not write annotated.avi");
     app.add_option("--device", device_, "cpu, cuda or cuda:N (estimator and ATOM)")->capture_default_str();
+    precision_.Add(app, "the estimator's and ATOM's encoders");
   }
 
   base::Status Run(const GlobalFlags& global) override {
@@ -110,6 +112,7 @@ class WatchCommand : public Command {
 
     learn::HmrEstimator::LoadOptions load;
     load.device = device_;
+    POSEWATCH_ASSIGN_OR_RETURN(load.precision, learn::PrecisionFromString(precision_.text()));
     base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = learn::HmrEstimator::Load(estimator_, load);
     if (!est.ok()) {
       return base::Status(est.status().code(),
@@ -126,6 +129,7 @@ class WatchCommand : public Command {
     if (!atom_.empty()) {
       learn::AtomMonitor::Options ao;
       ao.device = device_;
+      ao.precision = load.precision;
       base::StatusOr<std::unique_ptr<learn::AtomMonitor>> atom = learn::AtomMonitor::Load(atom_, ao);
       if (!atom.ok()) {
         return base::Status(atom.status().code(), "--atom " + atom_ + ": cannot load an ATOM model: " + atom.status().message());
@@ -165,6 +169,7 @@ class WatchCommand : public Command {
   std::string seg_ = "none";
   std::string detector_ = "bgsub+hog";
   std::string device_ = "cpu";
+  PrecisionFlag precision_;
   std::vector<std::string> reject_;
   bool live_ = false;
   bool no_video_ = false;
