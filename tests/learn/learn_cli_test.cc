@@ -213,6 +213,32 @@ TEST_F(LearnCli, ScoreRunsAtomAndTheSegmenterThroughTheRegistry) {
   EXPECT_NE(header.find("seg_badness"), std::string::npos) << header;
 }
 
+TEST_F(LearnCli, PrecisionFlagReachesTheNetworksAndTheForcedFallbackSaysSo) {
+  CliRun bad =
+      RunCli("score --data " + SplitDir() + " --monitors feature --out " + OutDir() + "/x.csv --precision fp16");
+  EXPECT_EQ(bad.code, 2) << bad.output;
+  const std::string model = OutDir() + "/atom_for_precision.pt";
+  ASSERT_EQ(RunCli("train --data " + SplitDir() + " --out " + model + " --epochs 1 --precision fp32" + kSmall).code, 0);
+  const std::string score = "score --data " + SplitDir() + " --monitors atom --atom " + model + " --no-times --out ";
+  const std::string fp32 = OutDir() + "/precision_fp32.csv", bf16 = OutDir() + "/precision_bf16.csv",
+                    fallback = OutDir() + "/precision_fallback.csv";
+  ASSERT_EQ(RunCli(score + fp32 + " --precision fp32").code, 0);
+  CliRun asked = RunCli(score + bf16 + " --precision bf16");
+  ASSERT_EQ(asked.code, 0) << asked.output;
+  // POSEWATCH_DISABLE_BF16 forces the fallback: one info line, the fp32 numbers.
+  const std::string log = OutDir() + "/precision_fallback.log";
+  const int status = std::system(("POSEWATCH_THREADS=1 POSEWATCH_DISABLE_BF16=1 " + std::string(Cli()) + " " + score +
+                                  fallback + " --precision bf16 > " + log + " 2>&1").c_str());
+  ASSERT_TRUE(WIFEXITED(status) && WEXITSTATUS(status) == 0) << ReadAll(log);
+  const std::string said = ReadAll(log);
+  EXPECT_NE(said.find("precision bf16: running in fp32 (POSEWATCH_DISABLE_BF16 is set)"), std::string::npos) << said;
+  EXPECT_EQ(said.find("running in fp32"), said.rfind("running in fp32")) << "one line: " << said;
+  EXPECT_EQ(ReadAll(fallback), ReadAll(fp32));
+  if (asked.output.find("running in fp32") == std::string::npos) {  // this CPU has bf16
+    EXPECT_NE(ReadAll(bf16), ReadAll(fp32)) << "bf16 must reach ATOM's network";
+  }
+}
+
 // --- posewatch launch: data-parallel training in local processes ----------------------------------------------
 
 TEST_F(LearnCli, LaunchTrainsOnTwoRanksAndOnlyRankZeroWritesTheModel) {
