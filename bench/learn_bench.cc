@@ -3,6 +3,10 @@
 //
 //   build/bin/bench_learn                                  # all; LibTorch threads = POSEWATCH_THREADS or all cores
 //   build/bin/bench_learn --benchmark_filter=AtomInference
+//   build/bin/bench_learn --benchmark_filter='Atom(Inference|TrainStep)|Segmenter'   # fp32 and bf16 side by side
+//
+// The last argument of the network benchmarks is the precision: 0 = fp32, 1 = bf16 (learn/precision.h; without
+// AVX-512 BF16 the bf16 rows run in fp32 and the label says so).
 //
 // Goals (README "Performance"): ResNet-18 at 128 px <= 6 ms per frame including input preparation on the 2-core
 // development machine; augmentation well below the network's cost per training example.
@@ -14,12 +18,14 @@
 #include <unistd.h>
 
 #include "learn/atom_net.h"
+#include "learn/segmenter_net.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_dataset_source.h"
 #include "posewatch/learn/atom_train_dataset.h"
+#include "posewatch/learn/precision.h"
 #include "posewatch/learn/segmentation_sources.h"
 #include "posewatch/learn/segmenter_model.h"
 #include "posewatch/learn/segmenter_training.h"
@@ -43,7 +49,9 @@ AtomInput MakeInput(uint64_t seed) {
   return in;
 }
 
-// Args: backbone (0 = 18, 1 = 34, 2 = 50), input size.
+Precision PrecisionArg(int64_t arg) { return arg != 0 ? Precision::kBf16 : Precision::kFp32; }
+
+// Args: backbone (0 = 18, 1 = 34, 2 = 50), input size, precision.
 void BM_AtomInference(benchmark::State& state) {
   ConfigureTorchThreads();
   AtomArchitecture a;
@@ -54,6 +62,7 @@ void BM_AtomInference(benchmark::State& state) {
     state.SkipWithError(model.status().ToString().c_str());
     return;
   }
+  model->set_precision(PrecisionArg(state.range(2)));
   const std::vector<AtomInput> in = {MakeInput(1)};
   for (int i = 0; i < 3; ++i) benchmark::DoNotOptimize(model->Predict(in));  // warm-up (allocator, primitives)
   for (auto _ : state) {
@@ -61,12 +70,20 @@ void BM_AtomInference(benchmark::State& state) {
     benchmark::DoNotOptimize(out);
   }
   state.SetLabel(std::string(ToString(a.backbone)) + " @" + std::to_string(a.input_size) + " px, " +
-                 std::to_string(at::get_num_threads()) + " threads");
+                 std::to_string(at::get_num_threads()) + " threads, " + std::string(ToString(model->precision())));
 }
-BENCHMARK(BM_AtomInference)->Args({0, 128})->Args({0, 224})->Args({2, 224})->Unit(benchmark::kMillisecond)
+BENCHMARK(BM_AtomInference)
+    ->Args({0, 128, 0})
+    ->Args({0, 128, 1})
+    ->Args({0, 224, 0})
+    ->Args({0, 224, 1})
+    ->Args({2, 224, 0})
+    ->Args({2, 224, 1})
+    ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-// One optimisation step (forward, masked MSE, backward, AdamW) on a batch. Args: backbone, input size, batch.
+// One optimisation step (forward, masked MSE, backward, AdamW) on a batch. Args: backbone, input size, batch,
+// precision.
 void BM_AtomTrainStep(benchmark::State& state) {
   ConfigureTorchThreads();
   AtomArchitecture a;
@@ -75,6 +92,7 @@ void BM_AtomTrainStep(benchmark::State& state) {
   const int64_t b = state.range(2);
   torch::manual_seed(1);
   internal::AtomNet net(a);
+  net->bf16 = ResolvePrecision(PrecisionArg(state.range(3))) == Precision::kBf16;
   net->train();
   torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
   torch::Tensor images = torch::rand({b, 2, a.input_size, a.input_size});
@@ -91,9 +109,16 @@ void BM_AtomTrainStep(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(step());
   state.SetItemsProcessed(state.iterations() * b);  // items/s = training images per second
   state.SetLabel(std::string(ToString(a.backbone)) + " @" + std::to_string(a.input_size) + " px, batch " +
-                 std::to_string(b));
+                 std::to_string(b) + ", " + std::to_string(at::get_num_threads()) + " threads, " +
+                 (net->bf16 ? "bf16" : "fp32"));
 }
-BENCHMARK(BM_AtomTrainStep)->Args({0, 128, 32})->Args({2, 224, 8})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_AtomTrainStep)
+    ->Args({0, 128, 32, 0})
+    ->Args({0, 128, 32, 1})
+    ->Args({2, 224, 8, 0})
+    ->Args({2, 224, 8, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // A small studio split at the default image size (generated once, procedural backgrounds).
 const data::Dataset& BenchSplit() {
@@ -138,7 +163,7 @@ void BM_AugmentExample(benchmark::State& state) {
 }
 BENCHMARK(BM_AugmentExample)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// The built-in segmenter on one 224 RGB crop (resize in and out included).
+// The built-in segmenter on one 224 RGB crop (resize in and out included). Args: input size, precision.
 void BM_SegmenterInference(benchmark::State& state) {
   ConfigureTorchThreads();
   SegmenterArchitecture a;
@@ -148,14 +173,45 @@ void BM_SegmenterInference(benchmark::State& state) {
     state.SkipWithError(model.status().ToString().c_str());
     return;
   }
+  model->set_precision(PrecisionArg(state.range(1)));
   cv::Mat crop(224, 224, CV_8UC3);
   cv::randu(crop, 0, 255);
   const std::vector<cv::Mat> in = {crop};
   for (int i = 0; i < 3; ++i) benchmark::DoNotOptimize(model->PersonProbability(in));
   for (auto _ : state) benchmark::DoNotOptimize(model->PersonProbability(in));
-  state.SetLabel(std::to_string(a.input_size) + " px, " + std::to_string(model->NumParameters()) + " parameters");
+  state.SetLabel(std::to_string(a.input_size) + " px, " + std::to_string(model->NumParameters()) + " parameters, " +
+                 std::string(ToString(model->precision())));
 }
-BENCHMARK(BM_SegmenterInference)->Arg(96)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SegmenterInference)->Args({96, 0})->Args({96, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// One segmenter optimisation step (forward, binary cross-entropy, backward, AdamW) on a batch of 16 at the
+// default input size. Args: precision.
+void BM_SegmenterTrainStep(benchmark::State& state) {
+  ConfigureTorchThreads();
+  const SegmenterArchitecture a;
+  auto model = SegmenterModel::Create(a, 1);
+  if (!model.ok()) return state.SkipWithError(model.status().ToString().c_str());
+  model->set_precision(PrecisionArg(state.range(0)));
+  internal::SegNetImpl& net = *SegmenterAccess::impl(*model).net;
+  net.train();
+  torch::optim::AdamW opt(net.parameters(), torch::optim::AdamWOptions(4e-3).weight_decay(1e-4));
+  const int64_t b = 16;
+  torch::manual_seed(2);
+  const torch::Tensor x = torch::rand({b, 3, a.input_size, a.input_size});
+  const torch::Tensor y = (torch::rand({b, 1, a.input_size, a.input_size}) > 0.5).to(torch::kFloat32);
+  auto step = [&] {
+    opt.zero_grad();
+    torch::Tensor loss = torch::binary_cross_entropy_with_logits(net.forward(x), y);
+    loss.backward();
+    opt.step();
+    return loss.item<float>();
+  };
+  step();
+  for (auto _ : state) benchmark::DoNotOptimize(step());
+  state.SetItemsProcessed(state.iterations() * b);
+  state.SetLabel(std::to_string(a.input_size) + " px, batch 16, " + std::string(ToString(model->precision())));
+}
+BENCHMARK(BM_SegmenterTrainStep)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace posewatch::learn

@@ -3,6 +3,10 @@
 //
 //   build/bin/bench_learn --benchmark_filter=Hmr        # LibTorch threads = POSEWATCH_THREADS or all cores
 //   build/bin/bench_learn --benchmark_filter=HmrEstimateOne
+//   build/bin/bench_learn --benchmark_filter='Hmr(TrainStep|Estimate)'   # fp32 and bf16 rows side by side
+//
+// The last argument of each benchmark is the precision: 0 = fp32, 1 = bf16 (learn/precision.h; a CPU without
+// AVX-512 BF16 runs the bf16 rows in fp32 and says so in the label).
 //
 // Goals (README "Performance", issue: the learned estimator): training >= 50 images/s for ResNet-18 at 128 px on
 // the 2-core development machine; batch-1 inference <= 8 ms through the folded/prepacked encoder.
@@ -16,6 +20,7 @@
 #include "posewatch/base/threads.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/precision.h"
 #include "posewatch/learn/torch_runtime.h"
 
 namespace posewatch::learn {
@@ -37,6 +42,8 @@ HmrModelInfo InfoFor(int backbone, int input_size) {
   return info;
 }
 
+Precision PrecisionArg(int64_t arg) { return arg != 0 ? Precision::kBf16 : Precision::kFp32; }
+
 const internal::HmrSampleSet& Samples(int input_size) {
   static std::unique_ptr<internal::HmrSampleSet> set;
   if (!set || set->context_px != static_cast<int>(std::lround(input_size * 1.35))) {
@@ -48,13 +55,14 @@ const internal::HmrSampleSet& Samples(int input_size) {
 }
 
 // One training step: augmented batch, forward, loss (body model included), backward, AdamW.
-// Args: backbone, input size, batch.
+// Args: backbone, input size, batch, precision.
 void BM_HmrTrainStep(benchmark::State& state) {
   ConfigureTorchThreads();
   const int S = static_cast<int>(state.range(1));
   const int64_t B = state.range(2);
   auto est = HmrEstimator::Create(InfoFor(static_cast<int>(state.range(0)), S), Builtin(), 1);
   if (!est.ok()) return state.SkipWithError(est.status().ToString().c_str());
+  (*est)->set_precision(PrecisionArg(state.range(3)));
   HmrEstimator::Impl& impl = internal::HmrAccess::impl(**est);
   impl.net->train();
   torch::optim::AdamW opt(impl.net->parameters(), torch::optim::AdamWOptions(6e-4).weight_decay(1e-4));
@@ -76,9 +84,15 @@ void BM_HmrTrainStep(benchmark::State& state) {
   for (auto _ : state) benchmark::DoNotOptimize(step());
   state.SetItemsProcessed(state.iterations() * B);  // items/s = training images per second
   state.SetLabel(std::string(ToString(static_cast<Backbone>(state.range(0)))) + " @" + std::to_string(S) +
-                 " px, batch " + std::to_string(B) + ", " + std::to_string(at::get_num_threads()) + " threads");
+                 " px, batch " + std::to_string(B) + ", " + std::to_string(at::get_num_threads()) + " threads, " +
+                 std::string(ToString((*est)->precision())));
 }
-BENCHMARK(BM_HmrTrainStep)->Args({0, 128, 32})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(20.0);
+BENCHMARK(BM_HmrTrainStep)
+    ->Args({0, 128, 32, 0})
+    ->Args({0, 128, 32, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MinTime(20.0);
 
 // The augmented batch alone (warp, colour, blur, down-sampling, noise, labels) for 32 samples.
 void BM_HmrMakeBatch(benchmark::State& state) {
@@ -100,29 +114,43 @@ cv::Mat SceneImage() {
 }
 
 // Batch-1 inference on a 640 x 480 image, a 300 px box: crop, resize, network (folded, prepacked encoder), 6-D
-// to rotations, body model. Args: backbone, input size.
+// to rotations, body model. Args: backbone, input size, precision, features (1 = Estimate::features on, the
+// default: the mirrored crop runs in the same batch; 0 = off).
 void BM_HmrEstimateOne(benchmark::State& state) {
   ConfigureTorchThreads();
   auto est = HmrEstimator::Create(InfoFor(static_cast<int>(state.range(0)), static_cast<int>(state.range(1))),
                                   Builtin(), 1);
   if (!est.ok()) return state.SkipWithError(est.status().ToString().c_str());
   internal::HmrAccess::impl(**est).net->eval();
+  (*est)->set_precision(PrecisionArg(state.range(2)));
+  (*est)->set_features(state.range(3) != 0);
   estimator::EstimateRequest req{SceneImage(), {}};
   req.box.center_px = Eigen::Vector2d(320, 240);
   req.box.scale = 1.5;
   (*est)->EstimateOne(req);
   for (auto _ : state) benchmark::DoNotOptimize((*est)->EstimateOne(req).camera.s);
   state.SetLabel(std::string(ToString(static_cast<Backbone>(state.range(0)))) + " @" +
-                 std::to_string(state.range(1)) + " px, " + std::to_string(at::get_num_threads()) + " threads");
+                 std::to_string(state.range(1)) + " px, " + std::to_string(at::get_num_threads()) + " threads, " +
+                 std::string(ToString((*est)->precision())) + (state.range(3) != 0 ? ", features" : ", no features"));
 }
-BENCHMARK(BM_HmrEstimateOne)->Args({0, 128})->Args({0, 224})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_HmrEstimateOne)
+    ->Args({0, 128, 0, 1})
+    ->Args({0, 128, 1, 1})
+    ->Args({0, 128, 0, 0})
+    ->Args({0, 128, 1, 0})
+    ->Args({0, 224, 0, 1})
+    ->Args({0, 224, 1, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
-// Batched inference throughput: 32 requests of one image per call.
+// Batched inference throughput: requests of one image per call. Args: requests, precision, features (as above).
 void BM_HmrEstimateBatch(benchmark::State& state) {
   ConfigureTorchThreads();
   auto est = HmrEstimator::Create(InfoFor(0, 128), Builtin(), 1);
   if (!est.ok()) return state.SkipWithError(est.status().ToString().c_str());
   internal::HmrAccess::impl(**est).net->eval();
+  (*est)->set_precision(PrecisionArg(state.range(1)));
+  (*est)->set_features(state.range(2) != 0);
   const cv::Mat img = SceneImage();
   std::vector<estimator::EstimateRequest> reqs;
   for (int k = 0; k < state.range(0); ++k) {
@@ -133,8 +161,17 @@ void BM_HmrEstimateBatch(benchmark::State& state) {
   }
   for (auto _ : state) benchmark::DoNotOptimize((*est)->EstimateBatch(reqs).size());
   state.SetItemsProcessed(state.iterations() * state.range(0));
+  state.SetLabel(std::string(ToString((*est)->precision())) + (state.range(2) != 0 ? ", features" : ", no features"));
 }
-BENCHMARK(BM_HmrEstimateBatch)->Arg(8)->Arg(32)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_HmrEstimateBatch)
+    ->Args({8, 0, 1})
+    ->Args({8, 1, 1})
+    ->Args({32, 0, 1})
+    ->Args({32, 1, 1})
+    ->Args({32, 0, 0})
+    ->Args({32, 1, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace posewatch::learn
