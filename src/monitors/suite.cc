@@ -20,6 +20,12 @@ class ScratchState : public MonitorState {
 };
 constexpr const char* kScratchSlot = "__suite_scratch";
 
+/// A renamed monitor's own stream memory (see RenamedMonitor).
+class RenamedState : public MonitorState {
+ public:
+  StreamState inner;
+};
+
 std::string FormatBadness(double v) {
   std::ostringstream os;
   os << v;
@@ -27,6 +33,36 @@ std::string FormatBadness(double v) {
 }
 
 }  // namespace
+
+StreamState* RenamedMonitor::InnerState(StreamState* state) const {
+  if (state == nullptr) return nullptr;
+  return &state->Get<RenamedState>("__renamed/" + name_, [] { return std::make_unique<RenamedState>(); }).inner;
+}
+
+MonitorOutput RenamedMonitor::Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept {
+  MonitorOutput out;
+  try {
+    out = inner_->Evaluate(frame, InnerState(state));
+  } catch (const std::exception& e) {  // only the slot's allocation can throw; the inner monitor never does
+    out = internal::InvalidOutput(name_, std::string("internal error: ") + e.what());
+  }
+  out.monitor = name_;
+  return out;
+}
+
+std::vector<MonitorOutput> RenamedMonitor::EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
+                                                         const std::vector<StreamState*>& states) const noexcept {
+  std::vector<MonitorOutput> outs;
+  try {
+    std::vector<StreamState*> inner_states(states.size(), nullptr);
+    for (size_t i = 0; i < states.size(); ++i) inner_states[i] = InnerState(states[i]);
+    outs = inner_->EvaluateBatch(frames, inner_states);
+  } catch (const std::exception& e) {
+    outs.assign(frames.size(), internal::InvalidOutput(name_, std::string("internal error: ") + e.what()));
+  }
+  for (MonitorOutput& o : outs) o.monitor = name_;
+  return outs;
+}
 
 bool IsBuiltinMonitor(std::string_view name) {
   return std::find(std::begin(kBuiltinMonitorNames), std::end(kBuiltinMonitorNames), name) !=

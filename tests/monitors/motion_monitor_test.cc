@@ -6,6 +6,7 @@
 
 #include "posewatch/body/rotation.h"
 #include "posewatch/monitors/motion_monitor.h"
+#include "posewatch/monitors/suite.h"
 
 namespace posewatch::monitors {
 namespace {
@@ -98,6 +99,37 @@ TEST(MotionMonitor, WithoutATrackOrRotationsItCannotJudge) {
   EXPECT_FALSE(out.valid);
   EXPECT_NE(out.reason.find("pred_rotmat"), std::string::npos) << out.reason;
   EXPECT_FALSE(m.Evaluate(pf, nullptr).valid);
+}
+
+TEST(MotionMonitor, TwoRenamedCopiesInOneStreamEachSeeEveryFrameOnce) {
+  // Two monitors of one kind under new names (what `score --atom a=F --atom b=G` builds) share a stream's state;
+  // their factory gave both the same slot name, so each must keep its memory under its new name.
+  auto inner = std::make_shared<MotionMonitor>(Make());
+  const RenamedMonitor a(inner, "a"), b(inner, "b");
+  const MotionMonitor alone = Make();
+  StreamState shared, own;
+  double cx = 320.0;
+  for (int t = 0; t < 8; ++t) {
+    Frame f;
+    f.person_id = 3;
+    f.crop.center_px = Eigen::Vector2d(cx, 240.0);
+    f.crop.scale = 1.0;
+    body::RotationSet r{};
+    for (auto& q : r) q.setIdentity();
+    r[0] = kFacingLeft;
+    f.pred_rotmat = r;
+    PreparedFrame pf;
+    pf.frame = &f;
+    const MonitorOutput ref = alone.Evaluate(pf, &own);
+    const MonitorOutput oa = a.Evaluate(pf, &shared), ob = b.Evaluate(pf, &shared);
+    EXPECT_EQ(oa.monitor, "a");
+    ASSERT_EQ(oa.valid, ref.valid) << "frame " << t;
+    if (ref.valid) {
+      EXPECT_DOUBLE_EQ(oa.badness, ref.badness) << "frame " << t;
+      EXPECT_DOUBLE_EQ(ob.badness, ref.badness) << "frame " << t;
+    }
+    cx += 10.0;
+  }
 }
 
 TEST(MotionMonitor, OptionsValidate) {

@@ -55,26 +55,22 @@ bool IsBuiltinMonitor(std::string_view name);
 
 /// A monitor under another name: lets one factory (e.g. ATOM's) provide several monitors of a suite ("atom",
 /// "atom_noaug", ...) — what `score --atom NAME=FILE` and Python's atom={NAME: FILE} build. Evaluate delegates and
-/// renames the outputs (EvaluateBatch too).
+/// renames the outputs (EvaluateBatch too). The wrapped monitor keeps its stream memory in a slot of the new
+/// name: two renamed copies of one kind of stateful monitor (two probes with a motion cue, say) would otherwise
+/// share the slot their factory named, and each would see every frame of the track twice.
 class RenamedMonitor : public Monitor {
  public:
   RenamedMonitor(std::shared_ptr<const Monitor> inner, std::string name)
       : inner_(std::move(inner)), name_(std::move(name)) {}
   std::string name() const override { return name_; }
-  MonitorOutput Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept override {
-    MonitorOutput out = inner_->Evaluate(frame, state);
-    out.monitor = name_;
-    return out;
-  }
+  MonitorOutput Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept override;
   bool batches() const override { return inner_->batches(); }
   std::vector<MonitorOutput> EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
-                                           const std::vector<StreamState*>& states) const noexcept override {
-    std::vector<MonitorOutput> outs = inner_->EvaluateBatch(frames, states);
-    for (MonitorOutput& o : outs) o.monitor = name_;
-    return outs;
-  }
+                                           const std::vector<StreamState*>& states) const noexcept override;
 
  private:
+  StreamState* InnerState(StreamState* state) const;
+
   std::shared_ptr<const Monitor> inner_;
   std::string name_;
 };
