@@ -172,8 +172,8 @@ std::string ProbeModelInfo::ToJson() const {
 }
 
 base::StatusOr<ProbeModelInfo> ProbeModelInfo::FromJson(const std::string& json_text) {
-  const json j = json::parse(json_text, nullptr, /*allow_exceptions=*/false);
-  if (j.is_discarded() || !j.is_object()) return base::DataLossError("probe metadata is not a JSON object");
+  POSEWATCH_ASSIGN_OR_RETURN(const json j, internal::ParseRecord(json_text, "probe metadata"));
+  if (!j.is_object()) return base::DataLossError("probe metadata is not a JSON object");
   if (internal::JsonStringOr(j, "format", "") != kFormatName) {
     return base::DataLossError("probe metadata: key 'format' expected '" + std::string(kFormatName) + "', found " +
                                internal::JsonFound(j, "format"));

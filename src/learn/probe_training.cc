@@ -42,12 +42,12 @@ struct Labeller {
 Labeller ReadLabeller(const data::Dataset& ds) {
   Labeller l;
   const std::filesystem::path meta = std::filesystem::path(ds.spec().dataset_npz).parent_path() / "meta.json";
-  std::ifstream in(meta);
-  if (!in) return l;
-  std::stringstream text;
-  text << in.rdbuf();
-  const json j = json::parse(text.str(), nullptr, false);
-  if (j.is_discarded() || !j.is_object()) return l;
+  std::error_code ec;
+  if (!std::filesystem::exists(meta, ec)) return l;
+  // Read with the caps every outside JSON gets; a meta.json that cannot be read names no labeller.
+  base::StatusOr<json> parsed = base::ReadJsonFile(meta.string());
+  if (!parsed.ok() || !parsed->is_object()) return l;
+  const json& j = *parsed;
   l.estimator = internal::JsonStringOr(j, "estimator", "");
   l.fingerprint = internal::JsonStringOr(j, "estimator_fingerprint", "");
   l.features_layout = internal::JsonStringOr(j, "features_layout", "");
