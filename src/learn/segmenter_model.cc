@@ -144,7 +144,10 @@ base::StatusOr<SegmenterModel> SegmenterModel::Create(const SegmenterArchitectur
 }
 
 void SegmenterModel::set_precision(Precision precision) {
-  impl_->net->bf16 = ResolvePrecision(precision) == Precision::kBf16;
+  // kAuto is float32 for this network: its narrow U-Net at 96 px ran slower in bf16 than in float32 on oneDNN 2.6
+  // (inference and training, bench_learn BM_Segmenter*), the format conversions costing more than the
+  // convolutions save. An explicit kBf16 still gets bf16.
+  impl_->net->bf16 = precision != Precision::kAuto && ResolvePrecision(precision) == Precision::kBf16;
 }
 
 Precision SegmenterModel::precision() const { return impl_->net->bf16 ? Precision::kBf16 : Precision::kFp32; }

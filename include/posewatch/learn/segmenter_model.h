@@ -70,8 +70,8 @@ class SegmenterModel {
   const SegmenterInfo& info() const;
   SegmenterInfo& mutable_info();
   int64_t NumParameters() const;
-  /// The arithmetic of PersonProbability and of training's forward (learn/precision.h): ResolvePrecision(p), so
-  /// kAuto or kBf16 without CPU support become kFp32. Default kFp32. Not thread-safe against concurrent
+  /// The arithmetic of PersonProbability and of training's forward (learn/precision.h): kBf16 where the CPU has
+  /// it, else kFp32; kAuto is kFp32 for the segmenter (bf16 measured slower for it). Default kFp32. Not thread-safe against concurrent
   /// PersonProbability calls. precision() is the resolved one.
   void set_precision(Precision precision);
   Precision precision() const;
