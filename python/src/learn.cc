@@ -240,21 +240,26 @@ void DefineLearn(py::module_& m) {
   py::reinterpret_borrow<py::class_<HmrEstimatorHandle>>(m.attr("HmrEstimator"))
       .def_static(
           "load",
-          [](const py::handle& path_obj, const std::string& device, const std::string& body_model) {
+          [](const py::handle& path_obj, const std::string& device, const std::string& body_model,
+             const std::string& precision) {
             const std::string path = py::str(py::module_::import("os").attr("fspath")(path_obj)).cast<std::string>();
             learn::HmrEstimator::LoadOptions options;
             options.device = device;
             options.body_model = body_model;
+            options.precision = ValueOrThrow(learn::PrecisionFromString(precision));
             base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = [&] {
               py::gil_scoped_release release;
               return learn::HmrEstimator::Load(path, options);
             }();
             return HmrEstimatorHandle{ValueOrThrow(std::move(est))};
           },
-          py::arg("path"), py::arg("device") = "cpu", py::arg("body_model") = "",
+          // "auto" as `posewatch estimate --precision` defaults, so that the module and the CLI give the same
+          // numbers for the same call.
+          py::arg("path"), py::arg("device") = "cpu", py::arg("body_model") = "", py::arg("precision") = "auto",
           "Reads a model file written by `posewatch train-estimator` (or save()). device: 'cpu', 'cuda' or "
           "'cuda:N'; body_model: '' = the one recorded in the file, else 'builtin' or a path of the same vertex "
-          "count. Raises NotFoundError (missing file), StatusError (DATA_LOSS: not a posewatch-hmr file, e.g. "
+          "count; precision: 'fp32', 'bf16' (bfloat16 mixed precision on AVX-512 BF16 CPUs, fp32 elsewhere) or "
+          "'auto' (bf16 where the CPU has it, as the CLI's default). Raises NotFoundError (missing file), StatusError (DATA_LOSS: not a posewatch-hmr file, e.g. "
           "an ATOM model; UNAVAILABLE: device), InvalidArgumentError (body model of another vertex count).")
       .def_static(
           "create",
@@ -284,8 +289,8 @@ void DefineLearn(py::module_& m) {
           py::arg("regressor_hidden") = learn::HmrArchitecture{}.regressor_hidden,
           py::arg("num_betas") = learn::HmrArchitecture{}.num_betas, py::arg("mean_rotmat") = py::none(),
           py::arg("mean_betas") = py::none(), py::arg("mean_camera") = py::none(),
-          R"doc(A freshly initialised, untrained network (same seed = same weights): for tests and as the
-starting point of training. The architecture arguments are HmrArchitecture's (backbone 'resnet18' / 'resnet34'
+          R"doc(A freshly initialised, untrained network (same seed = same weights), running in fp32: for tests
+and as the starting point of training. The architecture arguments are HmrArchitecture's (backbone 'resnet18' / 'resnet34'
 / 'resnet50', input_size a multiple of 32 in [32, 512], ...); the mean parameters (the regressor's starting
 point) default to the rest pose upright in the camera frame, zero betas and camera [0.9, 0, 0]. body_model: None
 (built-in), a BodyModel or a path; it needs the 'h36m' regressor. Raises InvalidArgumentError naming the field.)doc")
@@ -312,6 +317,9 @@ leading N: pred_vertices [N,V,3], ..., valid [N] bool, reason (N strings). The G
                              [](const HmrEstimatorHandle& s) { return ArchitectureDict(s.estimator->info()); },
                              "The recorded HmrArchitecture fields, crop_size and body_model, as a dict.")
       .def_property_readonly("max_batch", [](const HmrEstimatorHandle& s) { return s.estimator->max_batch(); })
+      .def_property_readonly(
+          "precision", [](const HmrEstimatorHandle& s) { return std::string(learn::ToString(s.estimator->precision())); },
+          "The arithmetic it runs in: 'fp32' or 'bf16' (what load()'s precision resolved to on this CPU).")
       .def_property_readonly("num_parameters", [](const HmrEstimatorHandle& s) { return s.estimator->NumParameters(); })
       .def("__repr__", [](const HmrEstimatorHandle& s) {
         const learn::HmrArchitecture& a = s.estimator->info().architecture;

@@ -48,9 +48,26 @@ def test_estimate_batch_equals_the_cli_predictions(tiny, studio, studio_split, t
     assert np.abs(out["pred_vertices"][0] - out["pred_vertices"][1]).max() > 0
 
 
+def test_precision_defaults_to_the_clis_and_fp32_is_exact_on_request(tiny, studio, studio_split, tmp_dir):
+    _, path = tiny
+    run_cli("estimate", "--model", path, "--data", studio_split, "--out", tmp_dir / "fp32.npz",
+            "--precision", "fp32")
+    cli = np.load(tmp_dir / "fp32.npz")
+    fp32 = posewatch.HmrEstimator.load(path, precision="fp32")
+    assert fp32.precision == "fp32"
+    assert posewatch.HmrEstimator.load(path).precision in ("fp32", "bf16")  # auto: what this CPU has
+    out = fp32.estimate_batch(*dataset_requests(studio))
+    for k in KEYS:
+        assert_same(out[k], cli[k], k, rtol=1e-6, atol=1e-6)
+    with pytest.raises(posewatch.InvalidArgumentError) as e:
+        posewatch.HmrEstimator.load(path, precision="fp16")
+    assert "fp16" in str(e.value)
+
+
 def test_created_and_loaded_estimators_agree_and_one_request_equals_its_batch_row(tiny, studio):
     est, path = tiny
-    loaded = posewatch.HmrEstimator.load(path)
+    loaded = posewatch.HmrEstimator.load(path, precision="fp32")  # create() runs in fp32
+    assert est.precision == "fp32"
     assert loaded.architecture == est.architecture and loaded.num_parameters == est.num_parameters
     assert loaded.architecture["input_size"] == 32 and loaded.name == "posewatch-hmr"
     images, centers, scales = dataset_requests(studio)
