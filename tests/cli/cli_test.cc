@@ -93,7 +93,11 @@ TEST(DemoCli, DryRunLearnedTrainsTheEstimatorFirstAndSynthUsesItForTheEvaluation
   const std::string model = out + "/models/estimator.pt";
   const size_t train = r.out.find("train-estimator --out " + model);
   ASSERT_NE(train, std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("--samples 3000 --epochs 5 --time-budget 240"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--samples 5000 --epochs 10 --time-budget 600"), std::string::npos) << r.out;
+  // The quick preset trains the paper's ATOM and the probes; the ablations are the full preset's.
+  EXPECT_NE(r.out.find("--arch paper --ablation none"), std::string::npos) << r.out;
+  EXPECT_EQ(r.out.find("--ablation noAug"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--arch features"), std::string::npos) << r.out;
   const size_t studio = r.out.find("--out " + out + "/studio --force --estimator " + model);
   const size_t street = r.out.find("--out " + out + "/street --force --estimator " + model);
   EXPECT_NE(studio, std::string::npos) << r.out;

@@ -57,21 +57,23 @@ struct Preset {
   int input_size = 0;           ///< train: --input-size, px
   int atom_epochs = 0;          ///< train: --epochs
   int seg_epochs = 0;           ///< train-segmenter: --epochs
+  bool atom_ablations = false;  ///< also train ATOM's three ablations (noAug, noMask, noJoint: Table II)
   int label_splits = 0;         ///< extra labelled studio splits for the probe (a learned estimator only)
   int label_sequences = 0;      ///< each: --sequences
   int label_frames = 0;         ///< each: --frames per sequence
 };
 
 // quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples.
-// The whole demo must fit 18 minutes on a 2-core CPU; everything but the estimator takes ~13.5 of them, so the
-// estimator gets 3 000 renders and at most 240 s of training (17 min 19 s in all on the development machine;
-// the network reaches ~180 mm, README "Results"). `train-estimator`'s own defaults are the ~52-minute schedule
-// that meets the accuracy goal; `demo --estimator FILE.pt` watches such a model instead.
+// The whole demo must fit 18 minutes on a 2-core CPU. The estimator is what the rest is judged on, so it gets
+// the largest share: 5 000 renders and at most 600 s for rendering and training (its learning-rate schedule is
+// fitted to the budget), in bf16 where the CPU has it. ATOM's three ablations (Table II) would cost as much
+// again and are trained by the full preset only. `train-estimator`'s own defaults are the longer schedule that
+// meets the accuracy goal; `demo --estimator FILE.pt` watches such a model instead.
 Preset QuickPreset() {
   Preset p;
-  p.estimator.samples = 3000;
-  p.estimator.epochs = 5;
-  p.estimator.time_budget_s = 240;
+  p.estimator.samples = 5000;
+  p.estimator.epochs = 10;
+  p.estimator.time_budget_s = 600;
   p.studio_sequences = 100;
   p.studio_frames = 20;
   p.street_sequences = 40;
@@ -105,6 +107,7 @@ Preset FullPreset() {
   p.input_size = 224;
   p.atom_epochs = 30;
   p.seg_epochs = 20;
+  p.atom_ablations = true;
   p.label_splits = 4;
   p.label_sequences = 250;
   p.label_frames = 20;
@@ -236,8 +239,10 @@ class DemoCommand : public Command {
                        seg_model, "--epochs", std::to_string(p.seg_epochs), "--seed", seed(3)},
                       {seg_model},
                       learned ? "" : no_torch, ""});
-    const std::vector<std::pair<std::string, std::string>> atoms = {
-        {"atom", "none"}, {"atom_noaug", "noAug"}, {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}};
+    std::vector<std::pair<std::string, std::string>> atoms = {{"atom", "none"}};
+    if (p.atom_ablations) {
+      atoms.insert(atoms.end(), {{"atom_noaug", "noAug"}, {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}});
+    }
     for (const auto& [mname, ablation] : atoms) {
       const std::string path = o + "/models/" + mname + ".pt";
       stages.push_back({"train " + mname,
