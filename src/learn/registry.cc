@@ -36,7 +36,7 @@ bool RegisterLearnFactories() {
           return std::shared_ptr<const monitors::Monitor>(std::move(m));
         }
         POSEWATCH_ASSIGN_OR_RETURN(const Precision precision, PrecisionFromString(args.precision));
-        POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(args.model_path, {"cpu", precision}));
+        POSEWATCH_ASSIGN_OR_RETURN(AtomModel model, AtomModel::Load(args.model_path, {args.device, precision}));
         if (args.body_model != nullptr && model.info().body_model_vertices > 0 &&
             model.info().body_model_vertices != args.body_model->num_vertices()) {
           return base::InvalidArgumentError(

@@ -12,6 +12,7 @@
 #include <memory>
 
 #include "../command.h"
+#include "../precision_flag.h"
 #include "posewatch/base/progress.h"
 #ifdef POSEWATCH_CLI_HAS_LEARN
 #include "posewatch/learn/hmr_estimator.h"
@@ -78,6 +79,8 @@ class SynthCommand : public Command {
                                "file (.pt from train-estimator), which predicts from the rendered image and box")
                     ->capture_default_str();
     sim->excludes(est);
+    // The same default as `estimate`, so that a split labelled here and predictions written there agree.
+    precision_.Add(app, "a posewatch-hmr --estimator's encoder");
     app.add_option("--worst", worst_,
                    "With --preview: show the N worst samples by MPJPE (labelled with what went wrong) instead of "
                    "N evenly spread ones")
@@ -134,7 +137,7 @@ class SynthCommand : public Command {
     for (const std::string& a : sim_options_) POSEWATCH_RETURN_IF_ERROR(o.estimator.Set(a));
     std::unique_ptr<estimator::ImageEstimator> learned;
     if (estimator_ != "sim") {
-      POSEWATCH_ASSIGN_OR_RETURN(learned, LoadEstimator(estimator_));
+      POSEWATCH_ASSIGN_OR_RETURN(learned, LoadEstimator(estimator_, precision_.text()));
       o.image_estimator = learned.get();
     }
     base::ConsoleProgressBar bar(ProgressOptions(global));
@@ -150,17 +153,22 @@ class SynthCommand : public Command {
   }
 
  private:
-  static base::StatusOr<std::unique_ptr<estimator::ImageEstimator>> LoadEstimator(const std::string& path) {
+  static base::StatusOr<std::unique_ptr<estimator::ImageEstimator>> LoadEstimator(const std::string& path,
+                                                                                  const std::string& precision) {
 #ifdef POSEWATCH_CLI_HAS_LEARN
-    base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = learn::HmrEstimator::Load(path);
+    learn::HmrEstimator::LoadOptions load;
+    POSEWATCH_ASSIGN_OR_RETURN(load.precision, learn::PrecisionFromString(precision));
+    base::StatusOr<std::unique_ptr<learn::HmrEstimator>> est = learn::HmrEstimator::Load(path, load);
     if (!est.ok()) return est.status().WithContext("--estimator " + path);
     return std::unique_ptr<estimator::ImageEstimator>(std::move(*est));
 #else
+    (void)precision;
     return base::UnimplementedError("--estimator " + path +
                                     ": this build has no LibTorch (learn module), so only --estimator sim is available");
 #endif
   }
 
+  PrecisionFlag precision_;
   std::string out_;
   std::string preview_;
   std::vector<std::string> stats_;

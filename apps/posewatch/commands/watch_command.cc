@@ -18,8 +18,9 @@
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/quote.h"
-#include "posewatch/learn/atom_monitor.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/probe_monitor.h"
+#include "posewatch/monitors/registry.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/monitors/suite.h"
 #include "posewatch/video/foreground_masks.h"
@@ -81,7 +82,7 @@ class WatchCommand : public Command {
   void Configure(CLI::App& app) override {
     app.add_option("--video", video_, "Video file (e.g. /usr/share/doc/opencv-doc/examples/data/vtest.avi)")->required();
     app.add_option("--estimator", estimator_, "posewatch-hmr model file (train-estimator's .pt)")->required();
-    app.add_option("--atom", atom_, "Also run ATOM from this model file (posewatch train's .pt)");
+    app.add_option("--atom", atom_, "Also run this learned monitor (posewatch train's .pt: the paper's ATOM or a probe; the file says which)");
     app.add_option("--monitors", monitors_, "Built-in monitors, comma-separated (feature,canny,time,seg)")
         ->capture_default_str();
     app.add_option("--seg", seg_, "Segmentation for SegIoU: none or bgsub (the background-subtraction foreground; "
@@ -131,16 +132,27 @@ class WatchCommand : public Command {
       so.segmentation = o.segmentation;
       if (std::find(so.monitors.begin(), so.monitors.end(), "seg") == so.monitors.end()) so.monitors.push_back("seg");
     }
+    // The estimator's features (the mirrored crop doubles its work) only for a monitor that reads them.
+    bool features_needed = false;
     if (!atom_.empty()) {
-      learn::AtomMonitor::Options ao;
-      ao.device = device_;
-      ao.precision = load.precision;
-      base::StatusOr<std::unique_ptr<learn::AtomMonitor>> atom = learn::AtomMonitor::Load(atom_, ao);
+      // The same factory as `score --atom`: the file says its kind (the paper's ATOM or a probe), and the
+      // factory checks the body model and crop size against the frames.
+      monitors::FactoryArgs args;
+      args.model_path = atom_;
+      args.body_model = so.body_model;
+      args.precision = precision_.text();
+      args.device = device_;
+      base::StatusOr<std::shared_ptr<const monitors::Monitor>> atom = monitors::MakeRegisteredMonitor("atom", args);
       if (!atom.ok()) {
-        return base::Status(atom.status().code(), "--atom " + atom_ + ": cannot load an ATOM model: " + atom.status().message());
+        return base::Status(atom.status().code(), "--atom " + atom_ + ": cannot load a learned monitor: " +
+                                                      atom.status().message());
       }
-      so.extra_monitors.push_back(std::shared_ptr<const monitors::Monitor>(std::move(*atom)));
+      if (const auto* probe = dynamic_cast<const learn::ProbeMonitor*>(atom->get())) {
+        features_needed = probe->model().info().architecture.inputs == learn::ProbeInputs::kFeatures;
+      }
+      so.extra_monitors.push_back(std::move(*atom));
     }
+    (*est)->set_features(features_needed);
     for (const std::string& r : reject_) POSEWATCH_RETURN_IF_ERROR(AddRejectRule(r, &so.reject));
     base::StatusOr<monitors::MonitorSuite> created = monitors::MonitorSuite::Create(so);
     if (!created.ok() && !reject_.empty()) return created.status().WithContext("--reject");

@@ -45,6 +45,9 @@ struct FactoryArgs {
   /// Arithmetic of a learned monitor's network: "fp32" (default), "bf16" or "auto" (learn/precision.h; a
   /// factory of a network that has no bf16 path ignores it).
   std::string precision = "fp32";
+  /// Where a learned monitor's network runs: "cpu" (default), "cuda" or "cuda:N" (a factory of a network that
+  /// runs only on the CPU ignores it).
+  std::string device = "cpu";
 };
 
 using MonitorFactory = std::function<base::StatusOr<std::shared_ptr<const Monitor>>(const FactoryArgs&)>;
