@@ -59,6 +59,7 @@ struct Preset {
   int seg_epochs = 0;           ///< train-segmenter: --epochs
   bool atom_ablations = false;  ///< also train ATOM's three ablations (noAug, noMask, noJoint: Table II)
   int label_splits = 0;         ///< extra labelled studio splits for the probe (a learned estimator only)
+  int street_label_splits = 0;  ///< extra labelled street splits for the probe (train background pool)
   int label_sequences = 0;      ///< each: --sequences
   int label_frames = 0;         ///< each: --frames per sequence
 };
@@ -84,8 +85,11 @@ Preset QuickPreset() {
   p.input_size = 128;
   p.atom_epochs = 8;
   p.seg_epochs = 8;
-  // 200 more sequences labelled by the network for the probe: 40 of them select its epoch.
-  p.label_splits = 2;
+  // 500 more sequences labelled by the network for the probe (100 of them select its epoch): more labelled
+  // outputs, and outputs of the street domain (other seeds, the train background pool), are what raised its
+  // correlation most (README "Catching posewatch-hmr's failures").
+  p.label_splits = 4;
+  p.street_label_splits = 1;
   p.label_sequences = 100;
   p.label_frames = 10;
   return p;
@@ -109,6 +113,7 @@ Preset FullPreset() {
   p.seg_epochs = 20;
   p.atom_ablations = true;
   p.label_splits = 4;
+  p.street_label_splits = 2;
   p.label_sequences = 250;
   p.label_frames = 20;
   return p;
@@ -224,12 +229,17 @@ class DemoCommand : public Command {
     synth("street", "street", p.street_sequences, p.street_frames, 2, "eval", true);
     synth("segtrain_studio", "studio", p.seg_sequences, p.seg_frames, 101, "train", false);
     synth("segtrain_street", "street", p.seg_sequences, p.seg_frames, 102, "train", false);
-    // The probe's extra labelled splits: studio people over the train background pool, seeds of their own.
+    // The probe's extra labelled splits: studio and street people over the train background pool, seeds of their own.
     std::vector<std::string> label_dirs;
     if (!estimator_file.empty()) {
       for (int k = 0; k < p.label_splits; ++k) {
         const std::string name = "labels" + std::to_string(k + 1);
         synth(name, "studio", p.label_sequences, p.label_frames, 201 + k, "train", true);
+        label_dirs.push_back(o + "/" + name);
+      }
+      for (int k = 0; k < p.street_label_splits; ++k) {
+        const std::string name = "labels_street" + std::to_string(k + 1);
+        synth(name, "street", p.label_sequences, p.label_frames, 251 + k, "train", true);
         label_dirs.push_back(o + "/" + name);
       }
     }
