@@ -186,6 +186,11 @@ base::Status CheckCompatible(const data::Dataset& main, const Labeller& main_l, 
                                       std::to_string(extra.body_model().num_vertices()) + " vertices, the main "
                                       "split's (" + a + ") " + std::to_string(main.body_model().num_vertices()));
   }
+  // The same vertex count is not the same body: the losses the probe learns are measured on the model's mesh.
+  if (main.body_model().name() != extra.body_model().name()) {
+    return base::InvalidArgumentError("--extra-data " + b + ": its body model is '" + extra.body_model().name() +
+                                      "', the main split's (" + a + ") '" + main.body_model().name() + "'");
+  }
   const Labeller l = ReadLabeller(extra);
   if (!main_l.estimator.empty() && !l.estimator.empty() && main_l.estimator != l.estimator) {
     return base::InvalidArgumentError("--extra-data " + b + ": labelled by estimator '" + l.estimator +

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "learn/probe_net.h"
+#include "posewatch/body/body_model.h"
 #include "posewatch/body/builtin_model.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/estimator/predictions_file.h"
@@ -204,6 +205,26 @@ TEST_F(LabelledSplits, ExtraSplitsOfAnotherEstimatorAreRefused) {
   EXPECT_NE(r.status().message().find("estimator_fingerprint"), std::string::npos) << r.status().message();
   EXPECT_NE(r.status().message().find(dir_->file("other")), std::string::npos) << r.status().message();
   EXPECT_TRUE(TrainProbe(main, {&extra}, TinyOptions()).ok());
+}
+
+TEST_F(LabelledSplits, ExtraSplitsWithAnotherBodyModelAreRefused) {
+  // The built-in body under another name, and the extra split read with it: same vertex count, another model.
+  body::BodyModelData other = body::BodyModel::Builtin().data();
+  other.name = "other-body";
+  auto model = body::BodyModel::FromData(std::move(other));
+  ASSERT_TRUE(model.ok()) << model.status().ToString();
+  const std::string npz = dir_->file("other_body.npz");
+  ASSERT_TRUE(model->SaveNpz(npz).ok());
+  data::DatasetOverrides overrides;
+  overrides.body_model = npz;
+  auto extra = data::Dataset::Open(dir_->file("extra"), overrides);
+  ASSERT_TRUE(extra.ok()) << extra.status().ToString();
+  const data::Dataset main = Open("main");
+  auto r = TrainProbe(main, {&*extra}, TinyOptions());
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(r.status().message().find("body model is 'other-body'"), std::string::npos) << r.status().message();
+  EXPECT_NE(r.status().message().find(dir_->file("extra")), std::string::npos) << r.status().message();
 }
 
 TEST_F(LabelledSplits, TrainingIsReproducibleForTheSameSeedAndData) {
