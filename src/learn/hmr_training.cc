@@ -29,6 +29,12 @@
 namespace posewatch::learn {
 namespace {
 
+// kAuto trains in float32 (HmrTrainOptions::precision says why); kBf16 and kFp32 are what they say.
+Precision TrainingPrecision(Precision requested) {
+  return requested == Precision::kAuto ? Precision::kFp32 : requested;
+}
+
+
 using json = nlohmann::json;
 using internal::Clock;
 using internal::Seconds;
@@ -538,7 +544,7 @@ class HmrTrainer {
     if (options.distributed.enabled() && !options.distributed.sync_batch_norm) j["sync_batch_norm"] = false;
     // What the run computes in, not what was asked ("auto" means different things on different CPUs); an fp32
     // fingerprint stays what it always was.
-    if (ResolvePrecision(options.precision) == Precision::kBf16) j["precision"] = "bf16";
+    if (ResolvePrecision(TrainingPrecision(options.precision)) == Precision::kBf16) j["precision"] = "bf16";
     return j;
   }
 
@@ -660,7 +666,7 @@ base::StatusOr<HmrTrainResult> TrainHmr(const HmrTrainOptions& options,
   info.body_model = datasets.empty() ? options.body_model : datasets.front()->spec().body_model;
   info.training_options_json = options.ToJson();
   POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<HmrEstimator> est, HmrEstimator::Create(info, model, options.seed));
-  est->set_precision(options.precision);
+  est->set_precision(TrainingPrecision(options.precision));
   try {
     internal::ScopedSyncBatchNorm sync_batch_norm(options.distributed.sync_batch_norm ? comm.get() : nullptr);
     HmrTrainer trainer(options, train, validation, *est, info.mean, comm.get());

@@ -194,7 +194,9 @@ class DemoCommand : public Command {
         std::vector<std::string> args = {"train-estimator", "--out", estimator_file, "--samples",
                                          std::to_string(e.samples), "--epochs", std::to_string(e.epochs)};
         if (e.time_budget_s > 0) args.insert(args.end(), {"--time-budget", std::to_string(e.time_budget_s)});
-        args.insert(args.end(), {"--seed", seed(5)});
+        // bf16 explicitly: measured stable (and 1.5x faster) on this short schedule, unlike on train-estimator's
+        // default one, where `auto` therefore trains in fp32.
+        args.insert(args.end(), {"--seed", seed(5), "--precision", "bf16"});
         stages.push_back({"train-estimator", args,
                           {estimator_file, (fs::path(estimator_file).replace_extension("").string() + ".train.json")},
                           "", ""});

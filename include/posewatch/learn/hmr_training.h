@@ -135,9 +135,11 @@ struct HmrTrainOptions {
   HmrLossWeights loss;
   HmrAugmentOptions augment;
   /// Arithmetic of training (learn/precision.h): bf16 runs the encoder's forward and backward under bf16 autocast
-  /// with float32 master weights, a float32 regressor and float32 losses. Default kFp32 (library callers keep the
-  /// float32 trajectory); the CLI's --precision defaults to auto. The resolved precision is part of the resume
-  /// fingerprint (a bf16 checkpoint continues only in bf16) and stays with the returned model.
+  /// with float32 master weights, a float32 regressor and float32 losses. kAuto trains in float32: on the
+  /// 16 000-render schedule bf16 training was unstable here (the loss rose for two epochs mid-run and the network
+  /// ended worse; README "Mixed precision"), so bf16 is for a caller who asks for it (the demo's short schedule,
+  /// measured stable). Default kFp32. The resolved precision is part of the resume fingerprint (a bf16
+  /// checkpoint continues only in bf16) and stays with the returned model.
   Precision precision = Precision::kFp32;
   /// Checkpoint file ("" = none), written atomically after every epoch and when cancelled.
   std::string checkpoint_path;
