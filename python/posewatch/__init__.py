@@ -35,6 +35,7 @@ from ._posewatch import (  # noqa: F401
     MonitorOutput,
     MonitorSuite,
     NotFoundError,
+    RejectRules,
     ScoreTable,
     StatusError,
     StreamState,
@@ -55,7 +56,7 @@ if WITH_LEARN:  # LibTorch builds: the learned estimator
 
 __all__ = [
     "BodyModel", "Dataset", "Error", "FrameVerdict", "InvalidArgumentError", "MonitorOutput", "MonitorSuite",
-    "NotFoundError", "ScoreTable", "StatusError", "StreamState", "crop_image", "evaluate", "losses",
+    "NotFoundError", "RejectRules", "ScoreTable", "StatusError", "StreamState", "crop_image", "evaluate", "losses",
     "log_to_python_logging", "num_threads", "render_silhouette", "score", "set_log_level", "set_log_sink",
     "set_threads",
 ] + (["HmrEstimator"] if WITH_LEARN else [])

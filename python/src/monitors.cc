@@ -17,6 +17,7 @@
 #include "monitors_handles.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/reject_rules.h"
 #include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/segmentation.h"
 
@@ -36,6 +37,15 @@ struct SuiteArgs {
   std::string time_shape_average = "paper_half";
   int crop_size = geometry::kDefaultCropSize;
   cv::Size expected_image_size = cv::Size(0, 0);
+  std::string domain;
+  // As `posewatch score --precision` defaults: the same numbers for the same suite from the CLI and Python.
+  std::string precision = "auto";
+};
+
+/// posewatch.RejectRules: the rules of a RULES.json (what `posewatch calibrate` writes, `score --reject` reads).
+struct RejectRulesHandle {
+  std::vector<monitors::RejectRule> rules;
+  std::string path;
 };
 
 base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
@@ -45,6 +55,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
   monitors::FactoryArgs factory;
   factory.body_model = a.body_model;
   factory.crop_size = a.crop_size;
+  factory.precision = a.precision;
   for (const std::string& name : a.monitors) {
     if (name.empty()) continue;
     if (std::count(a.monitors.begin(), a.monitors.end(), name) > 1) {
@@ -98,6 +109,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
   o.prepare.crop_size = a.crop_size;
   o.prepare.expected_image_size = a.expected_image_size;
   o.reject = a.reject;
+  o.domain = a.domain;
   return monitors::MonitorSuite::Create(std::move(o));
 }
 
@@ -129,11 +141,32 @@ std::string OptionalPath(const py::handle& obj) {
   return py::str(py::module_::import("os").attr("fspath")(obj)).cast<std::string>();
 }
 
+RejectRulesHandle LoadRules(const std::string& path) {
+  base::StatusOr<std::vector<monitors::RejectRule>> rules = [&] {
+    py::gil_scoped_release release;
+    return monitors::ReadRejectRules(path);
+  }();
+  return RejectRulesHandle{ValueOrThrow(std::move(rules)), path};
+}
+
+py::dict RuleDict(const monitors::RejectRule& r) {
+  py::dict d;
+  d["monitor"] = r.monitor;
+  d["max_badness"] = r.max_badness;
+  d["reject_if_invalid"] = r.reject_if_invalid;
+  d["bin"] = r.bin.Describe();
+  d["guarantee"] = r.guarantee;
+  return d;
+}
+
 SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const body::BodyModel> body_model,
                         const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
                         const py::handle& seg_model, const py::handle& reject, int time_history,
-                        const std::string& time_shape_average, int crop_size, const py::handle& expected_image_size) {
+                        const std::string& time_shape_average, int crop_size, const py::handle& expected_image_size,
+                        const std::string& domain, const std::string& precision) {
   SuiteArgs a;
+  a.domain = domain;
+  a.precision = precision;
   a.monitors = StringListArg(monitors_obj, "monitors");
   a.body_model = std::move(body_model);
   // atom: "FILE", "NAME=FILE", a list of those, or {name: file}.
@@ -154,8 +187,13 @@ SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const bo
   a.seg_masks = OptionalPath(seg_masks);
   a.seg_mask_space = seg_mask_space;
   a.seg_model = OptionalPath(seg_model);
-  // reject: {name: max_badness} or [(name, max_badness[, reject_if_invalid]), ...].
-  if (py::isinstance<py::dict>(reject)) {
+  // reject: a RULES.json path (what `score --reject` reads), a RejectRules, {name: max_badness} or
+  // [(name, max_badness[, reject_if_invalid]), ...].
+  if (py::isinstance<RejectRulesHandle>(reject)) {
+    a.reject = reject.cast<const RejectRulesHandle&>().rules;
+  } else if (py::isinstance<py::str>(reject) || py::hasattr(reject, "__fspath__")) {
+    a.reject = LoadRules(OptionalPath(reject)).rules;
+  } else if (py::isinstance<py::dict>(reject)) {
     for (const auto& item : reject.cast<py::dict>()) {
       a.reject.push_back({item.first.cast<std::string>(), item.second.cast<double>(), true});
     }
@@ -325,6 +363,83 @@ std::vector<monitors::FrameVerdict> EvaluateBatch(const SuiteHandle& self, const
   return out;
 }
 
+/// The persons of one image through MonitorSuite::EvaluateBatch, as `watch` judges a frame: batched monitors (ATOM,
+/// the probes) run once over all of them, the others person by person in parallel.
+std::vector<monitors::FrameVerdict> EvaluateImage(const SuiteHandle& self, const py::handle& image,
+                                                  const py::handle& centers, const py::handle& scales,
+                                                  const py::handle& pred_vertices, const py::handle& pred_cameras,
+                                                  const py::handle& pred_betas, const py::handle& person_ids,
+                                                  const py::handle& states, const py::handle& pred_rotmats,
+                                                  const py::handle& pred_features, double timestamp_s, int threads) {
+  const int64_t V = self.suite->preparer().body_model().num_vertices();
+  FloatArray verts = FloatArg(pred_vertices, "pred_vertices", {-1, V, 3}, "NVC");
+  const int64_t n = verts.shape(0);
+  DoubleArray c = DoubleArg(centers, "centers", {n, 2});
+  DoubleArray sc = DoubleArg(scales, "scales", {n});
+  DoubleArray cams = DoubleArg(pred_cameras, "pred_cameras", {n, 3});
+  FloatArray betas, rotmats, features;
+  if (!pred_betas.is_none()) betas = FloatArg(pred_betas, "pred_betas", {n, -1}, "NB");
+  if (!pred_rotmats.is_none()) rotmats = FloatArg(pred_rotmats, "pred_rotmats", {n, 24, 3, 3});
+  if (!pred_features.is_none()) features = FloatArg(pred_features, "pred_features", {n, -1}, "NF");
+  Int64Array ids;
+  if (!person_ids.is_none()) ids = IntArg(person_ids, "person_ids", {n});
+  std::vector<StreamStateHandle*> handles(static_cast<size_t>(n), nullptr);
+  if (!states.is_none()) {
+    py::list sl = AsList(states);
+    if (static_cast<int64_t>(sl.size()) != n) {
+      ThrowInvalidArgument("states: expected " + std::to_string(n) + " StreamState objects (one per person; None = "
+                           "stateless), found " + std::to_string(sl.size()));
+    }
+    for (int64_t i = 0; i < n; ++i) {
+      const std::string name = "states[" + std::to_string(i) + "]";
+      handles[static_cast<size_t>(i)] = StateArg(sl[static_cast<size_t>(i)], name.c_str());
+    }
+  }
+  py::array keep;
+  const cv::Mat img = image.is_none() ? cv::Mat() : ImageArg(image, "image", &keep);
+  std::vector<monitors::Frame> frames(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    monitors::Frame& f = frames[static_cast<size_t>(i)];
+    f.image = img;
+    f.crop.center_px = Eigen::Vector2d(c.data()[2 * i], c.data()[2 * i + 1]);
+    f.crop.scale = sc.data()[i];
+    f.pred_vertices = Eigen::Map<const geometry::Points3f>(verts.data() + i * V * 3, V, 3);
+    f.pred_camera = {cams.data()[3 * i], cams.data()[3 * i + 1], cams.data()[3 * i + 2]};
+    if (!pred_betas.is_none()) {
+      const int64_t k = betas.shape(1);
+      f.pred_betas = std::vector<float>(betas.data() + i * k, betas.data() + (i + 1) * k);
+    }
+    if (!pred_rotmats.is_none()) {
+      body::RotationSet rs;
+      const float* r = rotmats.data() + i * 24 * 9;
+      for (int j = 0; j < 24; ++j) {
+        for (int e = 0; e < 9; ++e) rs[static_cast<size_t>(j)](e / 3, e % 3) = r[j * 9 + e];
+      }
+      f.pred_rotmat = rs;
+    }
+    if (!pred_features.is_none()) {
+      const int64_t k = features.shape(1);
+      f.pred_features = std::vector<float>(features.data() + i * k, features.data() + (i + 1) * k);
+    }
+    f.person_id = person_ids.is_none() ? -1 : ids.data()[i];
+    f.timestamp_s = timestamp_s;
+  }
+  // Each distinct stream is locked for the call (in address order, so that two calls never wait on each other).
+  std::vector<StreamStateHandle*> distinct;
+  for (StreamStateHandle* h : handles) {
+    if (h != nullptr && std::find(distinct.begin(), distinct.end(), h) == distinct.end()) distinct.push_back(h);
+  }
+  std::sort(distinct.begin(), distinct.end());
+  std::vector<monitors::StreamState*> state_ptrs(static_cast<size_t>(n), nullptr);
+  for (int64_t i = 0; i < n; ++i) {
+    if (handles[static_cast<size_t>(i)] != nullptr) state_ptrs[static_cast<size_t>(i)] = &handles[static_cast<size_t>(i)]->state;
+  }
+  py::gil_scoped_release release;
+  std::vector<std::unique_lock<std::mutex>> locks;
+  for (StreamStateHandle* h : distinct) locks.emplace_back(h->mutex);
+  return self.suite->EvaluateBatch(frames, state_ptrs, nullptr, threads);
+}
+
 // ---- score tables -----------------------------------------------------------------------------------------------
 
 py::dict PredictedDict(const monitors::PredictedLosses& p) {
@@ -369,6 +484,17 @@ ScoreTableHandle MakeScoreTable(pipeline::ScoreTable table) {
     add("_pred_rec_mm", OwningVector(std::move(rec)));
     add("_pred_shape_mm", OwningVector(std::move(shape)));
   }
+  if (table.has_decisions) {  // the CLI's decision, decision_reason columns (score --reject)
+    py::list decision, reason;
+    for (const auto& row : table.rows) {
+      decision.append(std::string(monitors::ToString(row.decision)));
+      reason.append(row.decision_reason);
+    }
+    h.columns.push_back("decision");
+    h.arrays[py::str("decision")] = decision;
+    h.columns.push_back("decision_reason");
+    h.arrays[py::str("decision_reason")] = reason;
+  }
   h.table = std::make_shared<const pipeline::ScoreTable>(std::move(table));
   return h;
 }
@@ -376,7 +502,8 @@ ScoreTableHandle MakeScoreTable(pipeline::ScoreTable table) {
 ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_obj, const py::handle& monitors_obj,
                        const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
                        const py::handle& seg_model, int time_history, const std::string& time_shape_average,
-                       int threads, bool check_images, const py::handle& out) {
+                       int threads, bool check_images, const py::handle& out, const py::handle& reject,
+                       const std::string& domain, const std::string& precision) {
   DatasetHandle ds = py::isinstance<DatasetHandle>(dataset_obj) ? dataset_obj.cast<DatasetHandle>()
                                                                  : OpenDataset(dataset_obj, py::kwargs());
   std::shared_ptr<const monitors::MonitorSuite> suite;
@@ -386,8 +513,10 @@ ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_ob
     }
     suite = suite_obj.cast<const SuiteHandle&>().suite;
   } else {
+    // As `score --domain`: domain-binned rules default to the dataset's domain.
     SuiteArgs a = SuiteArgsFrom(monitors_obj, ds.dataset->body_model_ptr(), atom, seg_masks, seg_mask_space, seg_model,
-                                py::none(), time_history, time_shape_average, geometry::kDefaultCropSize, py::none());
+                                reject, time_history, time_shape_average, geometry::kDefaultCropSize, py::none(),
+                                domain.empty() ? ds.dataset->spec().domain : domain, precision);
     base::StatusOr<monitors::MonitorSuite> s = [&] {
       py::gil_scoped_release release;
       return BuildSuite(a);
@@ -439,6 +568,11 @@ time_shape_average, crop_size, expected_image_size (W, H).
     state = posewatch.StreamState()
     v = suite.evaluate(image_bgr, center, scale, pred_vertices, pred_camera, pred_betas, person_id, state)
 )doc");
+  py::class_<RejectRulesHandle>(m, "RejectRules", R"doc(
+Reject rules from a RULES.json (`posewatch calibrate` writes it, `score --reject` reads it):
+    rules = posewatch.RejectRules.load("rules.json")
+    suite = posewatch.MonitorSuite(monitors=["canny"], atom="probe.pt", reject=rules, domain="street")
+Each verdict's decision is then the one `posewatch score --reject rules.json` writes for that frame.)doc");
   py::class_<ScoreTableHandle>(m, "ScoreTable", R"doc(
 The per-sample outputs of score(): a read-only mapping from the CSV column names of `posewatch score`
 ('index', then per monitor m: m_badness, m_valid, m_ms, m_pred_mask_iou, m_pred_mpjpe_mm, m_pred_rec_mm,
@@ -513,10 +647,11 @@ void DefineMonitors(py::module_& m) {
       .def(py::init([](const py::handle& monitors_obj, const py::handle& body_model, const py::handle& atom,
                        const py::handle& seg_masks, const std::string& seg_mask_space, const py::handle& seg_model,
                        const py::handle& reject, int time_history, const std::string& time_shape_average,
-                       int crop_size, const py::handle& expected_image_size) {
+                       int crop_size, const py::handle& expected_image_size, const std::string& domain,
+                       const std::string& precision) {
              SuiteArgs a = SuiteArgsFrom(monitors_obj, BodyModelArg(body_model), atom, seg_masks, seg_mask_space,
                                          seg_model, reject, time_history, time_shape_average, crop_size,
-                                         expected_image_size);
+                                         expected_image_size, domain, precision);
              base::StatusOr<monitors::MonitorSuite> s = [&] {
                py::gil_scoped_release release;
                return BuildSuite(a);
@@ -528,7 +663,12 @@ void DefineMonitors(py::module_& m) {
            py::arg("seg_mask_space") = "original", py::arg("seg_model") = py::none(), py::arg("reject") = py::none(),
            py::arg("time_history") = monitors::TimeMonitor::Options{}.history,
            py::arg("time_shape_average") = "paper_half", py::arg("crop_size") = geometry::kDefaultCropSize,
-           py::arg("expected_image_size") = py::none())
+           py::arg("expected_image_size") = py::none(), py::arg("domain") = "", py::arg("precision") = "auto",
+           R"doc(A suite configured as `posewatch score` / `watch` configure theirs. reject: a RULES.json path or a
+RejectRules (calibrate's rules, as `score --reject`), {monitor: max_badness} or [(monitor, max_badness[,
+reject_if_invalid]), ...]; domain: the deployment's domain for rules binned by domain ("studio", "street"; ""
+= such rules apply to no frame); precision: the learned monitors' arithmetic, 'fp32', 'bf16' or 'auto' (the
+CLI's default).)doc")
       .def("evaluate", &Evaluate, py::arg("image"), py::arg("center"), py::arg("scale"), py::arg("pred_vertices"),
            py::arg("pred_camera"), py::arg("pred_betas") = py::none(), py::arg("person_id") = -1,
            py::arg("state") = py::none(), py::kw_only(), py::arg("pred_rotmat") = py::none(),
@@ -547,12 +687,39 @@ the argument. The GIL is released while the monitors run.)doc")
            R"doc(evaluate() on N frames of different streams in parallel: images (N images or None), centers [N,2],
 scales [N], pred_vertices [N,V,3], pred_cameras [N,3], pred_betas [N,B] or None, person_ids [N] or None,
 states (N StreamState or None). Frames sharing a state run in batch order. Returns N FrameVerdicts.)doc")
+      .def("evaluate_image", &EvaluateImage, py::arg("image"), py::arg("centers"), py::arg("scales"),
+           py::arg("pred_vertices"), py::arg("pred_cameras"), py::arg("pred_betas") = py::none(),
+           py::arg("person_ids") = py::none(), py::arg("states") = py::none(), py::kw_only(),
+           py::arg("pred_rotmats") = py::none(), py::arg("pred_features") = py::none(),
+           py::arg("timestamp") = std::nan(""), py::arg("threads") = 0,
+           R"doc(The N persons of one image at once, as `posewatch watch` judges a video frame: image [H,W,3]
+uint8 BGR (or None), centers [N,2], scales [N], pred_vertices [N,V,3], pred_cameras [N,3], pred_betas [N,B],
+person_ids [N] and states (one StreamState per person, e.g. per track) or None, pred_rotmats [N,24,3,3] and
+pred_features [N,F] (the probes' inputs) or None. Batched monitors (ATOM, the probes) run one pass over all N;
+the others run person by person in parallel. Returns N FrameVerdicts, equal to evaluate() on each person in
+order (the batched networks to float rounding). The GIL is released.)doc")
       .def_property_readonly("monitor_names", [](const SuiteHandle& s) { return s.suite->monitor_names(); })
       .def_property_readonly("body_model", [](const SuiteHandle& s) { return BodyModelHandle{s.suite->options().body_model}; })
       .def("__repr__", [](const SuiteHandle& s) {
         std::string names;
         for (const auto& n : s.suite->monitor_names()) names += (names.empty() ? "" : ", ") + n;
         return "<posewatch.MonitorSuite [" + names + "]>";
+      });
+
+  py::reinterpret_borrow<py::class_<RejectRulesHandle>>(m.attr("RejectRules"))
+      .def_static("load", [](const py::handle& path) { return LoadRules(OptionalPath(path)); }, py::arg("path"),
+                  "Reads a rules file as `score --reject` does. Raises NotFoundError (missing file), "
+                  "InvalidArgumentError naming the JSON path, expected and found value (another schema, a bad "
+                  "rule), StatusError (DATA_LOSS: not JSON or nested too deeply; OUT_OF_RANGE: over 4 MiB).")
+      .def_property_readonly("rules", [](const RejectRulesHandle& r) {
+        py::list out;
+        for (const auto& rule : r.rules) out.append(RuleDict(rule));
+        return out;
+      }, "The rules as dicts: monitor, max_badness, reject_if_invalid, bin (in words), guarantee.")
+      .def_property_readonly("path", [](const RejectRulesHandle& r) { return r.path; })
+      .def("__len__", [](const RejectRulesHandle& r) { return r.rules.size(); })
+      .def("__repr__", [](const RejectRulesHandle& r) {
+        return "<posewatch.RejectRules " + std::to_string(r.rules.size()) + " rule(s) from " + r.path + ">";
       });
 
   py::reinterpret_borrow<py::class_<ScoreTableHandle>>(m.attr("ScoreTable"))
@@ -593,11 +760,12 @@ states (N StreamState or None). Frames sharing a state run in batch order. Retur
         py::arg("seg_masks") = py::none(), py::arg("seg_mask_space") = "original", py::arg("seg_model") = py::none(),
         py::arg("time_history") = monitors::TimeMonitor::Options{}.history,
         py::arg("time_shape_average") = "paper_half", py::arg("threads") = 0, py::arg("check_images") = true,
-        py::arg("out") = py::none(),
+        py::arg("out") = py::none(), py::arg("reject") = py::none(), py::arg("domain") = "",
+        py::arg("precision") = "auto",
         R"doc(Runs the monitors over every sample of a dataset, as `posewatch score` (sequences in parallel,
 the frames of a sequence in order so TimeM sees time). dataset: a Dataset or a path. Either a MonitorSuite or
-the suite arguments of the CLI (monitors, atom, seg_masks, ...; the dataset's body model). out: also write the
-CLI's CSV there. Returns a ScoreTable. The GIL is released.)doc");
+the suite arguments of the CLI (monitors, atom, seg_masks, reject = a RULES.json path or RejectRules, domain, ...;
+the dataset's body model). out: also write the CLI's CSV there. Returns a ScoreTable. The GIL is released.)doc");
 
   // Benchmark support (bench/python_evaluate_bench.py): the same frame evaluated n times in a C++ loop.
   m.def("_time_cpp_evaluate",

@@ -132,6 +132,87 @@ def test_reject_rules_decide_and_say_why(studio):
     assert not v.valid["time"] and v.reason["time"] and np.isnan(v.badness["time"]) and v.rejected
 
 
+def test_evaluate_image_equals_evaluate_person_by_person(studio):
+    # Five people in one image (the boxes and meshes of five samples over sample 0's image), twice in a row so that
+    # TimeM compares each person with their own previous frame.
+    suite = posewatch.MonitorSuite(monitors=CLASSICAL)
+    image = studio.image(0)
+    people = [frame_args(studio, i) for i in (0, 1, 2, 3, 5)]
+    ids = np.arange(len(people)) + 10
+    serial_states = [posewatch.StreamState() for _ in people]
+    batch_states = [posewatch.StreamState() for _ in people]
+    for _ in range(2):
+        serial = [suite.evaluate(**{**a, "image": image, "person_id": int(ids[k])}, state=serial_states[k])
+                  for k, a in enumerate(people)]
+        batch = suite.evaluate_image(image, np.stack([a["center"] for a in people]),
+                                     np.array([a["scale"] for a in people]),
+                                     np.stack([a["pred_vertices"] for a in people]),
+                                     np.stack([a["pred_camera"] for a in people]),
+                                     np.stack([a["pred_betas"] for a in people]), ids, batch_states, threads=2)
+        assert len(batch) == len(people)
+        for a, b in zip(serial, batch):
+            for m in CLASSICAL:
+                assert a.valid[m] == b.valid[m], m
+                if a.valid[m]:
+                    assert abs(a.badness[m] - b.badness[m]) <= 1e-6 * max(1.0, abs(a.badness[m])), m
+    assert all(v.valid["time"] for v in batch), "the second frame of each track is judged"
+    with pytest.raises(posewatch.InvalidArgumentError, match="states: expected 5"):
+        suite.evaluate_image(image, np.stack([a["center"] for a in people]), np.array([a["scale"] for a in people]),
+                             np.stack([a["pred_vertices"] for a in people]),
+                             np.stack([a["pred_camera"] for a in people]), states=[posewatch.StreamState()])
+
+
+def write_rules(path, rules):
+    import json
+    path.write_text(json.dumps({"schema": "posewatch.reject_rules/1", "rules": rules}))
+    return path
+
+
+def test_a_rules_file_decides_as_score_reject_and_its_domain_bins_follow_the_domain(studio, studio_split, tmp_dir,
+                                                                                   py_scores):
+    canny = float(np.nanmedian(py_scores["canny_badness"]))
+    feature = float(np.nanmedian(py_scores["feature_badness"]))
+    rules = write_rules(tmp_dir / "rules.json", [
+        {"monitor": "canny", "max_badness": canny, "reject_if_invalid": True, "bin": {"feature": "all"},
+         "guarantee": "test"},
+        {"monitor": "feature", "max_badness": feature, "reject_if_invalid": True,
+         "bin": {"feature": "domain", "domain": "street"}, "guarantee": ""}])
+    run_cli("score", "--data", studio_split, "--monitors", ",".join(CLASSICAL), "--reject", rules,
+            "--out", tmp_dir / "cli.csv")
+    import csv
+    with open(tmp_dir / "cli.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    cli = {"decision": [r["decision"] for r in rows], "decision_reason": [r["decision_reason"] for r in rows]}
+    loaded = posewatch.RejectRules.load(rules)
+    assert len(loaded) == 2 and loaded.rules[1]["bin"] == "domain street" and "2 rule(s)" in repr(loaded)
+    for reject in (rules, loaded):
+        table = posewatch.score(studio, monitors=CLASSICAL, reject=reject, threads=2)
+        assert list(table["decision"]) == list(cli["decision"])
+        assert list(table["decision_reason"]) == list(cli["decision_reason"])
+    # The same rules in a suite, frame by frame in stream order: the CLI's decision for every frame.
+    suite = posewatch.MonitorSuite(monitors=CLASSICAL, reject=loaded, domain="studio")
+    states = {}
+    for i in studio.sequence_order():
+        a = frame_args(studio, i)
+        v = suite.evaluate(state=states.setdefault(a["person_id"], posewatch.StreamState()), **a)
+        assert v.decision == cli["decision"][i], i
+    # In the street domain the feature rule applies as well: never fewer rejections, here more.
+    street = posewatch.score(studio, monitors=CLASSICAL, reject=rules, domain="street", threads=2)
+    n_studio = sum(d == "reject" for d in cli["decision"])
+    n_street = sum(d == "reject" for d in street["decision"])
+    assert n_street > n_studio > 0
+
+
+def test_rules_file_errors_name_the_file(tmp_dir):
+    with pytest.raises(posewatch.NotFoundError, match="no_rules.json"):
+        posewatch.RejectRules.load(tmp_dir / "no_rules.json")
+    bad = write_rules(tmp_dir / "bad_rules.json", [{"monitor": "canny", "max_badness": "high"}])
+    with pytest.raises(posewatch.Error, match="bad_rules.json"):
+        posewatch.RejectRules.load(bad)
+    with pytest.raises(posewatch.Error, match="bad_rules.json"):
+        posewatch.MonitorSuite(monitors=["canny"], reject=bad)
+
+
 def test_bad_frames_are_verdicts_not_errors(studio):
     suite = posewatch.MonitorSuite(monitors=["canny"])
     a = frame_args(studio, 0)
