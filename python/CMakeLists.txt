@@ -63,10 +63,16 @@ set_target_properties(posewatch_python PROPERTIES
 
 # The pure-Python part of the package next to the extension, so that build/python is importable as it is.
 set(POSEWATCH_PY_FILES posewatch/__init__.py)
+# A file rule, not a post-build step of the module: an edit of __init__.py alone reaches build/python too.
+set(_pw_py_outputs "")
 foreach(f IN LISTS POSEWATCH_PY_FILES)
-  add_custom_command(TARGET posewatch_python POST_BUILD
-    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/${f} ${CMAKE_BINARY_DIR}/python/${f})
+  add_custom_command(OUTPUT ${CMAKE_BINARY_DIR}/python/${f}
+    COMMAND ${CMAKE_COMMAND} -E copy_if_different ${CMAKE_CURRENT_SOURCE_DIR}/${f} ${CMAKE_BINARY_DIR}/python/${f}
+    DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/${f})
+  list(APPEND _pw_py_outputs ${CMAKE_BINARY_DIR}/python/${f})
 endforeach()
+add_custom_target(posewatch_python_files ALL DEPENDS ${_pw_py_outputs})
+add_dependencies(posewatch_python posewatch_python_files)
 
 # Debian's layout: prefix /usr -> lib/python3/dist-packages, any other prefix -> lib/python3.X/dist-packages (both
 # on Debian's sys.path for /usr/bin/python3 with /usr and /usr/local). Decided when installing, from the prefix
@@ -92,7 +98,15 @@ install(CODE "
   file(INSTALL DESTINATION \"\${CMAKE_INSTALL_PREFIX}/\${_pw_dir}/posewatch\" TYPE MODULE
        FILES \"$<TARGET_FILE:posewatch_python>\")
   file(INSTALL DESTINATION \"\${CMAKE_INSTALL_PREFIX}/\${_pw_dir}/posewatch\" TYPE FILE FILES ${_pw_py_sources})
-")
+  # `cmake --install --strip` and CPack (CPACK_STRIP_FILES) strip what install(TARGETS) installs; this module is
+  # installed by hand, so it is stripped by hand.
+  if(CMAKE_INSTALL_DO_STRIP)
+    execute_process(COMMAND \"${CMAKE_STRIP}\" --strip-unneeded
+                    \"\$ENV{DESTDIR}\${CMAKE_INSTALL_PREFIX}/\${_pw_dir}/posewatch/$<TARGET_FILE_NAME:posewatch_python>\")
+  endif()
+" COMPONENT python)
 
 set(POSEWATCH_PYTHON_BUILT TRUE PARENT_SCOPE)
 set(POSEWATCH_PYTHON_EXECUTABLE ${Python3_EXECUTABLE} PARENT_SCOPE)
+set(POSEWATCH_PYTHON_VERSION_MAJOR ${Python3_VERSION_MAJOR} PARENT_SCOPE)
+set(POSEWATCH_PYTHON_VERSION_MINOR ${Python3_VERSION_MINOR} PARENT_SCOPE)
