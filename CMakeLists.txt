@@ -112,6 +112,7 @@ if(POSEWATCH_BUILD_TESTS)
     add_subdirectory(tests/python)
   endif()
   add_subdirectory(tests/scripts)
+  add_subdirectory(tests/packaging)
 endif()
 if(POSEWATCH_BUILD_FUZZERS)
   add_subdirectory(fuzz)
@@ -120,14 +121,17 @@ if(POSEWATCH_BUILD_BENCHMARKS AND EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMake
   add_subdirectory(bench)
 endif()
 
-# Installation: `cmake --install build --prefix P` gives a package that find_package(posewatch) consumes.
-install(DIRECTORY include/posewatch DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+# Installation: `cmake --install build --prefix P` gives a package that find_package(posewatch) consumes. Three
+# components, one Debian package each (cmake/PosewatchPackaging.cmake, `make package`): runtime = the two
+# executables, dev = headers, static libraries and the CMake package config, python = the module.
+install(DIRECTORY include/posewatch DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} COMPONENT dev)
 install(FILES ${CMAKE_BINARY_DIR}/generated/posewatch/base/version.h
-        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/posewatch/base)
-install(EXPORT posewatchTargets NAMESPACE posewatch:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch)
+        DESTINATION ${CMAKE_INSTALL_INCLUDEDIR}/posewatch/base COMPONENT dev)
+install(EXPORT posewatchTargets NAMESPACE posewatch:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch COMPONENT dev)
 include(CMakePackageConfigHelpers)
 configure_package_config_file(cmake/posewatchConfig.cmake.in ${CMAKE_BINARY_DIR}/posewatchConfig.cmake
                               INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch)
 write_basic_package_version_file(${CMAKE_BINARY_DIR}/posewatchConfigVersion.cmake COMPATIBILITY SameMinorVersion)
 install(FILES ${CMAKE_BINARY_DIR}/posewatchConfig.cmake ${CMAKE_BINARY_DIR}/posewatchConfigVersion.cmake
-        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch)
+        DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/posewatch COMPONENT dev)
+include(PosewatchPackaging)

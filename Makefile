@@ -7,13 +7,16 @@
 #   make sanitize                 unit tests under ASan+UBSan, concurrency tests under TSan
 #   make soak                     bench_soak: RSS over 100 000 online frames and a long score, docs/soak_rss.png
 #   make ci-reliability           what .ci/run adds after make test: fuzz smoke + ASan parser tests and bad-input suite
+# Shipping:
+#   make package                  Debian packages posewatch, libposewatch-dev, python3-posewatch in build/packages/,
+#                                 then lintian on them (README "Debian packages")
 BUILD_DIR ?= build
 JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 
 FUZZ_SECONDS ?= 20
 
-.PHONY: all deps configure build test demo watch bench bench-distributed clean fuzz sanitize soak ci-reliability
+.PHONY: all deps configure build test demo watch bench bench-distributed clean fuzz sanitize soak ci-reliability package
 
 all: build
 
@@ -27,6 +30,11 @@ configure: deps $(BUILD_DIR)/build.ninja
 
 build: configure
 	cmake --build $(BUILD_DIR) -j $(JOBS)
+
+package: build
+	POSEWATCH_DEPS_PACKAGE=1 bash scripts/install-deps.sh
+	cd $(BUILD_DIR) && cpack -G DEB
+	bash scripts/lint-packages.sh $(BUILD_DIR)/packages
 
 test: build
 	cd $(BUILD_DIR) && ctest --output-on-failure -j $(JOBS)

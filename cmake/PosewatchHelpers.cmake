@@ -29,7 +29,7 @@ function(posewatch_add_module name)
   target_link_libraries(posewatch_${name} PUBLIC ${ARG_DEPS} PRIVATE ${ARG_PRIVATE_DEPS})
   target_compile_options(posewatch_${name} PRIVATE -Wall -Wextra -Wno-unused-parameter)
   set_target_properties(posewatch_${name} PROPERTIES EXPORT_NAME ${name} OUTPUT_NAME posewatch_${name})
-  install(TARGETS posewatch_${name} EXPORT posewatchTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+  install(TARGETS posewatch_${name} EXPORT posewatchTargets ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} COMPONENT dev)
 endfunction()
 
 # posewatch_add_test(MODULE SOURCES a_test.cc ... DEPS ...)

@@ -16,6 +16,8 @@ PACKAGES=(
 )
 # `make fuzz` only (libFuzzer needs clang and its runtime); `make test` and `make demo` never need them.
 if [ "${POSEWATCH_DEPS_FUZZ:-0}" = 1 ]; then PACKAGES+=(clang-14 libclang-rt-14-dev); fi
+# `make package` only: lintian checks the packages it builds.
+if [ "${POSEWATCH_DEPS_PACKAGE:-0}" = 1 ]; then PACKAGES+=(lintian); fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
