@@ -141,6 +141,15 @@ std::string OptionalPath(const py::handle& obj) {
   return py::str(py::module_::import("os").attr("fspath")(obj)).cast<std::string>();
 }
 
+/// A rule over all frames, named field by field (the bin and guarantee keep their defaults).
+monitors::RejectRule Rule(std::string monitor, double max_badness, bool reject_if_invalid) {
+  monitors::RejectRule r;
+  r.monitor = std::move(monitor);
+  r.max_badness = max_badness;
+  r.reject_if_invalid = reject_if_invalid;
+  return r;
+}
+
 RejectRulesHandle LoadRules(const std::string& path) {
   base::StatusOr<std::vector<monitors::RejectRule>> rules = [&] {
     py::gil_scoped_release release;
@@ -195,7 +204,7 @@ SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const bo
     a.reject = LoadRules(OptionalPath(reject)).rules;
   } else if (py::isinstance<py::dict>(reject)) {
     for (const auto& item : reject.cast<py::dict>()) {
-      a.reject.push_back({item.first.cast<std::string>(), item.second.cast<double>(), true});
+      a.reject.push_back(Rule(item.first.cast<std::string>(), item.second.cast<double>(), true));
     }
   } else if (!reject.is_none()) {
     for (const py::handle rule : reject) {
@@ -204,7 +213,7 @@ SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const bo
         ThrowInvalidArgument("reject: expected {name: max_badness} or (name, max_badness[, reject_if_invalid]) "
                              "tuples, found a tuple of " + std::to_string(t.size()));
       }
-      a.reject.push_back({t[0].cast<std::string>(), t[1].cast<double>(), t.size() == 3 ? t[2].cast<bool>() : true});
+      a.reject.push_back(Rule(t[0].cast<std::string>(), t[1].cast<double>(), t.size() == 3 ? t[2].cast<bool>() : true));
     }
   }
   a.time_history = time_history;
