@@ -293,39 +293,75 @@ monitors::FrameVerdict Evaluate(const SuiteHandle& self, const py::handle& image
   return EvaluateLocked(*self.suite, frame, s);
 }
 
+/// The per-person arrays of evaluate_batch / evaluate_image, checked once: pred_vertices [N,V,3] sets N, then
+/// centers [N,2], scales [N], pred_cameras [N,3], pred_betas [N,B] or None, person_ids [N] or None.
+struct PeopleArgs {
+  PeopleArgs(const monitors::MonitorSuite& suite, const py::handle& centers, const py::handle& scales,
+             const py::handle& pred_vertices, const py::handle& pred_cameras, const py::handle& pred_betas,
+             const py::handle& person_ids)
+      : V(suite.preparer().body_model().num_vertices()),
+        verts(FloatArg(pred_vertices, "pred_vertices", {-1, V, 3}, "NVC")),
+        n(verts.shape(0)),
+        c(DoubleArg(centers, "centers", {n, 2})),
+        sc(DoubleArg(scales, "scales", {n})),
+        cams(DoubleArg(pred_cameras, "pred_cameras", {n, 3})),
+        has_betas(!pred_betas.is_none()),
+        has_ids(!person_ids.is_none()) {
+    if (has_betas) betas = FloatArg(pred_betas, "pred_betas", {n, -1}, "NB");
+    if (has_ids) ids = IntArg(person_ids, "person_ids", {n});
+  }
+  /// Person i's box, mesh, camera, betas and id into `f` (the image and the rest are the caller's).
+  void Fill(int64_t i, monitors::Frame* f) const {
+    f->crop.center_px = Eigen::Vector2d(c.data()[2 * i], c.data()[2 * i + 1]);
+    f->crop.scale = sc.data()[i];
+    f->pred_vertices = Eigen::Map<const geometry::Points3f>(verts.data() + i * V * 3, V, 3);
+    f->pred_camera = {cams.data()[3 * i], cams.data()[3 * i + 1], cams.data()[3 * i + 2]};
+    if (has_betas) {
+      const int64_t k = betas.shape(1);
+      f->pred_betas = std::vector<float>(betas.data() + i * k, betas.data() + (i + 1) * k);
+    }
+    f->person_id = has_ids ? ids.data()[i] : -1;
+  }
+
+  int64_t V;
+  FloatArray verts;
+  int64_t n;
+  DoubleArray c, sc, cams;
+  bool has_betas, has_ids;
+  FloatArray betas;
+  Int64Array ids;
+};
+
+/// states: N StreamState objects (or None entries), or None for all; `unit` names what one of N is in messages.
+std::vector<StreamStateHandle*> StatesArg(const py::handle& states, int64_t n, const char* unit) {
+  std::vector<StreamStateHandle*> out(static_cast<size_t>(n), nullptr);
+  if (states.is_none()) return out;
+  py::list sl = AsList(states);
+  if (static_cast<int64_t>(sl.size()) != n) {
+    ThrowInvalidArgument("states: expected " + std::to_string(n) + " StreamState objects (one per " + unit +
+                         "; None = stateless), found " + std::to_string(sl.size()));
+  }
+  for (int64_t i = 0; i < n; ++i) {
+    const std::string name = "states[" + std::to_string(i) + "]";
+    out[static_cast<size_t>(i)] = StateArg(sl[static_cast<size_t>(i)], name.c_str());
+  }
+  return out;
+}
+
 std::vector<monitors::FrameVerdict> EvaluateBatch(const SuiteHandle& self, const py::handle& images,
                                                   const py::handle& centers, const py::handle& scales,
                                                   const py::handle& pred_vertices, const py::handle& pred_cameras,
                                                   const py::handle& pred_betas, const py::handle& person_ids,
                                                   const py::handle& states, int threads) {
-  const int64_t V = self.suite->preparer().body_model().num_vertices();
-  FloatArray verts = FloatArg(pred_vertices, "pred_vertices", {-1, V, 3}, "NVC");
-  const int64_t n = verts.shape(0);
-  DoubleArray c = DoubleArg(centers, "centers", {n, 2});
-  DoubleArray sc = DoubleArg(scales, "scales", {n});
-  DoubleArray cams = DoubleArg(pred_cameras, "pred_cameras", {n, 3});
-  FloatArray betas;
-  if (!pred_betas.is_none()) betas = FloatArg(pred_betas, "pred_betas", {n, -1}, "NB");
-  Int64Array ids;
-  if (!person_ids.is_none()) ids = IntArg(person_ids, "person_ids", {n});
+  const PeopleArgs people(*self.suite, centers, scales, pred_vertices, pred_cameras, pred_betas, person_ids);
+  const int64_t n = people.n;
   // images: a sequence of N images (or None), or one [N,H,W,C] array.
   py::list image_list = AsList(images);
   if (static_cast<int64_t>(image_list.size()) != n) {
     ThrowInvalidArgument("images: expected " + std::to_string(n) + " images (one per frame of pred_vertices), found " +
                          std::to_string(image_list.size()));
   }
-  std::vector<StreamStateHandle*> state_ptrs(static_cast<size_t>(n), nullptr);
-  if (!states.is_none()) {
-    py::list sl = AsList(states);
-    if (static_cast<int64_t>(sl.size()) != n) {
-      ThrowInvalidArgument("states: expected " + std::to_string(n) + " StreamState objects (one per frame; None = "
-                           "stateless), found " + std::to_string(sl.size()));
-    }
-    for (int64_t i = 0; i < n; ++i) {
-      const std::string name = "states[" + std::to_string(i) + "]";
-      state_ptrs[static_cast<size_t>(i)] = StateArg(sl[static_cast<size_t>(i)], name.c_str());
-    }
-  }
+  const std::vector<StreamStateHandle*> state_ptrs = StatesArg(states, n, "frame");
   std::vector<monitors::Frame> frames(static_cast<size_t>(n));
   std::vector<py::array> keep(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) {
@@ -333,15 +369,7 @@ std::vector<monitors::FrameVerdict> EvaluateBatch(const SuiteHandle& self, const
     const py::handle img = image_list[static_cast<size_t>(i)];
     const std::string name = "images[" + std::to_string(i) + "]";
     f.image = img.is_none() ? cv::Mat() : ImageArg(img, name.c_str(), &keep[static_cast<size_t>(i)]);
-    f.crop.center_px = Eigen::Vector2d(c.data()[2 * i], c.data()[2 * i + 1]);
-    f.crop.scale = sc.data()[i];
-    f.pred_vertices = Eigen::Map<const geometry::Points3f>(verts.data() + i * V * 3, V, 3);
-    f.pred_camera = {cams.data()[3 * i], cams.data()[3 * i + 1], cams.data()[3 * i + 2]};
-    if (!pred_betas.is_none()) {
-      const int64_t k = betas.shape(1);
-      f.pred_betas = std::vector<float>(betas.data() + i * k, betas.data() + (i + 1) * k);
-    }
-    f.person_id = person_ids.is_none() ? -1 : ids.data()[i];
+    people.Fill(i, &f);
   }
   // Frames sharing a StreamState run in batch order on one thread; distinct streams in parallel.
   std::vector<std::vector<int64_t>> groups;
@@ -380,44 +408,19 @@ std::vector<monitors::FrameVerdict> EvaluateImage(const SuiteHandle& self, const
                                                   const py::handle& pred_betas, const py::handle& person_ids,
                                                   const py::handle& states, const py::handle& pred_rotmats,
                                                   const py::handle& pred_features, double timestamp_s, int threads) {
-  const int64_t V = self.suite->preparer().body_model().num_vertices();
-  FloatArray verts = FloatArg(pred_vertices, "pred_vertices", {-1, V, 3}, "NVC");
-  const int64_t n = verts.shape(0);
-  DoubleArray c = DoubleArg(centers, "centers", {n, 2});
-  DoubleArray sc = DoubleArg(scales, "scales", {n});
-  DoubleArray cams = DoubleArg(pred_cameras, "pred_cameras", {n, 3});
-  FloatArray betas, rotmats, features;
-  if (!pred_betas.is_none()) betas = FloatArg(pred_betas, "pred_betas", {n, -1}, "NB");
+  const PeopleArgs people(*self.suite, centers, scales, pred_vertices, pred_cameras, pred_betas, person_ids);
+  const int64_t n = people.n;
+  FloatArray rotmats, features;
   if (!pred_rotmats.is_none()) rotmats = FloatArg(pred_rotmats, "pred_rotmats", {n, 24, 3, 3});
   if (!pred_features.is_none()) features = FloatArg(pred_features, "pred_features", {n, -1}, "NF");
-  Int64Array ids;
-  if (!person_ids.is_none()) ids = IntArg(person_ids, "person_ids", {n});
-  std::vector<StreamStateHandle*> handles(static_cast<size_t>(n), nullptr);
-  if (!states.is_none()) {
-    py::list sl = AsList(states);
-    if (static_cast<int64_t>(sl.size()) != n) {
-      ThrowInvalidArgument("states: expected " + std::to_string(n) + " StreamState objects (one per person; None = "
-                           "stateless), found " + std::to_string(sl.size()));
-    }
-    for (int64_t i = 0; i < n; ++i) {
-      const std::string name = "states[" + std::to_string(i) + "]";
-      handles[static_cast<size_t>(i)] = StateArg(sl[static_cast<size_t>(i)], name.c_str());
-    }
-  }
+  const std::vector<StreamStateHandle*> handles = StatesArg(states, n, "person");
   py::array keep;
   const cv::Mat img = image.is_none() ? cv::Mat() : ImageArg(image, "image", &keep);
   std::vector<monitors::Frame> frames(static_cast<size_t>(n));
   for (int64_t i = 0; i < n; ++i) {
     monitors::Frame& f = frames[static_cast<size_t>(i)];
     f.image = img;
-    f.crop.center_px = Eigen::Vector2d(c.data()[2 * i], c.data()[2 * i + 1]);
-    f.crop.scale = sc.data()[i];
-    f.pred_vertices = Eigen::Map<const geometry::Points3f>(verts.data() + i * V * 3, V, 3);
-    f.pred_camera = {cams.data()[3 * i], cams.data()[3 * i + 1], cams.data()[3 * i + 2]};
-    if (!pred_betas.is_none()) {
-      const int64_t k = betas.shape(1);
-      f.pred_betas = std::vector<float>(betas.data() + i * k, betas.data() + (i + 1) * k);
-    }
+    people.Fill(i, &f);
     if (!pred_rotmats.is_none()) {
       body::RotationSet rs;
       const float* r = rotmats.data() + i * 24 * 9;
@@ -430,7 +433,6 @@ std::vector<monitors::FrameVerdict> EvaluateImage(const SuiteHandle& self, const
       const int64_t k = features.shape(1);
       f.pred_features = std::vector<float>(features.data() + i * k, features.data() + (i + 1) * k);
     }
-    f.person_id = person_ids.is_none() ? -1 : ids.data()[i];
     f.timestamp_s = timestamp_s;
   }
   // Each distinct stream is locked for the call (in address order, so that two calls never wait on each other).
