@@ -51,7 +51,7 @@ include(GNUInstallDirs)
 
 find_package(Threads REQUIRED)
 find_package(Eigen3 3.4 REQUIRED NO_MODULE)
-find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d videoio video objdetect highgui)
+find_package(OpenCV 4 REQUIRED COMPONENTS core imgproc imgcodecs features2d videoio video objdetect highgui dnn)
 # Debian's libzip CMake config references the zipcmp tools it does not ship; use pkg-config.
 find_package(PkgConfig REQUIRED)
 pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
@@ -59,6 +59,9 @@ find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 if(POSEWATCH_WITH_TORCH)
   find_package(Torch REQUIRED)
+  # The ONNX export (module deploy) writes graphs with Debian's libonnx-dev, whose config needs Protobuf first.
+  find_package(Protobuf REQUIRED)
+  find_package(ONNX REQUIRED)
 endif()
 
 configure_file(cmake/version.h.in ${CMAKE_BINARY_DIR}/generated/posewatch/base/version.h @ONLY)
@@ -74,9 +77,9 @@ endif()
 
 # Modules in dependency order (a module may depend only on modules before it). A module folder that does not
 # exist yet, or whose posewatch:: dependencies are not built, is skipped with a warning.
-set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors eval learn report pipeline video)
+set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors eval learn deploy report pipeline video)
 foreach(module IN LISTS POSEWATCH_MODULES)
-  if(module STREQUAL "learn" AND NOT POSEWATCH_WITH_TORCH)
+  if((module STREQUAL "learn" OR module STREQUAL "deploy") AND NOT POSEWATCH_WITH_TORCH)
     continue()
   endif()
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/src/${module}/CMakeLists.txt)

@@ -40,7 +40,7 @@ set(CPACK_DEBIAN_DEV_PACKAGE_SECTION libdevel)
 # The static libraries' own dependencies, as the package config finds them (posewatchConfig.cmake.in).
 set(_pw_dev_depends "libeigen3-dev, libopencv-dev, nlohmann-json3-dev, libzip-dev, zlib1g-dev, pkg-config")
 if(POSEWATCH_WITH_TORCH)
-  string(APPEND _pw_dev_depends ", libtorch-dev")
+  string(APPEND _pw_dev_depends ", libtorch-dev, libprotobuf-dev, libonnx-dev")
 endif()
 set(CPACK_DEBIAN_DEV_PACKAGE_DEPENDS "${_pw_dev_depends}")
 set(CPACK_COMPONENT_DEV_DESCRIPTION

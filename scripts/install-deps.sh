@@ -9,7 +9,7 @@ PACKAGES=(
   libeigen3-dev libopencv-dev libtorch-dev
   libopenblas0-openmp libtcmalloc-minimal4
   libzip-dev zlib1g-dev nlohmann-json3-dev libcli11-dev
-  libgloo-dev
+  libgloo-dev libonnx-dev
   libgtest-dev libgmock-dev libbenchmark-dev
   pybind11-dev python3-dev python3-numpy python3-pytest
   opencv-doc chromium

@@ -32,6 +32,7 @@ posewatch_cli_command(commands/estimate_command.cc DEPS posewatch::learn posewat
 posewatch_cli_command(commands/train_segmenter_command.cc DEPS posewatch::learn posewatch::synth posewatch::data)
 posewatch_cli_command(commands/train_estimator_command.cc DEPS posewatch::learn posewatch::data)
 posewatch_cli_command(commands/watch_command.cc DEPS posewatch::video posewatch::learn posewatch::monitors)
+posewatch_cli_command(commands/export_command.cc DEPS posewatch::deploy posewatch::learn)
 
 list(REMOVE_DUPLICATES POSEWATCH_CLI_CORE_DEPS)
 list(REMOVE_DUPLICATES POSEWATCH_CLI_FULL_DEPS)

@@ -39,9 +39,9 @@ namespace {
 // The commands of posewatch-full only: they need LibTorch (learn) or OpenCV's video I/O (synth, watch), whose
 // shared libraries take most of a second to load. Keep in step with the non-CORE posewatch_cli_command()s.
 constexpr std::string_view kFullCommands[] = {"synth", "train", "train-estimator", "train-segmenter", "estimate",
-                                              "watch"};
+                                              "watch", "export"};
 // Of those, the ones that exist only in LibTorch builds.
-constexpr std::string_view kLearnCommands[] = {"train", "train-estimator", "train-segmenter", "estimate"};
+constexpr std::string_view kLearnCommands[] = {"train", "train-estimator", "train-segmenter", "estimate", "export"};
 // `score` flags that load a network (the learn module's factories): such a score runs in posewatch-full.
 constexpr std::string_view kFullScoreFlags[] = {"--atom", "--seg-model"};
 // The monitors the core's `score` builds itself (monitors::kBuiltinMonitorNames; the core does not link learn).
