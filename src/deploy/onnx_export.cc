@@ -328,6 +328,7 @@ base::Status OnnxExportRequest::Validate() const {
 
 base::StatusOr<OnnxExportResult> ExportOnnx(const OnnxExportRequest& request) {
   POSEWATCH_RETURN_IF_ERROR(request.Validate());
+  POSEWATCH_RETURN_IF_ERROR(base::CheckOutputFile(request.out_path));  // before the work: fail in milliseconds
   POSEWATCH_ASSIGN_OR_RETURN(const ModelKind kind, DetectModelKind(request.model_path));
   Export ex;
   ex.result.kind = kind;

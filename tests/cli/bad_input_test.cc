@@ -481,6 +481,24 @@ void AddReliabilityCases(const std::function<void(Case)>& add) {
   // ---------------------------------------------------------------- late failures and leftovers
   add({"ScoreOutputFolderMissingFailsBeforeTheWork", nullptr, score_to("{DIR}/nope/s.csv"), Expect::kRuntimeError,
        {"--out", "{DIR}/nope/s.csv", "does not exist"}, "{DIR}/nope"});
+  add({"ExportOfATextFileNamesItNotAModel", [](const CaseDir& c) { WriteBytes(c.Path("notes.pt"), "not a model\n"); },
+       [](const CaseDir& c) { return Args{"export", "--model", c.Path("notes.pt"), "--out", c.Path("x.onnx")}; },
+       Expect::kRuntimeError, {"{DIR}/notes.pt", "not a posewatch model"}, "{DIR}/x.onnx"});
+  add({"ExportOfAnUnknownFormatNamesIt", nullptr,
+       [](const CaseDir& c) {
+         return Args{"export", "--model", c.models + "/segmenter.pt", "--format", "tensorrt", "--out", c.Path("x.onnx")};
+       },
+       Expect::kRuntimeError, {"format", "'tensorrt'"}, "{DIR}/x.onnx", "", 0, {}, nullptr, true});
+  add({"ExportVerifyWithoutDataFailsBeforeWriting", nullptr,
+       [](const CaseDir& c) {
+         return Args{"export", "--model", c.models + "/segmenter.pt", "--out", c.Path("x.onnx"), "--verify"};
+       },
+       Expect::kRuntimeError, {"--verify", "--data"}, "{DIR}/x.onnx", "", 0, {}, nullptr, true});
+  add({"ExportOutputFolderMissingFailsBeforeTheWork", nullptr,
+       [](const CaseDir& c) {
+         return Args{"export", "--model", c.models + "/estimator.pt", "--out", c.Path("nope/x.onnx")};
+       },
+       Expect::kRuntimeError, {"{DIR}/nope/x.onnx", "does not exist"}, "{DIR}/nope", "", 0, {}, nullptr, true});
   add({"EstimateOutputFolderMissingFailsBeforeTheWork", nullptr,
        [](const CaseDir& c) {
          return Args{"estimate", "--model", c.models + "/estimator.pt", "--data", c.split, "--out",
