@@ -1,8 +1,8 @@
 // python/src/monitors.cc — MonitorSuite, StreamState, FrameVerdict, ScoreTable and score(): the online API.
 //
-// The suite is configured exactly as `posewatch score` configures it from its flags (apps/posewatch/commands/
-// score_command.cc, BuildSuiteFromFlags): the same built-in names, the same registry factories for "atom" and
-// seg_model, the same TimeM options and defaults, so that score() gives the CLI's numbers.
+// The suite is described by the library's monitors::SuiteSpec and built by monitors::BuildSuite, as `posewatch
+// score` and `watch` build theirs from their flags: the same names, factories, checks and defaults, so that
+// score() gives the CLI's numbers.
 #include <opencv2/core.hpp>
 
 #include <algorithm>
@@ -17,6 +17,7 @@
 #include "monitors_handles.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/suite_spec.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/segmentation.h"
@@ -24,94 +25,15 @@
 namespace posewatch::python {
 namespace {
 
-/// Everything MonitorSuite(...) / score(...) can be told (the Python names of the CLI's flags).
-struct SuiteArgs {
-  std::vector<std::string> monitors;
-  std::shared_ptr<const body::BodyModel> body_model;
-  std::vector<std::pair<std::string, std::string>> atom;  // (monitor name, model file)
-  std::string seg_masks;
-  std::string seg_mask_space = "original";
-  std::string seg_model;
-  std::vector<monitors::RejectRule> reject;
-  int time_history = monitors::TimeMonitor::Options{}.history;
-  std::string time_shape_average = "paper_half";
-  int crop_size = geometry::kDefaultCropSize;
-  cv::Size expected_image_size = cv::Size(0, 0);
-  std::string domain;
-  // As `posewatch score --precision` defaults: the same numbers for the same suite from the CLI and Python.
-  std::string precision = "auto";
-};
+/// Everything MonitorSuite(...) / score(...) can be told: the library's description of a suite, which
+/// `posewatch score` and `watch` fill from their flags (one BuildSuite, one set of checks and defaults).
+using SuiteArgs = monitors::SuiteSpec;
 
 /// posewatch.RejectRules: the rules of a RULES.json (what `posewatch calibrate` writes, `score --reject` reads).
 struct RejectRulesHandle {
   std::vector<monitors::RejectRule> rules;
   std::string path;
 };
-
-base::StatusOr<monitors::MonitorSuite> BuildSuite(const SuiteArgs& a) {
-  monitors::MonitorSuite::Options o;
-  o.body_model = a.body_model;
-  o.monitors.clear();
-  monitors::FactoryArgs factory;
-  factory.body_model = a.body_model;
-  factory.crop_size = a.crop_size;
-  factory.precision = a.precision;
-  for (const std::string& name : a.monitors) {
-    if (name.empty()) continue;
-    if (std::count(a.monitors.begin(), a.monitors.end(), name) > 1) {
-      return base::InvalidArgumentError("monitors: '" + name + "' is listed twice");
-    }
-    if (monitors::IsBuiltinMonitor(name)) {
-      o.monitors.push_back(name);
-    } else if (name == "atom") {
-      if (a.atom.empty()) return base::InvalidArgumentError("monitors: 'atom' needs atom=FILE");
-    } else {
-      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m,
-                                 monitors::MakeRegisteredMonitor(name, factory));
-      o.extra_monitors.push_back(std::move(m));
-    }
-  }
-  std::vector<std::string> atom_names;
-  for (const auto& [name, path] : a.atom) {
-    if (path.empty()) return base::InvalidArgumentError("atom '" + name + "': expected a model file");
-    if (monitors::IsBuiltinMonitor(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
-      return base::InvalidArgumentError("atom '" + name + "=" + path + "': monitor name '" + name +
-                                        "' is already used; give each model its own NAME=FILE");
-    }
-    atom_names.push_back(name);
-    monitors::FactoryArgs f = factory;
-    f.model_path = path;
-    POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m, monitors::MakeRegisteredMonitor("atom", f));
-    if (name != m->name()) m = std::make_shared<monitors::RenamedMonitor>(std::move(m), name);
-    o.extra_monitors.push_back(std::move(m));
-  }
-  if (o.monitors.empty() && o.extra_monitors.empty()) {
-    return base::InvalidArgumentError("monitors: expected at least one of feature, canny, time, seg, atom");
-  }
-  const bool seg = std::find(o.monitors.begin(), o.monitors.end(), "seg") != o.monitors.end();
-  if (seg) {
-    if (!a.seg_masks.empty() && !a.seg_model.empty()) {
-      return base::InvalidArgumentError("seg_masks, seg_model: give one of them, not both");
-    }
-    if (!a.seg_masks.empty()) {
-      POSEWATCH_ASSIGN_OR_RETURN(monitors::MaskSpace space, monitors::MaskSpaceFromString(a.seg_mask_space));
-      POSEWATCH_ASSIGN_OR_RETURN(o.segmentation, monitors::OpenPrecomputedMasks(a.seg_masks, space));
-    } else if (!a.seg_model.empty()) {
-      monitors::FactoryArgs f = factory;
-      f.model_path = a.seg_model;
-      POSEWATCH_ASSIGN_OR_RETURN(o.segmentation, monitors::MakeRegisteredSegmentation("model", f));
-    } else {
-      return base::InvalidArgumentError("monitors: 'seg' needs seg_masks=PATH or seg_model=FILE");
-    }
-  }
-  o.time.history = a.time_history;
-  POSEWATCH_ASSIGN_OR_RETURN(o.time.shape_average, monitors::ShapeAverageFromString(a.time_shape_average));
-  o.prepare.crop_size = a.crop_size;
-  o.prepare.expected_image_size = a.expected_image_size;
-  o.reject = a.reject;
-  o.domain = a.domain;
-  return monitors::MonitorSuite::Create(std::move(o));
-}
 
 std::vector<std::string> StringListArg(const py::handle& obj, const char* name) {
   if (py::isinstance<py::str>(obj)) {
@@ -172,26 +94,29 @@ SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const bo
                         const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
                         const py::handle& seg_model, const py::handle& reject, int time_history,
                         const std::string& time_shape_average, int crop_size, const py::handle& expected_image_size,
-                        const std::string& domain, const std::string& precision) {
+                        const std::string& domain, const std::string& precision, const py::handle& ema) {
   SuiteArgs a;
   a.domain = domain;
   a.precision = precision;
   a.monitors = StringListArg(monitors_obj, "monitors");
   a.body_model = std::move(body_model);
   // atom: "FILE", "NAME=FILE", a list of those, or {name: file}.
-  auto split_atom = [](const std::string& flag) -> std::pair<std::string, std::string> {
-    const size_t eq = flag.find('=');
-    if (eq == std::string::npos || eq == 0) return {"atom", flag};
-    return {flag.substr(0, eq), flag.substr(eq + 1)};
-  };
   if (py::isinstance<py::dict>(atom)) {
     for (const auto& item : atom.cast<py::dict>()) {
-      a.atom.emplace_back(item.first.cast<std::string>(), OptionalPath(item.second));
+      a.atoms.push_back({item.first.cast<std::string>(), OptionalPath(item.second)});
     }
   } else if (py::isinstance<py::str>(atom) || py::hasattr(atom, "__fspath__")) {
-    a.atom.push_back(split_atom(OptionalPath(atom)));
+    a.atoms.push_back(ValueOrThrow(monitors::ParseAtomSpec(OptionalPath(atom))));
   } else if (!atom.is_none()) {
-    for (const std::string& f : StringListArg(atom, "atom")) a.atom.push_back(split_atom(f));
+    for (const std::string& f : StringListArg(atom, "atom")) a.atoms.push_back(ValueOrThrow(monitors::ParseAtomSpec(f)));
+  }
+  // ema: "NAME", "NAME=ALPHA", a list of those, or {name: alpha}.
+  if (py::isinstance<py::dict>(ema)) {
+    for (const auto& item : ema.cast<py::dict>()) {
+      a.ema.push_back({item.first.cast<std::string>(), item.second.cast<double>()});
+    }
+  } else if (!ema.is_none()) {
+    for (const std::string& e : StringListArg(ema, "ema")) a.ema.push_back(ValueOrThrow(monitors::ParseEmaSpec(e)));
   }
   a.seg_masks = OptionalPath(seg_masks);
   a.seg_mask_space = seg_mask_space;
@@ -514,7 +439,7 @@ ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_ob
                        const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
                        const py::handle& seg_model, int time_history, const std::string& time_shape_average,
                        int threads, bool check_images, const py::handle& out, const py::handle& reject,
-                       const std::string& domain, const std::string& precision) {
+                       const std::string& domain, const std::string& precision, const py::handle& ema) {
   DatasetHandle ds = py::isinstance<DatasetHandle>(dataset_obj) ? dataset_obj.cast<DatasetHandle>()
                                                                  : OpenDataset(dataset_obj, py::kwargs());
   std::shared_ptr<const monitors::MonitorSuite> suite;
@@ -527,10 +452,10 @@ ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_ob
     // As `score --domain`: domain-binned rules default to the dataset's domain.
     SuiteArgs a = SuiteArgsFrom(monitors_obj, ds.dataset->body_model_ptr(), atom, seg_masks, seg_mask_space, seg_model,
                                 reject, time_history, time_shape_average, geometry::kDefaultCropSize, py::none(),
-                                domain.empty() ? ds.dataset->spec().domain : domain, precision);
+                                domain.empty() ? ds.dataset->spec().domain : domain, precision, ema);
     base::StatusOr<monitors::MonitorSuite> s = [&] {
       py::gil_scoped_release release;
-      return BuildSuite(a);
+      return monitors::BuildSuite(a);
     }();
     suite = std::make_shared<const monitors::MonitorSuite>(ValueOrThrow(std::move(s)));
   }
@@ -659,27 +584,30 @@ void DefineMonitors(py::module_& m) {
                        const py::handle& seg_masks, const std::string& seg_mask_space, const py::handle& seg_model,
                        const py::handle& reject, int time_history, const std::string& time_shape_average,
                        int crop_size, const py::handle& expected_image_size, const std::string& domain,
-                       const std::string& precision) {
+                       const std::string& precision, const py::handle& ema) {
              SuiteArgs a = SuiteArgsFrom(monitors_obj, BodyModelArg(body_model), atom, seg_masks, seg_mask_space,
                                          seg_model, reject, time_history, time_shape_average, crop_size,
-                                         expected_image_size, domain, precision);
+                                         expected_image_size, domain, precision, ema);
              base::StatusOr<monitors::MonitorSuite> s = [&] {
                py::gil_scoped_release release;
-               return BuildSuite(a);
+               return monitors::BuildSuite(a);
              }();
              return SuiteHandle{std::make_shared<const monitors::MonitorSuite>(ValueOrThrow(std::move(s)))};
            }),
-           py::arg("monitors") = std::vector<std::string>{"feature", "canny", "time"},
+           py::arg("monitors") = monitors::SuiteSpec{}.monitors,
            py::arg("body_model") = py::none(), py::arg("atom") = py::none(), py::arg("seg_masks") = py::none(),
-           py::arg("seg_mask_space") = "original", py::arg("seg_model") = py::none(), py::arg("reject") = py::none(),
-           py::arg("time_history") = monitors::TimeMonitor::Options{}.history,
-           py::arg("time_shape_average") = "paper_half", py::arg("crop_size") = geometry::kDefaultCropSize,
-           py::arg("expected_image_size") = py::none(), py::arg("domain") = "", py::arg("precision") = "auto",
+           py::arg("seg_mask_space") = monitors::SuiteSpec{}.seg_mask_space, py::arg("seg_model") = py::none(),
+           py::arg("reject") = py::none(), py::arg("time_history") = monitors::SuiteSpec{}.time_history,
+           py::arg("time_shape_average") = monitors::SuiteSpec{}.time_shape_average,
+           py::arg("crop_size") = monitors::SuiteSpec{}.crop_size, py::arg("expected_image_size") = py::none(),
+           py::arg("domain") = monitors::SuiteSpec{}.domain, py::arg("precision") = monitors::SuiteSpec{}.precision,
+           py::arg("ema") = py::none(),
            R"doc(A suite configured as `posewatch score` / `watch` configure theirs. reject: a RULES.json path or a
 RejectRules (calibrate's rules, as `score --reject`), {monitor: max_badness} or [(monitor, max_badness[,
 reject_if_invalid]), ...]; domain: the deployment's domain for rules binned by domain ("studio", "street"; ""
 = such rules apply to no frame); precision: the learned monitors' arithmetic, 'fp32', 'bf16' or 'auto' (the
-CLI's default).)doc")
+CLI's default); ema: causal per-track averages of atom monitors, as `score --ema` ("NAME", "NAME=ALPHA", a list
+of those, or {name: alpha}), each added as the monitor NAME_ema.)doc")
       .def("evaluate", &Evaluate, py::arg("image"), py::arg("center"), py::arg("scale"), py::arg("pred_vertices"),
            py::arg("pred_camera"), py::arg("pred_betas") = py::none(), py::arg("person_id") = -1,
            py::arg("state") = py::none(), py::kw_only(), py::arg("pred_rotmat") = py::none(),
@@ -767,16 +695,17 @@ order (the batched networks to float rounding). The GIL is released.)doc")
       });
 
   m.def("score", &Score, py::arg("dataset"), py::arg("suite") = py::none(), py::kw_only(),
-        py::arg("monitors") = std::vector<std::string>{"feature", "canny", "time"}, py::arg("atom") = py::none(),
-        py::arg("seg_masks") = py::none(), py::arg("seg_mask_space") = "original", py::arg("seg_model") = py::none(),
-        py::arg("time_history") = monitors::TimeMonitor::Options{}.history,
-        py::arg("time_shape_average") = "paper_half", py::arg("threads") = 0, py::arg("check_images") = true,
-        py::arg("out") = py::none(), py::arg("reject") = py::none(), py::arg("domain") = "",
-        py::arg("precision") = "auto",
+        py::arg("monitors") = monitors::SuiteSpec{}.monitors, py::arg("atom") = py::none(),
+        py::arg("seg_masks") = py::none(), py::arg("seg_mask_space") = monitors::SuiteSpec{}.seg_mask_space,
+        py::arg("seg_model") = py::none(), py::arg("time_history") = monitors::SuiteSpec{}.time_history,
+        py::arg("time_shape_average") = monitors::SuiteSpec{}.time_shape_average, py::arg("threads") = 0,
+        py::arg("check_images") = true, py::arg("out") = py::none(), py::arg("reject") = py::none(),
+        py::arg("domain") = monitors::SuiteSpec{}.domain, py::arg("precision") = monitors::SuiteSpec{}.precision,
+        py::arg("ema") = py::none(),
         R"doc(Runs the monitors over every sample of a dataset, as `posewatch score` (sequences in parallel,
 the frames of a sequence in order so TimeM sees time). dataset: a Dataset or a path. Either a MonitorSuite or
-the suite arguments of the CLI (monitors, atom, seg_masks, reject = a RULES.json path or RejectRules, domain, ...;
-the dataset's body model). out: also write the CLI's CSV there. Returns a ScoreTable. The GIL is released.)doc");
+the suite arguments of the CLI (monitors, atom, seg_masks, reject = a RULES.json path or RejectRules, domain,
+ema, ...; the dataset's body model). out: also write the CLI's CSV there. Returns a ScoreTable. The GIL is released.)doc");
 
   // Benchmark support (bench/python_evaluate_bench.py): the same frame evaluated n times in a C++ loop.
   m.def("_time_cpp_evaluate",

@@ -13,6 +13,7 @@ posewatch_add_module(monitors
     segmentation.cc
     seg_monitor.cc
     suite.cc
+    suite_spec.cc
     registry.cc
     estimate_frame.cc
     reject_rules.cc

@@ -3,6 +3,8 @@
 //   estimator.pt             a posewatch-hmr estimator of the smallest valid architecture (untrained; its outputs
 //                            do not matter, only that watch and estimate run)
 //   segmenter.pt             a built-in segmenter of the smallest valid architecture
+//   probe_other_body.pt      a black-box probe recorded as trained on meshes of 100 vertices (another body
+//                            model than the built-in one the fixture's data and estimator use)
 //   deep_meta_estimator.pt   an archive whose every record has a valid CRC-32 and whose metadata is JSON nested
 //                            200 000 levels deep (what crashed the loaders' dump())
 // Exit 0 with the files written, 1 naming the failure.
@@ -15,6 +17,7 @@
 
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/probe_model.h"
 #include "posewatch/learn/segmenter_model.h"
 
 using namespace posewatch;
@@ -45,6 +48,19 @@ int Write(const std::string& out) {
   auto seg = learn::SegmenterModel::Create(arch, 2);
   if (!seg.ok()) return Fail(seg.status().ToString());
   if (base::Status s = seg->Save(out + "/segmenter.pt"); !s.ok()) return Fail(s.ToString());
+
+  learn::ProbeModelInfo pinfo;
+  pinfo.architecture.inputs = learn::ProbeInputs::kOutputs;
+  pinfo.architecture.motion = false;
+  pinfo.architecture.hidden = {4};
+  const int d = pinfo.architecture.input_size();
+  pinfo.input_mean.assign(static_cast<size_t>(d), 0.f);
+  pinfo.input_std.assign(static_cast<size_t>(d), 1.f);
+  pinfo.body_model = "other.npz";
+  pinfo.body_model_vertices = 100;
+  auto probe = learn::ProbeModel::Create(pinfo, 3);
+  if (!probe.ok()) return Fail(probe.status().ToString());
+  if (base::Status s = probe->Save(out + "/probe_other_body.pt"); !s.ok()) return Fail(s.ToString());
 
   torch::serialize::OutputArchive ar;
   ar.write("posewatch_hmr_metadata", c10::IValue(std::string(200000, '[') + std::string(200000, ']')));

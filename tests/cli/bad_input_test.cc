@@ -173,7 +173,11 @@ const std::string& BaseSplit() {
     if (lock < 0 || flock(lock, LOCK_EX) != 0) throw std::runtime_error("cannot lock " + dir);
     const std::string done = dir + "/.complete";
     std::error_code ec;
-    const bool fresh = fs::exists(done) && fs::last_write_time(done, ec) >= fs::last_write_time(POSEWATCH_CLI_PATH, ec);
+    bool fresh = fs::exists(done) && fs::last_write_time(done, ec) >= fs::last_write_time(POSEWATCH_CLI_PATH, ec);
+#ifdef POSEWATCH_BAD_INPUT_MODELS
+    // A generator that learnt to write another model file makes the fixture stale too.
+    fresh = fresh && fs::last_write_time(done, ec) >= fs::last_write_time(POSEWATCH_BAD_INPUT_MODELS, ec);
+#endif
     if (!fresh) {
       fs::remove_all(dir + "/split");
       fs::remove(done);
@@ -481,6 +485,21 @@ void AddReliabilityCases(const std::function<void(Case)>& add) {
   // ---------------------------------------------------------------- late failures and leftovers
   add({"ScoreOutputFolderMissingFailsBeforeTheWork", nullptr, score_to("{DIR}/nope/s.csv"), Expect::kRuntimeError,
        {"--out", "{DIR}/nope/s.csv", "does not exist"}, "{DIR}/nope"});
+  // score and watch build their suites with one library function: a learned monitor of another body model is
+  // refused by both in the same words.
+  add({"ScoreAtomOfAnotherBodyModelIsRefused", nullptr,
+       [](const CaseDir& c) {
+         return Args{"score", "--data", c.split, "--monitors", "canny", "--atom", c.models + "/probe_other_body.pt",
+                     "--out", c.Path("s.csv")};
+       },
+       Expect::kRuntimeError,
+       {"--atom", "probe_other_body.pt", "trained on meshes of 100 vertices, the data's body model"}, "{DIR}/s.csv",
+       "", 0, {}, nullptr, true});
+  add({"WatchAtomOfAnotherBodyModelIsRefusedAsScoreRefusesIt", [](const CaseDir& c) { WatchInputs(c, 4); },
+       [](const CaseDir& c) { return WatchArgs(c, {"--atom", c.models + "/probe_other_body.pt"}); },
+       Expect::kRuntimeError,
+       {"--atom", "probe_other_body.pt", "trained on meshes of 100 vertices, the data's body model"}, "{DIR}/out",
+       "", 0, {}, nullptr, true});
   add({"ExportOfATextFileNamesItNotAModel", [](const CaseDir& c) { WriteBytes(c.Path("notes.pt"), "not a model\n"); },
        [](const CaseDir& c) { return Args{"export", "--model", c.Path("notes.pt"), "--out", c.Path("x.onnx")}; },
        Expect::kRuntimeError, {"{DIR}/notes.pt", "not a posewatch model"}, "{DIR}/x.onnx"});

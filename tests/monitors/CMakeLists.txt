@@ -4,6 +4,7 @@ set(MONITORS_TEST_SOURCES
   seg_monitor_test.cc
   frame_prep_test.cc
   suite_test.cc
+  suite_spec_test.cc
   estimate_frame_test.cc
   reject_rules_test.cc
   temporal_monitor_test.cc

@@ -271,3 +271,12 @@ def test_atom_needs_a_model_file_and_without_libtorch_says_so(tmp_dir):
         with pytest.raises(posewatch.StatusError) as e:
             posewatch.MonitorSuite(monitors=["canny"], atom=str(tmp_dir / "missing.pt"))
         assert e.value.code == "UNAVAILABLE" and "LibTorch" in str(e.value)
+
+
+def test_ema_takes_the_clis_names_and_says_what_is_wrong_in_python_terms():
+    with pytest.raises(posewatch.InvalidArgumentError, match="ema 'canny': 'canny' is not a running atom monitor"):
+        posewatch.MonitorSuite(monitors=["canny"], ema=["canny"])
+    with pytest.raises(posewatch.InvalidArgumentError, match="expected NAME or NAME=ALPHA"):
+        posewatch.MonitorSuite(monitors=["canny"], ema="probe=fast")
+    with pytest.raises(posewatch.InvalidArgumentError, match="'probe' is not a running atom monitor"):
+        posewatch.MonitorSuite(monitors=["canny"], ema={"probe": 0.5})

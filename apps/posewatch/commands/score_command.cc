@@ -8,11 +8,11 @@
 // (ShardSettingsJson) so that merge refuses shards scored differently; paths are not recorded (each machine may
 // mount the data elsewhere) — the same model and rules files on every machine are the caller's part.
 //
-// Extending: BuildSuiteFromFlags() below turns the flags into a MonitorSuite. Built-in monitors are configured
-// here; any other name in --monitors (e.g. "atom") and --seg-model go through the factories of
-// posewatch/monitors/registry.h, which the learn module registers (LibTorch builds). Adding a learned monitor
-// therefore needs no change to this file unless it needs a flag of its own: add the flag to ScoreFlags and pass
-// it in MakeExtraMonitor().
+// Extending: BuildSuiteFromFlags() below puts the flags into a monitors::SuiteSpec and the library builds the
+// suite (monitors/suite_spec.h, the same function Python and `watch` use). Any name in --monitors that is not
+// built in (e.g. "atom") and --seg-model go through the factories of posewatch/monitors/registry.h, which the
+// learn module registers (LibTorch builds). Adding a learned monitor therefore needs no change to this file
+// unless it needs a flag of its own: add it to ScoreFlags and to SuiteSpec.
 #include <opencv2/core.hpp>
 
 #include <algorithm>
@@ -31,6 +31,7 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/suite_spec.h"
 #include "posewatch/monitors/temporal_monitor.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/pipeline/score_dataset.h"
@@ -64,35 +65,14 @@ struct ScoreFlags {
   std::string precision = "auto";  ///< the learned monitors' and segmenter's arithmetic (fp32, bf16, auto)
 };
 
-/// The segmentation source SegIoU uses: precomputed masks, or a registered model factory (learn module).
-base::StatusOr<std::shared_ptr<const monitors::SegmentationSource>> MakeSegmentation(
-    const ScoreFlags& flags, const data::Dataset& dataset) {
-  if (!flags.seg_masks.empty()) {
-    POSEWATCH_ASSIGN_OR_RETURN(monitors::MaskSpace space, monitors::MaskSpaceFromString(flags.seg_mask_space));
-    return monitors::OpenPrecomputedMasks(flags.seg_masks, space);
-  }
-  if (!flags.seg_model.empty()) {
-    monitors::FactoryArgs args;
-    args.model_path = flags.seg_model;
-    args.body_model = dataset.body_model_ptr();
-    args.precision = flags.precision;
-    return monitors::MakeRegisteredSegmentation("model", args);
-  }
-  return base::InvalidArgumentError("--monitors: 'seg' needs --seg-masks PATH or --seg-model FILE");
-}
-
-/// "FILE" -> ("atom", FILE); "NAME=FILE" -> (NAME, FILE).
-std::pair<std::string, std::string> SplitAtomFlag(const std::string& flag) {
-  const size_t eq = flag.find('=');
-  if (eq == std::string::npos || eq == 0) return {"atom", flag};
-  return {flag.substr(0, eq), flag.substr(eq + 1)};
-}
-
 /// The flags that change the numbers, for a shard's metadata line (merge-scores compares them). Paths are left
 /// out on purpose: the machines of one run may mount the data, models and rules in different places.
 std::string ShardSettingsJson(const ScoreFlags& flags, const data::DatasetOverrides& overrides) {
   std::vector<std::string> atom_names;
-  for (const std::string& a : flags.atom) atom_names.push_back(SplitAtomFlag(a).first);
+  for (const std::string& a : flags.atom) {
+    base::StatusOr<monitors::AtomSpec> spec = monitors::ParseAtomSpec(a, "--atom");
+    atom_names.push_back(spec.ok() ? spec->name : a);
+  }
   nlohmann::json j = {
       {"monitors", flags.monitors},
       {"atom", atom_names},
@@ -111,94 +91,34 @@ std::string ShardSettingsJson(const ScoreFlags& flags, const data::DatasetOverri
   return j.dump();
 }
 
-/// A monitor that is not built in (e.g. "atom"), from its registered factory.
-base::StatusOr<std::shared_ptr<const monitors::Monitor>> MakeExtraMonitor(const std::string& name,
-                                                                          const std::string& model_path,
-                                                                          const data::Dataset& dataset,
-                                                                          const std::string& precision) {
-  monitors::FactoryArgs args;
-  args.body_model = dataset.body_model_ptr();
-  args.model_path = model_path;
-  args.precision = precision;
-  return monitors::MakeRegisteredMonitor(name, args);
-}
-
-/// Flags -> suite. The one place that decides which monitors run and how they are configured.
+/// Flags -> suite: the flags as a monitors::SuiteSpec, built by the library (the checks live there once).
 base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& flags, const data::Dataset& dataset) {
-  monitors::MonitorSuite::Options o;
-  o.body_model = dataset.body_model_ptr();
-  o.monitors.clear();
-  for (const std::string& name : flags.monitors) {
-    if (name.empty()) continue;
-    if (std::count(flags.monitors.begin(), flags.monitors.end(), name) > 1) {
-      return base::InvalidArgumentError("--monitors: '" + name + "' is listed twice");
-    }
-    if (monitors::IsBuiltinMonitor(name)) {
-      o.monitors.push_back(name);
-    } else if (name == "atom") {
-      if (flags.atom.empty()) return base::InvalidArgumentError("--monitors: 'atom' needs --atom FILE");
-    } else {
-      POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m,
-                                 MakeExtraMonitor(name, "", dataset, flags.precision));
-      o.extra_monitors.push_back(std::move(m));
-    }
-  }
-  std::vector<std::string> atom_names;
+  monitors::SuiteSpec spec;
+  spec.names = monitors::SuiteSpecNames::CommandLine();
+  spec.monitors = flags.monitors;
   for (const std::string& flag : flags.atom) {
-    const auto [name, path] = SplitAtomFlag(flag);
-    if (path.empty()) return base::InvalidArgumentError("--atom '" + flag + "': expected FILE or NAME=FILE");
-    if (monitors::IsBuiltinMonitor(name) || std::count(atom_names.begin(), atom_names.end(), name) > 0) {
-      return base::InvalidArgumentError("--atom '" + flag + "': monitor name '" + name +
-                                        "' is already used; give each model its own NAME=FILE");
-    }
-    atom_names.push_back(name);
-    POSEWATCH_ASSIGN_OR_RETURN(std::shared_ptr<const monitors::Monitor> m,
-                               MakeExtraMonitor("atom", path, dataset, flags.precision));
-    if (name != m->name()) m = std::make_shared<monitors::RenamedMonitor>(std::move(m), name);
-    o.extra_monitors.push_back(std::move(m));
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::AtomSpec a, monitors::ParseAtomSpec(flag, "--atom"));
+    spec.atoms.push_back(std::move(a));
   }
   for (const std::string& flag : flags.ema) {
-    const size_t eq = flag.find('=');
-    const std::string name = flag.substr(0, eq);
-    monitors::TemporalMonitor::Options to;
-    if (eq != std::string::npos) {
-      char* end = nullptr;
-      const std::string value = flag.substr(eq + 1);
-      to.alpha = std::strtod(value.c_str(), &end);
-      if (value.empty() || end == nullptr || *end != '\0') {
-        return base::InvalidArgumentError("--ema '" + flag + "': expected NAME or NAME=ALPHA with ALPHA in (0, 1]");
-      }
-    }
-    auto inner = std::find_if(o.extra_monitors.begin(), o.extra_monitors.end(),
-                              [&](const auto& m) { return m->name() == name; });
-    if (inner == o.extra_monitors.end()) {
-      return base::InvalidArgumentError("--ema '" + flag + "': '" + name + "' is not a running --atom monitor (" +
-                                        std::to_string(o.extra_monitors.size()) + " given)");
-    }
-    base::StatusOr<std::shared_ptr<const monitors::TemporalMonitor>> t = monitors::TemporalMonitor::Create(*inner, to);
-    if (!t.ok()) return t.status().WithContext("--ema '" + flag + "'");
-    o.extra_monitors.push_back(std::move(t).value());
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::EmaSpec e, monitors::ParseEmaSpec(flag, "--ema"));
+    spec.ema.push_back(std::move(e));
   }
-  if (o.monitors.empty() && o.extra_monitors.empty()) {
-    return base::InvalidArgumentError("--monitors: expected at least one of feature, canny, time, seg, motion, atom");
-  }
-  const bool seg = std::find(o.monitors.begin(), o.monitors.end(), "seg") != o.monitors.end();
-  if (seg) {
-    POSEWATCH_ASSIGN_OR_RETURN(o.segmentation, MakeSegmentation(flags, dataset));
-  } else if (!flags.seg_masks.empty() || !flags.seg_model.empty()) {
-    POSEWATCH_LOG(kWarning) << "--seg-masks / --seg-model given but 'seg' is not in --monitors; ignored";
-  }
-  o.time.history = flags.time_history;
-  POSEWATCH_ASSIGN_OR_RETURN(o.time.shape_average, monitors::ShapeAverageFromString(flags.time_shape_average));
+  spec.seg_masks = flags.seg_masks;
+  spec.seg_mask_space = flags.seg_mask_space;
+  spec.seg_model = flags.seg_model;
+  spec.time_history = flags.time_history;
+  spec.time_shape_average = flags.time_shape_average;
   if (!flags.reject.empty()) {
     base::StatusOr<std::vector<monitors::RejectRule>> rules = monitors::ReadRejectRules(flags.reject);
     if (!rules.ok()) return rules.status().WithContext("--reject");
-    o.reject = std::move(rules).value();
-    o.domain = flags.domain.empty() ? dataset.spec().domain : flags.domain;
+    spec.reject = std::move(rules).value();
+    spec.reject_source = flags.reject;
+    spec.domain = flags.domain.empty() ? dataset.spec().domain : flags.domain;
   }
-  base::StatusOr<monitors::MonitorSuite> suite = monitors::MonitorSuite::Create(std::move(o));
-  if (!suite.ok() && !flags.reject.empty()) return suite.status().WithContext("--reject " + flags.reject);
-  return suite;
+  spec.body_model = dataset.body_model_ptr();
+  spec.precision = flags.precision;
+  return monitors::BuildSuite(spec);
 }
 
 class ScoreCommand : public Command {

@@ -19,8 +19,8 @@
 #include "posewatch/base/logging.h"
 #include "posewatch/base/quote.h"
 #include "posewatch/learn/hmr_estimator.h"
-#include "posewatch/learn/probe_monitor.h"
 #include "posewatch/monitors/registry.h"
+#include "posewatch/monitors/suite_spec.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/monitors/suite.h"
 #include "posewatch/video/foreground_masks.h"
@@ -124,39 +124,28 @@ class WatchCommand : public Command {
       return base::Status(est.status().code(),
                           "--estimator " + estimator_ + ": cannot load a posewatch-hmr estimator: " + est.status().message());
     }
-    monitors::MonitorSuite::Options so;
-    so.body_model = (*est)->body_model_ptr();
-    so.monitors = SplitCommaList(monitors_);
+    // The suite as `score` builds it (monitors/suite_spec.h): a learned monitor through the same factory and
+    // checks (its kind from the file; its body model and crop size against the estimator's).
+    monitors::SuiteSpec spec;
+    spec.names = monitors::SuiteSpecNames::CommandLine();
+    spec.body_model = (*est)->body_model_ptr();
+    spec.monitors = SplitCommaList(monitors_);
     if (seg_ == "bgsub") {
       o.segmentation = std::make_shared<video::ForegroundSegmentation>();
-      so.segmentation = o.segmentation;
-      if (std::find(so.monitors.begin(), so.monitors.end(), "seg") == so.monitors.end()) so.monitors.push_back("seg");
+      spec.segmentation = o.segmentation;
+      if (std::find(spec.monitors.begin(), spec.monitors.end(), "seg") == spec.monitors.end()) {
+        spec.monitors.push_back("seg");
+      }
     }
+    if (!atom_.empty()) spec.atoms.push_back({"atom", atom_});
+    for (const std::string& r : reject_) POSEWATCH_RETURN_IF_ERROR(AddRejectRule(r, &spec.reject));
+    spec.precision = precision_.text();
+    spec.device = device_;
+    POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, monitors::BuildSuite(spec));
     // The estimator's features (the mirrored crop doubles its work) only for a monitor that reads them.
     bool features_needed = false;
-    if (!atom_.empty()) {
-      // The same factory as `score --atom`: the file says its kind (the paper's ATOM or a probe), and the
-      // factory checks the body model and crop size against the frames.
-      monitors::FactoryArgs args;
-      args.model_path = atom_;
-      args.body_model = so.body_model;
-      args.precision = precision_.text();
-      args.device = device_;
-      base::StatusOr<std::shared_ptr<const monitors::Monitor>> atom = monitors::MakeRegisteredMonitor("atom", args);
-      if (!atom.ok()) {
-        return base::Status(atom.status().code(), "--atom " + atom_ + ": cannot load a learned monitor: " +
-                                                      atom.status().message());
-      }
-      if (const auto* probe = dynamic_cast<const learn::ProbeMonitor*>(atom->get())) {
-        features_needed = probe->model().info().architecture.inputs == learn::ProbeInputs::kFeatures;
-      }
-      so.extra_monitors.push_back(std::move(*atom));
-    }
+    for (const auto& m : suite.monitors()) features_needed = features_needed || m->reads_estimator_features();
     (*est)->set_features(features_needed);
-    for (const std::string& r : reject_) POSEWATCH_RETURN_IF_ERROR(AddRejectRule(r, &so.reject));
-    base::StatusOr<monitors::MonitorSuite> created = monitors::MonitorSuite::Create(so);
-    if (!created.ok() && !reject_.empty()) return created.status().WithContext("--reject");
-    POSEWATCH_ASSIGN_OR_RETURN(monitors::MonitorSuite suite, std::move(created));
 
     std::unique_ptr<video::PersonDetector> detector;
     if (!boxes_.empty()) {

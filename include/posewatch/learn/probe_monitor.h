@@ -50,6 +50,9 @@ class ProbeMonitor : public monitors::Monitor {
                                                      const std::vector<monitors::StreamState*>& states) const
       noexcept override;
   bool batches() const override { return true; }
+  bool reads_estimator_features() const override {
+    return model_->info().architecture.inputs == ProbeInputs::kFeatures;
+  }
 
   const ProbeModel& model() const { return *model_; }
 

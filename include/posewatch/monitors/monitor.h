@@ -149,6 +149,9 @@ class Monitor {
   /// batch-1 passes). MonitorSuite::EvaluateBatch runs such a monitor once per image over all its persons and
   /// every other monitor person by person. Default false.
   virtual bool batches() const { return false; }
+  /// Whether the monitor reads the estimator's internals (Frame::pred_features: a white-box probe), so that an
+  /// online loop asks its estimator to compute them (for posewatch-hmr they double its work). Default false.
+  virtual bool reads_estimator_features() const { return false; }
   /// Judges the persons of one image at once: result[i] judges frames[i] with states[i] (frames and states of
   /// equal length; a state may be nullptr; non-null states distinct). Contract: the same outputs as Evaluate on
   /// each person in order, up to floating-point reassociation that the overriding monitor documents; time_ms of

@@ -49,6 +49,7 @@ class TemporalMonitor : public Monitor {
   std::string name() const override { return name_; }
   MonitorOutput Evaluate(const PreparedFrame& frame, StreamState* state) const noexcept override;
   bool batches() const override { return inner_->batches(); }
+  bool reads_estimator_features() const override { return inner_->reads_estimator_features(); }
   std::vector<MonitorOutput> EvaluateBatch(const std::vector<const PreparedFrame*>& frames,
                                            const std::vector<StreamState*>& states) const noexcept override;
 
