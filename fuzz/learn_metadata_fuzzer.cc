@@ -3,7 +3,8 @@
 // mutation reaches the loaders' JSON code instead of stopping at io::VerifyZipArchive, as most mutations of a
 // whole file do (the learn_models harness).
 //
-//   input = one selector byte (0 ATOM, 1 posewatch-hmr, 2 segmenter, 3 checkpoint state; modulo 4) + the JSON text
+//   input = one selector byte (0 ATOM, 1 posewatch-hmr, 2 segmenter, 3 checkpoint state, 4 probe; modulo 5) + the
+//   JSON text
 //   make fuzz FUZZERS=learn_metadata        # seeds: fuzz_learn_metadata_seeds (learn_metadata_seeds.cc)
 //
 // Properties: no crash (deep nesting included), no exception out of a loader; an error is kDataLoss
@@ -21,6 +22,7 @@
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/probe_model.h"
 #include "posewatch/learn/segmenter_model.h"
 
 using namespace posewatch;
@@ -28,8 +30,9 @@ using base::StatusCode;
 
 namespace {
 
-constexpr const char* kKeys[4] = {"posewatch_metadata", "posewatch_hmr_metadata", "posewatch_segmenter_metadata",
-                                  "state"};
+constexpr const char* kKeys[fuzz::kNumLoaders] = {"posewatch_metadata", "posewatch_hmr_metadata",
+                                                  "posewatch_segmenter_metadata", "state",
+                                                  "posewatch_probe_metadata"};
 
 void CheckError(const base::Status& s, const std::string& path, const char* loader, bool invalid_argument_ok,
                 bool failed_precondition_ok) {
@@ -52,7 +55,7 @@ extern "C" int LLVMFuzzerInitialize(int*, char***) {
 
 extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size == 0) return 0;
-  const int loader = data[0] % 4;
+  const int loader = data[0] % fuzz::kNumLoaders;
   const std::string text(reinterpret_cast<const char*>(data) + 1, size - 1);
   const std::string path = fuzz::ScratchDir() + "/record.pt";
   {
@@ -76,6 +79,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
     case 2: {
       auto m = learn::SegmenterModel::Load(path);
       if (!m.ok()) CheckError(m.status(), path, "SegmenterModel::Load", false, false);
+      break;
+    }
+    case fuzz::kProbeLoader: {
+      auto m = learn::ProbeModel::Load(path);
+      if (!m.ok()) CheckError(m.status(), path, "ProbeModel::Load", false, false);
       break;
     }
     default: {

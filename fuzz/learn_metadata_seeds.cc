@@ -1,6 +1,6 @@
 // fuzz_learn_metadata_seeds OUT_DIR — writes the learn_metadata harness's seeds: a selector byte
 // (learn_models_seeds.h) followed by the JSON record each loader reads, as the library writes it for the smallest
-// valid ATOM, posewatch-hmr and segmenter networks and for a checkpoint state. scripts/run-fuzz.sh runs it before
+// valid ATOM, posewatch-hmr, segmenter and probe networks and for a checkpoint state. scripts/run-fuzz.sh runs it before
 // fuzz_learn_metadata. Exit 0 with the seeds written, 1 naming the failure.
 #include <cstdio>
 #include <filesystem>
@@ -12,6 +12,7 @@
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/probe_model.h"
 #include "posewatch/learn/segmenter_model.h"
 
 using namespace posewatch;
@@ -49,7 +50,10 @@ int Write(const std::string& out) {
   g->mutable_info().heldout_iou = {{"studio", 0.5}};
   nlohmann::json state = {{"fingerprint", fuzz::SeedCheckpointFingerprint()}, {"step", 7}, {"epoch", 1},
                           {"format", fuzz::kSeedCheckpointFormat}, {"best_tensors", 2}};
-  const bool ok = Seed(out, "atom_meta.json", fuzz::kAtomLoader, a->info().ToJson()) &&
+  auto p = learn::ProbeModel::Create(fuzz::TinyProbeInfo(), 5);
+  if (!p.ok()) return std::fprintf(stderr, "%s\n", p.status().ToString().c_str()), 1;
+  const bool ok = Seed(out, "probe_meta.json", fuzz::kProbeLoader, p->info().ToJson()) &&
+                  Seed(out, "atom_meta.json", fuzz::kAtomLoader, a->info().ToJson()) &&
                   Seed(out, "hmr_meta.json", fuzz::kHmrLoader, (*h)->info().ToJson()) &&
                   Seed(out, "seg_meta.json", fuzz::kSegmenterLoader, g->info().ToJson()) &&
                   Seed(out, "ckpt_state.json", fuzz::kCheckpointLoader, state.dump());

@@ -1,7 +1,7 @@
-// Fuzzes the model and checkpoint loaders of `learn` (issue 15): AtomModel::Load, HmrEstimator::Load,
-// SegmenterModel::Load and the trainers' checkpoint loader internal::LoadCheckpoint, on whole files.
+// Fuzzes the model and checkpoint loaders of `learn`: AtomModel::Load, HmrEstimator::Load, SegmenterModel::Load,
+// ProbeModel::Load and the trainers' checkpoint loader internal::LoadCheckpoint, on whole files.
 //
-//   input = one selector byte (0 ATOM, 1 posewatch-hmr, 2 segmenter, 3 checkpoint; taken modulo 4) + the file
+//   input = one selector byte (0 ATOM, 1 posewatch-hmr, 2 segmenter, 3 checkpoint, 4 probe; modulo 5) + the file
 //   make fuzz FUZZERS=learn_models          # seeds: fuzz_learn_models_seeds (learn_models_seeds.cc) at run time
 //
 // Properties: nothing throws out of a loader (its contract is Status) and nothing crashes; an error is kDataLoss
@@ -23,6 +23,7 @@
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/probe_model.h"
 #include "posewatch/learn/segmenter_model.h"
 
 using namespace posewatch;
@@ -79,6 +80,19 @@ void FuzzSegmenter(const std::string& path) {
   FUZZ_CHECK(back->info().architecture == m->info().architecture, "segmenter architecture changed in save -> load");
 }
 
+void FuzzProbe(const std::string& path) {
+  base::StatusOr<learn::ProbeModel> m = learn::ProbeModel::Load(path);
+  if (!m.ok()) return CheckError(m.status(), path, "ProbeModel::Load", false, false);
+  const std::string saved = fuzz::ScratchDir() + "/saved_probe.pt";
+  const base::Status s = m->Save(saved);
+  FUZZ_CHECK(s.ok(), s.ToString());
+  base::StatusOr<learn::ProbeModel> back = learn::ProbeModel::Load(saved);
+  FUZZ_CHECK(back.ok(), "a saved probe does not load back: " + back.status().ToString());
+  FUZZ_CHECK(back->info().architecture.input_size() == m->info().architecture.input_size() &&
+                 back->info().architecture.hidden == m->info().architecture.hidden,
+             "probe architecture changed in save -> load");
+}
+
 void FuzzCheckpoint(const std::string& path) {
   fuzz::CheckpointParts parts;
   base::StatusOr<nlohmann::json> state =
@@ -103,10 +117,11 @@ extern "C" int LLVMFuzzerTestOneInput(const uint8_t* data, size_t size) {
   if (size == 0) return 0;
   const std::string path = fuzz::WriteScratch(
       "model.pt", std::string_view(reinterpret_cast<const char*>(data) + 1, size - 1));
-  switch (data[0] % 4) {
-    case 0: FuzzAtom(path); break;
-    case 1: FuzzHmr(path); break;
-    case 2: FuzzSegmenter(path); break;
+  switch (data[0] % fuzz::kNumLoaders) {
+    case fuzz::kAtomLoader: FuzzAtom(path); break;
+    case fuzz::kHmrLoader: FuzzHmr(path); break;
+    case fuzz::kSegmenterLoader: FuzzSegmenter(path); break;
+    case fuzz::kProbeLoader: FuzzProbe(path); break;
     default: FuzzCheckpoint(path); break;
   }
   return 0;

@@ -20,6 +20,7 @@
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
+#include "posewatch/learn/probe_model.h"
 #include "posewatch/learn/segmenter_model.h"
 
 using namespace posewatch;
@@ -92,6 +93,15 @@ bool Write(const std::string& out) {
   if (!Prefix(tmp, fuzz::kSegmenterLoader, out, "seg_tiny.bin")) return false;
   if (!MetaOnly("posewatch_segmenter_metadata", g->info().ToJson(), fuzz::kSegmenterLoader, out,
                 "seg_meta_only.bin")) {
+    return false;
+  }
+
+  auto p = learn::ProbeModel::Create(fuzz::TinyProbeInfo(), 5);
+  if (!p.ok()) return Fail(p.status().ToString());
+  s = p->Save(tmp);
+  if (!s.ok()) return Fail(s.ToString());
+  if (!Prefix(tmp, fuzz::kProbeLoader, out, "probe_tiny.bin")) return false;
+  if (!MetaOnly("posewatch_probe_metadata", p->info().ToJson(), fuzz::kProbeLoader, out, "probe_meta_only.bin")) {
     return false;
   }
 

@@ -1,4 +1,4 @@
-// fuzz/learn_models_seeds.h — what the learn_models harness and its seed writer share (issue 15): the checkpoint
+// fuzz/learn_models_seeds.h — what the learn_models harness and its seed writer share: the checkpoint
 // layout the harness loads with internal::LoadCheckpoint, and the selector bytes of its inputs.
 //
 //   fuzz::CheckpointParts parts;   // a fresh tiny network + optimizer + extra tensors for each load
@@ -16,11 +16,29 @@
 #include <vector>
 
 #include "learn/checkpoint.h"
+#include "posewatch/learn/probe_model.h"
 
 namespace posewatch::fuzz {
 
-/// First byte of a learn_models input: which loader reads the rest (taken modulo 4).
-enum LearnLoader : uint8_t { kAtomLoader = 0, kHmrLoader = 1, kSegmenterLoader = 2, kCheckpointLoader = 3 };
+/// First byte of a learn_models / learn_metadata input: which loader reads the rest (taken modulo kNumLoaders).
+enum LearnLoader : uint8_t {
+  kAtomLoader = 0,
+  kHmrLoader = 1,
+  kSegmenterLoader = 2,
+  kCheckpointLoader = 3,
+  kProbeLoader = 4,
+  kNumLoaders = 5
+};
+
+/// The smallest probe the seeds write: black-box, one hidden layer of 4, unit statistics.
+inline learn::ProbeModelInfo TinyProbeInfo() {
+  learn::ProbeModelInfo info;
+  info.architecture.inputs = learn::ProbeInputs::kOutputs;
+  info.architecture.hidden = {4};
+  info.input_mean.assign(static_cast<size_t>(info.architecture.input_size()), 0.f);
+  info.input_std.assign(static_cast<size_t>(info.architecture.input_size()), 1.f);
+  return info;
+}
 
 inline constexpr const char* kSeedCheckpointFormat = "posewatch-fuzz-checkpoint";
 

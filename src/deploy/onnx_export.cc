@@ -65,6 +65,16 @@ const char kCropRule[] =
     "centre (the dataset's center/scale), cut from the BGR frame and resampled to CxC (cv::INTER_AREA when the "
     "window is larger than C, else cv::INTER_LINEAR; outside the frame = 0)";
 
+// mean + stddev * y for the network's standardised outputs y [1,4].
+std::string Destandardise(GraphBuilder& g, const std::string& y, const learn::TargetStats& stats) {
+  std::vector<float> mean, stddev;
+  for (int t = 0; t < learn::kNumTargets; ++t) {
+    mean.push_back(static_cast<float>(stats.mean[t]));
+    stddev.push_back(static_cast<float>(stats.stddev[t]));
+  }
+  return g.Op("Add", {g.Op("Mul", {y, g.Constant("target_std", stddev, {1, 4})}), g.Constant("target_mean", mean, {1, 4})});
+}
+
 // ATOM: (image [1,C,S,S], vector [1,54]) -> the four losses in their units.
 void BuildAtom(learn::AtomModel& model, Export* ex) {
   learn::internal::AtomNetImpl& net = *learn::internal::AtomModelAccess::impl(model).net;
@@ -102,13 +112,7 @@ void BuildAtom(learn::AtomModel& model, Export* ex) {
       h = g.Relu(h);
     }
   }
-  std::vector<float> sm, ss;
-  for (int t = 0; t < learn::kNumTargets; ++t) {
-    sm.push_back(static_cast<float>(info.target_stats.mean[t]));
-    ss.push_back(static_cast<float>(info.target_stats.stddev[t]));
-  }
-  const std::string losses =
-      g.Op("Add", {g.Op("Mul", {h, g.Constant("target_std", ss, {1, 4})}), g.Constant("target_mean", sm, {1, 4})});
+  const std::string losses = Destandardise(g, h, info.target_stats);
   ex->Output("losses", losses, {1, 4}, "mask_iou (0..1), mpjpe_mm, rec_mm, shape_mm");
 
   ex->Meta("input_size", std::to_string(S));
@@ -243,13 +247,7 @@ void BuildProbe(learn::ProbeModel& model, Export* ex) {
     h = g.Relu(g.Linear(h, net.layers[i]->weight, net.layers[i]->bias, "fc" + std::to_string(i)));
   }
   h = g.Linear(h, net.head->weight, net.head->bias, "head");
-  std::vector<float> sm, ss;
-  for (int t = 0; t < learn::kNumTargets; ++t) {
-    sm.push_back(static_cast<float>(info.target_stats.mean[t]));
-    ss.push_back(static_cast<float>(info.target_stats.stddev[t]));
-  }
-  const std::string z =
-      g.Op("Add", {g.Op("Mul", {h, g.Constant("target_std", ss, {1, 4})}), g.Constant("target_mean", sm, {1, 4})});
+  const std::string z = Destandardise(g, h, info.target_stats);
   // Mask IoU is regressed as is, the three errors as log(mm).
   const std::string losses = g.Op("Concat", {g.Slice(z, 0, 1, 1), g.Op("Exp", {g.Slice(z, 1, 4, 1)})},
                                   {Attr::Int("axis", 1)});
