@@ -17,7 +17,7 @@ option(POSEWATCH_BUILD_TESTS "Build the gtest suites" ON)
 option(POSEWATCH_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(POSEWATCH_WITH_TORCH "Build the learning module (ATOM, segmenter) with LibTorch" ON)
 option(POSEWATCH_USE_TCMALLOC "Link the CLI against tcmalloc when present (faster training)" ON)
-# Reliability builds (issue 15; README "Reliability"), never the default: `make sanitize` and `make fuzz` set these
+# Reliability builds (README "Reliability"), never the default: `make sanitize` and `make fuzz` set these
 # in build folders of their own.
 set(POSEWATCH_SANITIZE "" CACHE STRING "Build everything with -fsanitize=<list> (e.g. address,undefined or thread)")
 option(POSEWATCH_BUILD_FUZZERS "Build the libFuzzer harnesses in fuzz/ (clang only; implies address,undefined)" OFF)
@@ -102,6 +102,13 @@ if(POSEWATCH_BUILD_TESTS)
   add_test(NAME posewatch.tmpdir.cleanup COMMAND ${CMAKE_COMMAND} -E rm -rf ${POSEWATCH_TEST_TMPDIR})
   set_tests_properties(posewatch.tmpdir.setup PROPERTIES FIXTURES_SETUP posewatch_tmp LABELS tmpdir)
   set_tests_properties(posewatch.tmpdir.cleanup PROPERTIES FIXTURES_CLEANUP posewatch_tmp LABELS tmpdir)
+  # The documents stay true to the tree: every path docs/ names exists.
+  if(EXISTS /usr/bin/python3)
+    add_test(NAME docs.paths_exist
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check-doc-paths.py
+                     ${CMAKE_CURRENT_SOURCE_DIR}/docs/ARCHITECTURE.md ${CMAKE_CURRENT_SOURCE_DIR}/docs/STYLE.md)
+    set_tests_properties(docs.paths_exist PROPERTIES LABELS docs)
+  endif()
   # The header-only helpers every test program may use (tests/testing/: the CLI runner, temporary folders).
   add_library(posewatch_testing INTERFACE)
   target_include_directories(posewatch_testing INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/tests)

@@ -75,4 +75,4 @@ soak: build
 	$(BUILD_DIR)/bin/bench_soak --csv $(BUILD_DIR)/soak_rss.csv --png docs/soak_rss.png
 
 clean:
-	rm -rf $(BUILD_DIR) build-fuzz build-asan build-tsan build-ci
+	rm -rf $(BUILD_DIR) build-fuzz build-asan build-tsan build-ci build-ci-torch

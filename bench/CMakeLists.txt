@@ -44,7 +44,7 @@ if(TARGET posewatch_synth)
   posewatch_add_benchmark(synth SOURCES synth_bench.cc DEPS posewatch::synth opencv_imgcodecs)
 endif()
 
-# soak (issue 15): RSS over 100 000 online frames with 2 000 appearing / disappearing person ids, and over a long
+# soak: RSS over 100 000 online frames with 2 000 appearing / disappearing person ids, and over a long
 # ScoreDataset on a folder of prediction batches; a plain program (not Google Benchmark) that prints the slopes
 # and draws docs/soak_rss.png: build/bin/bench_soak --csv soak.csv --png docs/soak_rss.png
 if(TARGET posewatch_pipeline)

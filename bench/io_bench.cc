@@ -2,7 +2,7 @@
 //
 // A [N,6890,3] float32 vertex array is what prediction files hold; N = 500 gives 41 MB.
 //
-// Hostile-input rows (issue 15: no input may cost super-linear time): a header at the 1 MiB size limit of each
+// Hostile-input rows (no input may cost super-linear time): a header at the 1 MiB size limit of each
 // shape the parser treats differently, an archive with tens of thousands of members, a CSV with a million cells.
 // Each is read (or rejected) in well under a second; the /N argument shows the cost grows linearly.
 #include <benchmark/benchmark.h>

@@ -211,7 +211,7 @@ void BM_SuiteAllClassical(benchmark::State& state) {
 }
 BENCHMARK(BM_SuiteAllClassical)->Unit(benchmark::kMicrosecond);
 
-// The three classical monitors of the issue-18 comparison with a straightforward Python + OpenCV version (feature,
+// The three classical monitors of the speed comparison with a straightforward Python + OpenCV version (feature,
 // canny, time; preparation included). In a suite CannyM and FeatureM share one pair of Canny edge images.
 void BM_SuiteFeatureCannyTime(benchmark::State& state) {
   MonitorSuite::Options o;

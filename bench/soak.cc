@@ -1,4 +1,4 @@
-// bench_soak — memory soak test (issue 15): is posewatch's memory flat over a long run?
+// bench_soak — memory soak test: is posewatch's memory flat over a long run?
 //
 //   build/bin/bench_soak [--frames 100000] [--ids 2000] [--score-samples 20000] [--csv FILE] [--png FILE]
 //

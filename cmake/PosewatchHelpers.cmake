@@ -81,6 +81,18 @@ endfunction()
 #   Call from apps/posewatch/CMakeLists.txt before the executables are made.
 macro(posewatch_cli_command source)
   cmake_parse_arguments(CMD "CORE" "" "DEPS" ${ARGN})
+  # The command's name from its file (commands/train_estimator_command.cc -> train-estimator): the core's tables of
+  # the commands it hands to posewatch-full, and of those that need LibTorch, are generated from these lists, built
+  # or not (a command skipped here still gets its "needs a LibTorch build" answer).
+  get_filename_component(cmd_name ${source} NAME_WE)
+  string(REGEX REPLACE "_command$" "" cmd_name "${cmd_name}")
+  string(REPLACE "_" "-" cmd_name "${cmd_name}")
+  if(NOT CMD_CORE)
+    list(APPEND POSEWATCH_CLI_FULL_NAMES ${cmd_name})
+    if("posewatch::learn" IN_LIST CMD_DEPS)
+      list(APPEND POSEWATCH_CLI_LEARN_NAMES ${cmd_name})
+    endif()
+  endif()
   posewatch_deps_available(cmd_deps_ok ${CMD_DEPS})
   if(cmd_deps_ok)
     if(CMD_CORE)

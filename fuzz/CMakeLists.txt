@@ -1,4 +1,4 @@
-# libFuzzer harnesses (issue 15): one executable per parser of outside input, built with clang, ASan and UBSan
+# libFuzzer harnesses: one executable per parser of outside input, built with clang, ASan and UBSan
 # (POSEWATCH_BUILD_FUZZERS=ON; see `make fuzz` and scripts/run-fuzz.sh). Never part of the default build.
 # fuzz_<name> is built from fuzz/<name>_fuzzer.cc; its seed corpus is fuzz/corpus/<name>/ (made by
 # fuzz/make_seeds.py, committed), its dictionary fuzz/dicts/<name>.dict when there is one.

@@ -1,4 +1,4 @@
-// fuzz/fuzz_util.h — shared helpers of the libFuzzer harnesses (issue 15).
+// fuzz/fuzz_util.h — shared helpers of the libFuzzer harnesses.
 //
 // Each harness is one LLVMFuzzerTestOneInput over a parser of outside input. Harnesses check properties, not only
 // crashes: FUZZ_CHECK aborts (a libFuzzer "crash" with the input saved) when a property fails, e.g. the memory

@@ -1,4 +1,4 @@
-// fuzz_learn_models_seeds OUT_DIR — writes the learn_models harness's seed corpus (issue 15). Seeds are made here
+// fuzz_learn_models_seeds OUT_DIR — writes the learn_models harness's seed corpus. Seeds are made here
 // rather than committed: even a tiny ATOM or posewatch-hmr network is hundreds of KiB of weights. scripts/run-fuzz.sh
 // runs this before fuzz_learn_models when OUT_DIR is missing. Each seed is a selector byte (learn_models_seeds.h)
 // followed by a file the loader accepts:

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""fuzz/corpus/learn_models/: the learn_models harness's committed inputs, one per bug found (issue 15).
+"""fuzz/corpus/learn_models/: the learn_models harness's committed inputs, one per bug found.
 
     build-fuzz/fuzz/fuzz_learn_models_seeds build-fuzz/seeds/learn_models   # (scripts/run-fuzz.sh does this)
     python3 fuzz/make_learn_corpus.py build-fuzz/seeds/learn_models fuzz/corpus/learn_models

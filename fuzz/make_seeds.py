@@ -8,7 +8,7 @@ Run from the repository root with the system interpreter (standard library only)
 Seeds: the numpy-written .npy/.npz fixtures of tests/fixtures/io (good and malformed), small arrays of several dtypes
 in both byte orders and both memory orders, stored and deflated archives, a tiny SMPL-layout body model, the
 predictions and CSV files of the harnesses' tiny dataset (fuzz/tiny_dataset.h: 6 samples, a 50-vertex model),
-dataset descriptions, and the structures the readers once got wrong (issue 15): a zero extent beside extents whose
+dataset descriptions, and the structures the readers once got wrong: a zero extent beside extents whose
 product overflows int64, in C and Fortran order; a first CSV cell that starts with a UTF-8 byte-order mark.
 Deterministic: the same script writes the same bytes (zip timestamps fixed at 1980-01-01).
 """
@@ -120,7 +120,7 @@ def main():
                 seed("npy_header", name + ".txt", data[start:start + n])
         elif name.endswith(".npz"):
             seed("npz", name, data)
-    # Issue 15: a zero extent beside extents whose product overflows; empty Fortran arrays.
+    # A zero extent beside extents whose product overflows; empty Fortran arrays.
     for fortran, tag in ((False, "c"), (True, "f")):
         seed("npy_header", "overflow_zero_%s.txt" % tag, header_dict("<f4", OVERFLOW_SHAPE, fortran))
         seed("npy", "overflow_zero_%s.npy" % tag, npy("<f4", OVERFLOW_SHAPE, b"", fortran))
@@ -128,7 +128,7 @@ def main():
         seed("npy", "empty_3x0x5_%s.npy" % tag, npy(">i8", (3, 0, 5), b"", fortran))
         seed("npy", "big_endian_2x3_%s.npy" % tag, npy(">f8", (2, 3), struct.pack(">6d", *range(6)), fortran))
     seed("npy", "unicode_2.npy", npy("<U3", (2,), "abcdé\0".encode("utf-32-le")))
-    # Issue 15 (bench_io): a shape tuple past the parser's item cap (1024) and a descr longer than its message excerpt.
+    # bench_io: a shape tuple past the parser's item cap (1024) and a descr longer than its message excerpt.
     seed("npy_header", "tuple_1100_extents.txt", header_dict("<f4", tuple([1] * 1100)))
     seed("npy_header", "descr_2000_chars.txt", header_dict("<" + "f" * 2000, (1,)))
     # The tiny dataset's files.

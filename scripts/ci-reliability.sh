@@ -4,12 +4,14 @@
 #      the libFuzzer harnesses and the tests, so that one instrumented build serves the two steps below;
 #   2. every harness of that build for CI_FUZZ_SECONDS (default 10) over its committed corpus and dictionary
 #      (scripts/run-fuzz.sh: a crash, a property failure or a sanitizer report fails the step);
-#   3. the parsers' unit tests and the CLI bad-input suite under those sanitizers (ctest; a report aborts the test).
+#   3. the parsers' unit tests and the CLI bad-input suite under those sanitizers (ctest; a report aborts the test);
+#   4. the two LibTorch harnesses (learn_models, learn_metadata: model files and their JSON records) from a second
+#      instrumented build with LibTorch on and nothing but the harnesses (build-ci-torch/), CI_FUZZ_SECONDS each.
 # Exit status non-zero on any failure; ctest's closing lines are printed as they are.
-# Not here, for time (README "CI"): the two LibTorch harnesses (learn_models, learn_metadata) and the bad-input
-# cases that need LibTorch's commands (they skip in this build) — `make fuzz` and `make test` run those.
+# Not here: the bad-input cases that need LibTorch's commands (they skip in the first build; `make test` runs them
+# uninstrumented) — an ASan build of every LibTorch command would not fit the time.
 #   CI_FUZZ_SECONDS=N   seconds per harness
-#   CI_BUILD_DIR=DIR    the instrumented build folder (default build-ci)
+#   CI_BUILD_DIR=DIR    the instrumented build folder (default build-ci; the LibTorch one is DIR-torch)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BUILD=${CI_BUILD_DIR:-build-ci}
@@ -50,4 +52,13 @@ parsers+='ParseScoreShard|ScoreShardInfo|MergeRefuses|MotBoxesDetector)\.'
 (cd "$BUILD" && ctest --output-on-failure --no-tests=error -j "$JOBS" -L '^io$')
 (cd "$BUILD" && ctest --output-on-failure --no-tests=error -j "$JOBS" -R "$parsers")
 (cd "$BUILD" && ctest --output-on-failure --no-tests=error -j "$JOBS" -L '^bad_input$')
+echo "ci-reliability: sanitized tests passed ($(elapsed) so far)"
+
+# --- 4. the LibTorch harnesses (skipped where LibTorch's CMake package is not installed).
+if compgen -G "/usr/lib/*/cmake/Torch/TorchConfig.cmake" >/dev/null; then
+  FUZZ_BUILD_DIR="$BUILD-torch" FUZZ_WITH_TORCH=ON FUZZERS="learn_models learn_metadata" \
+    FUZZ_SECONDS="${CI_FUZZ_SECONDS:-10}" JOBS="$JOBS" bash scripts/run-fuzz.sh
+else
+  echo "ci-reliability: LibTorch not installed: learn_models and learn_metadata skipped"
+fi
 echo "ci-reliability: all passed in $(elapsed)"

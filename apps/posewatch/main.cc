@@ -25,6 +25,9 @@
 #include <vector>
 
 #include "command.h"
+#ifndef POSEWATCH_CLI_FULL
+#include "posewatch/cli_command_tables.h"
+#endif
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/base/version.h"
@@ -36,12 +39,8 @@ namespace posewatch::cli {
 namespace {
 
 #ifndef POSEWATCH_CLI_FULL
-// The commands of posewatch-full only: they need LibTorch (learn) or OpenCV's video I/O (synth, watch), whose
-// shared libraries take most of a second to load. Keep in step with the non-CORE posewatch_cli_command()s.
-constexpr std::string_view kFullCommands[] = {"synth", "train", "train-estimator", "train-segmenter", "estimate",
-                                              "watch", "export"};
-// Of those, the ones that exist only in LibTorch builds.
-constexpr std::string_view kLearnCommands[] = {"train", "train-estimator", "train-segmenter", "estimate", "export"};
+// kFullCommands (they need LibTorch or OpenCV's video I/O, whose shared libraries take most of a second to load)
+// and kLearnCommands (of those, the LibTorch ones) are generated from apps/posewatch/CMakeLists.txt.
 // `score` flags that load a network (the learn module's factories): such a score runs in posewatch-full.
 constexpr std::string_view kFullScoreFlags[] = {"--atom", "--seg-model"};
 // The monitors the core's `score` builds itself (monitors::kBuiltinMonitorNames; the core does not link learn).

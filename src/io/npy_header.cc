@@ -23,7 +23,7 @@ constexpr int kMaxNesting = 16;
 // Items a tuple or list, and entries a dict, may hold: the dimension limit, and at least this many (a header
 // holds 3 keys and up to NpyLimits::max_ndim extents; unsupported structured descr lists get room to be named as
 // such). Without a cap a 1 MiB header of "1, 1, ..." built ~350 000 parsed values (~100 bytes each, 36 MB) only
-// to be rejected for its dimension count (issue 15: bench_io's shape-tuple row).
+// to be rejected for its dimension count (bench_io's shape-tuple row).
 constexpr size_t kMinSequenceItems = 1024;
 
 // The subset of Python literals a .npy header can contain.
@@ -245,7 +245,7 @@ class LiteralParser {
       if (AtEnd() || Peek() != ':') return Error("expected ':' after key '" + key.text + "'");
       ++pos_;
       POSEWATCH_ASSIGN_OR_RETURN(PyValue value, ParseValue(depth + 1));
-      // A set, not a scan of the entries so far: a 1 MiB header can hold ~100 000 keys (issue 15, linear cost).
+      // A set, not a scan of the entries so far: a 1 MiB header can hold ~100 000 keys (kept linear).
       if (!keys.insert(key.text).second) return Error("duplicate key '" + key.text + "'");
       v.entries.emplace_back(key.text, std::move(value));
       SkipSpace();
@@ -278,7 +278,7 @@ std::string ShapeRepr(const std::vector<int64_t>& shape) {
 }  // namespace
 
 StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, const NpyLimits& limits) {
-  // Shortened: a 1 MiB descr must not become a 1 MiB error message (bench_io's long-descr row; issue 15).
+  // Shortened: a 1 MiB descr must not become a 1 MiB error message (bench_io's long-descr row).
   constexpr size_t kShown = 40;
   std::string quoted = "'" + std::string(descr.substr(0, kShown));
   quoted += descr.size() > kShown ? "...' (" + std::to_string(descr.size()) + " characters)" : std::string("'");

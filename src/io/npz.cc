@@ -152,7 +152,7 @@ StatusOr<NpzReader> NpzReader::Open(const std::string& path, const NpyLimits& li
     if (name.empty() || name.back() == '/') continue;  // directory entries
     std::string key = EndsWith(name, kNpySuffix) ? name.substr(0, name.size() - 4) : name;
     // "a" and "a.npy" both present: numpy also resolves to the first. A hash set keeps Open linear in the
-    // member count (tens of thousands of members: issue 15; Has() per member was quadratic).
+    // member count (tens of thousands of members; Has() per member was quadratic).
     if (!seen.insert(key).second) continue;
     reader.keys_.push_back(std::move(key));
     reader.member_names_.push_back(std::move(name));

@@ -308,7 +308,7 @@ base::Status SaveArchive(torch::nn::Module& module, const char* metadata_key, co
 base::StatusOr<std::string> LoadArchive(const std::string& path, const torch::Device& device, const char* metadata_key,
                                         const std::string& kind, torch::serialize::InputArchive* archive) {
   // LibTorch does not check the records' checksums, and its TorchScript parser crashes (SIGSEGV) on some corrupt
-  // code records (the learn_models fuzz harness, issue 15): check every record before LibTorch reads one.
+  // code records (the learn_models fuzz harness): check every record before LibTorch reads one.
   if (base::Status zip = io::VerifyZipArchive(path); !zip.ok()) {
     return base::DataLossError(zip.message() + " (not a whole LibTorch archive)");
   }

@@ -76,7 +76,7 @@ base::StatusOr<json> LoadCheckpoint(const std::string& path, const char* format,
   POSEWATCH_ASSIGN_OR_RETURN(const std::string text, OpenCheckpoint(path, format, kind, &archive));
   // OpenCheckpoint parsed it with ParseRecord's caps already: this cannot fail, and the value is safe to copy.
   POSEWATCH_ASSIGN_OR_RETURN(const json state, ParseRecord(text, path + ": checkpoint state"));
-  // OpenCheckpoint checked the format only: a missing fingerprint would throw out of here (issue 15).
+  // OpenCheckpoint checked the format only: a missing fingerprint would throw out of here.
   if (!state.contains("fingerprint") || !state.at("fingerprint").is_object()) {
     return base::DataLossError(path + ": checkpoint is incomplete or corrupt: key 'state.fingerprint' missing");
   }

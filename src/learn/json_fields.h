@@ -1,5 +1,5 @@
 // src/learn/json_fields.h — numbers and strings from the metadata and state JSON of model and checkpoint files,
-// read without undefined behaviour or stray exceptions (issue 15). Internal.
+// read without undefined behaviour or stray exceptions. Internal.
 //
 //   info.architecture.input_size = internal::JsonInteger<int>(a.at("input_size"));  // throws std::out_of_range
 //   if (internal::JsonStringOr(j, "format", "") != kFormatName) return base::DataLossError(...);

@@ -136,7 +136,7 @@ TEST(BodyModelNpz, LoadReturnsNotFoundForAMissingFileAndDataLossForGarbage) {
 }
 
 TEST(BodyModelNpz, OverflowingShapeWithAZeroExtentIsOutOfRangeNotAnException) {
-  // Issue 15 regression: a member whose shape is (2^40, 2^40, 0) threw std::invalid_argument out of LoadNpz
+  // Regression: a member whose shape is (2^40, 2^40, 0) threw std::invalid_argument out of LoadNpz
   // (C order) or overflowed int64 in the Fortran transpose. The message names the file and the key.
   const std::string good = WriteSmplStyleNpz(TempPath("good.npz"), TinyModelData());
   auto reader = io::NpzReader::Open(good);

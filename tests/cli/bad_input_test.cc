@@ -1,4 +1,4 @@
-// The CLI bad-input suite (issue 15): for each command, the inputs users get wrong. Every case runs the real
+// The CLI bad-input suite: for each command, the inputs users get wrong. Every case runs the real
 // `posewatch` binary in a child process under a 3 GiB address-space limit (so an allocation sized by a hostile
 // header fails instead of succeeding on a big machine) and a wall-clock limit (a hang is a failure), and checks:
 //   - the exit code: 1 (runtime error) or 2 (usage error) as the case says — or 0 with a documented invalid

@@ -103,7 +103,7 @@ TEST(SerializeCsv, QuotesOnlyCellsThatNeedIt) {
 }
 
 TEST(SerializeCsv, FirstCellStartingWithAByteOrderMarkRoundTrips) {
-  // Found by the csv fuzz harness's write -> read property (issue 15): the reader skips a BOM at the start of
+  // Found by the csv fuzz harness's write -> read property: the reader skips a BOM at the start of
   // the text, so an unquoted first cell that begins with one lost it. Such a cell is now quoted.
   const std::string bom = "\xEF\xBB\xBF";
   CsvTable t({bom + "index", "x"});

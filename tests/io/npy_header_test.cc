@@ -124,7 +124,7 @@ TEST(ParseHeaderDict, ReportsSizesBeyondLimitsAsOutOfRange) {
   EXPECT_EQ(deep.status().code(), StatusCode::kOutOfRange);
 }
 
-// issue 15 (bench_io's shape-tuple row): a header of ~350 000 extents was parsed into as many values (~36 MB)
+// bench_io's shape-tuple row: a header of ~350 000 extents was parsed into as many values (~36 MB)
 // before its dimension count was checked. Sequences and dicts now stop at max(1024, max_ndim) items.
 TEST(ParseHeaderDict, StopsAtATupleLongerThanTheItemCapWithOutOfRange) {
   std::string text = "{'descr': '<f4', 'fortran_order': False, 'shape': (";
@@ -220,7 +220,7 @@ TEST(PayloadBytes, MultipliesShapeByItemSize) {
 }
 
 TEST(PayloadBytes, HugeExtentsBesideAZeroExtentAreOutOfRange) {
-  // Issue 15: the zero used to win (0 bytes), and NpyArray's element count then threw. numpy itself refuses
+  // The zero used to win (0 bytes), and NpyArray's element count then threw. numpy itself refuses
   // such a shape ("array is too big"), so no numpy file holds one.
   for (const std::vector<int64_t>& shape : std::vector<std::vector<int64_t>>{
            {int64_t{1} << 62, int64_t{1} << 62, 0}, {0, int64_t{1} << 40, int64_t{1} << 40}, {int64_t{1} << 61, 0}}) {

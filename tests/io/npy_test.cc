@@ -314,7 +314,7 @@ TEST(ParseNpy, AcceptsHandWrittenHeaderVariants) {
   EXPECT_EQ(a->ToInt64().value(), (std::vector<int64_t>{-7, 300}));
 }
 
-// Issue 15 regressions: a zero extent beside extents whose product overflows int64 threw out of the parser
+// Regressions: a zero extent beside extents whose product overflows int64 threw out of the parser
 // (C order) and overflowed a signed product in the Fortran transpose (undefined behaviour). Both must be a
 // plain kOutOfRange from memory and from a file.
 TEST(ParseNpy, OverflowingShapeWithAZeroExtentIsOutOfRangeInBothOrders) {

@@ -159,7 +159,7 @@ TEST(NpzReader, ReadsOneMemberWithoutTouchingBrokenSiblings) {
 }
 
 TEST(NpzReader, OverflowingShapeWithAZeroExtentIsOutOfRange) {
-  // Issue 15 regression: used to throw std::invalid_argument out of Read (C order) and overflow int64 in the
+  // Regression: used to throw std::invalid_argument out of Read (C order) and overflow int64 in the
   // Fortran transpose. Its sibling stays readable.
   const std::string path = TempDir() + "/evil_shape.npz";
   const float one = 1.0f;
@@ -317,7 +317,7 @@ TEST(NpzWriter, EmptyWriterProducesAnEmptyArchive) {
   EXPECT_TRUE(npz->keys().empty());
 }
 
-// VerifyZipArchive (issue 15): the check the learn module runs before LibTorch reads an archive, since LibTorch
+// VerifyZipArchive: the check the learn module runs before LibTorch reads an archive, since LibTorch
 // does not check the records' CRC-32s and its TorchScript parser crashed on a corrupt code record.
 TEST(VerifyZipArchive, AcceptsAWholeArchiveAndRefusesAFlippedDataByteNamingTheMember) {
   fs::create_directories(TempDir());

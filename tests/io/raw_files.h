@@ -108,7 +108,7 @@ inline std::string RawStoredZip(const std::vector<std::pair<std::string, std::st
   return out;
 }
 
-/// The header of the two known pre-fix crashes (issue 15): a zero extent after two extents whose product
+/// The header of the two known pre-fix crashes: a zero extent after two extents whose product
 /// overflows int64. numpy cannot write it ("array is too big"); the readers must answer kOutOfRange.
 inline std::string OverflowingEmptyShapeHeader(const std::string& descr = "<f4", bool fortran = false) {
   return "{'descr': '" + descr + "', 'fortran_order': " + (fortran ? "True" : "False") +

@@ -1,4 +1,4 @@
-// Truncated and corrupted model and checkpoint files of `learn` (issue 15): each load must answer a Status —
+// Truncated and corrupted model and checkpoint files of `learn`: each load must answer a Status —
 // kDataLoss naming the file for anything that is not a whole archive — and never throw out of the call or crash
 // inside LibTorch. The files are real archives written by Save / a cancelled training, then cut or bit-flipped.
 // fuzz/learn_models_fuzzer.cc fuzzes the same loaders; these cases are its deterministic part, and the
@@ -198,7 +198,7 @@ TEST(SegmenterFile, TruncatedOrCorruptIsDataLossNeverACrash) {
 }
 
 // Metadata JSON of the right shape with a field of the wrong type or an out-of-range number (found reading the
-// loaders for the learn_models fuzz harness and reproduced with it, issue 15): `"format": 5` made nlohmann's
+// loaders for the learn_models fuzz harness and reproduced with it): `"format": 5` made nlohmann's
 // value() throw type_error out of the loaders, and a float such as 1e300 in an integer field was converted with
 // an undefined cast. Each must be kDataLoss naming the file.
 void WriteMetadataOnly(const std::string& path, const char* key, const std::string& json_text) {

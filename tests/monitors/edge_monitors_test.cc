@@ -216,7 +216,7 @@ TEST(FeatureMonitorOptions, DefaultsAreValidAndEachConstraintIsChecked) {
 }
 
 
-// --- Shared edge images (issue 18: Canny once per frame for CannyM and FeatureM) -------------------------------
+// --- Shared edge images (Canny once per frame for CannyM and FeatureM) -------------------------------
 
 /// A busy scene: textured background, the figure textured too, the silhouette shifted by `seed`-dependent pixels
 /// (many ORB keypoints on both edge images, like a real crop).

@@ -303,7 +303,7 @@ TEST(Decision, HasStableNames) {
 }
 
 
-// --- EvaluateBatch: the persons of one image at once (issue 18) ------------------------------------------------
+// --- EvaluateBatch: the persons of one image at once ------------------------------------------------
 
 /// A monitor that batches, as ATOM does: EvaluateBatch judges all frames in one call (and counts the calls);
 /// Evaluate gives the same outputs one at a time.

@@ -178,7 +178,7 @@ class OpenCvThreadsProbe : public Monitor {
 };
 
 TEST(ScoreDataset, TurnsOpenCvThreadsOffInsideParallelSequencesAndRestoresThem) {
-  // Issue 15: only the CLI used to do this, so a library caller got nested OpenCV pools.
+  // only the CLI used to do this, so a library caller got nested OpenCV pools.
   data::Dataset ds = OpenDataset();
   auto probe = std::make_shared<OpenCvThreadsProbe>();
   MonitorSuite::Options o;

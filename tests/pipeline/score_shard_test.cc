@@ -1,4 +1,4 @@
-// Sharded scoring (issue 17): `score --shard K/N` scores whole sequences of shard K, `merge-scores` joins the
+// Sharded scoring: `score --shard K/N` scores whole sequences of shard K, `merge-scores` joins the
 // shard files into the very bytes of the unsharded table. The shard rule, the shard spec and its parser, the
 // library's ScoreDataset + MergeScoreShards for N = 1, 2, 3 (and more shards than sequences), the CLI in both
 // executables, and every way a merge must refuse its input.

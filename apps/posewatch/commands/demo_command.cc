@@ -85,11 +85,11 @@ Preset QuickPreset() {
   p.input_size = 128;
   p.atom_epochs = 8;
   p.seg_epochs = 8;
-  // 500 more sequences labelled by the network for the probe (100 of them select its epoch): more labelled
+  // 900 more sequences labelled by the network for the probe (180 of them select its epoch): more labelled
   // outputs, and outputs of the street domain (other seeds, the train background pool), are what raised its
-  // correlation most (README "Catching posewatch-hmr's failures").
-  p.label_splits = 4;
-  p.street_label_splits = 1;
+  // correlation most (README "Catching posewatch-hmr's failures"); each split costs ~15 s here.
+  p.label_splits = 6;
+  p.street_label_splits = 3;
   p.label_sequences = 100;
   p.label_frames = 10;
   return p;
@@ -112,8 +112,8 @@ Preset FullPreset() {
   p.atom_epochs = 30;
   p.seg_epochs = 20;
   p.atom_ablations = true;
-  p.label_splits = 4;
-  p.street_label_splits = 2;
+  p.label_splits = 6;
+  p.street_label_splits = 6;
   p.label_sequences = 250;
   p.label_frames = 20;
   return p;

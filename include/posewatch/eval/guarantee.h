@@ -117,7 +117,7 @@ struct GuaranteeOptions {
   /// Share of the pool's sequences that calibrate in each partition. Default 0.2 = 10 / (10 + 40), the
   /// paper's validation share of validation + test. Valid: (0, 1).
   double calibration_fraction = 0.2;
-  /// Seed of the partitions. Default 13 (the issue number; any fixed value).
+  /// Seed of the partitions. Default 13 (any fixed value: the same partitions, the same report).
   uint64_t seed = 13;
   /// Labels of bins 0..B−1 for the report ("box height [0, 80) px"); empty = "bin 0", "bin 1", ...
   std::vector<std::string> bin_labels;

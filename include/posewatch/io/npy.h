@@ -201,7 +201,7 @@ class NpzReader {
 
 /// Reads every member of the zip archive at `path` to its end, so that libzip checks each one's CRC-32 against the
 /// zip directory: for archives that another library parses without checking them (LibTorch's model files, whose
-/// reader crashes on some corrupt records instead of throwing; issue 15). Reads the whole file once, 64 KiB at a
+/// reader crashes on some corrupt records instead of throwing). Reads the whole file once, 64 KiB at a
 /// time. Errors: kNotFound (missing file), kInvalidArgument (a directory), kDataLoss naming the path and the member
 /// (an empty file, not a zip archive, corrupt directory, a member that fails its checksum or ends before its size).
 /// Thread-safe.
