@@ -1,7 +1,8 @@
 #!/usr/bin/env python3
 """facing-upper-bound.py — how much of the estimator's error a facing-direction check could see, from the image.
 
-Usage (splits of `posewatch synth --estimator`; needs Debian's python3-torch and python3-opencv):
+Usage (splits of `posewatch synth --estimator`; needs Debian's python3-torch and python3-opencv, which
+`POSEWATCH_DEPS_ANALYSIS=1 scripts/install-deps.sh` installs):
 
     scripts/facing-upper-bound.py --train out/m24/labels1 ... out/m24/street1 ... \
         --eval studio=out/m24/studio --eval street=out/m24/street --out-dir out/facing [--epochs 6] [--size 64]
@@ -9,7 +10,7 @@ Usage (splits of `posewatch synth --estimator`; needs Debian's python3-torch and
     scripts/monitor-diagnostics.py --data out/m24/street --split all --losses ... --scores out/facing/street_facing.csv
 
 The dominant failure of posewatch-hmr is a body turned by ~180° about its vertical axis. This script measures what
-an image-based monitor can hope to learn of it: it trains a small CNN to classify the person's facing direction
+an image-based monitor can hope to learn of it: it trains a small CNN (four conv blocks, --width channels) to classify the person's facing direction
 (its yaw in the camera's ground plane, 8 bins of 45°) from the rendered crop, with ground-truth labels from each
 training split's SMPL pose (every sample of the --train splits; their seeds and background frames are not those
 of the --eval splits), and writes, per --eval split, a `posewatch score`-style CSV with two monitors:
@@ -61,7 +62,19 @@ def angle_between(a, b):
     return np.degrees(d)
 
 
-def load_split(directory, size):
+def load_split(directory, size, cache_dir=None):
+    cache = os.path.join(cache_dir, os.path.basename(os.path.normpath(directory)) + f"_{size}.npz") if cache_dir else None
+    if cache and os.path.isfile(cache):
+        with np.load(cache) as c:
+            return {k: c[k] for k in c.files} | {"n": int(len(c["true_yaw"]))}
+    d = _load_split(directory, size)
+    if cache:
+        np.savez(cache + ".tmp.npz", crops=d["crops"], true_yaw=d["true_yaw"], pred_yaw=d["pred_yaw"])
+        os.replace(cache + ".tmp.npz", cache)
+    return d
+
+
+def _load_split(directory, size):
     ds = np.load(os.path.join(directory, "dataset.npz"), allow_pickle=False)
     pred = np.load(os.path.join(directory, "predictions.npz"), allow_pickle=False)
     names = [s.decode() if isinstance(s, bytes) else str(s) for s in ds["imgname"].tolist()]
@@ -92,14 +105,15 @@ def bin_centres():
 
 
 class FacingNet(nn.Module):
-    def __init__(self):
+    def __init__(self, width):
         super().__init__()
+        w = width
         def block(i, o):
             return nn.Sequential(nn.Conv2d(i, o, 3, padding=1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True),
                                  nn.Conv2d(o, o, 3, padding=1, bias=False), nn.BatchNorm2d(o), nn.ReLU(inplace=True),
                                  nn.MaxPool2d(2))
-        self.features = nn.Sequential(block(3, 32), block(32, 64), block(64, 128), block(128, 128))
-        self.head = nn.Linear(128, BINS)
+        self.features = nn.Sequential(block(3, w), block(w, 2 * w), block(2 * w, 4 * w), block(4 * w, 4 * w))
+        self.head = nn.Linear(4 * w, BINS)
 
     def forward(self, x):
         x = (x - 0.45) / 0.225
@@ -136,8 +150,10 @@ def main(argv):
     ap.add_argument("--train", nargs="+", required=True)
     ap.add_argument("--eval", action="append", required=True, help="NAME=DIR")
     ap.add_argument("--out-dir", required=True)
-    ap.add_argument("--size", type=int, default=64)
-    ap.add_argument("--epochs", type=int, default=6)
+    ap.add_argument("--size", type=int, default=48)
+    ap.add_argument("--width", type=int, default=16, help="channels of the first block (then 2x, 4x, 4x)")
+    ap.add_argument("--cache-dir", default=None, help="keep the crops of each split here (re-runs skip decoding)")
+    ap.add_argument("--epochs", type=int, default=5)
     ap.add_argument("--batch", type=int, default=64)
     ap.add_argument("--threads", type=int, default=os.cpu_count())
     ap.add_argument("--seed", type=int, default=0)
@@ -147,11 +163,11 @@ def main(argv):
     rng = np.random.default_rng(a.seed)
     os.makedirs(a.out_dir, exist_ok=True)
     t0 = time.time()
-    train = [load_split(d, a.size) for d in a.train]
+    train = [load_split(d, a.size, a.cache_dir) for d in a.train]
     x = np.concatenate([t["crops"] for t in train])
     y = np.concatenate([bin_of(t["true_yaw"]) for t in train])
     print(f"train: {len(x)} crops of {len(a.train)} splits ({time.time() - t0:.0f} s to load)", flush=True)
-    net = FacingNet()
+    net = FacingNet(a.width)
     opt = torch.optim.AdamW(net.parameters(), lr=2e-3, weight_decay=1e-4)
     steps = a.epochs * (len(x) // a.batch)
     sched = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=2e-3, total_steps=steps)
@@ -174,7 +190,7 @@ def main(argv):
         print(f"epoch {epoch + 1}: loss {total / len(order):.4f} ({time.time() - t1:.0f} s)", flush=True)
     for spec in a.eval:
         name, directory = spec.split("=", 1)
-        d = load_split(directory, a.size)
+        d = load_split(directory, a.size, a.cache_dir)
         yaw_cnn, _ = predict(net, d["crops"])
         truth_bin = bin_of(d["true_yaw"])
         acc = float(np.mean(bin_of(yaw_cnn) == truth_bin))

@@ -18,6 +18,9 @@ PACKAGES=(
 if [ "${POSEWATCH_DEPS_FUZZ:-0}" = 1 ]; then PACKAGES+=(clang-14 libclang-rt-14-dev); fi
 # `make package` only: lintian checks the packages it builds.
 if [ "${POSEWATCH_DEPS_PACKAGE:-0}" = 1 ]; then PACKAGES+=(lintian); fi
+# The README's analysis scripts only (scripts/facing-upper-bound.py trains a CNN with Debian's PyTorch; the ONNX
+# files are also checked with python3-onnx): never needed by `make test` or `make demo`.
+if [ "${POSEWATCH_DEPS_ANALYSIS:-0}" = 1 ]; then PACKAGES+=(python3-torch python3-opencv python3-onnx); fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
