@@ -502,7 +502,7 @@ void AddReliabilityCases(const std::function<void(Case)>& add) {
        "", 0, {}, nullptr, true});
   add({"ExportOfATextFileNamesItNotAModel", [](const CaseDir& c) { WriteBytes(c.Path("notes.pt"), "not a model\n"); },
        [](const CaseDir& c) { return Args{"export", "--model", c.Path("notes.pt"), "--out", c.Path("x.onnx")}; },
-       Expect::kRuntimeError, {"{DIR}/notes.pt", "not a posewatch model"}, "{DIR}/x.onnx"});
+       Expect::kRuntimeError, {"{DIR}/notes.pt", "not a posewatch model"}, "{DIR}/x.onnx", "", 0, {}, nullptr, true});
   add({"ExportOfAnUnknownFormatNamesIt", nullptr,
        [](const CaseDir& c) {
          return Args{"export", "--model", c.models + "/segmenter.pt", "--format", "tensorrt", "--out", c.Path("x.onnx")};
