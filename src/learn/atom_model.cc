@@ -227,7 +227,10 @@ base::StatusOr<AtomModelInfo> AtomModelInfo::FromJson(const std::string& json_te
   AtomModelInfo info;
   try {
     const json& a = j.at("architecture");
-    POSEWATCH_ASSIGN_OR_RETURN(info.architecture.backbone, BackboneFromString(a.at("backbone").get<std::string>()));
+    // A name the file should not hold is a corrupt file (kDataLoss), not a caller's bad argument.
+    base::StatusOr<Backbone> backbone = BackboneFromString(a.at("backbone").get<std::string>());
+    if (!backbone.ok()) return base::DataLossError("model metadata: key 'architecture.backbone': " + backbone.status().message());
+    info.architecture.backbone = *backbone;
     info.architecture.input_size = internal::JsonInteger<int>(a.at("input_size"));
     info.architecture.base_width = internal::JsonInteger<int>(a.at("base_width"));
     info.architecture.use_mask = a.at("use_mask").get<bool>();

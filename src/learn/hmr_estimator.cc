@@ -93,7 +93,9 @@ base::StatusOr<HmrModelInfo> HmrModelInfo::FromJson(const std::string& json_text
   try {
     key = "architecture";
     const json& a = j.at("architecture");
-    POSEWATCH_ASSIGN_OR_RETURN(info.architecture.backbone, BackboneFromString(a.at("backbone").get<std::string>()));
+    base::StatusOr<Backbone> backbone = BackboneFromString(a.at("backbone").get<std::string>());
+    if (!backbone.ok()) return base::DataLossError("model metadata: key 'architecture.backbone': " + backbone.status().message());
+    info.architecture.backbone = *backbone;
     info.architecture.input_size = internal::JsonInteger<int>(a.at("input_size"));
     info.architecture.base_width = internal::JsonInteger<int>(a.at("base_width"));
     info.architecture.iterations = internal::JsonInteger<int>(a.at("iterations"));

@@ -185,7 +185,9 @@ base::StatusOr<ProbeModelInfo> ProbeModelInfo::FromJson(const std::string& json_
   ProbeModelInfo info;
   try {
     const json& a = j.at("architecture");
-    POSEWATCH_ASSIGN_OR_RETURN(info.architecture.inputs, ProbeInputsFromString(a.at("inputs").get<std::string>()));
+    base::StatusOr<ProbeInputs> inputs = ProbeInputsFromString(a.at("inputs").get<std::string>());
+    if (!inputs.ok()) return base::DataLossError("probe metadata: key 'architecture.inputs': " + inputs.status().message());
+    info.architecture.inputs = *inputs;
     info.architecture.hidden = internal::JsonIntegers<int>(a.at("hidden"));
     info.architecture.dropout = a.at("dropout").get<double>();
     info.architecture.num_betas = internal::JsonInteger<int>(a.at("num_betas"));

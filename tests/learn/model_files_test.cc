@@ -224,6 +224,8 @@ std::vector<std::pair<std::string, std::string>> BadMetadata(const std::string& 
   with("input_size -1e300", [](nlohmann::json& j) { j["architecture"]["input_size"] = -1e300; });
   with("base_width 2^32 + 8", [](nlohmann::json& j) { j["architecture"]["base_width"] = 4294967304ULL; });
   with("base_width 8.5", [](nlohmann::json& j) { j["architecture"]["base_width"] = 8.5; });
+  // Found by learn_metadata: a name the file should not hold was kInvalidArgument, as if the caller had erred.
+  with("backbone 'resnet36'", [](nlohmann::json& j) { j["architecture"]["backbone"] = "resnet36"; });
   // Altered JSON inside an archive whose checksums are valid: nesting that would overflow the stack in the first
   // dump() or copy (training_options is dumped back into the loaded info), and a megabyte value the message
   // must not quote whole.
