@@ -44,15 +44,22 @@ void CheckError(const base::Status& s, const std::string& path, const char* load
   FUZZ_CHECK(NamesFile(s, path), std::string(loader) + ": error does not name the file: " + s.ToString());
 }
 
-void FuzzAtom(const std::string& path) {
-  base::StatusOr<learn::AtomModel> m = learn::AtomModel::Load(path);
-  if (!m.ok()) return CheckError(m.status(), path, "AtomModel::Load", false, false);
-  const std::string saved = fuzz::ScratchDir() + "/saved_atom.pt";
+// A model that loads saves and loads back with the same architecture (`same` compares the two loaded infos).
+template <typename Model, typename Same>
+void LoadSaveLoad(const std::string& path, const char* loader, const char* what, const char* saved_name, Same same) {
+  base::StatusOr<Model> m = Model::Load(path);
+  if (!m.ok()) return CheckError(m.status(), path, loader, false, false);
+  const std::string saved = fuzz::ScratchDir() + "/" + saved_name;
   const base::Status s = m->Save(saved);
   FUZZ_CHECK(s.ok(), s.ToString());
-  base::StatusOr<learn::AtomModel> back = learn::AtomModel::Load(saved);
-  FUZZ_CHECK(back.ok(), "a saved ATOM model does not load back: " + back.status().ToString());
-  FUZZ_CHECK(back->info().architecture == m->info().architecture, "ATOM architecture changed in save -> load");
+  base::StatusOr<Model> back = Model::Load(saved);
+  FUZZ_CHECK(back.ok(), std::string("a saved ") + what + " does not load back: " + back.status().ToString());
+  FUZZ_CHECK(same(back->info(), m->info()), std::string(what) + " architecture changed in save -> load");
+}
+
+void FuzzAtom(const std::string& path) {
+  LoadSaveLoad<learn::AtomModel>(path, "AtomModel::Load", "ATOM model", "saved_atom.pt",
+                                 [](const auto& a, const auto& b) { return a.architecture == b.architecture; });
 }
 
 void FuzzHmr(const std::string& path) {
@@ -70,27 +77,14 @@ void FuzzHmr(const std::string& path) {
 }
 
 void FuzzSegmenter(const std::string& path) {
-  base::StatusOr<learn::SegmenterModel> m = learn::SegmenterModel::Load(path);
-  if (!m.ok()) return CheckError(m.status(), path, "SegmenterModel::Load", false, false);
-  const std::string saved = fuzz::ScratchDir() + "/saved_seg.pt";
-  const base::Status s = m->Save(saved);
-  FUZZ_CHECK(s.ok(), s.ToString());
-  base::StatusOr<learn::SegmenterModel> back = learn::SegmenterModel::Load(saved);
-  FUZZ_CHECK(back.ok(), "a saved segmenter does not load back: " + back.status().ToString());
-  FUZZ_CHECK(back->info().architecture == m->info().architecture, "segmenter architecture changed in save -> load");
+  LoadSaveLoad<learn::SegmenterModel>(path, "SegmenterModel::Load", "segmenter", "saved_seg.pt",
+                                      [](const auto& a, const auto& b) { return a.architecture == b.architecture; });
 }
 
 void FuzzProbe(const std::string& path) {
-  base::StatusOr<learn::ProbeModel> m = learn::ProbeModel::Load(path);
-  if (!m.ok()) return CheckError(m.status(), path, "ProbeModel::Load", false, false);
-  const std::string saved = fuzz::ScratchDir() + "/saved_probe.pt";
-  const base::Status s = m->Save(saved);
-  FUZZ_CHECK(s.ok(), s.ToString());
-  base::StatusOr<learn::ProbeModel> back = learn::ProbeModel::Load(saved);
-  FUZZ_CHECK(back.ok(), "a saved probe does not load back: " + back.status().ToString());
-  FUZZ_CHECK(back->info().architecture.input_size() == m->info().architecture.input_size() &&
-                 back->info().architecture.hidden == m->info().architecture.hidden,
-             "probe architecture changed in save -> load");
+  LoadSaveLoad<learn::ProbeModel>(path, "ProbeModel::Load", "probe", "saved_probe.pt", [](const auto& a, const auto& b) {
+    return a.architecture.input_size() == b.architecture.input_size() && a.architecture.hidden == b.architecture.hidden;
+  });
 }
 
 void FuzzCheckpoint(const std::string& path) {
