@@ -11,6 +11,7 @@ posewatch_add_module(video
     foreground_masks.cc
     video_output.cc
     frame_source.cc
+    annotation.cc
     watch.cc
     watch_report.cc
   DEPS posewatch::base posewatch::io posewatch::geometry posewatch::render posewatch::estimator posewatch::monitors

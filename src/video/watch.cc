@@ -12,6 +12,7 @@
 #include <cstdio>
 #include <cstdlib>
 #include <map>
+#include <optional>
 #include <random>
 #include <set>
 
@@ -24,6 +25,7 @@
 #include "posewatch/render/crop_image.h"
 #include "posewatch/report/html.h"
 #include "posewatch/report/svg.h"
+#include "video/annotation.h"
 #include "video/frame_source.h"
 #include "video/video_output.h"
 #include "video/watch_report.h"
@@ -61,16 +63,6 @@ struct Reservoir {
   }
 };
 
-cv::Scalar DecisionColour(bool estimate_valid, monitors::Decision d) {
-  if (!estimate_valid) return {160, 160, 160};
-  switch (d) {
-    case monitors::Decision::kAccept: return {60, 200, 60};
-    case monitors::Decision::kReject: return {40, 40, 230};
-    case monitors::Decision::kNoThreshold: return {40, 210, 230};
-  }
-  return {255, 255, 255};
-}
-
 // What the annotation says about a person: the rejecting rule, else the first invalid monitor's reason.
 std::string Explanation(const estimator::Estimate& e, const monitors::FrameVerdict& v) {
   if (!e.valid) return "no estimate: " + e.reason;
@@ -79,31 +71,6 @@ std::string Explanation(const estimator::Estimate& e, const monitors::FrameVerdi
     if (!o.valid) return o.monitor + " invalid: " + o.reason;
   }
   return "";
-}
-
-void BlendMask(cv::Mat* image, const cv::Mat& mask, const cv::Scalar& colour, double alpha) {
-  if (mask.empty()) return;
-  cv::Mat colour_img(image->size(), image->type(), colour);
-  cv::Mat blended;
-  cv::addWeighted(*image, 1.0 - alpha, colour_img, alpha, 0.0, blended);
-  blended.copyTo(*image, mask);
-}
-
-void PutLabel(cv::Mat* image, const std::string& text, cv::Point at, const cv::Scalar& colour, double scale) {
-  int baseline = 0;
-  const cv::Size sz = cv::getTextSize(text, cv::FONT_HERSHEY_SIMPLEX, scale, 1, &baseline);
-  at.x = std::clamp(at.x, 0, std::max(0, image->cols - sz.width));
-  at.y = std::clamp(at.y, sz.height + 2, std::max(sz.height + 2, image->rows - 2));
-  cv::rectangle(*image, cv::Point(at.x, at.y - sz.height - 2), cv::Point(at.x + sz.width, at.y + baseline),
-                cv::Scalar(0, 0, 0), cv::FILLED);
-  cv::putText(*image, text, at, cv::FONT_HERSHEY_SIMPLEX, scale, colour, 1, cv::LINE_AA);
-}
-
-// A box coordinate as a drawing coordinate: clamped before the cast (a float beyond int's range is undefined
-// behaviour to cast), far enough outside any frame that the drawing is the same.
-int ToPixel(double v) {
-  if (!std::isfinite(v)) return 0;
-  return static_cast<int>(std::clamp(v, -1e7, 1e7));
 }
 
 bool HasDisplay() {
@@ -193,17 +160,29 @@ std::vector<std::string> PersonCsvColumns(const std::vector<std::string>& monito
   return c;
 }
 
+double WatchSummary::LoopFpsUpTo(int max_people) const {
+  int64_t frames_in = 0;
+  double ms = 0.0;
+  for (const PeopleFrameTime& t : by_people) {
+    if (t.people > max_people) continue;
+    frames_in += t.frames;
+    ms += t.mean_ms * static_cast<double>(t.frames);
+  }
+  return ms > 0 ? 1000.0 * static_cast<double>(frames_in) / ms : 0.0;
+}
+
 std::string WatchSummary::BriefReport() const {
-  char buf[512];
+  char buf[600];
   std::snprintf(buf, sizeof(buf),
                 "%lld frames, %lld person-frames (%lld tracks, up to %.0f people per frame), %lld accepted, %lld "
                 "rejected, %lld without an estimate; %.1f frames/s (%.1f ms/frame: decode %.1f, detect %.1f, "
-                "track %.2f, estimate %.1f, monitors %.1f, reference %.1f, annotate %.1f)",
+                "track %.2f, estimate %.1f, monitors %.1f, reference %.1f, annotate %.1f on its own thread); "
+                "%.1f frames/s on frames with <= 5 people",
                 static_cast<long long>(frames), static_cast<long long>(person_frames), static_cast<long long>(tracks),
                 max_persons_per_frame, static_cast<long long>(accepted), static_cast<long long>(rejected),
                 static_cast<long long>(estimator_invalid), loop_fps, per_frame.total_ms, per_frame.decode_ms,
                 per_frame.detect_ms, per_frame.track_ms, per_frame.estimate_ms, per_frame.monitors_ms,
-                per_frame.reference_ms, per_frame.annotate_ms);
+                per_frame.reference_ms, per_frame.annotate_ms, LoopFpsUpTo(5));
   return buf;
 }
 
@@ -227,6 +206,10 @@ std::string WatchSummary::ToJson() const {
   j["with_reference"] = with_reference;
   j["max_persons_per_frame"] = max_persons_per_frame;
   j["loop_fps"] = loop_fps;
+  j["loop_fps_up_to_5_people"] = LoopFpsUpTo(5);
+  nlohmann::json bp = nlohmann::json::array();
+  for (const PeopleFrameTime& t : by_people) bp.push_back({{"people", t.people}, {"frames", t.frames}, {"mean_ms", t.mean_ms}});
+  j["frame_ms_by_people"] = bp;
   j["monitors"] = monitors;
   j["per_frame_ms"] = {{"decode", per_frame.decode_ms},     {"detect", per_frame.detect_ms},
                        {"track", per_frame.track_ms},       {"estimate", per_frame.estimate_ms},
@@ -246,125 +229,162 @@ base::StatusOr<VideoInfo> ProbeVideo(const std::string& path) {
   return VideoInfo{source.width(), source.height(), source.fps(), source.frame_count()};
 }
 
-base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetector& detector, Tracker& tracker,
-                                        const estimator::ImageEstimator& estimator,
-                                        const monitors::MonitorSuite& suite) {
-  POSEWATCH_RETURN_IF_ERROR(options.Validate());
-  POSEWATCH_ASSIGN_OR_RETURN(VideoSource source, VideoSource::Open(options.video_path));
-  POSEWATCH_RETURN_IF_ERROR(base::CheckOutputDirectory(options.out_dir));
-  // A run that fails leaves no empty --out behind.
-  base::CreatedDirectories folders;
-  POSEWATCH_RETURN_IF_ERROR(folders.Create(options.out_dir));
-  const std::string crops_dir = options.out_dir + "/crops";
-  POSEWATCH_RETURN_IF_ERROR(folders.Create(crops_dir));
+namespace {
 
-  WatchSummary summary;
-  summary.video_path = options.video_path;
-  summary.width = source.width();
-  summary.height = source.height();
-  summary.video_fps = source.fps();
-  summary.detector = detector.name();
-  summary.monitors = suite.monitor_names();
-  const std::vector<std::string>& names = summary.monitors;
-  const int num_monitors = static_cast<int>(names.size());
-  const int64_t to_watch =
-      options.end_frame < 0
-          ? (source.frame_count() > 0 ? std::max<int64_t>(0, source.frame_count() - options.first_frame) : 0)
-          : options.end_frame - options.first_frame;
+// The online loop as its steps. Per frame: Track, Estimate, Judge (the monitors), Reference (the real-video Mask
+// IoU), Record (CSV rows, counts, gallery), Annotate (handed to the AnnotationWorker, which draws and writes on a
+// thread of its own while the next frame's networks run); decoding and detection of the next frame run ahead on
+// DetectedFrames' thread. Finish says how the video ended and writes the outputs.
+class WatchLoop {
+ public:
+  WatchLoop(const WatchOptions& options, PersonDetector& detector, Tracker& tracker,
+            const estimator::ImageEstimator& estimator, const monitors::MonitorSuite& suite)
+      : options_(options), detector_(detector), tracker_(tracker), estimator_(estimator), suite_(suite) {}
 
-  std::unique_ptr<AnnotatedVideoWriter> writer;
-  if (options.write_video) {
-    POSEWATCH_ASSIGN_OR_RETURN(writer, AnnotatedVideoWriter::Open(options.out_dir + "/annotated.avi", source.fps(),
-                                                                  cv::Size(source.width(), source.height())));
-  }
-  const bool live = options.live && HasDisplay();
-  if (options.live && !live) {
-    POSEWATCH_LOG(kWarning) << "watch --live: no display ($DISPLAY unset); not showing frames";
-  }
-
-  io::CsvTable csv(PersonCsvColumns(names), options.out_dir + "/persons.csv");
-  std::map<int64_t, monitors::StreamState> streams;  // per track id
-  std::vector<PersonRow> rows;
-  std::set<int64_t> track_ids;
-  std::mt19937_64 rng(options.seed);
-  Reservoir accepted_crops, rejected_crops;
-  accepted_crops.capacity = rejected_crops.capacity = options.gallery_size;
-  StageTimes sum;
-  std::vector<std::vector<std::string>> pending;  // this frame's CSV rows
-  const int monitors_col = csv.num_columns() - 2;
-
-  int64_t watched = 0;
-  int64_t index = 0;
-  DetectedFrames frames(&source, &detector, options.foreground, options.first_frame, options.end_frame,
-                        options.overlap_detection);
-  std::vector<monitors::PreparedFrame> prepared;  // per person of the current frame; buffers reused across frames
-  Clock::time_point watch_start = Clock::now();
-  while (true) {
-    DetectedFrame df = frames.Next();
-    POSEWATCH_RETURN_IF_ERROR(df.status);
-    if (df.end) break;
-    if (watched == 0) watch_start = Clock::now();  // the frames before first_frame are not timed
-    index = df.index;
-    const cv::Mat& frame = df.image;
-    const std::vector<Box>& detections = df.detections;
-    const cv::Mat& foreground = df.foreground;
-    const double decode_ms = df.decode_ms, detect_ms = df.detect_ms;
-    Clock::time_point t0;
-
-    t0 = Clock::now();
-    const std::vector<TrackedBox> people = tracker.Update(detections);
-    const double track_ms = MsSince(t0);
-
-    t0 = Clock::now();
-    std::vector<estimator::EstimateRequest> requests;
-    requests.reserve(people.size());
-    for (const TrackedBox& p : people) requests.push_back({frame, CropWindowForBox(p.box, options.box_expand)});
-    const std::vector<estimator::Estimate> estimates =
-        requests.empty() ? std::vector<estimator::Estimate>{} : estimator.EstimateBatch(requests);
-    const double estimate_ms = MsSince(t0);
-
-    if (options.segmentation) POSEWATCH_RETURN_IF_ERROR(options.segmentation->SetFrame(index, foreground));
-    const double t_s = source.fps() > 0 ? static_cast<double>(index) / source.fps() : NAN;
-    cv::Mat annotated = writer || live ? frame.clone() : cv::Mat();
-    double monitors_ms = 0.0, reference_ms = 0.0, annotate_ms = 0.0;
-    // The monitors over the frame's people (each track has its own StreamState: TimeM's history of that id), then
-    // the reference of each.
-    const size_t n_people = people.size();
-    std::vector<monitors::Frame> mframes(n_people);
-    std::vector<monitors::FrameVerdict> verdicts(n_people);
-    std::vector<double> evaluate_ms(n_people, 0.0), real_ious(n_people, NAN);
-    std::vector<monitors::StreamState*> states(n_people);
-    for (size_t i = 0; i < n_people; ++i) {
-      mframes[i] = monitors::ToMonitorFrame(requests[i], estimates[i], people[i].track_id, t_s, index);
-      states[i] = &streams[people[i].track_id];
-    }
-    t0 = Clock::now();
-    // One call for the frame's people: ATOM runs one batch-N pass, the other monitors person by person in parallel.
-    verdicts = suite.EvaluateBatch(mframes, states, &prepared, options.threads);
-    for (size_t i = 0; i < n_people; ++i) evaluate_ms[i] = verdicts[i].total_ms;
-    monitors_ms = MsSince(t0);
-    t0 = Clock::now();
-    for (size_t i = 0; i < n_people; ++i) {
-      if (estimates[i].valid && prepared[i].silhouette_ok) {
-        real_ious[i] = RealMaskIoU(prepared[i].silhouette, foreground, people[i].box, requests[i].box);
+  base::StatusOr<WatchSummary> Run() {
+    POSEWATCH_RETURN_IF_ERROR(Open());
+    DetectedFrames frames(&*source_, &detector_, options_.foreground, options_.first_frame, options_.end_frame,
+                          options_.overlap_detection);
+    Clock::time_point frame_end = Clock::now();
+    while (true) {
+      DetectedFrame df = frames.Next();
+      POSEWATCH_RETURN_IF_ERROR(df.status);
+      if (df.end) break;
+      if (watched_ == 0) watch_start_ = frame_end = Clock::now();  // the frames before first_frame are not timed
+      POSEWATCH_RETURN_IF_ERROR(WatchFrame(df));
+      const Clock::time_point now = Clock::now();
+      RecordFrameTime(people_.size(), std::chrono::duration<double, std::milli>(now - frame_end).count());
+      frame_end = now;
+      ++watched_;
+      const double fps_so_far = 1000.0 * static_cast<double>(watched_) / std::max(1e-3, MsSince(watch_start_));
+      if (!base::ReportProgress(options_.progress, {"watch", watched_, to_watch_, Fmt(fps_so_far, 1) + " frames/s"}) ||
+          base::CancellationRequested()) {
+        return base::CancelledError("watch: stopped by the caller after " + std::to_string(watched_) + " frames");
       }
     }
-    reference_ms = MsSince(t0);
-    for (size_t i = 0; i < n_people; ++i) {
-      const TrackedBox& p = people[i];
-      const estimator::Estimate& e = estimates[i];
-      const monitors::FrameVerdict& v = verdicts[i];
-      const monitors::PreparedFrame& pf = prepared[i];
-      const double real_iou = real_ious[i];
+    if (annotator_) POSEWATCH_RETURN_IF_ERROR(annotator_->Finish());
+    const double wall_ms = MsSince(watch_start_);
+    POSEWATCH_RETURN_IF_ERROR(SayHowTheVideoEnded(frames.decoded()));
+    return Finish(wall_ms);
+  }
 
-      // CSV row.
+ private:
+  base::Status Open() {
+    POSEWATCH_RETURN_IF_ERROR(options_.Validate());
+    POSEWATCH_ASSIGN_OR_RETURN(VideoSource source, VideoSource::Open(options_.video_path));
+    source_.emplace(std::move(source));
+    POSEWATCH_RETURN_IF_ERROR(base::CheckOutputDirectory(options_.out_dir));
+    // A run that fails leaves no empty --out behind.
+    POSEWATCH_RETURN_IF_ERROR(folders_.Create(options_.out_dir));
+    POSEWATCH_RETURN_IF_ERROR(folders_.Create(options_.out_dir + "/crops"));
+
+    summary_.video_path = options_.video_path;
+    summary_.width = source_->width();
+    summary_.height = source_->height();
+    summary_.video_fps = source_->fps();
+    summary_.detector = detector_.name();
+    summary_.monitors = suite_.monitor_names();
+    to_watch_ = options_.end_frame < 0 ? (source_->frame_count() > 0
+                                              ? std::max<int64_t>(0, source_->frame_count() - options_.first_frame)
+                                              : 0)
+                                       : options_.end_frame - options_.first_frame;
+    if (options_.write_video) {
+      POSEWATCH_ASSIGN_OR_RETURN(writer_,
+                                 AnnotatedVideoWriter::Open(options_.out_dir + "/annotated.avi", source_->fps(),
+                                                            cv::Size(source_->width(), source_->height())));
+    }
+    const bool live = options_.live && HasDisplay();
+    if (options_.live && !live) {
+      POSEWATCH_LOG(kWarning) << "watch --live: no display ($DISPLAY unset); not showing frames";
+    }
+    if (writer_ || live) annotator_ = std::make_unique<AnnotationWorker>(writer_.get(), live);
+    csv_.emplace(PersonCsvColumns(summary_.monitors), options_.out_dir + "/persons.csv");
+    rng_.seed(options_.seed);
+    accepted_crops_.capacity = rejected_crops_.capacity = options_.gallery_size;
+    return base::Status::Ok();
+  }
+
+  base::Status WatchFrame(const DetectedFrame& df) {
+    index_ = df.index;
+    t_s_ = source_->fps() > 0 ? static_cast<double>(index_) / source_->fps() : NAN;
+    times_ = StageTimes();
+    times_.decode_ms = df.decode_ms;
+    times_.detect_ms = df.detect_ms;
+    Track(df.detections);
+    Estimate(df.image);
+    if (options_.segmentation) POSEWATCH_RETURN_IF_ERROR(options_.segmentation->SetFrame(index_, df.foreground));
+    Judge();
+    Reference(df.foreground);
+    POSEWATCH_RETURN_IF_ERROR(Record());
+    POSEWATCH_RETURN_IF_ERROR(Annotate(df.image));
+    sum_.decode_ms += times_.decode_ms;
+    sum_.detect_ms += times_.detect_ms;
+    sum_.track_ms += times_.track_ms;
+    sum_.estimate_ms += times_.estimate_ms;
+    sum_.monitors_ms += times_.monitors_ms;
+    sum_.reference_ms += times_.reference_ms;
+    summary_.max_persons_per_frame = std::max<double>(summary_.max_persons_per_frame, people_.size());
+    return base::Status::Ok();
+  }
+
+  void Track(const std::vector<Box>& detections) {
+    const Clock::time_point t0 = Clock::now();
+    people_ = tracker_.Update(detections);
+    times_.track_ms = MsSince(t0);
+  }
+
+  void Estimate(const cv::Mat& frame) {
+    const Clock::time_point t0 = Clock::now();
+    requests_.clear();
+    requests_.reserve(people_.size());
+    for (const TrackedBox& p : people_) requests_.push_back({frame, CropWindowForBox(p.box, options_.box_expand)});
+    estimates_ = requests_.empty() ? std::vector<estimator::Estimate>{} : estimator_.EstimateBatch(requests_);
+    times_.estimate_ms = MsSince(t0);
+  }
+
+  // The monitors over the frame's people in one call (each track has its own StreamState: TimeM's history of that
+  // id): ATOM runs one batch-N pass, the other monitors person by person in parallel.
+  void Judge() {
+    const size_t n = people_.size();
+    std::vector<monitors::Frame> mframes(n);
+    std::vector<monitors::StreamState*> states(n);
+    for (size_t i = 0; i < n; ++i) {
+      mframes[i] = monitors::ToMonitorFrame(requests_[i], estimates_[i], people_[i].track_id, t_s_, index_);
+      states[i] = &streams_[people_[i].track_id];
+    }
+    const Clock::time_point t0 = Clock::now();
+    verdicts_ = suite_.EvaluateBatch(mframes, states, &prepared_, options_.threads);
+    times_.monitors_ms = MsSince(t0);
+  }
+
+  void Reference(const cv::Mat& foreground) {
+    const Clock::time_point t0 = Clock::now();
+    real_ious_.assign(people_.size(), NAN);
+    for (size_t i = 0; i < people_.size(); ++i) {
+      if (estimates_[i].valid && prepared_[i].silhouette_ok) {
+        real_ious_[i] = RealMaskIoU(prepared_[i].silhouette, foreground, people_[i].box, requests_[i].box);
+      }
+    }
+    times_.reference_ms = MsSince(t0);
+  }
+
+  // The CSV rows of the frame's people, the rows the summary correlates, the counts and the gallery's crops.
+  base::Status Record() {
+    const int num_monitors = static_cast<int>(summary_.monitors.size());
+    for (size_t i = 0; i < people_.size(); ++i) {
+      const TrackedBox& p = people_[i];
+      const estimator::Estimate& e = estimates_[i];
+      const monitors::FrameVerdict& v = verdicts_[i];
+      const monitors::PreparedFrame& pf = prepared_[i];
+      const double real_iou = real_ious_[i];
+
       std::vector<std::string> cells;
       auto num = [&](double x) { cells.push_back(io::FormatCsvDouble(x)); };
-      cells.push_back(std::to_string(index));
-      num(t_s);
+      cells.push_back(std::to_string(index_));
+      num(t_s_);
       cells.push_back(std::to_string(p.track_id));
       num(p.box.x), num(p.box.y), num(p.box.width), num(p.box.height);
-      num(requests[i].box.center_px.x()), num(requests[i].box.center_px.y()), num(requests[i].box.scale);
+      num(requests_[i].box.center_px.x()), num(requests_[i].box.center_px.y()), num(requests_[i].box.scale);
       cells.push_back(e.valid ? "1" : "0");
       cells.push_back(e.reason);
       num(e.valid ? e.camera.s : NAN), num(e.valid ? e.camera.tx : NAN), num(e.valid ? e.camera.ty : NAN);
@@ -374,7 +394,7 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
       cells.push_back(std::to_string(pf.silhouette_area));
       num(real_iou);
       PersonRow row;
-      row.frame = index;
+      row.frame = index_;
       row.track_id = p.track_id;
       row.real_iou = real_iou;
       row.decision = v.decision;
@@ -391,122 +411,165 @@ base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetec
       }
       cells.push_back(std::string(monitors::ToString(v.decision)));
       cells.push_back(Explanation(e, v));
-      cells.push_back(std::to_string(people.size()));
-      num(decode_ms), num(detect_ms), num(track_ms), num(estimate_ms);
-      cells.push_back("");  // monitors_ms: the frame's total, filled in below
-      num(evaluate_ms[i]);
-      pending.push_back(std::move(cells));
-      rows.push_back(std::move(row));
-      track_ids.insert(p.track_id);
-      summary.estimator_invalid += !e.valid;
-      summary.rejected += v.decision == monitors::Decision::kReject;
-      summary.accepted += v.decision == monitors::Decision::kAccept;
-      summary.with_reference += std::isfinite(real_iou);
-
-      // Annotation and gallery.
-      t0 = Clock::now();
-      const cv::Scalar colour = DecisionColour(e.valid, v.decision);
-      if (!annotated.empty()) {
-        if (e.valid && pf.silhouette_ok) {
-          BlendMask(&annotated, render::UncropMask(pf.silhouette, requests[i].box, frame.cols, frame.rows),
-                    colour, 0.45);
-        }
-        const cv::Rect r(ToPixel(p.box.x), ToPixel(p.box.y), ToPixel(p.box.width), ToPixel(p.box.height));
-        cv::rectangle(annotated, r, colour, 1);
-        PutLabel(&annotated, "id " + std::to_string(p.track_id), cv::Point(r.x, r.y - 2), colour, 0.4);
-        const std::string why = Explanation(e, v);
-        if (!why.empty()) PutLabel(&annotated, why.substr(0, 40), cv::Point(r.x, r.y + r.height + 12), colour, 0.33);
-      }
-      if (e.valid && v.decision != monitors::Decision::kNoThreshold) {
-        Reservoir& res = v.decision == monitors::Decision::kReject ? rejected_crops : accepted_crops;
-        res.Offer(&rng, [&] {
-          cv::Mat crop;
-          cv::cvtColor(pf.crop_rgb, crop, cv::COLOR_RGB2BGR);
-          BlendMask(&crop, pf.silhouette, colour, 0.4);
-          char caption[160];
-          std::snprintf(caption, sizeof(caption), "frame %lld id %lld, real IoU %s", static_cast<long long>(index),
-                        static_cast<long long>(p.track_id), std::isfinite(real_iou) ? Fmt(real_iou).c_str() : "n/a");
-          return GalleryCrop{crop, std::string(caption) + (v.decision_reason.empty() ? "" : "; " + v.decision_reason)};
-        });
-      }
-      annotate_ms += MsSince(t0);
+      cells.push_back(std::to_string(people_.size()));
+      num(times_.decode_ms), num(times_.detect_ms), num(times_.track_ms), num(times_.estimate_ms);
+      num(times_.monitors_ms);
+      num(v.total_ms);
+      POSEWATCH_RETURN_IF_ERROR(csv_->AddRow(std::move(cells)));
+      rows_.push_back(std::move(row));
+      track_ids_.insert(p.track_id);
+      summary_.estimator_invalid += !e.valid;
+      summary_.rejected += v.decision == monitors::Decision::kReject;
+      summary_.accepted += v.decision == monitors::Decision::kAccept;
+      summary_.with_reference += std::isfinite(real_iou);
+      OfferToGallery(p, e, v, pf, real_iou);
     }
-    // The frame's monitor total on each of its rows (known only now).
-    for (std::vector<std::string>& cells : pending) {
-      cells[static_cast<size_t>(monitors_col)] = io::FormatCsvDouble(monitors_ms);
-      POSEWATCH_RETURN_IF_ERROR(csv.AddRow(std::move(cells)));
-    }
-    pending.clear();
-    t0 = Clock::now();
-    if (!annotated.empty()) {
-      PutLabel(&annotated, "frame " + std::to_string(index) + "  people " + std::to_string(people.size()),
-               cv::Point(4, 16), cv::Scalar(255, 255, 255), 0.45);
-      if (writer) POSEWATCH_RETURN_IF_ERROR(writer->Write(annotated));
-      if (live) {
-        try {
-          cv::imshow("posewatch watch", annotated);
-          cv::waitKey(1);
-        } catch (const cv::Exception& e) {
-          POSEWATCH_LOG(kWarning) << "watch --live: cannot show the window: " << e.what();
-        }
-      }
-    }
-    annotate_ms += MsSince(t0);
-    sum.decode_ms += decode_ms;
-    sum.detect_ms += detect_ms;
-    sum.track_ms += track_ms;
-    sum.estimate_ms += estimate_ms;
-    sum.monitors_ms += monitors_ms;
-    sum.reference_ms += reference_ms;
-    sum.annotate_ms += annotate_ms;
-    summary.max_persons_per_frame = std::max<double>(summary.max_persons_per_frame, people.size());
-    ++watched;
-    const double fps_so_far = 1000.0 * static_cast<double>(watched) / std::max(1e-3, MsSince(watch_start));
-    if (!base::ReportProgress(options.progress, {"watch", watched, to_watch, Fmt(fps_so_far, 1) + " frames/s"}) ||
-        base::CancellationRequested()) {
-      return base::CancelledError("watch: stopped by the caller after " + std::to_string(watched) + " frames");
-    }
+    return base::Status::Ok();
   }
-  const double wall_ms = MsSince(watch_start);
+
+  void OfferToGallery(const TrackedBox& p, const estimator::Estimate& e, const monitors::FrameVerdict& v,
+                      const monitors::PreparedFrame& pf, double real_iou) {
+    if (!e.valid || v.decision == monitors::Decision::kNoThreshold) return;
+    Reservoir& res = v.decision == monitors::Decision::kReject ? rejected_crops_ : accepted_crops_;
+    res.Offer(&rng_, [&] {
+      cv::Mat crop;
+      cv::cvtColor(pf.crop_rgb, crop, cv::COLOR_RGB2BGR);
+      BlendMask(&crop, pf.silhouette, DecisionColour(e.valid, v.decision), 0.4);
+      char caption[160];
+      std::snprintf(caption, sizeof(caption), "frame %lld id %lld, real IoU %s", static_cast<long long>(index_),
+                    static_cast<long long>(p.track_id), std::isfinite(real_iou) ? Fmt(real_iou).c_str() : "n/a");
+      return GalleryCrop{crop, std::string(caption) + (v.decision_reason.empty() ? "" : "; " + v.decision_reason)};
+    });
+  }
+
+  // What the annotated frame shows, handed to the worker (the silhouettes copied: the monitors' buffers are
+  // reused by the next frame).
+  base::Status Annotate(const cv::Mat& frame) {
+    if (!annotator_) return base::Status::Ok();
+    POSEWATCH_RETURN_IF_ERROR(annotator_->status());
+    FrameDrawing d;
+    d.frame = frame;
+    d.index = index_;
+    d.people = people_.size();
+    d.persons.reserve(people_.size());
+    for (size_t i = 0; i < people_.size(); ++i) {
+      const estimator::Estimate& e = estimates_[i];
+      PersonDrawing pd;
+      pd.x = people_[i].box.x, pd.y = people_[i].box.y;
+      pd.width = people_[i].box.width, pd.height = people_[i].box.height;
+      pd.track_id = people_[i].track_id;
+      pd.colour = DecisionColour(e.valid, verdicts_[i].decision);
+      if (e.valid && prepared_[i].silhouette_ok) pd.silhouette = prepared_[i].silhouette.clone();
+      pd.window = requests_[i].box;
+      pd.explanation = Explanation(e, verdicts_[i]);
+      d.persons.push_back(std::move(pd));
+    }
+    annotator_->Submit(std::move(d));
+    return base::Status::Ok();
+  }
+
+  // Frame times by the number of people tracked in the frame (the loop's cost grows with them).
+  void RecordFrameTime(size_t people, double ms) {
+    if (frame_ms_by_people_.size() <= people) frame_ms_by_people_.resize(people + 1);
+    frame_ms_by_people_[people].push_back(ms);
+  }
+
   // The silent ways a video can come up short, said out loud (the run itself is still valid for what it read).
-  const int64_t decoded = frames.decoded();
-  const bool ended_early = options.end_frame < 0 || decoded < options.end_frame;
-  if (options.end_frame < 0 && source.frame_count() > 0 && decoded < source.frame_count()) {
-    POSEWATCH_LOG(kWarning) << "video " << options.video_path << ": ended after " << decoded << " frames, its "
-                            << "container says " << source.frame_count() << " (a truncated or damaged file?); "
-                            << "watched " << watched << " frames";
-  } else if (options.end_frame >= 0 && decoded < options.end_frame) {
-    POSEWATCH_LOG(kWarning) << "video " << options.video_path << ": ended after " << decoded
-                            << " frames, before the end frame " << options.end_frame << " asked for; watched "
-                            << watched << " frames";
-  }
-  if (ended_early) {
-    const std::string beyond = detector.InputBeyondVideo(decoded);
-    if (!beyond.empty()) {
-      POSEWATCH_LOG(kWarning) << beyond;
+  base::Status SayHowTheVideoEnded(int64_t decoded) {
+    const bool ended_early = options_.end_frame < 0 || decoded < options_.end_frame;
+    if (options_.end_frame < 0 && source_->frame_count() > 0 && decoded < source_->frame_count()) {
+      POSEWATCH_LOG(kWarning) << "video " << options_.video_path << ": ended after " << decoded
+                              << " frames, its container says " << source_->frame_count()
+                              << " (a truncated or damaged file?); watched " << watched_ << " frames";
+    } else if (options_.end_frame >= 0 && decoded < options_.end_frame) {
+      POSEWATCH_LOG(kWarning) << "video " << options_.video_path << ": ended after " << decoded
+                              << " frames, before the end frame " << options_.end_frame << " asked for; watched "
+                              << watched_ << " frames";
     }
+    if (ended_early) {
+      const std::string beyond = detector_.InputBeyondVideo(decoded);
+      if (!beyond.empty()) {
+        POSEWATCH_LOG(kWarning) << beyond;
+      }
+    }
+    if (watched_ == 0) {
+      return base::InvalidArgumentError("watch: " + options_.video_path +
+                                        " has no frame in the range asked for (first frame " +
+                                        std::to_string(options_.first_frame) + ", the video has " +
+                                        std::to_string(decoded) + ")");
+    }
+    return base::Status::Ok();
   }
-  if (watched == 0) {
-    return base::InvalidArgumentError("watch: " + options.video_path + " has no frame in the range asked for (first frame " +
-                                      std::to_string(options.first_frame) + ", the video has " + std::to_string(frames.decoded()) +
-                                      ")");
-  }
-  summary.frames = watched;
-  summary.person_frames = static_cast<int64_t>(rows.size());
-  summary.tracks = static_cast<int64_t>(track_ids.size());
-  const double n = static_cast<double>(watched);
-  summary.per_frame = {sum.decode_ms / n, sum.detect_ms / n,    sum.track_ms / n,   sum.estimate_ms / n,
-                       sum.monitors_ms / n, sum.reference_ms / n, sum.annotate_ms / n, wall_ms / n};
-  summary.loop_fps = wall_ms > 0 ? 1000.0 * n / wall_ms : 0.0;
-  POSEWATCH_ASSIGN_OR_RETURN(summary.correlations, Correlate(rows, names, options));
 
-  // Outputs.
-  POSEWATCH_RETURN_IF_ERROR(io::WriteCsv(options.out_dir + "/persons.csv", csv));
-  if (writer) POSEWATCH_RETURN_IF_ERROR(writer->Commit());
-  POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(options.out_dir + "/summary.json", summary.ToJson()));
-  POSEWATCH_RETURN_IF_ERROR(WriteWatchReport(options, summary, rows, accepted_crops.items, rejected_crops.items));
-  folders.Keep();
-  return summary;
+  base::StatusOr<WatchSummary> Finish(double wall_ms) {
+    summary_.frames = watched_;
+    summary_.person_frames = static_cast<int64_t>(rows_.size());
+    summary_.tracks = static_cast<int64_t>(track_ids_.size());
+    const double n = static_cast<double>(watched_);
+    sum_.annotate_ms = annotator_ ? annotator_->busy_ms() : 0.0;
+    summary_.per_frame = {sum_.decode_ms / n,   sum_.detect_ms / n,    sum_.track_ms / n,    sum_.estimate_ms / n,
+                          sum_.monitors_ms / n, sum_.reference_ms / n, sum_.annotate_ms / n, wall_ms / n};
+    summary_.loop_fps = wall_ms > 0 ? 1000.0 * n / wall_ms : 0.0;
+    for (size_t people = 0; people < frame_ms_by_people_.size(); ++people) {
+      const std::vector<double>& ms = frame_ms_by_people_[people];
+      if (ms.empty()) continue;
+      double total = 0.0;
+      for (double x : ms) total += x;
+      summary_.by_people.push_back({static_cast<int>(people), static_cast<int64_t>(ms.size()), total / ms.size()});
+    }
+    POSEWATCH_ASSIGN_OR_RETURN(summary_.correlations, Correlate(rows_, summary_.monitors, options_));
+
+    POSEWATCH_RETURN_IF_ERROR(io::WriteCsv(options_.out_dir + "/persons.csv", *csv_));
+    if (writer_) POSEWATCH_RETURN_IF_ERROR(writer_->Commit());
+    POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(options_.out_dir + "/summary.json", summary_.ToJson()));
+    POSEWATCH_RETURN_IF_ERROR(
+        WriteWatchReport(options_, summary_, rows_, accepted_crops_.items, rejected_crops_.items));
+    folders_.Keep();
+    return summary_;
+  }
+
+  const WatchOptions& options_;
+  PersonDetector& detector_;
+  Tracker& tracker_;
+  const estimator::ImageEstimator& estimator_;
+  const monitors::MonitorSuite& suite_;
+
+  std::optional<VideoSource> source_;
+  base::CreatedDirectories folders_;
+  WatchSummary summary_;
+  int64_t to_watch_ = 0;
+  std::unique_ptr<AnnotatedVideoWriter> writer_;
+  std::unique_ptr<AnnotationWorker> annotator_;  // after writer_: destroyed before the writer it writes to
+  std::optional<io::CsvTable> csv_;
+  std::map<int64_t, monitors::StreamState> streams_;  // per track id
+  std::vector<PersonRow> rows_;
+  std::set<int64_t> track_ids_;
+  std::mt19937_64 rng_;
+  Reservoir accepted_crops_, rejected_crops_;
+  StageTimes sum_;
+  std::vector<std::vector<double>> frame_ms_by_people_;
+  int64_t watched_ = 0;
+  Clock::time_point watch_start_ = Clock::now();
+
+  // The frame being watched; buffers reused across frames.
+  int64_t index_ = 0;
+  double t_s_ = NAN;
+  StageTimes times_;
+  std::vector<TrackedBox> people_;
+  std::vector<estimator::EstimateRequest> requests_;
+  std::vector<estimator::Estimate> estimates_;
+  std::vector<monitors::FrameVerdict> verdicts_;
+  std::vector<monitors::PreparedFrame> prepared_;
+  std::vector<double> real_ious_;
+};
+
+}  // namespace
+
+base::StatusOr<WatchSummary> WatchVideo(const WatchOptions& options, PersonDetector& detector, Tracker& tracker,
+                                        const estimator::ImageEstimator& estimator,
+                                        const monitors::MonitorSuite& suite) {
+  WatchLoop loop(options, detector, tracker, estimator, suite);
+  return loop.Run();
 }
 
 }  // namespace posewatch::video

@@ -33,7 +33,10 @@
 // (options), kCancelled (the progress callback returned false; outputs are then not written), detector errors.
 // A person the estimator cannot process is a row with est_valid = 0 (its monitors invalid), not an error.
 //
-// Thread-safety: runs on the calling thread (OpenCV and LibTorch use their own thread pools inside).
+// Threads: the loop runs on the calling thread; decoding and detection of frame t+1 run on a thread of their own
+// (overlap_detection), and so do drawing and writing the annotated frame t (write_video or live), each a bounded
+// queue, so that the networks of frame t overlap them; outputs are the same bytes as without the threads. OpenCV
+// and LibTorch use their own thread pools inside.
 #pragma once
 
 #include <cstdint>
@@ -102,8 +105,17 @@ struct StageTimes {
   double estimate_ms = 0.0;   ///< EstimateBatch of the frame's people (crop + network + body model)
   double monitors_ms = 0.0;   ///< MonitorSuite::Evaluate of all the frame's people (preparation included)
   double reference_ms = 0.0;  ///< real-video Mask IoU
-  double annotate_ms = 0.0;   ///< drawing, video writing, live window
+  /// drawing, video writing, live window: on a thread of its own, overlapping the next frame's stages, so it
+  /// adds to total_ms only when it is the slowest stage
+  double annotate_ms = 0.0;
   double total_ms = 0.0;      ///< wall time per frame of the whole loop
+};
+
+/// The loop's time per frame among the frames with `people` tracked people.
+struct PeopleFrameTime {
+  int people = 0;
+  int64_t frames = 0;
+  double mean_ms = 0.0;  ///< wall time from the end of the previous frame to the end of this one
 };
 
 /// One monitor's agreement with the real-video Mask IoU over the video's people.
@@ -134,6 +146,10 @@ struct WatchSummary {
   StageTimes per_frame;
   /// Frames per second of the whole loop: frames / wall time of the watched frames.
   double loop_fps = 0.0;
+  /// Frame times by the number of tracked people, ascending, only counts that occurred.
+  std::vector<PeopleFrameTime> by_people;
+  /// Frames per second over the frames with at most `max_people` tracked people (0 when there were none).
+  double LoopFpsUpTo(int max_people) const;
   std::vector<std::string> monitors;
   std::vector<ReferenceCorrelation> correlations;
   std::string detector;
