@@ -55,7 +55,8 @@ const internal::HmrSampleSet& Samples(int input_size) {
 }
 
 // One training step: augmented batch, forward, loss (body model included), backward, AdamW.
-// Args: backbone, input size, batch, precision.
+// Args: backbone, input size, batch, precision, layout (1 = channels-last weights and images, what
+// train-estimator does in bf16 in one process; 0 = NCHW).
 void BM_HmrTrainStep(benchmark::State& state) {
   ConfigureTorchThreads();
   const int S = static_cast<int>(state.range(1));
@@ -65,6 +66,14 @@ void BM_HmrTrainStep(benchmark::State& state) {
   (*est)->set_precision(PrecisionArg(state.range(3)));
   HmrEstimator::Impl& impl = internal::HmrAccess::impl(**est);
   impl.net->train();
+  const bool channels_last = state.range(4) != 0;
+  // Arg 4 = 1: what train-estimator does in bf16 (one process): convolution weights and images channels-last.
+  if (channels_last) {
+    torch::NoGradGuard ng;
+    for (torch::Tensor& p : impl.net->parameters()) {
+      if (p.dim() == 4) p.set_data(p.contiguous(torch::MemoryFormat::ChannelsLast));
+    }
+  }
   torch::optim::AdamW opt(impl.net->parameters(), torch::optim::AdamWOptions(6e-4).weight_decay(1e-4));
   const internal::HmrSampleSet& set = Samples(S);
   const HmrAugmentOptions aug;
@@ -73,7 +82,8 @@ void BM_HmrTrainStep(benchmark::State& state) {
   auto step = [&] {
     std::vector<int64_t> idx;
     for (int64_t k = 0; k < B; ++k) idx.push_back(k % static_cast<int64_t>(set.samples.size()));
-    const internal::HmrBatch b = internal::MakeBatch(set, idx, S, &aug, 7, epoch++);
+    internal::HmrBatch b = internal::MakeBatch(set, idx, S, &aug, 7, epoch++);
+    if (channels_last) b.images = b.images.contiguous(torch::MemoryFormat::ChannelsLast);
     const internal::HmrLoss l = internal::ComputeHmrLoss(weights, *impl.net, *impl.body, b);
     opt.zero_grad();
     l.total.backward();
@@ -85,11 +95,12 @@ void BM_HmrTrainStep(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * B);  // items/s = training images per second
   state.SetLabel(std::string(ToString(static_cast<Backbone>(state.range(0)))) + " @" + std::to_string(S) +
                  " px, batch " + std::to_string(B) + ", " + std::to_string(at::get_num_threads()) + " threads, " +
-                 std::string(ToString((*est)->precision())));
+                 std::string(ToString((*est)->precision())) + (channels_last ? ", channels-last" : ""));
 }
 BENCHMARK(BM_HmrTrainStep)
-    ->Args({0, 128, 32, 0})
-    ->Args({0, 128, 32, 1})
+    ->Args({0, 128, 32, 0, 0})
+    ->Args({0, 128, 32, 1, 0})
+    ->Args({0, 128, 32, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(20.0);

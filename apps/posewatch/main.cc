@@ -16,6 +16,7 @@
 #include <cerrno>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
 #include <cstring>
 #include <filesystem>
 #include <iostream>
@@ -103,8 +104,21 @@ CommandLine Inspect(int argc, char** argv) {
   return c;
 }
 
+// The online loop runs its own threads (decoding, detection, the per-person monitors, the annotation) beside
+// LibTorch's OpenMP pool. libgomp's default lets an idle OpenMP thread spin for ~300 000 iterations after each
+// parallel region, which takes the cores from those threads: on two cores a fifth of `watch`'s CPU went to
+// spinning. A short spin (then sleep) gave it 10-15 % more frames per second, and cost isolated network calls
+// nothing measurable (README "Mixed precision", the watch table). libgomp reads the variable when it loads, so
+// it is set here, before the exec; a user's own GOMP_SPINCOUNT or OMP_WAIT_POLICY wins.
+void TuneOpenMpForTheOnlineLoop(const std::string& command) {
+  if (command != "watch") return;
+  if (std::getenv("GOMP_SPINCOUNT") != nullptr || std::getenv("OMP_WAIT_POLICY") != nullptr) return;
+  setenv("GOMP_SPINCOUNT", "3000", /*overwrite=*/0);
+}
+
 // Replaces this process by posewatch-full with the same arguments; returns (exit code 1) only when that fails.
-int ExecFull(int argc, char** argv, const std::string& why) {
+int ExecFull(int argc, char** argv, const std::string& why, const std::string& command = "") {
+  TuneOpenMpForTheOnlineLoop(command);
   const std::string path = FullBinaryPath();
   std::vector<char*> args(argv, argv + argc);
   args.push_back(nullptr);
@@ -174,7 +188,7 @@ int main(int argc, char** argv) {
 #else
   {
     const cli::CommandLine line = cli::Inspect(argc, argv);
-    if (cli::Contains(cli::kFullCommands, line.command)) return cli::ExecFull(argc, argv, "'" + line.command + "'");
+    if (cli::Contains(cli::kFullCommands, line.command)) return cli::ExecFull(argc, argv, "'" + line.command + "'", line.command);
     if (line.command == "score" && line.full_score_flag) return cli::ExecFull(argc, argv, "score with a network");
     if (line.top_level_help && access(cli::FullBinaryPath().c_str(), X_OK) == 0) {
       return cli::ExecFull(argc, argv, "the full --help");

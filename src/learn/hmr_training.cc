@@ -412,6 +412,15 @@ base::Status PrepareHmrSamples(const HmrTrainOptions& options, const std::vector
 }
 
 // One run's optimisation: Resume, then Step until done() (or kCancelled), then the summary's totals.
+// Every convolution weight (the 4-D parameters) of `net` in `format`, in place: the parameters stay the same
+// variables, so the optimiser keeps tracking them, and their values do not change.
+void SetConvolutionLayout(torch::nn::Module& net, torch::MemoryFormat format) {
+  torch::NoGradGuard no_grad;
+  for (torch::Tensor& p : net.parameters()) {
+    if (p.dim() == 4) p.set_data(p.contiguous(format));
+  }
+}
+
 class HmrTrainer {
  public:
   HmrTrainer(const HmrTrainOptions& options, const internal::HmrSampleSet& train,
@@ -441,10 +450,17 @@ class HmrTrainer {
   // Resume when asked; distributed, every rank must start at the same step, with rank 0's weights.
   base::Status Resume() {
     POSEWATCH_RETURN_IF_ERROR(ResumeFromCheckpoint());
-    return internal::StartTogether(comm_, net_,
-                                   {static_cast<double>(st_.step), static_cast<double>(st_.total_steps)},
-                                   "step " + std::to_string(st_.step) + " of " + std::to_string(st_.total_steps),
-                                   options_.checkpoint_path);
+    POSEWATCH_RETURN_IF_ERROR(
+        internal::StartTogether(comm_, net_, {static_cast<double>(st_.step), static_cast<double>(st_.total_steps)},
+                                "step " + std::to_string(st_.step) + " of " + std::to_string(st_.total_steps),
+                                options_.checkpoint_path));
+    // oneDNN's bf16 convolutions run natively on channels-last (NHWC) tensors: with the weights and the images in
+    // that layout a training step is 10-15 % faster than NCHW, where every convolution reorders its operands
+    // (bench_learn BM_HmrTrainStep; fp32 was slower in channels-last, so it stays NCHW). One process only: the
+    // collectives want the default layout. After the checkpoint is read, which may bring either layout back.
+    channels_last_ = comm_ == nullptr && net_.bf16;
+    if (channels_last_) SetConvolutionLayout(net_, torch::MemoryFormat::ChannelsLast);
+    return base::Status::Ok();
   }
 
   base::Status ResumeFromCheckpoint() {
@@ -468,7 +484,7 @@ class HmrTrainer {
   base::Status Step() {
     const int64_t epoch = st_.step / steps_per_epoch_;  // 0-based
     const auto t0 = Clock::now();
-    const internal::HmrBatch batch = internal::MakeBatch(train_, BatchIndices(epoch), options_.architecture.input_size,
+    internal::HmrBatch batch = internal::MakeBatch(train_, BatchIndices(epoch), options_.architecture.input_size,
                                                          &options_.augment, options_.seed ^ kAugmentSalt,
                                                          static_cast<int>(epoch));
     const double lr = internal::WarmupCosineLearningRate(options_.learning_rate, options_.final_lr_fraction,
@@ -481,6 +497,7 @@ class HmrTrainer {
                                  internal::SumAcrossRanks(comm_, {mine}, "counting the batch's visible joints"));
       visible_per_rank = total[0] / world_;
     }
+    if (channels_last_) batch.images = batch.images.contiguous(torch::MemoryFormat::ChannelsLast);
     const internal::HmrLoss l = internal::ComputeHmrLoss(options_.loss, net_, body_, batch, visible_per_rank);
     optimizer_.zero_grad();
     l.total.backward();
@@ -526,6 +543,8 @@ class HmrTrainer {
   }
 
   void Finish(HmrTrainSummary* summary) {
+    // The model leaves training in the default layout, which every reader of its weights expects.
+    if (channels_last_) SetConvolutionLayout(net_, torch::MemoryFormat::Contiguous);
     net_.eval();
     summary->stop_reason = st_.total_steps < steps_per_epoch_ * options_.epochs ? StopReason::kTimeBudget
                                                                                  : StopReason::kCompleted;
@@ -630,6 +649,7 @@ class HmrTrainer {
   torch::optim::AdamW optimizer_;
   internal::GradientAverager averager_;
   bool pending_stop_ = false;  // distributed: the callback asked to stop; voted at the next step
+  bool channels_last_ = false;  // the convolutions' weights and the images in NHWC (see Resume)
   TrainerState st_;
   int64_t total_samples_hint_ = 0;
   std::vector<int64_t> order_;

@@ -413,6 +413,10 @@ TEST(Bf16Training, HmrResumeAfterCancelGivesTheSameWeights) {
   ASSERT_TRUE(full.ok()) << full.status().ToString();
   EXPECT_EQ(full->model->precision(), Precision::kBf16);
   EXPECT_NE(full->model->fingerprint(), fp32->model->fingerprint()) << "the bf16 run must compute in bf16";
+  // bf16 training runs its convolutions channels-last; the model it returns is back in the default layout.
+  for (const auto& p : internal::HmrAccess::impl(*full->model).net->parameters()) {
+    EXPECT_TRUE(p.is_contiguous()) << "a weight of shape " << p.sizes() << " left training channels-last";
+  }
 
   o.checkpoint_path = dir.file("est.ckpt");
   int calls = 0;
