@@ -10,6 +10,7 @@
 #include <stdexcept>
 
 #include "posewatch/base/file.h"
+#include "posewatch/base/json_fields.h"
 #include "posewatch/base/json_reader.h"
 
 namespace posewatch::eval {
@@ -155,109 +156,7 @@ json ToJson(const EvaluateOptions& o) {
 // ---------------------------------------------------------------------------------------------------------------
 // Reading: the first error wins and names the JSON path.
 
-class Reader {
- public:
-  const base::Status& status() const { return status_; }
-  bool ok() const { return status_.ok(); }
-
-  const json* Get(const json& obj, const std::string& key, const std::string& path) {
-    if (!ok()) return nullptr;
-    if (!obj.is_object()) {
-      Fail(path, "an object", obj);
-      return nullptr;
-    }
-    const auto it = obj.find(key);
-    if (it == obj.end()) {
-      status_ = base::InvalidArgumentError(path + ": missing key '" + key + "'");
-      return nullptr;
-    }
-    return &*it;
-  }
-  double Number(const json& j, const std::string& path) {
-    if (!ok()) return kNaN;
-    if (j.is_null()) return kNaN;
-    if (j.is_number()) return j.get<double>();
-    if (j.is_string()) {
-      const std::string s = j.get<std::string>();
-      if (s == "inf") return kInf;
-      if (s == "-inf") return -kInf;
-      if (s == "nan") return kNaN;
-    }
-    Fail(path, "a number, null, \"inf\" or \"-inf\"", j);
-    return kNaN;
-  }
-  double Number(const json& obj, const std::string& key, const std::string& path) {
-    const json* j = Get(obj, key, path);
-    return j ? Number(*j, path + "." + key) : kNaN;
-  }
-  int64_t Int(const json& obj, const std::string& key, const std::string& path) {
-    const json* j = Get(obj, key, path);
-    if (!j) return 0;
-    if (!j->is_number_integer()) {
-      Fail(path + "." + key, "an integer", *j);
-      return 0;
-    }
-    return j->get<int64_t>();
-  }
-  uint64_t UInt(const json& obj, const std::string& key, const std::string& path) {
-    const json* j = Get(obj, key, path);
-    if (!j) return 0;
-    if (!j->is_number_unsigned()) {
-      Fail(path + "." + key, "a non-negative integer", *j);
-      return 0;
-    }
-    return j->get<uint64_t>();
-  }
-  bool Bool(const json& obj, const std::string& key, const std::string& path) {
-    const json* j = Get(obj, key, path);
-    if (!j) return false;
-    if (!j->is_boolean()) {
-      Fail(path + "." + key, "a boolean", *j);
-      return false;
-    }
-    return j->get<bool>();
-  }
-  std::string String(const json& obj, const std::string& key, const std::string& path) {
-    const json* j = Get(obj, key, path);
-    if (!j) return "";
-    if (!j->is_string()) {
-      Fail(path + "." + key, "a string", *j);
-      return "";
-    }
-    return j->get<std::string>();
-  }
-  const json* Array(const json& obj, const std::string& key, const std::string& path) {
-    const json* j = Get(obj, key, path);
-    if (j && !j->is_array()) {
-      Fail(path + "." + key, "an array", *j);
-      return nullptr;
-    }
-    return j;
-  }
-  const json* Object(const json& obj, const std::string& key, const std::string& path) {
-    const json* j = Get(obj, key, path);
-    if (j && !j->is_object()) {
-      Fail(path + "." + key, "an object", *j);
-      return nullptr;
-    }
-    return j;
-  }
-  template <typename T>
-  T Check(base::StatusOr<T> v, const std::string& path) {
-    if (!ok()) return T{};
-    if (!v.ok()) {
-      status_ = v.status().WithContext(path);
-      return T{};
-    }
-    return std::move(v).value();
-  }
-
- private:
-  void Fail(const std::string& path, const std::string& expected, const json& found) {
-    if (ok()) status_ = base::InvalidArgumentError(path + ": expected " + expected + ", found " + found.type_name());
-  }
-  base::Status status_;
-};
+using Reader = base::JsonFieldReader;  // messages start at the JSON path; ReadJson adds the file
 
 std::vector<double> ReadNumbers(Reader& in, const json& obj, const std::string& key, const std::string& path) {
   std::vector<double> out;
@@ -275,7 +174,7 @@ Interval ReadInterval(Reader& in, const json& obj, const std::string& key, const
   i.estimate = in.Number(*j, "estimate", p);
   i.lo = in.Number(*j, "lo", p);
   i.hi = in.Number(*j, "hi", p);
-  i.finite_replicates = static_cast<int>(in.Int(*j, "finite_replicates", p));
+  i.finite_replicates = in.Integer<int>(*j, "finite_replicates", p);
   return i;
 }
 
@@ -305,9 +204,9 @@ ThresholdRates ReadRates(Reader& in, const json& obj, const std::string& key, co
   const json* j = in.Object(obj, key, path);
   if (!j) return r;
   const std::string p = path + "." + key;
-  r.num_samples = in.Int(*j, "num_samples", p);
-  r.num_failures = in.Int(*j, "num_failures", p);
-  r.num_rejected = in.Int(*j, "num_rejected", p);
+  r.num_samples = in.Integer<int64_t>(*j, "num_samples", p);
+  r.num_failures = in.Integer<int64_t>(*j, "num_failures", p);
+  r.num_rejected = in.Integer<int64_t>(*j, "num_rejected", p);
   r.rejected_fraction = in.Number(*j, "rejected_fraction", p);
   r.tpr = in.Number(*j, "tpr", p);
   r.fpr = in.Number(*j, "fpr", p);
@@ -319,14 +218,14 @@ ThresholdRates ReadRates(Reader& in, const json& obj, const std::string& key, co
 LossEvaluation ReadLoss(Reader& in, LossKind kind, const json& j, const std::string& p) {
   LossEvaluation e;
   e.kind = kind;
-  e.num_samples = in.Int(j, "num_samples", p);
-  e.num_judged = in.Int(j, "num_judged", p);
-  e.num_used = in.Int(j, "num_used", p);
+  e.num_samples = in.Integer<int64_t>(j, "num_samples", p);
+  e.num_judged = in.Integer<int64_t>(j, "num_judged", p);
+  e.num_used = in.Integer<int64_t>(j, "num_used", p);
   e.pearson = ReadInterval(in, j, "pearson", p);
   e.spearman = ReadInterval(in, j, "spearman", p);
   e.kendall = ReadInterval(in, j, "kendall", p);
   e.failure_threshold = in.Number(j, "failure_threshold", p);
-  e.num_failures = in.Int(j, "num_failures", p);
+  e.num_failures = in.Integer<int64_t>(j, "num_failures", p);
   e.auroc = in.Number(j, "auroc", p);
   e.aupr = in.Number(j, "aupr", p);
   e.fpr_at_tpr = in.Number(j, "fpr_at_tpr", p);
@@ -339,8 +238,8 @@ LossEvaluation ReadLoss(Reader& in, LossKind kind, const json& j, const std::str
   e.oracle_sparsification = ReadCurve(in, j, "oracle_sparsification", p);
   if (const json* r = in.Object(j, "rejection", p)) {
     const std::string rp = p + ".rejection";
-    e.rejection.num_samples = in.Int(*r, "num_samples", rp);
-    e.rejection.num_rejected = in.Int(*r, "num_rejected", rp);
+    e.rejection.num_samples = in.Integer<int64_t>(*r, "num_samples", rp);
+    e.rejection.num_rejected = in.Integer<int64_t>(*r, "num_rejected", rp);
     e.rejection.mean_before = in.Number(*r, "mean_before", rp);
     e.rejection.mean_after = in.Number(*r, "mean_after", rp);
     e.rejection.worst_before = in.Number(*r, "worst_before", rp);
@@ -369,9 +268,9 @@ GuaranteeOutcome ReadOutcome(Reader& in, const json& obj, const std::string& key
   const json* j = in.Object(obj, key, path);
   if (!j) return o;
   const std::string p = path + "." + key;
-  o.num_samples = in.Int(*j, "num_samples", p);
-  o.num_failures = in.Int(*j, "num_failures", p);
-  o.num_accepted = in.Int(*j, "num_accepted", p);
+  o.num_samples = in.Integer<int64_t>(*j, "num_samples", p);
+  o.num_failures = in.Integer<int64_t>(*j, "num_failures", p);
+  o.num_accepted = in.Integer<int64_t>(*j, "num_accepted", p);
   o.achieved = in.Number(*j, "achieved", p);
   o.coverage = in.Number(*j, "coverage", p);
   o.good_coverage = in.Number(*j, "good_coverage", p);
@@ -382,11 +281,11 @@ GuaranteeOutcome ReadOutcome(Reader& in, const json& obj, const std::string& key
 GuaranteeStats ReadStats(Reader& in, const json& j, const std::string& p) {
   GuaranteeStats s;
   s.label = in.String(j, "label", p);
-  s.num_calibration = in.Int(j, "num_calibration", p);
+  s.num_calibration = in.Integer<int64_t>(j, "num_calibration", p);
   s.fallback = in.Bool(j, "fallback", p);
   s.test = ReadOutcome(in, j, "test", p);
   s.oracle_test = ReadOutcome(in, j, "oracle_test", p);
-  s.partitions = in.Int(j, "partitions", p);
+  s.partitions = in.Integer<int64_t>(j, "partitions", p);
   s.mean_achieved = in.Number(j, "mean_achieved", p);
   s.p90_violation = in.Number(j, "p90_violation", p);
   s.share_violating = in.Number(j, "share_violating", p);
@@ -415,8 +314,8 @@ GuaranteeEvaluation ReadGuarantee(Reader& in, const json& j, const std::string& 
 MonitorEvaluation ReadMonitor(Reader& in, const json& j, const std::string& p) {
   MonitorEvaluation m;
   m.name = in.String(j, "name", p);
-  m.num_samples = in.Int(j, "num_samples", p);
-  m.num_valid = in.Int(j, "num_valid", p);
+  m.num_samples = in.Integer<int64_t>(j, "num_samples", p);
+  m.num_valid = in.Integer<int64_t>(j, "num_valid", p);
   m.mean_time_ms = in.Number(j, "mean_time_ms", p);
   const json* losses = in.Object(j, "losses", p);
   if (!losses) return m;
@@ -447,19 +346,19 @@ EvaluateOptions ReadOptions(Reader& in, const json& j, const std::string& p) {
     }
   }
   o.failure_tpr = in.Number(j, "failure_tpr", p);
-  o.bootstrap_replicates = static_cast<int>(in.Int(j, "bootstrap_replicates", p));
+  o.bootstrap_replicates = in.Integer<int>(j, "bootstrap_replicates", p);
   o.confidence = in.Number(j, "confidence", p);
-  o.seed = in.UInt(j, "seed", p);
+  o.seed = in.Integer<uint64_t>(j, "seed", p);
   o.invalid_policy = in.Check(InvalidPolicyFromString(in.String(j, "invalid_policy", p)), p + ".invalid_policy");
-  o.curve_points = static_cast<int>(in.Int(j, "curve_points", p));
-  o.sparsification_steps = static_cast<int>(in.Int(j, "sparsification_steps", p));
+  o.curve_points = in.Integer<int>(j, "curve_points", p);
+  o.sparsification_steps = in.Integer<int>(j, "sparsification_steps", p);
   o.threshold_rules.clear();
   if (const json* rules = in.Array(j, "threshold_rules", p)) {
     for (size_t i = 0; i < rules->size(); ++i) {
       o.threshold_rules.push_back(ReadRule(in, (*rules)[i], p + ".threshold_rules[" + std::to_string(i) + "]"));
     }
   }
-  o.threads = static_cast<int>(in.Int(j, "threads", p));
+  o.threads = in.Integer<int>(j, "threads", p);
   return o;
 }
 
@@ -838,7 +737,7 @@ base::StatusOr<EvaluationResults> EvaluationResults::FromJson(const nlohmann::js
       const json& dj = (*ds)[i];
       DatasetEvaluation d;
       d.name = in.String(dj, "name", p);
-      d.num_samples = in.Int(dj, "num_samples", p);
+      d.num_samples = in.Integer<int64_t>(dj, "num_samples", p);
       if (const json* o = in.Object(dj, "oracle", p)) d.oracle = ReadMonitor(in, *o, p + ".oracle");
       if (const json* ms = in.Array(dj, "monitors", p)) {
         for (size_t k = 0; k < ms->size() && in.ok(); ++k) {

@@ -7,6 +7,7 @@
 #include <limits>
 #include <stdexcept>
 
+#include "posewatch/base/json_fields.h"
 #include "posewatch/base/json_reader.h"
 #include "posewatch/base/quote.h"
 
@@ -145,31 +146,23 @@ base::StatusOr<ScoreShardInfo> ScoreShardInfo::FromLine(std::string_view line, c
   if (!j.is_object()) {
     return base::InvalidArgumentError(what + ": expected a JSON object after '#', found " + base::JsonForMessage(j));
   }
-  auto field = [&](const char* key, nlohmann::json::value_t type, const char* expected) -> base::Status {
-    auto it = j.find(key);
-    const bool ok = it != j.end() &&
-                    (it->type() == type || (type == nlohmann::json::value_t::number_integer &&
-                                            it->type() == nlohmann::json::value_t::number_unsigned));
-    if (!ok) {
-      return base::InvalidArgumentError(what + ": key '" + key + "': expected " + expected + ", found " +
-                                        (it == j.end() ? std::string("nothing") : base::JsonForMessage(*it)));
-    }
-    return base::Status::Ok();
-  };
-  using V = nlohmann::json::value_t;
-  POSEWATCH_RETURN_IF_ERROR(field("schema", V::string, "a string"));
-  if (j["schema"] != kScoreShardSchema) {
+  base::JsonFieldReader in(what);
+  const std::string schema = in.String(j, "schema", "");
+  if (!in.ok()) return in.status();
+  if (schema != kScoreShardSchema) {
     return base::InvalidArgumentError(what + ": key 'schema': expected \"" + kScoreShardSchema + "\", found " +
                                       base::JsonForMessage(j["schema"]));
   }
-  for (const char* key : {"shard", "count", "samples", "rows"}) {
-    POSEWATCH_RETURN_IF_ERROR(field(key, V::number_integer, "an integer"));
-  }
-  for (const char* key : {"rule", "dataset", "fingerprint"}) POSEWATCH_RETURN_IF_ERROR(field(key, V::string, "a string"));
-  POSEWATCH_RETURN_IF_ERROR(field("sequences", V::array, "an array of sequence ids"));
-  POSEWATCH_RETURN_IF_ERROR(field("settings", V::object, "a JSON object"));
   ScoreShardInfo info;
-  const int64_t k = j["shard"].get<int64_t>(), n = j["count"].get<int64_t>();
+  const int64_t k = in.Integer<int64_t>(j, "shard", ""), n = in.Integer<int64_t>(j, "count", "");
+  info.samples = in.Integer<int64_t>(j, "samples", "");
+  info.rows = in.Integer<int64_t>(j, "rows", "");
+  info.rule = in.String(j, "rule", "");
+  info.dataset = in.String(j, "dataset", "");
+  info.fingerprint = in.String(j, "fingerprint", "");
+  const nlohmann::json* sequences = in.Array(j, "sequences", "");
+  const nlohmann::json* settings = in.Object(j, "settings", "");
+  if (!in.ok()) return in.status();
   if (k < 0 || n < 1 || n > kMaxScoreShards || k >= n) {
     return base::InvalidArgumentError(what + ": keys 'shard', 'count': expected 0 <= shard < count <= " +
                                       std::to_string(kMaxScoreShards) + ", found " + std::to_string(k) + "/" +
@@ -177,23 +170,19 @@ base::StatusOr<ScoreShardInfo> ScoreShardInfo::FromLine(std::string_view line, c
   }
   info.shard.index = static_cast<int>(k);
   info.shard.count = static_cast<int>(n);
-  info.rule = j["rule"].get<std::string>();
-  info.dataset = j["dataset"].get<std::string>();
-  info.fingerprint = j["fingerprint"].get<std::string>();
-  info.samples = j["samples"].get<int64_t>();
-  info.rows = j["rows"].get<int64_t>();
   if (info.samples < 0 || info.rows < 0) {
     return base::InvalidArgumentError(what + ": keys 'samples', 'rows': expected counts >= 0, found " +
                                       std::to_string(info.samples) + ", " + std::to_string(info.rows));
   }
-  for (const nlohmann::json& s : j["sequences"]) {
-    if (!s.is_number_integer() || s.get<int64_t>() < 0) {
+  for (const nlohmann::json& s : *sequences) {
+    int64_t id = -1;
+    if (!base::JsonIntegerValue(s, &id) || id < 0) {
       return base::InvalidArgumentError(what + ": key 'sequences': expected sequence ids >= 0, found " +
                                         base::JsonForMessage(s));
     }
-    info.sequences.push_back(s.get<int64_t>());
+    info.sequences.push_back(id);
   }
-  info.settings_json = j["settings"].dump();
+  info.settings_json = settings->dump();
   return info;
 }
 
