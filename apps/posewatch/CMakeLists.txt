@@ -9,7 +9,7 @@ set(POSEWATCH_CLI_FULL_SOURCES)
 set(POSEWATCH_CLI_FULL_DEPS posewatch::base CLI11::CLI11)
 
 posewatch_cli_command(commands/demo_command.cc CORE DEPS posewatch::base)
-posewatch_cli_command(commands/losses_command.cc CORE DEPS posewatch::data posewatch::io)
+posewatch_cli_command(commands/losses_command.cc CORE DEPS posewatch::data posewatch::pipeline)
 posewatch_cli_command(commands/score_command.cc CORE DEPS posewatch::pipeline posewatch::monitors posewatch::data
                       nlohmann_json::nlohmann_json)
 posewatch_cli_command(commands/merge_scores_command.cc CORE DEPS posewatch::pipeline posewatch::io)

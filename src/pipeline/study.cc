@@ -12,6 +12,7 @@
 #include "posewatch/data/true_losses.h"
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/calibration.h"
+#include "posewatch/pipeline/losses_table.h"
 #include "report_writer.h"
 
 namespace posewatch::pipeline {
@@ -194,20 +195,7 @@ StatusOr<StudyDataset> LoadStudyDataset(const StudyInput& input, const data::Dat
   // True losses.
   std::vector<data::TrueLosses> per_sample;
   if (!input.losses.empty()) {
-    POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable t, io::ReadCsv(input.losses));
-    if (t.num_rows() != n) {
-      return base::InvalidArgumentError(input.losses + ": has " + std::to_string(t.num_rows()) +
-                                        " rows, the dataset has " + std::to_string(n) + " samples");
-    }
-    per_sample.resize(static_cast<size_t>(n));
-    const std::pair<const char*, double data::TrueLosses::*> cols[] = {{"mask_iou", &data::TrueLosses::mask_iou},
-                                                                       {"mpjpe_mm", &data::TrueLosses::mpjpe_mm},
-                                                                       {"rec_mm", &data::TrueLosses::rec_mm},
-                                                                       {"shape_mm", &data::TrueLosses::shape_mm}};
-    for (const auto& [col, field] : cols) {
-      POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> v, t.GetColumnDouble(col));
-      for (int64_t i = 0; i < n; ++i) per_sample[static_cast<size_t>(i)].*field = v[static_cast<size_t>(i)];
-    }
+    POSEWATCH_ASSIGN_OR_RETURN(per_sample, ReadLossesCsv(input.losses, n));
   } else {
     data::DatasetLossOptions lo;
     lo.progress = options.progress;

@@ -14,7 +14,7 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
 #include "posewatch/data/true_losses.h"
-#include "posewatch/io/csv.h"
+#include "posewatch/pipeline/losses_table.h"
 
 namespace posewatch::cli {
 namespace {
@@ -52,12 +52,7 @@ class LossesCommand : public Command {
     options.progress = bar.Callback();
     POSEWATCH_ASSIGN_OR_RETURN(data::DatasetLosses losses, data::ComputeDatasetLosses(ds, options));
     bar.Finish();
-    io::CsvTable table({"index", "mask_iou", "mpjpe_mm", "rec_mm", "shape_mm"}, out_);
-    for (int64_t i = 0; i < ds.size(); ++i) {
-      const auto& l = losses.per_sample[static_cast<size_t>(i)];
-      POSEWATCH_RETURN_IF_ERROR(table.AddRowDoubles({double(i), l.mask_iou, l.mpjpe_mm, l.rec_mm, l.shape_mm}));
-    }
-    POSEWATCH_RETURN_IF_ERROR(io::WriteCsv(out_, table));
+    POSEWATCH_RETURN_IF_ERROR(pipeline::WriteLossesCsv(out_, losses.per_sample));
     // Summary on stdout: per-loss means over samples that have the ground truth.
     std::printf("dataset %s: %lld samples, mesh %s, body model %s (%d vertices) -> %s\n", ds.spec().name.c_str(),
                 static_cast<long long>(ds.size()), std::string(data::ToString(ds.mesh_source())).c_str(),
