@@ -15,8 +15,7 @@ posewatch_cli_command(commands/score_command.cc CORE DEPS posewatch::pipeline po
 posewatch_cli_command(commands/merge_scores_command.cc CORE DEPS posewatch::pipeline posewatch::io)
 posewatch_cli_command(commands/body_command.cc CORE DEPS posewatch::body posewatch::io posewatch::render
                       opencv_imgcodecs)
-posewatch_cli_command(commands/calibrate_command.cc CORE DEPS posewatch::pipeline posewatch::monitors
-                      posewatch::eval nlohmann_json::nlohmann_json)
+posewatch_cli_command(commands/calibrate_command.cc CORE DEPS posewatch::pipeline posewatch::data)
 posewatch_cli_command(commands/launch_command.cc CORE DEPS posewatch::base)
 posewatch_cli_command(commands/evaluate_command.cc CORE DEPS posewatch::pipeline posewatch::eval posewatch::io
                       nlohmann_json::nlohmann_json)

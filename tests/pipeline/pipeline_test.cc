@@ -18,6 +18,7 @@
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/score_dataset.h"
 #include "posewatch/monitors/suite.h"
+#include "posewatch/pipeline/calibrate.h"
 #include "posewatch/pipeline/calibration.h"
 #include "posewatch/pipeline/naming.h"
 #include "posewatch/pipeline/study.h"
@@ -384,6 +385,66 @@ TEST(CalibrateCommand, SplitAllCalibratesOnEverySampleOfADedicatedDataset) {
   EXPECT_TRUE(CliFails("calibrate --data " + f.studio + " --scores " + f.studio_scores +
                            " --monitor canny,feature --failure 'mpjpe_mm>0' --epsilon 0.1 --split all --out " + rules,
                        1, "--split all"));
+}
+
+// The library call behind the command: the same known answer as the command's failure-recall test, without a
+// file, and the calibration block of ToJson().
+TEST(Calibrate, TheLibraryCallGivesTheConformalQuantileAndWritesNothingWithoutOut) {
+  const Fixture& f = GetFixture();
+  CalibrateRequest q;
+  q.data = {f.studio};
+  q.scores = {f.studio_scores};
+  q.monitor = "canny";
+  q.failure = "mpjpe_mm>0";
+  q.epsilon = 0.5;
+  q.unit = "frame";
+  q.split = "test";
+  auto r = Calibrate(q);
+  ASSERT_TRUE(r.ok()) << r.status().ToString();
+  EXPECT_EQ(r->num_calibration_samples, 24);
+  ASSERT_EQ(r->rules.size(), 1u);
+  EXPECT_EQ(r->rules[0].monitor, "canny");
+  ASSERT_EQ(r->rule.bins.size(), 1u);
+  EXPECT_NEAR(r->rule.bins[0].coverage, 11.0 / 24.0, 1e-12);  // accept iff below the 12th smallest of 24
+  const nlohmann::json c = r->ToJson();
+  EXPECT_EQ(c["method"], "failure_recall");
+  EXPECT_EQ(c["split"], "test");
+  EXPECT_EQ(c["per_bin"][0]["num_calibration_samples"], 24);
+  EXPECT_EQ(c["per_bin"][0]["max_badness"]["canny"].get<double>(), r->rules[0].max_badness);
+  ASSERT_EQ(c["sources"].size(), 1u);
+  EXPECT_EQ(c["sources"][0]["calibration_samples"], 24);
+  EXPECT_NE(r->Summary().find("calibrated canny on test (24 samples)"), std::string::npos) << r->Summary();
+}
+
+TEST(Calibrate, ARequestWithoutAMethodOrWithAScoreFilePerDatasetMissingIsRefusedNamingTheFlag) {
+  const Fixture& f = GetFixture();
+  CalibrateRequest q;
+  q.data = {f.studio, f.street};
+  q.scores = {f.studio_scores};
+  q.monitor = "canny";
+  q.epsilon = 0.1;
+  auto r = Calibrate(q);
+  ASSERT_FALSE(r.ok());
+  EXPECT_EQ(r.status().code(), base::StatusCode::kInvalidArgument);
+  EXPECT_EQ(r.status().message(), "--scores: expected one argument per --data (2), found 1");
+  q.scores.push_back(f.street_scores);
+  q.epsilon = std::nan("");
+  r = Calibrate(q);
+  ASSERT_FALSE(r.ok());
+  EXPECT_NE(r.status().message().find("--epsilon"), std::string::npos) << r.status().message();
+}
+
+TEST(Calibrate, RequestDefaultsAreTheConformalOptionsDefaults) {
+  const CalibrateRequest q;
+  const eval::ConformalOptions co;
+  EXPECT_EQ(q.delta, co.delta);
+  EXPECT_EQ(q.seed, co.seed);
+  EXPECT_EQ(q.unit, eval::ToString(co.unit));
+  EXPECT_EQ(q.grid_points, eval::RuleOptions{}.grid_points);
+  auto failure = FailureSpec::Parse(q.failure);
+  ASSERT_TRUE(failure.ok());
+  EXPECT_EQ(failure->loss, FailureSpec{}.loss);
+  EXPECT_EQ(failure->threshold, FailureSpec{}.threshold);
 }
 
 TEST(CalibrateCommand, BadFlagsExitWithAnErrorNamingTheFlag) {
