@@ -59,9 +59,11 @@ bool JsonIntegerValue(const nlohmann::json& v, Int* out) {
   }
   if (v.is_number_integer()) {
     const int64_t i = v.get<int64_t>();
-    const bool ok = std::is_signed_v<Int> ? (i >= static_cast<int64_t>(Limits::min()) &&
-                                             (Limits::digits >= 63 || i <= static_cast<int64_t>(Limits::max())))
-                                          : (i >= 0 && static_cast<uint64_t>(i) <= static_cast<uint64_t>(Limits::max()));
+    const bool ok =
+        std::is_signed_v<Int>
+            ? (i >= static_cast<int64_t>(Limits::min()) &&
+               (Limits::digits >= 63 || i <= static_cast<int64_t>(Limits::max())))
+            : (i >= 0 && static_cast<uint64_t>(i) <= static_cast<uint64_t>(Limits::max()));
     if (!ok) return false;
     *out = static_cast<Int>(i);
     return true;
