@@ -3,7 +3,6 @@
 #include <cfloat>
 #include <cmath>
 #include <cstdio>
-#include <sstream>
 
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/study.h"
@@ -19,13 +18,10 @@ base::StatusOr<data::Split> SplitFromString(const std::string& flag, const std::
   return base::InvalidArgumentError(flag + " '" + name + "': expected train, validation or test");
 }
 
-std::vector<std::string> SplitCommaList(const std::string& value) {
-  std::vector<std::string> out;
-  std::stringstream ss(value);
-  std::string item;
-  while (std::getline(ss, item, ',')) {
-    if (!item.empty()) out.push_back(item);
-  }
+// The list as the command line gives it: "a,b".
+std::string CommaList(const std::vector<std::string>& items) {
+  std::string out;
+  for (const std::string& item : items) out += (out.empty() ? "" : ",") + item;
   return out;
 }
 
@@ -160,21 +156,21 @@ base::Status PoolDatasets(const CalibrateRequest& q, const std::vector<data::Spl
     }
     StudyInput in;
     in.data = q.data[d];
-    in.scores = SplitCommaList(q.scores[d]);
+    in.scores = q.scores[d];
     if (!q.losses.empty()) in.losses = q.losses[d];
     in.overrides = q.overrides;
     POSEWATCH_ASSIGN_OR_RETURN(StudyDataset sd, LoadStudyDataset(in, ds, so));
     // Sequence ids stay unique across datasets.
     const int64_t offset = static_cast<int64_t>(d) * 1000000000LL;
     POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool c,
-                               MakeCalibrationPool(sd, result->monitors, result->failure, bins, cal_splits,
+                               MakeCalibrationPool(sd, q.monitors, result->failure, bins, cal_splits,
                                                    static_cast<int>(d), offset));
     POSEWATCH_ASSIGN_OR_RETURN(eval::CalibrationPool r,
-                               MakeCalibrationPool(sd, result->monitors, result->failure, bins, grid_splits,
+                               MakeCalibrationPool(sd, q.monitors, result->failure, bins, grid_splits,
                                                    static_cast<int>(d), offset));
     POSEWATCH_RETURN_IF_ERROR(AppendPool(cal, c));
     POSEWATCH_RETURN_IF_ERROR(AppendPool(ref, r));
-    result->sources.push_back({q.data[d], q.scores[d], ds.spec().domain, c.size(), r.size()});
+    result->sources.push_back({q.data[d], CommaList(q.scores[d]), ds.spec().domain, c.size(), r.size()});
   }
   return base::Status::Ok();
 }
@@ -182,12 +178,13 @@ base::Status PoolDatasets(const CalibrateRequest& q, const std::vector<data::Spl
 // The rules of each bin, each monitor's threshold widened to the CSV rounding (see OnlineThreshold).
 std::vector<monitors::RejectRule> OnlineRules(const CalibrateResult& r) {
   std::vector<monitors::RejectRule> rules;
+  const std::vector<std::string>& names = r.request.monitors;
   for (int b = 0; b < r.bins.num_bins(); ++b) {
     const eval::ConformalThreshold& t = r.rule.bins[static_cast<size_t>(b)];
     const std::string where = r.bins.feature == BinSpec::Feature::kNone ? "" : r.bins.Label(b) + ": ";
-    for (size_t j = 0; j < r.monitors.size(); ++j) {
+    for (size_t j = 0; j < names.size(); ++j) {
       monitors::RejectRule rule;
-      rule.monitor = r.monitors[j];
+      rule.monitor = names[j];
       rule.max_badness = OnlineThreshold(r.rule.max_badness[static_cast<size_t>(b)][j]);
       rule.reject_if_invalid = true;
       rule.bin = ToRuleBin(r.bins, b);
@@ -220,13 +217,14 @@ void Append(std::string* out, const char* format, Args... args) {
 
 nlohmann::json CalibrateResult::ToJson() const {
   const eval::ConformalOptions& co = conformal;
-  const size_t num_monitors = monitors.size();
+  const std::vector<std::string>& names = request.monitors;
+  const size_t num_monitors = names.size();
   nlohmann::json bins_json = nlohmann::json::array();
   for (int b = 0; b < bins.num_bins(); ++b) {
     const eval::ConformalThreshold& t = rule.bins[static_cast<size_t>(b)];
     nlohmann::json thresholds = nlohmann::json::object();
     for (size_t j = 0; j < num_monitors; ++j) {
-      thresholds[monitors[j]] = JsonNumber(rules[static_cast<size_t>(b) * num_monitors + j].max_badness);
+      thresholds[names[j]] = JsonNumber(rules[static_cast<size_t>(b) * num_monitors + j].max_badness);
     }
     bins_json.push_back({{"bin", bins.Label(b)},
                          {"max_badness", thresholds},
@@ -262,7 +260,7 @@ nlohmann::json CalibrateResult::ToJson() const {
           {"split", request.split},
           {"grid_split", request.split == "all" ? std::string("none") : request.grid_split},
           {"grid_points", request.grid_points},
-          {"monitors", monitors},
+          {"monitors", names},
           {"combination", num_monitors > 1
                               ? "joint: one threshold on max_j F_j(badness_j), F_j = monitor j's empirical CDF on "
                                 "the grid split; reject if any monitor exceeds its threshold (no Bonferroni split)"
@@ -274,19 +272,20 @@ nlohmann::json CalibrateResult::ToJson() const {
 }
 
 std::string CalibrateResult::Summary() const {
+  const std::vector<std::string>& names = request.monitors;
   std::string out;
-  Append(&out, "calibrated %s on %s (%lld samples), %s, unit %s%s -> %s\n", request.monitor.c_str(),
+  Append(&out, "calibrated %s on %s (%lld samples), %s, unit %s%s -> %s\n", CommaList(names).c_str(),
          request.split.c_str(), static_cast<long long>(num_calibration_samples), conformal.DescribeTarget().c_str(),
-         request.unit.c_str(), monitors.size() > 1 ? ", joint over the monitors" : "", request.out.c_str());
+         request.unit.c_str(), names.size() > 1 ? ", joint over the monitors" : "", request.out.c_str());
   for (int b = 0; b < bins.num_bins(); ++b) {
     const eval::ConformalThreshold& t = rule.bins[static_cast<size_t>(b)];
     Append(&out, "  %s: n %lld (%lld failures, %lld units), expected coverage %s (good outputs %s)%s\n",
            bins.Label(b).c_str(), static_cast<long long>(t.num_samples), static_cast<long long>(t.num_failures),
            static_cast<long long>(t.num_units), Percent(t.coverage).c_str(), Percent(t.good_coverage).c_str(),
            t.fallback ? " — FALLBACK: reject all" : "");
-    for (size_t j = 0; j < monitors.size(); ++j) {
-      Append(&out, "    reject if %s badness > %.9g\n", monitors[j].c_str(),
-             rules[static_cast<size_t>(b) * monitors.size() + j].max_badness);
+    for (size_t j = 0; j < names.size(); ++j) {
+      Append(&out, "    reject if %s badness > %.9g\n", names[j].c_str(),
+             rules[static_cast<size_t>(b) * names.size() + j].max_badness);
     }
     Append(&out, "    guarantee: %s\n", t.guarantee.c_str());
   }
@@ -303,9 +302,8 @@ base::StatusOr<CalibrateResult> Calibrate(const CalibrateRequest& request) {
   base::StatusOr<BinSpec> bins = BinSpec::Parse(request.bins);
   if (!bins.ok()) return bins.status().WithContext("--bins");
   result.bins = *bins;
-  result.monitors = SplitCommaList(request.monitor);
   std::vector<data::Split> cal_splits, grid_splits;
-  POSEWATCH_RETURN_IF_ERROR(SplitsOf(request, result.monitors.size(), &cal_splits, &grid_splits));
+  POSEWATCH_RETURN_IF_ERROR(SplitsOf(request, request.monitors.size(), &cal_splits, &grid_splits));
   POSEWATCH_ASSIGN_OR_RETURN(eval::RuleOptions ro, RuleOptionsOf(request));
   result.conformal = ro.mondrian.conformal;
 

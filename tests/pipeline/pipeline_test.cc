@@ -393,8 +393,8 @@ TEST(Calibrate, TheLibraryCallGivesTheConformalQuantileAndWritesNothingWithoutOu
   const Fixture& f = GetFixture();
   CalibrateRequest q;
   q.data = {f.studio};
-  q.scores = {f.studio_scores};
-  q.monitor = "canny";
+  q.scores = {{f.studio_scores}};
+  q.monitors = {"canny"};
   q.failure = "mpjpe_mm>0";
   q.epsilon = 0.5;
   q.unit = "frame";
@@ -420,14 +420,14 @@ TEST(Calibrate, ARequestWithoutAMethodOrWithAScoreFilePerDatasetMissingIsRefused
   const Fixture& f = GetFixture();
   CalibrateRequest q;
   q.data = {f.studio, f.street};
-  q.scores = {f.studio_scores};
-  q.monitor = "canny";
+  q.scores = {{f.studio_scores}};
+  q.monitors = {"canny"};
   q.epsilon = 0.1;
   auto r = Calibrate(q);
   ASSERT_FALSE(r.ok());
   EXPECT_EQ(r.status().code(), base::StatusCode::kInvalidArgument);
   EXPECT_EQ(r.status().message(), "--scores: expected one argument per --data (2), found 1");
-  q.scores.push_back(f.street_scores);
+  q.scores.push_back({f.street_scores});
   q.epsilon = std::nan("");
   r = Calibrate(q);
   ASSERT_FALSE(r.ok());

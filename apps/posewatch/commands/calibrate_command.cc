@@ -31,12 +31,12 @@ class CalibrateCommand : public Command {
   void Configure(CLI::App& app) override {
     app.add_option("--data", request_.data, "Dataset directory or posewatch.json (repeat for several domains)")
         ->required();
-    app.add_option("--scores", request_.scores,
+    app.add_option("--scores", scores_,
                    "Score CSV(s) from `posewatch score`, one argument per --data (several files: comma-separated)")
         ->required();
     app.add_option("--losses", request_.losses, "Optional `posewatch losses` CSV per --data (default: compute them)");
     data::AddDatasetOverrideFlags(app, &request_.overrides);
-    app.add_option("--monitor", request_.monitor,
+    app.add_option("--monitor", monitor_,
                    "Monitor to calibrate; several comma-separated = one joint rule (reject if any says so)")
         ->required();
     app.add_option("--failure", request_.failure,
@@ -75,6 +75,9 @@ class CalibrateCommand : public Command {
   }
 
   base::Status Run(const GlobalFlags& global) override {
+    request_.scores.clear();
+    for (const std::string& s : scores_) request_.scores.push_back(SplitCommaList(s));
+    request_.monitors = SplitCommaList(monitor_);
     POSEWATCH_ASSIGN_OR_RETURN(pipeline::CalibrateResult result, pipeline::Calibrate(request_));
     std::fputs(result.Summary().c_str(), stdout);
     (void)global;
@@ -82,6 +85,9 @@ class CalibrateCommand : public Command {
   }
 
  private:
+  // The comma-separated flags, split into the request's lists; every other flag is a field of the request.
+  std::vector<std::string> scores_;
+  std::string monitor_;
   pipeline::CalibrateRequest request_;
 };
 

@@ -4,8 +4,8 @@
 //
 //   pipeline::CalibrateRequest request;
 //   request.data = {"out/studio"};
-//   request.scores = {"out/scores_studio.csv"};
-//   request.monitor = "canny";
+//   request.scores = {{"out/scores_studio.csv"}};
+//   request.monitors = {"canny"};
 //   request.epsilon = 0.1;                                   // failure recall >= 90 %
 //   request.out = "rules_canny.json";
 //   POSEWATCH_ASSIGN_OR_RETURN(pipeline::CalibrateResult r, pipeline::Calibrate(request));
@@ -14,7 +14,7 @@
 // Contract:
 //  - Calibrates on `split` (the paper's 50/10/40 split by sequence) of every dataset in `data`, pooled; the
 //    selective-risk grid and the joint map of several monitors come from the unlabelled `grid_split`. Several
-//    names in `monitor` make one rule "reject if any monitor says so", calibrated jointly by a threshold search
+//    names in `monitors` make one rule "reject if any monitor says so", calibrated jointly by a threshold search
 //    along the max of the monitors' grid-split CDFs (eval::JointScore), with no Bonferroni split.
 //  - The thresholds written are the online ones: the score CSV holds each badness to 9 significant digits and
 //    calibration ran on those values, so each rule is the largest double whose 9-digit rounding the calibrated
@@ -43,18 +43,19 @@
 
 namespace posewatch::pipeline {
 
-/// What to calibrate, as `posewatch calibrate`'s flags say it (each field is the flag of the same name).
+/// What to calibrate, as `posewatch calibrate`'s flags say it (each field is the flag of the same name; the
+/// command splits the comma-separated --scores and --monitor into lists).
 struct CalibrateRequest {
   /// Dataset directories or posewatch.json files, one per domain. Required (at least one).
   std::vector<std::string> data;
-  /// Per entry of `data`: its score CSV(s) from `posewatch score`, comma-separated. One per `data`.
-  std::vector<std::string> scores;
+  /// Per entry of `data`: its score CSV(s) from `posewatch score`. One entry per `data`.
+  std::vector<std::vector<std::string>> scores;
   /// Per entry of `data`: its `posewatch losses` CSV; empty = compute the true losses. None or one per `data`.
   std::vector<std::string> losses;
   /// Dataset description overrides, applied to every entry of `data`.
   data::DatasetOverrides overrides;
-  /// Monitor to calibrate; several comma-separated = one joint rule. Required.
-  std::string monitor;
+  /// Monitors to calibrate; several = one joint rule (reject if any says so). Required (at least one).
+  std::vector<std::string> monitors;
   /// What is a failure (FailureSpec::Parse). Default MPJPE > 150 mm, FailureSpec's default.
   std::string failure = "mpjpe_mm>150";
   /// Failure recall: at most this share of failures may be accepted. NaN = not this method. Exactly one of
@@ -87,7 +88,7 @@ struct CalibrateRequest {
 /// One dataset of a calibration: how many samples it gave to each pool.
 struct CalibrateSource {
   std::string data;
-  std::string scores;
+  std::string scores;  ///< its score files, comma-separated
   std::string domain;
   int64_t calibration_samples = 0;
   int64_t reference_samples = 0;
@@ -97,7 +98,6 @@ struct CalibrateSource {
 struct CalibrateResult {
   /// The request it answers (its text fields appear as given in the calibration block and the summary).
   CalibrateRequest request;
-  std::vector<std::string> monitors;
   eval::ConformalOptions conformal;
   FailureSpec failure;
   /// The bins; for "domain", one per dataset in `data` order.
