@@ -17,8 +17,7 @@ posewatch_cli_command(commands/body_command.cc CORE DEPS posewatch::body posewat
                       opencv_imgcodecs)
 posewatch_cli_command(commands/calibrate_command.cc CORE DEPS posewatch::pipeline posewatch::data)
 posewatch_cli_command(commands/launch_command.cc CORE DEPS posewatch::base)
-posewatch_cli_command(commands/evaluate_command.cc CORE DEPS posewatch::pipeline posewatch::eval posewatch::io
-                      nlohmann_json::nlohmann_json)
+posewatch_cli_command(commands/evaluate_command.cc CORE DEPS posewatch::pipeline posewatch::data)
 # synth --estimator FILE.pt loads the learned estimator when the learn module (LibTorch) is built.
 if(TARGET posewatch::learn)
   posewatch_cli_command(commands/synth_command.cc DEPS posewatch::synth posewatch::learn)

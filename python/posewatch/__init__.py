@@ -42,6 +42,7 @@ from ._posewatch import (  # noqa: F401
     __version__,
     crop_image,
     evaluate,
+    evaluate_defaults,
     losses,
     num_threads,
     render_silhouette,
@@ -56,7 +57,8 @@ if WITH_LEARN:  # LibTorch builds: the learned estimator
 
 __all__ = [
     "BodyModel", "Dataset", "Error", "FrameVerdict", "InvalidArgumentError", "MonitorOutput", "MonitorSuite",
-    "NotFoundError", "RejectRules", "ScoreTable", "StatusError", "StreamState", "crop_image", "evaluate", "losses",
+    "NotFoundError", "RejectRules", "ScoreTable", "StatusError", "StreamState", "crop_image", "evaluate",
+    "evaluate_defaults", "losses",
     "log_to_python_logging", "num_threads", "render_silhouette", "score", "set_log_level", "set_log_sink",
     "set_threads",
 ] + (["HmrEstimator"] if WITH_LEARN else [])

@@ -1,22 +1,12 @@
 // python/src/eval.cc — posewatch.evaluate: Tables I–III, the extended metrics and the HTML report, as
-// `posewatch evaluate` computes them (apps/posewatch/commands/evaluate_command.cc; same options, same defaults,
-// same table layout and run information), returned as Python data.
+// `posewatch evaluate` computes them: both fill a pipeline::EvaluateRequest and call pipeline::Evaluate (same
+// options, defaults from the one struct, same table layout and run information), returned as Python data.
 #include <filesystem>
-#include <fstream>
-#include <set>
-#include <sstream>
-
-#include <nlohmann/json.hpp>
 
 #include "common.h"
 #include "data_handles.h"
 #include "monitors_handles.h"
-#include "posewatch/base/file.h"
-#include "posewatch/base/json_reader.h"
-#include "posewatch/eval/loss_kind.h"
-#include "posewatch/io/csv.h"
-#include "posewatch/pipeline/naming.h"
-#include "posewatch/pipeline/study.h"
+#include "posewatch/pipeline/evaluate_request.h"
 
 namespace posewatch::python {
 namespace {
@@ -25,22 +15,6 @@ std::string FsPath(const py::handle& obj) {
   return py::str(py::module_::import("os").attr("fspath")(obj)).cast<std::string>();
 }
 bool IsPathLike(const py::handle& obj) { return py::isinstance<py::str>(obj) || py::hasattr(obj, "__fspath__"); }
-
-// " (synthetic <domain>, N samples, seed S, estimator)" for a synthetic split folder, as the CLI's header shows.
-std::string SyntheticSplitInfo(const std::string& dir) {
-  if (!base::PathExists(dir + "/meta.json")) return "";
-  try {
-    base::StatusOr<nlohmann::json> parsed = base::ReadJsonFile(dir + "/meta.json");
-    if (!parsed.ok() || !parsed->is_object()) return "";
-    const nlohmann::json& j = *parsed;
-    std::ostringstream os;
-    os << " (synthetic " << j.value("domain", std::string("?")) << ", " << j.value("samples", 0) << " samples, seed "
-       << j.value("seed", uint64_t{0}) << ", " << j.value("estimator", std::string("?")) << ")";
-    return os.str();
-  } catch (const std::exception&) {
-    return "";
-  }
-}
 
 py::dict TableToPython(const eval::Table& t) {
   py::dict d;
@@ -74,12 +48,44 @@ py::dict TableToPython(const eval::Table& t) {
   return d;
 }
 
+// The request behind posewatch.evaluate: its keyword defaults (DefineEval) and evaluate_defaults() read it.
+const pipeline::EvaluateRequest& Defaults() {
+  static const pipeline::EvaluateRequest defaults;
+  return defaults;
+}
+
+// The keyword arguments that are fields of the request, with their values in `r`.
+py::dict RequestKeywords(const pipeline::EvaluateRequest& r) {
+  py::dict d;
+  d["reject_fraction"] = r.reject_fraction;
+  d["mpjpe_fail_mm"] = r.mpjpe_fail_mm;
+  d["iou_fail"] = r.iou_fail;
+  d["bootstrap"] = r.bootstrap;
+  d["seed"] = r.seed;
+  d["invalid"] = r.invalid;
+  d["gallery"] = r.gallery;
+  d["gallery_monitor"] = r.gallery_monitor;
+  d["report"] = r.report;
+  return d;
+}
+
 py::dict Evaluate(const py::handle& data_obj, const py::handle& scores_obj, const py::handle& out_obj,
                   const py::handle& losses_obj, double reject_fraction, double mpjpe_fail_mm, double iou_fail,
                   int bootstrap, uint64_t seed, const std::string& invalid, int gallery,
                   const std::string& gallery_monitor, bool report, const py::handle& run_info_obj,
                   const py::kwargs& overrides_kw) {
+  pipeline::EvaluateRequest request;
+  request.reject_fraction = reject_fraction;
+  request.mpjpe_fail_mm = mpjpe_fail_mm;
+  request.iou_fail = iou_fail;
+  request.bootstrap = bootstrap;
+  request.seed = seed;
+  request.invalid = invalid;
+  request.gallery = gallery;
+  request.gallery_monitor = gallery_monitor;
+  request.report = report;
   const std::string out = FsPath(out_obj);
+  request.out_dir = out;
   // One dataset or a list; scores: per dataset a path, a ScoreTable or a list of them.
   const bool single = IsPathLike(data_obj) || py::isinstance<DatasetHandle>(data_obj);
   py::list data_list, scores_list, losses_list;
@@ -124,9 +130,6 @@ py::dict Evaluate(const py::handle& data_obj, const py::handle& scores_obj, cons
   std::error_code ec;
   std::filesystem::create_directories(out, ec);
   if (ec) ThrowIfError(base::NotFoundError(out + ": cannot create the output folder: " + ec.message()));
-  std::vector<pipeline::StudyInput> inputs;
-  std::vector<std::string> score_text;
-  std::set<std::string> monitor_names;
   for (size_t i = 0; i < data_list.size(); ++i) {
     pipeline::StudyInput in;
     const py::handle d = data_list[i];
@@ -145,7 +148,6 @@ py::dict Evaluate(const py::handle& data_obj, const py::handle& scores_obj, cons
     } else {
       entries = AsList(s);
     }
-    std::string text;
     for (size_t k = 0; k < entries.size(); ++k) {
       const py::handle e = entries[k];
       std::string path;
@@ -155,61 +157,33 @@ py::dict Evaluate(const py::handle& data_obj, const py::handle& scores_obj, cons
         std::filesystem::create_directories(out + "/scores", ec);
         path = out + "/scores/data" + std::to_string(i + 1) + "_" + std::to_string(k + 1) + ".csv";
         ThrowIfError(t.table->WriteCsv(path));
-        for (const std::string& m : t.table->monitors) monitor_names.insert(m);
       } else {
         path = FsPath(e);
-        const io::CsvTable csv = ValueOrThrow(io::ReadCsv(path));
-        for (const auto& c : csv.columns()) {
-          if (c.size() > 8 && c.compare(c.size() - 8, 8, "_badness") == 0) monitor_names.insert(c.substr(0, c.size() - 8));
-        }
       }
       in.scores.push_back(path);
-      text += (text.empty() ? "" : ",") + path;
     }
-    score_text.push_back(text);
     if (!losses_list.empty() && !losses_list[i].is_none()) in.losses = FsPath(losses_list[i]);
-    inputs.push_back(std::move(in));
+    request.inputs.push_back(std::move(in));
   }
 
-  pipeline::StudyOptions o;
-  o.out_dir = out;
-  o.evaluate.reject_fraction = reject_fraction;
-  o.evaluate.failure_thresholds[eval::LossKind::kMpjpe] = mpjpe_fail_mm;
-  o.evaluate.failure_thresholds[eval::LossKind::kMaskIoU] = iou_fail;
-  o.evaluate.bootstrap_replicates = bootstrap;
-  o.evaluate.seed = seed;
-  o.evaluate.invalid_policy = ValueOrThrow(eval::InvalidPolicyFromString(invalid));
-  o.tables = pipeline::PaperTableLayout({monitor_names.begin(), monitor_names.end()});
-  o.write_report = report;
-  o.gallery_size = gallery;
-  o.gallery_monitor = gallery_monitor;
-  for (size_t i = 0; i < inputs.size(); ++i) {
-    o.run_info.push_back({"data " + std::to_string(i + 1), inputs[i].data + SyntheticSplitInfo(inputs[i].data)});
-    o.run_info.push_back({"scores " + std::to_string(i + 1), score_text[i]});
-  }
-  {
-    std::ostringstream opts;
-    opts << "reject " << reject_fraction * 100 << " %, failure MPJPE > " << mpjpe_fail_mm << " mm, Mask IoU < "
-         << iou_fail << ", unjudged outputs: " << invalid;
-    o.run_info.push_back({"evaluation", opts.str()});
-  }
-  o.run_info.push_back({"bootstrap", std::to_string(bootstrap) + " replicates, seed " + std::to_string(seed)});
   if (py::isinstance<py::dict>(run_info_obj)) {
     for (const auto& item : run_info_obj.cast<py::dict>()) {
-      o.run_info.push_back({py::str(item.first).cast<std::string>(), py::str(item.second).cast<std::string>()});
+      request.run_info.push_back({py::str(item.first).cast<std::string>(), py::str(item.second).cast<std::string>()});
     }
   } else if (!run_info_obj.is_none()) {
-    for (const auto& kv : run_info_obj.cast<std::vector<std::pair<std::string, std::string>>>()) o.run_info.push_back(kv);
+    for (const auto& kv : run_info_obj.cast<std::vector<std::pair<std::string, std::string>>>()) {
+      request.run_info.push_back(kv);
+    }
   }
   base::StatusOr<pipeline::StudyResult> result = [&] {
     py::gil_scoped_release release;
-    return pipeline::RunStudy(inputs, o);
+    return pipeline::Evaluate(request);
   }();
   const pipeline::StudyResult r = ValueOrThrow(std::move(result));
 
   py::dict tables;
-  for (const eval::Table& t : r.results.Tables(o.tables)) tables[py::str(t.id)] = TableToPython(t);
-  eval::TableOptions brief = o.tables;
+  for (const eval::Table& t : r.results.Tables(r.tables)) tables[py::str(t.id)] = TableToPython(t);
+  eval::TableOptions brief = r.tables;
   brief.extended = false;
   py::dict d;
   d["tables"] = tables;
@@ -225,11 +199,12 @@ py::dict Evaluate(const py::handle& data_obj, const py::handle& scores_obj, cons
 }  // namespace
 
 void DefineEval(py::module_& m) {
+  const pipeline::EvaluateRequest& d = Defaults();
   m.def("evaluate", &Evaluate, py::arg("data"), py::arg("scores"), py::arg("out"), py::arg("losses") = py::none(),
-        py::kw_only(), py::arg("reject_fraction") = 0.2, py::arg("mpjpe_fail_mm") = 150.0, py::arg("iou_fail") = 0.5,
-        py::arg("bootstrap") = 1000, py::arg("seed") = uint64_t{20200920}, py::arg("invalid") = "worst",
-        py::arg("gallery") = 8, py::arg("gallery_monitor") = "atom", py::arg("report") = true,
-        py::arg("run_info") = py::none(),
+        py::kw_only(), py::arg("reject_fraction") = d.reject_fraction, py::arg("mpjpe_fail_mm") = d.mpjpe_fail_mm,
+        py::arg("iou_fail") = d.iou_fail, py::arg("bootstrap") = d.bootstrap, py::arg("seed") = d.seed,
+        py::arg("invalid") = d.invalid, py::arg("gallery") = d.gallery, py::arg("gallery_monitor") = d.gallery_monitor,
+        py::arg("report") = d.report, py::arg("run_info") = py::none(),
         R"doc(Tables I–III, the extended metrics and the HTML report, as `posewatch evaluate`.
 
 data: one dataset (path or Dataset) or a list (one column group each); scores: per dataset a score CSV path, a
@@ -240,6 +215,11 @@ report = not --no-report, run_info {key: value}); keyword dataset overrides appl
 Returns {'tables': {id: {'title', 'rows', 'columns', 'values': {column: [rows] float64}, 'text', 'best', ...}},
 'markdown', 'brief_markdown' (what the CLI prints), 'results' (results.json as Python data), 'results_json',
 'tables_md', 'report'}. The GIL is released.)doc");
+  m.def(
+      "evaluate_defaults", [] { return RequestKeywords(Defaults()); },
+      R"doc(The library's defaults of evaluate()'s options ({keyword: value}, from a default-constructed
+pipeline::EvaluateRequest, the struct `posewatch evaluate`'s flags bind to): what evaluate() uses when a keyword
+is left out.)doc");
 }
 
 }  // namespace posewatch::python

@@ -20,13 +20,11 @@ using base::Status;
 using base::StatusOr;
 
 std::vector<eval::ConformalOptions> DefaultGuarantees() {
+  // Both methods at eval::ConformalOptions' own targets (epsilon, alpha, delta, unit).
   eval::ConformalOptions recall;
   recall.guarantee = eval::GuaranteeKind::kFailureRecall;
-  recall.epsilon = 0.1;
   eval::ConformalOptions risk;
   risk.guarantee = eval::GuaranteeKind::kSelectiveRisk;
-  risk.alpha = 0.05;
-  risk.delta = 0.1;
   return {recall, risk};
 }
 
@@ -301,6 +299,7 @@ StatusOr<StudyResult> RunStudy(const std::vector<StudyInput>& inputs, const Stud
 
   result.results_json_path = options.out_dir + "/results.json";
   POSEWATCH_RETURN_IF_ERROR(result.results.WriteJson(result.results_json_path));
+  result.tables = options.tables;
   result.tables_markdown = result.results.TablesMarkdown(options.tables);
   result.tables_path = options.out_dir + "/tables.md";
   POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(result.tables_path, result.tables_markdown));

@@ -68,3 +68,59 @@ def test_evaluate_argument_errors(studio_split, score_tables, tmp_dir):
         posewatch.evaluate(studio_split, score_tables[1], out=tmp_dir, report=False)
     with pytest.raises(posewatch.InvalidArgumentError, match="worst"):
         posewatch.evaluate(studio_split, score_tables[0], out=tmp_dir, invalid="sometimes", report=False)
+
+
+# evaluate()'s keyword defaults are those of the library's EvaluateRequest (evaluate_defaults()), and so are the
+# defaults `posewatch evaluate --help` shows: the three front ends read one struct.
+FLAG_OF_KEYWORD = {"reject_fraction": "--reject-fraction", "mpjpe_fail_mm": "--mpjpe-fail-mm", "iou_fail": "--iou-fail",
+                   "bootstrap": "--bootstrap", "seed": "--seed", "invalid": "--invalid", "gallery": "--gallery",
+                   "gallery_monitor": "--gallery-monitor"}
+
+
+def keyword_defaults(doc):
+    """{keyword: default} of the signature on the first line of a pybind11 docstring (builtins have no
+    inspect.signature)."""
+    import ast
+    first = doc.strip().splitlines()[0]
+    tree = ast.parse("def " + first + ": pass")
+    args = tree.body[0].args
+    out = {}
+    positional = args.posonlyargs + args.args
+    for a, d in zip(positional[len(positional) - len(args.defaults):], args.defaults):
+        out[a.arg] = ast.literal_eval(d)
+    for a, d in zip(args.kwonlyargs, args.kw_defaults):
+        if d is not None:
+            out[a.arg] = ast.literal_eval(d)
+    return out
+
+
+def default_mismatches(doc, defaults):
+    """{keyword: (signature's default, library's default)} where they differ or the signature lacks one."""
+    signature = keyword_defaults(doc)
+    missing = object()
+    return {k: (signature.get(k, missing), v) for k, v in defaults.items() if signature.get(k, missing) != v}
+
+
+def test_evaluate_keyword_defaults_are_the_library_request_defaults():
+    defaults = posewatch.evaluate_defaults()
+    assert set(defaults) == set(FLAG_OF_KEYWORD) | {"report"}
+    assert defaults["reject_fraction"] == 0.2 and defaults["invalid"] == "worst" and defaults["report"] is True
+    assert default_mismatches(posewatch.evaluate.__doc__, defaults) == {}
+
+
+def test_a_keyword_default_that_drifts_from_the_library_is_reported():
+    import re
+    doc = re.sub(r"(reject_fraction: float = )[^,]+", r"\g<1>0.25", posewatch.evaluate.__doc__, count=1)
+    assert doc != posewatch.evaluate.__doc__
+    mismatches = default_mismatches(doc, posewatch.evaluate_defaults())
+    assert list(mismatches) == ["reject_fraction"] and mismatches["reject_fraction"][0] == 0.25
+
+
+def test_the_cli_shows_the_library_request_defaults():
+    import re
+    text = run_cli("evaluate", "--help").stdout
+    defaults = posewatch.evaluate_defaults()
+    for keyword, flag in FLAG_OF_KEYWORD.items():
+        m = re.search(re.escape(flag) + r" [^\n]*?=(\S+)", text)
+        assert m, f"{flag} shows no default in:\n{text}"
+        assert type(defaults[keyword])(m.group(1)) == defaults[keyword], (flag, m.group(1))

@@ -52,7 +52,8 @@ struct StudyDataset {
   std::vector<eval::MonitorArrays> monitors;        ///< [N] all samples
 };
 
-/// Failure recall (epsilon 0.1) and selective risk (alpha 0.05, delta 0.1), unit sequence.
+/// Failure recall and selective risk at eval::ConformalOptions' defaults (epsilon 0.1; alpha 0.05, delta 0.1; unit
+/// sequence).
 std::vector<eval::ConformalOptions> DefaultGuarantees();
 
 struct StudyOptions {
@@ -91,6 +92,8 @@ struct StudyOptions {
 
 struct StudyResult {
   eval::EvaluationResults results;
+  /// The table layout of `tables_markdown` (StudyOptions::tables).
+  eval::TableOptions tables;
   std::string tables_markdown;
   std::string results_json_path;
   std::string tables_path;
