@@ -3,6 +3,8 @@
 // options, defaults from the one struct, same table layout and run information), returned as Python data.
 #include <filesystem>
 
+#include <nlohmann/json.hpp>
+
 #include "common.h"
 #include "data_handles.h"
 #include "monitors_handles.h"
