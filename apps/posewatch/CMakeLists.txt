@@ -9,17 +9,15 @@ set(POSEWATCH_CLI_FULL_SOURCES)
 set(POSEWATCH_CLI_FULL_DEPS posewatch::base CLI11::CLI11)
 
 posewatch_cli_command(commands/demo_command.cc CORE DEPS posewatch::base)
-posewatch_cli_command(commands/losses_command.cc CORE DEPS posewatch::data posewatch::io)
+posewatch_cli_command(commands/losses_command.cc CORE DEPS posewatch::data posewatch::pipeline)
 posewatch_cli_command(commands/score_command.cc CORE DEPS posewatch::pipeline posewatch::monitors posewatch::data
                       nlohmann_json::nlohmann_json)
 posewatch_cli_command(commands/merge_scores_command.cc CORE DEPS posewatch::pipeline posewatch::io)
 posewatch_cli_command(commands/body_command.cc CORE DEPS posewatch::body posewatch::io posewatch::render
                       opencv_imgcodecs)
-posewatch_cli_command(commands/calibrate_command.cc CORE DEPS posewatch::pipeline posewatch::monitors
-                      posewatch::eval nlohmann_json::nlohmann_json)
+posewatch_cli_command(commands/calibrate_command.cc CORE DEPS posewatch::pipeline posewatch::data)
 posewatch_cli_command(commands/launch_command.cc CORE DEPS posewatch::base)
-posewatch_cli_command(commands/evaluate_command.cc CORE DEPS posewatch::pipeline posewatch::eval posewatch::io
-                      nlohmann_json::nlohmann_json)
+posewatch_cli_command(commands/evaluate_command.cc CORE DEPS posewatch::pipeline posewatch::data)
 # synth --estimator FILE.pt loads the learned estimator when the learn module (LibTorch) is built.
 if(TARGET posewatch::learn)
   posewatch_cli_command(commands/synth_command.cc DEPS posewatch::synth posewatch::learn)

@@ -12,6 +12,7 @@
 #include "posewatch/data/true_losses.h"
 #include "posewatch/io/csv.h"
 #include "posewatch/pipeline/calibration.h"
+#include "posewatch/pipeline/losses_table.h"
 #include "report_writer.h"
 
 namespace posewatch::pipeline {
@@ -19,13 +20,11 @@ using base::Status;
 using base::StatusOr;
 
 std::vector<eval::ConformalOptions> DefaultGuarantees() {
+  // Both methods at eval::ConformalOptions' own targets (epsilon, alpha, delta, unit).
   eval::ConformalOptions recall;
   recall.guarantee = eval::GuaranteeKind::kFailureRecall;
-  recall.epsilon = 0.1;
   eval::ConformalOptions risk;
   risk.guarantee = eval::GuaranteeKind::kSelectiveRisk;
-  risk.alpha = 0.05;
-  risk.delta = 0.1;
   return {recall, risk};
 }
 
@@ -194,20 +193,7 @@ StatusOr<StudyDataset> LoadStudyDataset(const StudyInput& input, const data::Dat
   // True losses.
   std::vector<data::TrueLosses> per_sample;
   if (!input.losses.empty()) {
-    POSEWATCH_ASSIGN_OR_RETURN(io::CsvTable t, io::ReadCsv(input.losses));
-    if (t.num_rows() != n) {
-      return base::InvalidArgumentError(input.losses + ": has " + std::to_string(t.num_rows()) +
-                                        " rows, the dataset has " + std::to_string(n) + " samples");
-    }
-    per_sample.resize(static_cast<size_t>(n));
-    const std::pair<const char*, double data::TrueLosses::*> cols[] = {{"mask_iou", &data::TrueLosses::mask_iou},
-                                                                       {"mpjpe_mm", &data::TrueLosses::mpjpe_mm},
-                                                                       {"rec_mm", &data::TrueLosses::rec_mm},
-                                                                       {"shape_mm", &data::TrueLosses::shape_mm}};
-    for (const auto& [col, field] : cols) {
-      POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> v, t.GetColumnDouble(col));
-      for (int64_t i = 0; i < n; ++i) per_sample[static_cast<size_t>(i)].*field = v[static_cast<size_t>(i)];
-    }
+    POSEWATCH_ASSIGN_OR_RETURN(per_sample, ReadLossesCsv(input.losses, n));
   } else {
     data::DatasetLossOptions lo;
     lo.progress = options.progress;
@@ -313,6 +299,7 @@ StatusOr<StudyResult> RunStudy(const std::vector<StudyInput>& inputs, const Stud
 
   result.results_json_path = options.out_dir + "/results.json";
   POSEWATCH_RETURN_IF_ERROR(result.results.WriteJson(result.results_json_path));
+  result.tables = options.tables;
   result.tables_markdown = result.results.TablesMarkdown(options.tables);
   result.tables_path = options.out_dir + "/tables.md";
   POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(result.tables_path, result.tables_markdown));
