@@ -1,11 +1,15 @@
 #include "posewatch/monitors/time_monitor.h"
 
 #include <algorithm>
+#include <array>
 #include <cmath>
+#include <iterator>
 #include <limits>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 #include <unordered_map>
+#include <vector>
 
 #include "monitors/monitor_util.h"
 #include "posewatch/base/range_check.h"
@@ -34,6 +38,125 @@ class TimeState : public MonitorState {
 
 TimeState& StateOf(StreamState& stream, const std::string& slot) {
   return stream.Get<TimeState>(slot, [] { return std::make_unique<TimeState>(); });
+}
+
+// The steps of TimeMonitor::Evaluate, in the order it runs them.
+
+/// The frame's betas, or null when it has none (an empty vector counts as none).
+const std::vector<float>* UsableBetas(const Frame& src) {
+  const std::vector<float>* betas = src.pred_betas ? &*src.pred_betas : nullptr;
+  if (betas != nullptr && betas->empty()) betas = nullptr;
+  return betas;
+}
+
+/// Why the betas cannot be used ("" when they can): required unless the option says otherwise; finite.
+std::string BetasProblem(const std::vector<float>* betas, bool require_betas) {
+  if (betas == nullptr && require_betas) return "no pred_betas (TimeM's shape term needs them)";
+  if (betas != nullptr) {
+    for (size_t k = 0; k < betas->size(); ++k) {
+      if (!std::isfinite((*betas)[k])) return "pred_betas[" + std::to_string(k) + "] is not finite";
+    }
+  }
+  return "";
+}
+
+/// Forgets the track of person_id when it idled longer than max_idle_frames (0 = never).
+void ForgetIfIdle(int64_t person_id, int64_t tick, int64_t max_idle_frames, TimeState* state) {
+  auto it = state->tracks.find(person_id);
+  if (it != state->tracks.end() && max_idle_frames > 0 && tick - it->second.last_tick > max_idle_frames) {
+    state->tracks.erase(it);
+  }
+}
+
+/// Why a known track cannot take these betas ("" when it can): their length must not change.
+std::string BetasLengthChange(const std::vector<float>* betas, const Track& track, int64_t person_id) {
+  if (betas != nullptr && !track.beta_avg.empty() && track.beta_avg.size() != betas->size()) {
+    return "pred_betas length changed for person id " + std::to_string(person_id) + ": expected " +
+           std::to_string(track.beta_avg.size()) + ", found " + std::to_string(betas->size());
+  }
+  return "";
+}
+
+/// A new, empty track for person_id; when the stream is full it first drops idle ids, then the least recently
+/// seen one.
+Track& NewTrack(int64_t person_id, int64_t tick, const TimeMonitor::Options& options, TimeState* state) {
+  auto& tracks = state->tracks;
+  if (static_cast<int64_t>(tracks.size()) >= options.max_ids) {
+    if (options.max_idle_frames > 0) {
+      for (auto t = tracks.begin(); t != tracks.end();) {
+        t = tick - t->second.last_tick > options.max_idle_frames ? tracks.erase(t) : std::next(t);
+      }
+    }
+    if (static_cast<int64_t>(tracks.size()) >= options.max_ids) {
+      auto oldest = std::min_element(tracks.begin(), tracks.end(), [](const auto& a, const auto& b) {
+        return a.second.last_tick < b.second.last_tick;
+      });
+      tracks.erase(oldest);
+    }
+  }
+  Track& track = tracks.emplace(person_id, Track{}).first->second;
+  track.history.assign(static_cast<size_t>(options.history) * kJointValues, 0.0);
+  return track;
+}
+
+/// The frame's joints, scaled, as kJointValues values.
+std::array<double, kJointValues> ScaledJoints(const geometry::Points3f& joints_h36m, double joint_scale) {
+  std::array<double, kJointValues> joints{};
+  for (int j = 0; j < kJoints; ++j) {
+    for (int c = 0; c < 3; ++c) joints[j * 3 + c] = joint_scale * joints_h36m(j, c);
+  }
+  return joints;
+}
+
+/// Squared distance of the betas to the track's average (0 without either).
+double ShapeTerm(const std::vector<float>* betas, const Track& track) {
+  double shape_term = 0.0;
+  if (betas != nullptr && !track.beta_avg.empty()) {
+    for (size_t k = 0; k < betas->size(); ++k) {
+      const double d = (*betas)[k] - track.beta_avg[k];
+      shape_term += d * d;
+    }
+  }
+  return shape_term;
+}
+
+/// Weighted squared distance of the joints to the nearest joint set of the track's history (0 for no history).
+double PoseTerm(const Track& track, const std::array<double, kJointValues>& joints,
+                const std::array<double, kJoints>& joint_weights) {
+  double pose_term = std::numeric_limits<double>::infinity();
+  for (int h = 0; h < track.history_count; ++h) {
+    const double* past = track.history.data() + static_cast<size_t>(h) * kJointValues;
+    double d = 0.0;
+    for (int j = 0; j < kJoints; ++j) {
+      const double dx = past[j * 3] - joints[j * 3], dy = past[j * 3 + 1] - joints[j * 3 + 1],
+                   dz = past[j * 3 + 2] - joints[j * 3 + 2];
+      d += joint_weights[j] * (dx * dx + dy * dy + dz * dz);
+    }
+    pose_term = std::min(pose_term, d);
+  }
+  if (track.history_count == 0) pose_term = 0.0;
+  return pose_term;
+}
+
+/// Updates the track's memory with this frame (good or bad, as the paper does).
+void Remember(const std::vector<float>* betas, const std::array<double, kJointValues>& joints, int64_t tick,
+              const TimeMonitor::Options& options, Track* track) {
+  if (betas != nullptr) {
+    if (track->beta_avg.empty()) {
+      track->beta_avg.assign(betas->begin(), betas->end());
+    } else if (options.shape_average == ShapeAverage::kPaperHalf) {
+      for (size_t k = 0; k < betas->size(); ++k) track->beta_avg[k] = 0.5 * (track->beta_avg[k] + (*betas)[k]);
+    } else {
+      const double n = static_cast<double>(track->beta_frames) + 1.0;
+      for (size_t k = 0; k < betas->size(); ++k) track->beta_avg[k] += ((*betas)[k] - track->beta_avg[k]) / n;
+    }
+    ++track->beta_frames;
+  }
+  std::copy(joints.begin(), joints.end(),
+            track->history.begin() + static_cast<std::ptrdiff_t>(track->history_head) * kJointValues);
+  track->history_head = (track->history_head + 1) % options.history;
+  track->history_count = std::min(track->history_count + 1, options.history);
+  track->last_tick = tick;
 }
 
 }  // namespace
@@ -123,100 +246,26 @@ MonitorOutput TimeMonitor::Evaluate(const PreparedFrame& frame, StreamState* str
     const std::string missing = internal::MissingInputs(frame, false, false, true, false);
     if (!missing.empty()) return internal::InvalidOutput(name, missing);
 
-    // Betas: required unless the option says otherwise; must be finite.
-    const std::vector<float>* betas = src.pred_betas ? &*src.pred_betas : nullptr;
-    if (betas != nullptr && betas->empty()) betas = nullptr;
-    if (betas == nullptr && options_.require_betas) {
-      return internal::InvalidOutput(name, "no pred_betas (TimeM's shape term needs them)");
-    }
-    if (betas != nullptr) {
-      for (size_t k = 0; k < betas->size(); ++k) {
-        if (!std::isfinite((*betas)[k])) {
-          return internal::InvalidOutput(name, "pred_betas[" + std::to_string(k) + "] is not finite");
-        }
-      }
-    }
+    const std::vector<float>* betas = UsableBetas(src);
+    const std::string betas_problem = BetasProblem(betas, options_.require_betas);
+    if (!betas_problem.empty()) return internal::InvalidOutput(name, betas_problem);
 
-    // Find or create the track; forget it if it idled too long.
+    ForgetIfIdle(src.person_id, tick, options_.max_idle_frames, &state);
     auto it = state.tracks.find(src.person_id);
-    if (it != state.tracks.end() && options_.max_idle_frames > 0 &&
-        tick - it->second.last_tick > options_.max_idle_frames) {
-      state.tracks.erase(it);
-      it = state.tracks.end();
-    }
-    if (it != state.tracks.end() && betas != nullptr && !it->second.beta_avg.empty() &&
-        it->second.beta_avg.size() != betas->size()) {
-      return internal::InvalidOutput(name, "pred_betas length changed for person id " +
-                                               std::to_string(src.person_id) + ": expected " +
-                                               std::to_string(it->second.beta_avg.size()) + ", found " +
-                                               std::to_string(betas->size()));
+    if (it != state.tracks.end()) {
+      const std::string changed = BetasLengthChange(betas, it->second, src.person_id);
+      if (!changed.empty()) return internal::InvalidOutput(name, changed);
     }
     const bool first_sighting = it == state.tracks.end();
-    if (first_sighting) {
-      if (static_cast<int64_t>(state.tracks.size()) >= options_.max_ids) {
-        // Make room: drop idle ids, then the least recently seen one if still full.
-        if (options_.max_idle_frames > 0) {
-          for (auto t = state.tracks.begin(); t != state.tracks.end();) {
-            t = tick - t->second.last_tick > options_.max_idle_frames ? state.tracks.erase(t) : std::next(t);
-          }
-        }
-        if (static_cast<int64_t>(state.tracks.size()) >= options_.max_ids) {
-          auto oldest = std::min_element(state.tracks.begin(), state.tracks.end(), [](const auto& a, const auto& b) {
-            return a.second.last_tick < b.second.last_tick;
-          });
-          state.tracks.erase(oldest);
-        }
-      }
-      it = state.tracks.emplace(src.person_id, Track{}).first;
-      it->second.history.assign(static_cast<size_t>(options_.history) * kJointValues, 0.0);
-    }
-    Track& track = it->second;
+    Track& track = first_sighting ? NewTrack(src.person_id, tick, options_, &state) : it->second;
 
-    // The current joints, scaled.
-    std::array<double, kJointValues> joints{};
-    for (int j = 0; j < kJoints; ++j) {
-      for (int c = 0; c < 3; ++c) joints[j * 3 + c] = options_.joint_scale * frame.joints_h36m(j, c);
-    }
-
+    const std::array<double, kJointValues> joints = ScaledJoints(frame.joints_h36m, options_.joint_scale);
     double shape_term = 0.0, pose_term = 0.0;
     if (!first_sighting) {
-      if (betas != nullptr && !track.beta_avg.empty()) {
-        for (size_t k = 0; k < betas->size(); ++k) {
-          const double d = (*betas)[k] - track.beta_avg[k];
-          shape_term += d * d;
-        }
-      }
-      pose_term = std::numeric_limits<double>::infinity();
-      for (int h = 0; h < track.history_count; ++h) {
-        const double* past = track.history.data() + static_cast<size_t>(h) * kJointValues;
-        double d = 0.0;
-        for (int j = 0; j < kJoints; ++j) {
-          const double dx = past[j * 3] - joints[j * 3], dy = past[j * 3 + 1] - joints[j * 3 + 1],
-                       dz = past[j * 3 + 2] - joints[j * 3 + 2];
-          d += options_.joint_weights[j] * (dx * dx + dy * dy + dz * dz);
-        }
-        pose_term = std::min(pose_term, d);
-      }
-      if (track.history_count == 0) pose_term = 0.0;
+      shape_term = ShapeTerm(betas, track);
+      pose_term = PoseTerm(track, joints, options_.joint_weights);
     }
-
-    // Update the memory with this frame (good or bad, as the paper does).
-    if (betas != nullptr) {
-      if (track.beta_avg.empty()) {
-        track.beta_avg.assign(betas->begin(), betas->end());
-      } else if (options_.shape_average == ShapeAverage::kPaperHalf) {
-        for (size_t k = 0; k < betas->size(); ++k) track.beta_avg[k] = 0.5 * (track.beta_avg[k] + (*betas)[k]);
-      } else {
-        const double n = static_cast<double>(track.beta_frames) + 1.0;
-        for (size_t k = 0; k < betas->size(); ++k) track.beta_avg[k] += ((*betas)[k] - track.beta_avg[k]) / n;
-      }
-      ++track.beta_frames;
-    }
-    std::copy(joints.begin(), joints.end(),
-              track.history.begin() + static_cast<std::ptrdiff_t>(track.history_head) * kJointValues);
-    track.history_head = (track.history_head + 1) % options_.history;
-    track.history_count = std::min(track.history_count + 1, options_.history);
-    track.last_tick = tick;
+    Remember(betas, joints, tick, options_, &track);
 
     MonitorOutput out;
     out.valid = true;
