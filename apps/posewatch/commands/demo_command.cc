@@ -27,6 +27,9 @@
 #include <filesystem>
 #include <iostream>
 #include <sstream>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "../command.h"
 #include "posewatch/base/file.h"
@@ -155,6 +158,21 @@ struct StageTime {
   double seconds = 0;
 };
 
+constexpr const char kNoTorch[] = "this build has no LibTorch (learn module); ATOM and the segmenter are skipped";
+
+// What the demo runs, planned before anything runs: the stages in order and what they share.
+struct DemoPlan {
+  std::vector<Stage> stages;
+  bool learned = false;  ///< the build has the learned stages (LibTorch): the segmenter, ATOM, the probes
+  /// Who predicts on the evaluation splits: "" = sim-graphcmr, else a posewatch-hmr model file.
+  std::string estimator_file;
+  std::string estimator_note;  ///< non-empty: why the demo watches sim-graphcmr although asked for learned
+  std::vector<std::string> label_dirs;                      ///< the probe's extra labelled splits
+  std::string seg_model;                                    ///< the segmenter's model file
+  std::vector<std::pair<std::string, std::string>> atoms;   ///< (model name, --ablation)
+  std::vector<std::pair<std::string, std::string>> probes;  ///< (model name, --arch)
+};
+
 class DemoCommand : public Command {
  public:
   std::string name() const override { return "demo"; }
@@ -179,29 +197,46 @@ class DemoCommand : public Command {
     const Preset p = preset_ == "full" ? FullPreset() : QuickPreset();
     POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/.stages"));
     POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(out_ + "/models"));
-    const bool learned = CommandAvailable("train") && CommandAvailable("train-segmenter");
-    const std::string no_torch = "this build has no LibTorch (learn module); ATOM and the segmenter are skipped";
-    const std::string o = out_;
-    auto seed = [&](int k) { return std::to_string(seed_ * 1000 + k); };
-    std::vector<Stage> stages;
-    // Who predicts on the evaluation splits: "" = sim-graphcmr, else a posewatch-hmr model file.
-    std::string estimator_file;
-    std::string estimator_note;
+    DemoPlan plan;
+    plan.learned = CommandAvailable("train") && CommandAvailable("train-segmenter");
+    POSEWATCH_RETURN_IF_ERROR(PlanEstimator(p, &plan));
+    PlanSplits(p, &plan);
+    PlanTraining(p, &plan);
+    PlanScoring(&plan);
+    PlanEvaluation(&plan);
+
+    const std::string watched = Watched(plan);
+    std::cerr << "posewatch demo: preset " << preset_ << ", output " << out_ << ", watching " << watched << "\n";
+    if (!plan.learned) std::cerr << "posewatch demo: note: " << kNoTorch << "\n";
+    if (!plan.estimator_note.empty()) std::cerr << "posewatch demo: note: " << plan.estimator_note << "\n";
+    std::vector<StageTime> times;
+    POSEWATCH_RETURN_IF_ERROR(RunStages(global, plan, watched, &times));
+    if (dry_run_) return base::Status::Ok();
+    PrintSummary(plan, watched, times);
+    return base::Status::Ok();
+  }
+
+ private:
+  std::string Seed(int k) const { return std::to_string(seed_ * 1000 + k); }
+
+  // Who predicts on the evaluation splits; with --estimator learned, the train-estimator stage that makes it.
+  base::Status PlanEstimator(const Preset& p, DemoPlan* plan) const {
     if (estimator_ == "learned") {
       if (CommandAvailable("train-estimator")) {
-        estimator_file = o + "/models/estimator.pt";
+        plan->estimator_file = out_ + "/models/estimator.pt";
         const EstimatorSchedule& e = p.estimator;
-        std::vector<std::string> args = {"train-estimator", "--out", estimator_file, "--samples",
+        std::vector<std::string> args = {"train-estimator", "--out", plan->estimator_file, "--samples",
                                          std::to_string(e.samples), "--epochs", std::to_string(e.epochs)};
         if (e.time_budget_s > 0) args.insert(args.end(), {"--time-budget", std::to_string(e.time_budget_s)});
         // bf16 explicitly: measured stable (and 1.5x faster) on this short schedule, unlike on train-estimator's
         // default one, where `auto` therefore trains in fp32.
-        args.insert(args.end(), {"--seed", seed(5), "--precision", "bf16"});
-        stages.push_back({"train-estimator", args,
-                          {estimator_file, (fs::path(estimator_file).replace_extension("").string() + ".train.json")},
-                          "", ""});
+        args.insert(args.end(), {"--seed", Seed(5), "--precision", "bf16"});
+        plan->stages.push_back(
+            {"train-estimator", args,
+             {plan->estimator_file, (fs::path(plan->estimator_file).replace_extension("").string() + ".train.json")},
+             "", ""});
       } else {
-        estimator_note = "this build has no train-estimator (LibTorch); the demo watches sim-graphcmr";
+        plan->estimator_note = "this build has no train-estimator (LibTorch); the demo watches sim-graphcmr";
       }
     } else if (estimator_ != "sim") {
       if (!CommandAvailable("estimate")) {
@@ -212,120 +247,136 @@ class DemoCommand : public Command {
         return base::NotFoundError("--estimator " + estimator_ +
                                    ": no such model file (expected learned, sim or a posewatch-hmr .pt file)");
       }
-      estimator_file = estimator_;
+      plan->estimator_file = estimator_;
     }
-    auto synth = [&](const std::string& name, const std::string& domain, int seqs, int frames, int k,
-                     const std::string& pool, bool evaluation) {
-      // `evaluation`: labelled by the watched network (evaluation splits and the probe's extra splits).
-      std::vector<std::string> args = {"synth", "--domain", domain, "--sequences", std::to_string(seqs), "--frames",
-                                       std::to_string(frames), "--seed", seed(k), "--bg-pool", pool, "--out",
-                                       o + "/" + name, "--force"};
-      const bool by_network = evaluation && !estimator_file.empty();
-      if (by_network) args.insert(args.end(), {"--estimator", estimator_file});
-      stages.push_back({"synth " + name, args,
-                        {o + "/" + name + "/dataset.npz", o + "/" + name + "/predictions.npz"}, "",
-                        // A given model file may change under the same path; a trained one is the stage before.
-                        by_network && estimator_ != "learned" ? FileStamp(estimator_file) : ""});
-    };
-    synth("studio", "studio", p.studio_sequences, p.studio_frames, 1, "eval", true);
-    synth("street", "street", p.street_sequences, p.street_frames, 2, "eval", true);
-    synth("segtrain_studio", "studio", p.seg_sequences, p.seg_frames, 101, "train", false);
-    synth("segtrain_street", "street", p.seg_sequences, p.seg_frames, 102, "train", false);
-    // The probe's extra labelled splits: studio and street people over the train background pool, seeds of their own.
-    std::vector<std::string> label_dirs;
-    if (!estimator_file.empty()) {
-      for (int k = 0; k < p.label_splits; ++k) {
-        const std::string name = "labels" + std::to_string(k + 1);
-        synth(name, "studio", p.label_sequences, p.label_frames, 201 + k, "train", true);
-        label_dirs.push_back(o + "/" + name);
-      }
-      for (int k = 0; k < p.street_label_splits; ++k) {
-        const std::string name = "labels_street" + std::to_string(k + 1);
-        synth(name, "street", p.label_sequences, p.label_frames, 251 + k, "train", true);
-        label_dirs.push_back(o + "/" + name);
-      }
+    return base::Status::Ok();
+  }
+
+  // One synth stage. `evaluation`: labelled by the watched network (evaluation splits and the probe's extra
+  // splits).
+  void AddSynth(const std::string& name, const std::string& domain, int seqs, int frames, int k,
+                const std::string& pool, bool evaluation, DemoPlan* plan) const {
+    const std::string& o = out_;
+    std::vector<std::string> args = {"synth", "--domain", domain, "--sequences", std::to_string(seqs), "--frames",
+                                     std::to_string(frames), "--seed", Seed(k), "--bg-pool", pool, "--out",
+                                     o + "/" + name, "--force"};
+    const bool by_network = evaluation && !plan->estimator_file.empty();
+    if (by_network) args.insert(args.end(), {"--estimator", plan->estimator_file});
+    plan->stages.push_back({"synth " + name, args,
+                            {o + "/" + name + "/dataset.npz", o + "/" + name + "/predictions.npz"}, "",
+                            // A given model file may change under the same path; a trained one is the stage before.
+                            by_network && estimator_ != "learned" ? FileStamp(plan->estimator_file) : ""});
+  }
+
+  // The evaluation splits, the segmenter's training splits and, with a network watched, the probe's extra
+  // labelled splits: studio and street people over the train background pool, seeds of their own.
+  void PlanSplits(const Preset& p, DemoPlan* plan) const {
+    AddSynth("studio", "studio", p.studio_sequences, p.studio_frames, 1, "eval", true, plan);
+    AddSynth("street", "street", p.street_sequences, p.street_frames, 2, "eval", true, plan);
+    AddSynth("segtrain_studio", "studio", p.seg_sequences, p.seg_frames, 101, "train", false, plan);
+    AddSynth("segtrain_street", "street", p.seg_sequences, p.seg_frames, 102, "train", false, plan);
+    if (plan->estimator_file.empty()) return;
+    for (int k = 0; k < p.label_splits; ++k) {
+      const std::string name = "labels" + std::to_string(k + 1);
+      AddSynth(name, "studio", p.label_sequences, p.label_frames, 201 + k, "train", true, plan);
+      plan->label_dirs.push_back(out_ + "/" + name);
     }
-    const std::string seg_model = o + "/models/segmenter.pt";
-    stages.push_back({"train-segmenter",
-                      {"train-segmenter", "--data", o + "/segtrain_studio", "--data", o + "/segtrain_street", "--out",
-                       seg_model, "--epochs", std::to_string(p.seg_epochs), "--seed", seed(3)},
-                      {seg_model},
-                      learned ? "" : no_torch, ""});
-    std::vector<std::pair<std::string, std::string>> atoms = {{"atom", "none"}};
+    for (int k = 0; k < p.street_label_splits; ++k) {
+      const std::string name = "labels_street" + std::to_string(k + 1);
+      AddSynth(name, "street", p.label_sequences, p.label_frames, 251 + k, "train", true, plan);
+      plan->label_dirs.push_back(out_ + "/" + name);
+    }
+  }
+
+  // The segmenter, ATOM (and its ablations with the full preset) and the probes.
+  void PlanTraining(const Preset& p, DemoPlan* plan) const {
+    const std::string& o = out_;
+    const std::string skipped = plan->learned ? "" : kNoTorch;
+    plan->seg_model = o + "/models/segmenter.pt";
+    plan->stages.push_back({"train-segmenter",
+                            {"train-segmenter", "--data", o + "/segtrain_studio", "--data", o + "/segtrain_street",
+                             "--out", plan->seg_model, "--epochs", std::to_string(p.seg_epochs), "--seed", Seed(3)},
+                            {plan->seg_model},
+                            skipped, ""});
+    plan->atoms = {{"atom", "none"}};
     if (p.atom_ablations) {
-      atoms.insert(atoms.end(), {{"atom_noaug", "noAug"}, {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}});
+      plan->atoms.insert(plan->atoms.end(),
+                         {{"atom_noaug", "noAug"}, {"atom_nomask", "noMask"}, {"atom_nojoint", "noJoint"}});
     }
-    for (const auto& [mname, ablation] : atoms) {
+    for (const auto& [mname, ablation] : plan->atoms) {
       const std::string path = o + "/models/" + mname + ".pt";
-      stages.push_back({"train " + mname,
-                        {"train", "--data", o + "/studio", "--out", path, "--backbone", p.backbone, "--input-size",
-                         std::to_string(p.input_size), "--epochs", std::to_string(p.atom_epochs), "--arch", "paper",
-                         "--ablation", ablation, "--seed", seed(4)},
-                        {path},
-                        learned ? "" : no_torch, ""});
+      plan->stages.push_back({"train " + mname,
+                              {"train", "--data", o + "/studio", "--out", path, "--backbone", p.backbone,
+                               "--input-size", std::to_string(p.input_size), "--epochs", std::to_string(p.atom_epochs),
+                               "--arch", "paper", "--ablation", ablation, "--seed", Seed(4)},
+                              {path},
+                              skipped, ""});
     }
     // The probes watch what the network computed (white-box) or only what it output (black-box); they need the
     // network's predictions files, so a sim-graphcmr demo has none.
-    std::vector<std::pair<std::string, std::string>> probes;
-    if (!estimator_file.empty()) probes = {{"probe", "features"}, {"probe_outputs", "outputs"}};
-    for (const auto& [mname, arch] : probes) {
+    if (!plan->estimator_file.empty()) plan->probes = {{"probe", "features"}, {"probe_outputs", "outputs"}};
+    for (const auto& [mname, arch] : plan->probes) {
       const std::string path = o + "/models/" + mname + ".pt";
-      std::vector<std::string> args = {"train", "--data", o + "/studio", "--out", path, "--arch", arch, "--seed", seed(6)};
-      for (const std::string& d : label_dirs) args.insert(args.end(), {"--extra-data", d});
-      stages.push_back({"train " + mname, args, {path}, learned ? "" : no_torch, ""});
+      std::vector<std::string> args = {"train", "--data", o + "/studio", "--out", path, "--arch", arch, "--seed",
+                                       Seed(6)};
+      for (const std::string& d : plan->label_dirs) args.insert(args.end(), {"--extra-data", d});
+      plan->stages.push_back({"train " + mname, args, {path}, skipped, ""});
     }
+  }
+
+  // Every monitor on both evaluation splits: the learned ones where the build has them.
+  void PlanScoring(DemoPlan* plan) const {
+    const std::string& o = out_;
     for (const std::string split : {"studio", "street"}) {
       std::vector<std::string> args = {"score", "--data", o + "/" + split, "--out", o + "/scores_" + split + ".csv"};
-      if (learned) {
+      if (plan->learned) {
         args.insert(args.end(), {"--monitors", std::string("feature,canny,time,seg,") +
-                                                   (estimator_file.empty() ? "" : "motion,") + "atom",
-                                 "--seg-model", seg_model});
-        for (const auto& [mname, ablation] : atoms) {
+                                                   (plan->estimator_file.empty() ? "" : "motion,") + "atom",
+                                 "--seg-model", plan->seg_model});
+        for (const auto& [mname, ablation] : plan->atoms) {
           args.insert(args.end(), {"--atom", mname == "atom" ? o + "/models/atom.pt"
                                                              : mname + "=" + o + "/models/" + mname + ".pt"});
         }
-        for (const auto& [mname, arch] : probes) {
+        for (const auto& [mname, arch] : plan->probes) {
           args.insert(args.end(), {"--atom", mname + "=" + o + "/models/" + mname + ".pt"});
         }
-        if (!probes.empty()) args.insert(args.end(), {"--ema", "probe"});
+        if (!plan->probes.empty()) args.insert(args.end(), {"--ema", "probe"});
       } else {
         args.insert(args.end(), {"--monitors", "feature,canny,time"});
       }
-      stages.push_back({"score " + split, args, {o + "/scores_" + split + ".csv"}, "", ""});
+      plan->stages.push_back({"score " + split, args, {o + "/scores_" + split + ".csv"}, "", ""});
     }
-    stages.push_back({"evaluate",
-                      {"evaluate", "--data", o + "/studio", "--data", o + "/street", "--scores",
-                       o + "/scores_studio.csv", "--scores", o + "/scores_street.csv", "--out", o + "/report"},
-                      {o + "/report/index.html", o + "/report/tables.md", o + "/report/results.json"},
-                      "", ""});
+  }
 
-    const std::string watched = estimator_file.empty() ? "sim-graphcmr"
-                                : estimator_ == "learned" ? "posewatch-hmr (trained by the demo)"
-                                                          : "posewatch-hmr from " + estimator_file;
-    std::cerr << "posewatch demo: preset " << preset_ << ", output " << out_ << ", watching " << watched << "\n";
-    if (!learned) std::cerr << "posewatch demo: note: " << no_torch << "\n";
-    if (!estimator_note.empty()) std::cerr << "posewatch demo: note: " << estimator_note << "\n";
+  void PlanEvaluation(DemoPlan* plan) const {
+    const std::string& o = out_;
+    plan->stages.push_back({"evaluate",
+                            {"evaluate", "--data", o + "/studio", "--data", o + "/street", "--scores",
+                             o + "/scores_studio.csv", "--scores", o + "/scores_street.csv", "--out", o + "/report"},
+                            {o + "/report/index.html", o + "/report/tables.md", o + "/report/results.json"},
+                            "", ""});
+  }
+
+  std::string Watched(const DemoPlan& plan) const {
+    return plan.estimator_file.empty() ? "sim-graphcmr"
+           : estimator_ == "learned"   ? "posewatch-hmr (trained by the demo)"
+                                       : "posewatch-hmr from " + plan.estimator_file;
+  }
+
+  // Runs (or, with --dry-run, prints) every stage in order, reusing a stage whose outputs exist and whose
+  // command line is the one recorded in its stamp.
+  base::Status RunStages(const GlobalFlags& global, const DemoPlan& plan, const std::string& watched,
+                         std::vector<StageTime>* times) const {
     const std::string self = SelfPath();
-    std::vector<StageTime> times;
     bool force_rest = force_;
-    for (Stage st : stages) {
-      if (st.name == "evaluate" && !dry_run_) {
-        // The report's header says what was run: the preset and the time of every stage before evaluation.
-        std::string timing;
-        for (const auto& t : times) {
-          timing += (timing.empty() ? "" : "; ") + t.name + " " +
-                    (t.what == "ran" ? base::FormatDuration(t.seconds) : t.what);
-        }
-        st.args.insert(st.args.end(), {"--run-info", "demo=preset " + preset_ + ", seed " + std::to_string(seed_) +
-                                                         ", estimator " + watched,
-                                       "--run-info", "demo stages=" + timing});
-      }
+    for (Stage st : plan.stages) {
+      if (st.name == "evaluate" && !dry_run_) AddRunInfo(*times, watched, &st);
       std::string line = Quote(self);
       if (global.threads > 0) line += " --threads " + std::to_string(global.threads);
       if (global.quiet) line += " --quiet";
       for (const auto& a : st.args) line += " " + Quote(a);
       if (!st.skipped_reason.empty()) {
-        times.push_back({st.name, "skipped (" + st.skipped_reason + ")", 0});
+        times->push_back({st.name, "skipped (" + st.skipped_reason + ")", 0});
         continue;
       }
       const std::string stamp = out_ + "/.stages/" + StampName(st.name);
@@ -339,7 +390,7 @@ class DemoCommand : public Command {
       auto old = base::ReadFileToString(stamp);
       if (!force_rest && outputs_exist && old.ok() && *old == stamp_text) {
         std::cerr << "posewatch demo: [" << st.name << "] reused (outputs exist; --force recomputes)\n";
-        times.push_back({st.name, "reused", 0});
+        times->push_back({st.name, "reused", 0});
         continue;
       }
       force_rest = true;  // everything after a recomputed stage depends on it
@@ -350,14 +401,31 @@ class DemoCommand : public Command {
       POSEWATCH_RETURN_IF_ERROR(RunChild(self, global, st.args, keep_stdout).WithContext("stage '" + st.name + "'"));
       const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
       POSEWATCH_RETURN_IF_ERROR(base::WriteFileAtomically(stamp, stamp_text));
-      times.push_back({st.name, "ran", s});
+      times->push_back({st.name, "ran", s});
     }
-    if (dry_run_) return base::Status::Ok();
-    if (!learned) {
+    return base::Status::Ok();
+  }
+
+  // The report's header says what was run: the preset and the time of every stage before evaluation.
+  void AddRunInfo(const std::vector<StageTime>& times, const std::string& watched, Stage* evaluate) const {
+    std::string timing;
+    for (const auto& t : times) {
+      timing += (timing.empty() ? "" : "; ") + t.name + " " +
+                (t.what == "ran" ? base::FormatDuration(t.seconds) : t.what);
+    }
+    evaluate->args.insert(evaluate->args.end(),
+                          {"--run-info", "demo=preset " + preset_ + ", seed " + std::to_string(seed_) +
+                                             ", estimator " + watched,
+                           "--run-info", "demo stages=" + timing});
+  }
+
+  // After the evaluate stage's tables: what was missing, what was watched, where the report is, every stage's time.
+  void PrintSummary(const DemoPlan& plan, const std::string& watched, const std::vector<StageTime>& times) const {
+    if (!plan.learned) {
       // The evaluate stage printed the tables; say again what is missing.
-      std::cout << "\nNote: " << no_torch << ".\n";
+      std::cout << "\nNote: " << kNoTorch << ".\n";
     }
-    if (!estimator_note.empty()) std::cout << "\nNote: " << estimator_note << ".\n";
+    if (!plan.estimator_note.empty()) std::cout << "\nNote: " << plan.estimator_note << ".\n";
     std::cout << "\nEstimator watched: " << watched << "\n";
     std::cout << "\nReport: " << out_ << "/report/index.html (tables.md and results.json beside it)\n\n";
     std::cout << "| stage | status | time |\n|---|---|---|\n";
@@ -367,10 +435,8 @@ class DemoCommand : public Command {
       std::cout << "| " << t.name << " | " << t.what << " | " << base::FormatDuration(t.seconds) << " |\n";
     }
     std::cout << "| total | | " << base::FormatDuration(total) << " |\n";
-    return base::Status::Ok();
   }
 
- private:
   static std::string StampName(const std::string& stage) {
     std::string s;
     for (char c : stage) s += std::isalnum(static_cast<unsigned char>(c)) ? c : '_';
