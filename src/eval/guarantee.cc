@@ -5,6 +5,9 @@
 #include <cmath>
 #include <map>
 #include <numeric>
+#include <string>
+#include <utility>
+#include <vector>
 
 #include "posewatch/base/rng.h"
 
@@ -205,11 +208,18 @@ GuaranteeOutcome MeasureOutcome(const std::vector<uint8_t>& accepted, const std:
   return o;
 }
 
-base::StatusOr<GuaranteeEvaluation> EvaluateGuarantee(const CalibrationPool& validation, const CalibrationPool& test,
-                                                      const CalibrationPool& reference, const RuleOptions& rule_options,
-                                                      const GuaranteeOptions& options,
-                                                      const CalibrationPool* oracle_validation,
-                                                      const CalibrationPool* oracle_test) {
+namespace {
+
+// The steps of EvaluateGuarantee, in the order it runs them.
+
+// Bin b of the evaluation: -1 = all samples, else the bin's own statistics.
+GuaranteeStats& StatsOf(GuaranteeEvaluation& ev, int b) {
+  return b < 0 ? ev.overall : ev.bins[static_cast<size_t>(b)];
+}
+
+base::Status CheckGuaranteeInputs(const CalibrationPool& validation, const CalibrationPool& test,
+                                  const GuaranteeOptions& options, const CalibrationPool* oracle_validation,
+                                  const CalibrationPool* oracle_test) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   POSEWATCH_RETURN_IF_ERROR(test.Validate().WithContext("test"));
   if (test.monitors != validation.monitors) {
@@ -219,6 +229,12 @@ base::StatusOr<GuaranteeEvaluation> EvaluateGuarantee(const CalibrationPool& val
   if (with_oracle && (oracle_validation->size() != validation.size() || oracle_test->size() != test.size())) {
     return base::InvalidArgumentError("EvaluateGuarantee: the oracle pools must have the sizes of validation and test");
   }
+  return base::Status::Ok();
+}
+
+// The evaluation's header (rule, guarantee, target) and its labelled bins, before any measurement.
+GuaranteeEvaluation EmptyEvaluation(const CalibrationPool& validation, const RuleOptions& rule_options,
+                                    const GuaranteeOptions& options) {
   const ConformalOptions& co = rule_options.mondrian.conformal;
   GuaranteeEvaluation ev;
   for (size_t j = 0; j < validation.monitors.size(); ++j) ev.rule += (j ? "+" : "") + validation.monitors[j];
@@ -227,35 +243,36 @@ base::StatusOr<GuaranteeEvaluation> EvaluateGuarantee(const CalibrationPool& val
   ev.target = co.guarantee == GuaranteeKind::kFailureRecall ? co.epsilon : co.alpha;
   ev.delta = co.guarantee == GuaranteeKind::kSelectiveRisk ? co.delta : kNaN;
   const int nb = rule_options.num_bins;
-  auto label = [&](int b) {
-    if (b < 0) return std::string("all");
-    if (static_cast<size_t>(b) < options.bin_labels.size()) return options.bin_labels[static_cast<size_t>(b)];
-    return "bin " + std::to_string(b);
-  };
-  const int first = -1;  // -1 = all samples, then the bins
-  std::vector<GuaranteeStats*> stats;  // index b + 1
   ev.overall.label = "all";
   if (nb > 1) ev.bins.resize(static_cast<size_t>(nb));
-  stats.push_back(&ev.overall);
   for (int b = 0; b < nb && nb > 1; ++b) {
-    ev.bins[static_cast<size_t>(b)].label = label(b);
-    stats.push_back(&ev.bins[static_cast<size_t>(b)]);
+    ev.bins[static_cast<size_t>(b)].label = static_cast<size_t>(b) < options.bin_labels.size()
+                                                ? options.bin_labels[static_cast<size_t>(b)]
+                                                : "bin " + std::to_string(b);
   }
-  const int last = nb > 1 ? nb - 1 : -1;
+  return ev;
+}
 
-  // Fixed split.
+// The fixed split: calibrated on validation, measured on test (and the oracle the same way).
+base::Status EvaluateFixedSplit(const CalibrationPool& validation, const CalibrationPool& test,
+                                const CalibrationPool& reference, const RuleOptions& rule_options,
+                                const CalibrationPool* oracle_validation, const CalibrationPool* oracle_test,
+                                GuaranteeEvaluation* ev) {
+  const bool with_oracle = oracle_validation != nullptr && oracle_test != nullptr;
+  const GuaranteeKind kind = rule_options.mondrian.conformal.guarantee;
   POSEWATCH_ASSIGN_OR_RETURN(CalibratedRule rule, CalibrateRule(validation, reference, rule_options));
-  ev.guarantee = rule.bins.front().guarantee;
+  ev->guarantee = rule.bins.front().guarantee;
   const std::vector<uint8_t> acc = rule.Accepts(test.badness, test.bin);
   std::vector<uint8_t> oracle_acc;
   if (with_oracle) {
     POSEWATCH_ASSIGN_OR_RETURN(CalibratedRule orule, CalibrateRule(*oracle_validation, *oracle_validation, rule_options));
     oracle_acc = orule.Accepts(oracle_test->badness, oracle_test->bin);
   }
-  for (int b = first; b <= last; ++b) {
-    GuaranteeStats& st = *stats[static_cast<size_t>(b + 1)];
-    st.test = MeasureOutcome(acc, test.failure, test.bin, b, co.guarantee);
-    if (with_oracle) st.oracle_test = MeasureOutcome(oracle_acc, oracle_test->failure, oracle_test->bin, b, co.guarantee);
+  const int last = static_cast<int>(ev->bins.size()) - 1;
+  for (int b = -1; b <= last; ++b) {
+    GuaranteeStats& st = StatsOf(*ev, b);
+    st.test = MeasureOutcome(acc, test.failure, test.bin, b, kind);
+    if (with_oracle) st.oracle_test = MeasureOutcome(oracle_acc, oracle_test->failure, oracle_test->bin, b, kind);
     if (b >= 0) {
       st.num_calibration = rule.bins[static_cast<size_t>(b)].num_samples;
       st.fallback = rule.bins[static_cast<size_t>(b)].fallback;
@@ -264,95 +281,153 @@ base::StatusOr<GuaranteeEvaluation> EvaluateGuarantee(const CalibrationPool& val
       st.fallback = std::all_of(rule.bins.begin(), rule.bins.end(), [](const ConformalThreshold& t) { return t.fallback; });
     }
   }
-  if (options.partitions == 0) return ev;
+  return base::Status::Ok();
+}
 
-  // Partitions of validation ∪ test by sequence.
+// Validation ∪ test in one pool, every sample with a sequence id and a bin.
+CalibrationPool JoinPools(const CalibrationPool& validation, const CalibrationPool& test) {
   CalibrationPool pool = validation;
-  {
-    const CalibrationPool& t = test;
-    for (size_t j = 0; j < pool.badness.size(); ++j) pool.badness[j].insert(pool.badness[j].end(), t.badness[j].begin(), t.badness[j].end());
-    pool.failure.insert(pool.failure.end(), t.failure.begin(), t.failure.end());
-    auto seq = [](const CalibrationPool& p, int64_t offset) {
-      std::vector<int64_t> s = p.sequence;
-      if (s.empty()) {
-        s.resize(static_cast<size_t>(p.size()));
-        std::iota(s.begin(), s.end(), offset);
-      }
-      return s;
-    };
-    // Sequence ids of the validation and test pools never coincide (a split by sequence); samples without
-    // ids get unique ones.
-    std::vector<int64_t> sv = seq(validation, -1000000000LL - validation.size() - test.size());
-    std::vector<int64_t> st = seq(test, -1000000000LL - test.size());
-    pool.sequence = sv;
-    pool.sequence.insert(pool.sequence.end(), st.begin(), st.end());
-    std::vector<int> bv = validation.bin, bt = test.bin;
-    if (bv.empty()) bv.assign(static_cast<size_t>(validation.size()), 0);
-    if (bt.empty()) bt.assign(static_cast<size_t>(test.size()), 0);
-    pool.bin = bv;
-    pool.bin.insert(pool.bin.end(), bt.begin(), bt.end());
-  }
-  CalibrationPool oracle_pool;
-  if (with_oracle) {
-    oracle_pool = pool;
-    oracle_pool.monitors = oracle_validation->monitors;
-    oracle_pool.badness = oracle_validation->badness;
-    for (size_t j = 0; j < oracle_pool.badness.size(); ++j) {
-      oracle_pool.badness[j].insert(oracle_pool.badness[j].end(), oracle_test->badness[j].begin(),
-                                    oracle_test->badness[j].end());
+  const CalibrationPool& t = test;
+  for (size_t j = 0; j < pool.badness.size(); ++j) pool.badness[j].insert(pool.badness[j].end(), t.badness[j].begin(), t.badness[j].end());
+  pool.failure.insert(pool.failure.end(), t.failure.begin(), t.failure.end());
+  auto seq = [](const CalibrationPool& p, int64_t offset) {
+    std::vector<int64_t> s = p.sequence;
+    if (s.empty()) {
+      s.resize(static_cast<size_t>(p.size()));
+      std::iota(s.begin(), s.end(), offset);
     }
+    return s;
+  };
+  // Sequence ids of the validation and test pools never coincide (a split by sequence); samples without
+  // ids get unique ones.
+  std::vector<int64_t> sv = seq(validation, -1000000000LL - validation.size() - test.size());
+  std::vector<int64_t> st = seq(test, -1000000000LL - test.size());
+  pool.sequence = sv;
+  pool.sequence.insert(pool.sequence.end(), st.begin(), st.end());
+  std::vector<int> bv = validation.bin, bt = test.bin;
+  if (bv.empty()) bv.assign(static_cast<size_t>(validation.size()), 0);
+  if (bt.empty()) bt.assign(static_cast<size_t>(test.size()), 0);
+  pool.bin = bv;
+  pool.bin.insert(pool.bin.end(), bt.begin(), bt.end());
+  return pool;
+}
+
+// The joined pool with the oracle's badness in place of the monitors'.
+CalibrationPool JoinOraclePools(const CalibrationPool& pool, const CalibrationPool& oracle_validation,
+                                const CalibrationPool& oracle_test) {
+  CalibrationPool oracle_pool = pool;
+  oracle_pool.monitors = oracle_validation.monitors;
+  oracle_pool.badness = oracle_validation.badness;
+  for (size_t j = 0; j < oracle_pool.badness.size(); ++j) {
+    oracle_pool.badness[j].insert(oracle_pool.badness[j].end(), oracle_test.badness[j].begin(),
+                                  oracle_test.badness[j].end());
   }
+  return oracle_pool;
+}
+
+// The sample indices of each sequence, in the order of the sequence ids.
+std::vector<std::vector<int64_t>> SequenceGroups(const CalibrationPool& pool) {
   std::map<int64_t, std::vector<int64_t>> by_seq;
   for (size_t i = 0; i < pool.sequence.size(); ++i) by_seq[pool.sequence[i]].push_back(static_cast<int64_t>(i));
-  std::vector<const std::vector<int64_t>*> groups;
-  for (const auto& [id, members] : by_seq) groups.push_back(&members);
+  std::vector<std::vector<int64_t>> groups;
+  for (auto& [id, members] : by_seq) groups.push_back(std::move(members));
+  return groups;
+}
+
+// One random partition: the first num_cal groups of a shuffled order calibrate, the rest test.
+void SplitGroups(const std::vector<std::vector<int64_t>>& groups, size_t num_cal, base::Rng* rng,
+                 std::vector<size_t>* order, std::vector<int64_t>* cal_idx, std::vector<int64_t>* test_idx) {
+  std::iota(order->begin(), order->end(), 0);
+  for (size_t i = order->size(); i > 1; --i) std::swap((*order)[i - 1], (*order)[rng->UniformInt(static_cast<uint64_t>(i))]);
+  for (size_t k = 0; k < order->size(); ++k) {
+    std::vector<int64_t>& dst = k < num_cal ? *cal_idx : *test_idx;
+    dst.insert(dst.end(), groups[(*order)[k]].begin(), groups[(*order)[k]].end());
+  }
+}
+
+// What the partitions measured, per bin (index b + 1, 0 = all samples).
+struct PartitionMeasures {
+  explicit PartitionMeasures(size_t n)
+      : achieved(n), excess(n), coverage(n), oracle_coverage(n), violating(n, 0) {}
+  std::vector<std::vector<double>> achieved, excess, coverage, oracle_coverage;
+  std::vector<int64_t> violating;
+};
+
+// Recalibrates on each of options.partitions random partitions of the joined pool by sequence and measures
+// the held-out part.
+base::StatusOr<PartitionMeasures> MeasurePartitions(const CalibrationPool& pool, const CalibrationPool* oracle_pool,
+                                                    const CalibrationPool& reference, const RuleOptions& rule_options,
+                                                    const GuaranteeOptions& options, const GuaranteeEvaluation& ev) {
+  const GuaranteeKind kind = rule_options.mondrian.conformal.guarantee;
+  const std::vector<std::vector<int64_t>> groups = SequenceGroups(pool);
   const size_t num_cal = std::max<size_t>(
       1, std::min(groups.size() - 1, static_cast<size_t>(std::llround(options.calibration_fraction * groups.size()))));
-  std::vector<std::vector<double>> achieved(stats.size()), excess(stats.size()), coverage(stats.size()),
-      oracle_coverage(stats.size());
-  std::vector<int64_t> violating(stats.size(), 0);
+  const int last = static_cast<int>(ev.bins.size()) - 1;
+  PartitionMeasures m(ev.bins.size() + 1);
   base::Rng rng(options.seed);
   std::vector<size_t> order(groups.size());
   for (int p = 0; p < options.partitions; ++p) {
-    std::iota(order.begin(), order.end(), 0);
-    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.UniformInt(static_cast<uint64_t>(i))]);
     std::vector<int64_t> cal_idx, test_idx;
-    for (size_t k = 0; k < order.size(); ++k) {
-      std::vector<int64_t>& dst = k < num_cal ? cal_idx : test_idx;
-      dst.insert(dst.end(), groups[order[k]]->begin(), groups[order[k]]->end());
-    }
+    SplitGroups(groups, num_cal, &rng, &order, &cal_idx, &test_idx);
     const CalibrationPool cal = pool.Subset(cal_idx), tst = pool.Subset(test_idx);
     POSEWATCH_ASSIGN_OR_RETURN(CalibratedRule r, CalibrateRule(cal, reference, rule_options));
     const std::vector<uint8_t> a = r.Accepts(tst.badness, tst.bin);
     std::vector<uint8_t> oa;
-    if (with_oracle) {
-      const CalibrationPool ocal = oracle_pool.Subset(cal_idx);
+    if (oracle_pool != nullptr) {
+      const CalibrationPool ocal = oracle_pool->Subset(cal_idx);
       POSEWATCH_ASSIGN_OR_RETURN(CalibratedRule orule, CalibrateRule(ocal, ocal, rule_options));
-      oa = orule.Accepts(oracle_pool.Subset(test_idx).badness, tst.bin);
+      oa = orule.Accepts(oracle_pool->Subset(test_idx).badness, tst.bin);
     }
-    for (int b = first; b <= last; ++b) {
+    for (int b = -1; b <= last; ++b) {
       const size_t k = static_cast<size_t>(b + 1);
-      const GuaranteeOutcome o = MeasureOutcome(a, tst.failure, tst.bin, b, co.guarantee);
+      const GuaranteeOutcome o = MeasureOutcome(a, tst.failure, tst.bin, b, kind);
       if (std::isnan(o.achieved)) continue;
-      achieved[k].push_back(o.achieved);
-      excess[k].push_back(o.achieved - ev.target);
-      coverage[k].push_back(o.coverage);
-      violating[k] += o.achieved > ev.target + 1e-12;
-      if (with_oracle) {
-        oracle_coverage[k].push_back(MeasureOutcome(oa, tst.failure, tst.bin, b, co.guarantee).coverage);
+      m.achieved[k].push_back(o.achieved);
+      m.excess[k].push_back(o.achieved - ev.target);
+      m.coverage[k].push_back(o.coverage);
+      m.violating[k] += o.achieved > ev.target + 1e-12;
+      if (oracle_pool != nullptr) {
+        m.oracle_coverage[k].push_back(MeasureOutcome(oa, tst.failure, tst.bin, b, kind).coverage);
       }
     }
   }
-  for (size_t k = 0; k < stats.size(); ++k) {
-    GuaranteeStats& st = *stats[k];
-    st.partitions = static_cast<int64_t>(achieved[k].size());
+  return m;
+}
+
+void SummarizePartitions(const PartitionMeasures& m, GuaranteeEvaluation* ev) {
+  for (size_t k = 0; k < m.achieved.size(); ++k) {
+    GuaranteeStats& st = StatsOf(*ev, static_cast<int>(k) - 1);
+    st.partitions = static_cast<int64_t>(m.achieved[k].size());
     if (st.partitions == 0) continue;
-    st.mean_achieved = Mean(achieved[k]);
-    st.p90_violation = Percentile(excess[k], 0.9);
-    st.share_violating = double(violating[k]) / double(st.partitions);
-    st.mean_coverage = Mean(coverage[k]);
-    st.oracle_mean_coverage = Mean(oracle_coverage[k]);
+    st.mean_achieved = Mean(m.achieved[k]);
+    st.p90_violation = Percentile(m.excess[k], 0.9);
+    st.share_violating = double(m.violating[k]) / double(st.partitions);
+    st.mean_coverage = Mean(m.coverage[k]);
+    st.oracle_mean_coverage = Mean(m.oracle_coverage[k]);
   }
+}
+
+}  // namespace
+
+base::StatusOr<GuaranteeEvaluation> EvaluateGuarantee(const CalibrationPool& validation, const CalibrationPool& test,
+                                                      const CalibrationPool& reference, const RuleOptions& rule_options,
+                                                      const GuaranteeOptions& options,
+                                                      const CalibrationPool* oracle_validation,
+                                                      const CalibrationPool* oracle_test) {
+  POSEWATCH_RETURN_IF_ERROR(CheckGuaranteeInputs(validation, test, options, oracle_validation, oracle_test));
+  const bool with_oracle = oracle_validation != nullptr && oracle_test != nullptr;
+  GuaranteeEvaluation ev = EmptyEvaluation(validation, rule_options, options);
+  POSEWATCH_RETURN_IF_ERROR(
+      EvaluateFixedSplit(validation, test, reference, rule_options, oracle_validation, oracle_test, &ev));
+  if (options.partitions == 0) return ev;
+
+  const CalibrationPool pool = JoinPools(validation, test);
+  CalibrationPool oracle_pool;
+  if (with_oracle) oracle_pool = JoinOraclePools(pool, *oracle_validation, *oracle_test);
+  POSEWATCH_ASSIGN_OR_RETURN(const PartitionMeasures measures,
+                             MeasurePartitions(pool, with_oracle ? &oracle_pool : nullptr, reference, rule_options,
+                                               options, ev));
+  SummarizePartitions(measures, &ev);
   return ev;
 }
 
