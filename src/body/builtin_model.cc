@@ -479,13 +479,14 @@ BuiltinReferencePoints BuiltinReference() {
   return r;
 }
 
-base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions& options) {
-  POSEWATCH_RETURN_IF_ERROR(options.Validate());
-  const std::vector<Vector3d> skel = NeutralSkeleton();
-  const std::vector<Primitive> prims = MakePrimitives(skel);
-  const double h = options.grid_spacing_m;
+namespace {
 
-  // 1. Polygonise. Bounds from the skeleton with a margin of three cells.
+// The steps of GenerateBuiltinModelData, in the order it runs them.
+
+using Triangles = std::vector<std::array<int, 3>>;
+
+// 1. Polygonise. Bounds from the skeleton with a margin of three cells.
+internal::QuadMesh Polygonise(const std::vector<Primitive>& prims, double h) {
   internal::GridSpec grid;
   grid.h = h;
   const Vector3d lo(-0.95, -0.05, -0.20), hi(0.95, 1.75, 0.28);
@@ -496,14 +497,16 @@ base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions
   // Centre the grid on x = 0 so that the mesh is mirror-symmetric up to the diagonal choice.
   grid.origin.x() = -0.5 * h * (grid.nx - 1);
   const auto field = [&](const Vector3d& x) { return Field(prims, x); };
-  internal::QuadMesh qm = internal::SurfaceNets(field, grid);
-  const int V = static_cast<int>(qm.vertices.size());
-  std::vector<Vector3d>& verts = qm.vertices;
+  return internal::SurfaceNets(field, grid);
+}
 
-  // 2. Onto the surface, then tangential relaxation with reprojection.
+// 2. Onto the surface, then tangential relaxation with reprojection.
+void ProjectAndRelax(const std::vector<Primitive>& prims, double h, int iterations, internal::QuadMesh* qm) {
+  std::vector<Vector3d>& verts = qm->vertices;
+  const int V = static_cast<int>(verts.size());
   for (Vector3d& v : verts) v = Project(prims, v, h);
-  const std::vector<std::vector<int>> qnb = internal::NeighbourLists<4>(V, qm.quads);
-  for (int it = 0; it < options.relax_iterations; ++it) {
+  const std::vector<std::vector<int>> qnb = internal::NeighbourLists<4>(V, qm->quads);
+  for (int it = 0; it < iterations; ++it) {
     std::vector<Vector3d> next = verts;
     for (int i = 0; i < V; ++i) {
       const auto& nb = qnb[static_cast<size_t>(i)];
@@ -518,9 +521,12 @@ base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions
     }
     verts.swap(next);
   }
+}
 
-  // 3. Triangles: split each quad along its shorter diagonal.
-  std::vector<std::array<int, 3>> tris;
+// 3. Triangles: split each quad along its shorter diagonal.
+Triangles SplitQuads(const internal::QuadMesh& qm) {
+  const std::vector<Vector3d>& verts = qm.vertices;
+  Triangles tris;
   tris.reserve(qm.quads.size() * 2);
   for (const auto& q : qm.quads) {
     const double d02 = (verts[static_cast<size_t>(q[0])] - verts[static_cast<size_t>(q[2])]).squaredNorm();
@@ -533,19 +539,13 @@ base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions
       tris.push_back({q[1], q[2], q[3]});
     }
   }
-  BodyModelData d;
-  d.name = kBuiltinModelName;
-  d.faces.resize(static_cast<int64_t>(tris.size()), 3);
-  for (size_t f = 0; f < tris.size(); ++f) {
-    for (int c = 0; c < 3; ++c) d.faces(static_cast<int64_t>(f), c) = tris[f][static_cast<size_t>(c)];
-  }
-  const MeshTopology topo = AnalyzeTopology(d.faces, V);
-  if (!topo.IsTopologicalSphere()) {
-    return base::InternalError("posewatch-body generator (grid spacing " + std::to_string(h) +
-                               " m): the surface is not a closed genus-0 manifold: " + topo.Summary());
-  }
+  return tris;
+}
 
-  // 4. Skinning weights: ownership by the nearest primitive, diffused along the surface, top 3 kept.
+// 4. Skinning weights: ownership by the nearest primitive, diffused along the surface, top 3 kept.
+Eigen::MatrixXd DiffusedOwnership(const std::vector<Primitive>& prims, const std::vector<Vector3d>& verts,
+                                  const Triangles& tris, int iterations) {
+  const int V = static_cast<int>(verts.size());
   const std::vector<std::vector<int>> nb = internal::NeighbourLists<3>(V, tris);
   Eigen::MatrixXd w = Eigen::MatrixXd::Zero(V, 24);
   for (int i = 0; i < V; ++i) {
@@ -560,7 +560,7 @@ base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions
     }
     w(i, owner) = 1.0;
   }
-  for (int it = 0; it < options.weight_diffusion_iterations; ++it) {
+  for (int it = 0; it < iterations; ++it) {
     Eigen::MatrixXd next(V, 24);
     for (int i = 0; i < V; ++i) {
       Eigen::RowVectorXd mean = Eigen::RowVectorXd::Zero(24);
@@ -570,10 +570,15 @@ base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions
     }
     w.swap(next);
   }
-  // Keep at most 3 influences per vertex without a seam: subtract the 4th-largest weight from the top 3 (so a
-  // joint's weight reaches 0 exactly where it would drop out of the top 3; weights stay continuous over the
-  // surface), then renormalise.
-  d.weights.setZero(V, 24);
+  return w;
+}
+
+// Keep at most 3 influences per vertex without a seam: subtract the 4th-largest weight from the top 3 (so a
+// joint's weight reaches 0 exactly where it would drop out of the top 3; weights stay continuous over the
+// surface), then renormalise.
+void KeepTopThreeInfluences(const Eigen::MatrixXd& w, BodyModelData* d) {
+  const int V = static_cast<int>(w.rows());
+  d->weights.setZero(V, 24);
   for (int i = 0; i < V; ++i) {
     std::array<int, 24> order;
     std::iota(order.begin(), order.end(), 0);
@@ -583,55 +588,92 @@ base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions
     for (int r = 0; r < 3; ++r) sum += w(i, order[static_cast<size_t>(r)]) - floor;
     for (int r = 0; r < 3; ++r) {
       const int j = order[static_cast<size_t>(r)];
-      d.weights(i, j) = static_cast<float>((w(i, j) - floor) / sum);
+      d->weights(i, j) = static_cast<float>((w(i, j) - floor) / sum);
     }
   }
+}
 
-  // 5. Regressors (in the generator frame; they are translation-invariant since rows sum to 1).
-  auto make_regressor = [&](const std::vector<Vector3d>& targets) {
-    geometry::MatrixXfR r = geometry::MatrixXfR::Zero(static_cast<int64_t>(targets.size()), V);
-    for (size_t j = 0; j < targets.size(); ++j) {
-      const auto ring = RingWeights(verts, targets[j]);
-      double sum = 0.0;
-      for (const auto& [i, wt] : ring) sum += wt;
-      for (const auto& [i, wt] : ring) r(static_cast<int64_t>(j), i) = static_cast<float>(wt / sum);
-    }
-    return r;
-  };
-  d.j_regressor = make_regressor(std::vector<Vector3d>(skel.begin(), skel.begin() + 24));
-  const Targets targets = MakeTargets(skel);
-  d.regressors["h36m"] = make_regressor(targets.h36m);
-  d.regressors["lsp14"] = make_regressor(targets.lsp14);
+// 5. A regressor (in the generator frame; translation-invariant since rows sum to 1).
+geometry::MatrixXfR MakeRegressor(const std::vector<Vector3d>& verts, const std::vector<Vector3d>& targets) {
+  const int V = static_cast<int>(verts.size());
+  geometry::MatrixXfR r = geometry::MatrixXfR::Zero(static_cast<int64_t>(targets.size()), V);
+  for (size_t j = 0; j < targets.size(); ++j) {
+    const auto ring = RingWeights(verts, targets[j]);
+    double sum = 0.0;
+    for (const auto& [i, wt] : ring) sum += wt;
+    for (const auto& [i, wt] : ring) r(static_cast<int64_t>(j), i) = static_cast<float>(wt / sum);
+  }
+  return r;
+}
 
-  // 6. Shape components.
+// 6. Shape components: each vertex moves with the bones that skin it, plus the belly profile on the torso.
+void AddShapeDirections(const std::vector<Vector3d>& skel, const std::vector<Vector3d>& verts, BodyModelData* d) {
+  const int V = static_cast<int>(verts.size());
   const std::vector<ShapeComponent> comps = MakeShapeComponents(skel);
   const std::vector<BoneFrame> frames = BoneFrames(skel);
-  d.shapedirs.setZero(3 * V, kBuiltinNumBetas);
+  d->shapedirs.setZero(3 * V, kBuiltinNumBetas);
   for (int i = 0; i < V; ++i) {
     const Vector3d& x = verts[static_cast<size_t>(i)];
-    const double torso_weight = d.weights(i, 0) + d.weights(i, 3) + d.weights(i, 6);
+    const double torso_weight = d->weights(i, 0) + d->weights(i, 3) + d->weights(i, 6);
     for (int k = 0; k < kBuiltinNumBetas; ++k) {
       Vector3d disp = Vector3d::Zero();
       for (int b = 0; b < 24; ++b) {
-        const double wb = d.weights(i, b);
+        const double wb = d->weights(i, b);
         if (wb == 0.f) continue;
         disp += wb * BoneDisplacement(comps[static_cast<size_t>(k)], frames[static_cast<size_t>(b)], b, x);
       }
       disp.z() += comps[static_cast<size_t>(k)].belly_m * BellyProfile(x, torso_weight);
-      for (int c = 0; c < 3; ++c) d.shapedirs(3 * i + c, k) = static_cast<float>(disp(c));
+      for (int c = 0; c < 3; ++c) d->shapedirs(3 * i + c, k) = static_cast<float>(disp(c));
     }
   }
-  for (const ShapeComponentInfo& info : kBuiltinShapeComponents) d.shape_component_names.emplace_back(info.name);
+  for (const ShapeComponentInfo& info : kBuiltinShapeComponents) d->shape_component_names.emplace_back(info.name);
+}
 
-  // 7. Part labels: the part with the largest summed weight over the face's vertices.
-  d.face_parts.resize(tris.size());
+// 7. Part labels: the part with the largest summed weight over the face's vertices.
+void LabelFaceParts(const Triangles& tris, BodyModelData* d) {
+  d->face_parts.resize(tris.size());
   for (size_t f = 0; f < tris.size(); ++f) {
     std::array<double, kNumBodyParts> score{};
     for (int c = 0; c < 3; ++c) {
-      for (int j = 0; j < 24; ++j) score[static_cast<size_t>(PartOfJoint(j))] += d.weights(tris[f][static_cast<size_t>(c)], j);
+      for (int j = 0; j < 24; ++j) score[static_cast<size_t>(PartOfJoint(j))] += d->weights(tris[f][static_cast<size_t>(c)], j);
     }
-    d.face_parts[f] = static_cast<uint8_t>(std::max_element(score.begin(), score.end()) - score.begin());
+    d->face_parts[f] = static_cast<uint8_t>(std::max_element(score.begin(), score.end()) - score.begin());
   }
+}
+
+}  // namespace
+
+base::StatusOr<BodyModelData> GenerateBuiltinModelData(const BuiltinModelOptions& options) {
+  POSEWATCH_RETURN_IF_ERROR(options.Validate());
+  const std::vector<Vector3d> skel = NeutralSkeleton();
+  const std::vector<Primitive> prims = MakePrimitives(skel);
+  const double h = options.grid_spacing_m;
+
+  internal::QuadMesh qm = Polygonise(prims, h);
+  const int V = static_cast<int>(qm.vertices.size());
+  ProjectAndRelax(prims, h, options.relax_iterations, &qm);
+  const std::vector<Vector3d>& verts = qm.vertices;
+  const Triangles tris = SplitQuads(qm);
+
+  BodyModelData d;
+  d.name = kBuiltinModelName;
+  d.faces.resize(static_cast<int64_t>(tris.size()), 3);
+  for (size_t f = 0; f < tris.size(); ++f) {
+    for (int c = 0; c < 3; ++c) d.faces(static_cast<int64_t>(f), c) = tris[f][static_cast<size_t>(c)];
+  }
+  const MeshTopology topo = AnalyzeTopology(d.faces, V);
+  if (!topo.IsTopologicalSphere()) {
+    return base::InternalError("posewatch-body generator (grid spacing " + std::to_string(h) +
+                               " m): the surface is not a closed genus-0 manifold: " + topo.Summary());
+  }
+
+  KeepTopThreeInfluences(DiffusedOwnership(prims, verts, tris, options.weight_diffusion_iterations), &d);
+  d.j_regressor = MakeRegressor(verts, std::vector<Vector3d>(skel.begin(), skel.begin() + 24));
+  const Targets targets = MakeTargets(skel);
+  d.regressors["h36m"] = MakeRegressor(verts, targets.h36m);
+  d.regressors["lsp14"] = MakeRegressor(verts, targets.lsp14);
+  AddShapeDirections(skel, verts, &d);
+  LabelFaceParts(tris, &d);
 
   // 8. Into SMPL's frame; posedirs stay zero (0x0).
   d.v_template.resize(V, 3);
