@@ -6,6 +6,7 @@
 #include <cmath>
 #include <sstream>
 #include <stdexcept>
+#include <string>
 #include <vector>
 
 #include "monitors/monitor_util.h"
@@ -63,6 +64,134 @@ double DiceCoefficient(const cv::Mat& a, const cv::Mat& b) {
 
 double DiceToIoU(double dice) { return std::isnan(dice) ? kNaN : dice / (2.0 - dice); }
 
+namespace {
+
+// The steps of BestPersonDice, in the order it runs them.
+
+// Where each crop pixel comes from in the original image (nearest neighbour), when that is known.
+struct CropSampling {
+  bool know_image = false;  ///< the image size is known: pixels outside the image are not compared
+  cv::Size image_size;
+  std::vector<int> col_src, row_src;  ///< the image column (row) of each crop column (row)
+  geometry::CropWindow::Bounds bounds;
+  double outside_scale = 0.0;  ///< crop pixels per image pixel
+
+  bool InImage(int r, int c) const {
+    if (!know_image) return true;
+    const int y = row_src[static_cast<size_t>(r)], x = col_src[static_cast<size_t>(c)];
+    return y >= 0 && y < image_size.height && x >= 0 && x < image_size.width;
+  }
+};
+
+base::StatusOr<CropSampling> SampleCrop(const geometry::CropWindow& window, int crop, bool original,
+                                        cv::Size image_size) {
+  CropSampling s;
+  s.know_image = image_size.area() > 0;
+  s.image_size = image_size;
+  if (original || s.know_image) {
+    if (!window.IsValid()) return base::InvalidArgumentError("BestPersonDice: the crop window is not valid");
+    s.bounds = window.PixelBounds(crop);
+    if (s.bounds.width() <= 0 || s.bounds.height() <= 0) {
+      return base::InvalidArgumentError("BestPersonDice: the crop window has no pixels");
+    }
+    s.col_src.resize(static_cast<size_t>(crop));
+    s.row_src.resize(static_cast<size_t>(crop));
+    for (int i = 0; i < crop; ++i) {
+      s.col_src[static_cast<size_t>(i)] =
+          s.bounds.x0 + static_cast<int>(std::floor((i + 0.5) * s.bounds.width() / static_cast<double>(crop)));
+      s.row_src[static_cast<size_t>(i)] =
+          s.bounds.y0 + static_cast<int>(std::floor((i + 0.5) * s.bounds.height() / static_cast<double>(crop)));
+    }
+    s.outside_scale =
+        (static_cast<double>(crop) / s.bounds.width()) * (static_cast<double>(crop) / s.bounds.height());
+  }
+  return s;
+}
+
+// The silhouette's area over the comparable pixels.
+int64_t SilhouetteArea(const cv::Mat& silhouette, const CropSampling& sampling) {
+  const int crop = silhouette.cols;
+  int64_t sil_area = 0;
+  for (int r = 0; r < crop; ++r) {
+    const uint8_t* sil = silhouette.ptr<uint8_t>(r);
+    for (int c = 0; c < crop; ++c) sil_area += sil[c] != 0 && sampling.InImage(r, c);
+  }
+  return sil_area;
+}
+
+// A layer's type, size and labels; *max_label is its largest label.
+base::Status CheckLayer(const cv::Mat& layer, size_t li, cv::Size size, bool original, const cv::Mat& silhouette,
+                        double* max_label) {
+  const int crop = silhouette.cols;
+  const std::string where = "BestPersonDice: layer " + std::to_string(li);
+  if (layer.channels() != 1 || (layer.depth() != CV_8U && layer.depth() != CV_16U && layer.depth() != CV_32S)) {
+    return base::InvalidArgumentError(where + ": expected CV_8UC1, CV_16UC1 or CV_32SC1, found type " +
+                                      std::to_string(layer.type()));
+  }
+  if (layer.size() != size) {
+    return base::InvalidArgumentError(where + ": size differs from layer 0");
+  }
+  if (!original && layer.size() != silhouette.size()) {
+    return base::InvalidArgumentError(where + ": crop-space layer is " + std::to_string(layer.cols) + "x" +
+                                      std::to_string(layer.rows) + ", expected " + std::to_string(crop) + "x" +
+                                      std::to_string(crop));
+  }
+  double min_label = 0.0;
+  cv::minMaxLoc(layer, &min_label, max_label);
+  if (min_label < 0) return base::InvalidArgumentError(where + ": negative label");
+  if (*max_label >= static_cast<double>(kMaxLabel)) {
+    return base::InvalidArgumentError(where + ": labels must be < 2^20, found " + std::to_string(*max_label));
+  }
+  return base::Status::Ok();
+}
+
+// In-crop counts and intersections, over the comparable pixels.
+void CountInCrop(const cv::Mat& layer, const cv::Mat& silhouette, const CropSampling& sampling, bool original,
+                 LabelCounts* counts) {
+  const int crop = silhouette.cols;
+  for (int r = 0; r < crop; ++r) {
+    const uint8_t* sil = silhouette.ptr<uint8_t>(r);
+    for (int c = 0; c < crop; ++c) {
+      if (!sampling.InImage(r, c)) continue;
+      const int64_t label = original ? LabelAt(layer, sampling.row_src[static_cast<size_t>(r)],
+                                               sampling.col_src[static_cast<size_t>(c)])
+                                     : LabelAt(layer, r, c);
+      if (label == 0) continue;
+      ++counts->crop[static_cast<size_t>(label)];
+      if (sil[c] != 0) ++counts->inter[static_cast<size_t>(label)];
+    }
+  }
+}
+
+// Whole-layer and in-window counts (original space), for the pixels outside the crop window.
+void CountWholeLayer(const cv::Mat& layer, const geometry::CropWindow::Bounds& bounds, LabelCounts* counts) {
+  const int wx0 = std::max(bounds.x0, 0), wx1 = std::min(bounds.x1, layer.cols);
+  const int wy0 = std::max(bounds.y0, 0), wy1 = std::min(bounds.y1, layer.rows);
+  for (int r = 0; r < layer.rows; ++r) {
+    const bool row_in = r >= wy0 && r < wy1;
+    for (int c = 0; c < layer.cols; ++c) {
+      const int64_t label = LabelAt(layer, r, c);
+      if (label == 0) continue;
+      ++counts->full[static_cast<size_t>(label)];
+      if (row_in && c >= wx0 && c < wx1) ++counts->window[static_cast<size_t>(label)];
+    }
+  }
+}
+
+// The best Dice of the layer's people, at least `best`.
+double BestDiceOfLayer(const LabelCounts& counts, int64_t sil_area, bool outside, double outside_scale, double best) {
+  for (size_t label = 1; label < counts.crop.size(); ++label) {
+    double area = static_cast<double>(counts.crop[label]);
+    if (outside) area += static_cast<double>(counts.full[label] - counts.window[label]) * outside_scale;
+    const double denom = static_cast<double>(sil_area) + area;
+    if (area <= 0.0 || denom <= 0.0) continue;  // label absent (or entirely outside without counting it)
+    best = std::max(best, 2.0 * static_cast<double>(counts.inter[label]) / denom);
+  }
+  return best;
+}
+
+}  // namespace
+
 base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMasks& masks,
                                       const geometry::CropWindow& window, bool count_outside, cv::Size image_size) {
   if (silhouette.type() != CV_8UC1 || silhouette.empty() || silhouette.rows != silhouette.cols) {
@@ -81,96 +210,19 @@ base::StatusOr<double> BestPersonDice(const cv::Mat& silhouette, const PersonMas
                                       std::to_string(size.height) + ", the image is " +
                                       std::to_string(image_size.width) + "x" + std::to_string(image_size.height));
   }
-  // Where each crop pixel comes from in the original image (nearest neighbour), when that is known.
-  const bool know_image = image_size.area() > 0;
-  std::vector<int> col_src, row_src;
-  geometry::CropWindow::Bounds bounds;
-  double outside_scale = 0.0;
-  if (original || know_image) {
-    if (!window.IsValid()) return base::InvalidArgumentError("BestPersonDice: the crop window is not valid");
-    bounds = window.PixelBounds(crop);
-    if (bounds.width() <= 0 || bounds.height() <= 0) {
-      return base::InvalidArgumentError("BestPersonDice: the crop window has no pixels");
-    }
-    col_src.resize(static_cast<size_t>(crop));
-    row_src.resize(static_cast<size_t>(crop));
-    for (int i = 0; i < crop; ++i) {
-      col_src[static_cast<size_t>(i)] =
-          bounds.x0 + static_cast<int>(std::floor((i + 0.5) * bounds.width() / static_cast<double>(crop)));
-      row_src[static_cast<size_t>(i)] =
-          bounds.y0 + static_cast<int>(std::floor((i + 0.5) * bounds.height() / static_cast<double>(crop)));
-    }
-    outside_scale = (static_cast<double>(crop) / bounds.width()) * (static_cast<double>(crop) / bounds.height());
-  }
-  auto in_image = [&](int r, int c) {
-    if (!know_image) return true;
-    const int y = row_src[static_cast<size_t>(r)], x = col_src[static_cast<size_t>(c)];
-    return y >= 0 && y < image_size.height && x >= 0 && x < image_size.width;
-  };
-  // The silhouette's area over the comparable pixels.
-  int64_t sil_area = 0;
-  for (int r = 0; r < crop; ++r) {
-    const uint8_t* sil = silhouette.ptr<uint8_t>(r);
-    for (int c = 0; c < crop; ++c) sil_area += sil[c] != 0 && in_image(r, c);
-  }
+  POSEWATCH_ASSIGN_OR_RETURN(const CropSampling sampling, SampleCrop(window, crop, original, image_size));
+  const int64_t sil_area = SilhouetteArea(silhouette, sampling);
+  const bool outside = original && count_outside;
   LabelCounts counts;
   for (size_t li = 0; li < masks.layers.size(); ++li) {
     const cv::Mat& layer = masks.layers[li];
-    const std::string where = "BestPersonDice: layer " + std::to_string(li);
-    if (layer.channels() != 1 || (layer.depth() != CV_8U && layer.depth() != CV_16U && layer.depth() != CV_32S)) {
-      return base::InvalidArgumentError(where + ": expected CV_8UC1, CV_16UC1 or CV_32SC1, found type " +
-                                        std::to_string(layer.type()));
-    }
-    if (layer.size() != size) {
-      return base::InvalidArgumentError(where + ": size differs from layer 0");
-    }
-    if (!original && layer.size() != silhouette.size()) {
-      return base::InvalidArgumentError(where + ": crop-space layer is " + std::to_string(layer.cols) + "x" +
-                                        std::to_string(layer.rows) + ", expected " + std::to_string(crop) + "x" +
-                                        std::to_string(crop));
-    }
-    double min_label = 0.0, max_label = 0.0;
-    cv::minMaxLoc(layer, &min_label, &max_label);
-    if (min_label < 0) return base::InvalidArgumentError(where + ": negative label");
-    if (max_label >= static_cast<double>(kMaxLabel)) {
-      return base::InvalidArgumentError(where + ": labels must be < 2^20, found " + std::to_string(max_label));
-    }
+    double max_label = 0.0;
+    POSEWATCH_RETURN_IF_ERROR(CheckLayer(layer, li, size, original, silhouette, &max_label));
     if (max_label == 0) continue;  // nobody in this layer
     counts.Resize(static_cast<size_t>(max_label) + 1);
-    // In-crop counts and intersections, over the comparable pixels.
-    for (int r = 0; r < crop; ++r) {
-      const uint8_t* sil = silhouette.ptr<uint8_t>(r);
-      for (int c = 0; c < crop; ++c) {
-        if (!in_image(r, c)) continue;
-        const int64_t label = original ? LabelAt(layer, row_src[static_cast<size_t>(r)], col_src[static_cast<size_t>(c)])
-                                       : LabelAt(layer, r, c);
-        if (label == 0) continue;
-        ++counts.crop[static_cast<size_t>(label)];
-        if (sil[c] != 0) ++counts.inter[static_cast<size_t>(label)];
-      }
-    }
-    // Whole-layer and in-window counts (original space), for the pixels outside the crop window.
-    const bool outside = original && count_outside;
-    if (outside) {
-      const int wx0 = std::max(bounds.x0, 0), wx1 = std::min(bounds.x1, layer.cols);
-      const int wy0 = std::max(bounds.y0, 0), wy1 = std::min(bounds.y1, layer.rows);
-      for (int r = 0; r < layer.rows; ++r) {
-        const bool row_in = r >= wy0 && r < wy1;
-        for (int c = 0; c < layer.cols; ++c) {
-          const int64_t label = LabelAt(layer, r, c);
-          if (label == 0) continue;
-          ++counts.full[static_cast<size_t>(label)];
-          if (row_in && c >= wx0 && c < wx1) ++counts.window[static_cast<size_t>(label)];
-        }
-      }
-    }
-    for (size_t label = 1; label < counts.crop.size(); ++label) {
-      double area = static_cast<double>(counts.crop[label]);
-      if (outside) area += static_cast<double>(counts.full[label] - counts.window[label]) * outside_scale;
-      const double denom = static_cast<double>(sil_area) + area;
-      if (area <= 0.0 || denom <= 0.0) continue;  // label absent (or entirely outside without counting it)
-      best = std::max(best, 2.0 * static_cast<double>(counts.inter[label]) / denom);
-    }
+    CountInCrop(layer, silhouette, sampling, original, &counts);
+    if (outside) CountWholeLayer(layer, sampling.bounds, &counts);
+    best = BestDiceOfLayer(counts, sil_area, outside, sampling.outside_scale, best);
   }
   return best;
 }
