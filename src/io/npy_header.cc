@@ -275,23 +275,10 @@ std::string ShapeRepr(const std::vector<int64_t>& shape) {
   return out + ")";
 }
 
-}  // namespace
+// The steps of ParseDescr after the byte order: the kind, the item size, the dtype they name.
 
-StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, const NpyLimits& limits) {
-  // Shortened: a 1 MiB descr must not become a 1 MiB error message (bench_io's long-descr row).
-  constexpr size_t kShown = 40;
-  std::string quoted = "'" + std::string(descr.substr(0, kShown));
-  quoted += descr.size() > kShown ? "...' (" + std::to_string(descr.size()) + " characters)" : std::string("'");
-  if (descr.empty()) return DataLossError(context + ": malformed .npy header: descr is an empty string");
-  char order = '|';
-  std::string_view rest = descr;
-  if (rest[0] == '<' || rest[0] == '>' || rest[0] == '|' || rest[0] == '=') {
-    order = rest[0];
-    rest.remove_prefix(1);
-  }
-  if (rest.empty()) return DataLossError(context + ": malformed .npy header: descr " + quoted + " has no type");
-  const char kind = rest[0];
-  rest.remove_prefix(1);
+// The kinds numpy has and posewatch does not read.
+Status CheckSupportedKind(char kind, const std::string& context, const std::string& quoted) {
   switch (kind) {
     case 'O':
       return UnimplementedError(context + ": object arrays (descr " + quoted +
@@ -304,8 +291,12 @@ StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, c
     case 'V':
       return UnimplementedError(context + ": void/record dtype " + quoted + " is not supported");
     default:
-      break;
+      return Status::Ok();
   }
+}
+
+// The item size after the kind: decimal digits, guarded against overflow.
+StatusOr<int64_t> ParseItemWidth(std::string_view rest, const std::string& context, const std::string& quoted) {
   if (rest.empty()) {
     return DataLossError(context + ": malformed .npy header: descr " + quoted + " has no item size");
   }
@@ -319,6 +310,11 @@ StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, c
     }
     width = width * 10 + (c - '0');
   }
+  return width;
+}
+
+// The dtype and bytes per element of a kind and item size (byte order not yet applied).
+StatusOr<Descr> DescrOf(char kind, int64_t width, const std::string& context, const std::string& quoted) {
   Descr out;
   const auto bad_size = [&]() {
     return DataLossError(context + ": malformed .npy header: descr " + quoted + " has an item size numpy does not use");
@@ -377,6 +373,29 @@ StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, c
     default:
       return DataLossError(context + ": malformed .npy header: descr " + quoted + " is not a numpy type string");
   }
+  return out;
+}
+
+}  // namespace
+
+StatusOr<Descr> ParseDescr(std::string_view descr, const std::string& context, const NpyLimits& limits) {
+  // Shortened: a 1 MiB descr must not become a 1 MiB error message (bench_io's long-descr row).
+  constexpr size_t kShown = 40;
+  std::string quoted = "'" + std::string(descr.substr(0, kShown));
+  quoted += descr.size() > kShown ? "...' (" + std::to_string(descr.size()) + " characters)" : std::string("'");
+  if (descr.empty()) return DataLossError(context + ": malformed .npy header: descr is an empty string");
+  char order = '|';
+  std::string_view rest = descr;
+  if (rest[0] == '<' || rest[0] == '>' || rest[0] == '|' || rest[0] == '=') {
+    order = rest[0];
+    rest.remove_prefix(1);
+  }
+  if (rest.empty()) return DataLossError(context + ": malformed .npy header: descr " + quoted + " has no type");
+  const char kind = rest[0];
+  rest.remove_prefix(1);
+  POSEWATCH_RETURN_IF_ERROR(CheckSupportedKind(kind, context, quoted));
+  POSEWATCH_ASSIGN_OR_RETURN(const int64_t width, ParseItemWidth(rest, context, quoted));
+  POSEWATCH_ASSIGN_OR_RETURN(Descr out, DescrOf(kind, width, context, quoted));
   if (out.item_size > limits.max_bytes) {
     return OutOfRangeError(context + ": descr " + quoted + " declares " + std::to_string(out.item_size) +
                            " bytes per element, above the limit of " + std::to_string(limits.max_bytes));
