@@ -142,6 +142,77 @@ std::string SerializeCsv(const CsvTable& table) {
   return out;
 }
 
+namespace {
+
+// The steps of ParseCsv: a cell at a time, then the records into a table.
+
+// True at a cell's end: a separator, a line end ("\n" or "\r\n") or the end of the text.
+bool AtCellEnd(std::string_view text, size_t i) {
+  const size_t n = text.size();
+  return !(i < n && text[i] != ',' && text[i] != '\n' && !(text[i] == '\r' && i + 1 < n && text[i + 1] == '\n'));
+}
+
+// A quoted cell from its opening quote at *i: doubled quotes are one, line ends are kept (counted in *line).
+Status ReadQuotedCell(std::string_view text, const std::string& prefix, size_t* i, int64_t* line, std::string* cell) {
+  const size_t n = text.size();
+  const int64_t quote_line = *line;
+  ++*i;
+  while (true) {
+    if (*i >= n) {
+      return DataLossError(prefix + "line " + std::to_string(quote_line) + ": unterminated quoted cell");
+    }
+    if (text[*i] == '"') {
+      if (*i + 1 < n && text[*i + 1] == '"') {
+        cell->push_back('"');
+        *i += 2;
+        continue;
+      }
+      ++*i;
+      break;
+    }
+    if (text[*i] == '\n') ++*line;
+    cell->push_back(text[*i]);
+    ++*i;
+  }
+  if (!AtCellEnd(text, *i)) {
+    return DataLossError(prefix + "line " + std::to_string(*line) +
+                         ": unexpected text after a closing quote (a quoted cell must end at ',' or the line end)");
+  }
+  return Status::Ok();
+}
+
+// An unquoted cell from *i to its end; a quote inside it is an error.
+Status ReadUnquotedCell(std::string_view text, const std::string& prefix, int64_t line, size_t* i,
+                        std::string* cell) {
+  while (!AtCellEnd(text, *i)) {
+    if (text[*i] == '"') {
+      return DataLossError(prefix + "line " + std::to_string(line) +
+                           ": double quote inside an unquoted cell (quote the whole cell and double the quote)");
+    }
+    cell->push_back(text[*i]);
+    ++*i;
+  }
+  return Status::Ok();
+}
+
+// The first record is the header; every other must have its width.
+StatusOr<CsvTable> TableFromRecords(std::vector<std::vector<std::string>> records,
+                                    const std::vector<int64_t>& record_lines, const std::string& source,
+                                    const std::string& prefix) {
+  CsvTable table(std::move(records.front()), source);
+  const size_t width = table.columns().size();
+  for (size_t r = 1; r < records.size(); ++r) {
+    if (records[r].size() != width) {
+      return DataLossError(prefix + "line " + std::to_string(record_lines[r]) + ": expected " + std::to_string(width) +
+                           " cells (the header's width), found " + std::to_string(records[r].size()));
+    }
+    POSEWATCH_RETURN_IF_ERROR(table.AddRow(std::move(records[r])));
+  }
+  return table;
+}
+
+}  // namespace
+
 StatusOr<CsvTable> ParseCsv(std::string_view text, const std::string& source) {
   const std::string prefix = Prefix(source);
   if (text.size() >= 3 && text.substr(0, 3) == "\xEF\xBB\xBF") text.remove_prefix(3);  // UTF-8 BOM
@@ -166,40 +237,10 @@ StatusOr<CsvTable> ParseCsv(std::string_view text, const std::string& source) {
     record_lines.push_back(record_line);
   };
   while (i < n) {
-    // At the start of a cell.
     if (text[i] == '"') {
-      const int64_t quote_line = line;
-      ++i;
-      while (true) {
-        if (i >= n) {
-          return DataLossError(prefix + "line " + std::to_string(quote_line) + ": unterminated quoted cell");
-        }
-        if (text[i] == '"') {
-          if (i + 1 < n && text[i + 1] == '"') {
-            cell.push_back('"');
-            i += 2;
-            continue;
-          }
-          ++i;
-          break;
-        }
-        if (text[i] == '\n') ++line;
-        cell.push_back(text[i]);
-        ++i;
-      }
-      if (i < n && text[i] != ',' && text[i] != '\n' && !(text[i] == '\r' && i + 1 < n && text[i + 1] == '\n')) {
-        return DataLossError(prefix + "line " + std::to_string(line) +
-                             ": unexpected text after a closing quote (a quoted cell must end at ',' or the line end)");
-      }
+      POSEWATCH_RETURN_IF_ERROR(ReadQuotedCell(text, prefix, &i, &line, &cell));
     } else {
-      while (i < n && text[i] != ',' && text[i] != '\n' && !(text[i] == '\r' && i + 1 < n && text[i + 1] == '\n')) {
-        if (text[i] == '"') {
-          return DataLossError(prefix + "line " + std::to_string(line) +
-                               ": double quote inside an unquoted cell (quote the whole cell and double the quote)");
-        }
-        cell.push_back(text[i]);
-        ++i;
-      }
+      POSEWATCH_RETURN_IF_ERROR(ReadUnquotedCell(text, prefix, line, &i, &cell));
     }
     // At a separator, a line end or the end of the text.
     if (i >= n) {
@@ -221,17 +262,7 @@ StatusOr<CsvTable> ParseCsv(std::string_view text, const std::string& source) {
     ++line;
     record_line = line;
   }
-
-  CsvTable table(std::move(records.front()), source);
-  const size_t width = table.columns().size();
-  for (size_t r = 1; r < records.size(); ++r) {
-    if (records[r].size() != width) {
-      return DataLossError(prefix + "line " + std::to_string(record_lines[r]) + ": expected " + std::to_string(width) +
-                           " cells (the header's width), found " + std::to_string(records[r].size()));
-    }
-    POSEWATCH_RETURN_IF_ERROR(table.AddRow(std::move(records[r])));
-  }
-  return table;
+  return TableFromRecords(std::move(records), record_lines, source, prefix);
 }
 
 Status WriteCsv(const std::string& path, const CsvTable& table) {
