@@ -236,16 +236,12 @@ cv::Vec3f GarmentColour(const Appearance& appearance, int f, int ia, int ib, int
   return col;
 }
 
-}  // namespace
+// The steps of RenderPerson, in the order it runs them.
 
-base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, const geometry::Faces& faces,
-                                         const geometry::PinholeCamera& camera, int width, int height,
-                                         const Appearance& appearance, const Lighting& lighting,
-                                         const render::RasterOptions& raster) {
-  PersonLayer layer;
-  const int V = static_cast<int>(vertices_m.rows()), F = static_cast<int>(faces.rows());
-  Eigen::VectorXf depth;
-  const geometry::Points2f uv = camera.Project(vertices_m, &depth);
+// The projected vertices' bounding box (x0, y0, x1, y1) over the vertices in front of the camera; x1 < x0 when
+// none is.
+Eigen::Vector4f ProjectedBox(const geometry::Points2f& uv, const Eigen::VectorXf& depth) {
+  const int V = static_cast<int>(uv.rows());
   float x0 = std::numeric_limits<float>::max(), y0 = x0, x1 = -x0, y1 = -x0;
   for (int v = 0; v < V; ++v) {
     if (!(depth(v) > 0.f)) continue;
@@ -254,61 +250,51 @@ base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, c
     y0 = std::min(y0, uv(v, 1));
     y1 = std::max(y1, uv(v, 1));
   }
-  if (!(x1 >= x0)) return layer;  // nothing in front of the camera
-  layer.bbox_px = Eigen::Vector4f(x0, y0, x1, y1);
-  layer.height_px = y1 - y0;
-  const int bx0 = static_cast<int>(std::floor(x0)) - 1, by0 = static_cast<int>(std::floor(y0)) - 1;
-  const int bx1 = static_cast<int>(std::ceil(x1)) + 1, by1 = static_cast<int>(std::ceil(y1)) + 1;
-  const cv::Rect full(bx0, by0, bx1 - bx0, by1 - by0);
-  layer.roi = full & cv::Rect(0, 0, width, height);
+  return Eigen::Vector4f(x0, y0, x1, y1);
+}
 
-  // Whole-silhouette area when the box leaves the image (truncation), from a coarse-origin render.
-  auto rasterize_area = [&](const cv::Rect& box, int64_t* count) -> base::Status {
-    if (box.width > 8192 || box.height > 8192) {  // absurdly close persons: count the visible part only
-      *count = -1;
-      return base::Status::Ok();
-    }
-    std::vector<float> xy(static_cast<size_t>(2 * V));
-    for (int v = 0; v < V; ++v) {
-      xy[static_cast<size_t>(2 * v)] = uv(v, 0) - static_cast<float>(box.x);
-      xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(box.y);
-    }
-    render::ScreenMesh mesh{xy.data(), depth.data(), V, faces.data(), F};
-    cv::Mat mask = cv::Mat::zeros(box.height, box.width, CV_8UC1);
-    POSEWATCH_RETURN_IF_ERROR(render::RasterizeSilhouette(mesh, raster, &mask));
-    *count = cv::countNonZero(mask);
-    return base::Status::Ok();
-  };
-
-  if (layer.roi.empty()) {
-    int64_t total = 0;
-    POSEWATCH_RETURN_IF_ERROR(rasterize_area(full, &total));
-    layer.total_pixels = std::max<int64_t>(0, total);
-    return layer;
-  }
-  const cv::Rect& roi = layer.roi;
-  // Coverage and nearest faces through the rasterizer's own camera path, so that the coverage is bit-identical
-  // to render::RenderSilhouette of the same mesh and camera (the ground-truth mask).
-  POSEWATCH_ASSIGN_OR_RETURN(render::FaceIdBuffer full_ids,
-                             render::RenderFaceIds(vertices_m, faces, camera, width, height, raster));
-  render::FaceIdBuffer ids;
-  ids.face_id = full_ids.face_id(roi);
-  std::vector<float> xy(static_cast<size_t>(2 * V));  // ROI-relative screen positions for the shading
+// Positions of the projected vertices relative to the corner of `box`, as x, y pairs.
+std::vector<float> BoxRelativePositions(const geometry::Points2f& uv, const cv::Rect& box) {
+  const int V = static_cast<int>(uv.rows());
+  std::vector<float> xy(static_cast<size_t>(2 * V));
   for (int v = 0; v < V; ++v) {
-    xy[static_cast<size_t>(2 * v)] = uv(v, 0) - static_cast<float>(roi.x);
-    xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(roi.y);
+    xy[static_cast<size_t>(2 * v)] = uv(v, 0) - static_cast<float>(box.x);
+    xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(box.y);
   }
+  return xy;
+}
 
-  const std::vector<float> shade = VertexShading(vertices_m, faces, camera.R, lighting);
+// Whole-silhouette area when the box leaves the image (truncation), from a coarse-origin render; -1 for absurdly
+// close persons, of whom only the visible part is counted.
+base::Status RasterizedArea(const geometry::Points2f& uv, const Eigen::VectorXf& depth, const geometry::Faces& faces,
+                            const render::RasterOptions& raster, const cv::Rect& box, int64_t* count) {
+  if (box.width > 8192 || box.height > 8192) {
+    *count = -1;
+    return base::Status::Ok();
+  }
+  const int V = static_cast<int>(uv.rows()), F = static_cast<int>(faces.rows());
+  std::vector<float> xy = BoxRelativePositions(uv, box);
+  render::ScreenMesh mesh{xy.data(), depth.data(), V, faces.data(), F};
+  cv::Mat mask = cv::Mat::zeros(box.height, box.width, CV_8UC1);
+  POSEWATCH_RETURN_IF_ERROR(render::RasterizeSilhouette(mesh, raster, &mask));
+  *count = cv::countNonZero(mask);
+  return base::Status::Ok();
+}
 
-  layer.colour.create(roi.height, roi.width, CV_32FC3);
-  layer.colour.setTo(cv::Scalar::all(0));
-  layer.coverage = cv::Mat::zeros(roi.height, roi.width, CV_8UC1);
+// Colours every covered pixel of the ROI from its nearest face (barycentric shading and garment colour) and marks
+// the coverage; returns the number of covered pixels.
+int64_t ShadeCoveredPixels(const cv::Mat& face_id, const geometry::Faces& faces, const std::vector<float>& xy,
+                           const std::vector<float>& shade, const Appearance& appearance, const Lighting& lighting,
+                           PersonLayer* layer) {
+  const cv::Rect& roi = layer->roi;
+  layer->colour.create(roi.height, roi.width, CV_32FC3);
+  layer->colour.setTo(cv::Scalar::all(0));
+  layer->coverage = cv::Mat::zeros(roi.height, roi.width, CV_8UC1);
   int64_t covered = 0;
   for (int r = 0; r < roi.height; ++r) {
-    const int32_t* id = ids.face_id.ptr<int32_t>(r);
-    cv::Vec3f* out = layer.colour.ptr<cv::Vec3f>(r);
-    uint8_t* cov = layer.coverage.ptr<uint8_t>(r);
+    const int32_t* id = face_id.ptr<int32_t>(r);
+    cv::Vec3f* out = layer->colour.ptr<cv::Vec3f>(r);
+    uint8_t* cov = layer->coverage.ptr<uint8_t>(r);
     const float py = static_cast<float>(r) + 0.5f;
     for (int c = 0; c < roi.width; ++c) {
       const int f = id[c];
@@ -333,11 +319,48 @@ base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, c
       for (int k = 0; k < 3; ++k) out[c][k] = std::min(255.f, 255.f * col[k] * lighting.tint[k] * s);
     }
   }
+  return covered;
+}
+
+}  // namespace
+
+base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, const geometry::Faces& faces,
+                                         const geometry::PinholeCamera& camera, int width, int height,
+                                         const Appearance& appearance, const Lighting& lighting,
+                                         const render::RasterOptions& raster) {
+  PersonLayer layer;
+  Eigen::VectorXf depth;
+  const geometry::Points2f uv = camera.Project(vertices_m, &depth);
+  const Eigen::Vector4f box = ProjectedBox(uv, depth);
+  const float x0 = box(0), y0 = box(1), x1 = box(2), y1 = box(3);
+  if (!(x1 >= x0)) return layer;  // nothing in front of the camera
+  layer.bbox_px = box;
+  layer.height_px = y1 - y0;
+  const int bx0 = static_cast<int>(std::floor(x0)) - 1, by0 = static_cast<int>(std::floor(y0)) - 1;
+  const int bx1 = static_cast<int>(std::ceil(x1)) + 1, by1 = static_cast<int>(std::ceil(y1)) + 1;
+  const cv::Rect full(bx0, by0, bx1 - bx0, by1 - by0);
+  layer.roi = full & cv::Rect(0, 0, width, height);
+
+  if (layer.roi.empty()) {
+    int64_t total = 0;
+    POSEWATCH_RETURN_IF_ERROR(RasterizedArea(uv, depth, faces, raster, full, &total));
+    layer.total_pixels = std::max<int64_t>(0, total);
+    return layer;
+  }
+  const cv::Rect& roi = layer.roi;
+  // Coverage and nearest faces through the rasterizer's own camera path, so that the coverage is bit-identical
+  // to render::RenderSilhouette of the same mesh and camera (the ground-truth mask).
+  POSEWATCH_ASSIGN_OR_RETURN(render::FaceIdBuffer full_ids,
+                             render::RenderFaceIds(vertices_m, faces, camera, width, height, raster));
+  const cv::Mat face_id = full_ids.face_id(roi);
+  const std::vector<float> xy = BoxRelativePositions(uv, roi);  // ROI-relative screen positions for the shading
+  const std::vector<float> shade = VertexShading(vertices_m, faces, camera.R, lighting);
+  const int64_t covered = ShadeCoveredPixels(face_id, faces, xy, shade, appearance, lighting, &layer);
   layer.visible_pixels = covered;
   layer.total_pixels = covered;
   if (full != layer.roi) {
     int64_t total = 0;
-    POSEWATCH_RETURN_IF_ERROR(rasterize_area(full, &total));
+    POSEWATCH_RETURN_IF_ERROR(RasterizedArea(uv, depth, faces, raster, full, &total));
     layer.total_pixels = total < 0 ? covered : std::max(total, covered);
   }
   return layer;
