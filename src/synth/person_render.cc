@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
+#include <vector>
 
 namespace posewatch::synth::internal {
 namespace {
@@ -82,43 +84,55 @@ GarmentStyle PantsStyle(base::Rng& rng) {
   return s;
 }
 
-}  // namespace
+// The steps of SampleAppearance, in the order it runs them (and so in the order they draw from the generator).
 
-Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
+// The garments' colours and textures.
+void SampleGarmentStyles(base::Rng& rng, Appearance* a) {
   static const cv::Vec3f kSkin[] = {Rgb(255, 224, 196), Rgb(241, 194, 167), Rgb(224, 172, 138), Rgb(198, 134, 96),
                                     Rgb(160, 105, 70),  Rgb(120, 80, 55),   Rgb(92, 60, 40),    Rgb(70, 45, 30)};
   static const cv::Vec3f kHair[] = {Rgb(25, 20, 18),   Rgb(40, 30, 25),   Rgb(70, 50, 35),
                                     Rgb(170, 140, 90), Rgb(150, 150, 150), Rgb(140, 70, 40)};
   static const cv::Vec3f kShoes[] = {Rgb(20, 20, 22), Rgb(60, 45, 35), Rgb(230, 230, 230), Rgb(90, 90, 95)};
-  Appearance a;
-  const body::BodyModelData& d = model.data();
-  a.garments[static_cast<int>(Garment::kSkin)].colour = Jitter(kSkin[rng.UniformInt(8)], rng, 0.06);
-  a.garments[static_cast<int>(Garment::kSkin)].texture = Texture::kNoise;
-  a.garments[static_cast<int>(Garment::kSkin)].amplitude = 0.04f;
-  a.garments[static_cast<int>(Garment::kHair)].colour = Jitter(kHair[rng.UniformInt(6)], rng, 0.1);
-  a.garments[static_cast<int>(Garment::kHair)].texture = Texture::kNoise;
-  a.garments[static_cast<int>(Garment::kHair)].amplitude = 0.25f;
-  a.garments[static_cast<int>(Garment::kShirt)] = ShirtStyle(rng);
-  a.garments[static_cast<int>(Garment::kPants)] = PantsStyle(rng);
-  a.garments[static_cast<int>(Garment::kShoes)].colour = Jitter(kShoes[rng.UniformInt(4)], rng, 0.08);
+  a->garments[static_cast<int>(Garment::kSkin)].colour = Jitter(kSkin[rng.UniformInt(8)], rng, 0.06);
+  a->garments[static_cast<int>(Garment::kSkin)].texture = Texture::kNoise;
+  a->garments[static_cast<int>(Garment::kSkin)].amplitude = 0.04f;
+  a->garments[static_cast<int>(Garment::kHair)].colour = Jitter(kHair[rng.UniformInt(6)], rng, 0.1);
+  a->garments[static_cast<int>(Garment::kHair)].texture = Texture::kNoise;
+  a->garments[static_cast<int>(Garment::kHair)].amplitude = 0.25f;
+  a->garments[static_cast<int>(Garment::kShirt)] = ShirtStyle(rng);
+  a->garments[static_cast<int>(Garment::kPants)] = PantsStyle(rng);
+  a->garments[static_cast<int>(Garment::kShoes)].colour = Jitter(kShoes[rng.UniformInt(4)], rng, 0.08);
+}
 
-  const bool long_sleeves = rng.Bernoulli(0.45);
-  const bool sleeveless = !long_sleeves && rng.Bernoulli(0.15);
-  const bool long_pants = rng.Bernoulli(0.75);
-  const int hair_style = static_cast<int>(rng.UniformInt(10));  // 0 bald, 1-6 short, 7-9 long
-  const float belt = static_cast<float>(rng.Uniform(0.04, 0.14));
-  const float hairline = static_cast<float>(rng.Uniform(0.5, 0.65));
+// How the clothes are cut and the hair is worn.
+struct Cut {
+  bool long_sleeves = false;
+  bool sleeveless = false;
+  bool long_pants = false;
+  int hair_style = 0;  // 0 bald, 1-6 short, 7-9 long
+  float belt = 0.f;      // m above the pelvis where the shirt ends
+  float hairline = 0.f;  // share of the head's height where the hair starts
+};
 
+Cut SampleCut(base::Rng& rng) {
+  Cut cut;
+  cut.long_sleeves = rng.Bernoulli(0.45);
+  cut.sleeveless = !cut.long_sleeves && rng.Bernoulli(0.15);
+  cut.long_pants = rng.Bernoulli(0.75);
+  cut.hair_style = static_cast<int>(rng.UniformInt(10));
+  cut.belt = static_cast<float>(rng.Uniform(0.04, 0.14));
+  cut.hairline = static_cast<float>(rng.Uniform(0.5, 0.65));
+  return cut;
+}
+
+// Heights (y) of the head's lowest and highest vertex (vertices dominated by the head joint), or a box around
+// the head joint when none is.
+std::pair<float, float> HeadExtent(const body::BodyModelData& d, const geometry::Points3f& J) {
   const geometry::Points3f& T = d.v_template;
-  const geometry::Points3f J = model.RestJoints(nullptr, 0);
-  const int V = static_cast<int>(T.rows()), F = static_cast<int>(d.faces.rows());
-  // Head extent (vertices dominated by the head joint).
   float head_lo = std::numeric_limits<float>::max(), head_hi = -head_lo;
-  std::vector<int> dominant(static_cast<size_t>(V));
-  for (int v = 0; v < V; ++v) {
+  for (int v = 0; v < static_cast<int>(T.rows()); ++v) {
     int best = 0;
     d.weights.row(v).maxCoeff(&best);
-    dominant[static_cast<size_t>(v)] = best;
     if (best == 15) {
       head_lo = std::min(head_lo, T(v, 1));
       head_hi = std::max(head_hi, T(v, 1));
@@ -128,8 +142,58 @@ Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
     head_lo = J(15, 1) - 0.1f;
     head_hi = J(15, 1) + 0.15f;
   }
+  return {head_lo, head_hi};
+}
+
+// The garment of a face with centre c whose dominant joint is j.
+Garment GarmentOfFace(int j, const Eigen::Vector3f& c, const Cut& cut, const geometry::Points3f& J,
+                      std::pair<float, float> head) {
+  const auto [head_lo, head_hi] = head;
   const float pelvis_y = J(0, 1), knee_y = 0.5f * (J(4, 1) + J(5, 1));
-  a.face_garment.assign(static_cast<size_t>(F), static_cast<uint8_t>(Garment::kSkin));
+  Garment g = Garment::kSkin;
+  switch (j) {
+    case 15: {
+      const float rel = (c.y() - head_lo) / (head_hi - head_lo);
+      const bool back = c.z() < J(15, 2) - 0.02f;
+      if (cut.hair_style > 0 && (rel > cut.hairline || (back && rel > (cut.hair_style >= 7 ? 0.05f : 0.35f)))) {
+        g = Garment::kHair;
+      }
+      break;
+    }
+    case 12:
+      g = (cut.hair_style >= 7 && c.z() < J(12, 2) - 0.02f) ? Garment::kHair : Garment::kSkin;
+      break;
+    case 0: case 1: case 2: case 3: case 6: case 9: case 13: case 14:
+      g = c.y() > pelvis_y + cut.belt ? Garment::kShirt : Garment::kPants;
+      if (!cut.long_pants && (j == 1 || j == 2) && c.y() < knee_y + 0.14f) g = Garment::kSkin;
+      break;
+    case 16: case 17:
+      g = cut.sleeveless ? Garment::kSkin : Garment::kShirt;
+      break;
+    case 18: case 19:
+      g = cut.long_sleeves ? Garment::kShirt : Garment::kSkin;
+      break;
+    case 4: case 5:
+      g = cut.long_pants ? Garment::kPants : Garment::kSkin;
+      break;
+    case 7: case 8: case 10: case 11:
+      g = Garment::kShoes;
+      break;
+    default:
+      g = Garment::kSkin;
+      break;
+  }
+  return g;
+}
+
+// Every face's garment, from its centre and its dominant joint.
+void AssignGarments(const body::BodyModel& model, const Cut& cut, Appearance* a) {
+  const body::BodyModelData& d = model.data();
+  const geometry::Points3f& T = d.v_template;
+  const geometry::Points3f J = model.RestJoints(nullptr, 0);
+  const std::pair<float, float> head = HeadExtent(d, J);
+  const int F = static_cast<int>(d.faces.rows());
+  a->face_garment.assign(static_cast<size_t>(F), static_cast<uint8_t>(Garment::kSkin));
   for (int f = 0; f < F; ++f) {
     Eigen::Vector3f c = Eigen::Vector3f::Zero();
     Eigen::Matrix<float, 1, 24> w = Eigen::Matrix<float, 1, 24>::Zero();
@@ -141,48 +205,32 @@ Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
     c /= 3.f;
     int j = 0;
     w.maxCoeff(&j);
-    Garment g = Garment::kSkin;
-    switch (j) {
-      case 15: {
-        const float rel = (c.y() - head_lo) / (head_hi - head_lo);
-        const bool back = c.z() < J(15, 2) - 0.02f;
-        if (hair_style > 0 && (rel > hairline || (back && rel > (hair_style >= 7 ? 0.05f : 0.35f)))) g = Garment::kHair;
-        break;
-      }
-      case 12:
-        g = (hair_style >= 7 && c.z() < J(12, 2) - 0.02f) ? Garment::kHair : Garment::kSkin;
-        break;
-      case 0: case 1: case 2: case 3: case 6: case 9: case 13: case 14:
-        g = c.y() > pelvis_y + belt ? Garment::kShirt : Garment::kPants;
-        if (!long_pants && (j == 1 || j == 2) && c.y() < knee_y + 0.14f) g = Garment::kSkin;
-        break;
-      case 16: case 17:
-        g = sleeveless ? Garment::kSkin : Garment::kShirt;
-        break;
-      case 18: case 19:
-        g = long_sleeves ? Garment::kShirt : Garment::kSkin;
-        break;
-      case 4: case 5:
-        g = long_pants ? Garment::kPants : Garment::kSkin;
-        break;
-      case 7: case 8: case 10: case 11:
-        g = Garment::kShoes;
-        break;
-      default:
-        g = Garment::kSkin;
-        break;
-    }
-    a.face_garment[static_cast<size_t>(f)] = static_cast<uint8_t>(g);
+    a->face_garment[static_cast<size_t>(f)] = static_cast<uint8_t>(GarmentOfFace(j, c, cut, J, head));
   }
+}
+
+// The per-vertex texture noise and stripe coordinate.
+void SampleVertexNoise(const geometry::Points3f& T, base::Rng& rng, Appearance* a) {
+  const int V = static_cast<int>(T.rows());
   const uint64_t noise_seed = rng.NextU64();
   const float cell = static_cast<float>(rng.Uniform(0.03, 0.07));
-  a.vertex_noise.resize(static_cast<size_t>(V));
-  a.vertex_stripe.resize(static_cast<size_t>(V));
+  a->vertex_noise.resize(static_cast<size_t>(V));
+  a->vertex_stripe.resize(static_cast<size_t>(V));
   for (int v = 0; v < V; ++v) {
     const Eigen::Vector3f p = T.row(v).transpose();
-    a.vertex_noise[static_cast<size_t>(v)] = ValueNoise(noise_seed, p, cell) * 0.7f + ValueNoise(noise_seed + 1, p, cell * 0.4f) * 0.3f;
-    a.vertex_stripe[static_cast<size_t>(v)] = p.y();
+    a->vertex_noise[static_cast<size_t>(v)] = ValueNoise(noise_seed, p, cell) * 0.7f + ValueNoise(noise_seed + 1, p, cell * 0.4f) * 0.3f;
+    a->vertex_stripe[static_cast<size_t>(v)] = p.y();
   }
+}
+
+}  // namespace
+
+Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
+  Appearance a;
+  SampleGarmentStyles(rng, &a);
+  const Cut cut = SampleCut(rng);
+  AssignGarments(model, cut, &a);
+  SampleVertexNoise(model.data().v_template, rng, &a);
   return a;
 }
 
