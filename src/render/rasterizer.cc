@@ -161,6 +161,9 @@ inline double DepthAt(int64_t e0, int64_t e1, int64_t e2, float iz0, float iz1, 
 #else
 #define POSEWATCH_ALWAYS_INLINE inline
 #endif
+// Long on purpose: the rasterizer's innermost kernel, inlined into the face loop; its setup and its two scan
+// loops (per pixel for narrow triangles, per row span for wide ones) share a dozen edge values and increments
+// that a split would pass back and forth through the hottest code of the renderer.
 template <bool kClip, class Writer>
 POSEWATCH_ALWAYS_INLINE void RasterFixed(int64_t x0, int64_t y0, int64_t x1, int64_t y1, int64_t x2, int64_t y2,
                                          float iz0, float iz1, float iz2, const Limits& lim, Writer& w) {
