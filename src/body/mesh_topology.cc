@@ -45,35 +45,35 @@ std::string MeshTopology::Summary() const {
   return s.str();
 }
 
-MeshTopology AnalyzeTopology(const geometry::Faces& faces, int64_t num_vertices) {
-  MeshTopology t;
-  t.num_faces = faces.rows();
-  const int64_t V = std::max<int64_t>(num_vertices, 0);
-  std::vector<char> used(static_cast<size_t>(V), 0);
+namespace {
+
+// The steps of AnalyzeTopology, in the order it runs them; each counts its part of `t`.
+
+// The faces with valid, distinct indices; marks the vertices they use.
+std::vector<int64_t> ValidFaces(const geometry::Faces& faces, int64_t V, std::vector<char>* used, MeshTopology* t) {
   std::vector<int64_t> valid_faces;
   valid_faces.reserve(static_cast<size_t>(faces.rows()));
   for (int64_t f = 0; f < faces.rows(); ++f) {
     bool ok = true;
     for (int c = 0; c < 3; ++c) {
       if (faces(f, c) < 0 || faces(f, c) >= V) {
-        ++t.num_invalid_indices;
+        ++t->num_invalid_indices;
         ok = false;
       }
     }
     if (!ok) continue;
     if (faces(f, 0) == faces(f, 1) || faces(f, 1) == faces(f, 2) || faces(f, 0) == faces(f, 2)) {
-      ++t.num_degenerate_faces;
+      ++t->num_degenerate_faces;
       continue;
     }
     valid_faces.push_back(f);
-    for (int c = 0; c < 3; ++c) used[static_cast<size_t>(faces(f, c))] = 1;
+    for (int c = 0; c < 3; ++c) (*used)[static_cast<size_t>(faces(f, c))] = 1;
   }
-  for (int64_t v = 0; v < V; ++v) {
-    if (used[static_cast<size_t>(v)]) ++t.num_vertices;
-  }
-  t.num_unreferenced_vertices = V - t.num_vertices;
+  return valid_faces;
+}
 
-  // Directed half-edges keyed by (min,max); count uses per direction.
+// Directed half-edges keyed by (min,max); count uses per direction.
+void CountEdges(const geometry::Faces& faces, const std::vector<int64_t>& valid_faces, MeshTopology* t) {
   struct EdgeUse {
     int32_t forward = 0;   // traversed min -> max
     int32_t backward = 0;  // traversed max -> min
@@ -88,15 +88,19 @@ MeshTopology AnalyzeTopology(const geometry::Faces& faces, int64_t num_vertices)
       if (a < b) ++e.forward; else ++e.backward;
     }
   }
-  t.num_edges = static_cast<int64_t>(edges.size());
+  t->num_edges = static_cast<int64_t>(edges.size());
   for (const auto& [k, e] : edges) {
     const int n = e.forward + e.backward;
-    if (n == 1) ++t.num_boundary_edges;
-    else if (n > 2) ++t.num_nonmanifold_edges;
-    else if (e.forward != 1) ++t.num_misoriented_edges;
+    if (n == 1) ++t->num_boundary_edges;
+    else if (n > 2) ++t->num_nonmanifold_edges;
+    else if (e.forward != 1) ++t->num_misoriented_edges;
   }
+}
 
-  // Components through shared vertices.
+// Components through shared vertices.
+void CountComponents(const geometry::Faces& faces, const std::vector<int64_t>& valid_faces,
+                     const std::vector<char>& used, MeshTopology* t) {
+  const int64_t V = static_cast<int64_t>(used.size());
   std::vector<int64_t> parent(static_cast<size_t>(V));
   std::iota(parent.begin(), parent.end(), 0);
   for (int64_t f : valid_faces) {
@@ -104,10 +108,35 @@ MeshTopology AnalyzeTopology(const geometry::Faces& faces, int64_t num_vertices)
     Unite(parent, faces(f, 0), faces(f, 2));
   }
   for (int64_t v = 0; v < V; ++v) {
-    if (used[static_cast<size_t>(v)] && FindRoot(parent, v) == v) ++t.num_components;
+    if (used[static_cast<size_t>(v)] && FindRoot(parent, v) == v) ++t->num_components;
   }
+}
 
-  // Vertex fans: the faces around v, linked through shared edges (v, w), must form one connected fan.
+// Whether the faces vf around v (two or more), linked through shared edges (v, w), form one connected fan.
+bool IsOneFan(const geometry::Faces& faces, int64_t v, const std::vector<int64_t>& vf) {
+  // Union faces that share an edge (v, w).
+  std::vector<int64_t> fan_parent(vf.size());
+  std::iota(fan_parent.begin(), fan_parent.end(), 0);
+  std::unordered_map<int64_t, size_t> first_face_with_neighbour;
+  for (size_t i = 0; i < vf.size(); ++i) {
+    const int64_t f = vf[i];
+    for (int c = 0; c < 3; ++c) {
+      const int64_t w = faces(f, c);
+      if (w == v) continue;
+      auto [it, inserted] = first_face_with_neighbour.emplace(w, i);
+      if (!inserted) Unite(fan_parent, static_cast<int64_t>(it->second), static_cast<int64_t>(i));
+    }
+  }
+  int64_t roots = 0;
+  for (size_t i = 0; i < vf.size(); ++i) {
+    if (FindRoot(fan_parent, static_cast<int64_t>(i)) == static_cast<int64_t>(i)) ++roots;
+  }
+  return roots == 1;
+}
+
+// Vertex fans: the faces around v must form one connected fan.
+void CountNonManifoldVertices(const geometry::Faces& faces, const std::vector<int64_t>& valid_faces, int64_t V,
+                              MeshTopology* t) {
   std::vector<std::vector<int64_t>> vertex_faces(static_cast<size_t>(V));
   for (int64_t f : valid_faces) {
     for (int c = 0; c < 3; ++c) vertex_faces[static_cast<size_t>(faces(f, c))].push_back(f);
@@ -115,28 +144,28 @@ MeshTopology AnalyzeTopology(const geometry::Faces& faces, int64_t num_vertices)
   for (int64_t v = 0; v < V; ++v) {
     const auto& vf = vertex_faces[static_cast<size_t>(v)];
     if (vf.size() < 2) {
-      if (!vf.empty()) ++t.num_nonmanifold_vertices;  // a lone face cannot close around v
+      if (!vf.empty()) ++t->num_nonmanifold_vertices;  // a lone face cannot close around v
       continue;
     }
-    // Union faces that share an edge (v, w).
-    std::vector<int64_t> fan_parent(vf.size());
-    std::iota(fan_parent.begin(), fan_parent.end(), 0);
-    std::unordered_map<int64_t, size_t> first_face_with_neighbour;
-    for (size_t i = 0; i < vf.size(); ++i) {
-      const int64_t f = vf[i];
-      for (int c = 0; c < 3; ++c) {
-        const int64_t w = faces(f, c);
-        if (w == v) continue;
-        auto [it, inserted] = first_face_with_neighbour.emplace(w, i);
-        if (!inserted) Unite(fan_parent, static_cast<int64_t>(it->second), static_cast<int64_t>(i));
-      }
-    }
-    int64_t roots = 0;
-    for (size_t i = 0; i < vf.size(); ++i) {
-      if (FindRoot(fan_parent, static_cast<int64_t>(i)) == static_cast<int64_t>(i)) ++roots;
-    }
-    if (roots != 1) ++t.num_nonmanifold_vertices;
+    if (!IsOneFan(faces, v, vf)) ++t->num_nonmanifold_vertices;
   }
+}
+
+}  // namespace
+
+MeshTopology AnalyzeTopology(const geometry::Faces& faces, int64_t num_vertices) {
+  MeshTopology t;
+  t.num_faces = faces.rows();
+  const int64_t V = std::max<int64_t>(num_vertices, 0);
+  std::vector<char> used(static_cast<size_t>(V), 0);
+  const std::vector<int64_t> valid_faces = ValidFaces(faces, V, &used, &t);
+  for (int64_t v = 0; v < V; ++v) {
+    if (used[static_cast<size_t>(v)]) ++t.num_vertices;
+  }
+  t.num_unreferenced_vertices = V - t.num_vertices;
+  CountEdges(faces, valid_faces, &t);
+  CountComponents(faces, valid_faces, used, &t);
+  CountNonManifoldVertices(faces, valid_faces, V, &t);
   t.euler_characteristic = t.num_vertices - t.num_edges + static_cast<int64_t>(valid_faces.size());
   return t;
 }
