@@ -236,99 +236,116 @@ void AddAtypicalPosture(MotionParams* p, base::Rng& rng, bool legs_free) {
   }
 }
 
-}  // namespace
+// The steps of SampleMotion, in the order it runs them (and so in the order they draw from the generator).
 
-MotionParams SampleMotion(MotionType type, base::Rng& rng, double atypical_probability) {
-  MotionParams p;
-  p.type = type;
-  p.phase0_rad = rng.Uniform(0.0, 2 * kPi);
-  p.heading0_rad = rng.Uniform(-kPi, kPi);
-  p.arm_abduction_rad = rng.Uniform(0.06, 0.25);
-  p.elbow_bend_rad = rng.Uniform(0.1, 0.45);
-  p.trunk_lean_rad = rng.Uniform(-0.02, 0.1);
-  p.sway_amplitude_rad = rng.Uniform(0.01, 0.04);
-  p.sway_hz = rng.Uniform(0.15, 0.45);
-  p.look_phase_rad = rng.Uniform(0.0, 2 * kPi);
-  p.look_hz = rng.Uniform(0.15, 0.35);
+// What every motion has: its phases, heading, arm and trunk carriage, sway, gaze, and a person's
+// idiosyncrasies.
+void SampleCommonTraits(base::Rng& rng, MotionParams* p) {
+  p->phase0_rad = rng.Uniform(0.0, 2 * kPi);
+  p->heading0_rad = rng.Uniform(-kPi, kPi);
+  p->arm_abduction_rad = rng.Uniform(0.06, 0.25);
+  p->elbow_bend_rad = rng.Uniform(0.1, 0.45);
+  p->trunk_lean_rad = rng.Uniform(-0.02, 0.1);
+  p->sway_amplitude_rad = rng.Uniform(0.01, 0.04);
+  p->sway_hz = rng.Uniform(0.15, 0.45);
+  p->look_phase_rad = rng.Uniform(0.0, 2 * kPi);
+  p->look_hz = rng.Uniform(0.15, 0.35);
   // A person's idiosyncrasies: small offsets everywhere.
   for (size_t j = 1; j < 24; ++j) {
-    p.style_offsets[j].flexion = rng.Normal(0.0, 0.04);
-    p.style_offsets[j].abduction = rng.Normal(0.0, 0.03);
-    p.style_offsets[j].twist = rng.Normal(0.0, 0.04);
+    p->style_offsets[j].flexion = rng.Normal(0.0, 0.04);
+    p->style_offsets[j].abduction = rng.Normal(0.0, 0.03);
+    p->style_offsets[j].twist = rng.Normal(0.0, 0.04);
   }
+}
+
+// The parameters of the motion type; returns whether it is a gait (the legs swing).
+bool SampleTypeTraits(MotionType type, base::Rng& rng, MotionParams* p) {
   bool gait = false;
   switch (type) {
     case MotionType::kWalk:
     case MotionType::kCross: {
       gait = true;
-      p.cadence_hz = rng.Uniform(0.8, 1.05);
+      p->cadence_hz = rng.Uniform(0.8, 1.05);
       const double stride_m = rng.Uniform(1.15, 1.65);
-      p.speed_mps = p.cadence_hz * stride_m;
-      p.hip_amplitude_rad = rng.Uniform(0.22, 0.36);
-      p.knee_amplitude_rad = rng.Uniform(0.9, 1.15);
-      p.arm_swing_rad = rng.Uniform(0.12, 0.45);
+      p->speed_mps = p->cadence_hz * stride_m;
+      p->hip_amplitude_rad = rng.Uniform(0.22, 0.36);
+      p->knee_amplitude_rad = rng.Uniform(0.9, 1.15);
+      p->arm_swing_rad = rng.Uniform(0.12, 0.45);
       if (type == MotionType::kCross) {
-        p.heading0_rad = (rng.Bernoulli(0.5) ? 1.0 : -1.0) * rng.Uniform(1.3, 1.85);
-        p.speed_mps *= rng.Uniform(1.0, 1.2);
-        p.look_amplitude_rad = rng.Uniform(0.3, 0.8);
+        p->heading0_rad = (rng.Bernoulli(0.5) ? 1.0 : -1.0) * rng.Uniform(1.3, 1.85);
+        p->speed_mps *= rng.Uniform(1.0, 1.2);
+        p->look_amplitude_rad = rng.Uniform(0.3, 0.8);
       }
       break;
     }
     case MotionType::kRun: {
       gait = true;
-      p.cadence_hz = rng.Uniform(1.3, 1.55);
+      p->cadence_hz = rng.Uniform(1.3, 1.55);
       const double stride_m = rng.Uniform(1.7, 2.5);
-      p.speed_mps = p.cadence_hz * stride_m;
-      p.hip_amplitude_rad = rng.Uniform(0.45, 0.65);
-      p.knee_amplitude_rad = rng.Uniform(1.4, 1.9);
-      p.arm_swing_rad = rng.Uniform(0.45, 0.75);
-      p.elbow_bend_rad = rng.Uniform(1.2, 1.65);
-      p.trunk_lean_rad = rng.Uniform(0.12, 0.28);
+      p->speed_mps = p->cadence_hz * stride_m;
+      p->hip_amplitude_rad = rng.Uniform(0.45, 0.65);
+      p->knee_amplitude_rad = rng.Uniform(1.4, 1.9);
+      p->arm_swing_rad = rng.Uniform(0.45, 0.75);
+      p->elbow_bend_rad = rng.Uniform(1.2, 1.65);
+      p->trunk_lean_rad = rng.Uniform(0.12, 0.28);
       break;
     }
     case MotionType::kStand:
-      p.speed_mps = 0.0;
+      p->speed_mps = 0.0;
       break;
     case MotionType::kTurn: {
       gait = true;
-      p.cadence_hz = rng.Uniform(0.8, 1.1);
-      p.speed_mps = rng.Uniform(0.0, 0.3);
-      p.hip_amplitude_rad = rng.Uniform(0.08, 0.16);
-      p.knee_amplitude_rad = rng.Uniform(0.4, 0.7);
-      p.arm_swing_rad = rng.Uniform(0.05, 0.15);
-      p.turn_rate_rps = (rng.Bernoulli(0.5) ? 1.0 : -1.0) * rng.Uniform(0.7, 1.9);
+      p->cadence_hz = rng.Uniform(0.8, 1.1);
+      p->speed_mps = rng.Uniform(0.0, 0.3);
+      p->hip_amplitude_rad = rng.Uniform(0.08, 0.16);
+      p->knee_amplitude_rad = rng.Uniform(0.4, 0.7);
+      p->arm_swing_rad = rng.Uniform(0.05, 0.15);
+      p->turn_rate_rps = (rng.Bernoulli(0.5) ? 1.0 : -1.0) * rng.Uniform(0.7, 1.9);
       break;
     }
     case MotionType::kWave: {
-      p.wave_right_hand = rng.Bernoulli(0.7);
-      p.wave_hz = rng.Uniform(1.5, 2.6);
-      p.wave_amplitude_rad = rng.Uniform(0.25, 0.5);
+      p->wave_right_hand = rng.Bernoulli(0.7);
+      p->wave_hz = rng.Uniform(1.5, 2.6);
+      p->wave_amplitude_rad = rng.Uniform(0.25, 0.5);
       break;
     }
     case MotionType::kLookAround: {
-      p.look_amplitude_rad = rng.Uniform(0.6, 1.2);
+      p->look_amplitude_rad = rng.Uniform(0.6, 1.2);
       if (rng.Bernoulli(0.5)) {  // strolling while looking around
         gait = true;
-        p.cadence_hz = rng.Uniform(0.7, 0.9);
-        p.speed_mps = p.cadence_hz * rng.Uniform(0.8, 1.2);
-        p.hip_amplitude_rad = rng.Uniform(0.15, 0.25);
-        p.knee_amplitude_rad = rng.Uniform(0.7, 0.95);
-        p.arm_swing_rad = rng.Uniform(0.08, 0.25);
+        p->cadence_hz = rng.Uniform(0.7, 0.9);
+        p->speed_mps = p->cadence_hz * rng.Uniform(0.8, 1.2);
+        p->hip_amplitude_rad = rng.Uniform(0.15, 0.25);
+        p->knee_amplitude_rad = rng.Uniform(0.7, 0.95);
+        p->arm_swing_rad = rng.Uniform(0.08, 0.25);
       }
       break;
     }
   }
-  if (!gait) {
-    p.cadence_hz = 0.0;
-    p.hip_amplitude_rad = 0.0;
-    p.knee_amplitude_rad = 0.0;
-    p.arm_swing_rad = 0.0;
-    // Standing stance: feet apart, knees soft, weight on one leg.
-    p.style_offsets[1].abduction += rng.Uniform(0.0, 0.12);
-    p.style_offsets[2].abduction += rng.Uniform(0.0, 0.12);
-    p.style_offsets[4].flexion += rng.Uniform(0.0, 0.15);
-    p.style_offsets[5].flexion += rng.Uniform(0.0, 0.15);
-  }
+  return gait;
+}
+
+// Without a gait: no leg swing, and a standing stance.
+void SampleStance(base::Rng& rng, MotionParams* p) {
+  p->cadence_hz = 0.0;
+  p->hip_amplitude_rad = 0.0;
+  p->knee_amplitude_rad = 0.0;
+  p->arm_swing_rad = 0.0;
+  // Standing stance: feet apart, knees soft, weight on one leg.
+  p->style_offsets[1].abduction += rng.Uniform(0.0, 0.12);
+  p->style_offsets[2].abduction += rng.Uniform(0.0, 0.12);
+  p->style_offsets[4].flexion += rng.Uniform(0.0, 0.15);
+  p->style_offsets[5].flexion += rng.Uniform(0.0, 0.15);
+}
+
+}  // namespace
+
+MotionParams SampleMotion(MotionType type, base::Rng& rng, double atypical_probability) {
+  MotionParams p;
+  p.type = type;
+  SampleCommonTraits(rng, &p);
+  const bool gait = SampleTypeTraits(type, rng, &p);
+  if (!gait) SampleStance(rng, &p);
   if (rng.Bernoulli(atypical_probability)) AddAtypicalPosture(&p, rng, /*legs_free=*/!gait);
   return p;
 }
