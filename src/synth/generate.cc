@@ -561,10 +561,10 @@ struct SplitArrays {
   std::vector<float> pred_vertices, pred_camera, pred_rotmat, pred_betas, pred_pose, pred_features;
 };
 
-// Assembles the arrays and counts failures and invalid estimates into `summary` (whose failure_counts it starts
-// with every label at 0).
-SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int V, bool learned,
-                           SynthSummary* summary) {
+// The steps of AssembleArrays, in the order it runs them.
+
+// The arrays sized for the records, the predictions NaN until filled.
+SplitArrays SizedArrays(const std::vector<SampleRecord>& records, int V, bool learned) {
   SplitArrays a;
   const int64_t N = static_cast<int64_t>(records.size());
   const int B = static_cast<int>(records[0].betas.size());
@@ -607,52 +607,73 @@ SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int 
   a.pred_betas.assign(n * static_cast<size_t>(PB), kNaNf);
   a.pred_pose.assign(n * 72, kNaNf);
   a.pred_features.assign(n * static_cast<size_t>(PF), kNaNf);
+  return a;
+}
+
+// Sample i's names, ids, ground truth, hidden factors and failure label (F frames per sequence).
+void CopyTruth(const SampleRecord& r, int64_t i, int F, bool learned, SplitArrays* a) {
+  const size_t u = static_cast<size_t>(i);
+  const int B = a->B;
+  const int seq = static_cast<int>(i / F), fr = static_cast<int>(i % F);
+  const std::string name = SampleName(seq, fr);
+  a->imgname[u] = "images/" + name;
+  a->maskname[u] = "masks/" + name;
+  a->failure[u] = learned ? r.failure_class : std::string(ToString(r.failure));
+  a->seq_id[u] = seq;
+  a->frame_id[u] = fr;
+  a->center[2 * u] = r.center.x();
+  a->center[2 * u + 1] = r.center.y();
+  a->scale[u] = r.scale;
+  for (int k = 0; k < 96; ++k) a->S[u * 96 + static_cast<size_t>(k)] = r.S.data()[k];
+  for (int k = 0; k < 72; ++k) a->part[u * 72 + static_cast<size_t>(k)] = r.part.data()[k];
+  for (int k = 0; k < 72; ++k) a->pose[u * 72 + static_cast<size_t>(k)] = r.pose[static_cast<size_t>(k)];
+  for (int k = 0; k < B; ++k) a->shape[u * static_cast<size_t>(B) + static_cast<size_t>(k)] = r.betas[static_cast<size_t>(k)];
+  for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) a->factors[k][u] = r.factors[k];
+  a->total[u] = r.difficulty;
+}
+
+// Sample i's valid estimate: vertices, camera, rotations, pose, betas (zero-padded) and features.
+void CopyPrediction(const SampleRecord& r, int64_t i, SplitArrays* a) {
+  const size_t u = static_cast<size_t>(i);
+  const int V = a->V, PB = a->PB, PF = a->PF;
+  std::copy_n(r.pred_vertices.data(), static_cast<size_t>(V) * 3, a->pred_vertices.data() + u * static_cast<size_t>(V) * 3);
+  std::copy_n(r.camera.data(), 3, a->pred_camera.data() + u * 3);
+  for (int j = 0; j < 24; ++j) {
+    for (int x = 0; x < 3; ++x) {
+      for (int y = 0; y < 3; ++y) {
+        a->pred_rotmat[u * 216 + static_cast<size_t>((j * 3 + x) * 3 + y)] = r.pred_rotations[static_cast<size_t>(j)](x, y);
+      }
+    }
+  }
+  std::copy_n(r.pred_pose.data(), 72, a->pred_pose.data() + u * 72);
+  for (int k = 0; k < PB; ++k) {
+    a->pred_betas[u * static_cast<size_t>(PB) + static_cast<size_t>(k)] =
+        k < static_cast<int>(r.pred_betas.size()) ? r.pred_betas[static_cast<size_t>(k)] : 0.f;
+  }
+  if (static_cast<int>(r.pred_features.size()) == PF) {
+    std::copy_n(r.pred_features.data(), static_cast<size_t>(PF), a->pred_features.data() + u * static_cast<size_t>(PF));
+  }
+}
+
+// Assembles the arrays and counts failures and invalid estimates into `summary` (whose failure_counts it starts
+// with every label at 0).
+SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int V, bool learned,
+                           SynthSummary* summary) {
+  SplitArrays a = SizedArrays(records, V, learned);
   if (learned) {
     for (int i = 0; i < kNumFailureClasses; ++i) summary->failure_counts[std::string(ToString(static_cast<FailureClass>(i)))] = 0;
   } else {
     for (int i = 0; i < kNumFailureModes; ++i) summary->failure_counts[std::string(ToString(static_cast<FailureMode>(i)))] = 0;
   }
-  for (int64_t i = 0; i < N; ++i) {
+  for (int64_t i = 0; i < a.N; ++i) {
     const SampleRecord& r = records[static_cast<size_t>(i)];
-    const size_t u = static_cast<size_t>(i);
-    const int seq = static_cast<int>(i / F), fr = static_cast<int>(i % F);
-    const std::string name = SampleName(seq, fr);
-    a.imgname[u] = "images/" + name;
-    a.maskname[u] = "masks/" + name;
-    a.failure[u] = learned ? r.failure_class : std::string(ToString(r.failure));
-    ++summary->failure_counts[a.failure[u]];
-    a.seq_id[u] = seq;
-    a.frame_id[u] = fr;
-    a.center[2 * u] = r.center.x();
-    a.center[2 * u + 1] = r.center.y();
-    a.scale[u] = r.scale;
-    for (int k = 0; k < 96; ++k) a.S[u * 96 + static_cast<size_t>(k)] = r.S.data()[k];
-    for (int k = 0; k < 72; ++k) a.part[u * 72 + static_cast<size_t>(k)] = r.part.data()[k];
-    for (int k = 0; k < 72; ++k) a.pose[u * 72 + static_cast<size_t>(k)] = r.pose[static_cast<size_t>(k)];
-    for (int k = 0; k < B; ++k) a.shape[u * static_cast<size_t>(B) + static_cast<size_t>(k)] = r.betas[static_cast<size_t>(k)];
-    for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) a.factors[k][u] = r.factors[k];
-    a.total[u] = r.difficulty;
+    CopyTruth(r, i, F, learned, &a);
+    ++summary->failure_counts[a.failure[static_cast<size_t>(i)]];
     if (!r.pred_valid) {  // a NaN row, never zeros (estimator/predictions_file.h)
       ++summary->invalid_estimates;
       continue;
     }
-    std::copy_n(r.pred_vertices.data(), static_cast<size_t>(V) * 3, a.pred_vertices.data() + u * static_cast<size_t>(V) * 3);
-    std::copy_n(r.camera.data(), 3, a.pred_camera.data() + u * 3);
-    for (int j = 0; j < 24; ++j) {
-      for (int x = 0; x < 3; ++x) {
-        for (int y = 0; y < 3; ++y) {
-          a.pred_rotmat[u * 216 + static_cast<size_t>((j * 3 + x) * 3 + y)] = r.pred_rotations[static_cast<size_t>(j)](x, y);
-        }
-      }
-    }
-    std::copy_n(r.pred_pose.data(), 72, a.pred_pose.data() + u * 72);
-    for (int k = 0; k < PB; ++k) {
-      a.pred_betas[u * static_cast<size_t>(PB) + static_cast<size_t>(k)] =
-          k < static_cast<int>(r.pred_betas.size()) ? r.pred_betas[static_cast<size_t>(k)] : 0.f;
-    }
-    if (static_cast<int>(r.pred_features.size()) == PF) {
-      std::copy_n(r.pred_features.data(), static_cast<size_t>(PF), a.pred_features.data() + u * static_cast<size_t>(PF));
-    }
+    CopyPrediction(r, i, &a);
   }
   return a;
 }
