@@ -310,6 +310,54 @@ MonitorOutput MonitorSuite::RunOne(size_t m, const PreparedFrame& prepared, Stre
   return out;
 }
 
+std::vector<double> MonitorSuite::PrepareAndRunPerPerson(const std::vector<Frame>& frames,
+                                                         const std::vector<StreamState*>& states,
+                                                         const std::vector<size_t>& per_person,
+                                                         std::vector<PreparedFrame>* prepared, int threads,
+                                                         std::vector<FrameVerdict>* verdicts) const {
+  const size_t n = frames.size();
+  std::vector<double> own_ms(n, 0.0);
+  base::ParallelFor(
+      static_cast<int64_t>(n),
+      [&](int64_t k) {
+        const size_t i = static_cast<size_t>(k);
+        internal::Stopwatch watch;
+        FrameVerdict& v = (*verdicts)[i];
+        PreparedFrame& pf = (*prepared)[i];
+        preparer_.Prepare(frames[i], &pf);
+        v.frame_valid = pf.valid();
+        v.frame_reason = pf.reason;
+        v.prepare_ms = pf.prepare_ms;
+        v.outputs.resize(monitors_.size());
+        for (size_t m : per_person) v.outputs[m] = RunOne(m, pf, states[i]);
+        own_ms[i] = watch.ElapsedMs();
+      },
+      threads);
+  return own_ms;
+}
+
+void MonitorSuite::RunBatched(size_t m, const std::vector<const PreparedFrame*>& prepared,
+                              const std::vector<StreamState*>& states, std::vector<FrameVerdict>* verdicts) const {
+  const size_t n = prepared.size();
+  const auto& monitor = monitors_[m];
+  std::vector<MonitorOutput> outs;
+  try {
+    outs = monitor->EvaluateBatch(prepared, states);
+  } catch (...) {  // an extra monitor that broke its noexcept promise
+    outs.clear();
+  }
+  for (size_t i = 0; i < n; ++i) {
+    MonitorOutput out = i < outs.size() ? std::move(outs[i])
+                                        : internal::InvalidOutput(monitor->name(),
+                                                                  "internal error: EvaluateBatch returned " +
+                                                                      std::to_string(outs.size()) + " outputs for " +
+                                                                      std::to_string(n) + " frames");
+    if (out.monitor.empty()) out.monitor = monitor->name();
+    if (!out.valid) out.badness = kNaN;
+    (*verdicts)[i].outputs[m] = std::move(out);
+  }
+}
+
 std::vector<FrameVerdict> MonitorSuite::EvaluateBatch(const std::vector<Frame>& frames,
                                                       const std::vector<StreamState*>& states,
                                                       std::vector<PreparedFrame>* prepared, int threads) const noexcept {
@@ -340,47 +388,11 @@ std::vector<FrameVerdict> MonitorSuite::EvaluateBatch(const std::vector<Frame>& 
     for (size_t m = 0; m < monitors_.size(); ++m) (monitors_[m]->batches() ? batched : per_person).push_back(m);
 
     // 1. Per person, in parallel: preparation and the monitors that do not batch.
-    std::vector<double> own_ms(n, 0.0);
-    base::ParallelFor(
-        static_cast<int64_t>(n),
-        [&](int64_t k) {
-          const size_t i = static_cast<size_t>(k);
-          internal::Stopwatch watch;
-          FrameVerdict& v = verdicts[i];
-          PreparedFrame& pf = (*prepared)[i];
-          preparer_.Prepare(frames[i], &pf);
-          v.frame_valid = pf.valid();
-          v.frame_reason = pf.reason;
-          v.prepare_ms = pf.prepare_ms;
-          v.outputs.resize(monitors_.size());
-          for (size_t m : per_person) v.outputs[m] = RunOne(m, pf, states[i]);
-          own_ms[i] = watch.ElapsedMs();
-        },
-        threads);
-
+    const std::vector<double> own_ms = PrepareAndRunPerPerson(frames, states, per_person, prepared, threads, &verdicts);
     // 2. Each batching monitor once over all persons.
     std::vector<const PreparedFrame*> pfs(n);
     for (size_t i = 0; i < n; ++i) pfs[i] = &(*prepared)[i];
-    for (size_t m : batched) {
-      const auto& monitor = monitors_[m];
-      std::vector<MonitorOutput> outs;
-      try {
-        outs = monitor->EvaluateBatch(pfs, states);
-      } catch (...) {  // an extra monitor that broke its noexcept promise
-        outs.clear();
-      }
-      for (size_t i = 0; i < n; ++i) {
-        MonitorOutput out = i < outs.size() ? std::move(outs[i])
-                                            : internal::InvalidOutput(monitor->name(),
-                                                                      "internal error: EvaluateBatch returned " +
-                                                                          std::to_string(outs.size()) + " outputs for " +
-                                                                          std::to_string(n) + " frames");
-        if (out.monitor.empty()) out.monitor = monitor->name();
-        if (!out.valid) out.badness = kNaN;
-        verdicts[i].outputs[m] = std::move(out);
-      }
-    }
-
+    for (size_t m : batched) RunBatched(m, pfs, states, &verdicts);
     // 3. Decisions.
     for (size_t i = 0; i < n; ++i) {
       FrameVerdict& v = verdicts[i];

@@ -208,6 +208,16 @@ class MonitorSuite {
   void Decide(const Frame& frame, FrameVerdict* verdict) const;
   /// Runs monitors_[m] on a prepared frame, fencing exceptions of extra monitors; the output's name and NaN rule.
   MonitorOutput RunOne(size_t m, const PreparedFrame& prepared, StreamState* state) const noexcept;
+  /// EvaluateBatch's first step: per person, in parallel, preparation and the monitors `per_person` (indices of
+  /// monitors_). Fills each verdict's frame fields and those outputs; returns each person's time, ms.
+  std::vector<double> PrepareAndRunPerPerson(const std::vector<Frame>& frames, const std::vector<StreamState*>& states,
+                                             const std::vector<size_t>& per_person,
+                                             std::vector<PreparedFrame>* prepared, int threads,
+                                             std::vector<FrameVerdict>* verdicts) const;
+  /// EvaluateBatch's second step: the batching monitor monitors_[m] once over all persons, fencing exceptions and
+  /// a wrong number of outputs; the output's name and NaN rule as RunOne.
+  void RunBatched(size_t m, const std::vector<const PreparedFrame*>& prepared, const std::vector<StreamState*>& states,
+                  std::vector<FrameVerdict>* verdicts) const;
 
   Options options_;
   FramePreparer preparer_;
