@@ -231,6 +231,16 @@ struct SequenceScene::State {
 
   base::Status Pose(const body::BodyModel& model, const Actor& actor, double t, PosedActor* out,
                     PoseAngles* angles) const;
+  // Steps of SequenceScene::Render.
+  /// The subject's ground truth in the crop camera, the scene camera turned about its centre to look at the
+  /// centre of the person's box.
+  base::Status TruthInCropCamera(const body::BodyModel& model, const PosedActor& posed, int W, int H,
+                                 FrameTruth* truth) const;
+  /// The other pedestrian at time t, drawn over *image (with its contact shadow in the street); its coverage
+  /// joins *occ_mask.
+  base::Status DrawOtherPedestrian(const body::BodyModel& model, double t, const geometry::PinholeCamera& crop_camera,
+                                   const SceneOptions& options, double blur, double haze, cv::Mat* image,
+                                   cv::Mat* occ_mask) const;
 };
 
 base::Status SequenceScene::State::Pose(const body::BodyModel& model, const Actor& actor, double t, PosedActor* out,
@@ -729,6 +739,56 @@ base::StatusOr<SequenceScene> SequenceScene::Create(const body::BodyModel& model
   return scene;
 }
 
+base::Status SequenceScene::State::TruthInCropCamera(const body::BodyModel& model, const PosedActor& posed, int W,
+                                                     int H, FrameTruth* truth) const {
+  geometry::PinholeCamera scene_cam;
+  scene_cam.fx = scene_cam.fy = focal;
+  scene_cam.cx = cx;
+  scene_cam.cy = cy;
+  scene_cam.t = posed.translation;
+  const Eigen::Vector2d box_centre = ImageBoxCentre(scene_cam, posed.body.vertices);
+  const Eigen::Vector3d ray = Eigen::Vector3d((box_centre.x() - cx) / focal, (box_centre.y() - cy) / focal, 1.0).normalized();
+  const Eigen::Matrix3d Q = CropCameraRotation(ray);  // scene camera -> crop camera
+  // GT in the crop camera frame: global orientation Q * R_cb, regenerated through the stored axis-angle.
+  POSEWATCH_RETURN_IF_ERROR(PoseInCropFrame(model, posed.rotations, Q, subject.betas, truth));
+  truth->betas = subject.betas;
+  // Model (crop-frame) points to the scene camera: x_cam = Q^T (x - J0) + J0 + t (rotation about the root joint,
+  // which the forward pass keeps fixed).
+  const Eigen::Vector3d j0 = truth->joints_m.row(0).transpose().cast<double>();
+  truth->camera = scene_cam;
+  truth->camera.R = Q.transpose();
+  truth->camera.t = posed.translation + j0 - Q.transpose() * j0;
+  truth->translation_m = truth->camera.t;
+  truth->image_width = W;
+  truth->image_height = H;
+  return base::Status::Ok();
+}
+
+base::Status SequenceScene::State::DrawOtherPedestrian(const body::BodyModel& model, double t,
+                                                       const geometry::PinholeCamera& crop_camera,
+                                                       const SceneOptions& options, double blur, double haze,
+                                                       cv::Mat* image, cv::Mat* occ_mask) const {
+  const int W = options.image_width, H = options.image_height;
+  PosedActor posed_other;
+  POSEWATCH_RETURN_IF_ERROR(Pose(model, other, t, &posed_other, nullptr));
+  geometry::PinholeCamera cam = crop_camera;
+  cam.R = Eigen::Matrix3d::Identity();  // its mesh is in scene-camera orientation (no crop rotation)
+  cam.t = posed_other.translation;
+  if (options.domain == Domain::kStreet) {
+    DrawContactShadow(image, R_cw, focal, cx, cy, posed_other.ground_w, 0.35, 0.45);
+  }
+  POSEWATCH_ASSIGN_OR_RETURN(internal::PersonLayer ol,
+                             internal::RenderPerson(posed_other.body.vertices, model.faces(), cam, W, H,
+                                                    other.appearance, light, options.raster));
+  internal::CompositePerson(ol, std::max(0.0, blur), haze, image);
+  if (occ_mask->empty()) *occ_mask = cv::Mat::zeros(H, W, CV_8UC1);
+  if (!ol.roi.empty()) {
+    cv::Mat sub = (*occ_mask)(ol.roi);
+    cv::bitwise_or(sub, ol.coverage, sub);
+  }
+  return base::Status::Ok();
+}
+
 base::StatusOr<RenderedFrame> SequenceScene::Render(int frame) const {
   if (frame < 0 || frame >= num_frames_) {
     return base::OutOfRangeError("SequenceScene::Render: frame " + std::to_string(frame) + " outside [0, " +
@@ -745,27 +805,7 @@ base::StatusOr<RenderedFrame> SequenceScene::Render(int frame) const {
   PosedActor posed;
   PoseAngles angles{};
   POSEWATCH_RETURN_IF_ERROR(st.Pose(model, st.subject, t, &posed, &angles));
-  // The crop camera: the scene camera turned about its centre to look at the centre of the person's box.
-  geometry::PinholeCamera scene_cam;
-  scene_cam.fx = scene_cam.fy = st.focal;
-  scene_cam.cx = st.cx;
-  scene_cam.cy = st.cy;
-  scene_cam.t = posed.translation;
-  const Eigen::Vector2d box_centre = ImageBoxCentre(scene_cam, posed.body.vertices);
-  const Eigen::Vector3d ray = Eigen::Vector3d((box_centre.x() - st.cx) / st.focal, (box_centre.y() - st.cy) / st.focal, 1.0).normalized();
-  const Eigen::Matrix3d Q = CropCameraRotation(ray);  // scene camera -> crop camera
-  // GT in the crop camera frame: global orientation Q * R_cb, regenerated through the stored axis-angle.
-  POSEWATCH_RETURN_IF_ERROR(PoseInCropFrame(model, posed.rotations, Q, st.subject.betas, &truth));
-  truth.betas = st.subject.betas;
-  // Model (crop-frame) points to the scene camera: x_cam = Q^T (x - J0) + J0 + t (rotation about the root joint,
-  // which the forward pass keeps fixed).
-  const Eigen::Vector3d j0 = truth.joints_m.row(0).transpose().cast<double>();
-  truth.camera = scene_cam;
-  truth.camera.R = Q.transpose();
-  truth.camera.t = posed.translation + j0 - Q.transpose() * j0;
-  truth.translation_m = truth.camera.t;
-  truth.image_width = W;
-  truth.image_height = H;
+  POSEWATCH_RETURN_IF_ERROR(st.TruthInCropCamera(model, posed, W, H, &truth));
 
   // Person.
   POSEWATCH_ASSIGN_OR_RETURN(internal::PersonLayer layer,
@@ -784,21 +824,8 @@ base::StatusOr<RenderedFrame> SequenceScene::Render(int frame) const {
   cv::Mat occ_mask;
   if (st.occluders.any) occ_mask = st.occluders.mask.clone();
   if (st.has_other) {
-    PosedActor other;
-    POSEWATCH_RETURN_IF_ERROR(st.Pose(model, st.other, t, &other, nullptr));
-    geometry::PinholeCamera cam = truth.camera;
-    cam.R = Eigen::Matrix3d::Identity();  // its mesh is in scene-camera orientation (no crop rotation)
-    cam.t = other.translation;
-    if (street) DrawContactShadow(&out.image, st.R_cw, st.focal, st.cx, st.cy, other.ground_w, 0.35, 0.45);
-    POSEWATCH_ASSIGN_OR_RETURN(internal::PersonLayer ol,
-                               internal::RenderPerson(other.body.vertices, model.faces(), cam, W, H,
-                                                      st.other.appearance, st.light, options_.raster));
-    internal::CompositePerson(ol, std::max(0.0, blur), info_.haze, &out.image);
-    if (occ_mask.empty()) occ_mask = cv::Mat::zeros(H, W, CV_8UC1);
-    if (!ol.roi.empty()) {
-      cv::Mat sub = occ_mask(ol.roi);
-      cv::bitwise_or(sub, ol.coverage, sub);
-    }
+    POSEWATCH_RETURN_IF_ERROR(
+        st.DrawOtherPedestrian(model, t, truth.camera, options_, blur, info_.haze, &out.image, &occ_mask));
   }
   if (st.occluders.any) st.occluders.colour.copyTo(out.image, st.occluders.mask);
 
