@@ -87,6 +87,8 @@ base::StatusOr<FailureMode> FailureModeFromString(std::string_view name) {
                                     "wrong_shape");
 }
 
+// Long on purpose: one check a field, in the order of the fields, so that a new field's range is added (and
+// found) on one line of its own; split into groups it would read no better.
 base::Status SimGraphCmrOptions::Validate() const {
   auto check = [](const char* name, double v, double lo, double hi, bool lo_open) -> base::Status {
     const bool ok = (lo_open ? v > lo : v >= lo) && v <= hi && std::isfinite(v);
