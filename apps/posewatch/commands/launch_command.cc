@@ -122,20 +122,7 @@ class LaunchCommand : public Command {
     }
     std::string addr = "127.0.0.1";
     int port = 0;
-    if (master_.empty()) {
-      if (nnodes_ > 1) return base::InvalidArgumentError("--master: required with --nnodes > 1 (HOST:PORT of node 0)");
-      POSEWATCH_ASSIGN_OR_RETURN(port, FreeLocalPort());
-    } else {
-      const size_t colon = master_.rfind(':');
-      const std::string port_text = colon == std::string::npos ? "" : master_.substr(colon + 1);
-      char* end = nullptr;
-      const long p = port_text.empty() ? 0 : std::strtol(port_text.c_str(), &end, 10);
-      if (colon == 0 || port_text.empty() || *end != '\0' || p < 1 || p > 65535) {
-        return base::InvalidArgumentError("--master: expected HOST:PORT, found '" + master_ + "'");
-      }
-      addr = master_.substr(0, colon);
-      port = static_cast<int>(p);
-    }
+    POSEWATCH_RETURN_IF_ERROR(MasterAddress(&addr, &port));
     const int threads = threads_per_rank_ > 0 ? threads_per_rank_ : std::max(1, base::HardwareThreads() / nproc_);
     const int world = nnodes_ * nproc_;
     POSEWATCH_LOG(kInfo) << "launch: " << nproc_ << " rank(s) here of " << world << ", master " << addr << ":" << port
@@ -151,42 +138,14 @@ class LaunchCommand : public Command {
     std::vector<pid_t> pids;
     for (int local = 0; local < nproc_; ++local) {
       const int rank = node_rank_ * nproc_ + local;
-      std::vector<std::string> env = {"WORLD_SIZE=" + std::to_string(world),
-                                      "RANK=" + std::to_string(rank),
-                                      "LOCAL_RANK=" + std::to_string(local),
-                                      "LOCAL_WORLD_SIZE=" + std::to_string(nproc_),
-                                      "MASTER_ADDR=" + addr,
-                                      "MASTER_PORT=" + std::to_string(port),
-                                      "POSEWATCH_THREADS=" + std::to_string(threads),
-                                      "OMP_NUM_THREADS=" + std::to_string(threads)};
-      for (char** e = environ; *e != nullptr; ++e) {
-        const std::string kv = *e;
-        const std::string key = kv.substr(0, kv.find('='));
-        const bool ours = std::any_of(env.begin(), env.end(),
-                                      [&](const std::string& s) { return s.compare(0, key.size() + 1, key + "=") == 0; });
-        if (!ours) env.push_back(kv);
-      }
+      std::vector<std::string> env = RankEnvironment(rank, local, world, addr, port, threads);
       std::vector<std::string> args = {exe};
       if (global.quiet) args.push_back("--quiet");
       args.insert(args.end(), command_.begin(), command_.end());
-      const pid_t parent = ::getpid();
-      const pid_t pid = ::fork();
+      const pid_t pid = StartRank(exe, &args, &env);
       if (pid < 0) {
         StopAll(pids, SIGKILL);
         return base::UnavailableError(std::string("launch: fork(): ") + std::strerror(errno));
-      }
-      if (pid == 0) {
-        ::setpgid(0, 0);                  // Ctrl-C reaches the launcher, which forwards it once
-        ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // the launcher's death stops the ranks
-        if (::getppid() != parent) ::_exit(1);
-        std::vector<char*> argv, envp;
-        for (std::string& a : args) argv.push_back(a.data());
-        argv.push_back(nullptr);
-        for (std::string& e : env) envp.push_back(e.data());
-        envp.push_back(nullptr);
-        ::execve(exe.c_str(), argv.data(), envp.data());
-        std::fprintf(stderr, "posewatch launch: cannot run %s: %s\n", exe.c_str(), std::strerror(errno));
-        ::_exit(127);
       }
       pids.push_back(pid);
     }
@@ -194,6 +153,65 @@ class LaunchCommand : public Command {
   }
 
  private:
+  // The rendezvous address: --master's HOST:PORT, or a free local port on 127.0.0.1 for one machine.
+  base::Status MasterAddress(std::string* addr, int* port) const {
+    if (master_.empty()) {
+      if (nnodes_ > 1) return base::InvalidArgumentError("--master: required with --nnodes > 1 (HOST:PORT of node 0)");
+      POSEWATCH_ASSIGN_OR_RETURN(*port, FreeLocalPort());
+      return base::Status::Ok();
+    }
+    const size_t colon = master_.rfind(':');
+    const std::string port_text = colon == std::string::npos ? "" : master_.substr(colon + 1);
+    char* end = nullptr;
+    const long p = port_text.empty() ? 0 : std::strtol(port_text.c_str(), &end, 10);
+    if (colon == 0 || port_text.empty() || *end != '\0' || p < 1 || p > 65535) {
+      return base::InvalidArgumentError("--master: expected HOST:PORT, found '" + master_ + "'");
+    }
+    *addr = master_.substr(0, colon);
+    *port = static_cast<int>(p);
+    return base::Status::Ok();
+  }
+
+  // A rank's environment: the rendezvous variables and thread counts, then the launcher's own environment
+  // without the variables set here.
+  std::vector<std::string> RankEnvironment(int rank, int local, int world, const std::string& addr, int port,
+                                           int threads) const {
+    std::vector<std::string> env = {"WORLD_SIZE=" + std::to_string(world),
+                                    "RANK=" + std::to_string(rank),
+                                    "LOCAL_RANK=" + std::to_string(local),
+                                    "LOCAL_WORLD_SIZE=" + std::to_string(nproc_),
+                                    "MASTER_ADDR=" + addr,
+                                    "MASTER_PORT=" + std::to_string(port),
+                                    "POSEWATCH_THREADS=" + std::to_string(threads),
+                                    "OMP_NUM_THREADS=" + std::to_string(threads)};
+    for (char** e = environ; *e != nullptr; ++e) {
+      const std::string kv = *e;
+      const std::string key = kv.substr(0, kv.find('='));
+      const bool ours = std::any_of(env.begin(), env.end(),
+                                    [&](const std::string& s) { return s.compare(0, key.size() + 1, key + "=") == 0; });
+      if (!ours) env.push_back(kv);
+    }
+    return env;
+  }
+
+  // Forks and execs one rank; returns its pid, or -1 when fork() failed (errno says why).
+  static pid_t StartRank(const std::string& exe, std::vector<std::string>* args, std::vector<std::string>* env) {
+    const pid_t parent = ::getpid();
+    const pid_t pid = ::fork();
+    if (pid != 0) return pid;
+    ::setpgid(0, 0);                  // Ctrl-C reaches the launcher, which forwards it once
+    ::prctl(PR_SET_PDEATHSIG, SIGTERM);  // the launcher's death stops the ranks
+    if (::getppid() != parent) ::_exit(1);
+    std::vector<char*> argv, envp;
+    for (std::string& a : *args) argv.push_back(a.data());
+    argv.push_back(nullptr);
+    for (std::string& e : *env) envp.push_back(e.data());
+    envp.push_back(nullptr);
+    ::execve(exe.c_str(), argv.data(), envp.data());
+    std::fprintf(stderr, "posewatch launch: cannot run %s: %s\n", exe.c_str(), std::strerror(errno));
+    ::_exit(127);
+  }
+
   static void StopAll(const std::vector<pid_t>& pids, int sig) {
     for (pid_t p : pids) {
       if (p > 0) ::kill(p, sig);
