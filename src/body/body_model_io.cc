@@ -68,6 +68,61 @@ std::string BaseName(const std::string& path) {
   return slash == std::string::npos ? path : path.substr(slash + 1);
 }
 
+// Steps of BodyModel::LoadNpz.
+
+// kintree_table: row 0 the parents (-1 or its unsigned form for the root), row 1 the joints 0..23 in order.
+base::Status ReadKinematicTree(const io::NpzReader& npz, const std::string& path, BodyModelData* d) {
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<int64_t> kt, ReadInt(npz, "kintree_table", {2, 24}));
+  for (int k = 0; k < 24; ++k) {
+    const int64_t p = kt.data[static_cast<size_t>(k)];
+    if (p == -1 || p == kRootSentinelU32) {
+      d->parents[static_cast<size_t>(k)] = -1;
+    } else if (p < 0 || p >= 24) {
+      return base::InvalidArgumentError(KeyContext(path, "kintree_table") + ": expected parent indices in [0,23] or the "
+                                        "root sentinel -1 / 4294967295, found " + std::to_string(p) + " for joint " +
+                                        std::to_string(k));
+    } else {
+      d->parents[static_cast<size_t>(k)] = static_cast<int>(p);
+    }
+    const int64_t id = kt.data[static_cast<size_t>(24 + k)];
+    if (id != k) {
+      return base::InvalidArgumentError(KeyContext(path, "kintree_table") + ": expected row 1 to list joints 0..23 in "
+                                        "order, found " + std::to_string(id) + " at column " + std::to_string(k));
+    }
+  }
+  return base::Status::Ok();
+}
+
+// f: [F,3] vertex indices, each in [0, V).
+base::Status ReadFaces(const io::NpzReader& npz, const std::string& path, int64_t V, BodyModelData* d) {
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<int64_t> f, ReadInt(npz, "f", {-1, 3}));
+  d->faces.resize(f.dim(0), 3);
+  for (int64_t i = 0; i < f.size(); ++i) {
+    const int64_t idx = f.data[static_cast<size_t>(i)];
+    if (idx < 0 || idx >= V) {
+      return base::InvalidArgumentError(KeyContext(path, "f") + ": expected vertex indices in [0," + std::to_string(V - 1) +
+                                        "], found " + std::to_string(idx) + " in face " + std::to_string(i / 3));
+    }
+    d->faces.data()[i] = static_cast<int32_t>(idx);
+  }
+  return base::Status::Ok();
+}
+
+// face_parts: one body part a face, each below kNumBodyParts.
+base::Status ReadFaceParts(const io::NpzReader& npz, const std::string& path, BodyModelData* d) {
+  POSEWATCH_ASSIGN_OR_RETURN(io::Array<int64_t> fp, ReadInt(npz, "face_parts", {d->faces.rows()}));
+  d->face_parts.resize(fp.data.size());
+  for (size_t i = 0; i < fp.data.size(); ++i) {
+    if (fp.data[i] < 0 || fp.data[i] >= kNumBodyParts) {
+      return base::InvalidArgumentError(KeyContext(path, "face_parts") + ": expected values in [0," +
+                                        std::to_string(kNumBodyParts - 1) + "], found " + std::to_string(fp.data[i]) +
+                                        " for face " + std::to_string(i));
+    }
+    d->face_parts[i] = static_cast<uint8_t>(fp.data[i]);
+  }
+  return base::Status::Ok();
+}
+
 }  // namespace
 
 base::StatusOr<BodyModel> BodyModel::LoadNpz(const std::string& path) {
@@ -90,35 +145,8 @@ base::StatusOr<BodyModel> BodyModel::LoadNpz(const std::string& path) {
   POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> w, ReadFloat(npz, "weights", {V, 24}));
   d.weights = ToMatrix(w.data, V, 24);
 
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<int64_t> kt, ReadInt(npz, "kintree_table", {2, 24}));
-  for (int k = 0; k < 24; ++k) {
-    const int64_t p = kt.data[static_cast<size_t>(k)];
-    if (p == -1 || p == kRootSentinelU32) {
-      d.parents[static_cast<size_t>(k)] = -1;
-    } else if (p < 0 || p >= 24) {
-      return base::InvalidArgumentError(KeyContext(path, "kintree_table") + ": expected parent indices in [0,23] or the "
-                                        "root sentinel -1 / 4294967295, found " + std::to_string(p) + " for joint " +
-                                        std::to_string(k));
-    } else {
-      d.parents[static_cast<size_t>(k)] = static_cast<int>(p);
-    }
-    const int64_t id = kt.data[static_cast<size_t>(24 + k)];
-    if (id != k) {
-      return base::InvalidArgumentError(KeyContext(path, "kintree_table") + ": expected row 1 to list joints 0..23 in "
-                                        "order, found " + std::to_string(id) + " at column " + std::to_string(k));
-    }
-  }
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<int64_t> f, ReadInt(npz, "f", {-1, 3}));
-  d.faces.resize(f.dim(0), 3);
-  for (int64_t i = 0; i < f.size(); ++i) {
-    const int64_t idx = f.data[static_cast<size_t>(i)];
-    if (idx < 0 || idx >= V) {
-      return base::InvalidArgumentError(KeyContext(path, "f") + ": expected vertex indices in [0," + std::to_string(V - 1) +
-                                        "], found " + std::to_string(idx) + " in face " + std::to_string(i / 3));
-    }
-    d.faces.data()[i] = static_cast<int32_t>(idx);
-  }
-
+  POSEWATCH_RETURN_IF_ERROR(ReadKinematicTree(npz, path, &d));
+  POSEWATCH_RETURN_IF_ERROR(ReadFaces(npz, path, V, &d));
   for (const std::string& key : npz.keys()) {
     if (key.rfind(kRegressorPrefix, 0) != 0) continue;
     const std::string name = key.substr(sizeof(kRegressorPrefix) - 1);
@@ -126,18 +154,7 @@ base::StatusOr<BodyModel> BodyModel::LoadNpz(const std::string& path) {
     POSEWATCH_ASSIGN_OR_RETURN(io::Array<float> r, ReadFloat(npz, key, {-1, V}));
     d.regressors[name] = ToMatrix(r.data, r.dim(0), V);
   }
-  if (npz.Has("face_parts")) {
-    POSEWATCH_ASSIGN_OR_RETURN(io::Array<int64_t> fp, ReadInt(npz, "face_parts", {d.faces.rows()}));
-    d.face_parts.resize(fp.data.size());
-    for (size_t i = 0; i < fp.data.size(); ++i) {
-      if (fp.data[i] < 0 || fp.data[i] >= kNumBodyParts) {
-        return base::InvalidArgumentError(KeyContext(path, "face_parts") + ": expected values in [0," +
-                                          std::to_string(kNumBodyParts - 1) + "], found " + std::to_string(fp.data[i]) +
-                                          " for face " + std::to_string(i));
-      }
-      d.face_parts[i] = static_cast<uint8_t>(fp.data[i]);
-    }
-  }
+  if (npz.Has("face_parts")) POSEWATCH_RETURN_IF_ERROR(ReadFaceParts(npz, path, &d));
   if (npz.Has("shape_component_names")) {
     POSEWATCH_ASSIGN_OR_RETURN(d.shape_component_names,
                                npz.GetStrings("shape_component_names", {d.shapedirs.cols()}));
