@@ -108,6 +108,12 @@ if(POSEWATCH_BUILD_TESTS)
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check-doc-paths.py
                      ${CMAKE_CURRENT_SOURCE_DIR}/docs/ARCHITECTURE.md ${CMAKE_CURRENT_SOURCE_DIR}/docs/STYLE.md)
     set_tests_properties(docs.paths_exist PROPERTIES LABELS docs)
+    # No function in src/ or apps/ over 80 lines without a reason in a comment above it (the script's
+    # allow-list names the code other work is splitting); scripts.longest_functions tests the check itself.
+    add_test(NAME style.function_length
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/longest-functions.py --check
+                     ${CMAKE_CURRENT_SOURCE_DIR})
+    set_tests_properties(style.function_length PROPERTIES LABELS style ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
   endif()
   # The header-only helpers every test program may use (tests/testing/: the CLI runner, temporary folders).
   add_library(posewatch_testing INTERFACE)
