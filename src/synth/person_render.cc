@@ -5,6 +5,8 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <utility>
+#include <vector>
 
 namespace posewatch::synth::internal {
 namespace {
@@ -82,43 +84,55 @@ GarmentStyle PantsStyle(base::Rng& rng) {
   return s;
 }
 
-}  // namespace
+// The steps of SampleAppearance, in the order it runs them (and so in the order they draw from the generator).
 
-Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
+// The garments' colours and textures.
+void SampleGarmentStyles(base::Rng& rng, Appearance* a) {
   static const cv::Vec3f kSkin[] = {Rgb(255, 224, 196), Rgb(241, 194, 167), Rgb(224, 172, 138), Rgb(198, 134, 96),
                                     Rgb(160, 105, 70),  Rgb(120, 80, 55),   Rgb(92, 60, 40),    Rgb(70, 45, 30)};
   static const cv::Vec3f kHair[] = {Rgb(25, 20, 18),   Rgb(40, 30, 25),   Rgb(70, 50, 35),
                                     Rgb(170, 140, 90), Rgb(150, 150, 150), Rgb(140, 70, 40)};
   static const cv::Vec3f kShoes[] = {Rgb(20, 20, 22), Rgb(60, 45, 35), Rgb(230, 230, 230), Rgb(90, 90, 95)};
-  Appearance a;
-  const body::BodyModelData& d = model.data();
-  a.garments[static_cast<int>(Garment::kSkin)].colour = Jitter(kSkin[rng.UniformInt(8)], rng, 0.06);
-  a.garments[static_cast<int>(Garment::kSkin)].texture = Texture::kNoise;
-  a.garments[static_cast<int>(Garment::kSkin)].amplitude = 0.04f;
-  a.garments[static_cast<int>(Garment::kHair)].colour = Jitter(kHair[rng.UniformInt(6)], rng, 0.1);
-  a.garments[static_cast<int>(Garment::kHair)].texture = Texture::kNoise;
-  a.garments[static_cast<int>(Garment::kHair)].amplitude = 0.25f;
-  a.garments[static_cast<int>(Garment::kShirt)] = ShirtStyle(rng);
-  a.garments[static_cast<int>(Garment::kPants)] = PantsStyle(rng);
-  a.garments[static_cast<int>(Garment::kShoes)].colour = Jitter(kShoes[rng.UniformInt(4)], rng, 0.08);
+  a->garments[static_cast<int>(Garment::kSkin)].colour = Jitter(kSkin[rng.UniformInt(8)], rng, 0.06);
+  a->garments[static_cast<int>(Garment::kSkin)].texture = Texture::kNoise;
+  a->garments[static_cast<int>(Garment::kSkin)].amplitude = 0.04f;
+  a->garments[static_cast<int>(Garment::kHair)].colour = Jitter(kHair[rng.UniformInt(6)], rng, 0.1);
+  a->garments[static_cast<int>(Garment::kHair)].texture = Texture::kNoise;
+  a->garments[static_cast<int>(Garment::kHair)].amplitude = 0.25f;
+  a->garments[static_cast<int>(Garment::kShirt)] = ShirtStyle(rng);
+  a->garments[static_cast<int>(Garment::kPants)] = PantsStyle(rng);
+  a->garments[static_cast<int>(Garment::kShoes)].colour = Jitter(kShoes[rng.UniformInt(4)], rng, 0.08);
+}
 
-  const bool long_sleeves = rng.Bernoulli(0.45);
-  const bool sleeveless = !long_sleeves && rng.Bernoulli(0.15);
-  const bool long_pants = rng.Bernoulli(0.75);
-  const int hair_style = static_cast<int>(rng.UniformInt(10));  // 0 bald, 1-6 short, 7-9 long
-  const float belt = static_cast<float>(rng.Uniform(0.04, 0.14));
-  const float hairline = static_cast<float>(rng.Uniform(0.5, 0.65));
+// How the clothes are cut and the hair is worn.
+struct Cut {
+  bool long_sleeves = false;
+  bool sleeveless = false;
+  bool long_pants = false;
+  int hair_style = 0;  // 0 bald, 1-6 short, 7-9 long
+  float belt = 0.f;      // m above the pelvis where the shirt ends
+  float hairline = 0.f;  // share of the head's height where the hair starts
+};
 
+Cut SampleCut(base::Rng& rng) {
+  Cut cut;
+  cut.long_sleeves = rng.Bernoulli(0.45);
+  cut.sleeveless = !cut.long_sleeves && rng.Bernoulli(0.15);
+  cut.long_pants = rng.Bernoulli(0.75);
+  cut.hair_style = static_cast<int>(rng.UniformInt(10));
+  cut.belt = static_cast<float>(rng.Uniform(0.04, 0.14));
+  cut.hairline = static_cast<float>(rng.Uniform(0.5, 0.65));
+  return cut;
+}
+
+// Heights (y) of the head's lowest and highest vertex (vertices dominated by the head joint), or a box around
+// the head joint when none is.
+std::pair<float, float> HeadExtent(const body::BodyModelData& d, const geometry::Points3f& J) {
   const geometry::Points3f& T = d.v_template;
-  const geometry::Points3f J = model.RestJoints(nullptr, 0);
-  const int V = static_cast<int>(T.rows()), F = static_cast<int>(d.faces.rows());
-  // Head extent (vertices dominated by the head joint).
   float head_lo = std::numeric_limits<float>::max(), head_hi = -head_lo;
-  std::vector<int> dominant(static_cast<size_t>(V));
-  for (int v = 0; v < V; ++v) {
+  for (int v = 0; v < static_cast<int>(T.rows()); ++v) {
     int best = 0;
     d.weights.row(v).maxCoeff(&best);
-    dominant[static_cast<size_t>(v)] = best;
     if (best == 15) {
       head_lo = std::min(head_lo, T(v, 1));
       head_hi = std::max(head_hi, T(v, 1));
@@ -128,8 +142,58 @@ Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
     head_lo = J(15, 1) - 0.1f;
     head_hi = J(15, 1) + 0.15f;
   }
+  return {head_lo, head_hi};
+}
+
+// The garment of a face with centre c whose dominant joint is j.
+Garment GarmentOfFace(int j, const Eigen::Vector3f& c, const Cut& cut, const geometry::Points3f& J,
+                      std::pair<float, float> head) {
+  const auto [head_lo, head_hi] = head;
   const float pelvis_y = J(0, 1), knee_y = 0.5f * (J(4, 1) + J(5, 1));
-  a.face_garment.assign(static_cast<size_t>(F), static_cast<uint8_t>(Garment::kSkin));
+  Garment g = Garment::kSkin;
+  switch (j) {
+    case 15: {
+      const float rel = (c.y() - head_lo) / (head_hi - head_lo);
+      const bool back = c.z() < J(15, 2) - 0.02f;
+      if (cut.hair_style > 0 && (rel > cut.hairline || (back && rel > (cut.hair_style >= 7 ? 0.05f : 0.35f)))) {
+        g = Garment::kHair;
+      }
+      break;
+    }
+    case 12:
+      g = (cut.hair_style >= 7 && c.z() < J(12, 2) - 0.02f) ? Garment::kHair : Garment::kSkin;
+      break;
+    case 0: case 1: case 2: case 3: case 6: case 9: case 13: case 14:
+      g = c.y() > pelvis_y + cut.belt ? Garment::kShirt : Garment::kPants;
+      if (!cut.long_pants && (j == 1 || j == 2) && c.y() < knee_y + 0.14f) g = Garment::kSkin;
+      break;
+    case 16: case 17:
+      g = cut.sleeveless ? Garment::kSkin : Garment::kShirt;
+      break;
+    case 18: case 19:
+      g = cut.long_sleeves ? Garment::kShirt : Garment::kSkin;
+      break;
+    case 4: case 5:
+      g = cut.long_pants ? Garment::kPants : Garment::kSkin;
+      break;
+    case 7: case 8: case 10: case 11:
+      g = Garment::kShoes;
+      break;
+    default:
+      g = Garment::kSkin;
+      break;
+  }
+  return g;
+}
+
+// Every face's garment, from its centre and its dominant joint.
+void AssignGarments(const body::BodyModel& model, const Cut& cut, Appearance* a) {
+  const body::BodyModelData& d = model.data();
+  const geometry::Points3f& T = d.v_template;
+  const geometry::Points3f J = model.RestJoints(nullptr, 0);
+  const std::pair<float, float> head = HeadExtent(d, J);
+  const int F = static_cast<int>(d.faces.rows());
+  a->face_garment.assign(static_cast<size_t>(F), static_cast<uint8_t>(Garment::kSkin));
   for (int f = 0; f < F; ++f) {
     Eigen::Vector3f c = Eigen::Vector3f::Zero();
     Eigen::Matrix<float, 1, 24> w = Eigen::Matrix<float, 1, 24>::Zero();
@@ -141,48 +205,32 @@ Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
     c /= 3.f;
     int j = 0;
     w.maxCoeff(&j);
-    Garment g = Garment::kSkin;
-    switch (j) {
-      case 15: {
-        const float rel = (c.y() - head_lo) / (head_hi - head_lo);
-        const bool back = c.z() < J(15, 2) - 0.02f;
-        if (hair_style > 0 && (rel > hairline || (back && rel > (hair_style >= 7 ? 0.05f : 0.35f)))) g = Garment::kHair;
-        break;
-      }
-      case 12:
-        g = (hair_style >= 7 && c.z() < J(12, 2) - 0.02f) ? Garment::kHair : Garment::kSkin;
-        break;
-      case 0: case 1: case 2: case 3: case 6: case 9: case 13: case 14:
-        g = c.y() > pelvis_y + belt ? Garment::kShirt : Garment::kPants;
-        if (!long_pants && (j == 1 || j == 2) && c.y() < knee_y + 0.14f) g = Garment::kSkin;
-        break;
-      case 16: case 17:
-        g = sleeveless ? Garment::kSkin : Garment::kShirt;
-        break;
-      case 18: case 19:
-        g = long_sleeves ? Garment::kShirt : Garment::kSkin;
-        break;
-      case 4: case 5:
-        g = long_pants ? Garment::kPants : Garment::kSkin;
-        break;
-      case 7: case 8: case 10: case 11:
-        g = Garment::kShoes;
-        break;
-      default:
-        g = Garment::kSkin;
-        break;
-    }
-    a.face_garment[static_cast<size_t>(f)] = static_cast<uint8_t>(g);
+    a->face_garment[static_cast<size_t>(f)] = static_cast<uint8_t>(GarmentOfFace(j, c, cut, J, head));
   }
+}
+
+// The per-vertex texture noise and stripe coordinate.
+void SampleVertexNoise(const geometry::Points3f& T, base::Rng& rng, Appearance* a) {
+  const int V = static_cast<int>(T.rows());
   const uint64_t noise_seed = rng.NextU64();
   const float cell = static_cast<float>(rng.Uniform(0.03, 0.07));
-  a.vertex_noise.resize(static_cast<size_t>(V));
-  a.vertex_stripe.resize(static_cast<size_t>(V));
+  a->vertex_noise.resize(static_cast<size_t>(V));
+  a->vertex_stripe.resize(static_cast<size_t>(V));
   for (int v = 0; v < V; ++v) {
     const Eigen::Vector3f p = T.row(v).transpose();
-    a.vertex_noise[static_cast<size_t>(v)] = ValueNoise(noise_seed, p, cell) * 0.7f + ValueNoise(noise_seed + 1, p, cell * 0.4f) * 0.3f;
-    a.vertex_stripe[static_cast<size_t>(v)] = p.y();
+    a->vertex_noise[static_cast<size_t>(v)] = ValueNoise(noise_seed, p, cell) * 0.7f + ValueNoise(noise_seed + 1, p, cell * 0.4f) * 0.3f;
+    a->vertex_stripe[static_cast<size_t>(v)] = p.y();
   }
+}
+
+}  // namespace
+
+Appearance SampleAppearance(const body::BodyModel& model, base::Rng& rng) {
+  Appearance a;
+  SampleGarmentStyles(rng, &a);
+  const Cut cut = SampleCut(rng);
+  AssignGarments(model, cut, &a);
+  SampleVertexNoise(model.data().v_template, rng, &a);
   return a;
 }
 
@@ -236,16 +284,12 @@ cv::Vec3f GarmentColour(const Appearance& appearance, int f, int ia, int ib, int
   return col;
 }
 
-}  // namespace
+// The steps of RenderPerson, in the order it runs them.
 
-base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, const geometry::Faces& faces,
-                                         const geometry::PinholeCamera& camera, int width, int height,
-                                         const Appearance& appearance, const Lighting& lighting,
-                                         const render::RasterOptions& raster) {
-  PersonLayer layer;
-  const int V = static_cast<int>(vertices_m.rows()), F = static_cast<int>(faces.rows());
-  Eigen::VectorXf depth;
-  const geometry::Points2f uv = camera.Project(vertices_m, &depth);
+// The projected vertices' bounding box (x0, y0, x1, y1) over the vertices in front of the camera; x1 < x0 when
+// none is.
+Eigen::Vector4f ProjectedBox(const geometry::Points2f& uv, const Eigen::VectorXf& depth) {
+  const int V = static_cast<int>(uv.rows());
   float x0 = std::numeric_limits<float>::max(), y0 = x0, x1 = -x0, y1 = -x0;
   for (int v = 0; v < V; ++v) {
     if (!(depth(v) > 0.f)) continue;
@@ -254,61 +298,51 @@ base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, c
     y0 = std::min(y0, uv(v, 1));
     y1 = std::max(y1, uv(v, 1));
   }
-  if (!(x1 >= x0)) return layer;  // nothing in front of the camera
-  layer.bbox_px = Eigen::Vector4f(x0, y0, x1, y1);
-  layer.height_px = y1 - y0;
-  const int bx0 = static_cast<int>(std::floor(x0)) - 1, by0 = static_cast<int>(std::floor(y0)) - 1;
-  const int bx1 = static_cast<int>(std::ceil(x1)) + 1, by1 = static_cast<int>(std::ceil(y1)) + 1;
-  const cv::Rect full(bx0, by0, bx1 - bx0, by1 - by0);
-  layer.roi = full & cv::Rect(0, 0, width, height);
+  return Eigen::Vector4f(x0, y0, x1, y1);
+}
 
-  // Whole-silhouette area when the box leaves the image (truncation), from a coarse-origin render.
-  auto rasterize_area = [&](const cv::Rect& box, int64_t* count) -> base::Status {
-    if (box.width > 8192 || box.height > 8192) {  // absurdly close persons: count the visible part only
-      *count = -1;
-      return base::Status::Ok();
-    }
-    std::vector<float> xy(static_cast<size_t>(2 * V));
-    for (int v = 0; v < V; ++v) {
-      xy[static_cast<size_t>(2 * v)] = uv(v, 0) - static_cast<float>(box.x);
-      xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(box.y);
-    }
-    render::ScreenMesh mesh{xy.data(), depth.data(), V, faces.data(), F};
-    cv::Mat mask = cv::Mat::zeros(box.height, box.width, CV_8UC1);
-    POSEWATCH_RETURN_IF_ERROR(render::RasterizeSilhouette(mesh, raster, &mask));
-    *count = cv::countNonZero(mask);
-    return base::Status::Ok();
-  };
-
-  if (layer.roi.empty()) {
-    int64_t total = 0;
-    POSEWATCH_RETURN_IF_ERROR(rasterize_area(full, &total));
-    layer.total_pixels = std::max<int64_t>(0, total);
-    return layer;
-  }
-  const cv::Rect& roi = layer.roi;
-  // Coverage and nearest faces through the rasterizer's own camera path, so that the coverage is bit-identical
-  // to render::RenderSilhouette of the same mesh and camera (the ground-truth mask).
-  POSEWATCH_ASSIGN_OR_RETURN(render::FaceIdBuffer full_ids,
-                             render::RenderFaceIds(vertices_m, faces, camera, width, height, raster));
-  render::FaceIdBuffer ids;
-  ids.face_id = full_ids.face_id(roi);
-  std::vector<float> xy(static_cast<size_t>(2 * V));  // ROI-relative screen positions for the shading
+// Positions of the projected vertices relative to the corner of `box`, as x, y pairs.
+std::vector<float> BoxRelativePositions(const geometry::Points2f& uv, const cv::Rect& box) {
+  const int V = static_cast<int>(uv.rows());
+  std::vector<float> xy(static_cast<size_t>(2 * V));
   for (int v = 0; v < V; ++v) {
-    xy[static_cast<size_t>(2 * v)] = uv(v, 0) - static_cast<float>(roi.x);
-    xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(roi.y);
+    xy[static_cast<size_t>(2 * v)] = uv(v, 0) - static_cast<float>(box.x);
+    xy[static_cast<size_t>(2 * v + 1)] = uv(v, 1) - static_cast<float>(box.y);
   }
+  return xy;
+}
 
-  const std::vector<float> shade = VertexShading(vertices_m, faces, camera.R, lighting);
+// Whole-silhouette area when the box leaves the image (truncation), from a coarse-origin render; -1 for absurdly
+// close persons, of whom only the visible part is counted.
+base::Status RasterizedArea(const geometry::Points2f& uv, const Eigen::VectorXf& depth, const geometry::Faces& faces,
+                            const render::RasterOptions& raster, const cv::Rect& box, int64_t* count) {
+  if (box.width > 8192 || box.height > 8192) {
+    *count = -1;
+    return base::Status::Ok();
+  }
+  const int V = static_cast<int>(uv.rows()), F = static_cast<int>(faces.rows());
+  std::vector<float> xy = BoxRelativePositions(uv, box);
+  render::ScreenMesh mesh{xy.data(), depth.data(), V, faces.data(), F};
+  cv::Mat mask = cv::Mat::zeros(box.height, box.width, CV_8UC1);
+  POSEWATCH_RETURN_IF_ERROR(render::RasterizeSilhouette(mesh, raster, &mask));
+  *count = cv::countNonZero(mask);
+  return base::Status::Ok();
+}
 
-  layer.colour.create(roi.height, roi.width, CV_32FC3);
-  layer.colour.setTo(cv::Scalar::all(0));
-  layer.coverage = cv::Mat::zeros(roi.height, roi.width, CV_8UC1);
+// Colours every covered pixel of the ROI from its nearest face (barycentric shading and garment colour) and marks
+// the coverage; returns the number of covered pixels.
+int64_t ShadeCoveredPixels(const cv::Mat& face_id, const geometry::Faces& faces, const std::vector<float>& xy,
+                           const std::vector<float>& shade, const Appearance& appearance, const Lighting& lighting,
+                           PersonLayer* layer) {
+  const cv::Rect& roi = layer->roi;
+  layer->colour.create(roi.height, roi.width, CV_32FC3);
+  layer->colour.setTo(cv::Scalar::all(0));
+  layer->coverage = cv::Mat::zeros(roi.height, roi.width, CV_8UC1);
   int64_t covered = 0;
   for (int r = 0; r < roi.height; ++r) {
-    const int32_t* id = ids.face_id.ptr<int32_t>(r);
-    cv::Vec3f* out = layer.colour.ptr<cv::Vec3f>(r);
-    uint8_t* cov = layer.coverage.ptr<uint8_t>(r);
+    const int32_t* id = face_id.ptr<int32_t>(r);
+    cv::Vec3f* out = layer->colour.ptr<cv::Vec3f>(r);
+    uint8_t* cov = layer->coverage.ptr<uint8_t>(r);
     const float py = static_cast<float>(r) + 0.5f;
     for (int c = 0; c < roi.width; ++c) {
       const int f = id[c];
@@ -333,11 +367,48 @@ base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, c
       for (int k = 0; k < 3; ++k) out[c][k] = std::min(255.f, 255.f * col[k] * lighting.tint[k] * s);
     }
   }
+  return covered;
+}
+
+}  // namespace
+
+base::StatusOr<PersonLayer> RenderPerson(const geometry::Points3f& vertices_m, const geometry::Faces& faces,
+                                         const geometry::PinholeCamera& camera, int width, int height,
+                                         const Appearance& appearance, const Lighting& lighting,
+                                         const render::RasterOptions& raster) {
+  PersonLayer layer;
+  Eigen::VectorXf depth;
+  const geometry::Points2f uv = camera.Project(vertices_m, &depth);
+  const Eigen::Vector4f box = ProjectedBox(uv, depth);
+  const float x0 = box(0), y0 = box(1), x1 = box(2), y1 = box(3);
+  if (!(x1 >= x0)) return layer;  // nothing in front of the camera
+  layer.bbox_px = box;
+  layer.height_px = y1 - y0;
+  const int bx0 = static_cast<int>(std::floor(x0)) - 1, by0 = static_cast<int>(std::floor(y0)) - 1;
+  const int bx1 = static_cast<int>(std::ceil(x1)) + 1, by1 = static_cast<int>(std::ceil(y1)) + 1;
+  const cv::Rect full(bx0, by0, bx1 - bx0, by1 - by0);
+  layer.roi = full & cv::Rect(0, 0, width, height);
+
+  if (layer.roi.empty()) {
+    int64_t total = 0;
+    POSEWATCH_RETURN_IF_ERROR(RasterizedArea(uv, depth, faces, raster, full, &total));
+    layer.total_pixels = std::max<int64_t>(0, total);
+    return layer;
+  }
+  const cv::Rect& roi = layer.roi;
+  // Coverage and nearest faces through the rasterizer's own camera path, so that the coverage is bit-identical
+  // to render::RenderSilhouette of the same mesh and camera (the ground-truth mask).
+  POSEWATCH_ASSIGN_OR_RETURN(render::FaceIdBuffer full_ids,
+                             render::RenderFaceIds(vertices_m, faces, camera, width, height, raster));
+  const cv::Mat face_id = full_ids.face_id(roi);
+  const std::vector<float> xy = BoxRelativePositions(uv, roi);  // ROI-relative screen positions for the shading
+  const std::vector<float> shade = VertexShading(vertices_m, faces, camera.R, lighting);
+  const int64_t covered = ShadeCoveredPixels(face_id, faces, xy, shade, appearance, lighting, &layer);
   layer.visible_pixels = covered;
   layer.total_pixels = covered;
   if (full != layer.roi) {
     int64_t total = 0;
-    POSEWATCH_RETURN_IF_ERROR(rasterize_area(full, &total));
+    POSEWATCH_RETURN_IF_ERROR(RasterizedArea(uv, depth, faces, raster, full, &total));
     layer.total_pixels = total < 0 ? covered : std::max(total, covered);
   }
   return layer;
