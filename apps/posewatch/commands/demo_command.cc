@@ -69,17 +69,15 @@ struct Preset {
 
 // quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples.
 // The whole demo must fit 18 minutes on a 2-core CPU. The estimator is what the rest is judged on, so it gets
-// the largest share: 5 000 renders, 12 epochs and at most 640 s for rendering and training (its learning-rate
-// schedule is fitted to the budget), in bf16 where the CPU has it. Ten epochs of these renders still improved at
-// their last epoch and fitted the training renders no better than held-out ones (train 125, held-out 128 mm), so
-// the extra minute goes to more passes rather than more renders. ATOM's three ablations (Table II) would cost as much
+// the largest share: 5 000 renders and at most 600 s for rendering and training (its learning-rate schedule is
+// fitted to the budget), in bf16 where the CPU has it. ATOM's three ablations (Table II) would cost as much
 // again and are trained by the full preset only. `train-estimator`'s own defaults are the longer schedule that
 // meets the accuracy goal; `demo --estimator FILE.pt` watches such a model instead.
 Preset QuickPreset() {
   Preset p;
   p.estimator.samples = 5000;
-  p.estimator.epochs = 12;
-  p.estimator.time_budget_s = 640;
+  p.estimator.epochs = 10;
+  p.estimator.time_budget_s = 600;
   p.studio_sequences = 100;
   p.studio_frames = 20;
   p.street_sequences = 40;
