@@ -77,7 +77,7 @@ endif()
 
 # Modules in dependency order (a module may depend only on modules before it). A module folder that does not
 # exist yet, or whose posewatch:: dependencies are not built, is skipped with a warning.
-set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors eval learn deploy report pipeline video)
+set(POSEWATCH_MODULES base io geometry body render metrics estimator data synth monitors eval learn deploy report pipeline video)
 foreach(module IN LISTS POSEWATCH_MODULES)
   if((module STREQUAL "learn" OR module STREQUAL "deploy") AND NOT POSEWATCH_WITH_TORCH)
     continue()

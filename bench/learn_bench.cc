@@ -17,13 +17,13 @@
 #include <memory>
 #include <unistd.h>
 
-#include "learn/atom_net.h"
-#include "learn/segmenter_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/segmenter/segmenter_net.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
-#include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_dataset_source.h"
+#include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_train_dataset.h"
 #include "posewatch/learn/precision.h"
 #include "posewatch/learn/segmentation_sources.h"

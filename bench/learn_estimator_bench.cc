@@ -14,9 +14,9 @@
 
 #include <memory>
 
-#include "learn/hmr_data.h"
-#include "learn/hmr_loss.h"
-#include "learn/hmr_net.h"
+#include "learn/hmr/hmr_data.h"
+#include "learn/hmr/hmr_loss.h"
+#include "learn/hmr/hmr_net.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/hmr_estimator.h"

@@ -1,5 +1,7 @@
 # posewatch_add_module(NAME SOURCES a.cc b.cc DEPS posewatch::base Eigen3::Eigen ...)
 #   Builds the static library posewatch_<NAME> with the alias posewatch::<NAME>, public headers in include/.
+#   Without SOURCES the module is headers only (an interface, like `estimator`): an INTERFACE library of the same
+#   names, so that dependants link it like any other module and the layering check sees its DEPS.
 # True (in OUT) when every posewatch:: target among the given dependencies exists.
 function(posewatch_deps_available out)
   set(ok TRUE)
@@ -17,6 +19,21 @@ function(posewatch_add_module name)
   posewatch_deps_available(deps_ok ${ARG_DEPS} ${ARG_PRIVATE_DEPS})
   if(NOT deps_ok)
     message(WARNING "posewatch: module '${name}' skipped: it needs ${POSEWATCH_MISSING_DEP}, which is not built")
+    return()
+  endif()
+  if(NOT ARG_SOURCES)
+    if(ARG_PRIVATE_DEPS)
+      message(FATAL_ERROR "posewatch: module '${name}' has no sources, so PRIVATE_DEPS (${ARG_PRIVATE_DEPS}) mean nothing")
+    endif()
+    add_library(posewatch_${name} INTERFACE)
+    add_library(posewatch::${name} ALIAS posewatch_${name})
+    target_include_directories(posewatch_${name}
+      INTERFACE $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include>
+                $<BUILD_INTERFACE:${CMAKE_BINARY_DIR}/generated>
+                $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+    target_link_libraries(posewatch_${name} INTERFACE ${ARG_DEPS})
+    set_target_properties(posewatch_${name} PROPERTIES EXPORT_NAME ${name})
+    install(TARGETS posewatch_${name} EXPORT posewatchTargets COMPONENT dev)
     return()
   endif()
   add_library(posewatch_${name} STATIC ${ARG_SOURCES})

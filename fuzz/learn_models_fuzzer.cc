@@ -18,7 +18,7 @@
 #include <string>
 
 #include "fuzz_util.h"
-#include "learn/checkpoint.h"
+#include "learn/training/checkpoint.h"
 #include "learn_models_seeds.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/atom_model.h"

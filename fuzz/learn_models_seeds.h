@@ -15,7 +15,7 @@
 #include <cstdint>
 #include <vector>
 
-#include "learn/checkpoint.h"
+#include "learn/training/checkpoint.h"
 #include "posewatch/learn/probe_model.h"
 
 namespace posewatch::fuzz {

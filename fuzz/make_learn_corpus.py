@@ -8,7 +8,7 @@ Each input is a generated seed (fuzz/learn_models_seeds.cc) with one same-length
 state JSON (an unchanged length keeps the pickled string valid), and the record's CRC-32 rewritten in its data
 descriptor and the central directory, so that the input passes io::VerifyZipArchive and reaches the JSON. A JSON field of the wrong type (`"format": 5`) made nlohmann's value() throw out of the loaders; a float
 beyond an integer's range (`1e300`) was converted with an undefined cast. All six crashed the harness before
-src/learn/json_fields.h; each must now load as kDataLoss.
+src/learn/nn/json_fields.h; each must now load as kDataLoss.
 
 hmr_corrupt_code_record_libtorch_segv is not made here: it is the harness's own find (a posewatch-hmr archive
 with `__parameters__` changed to `__phrameters__` in its TorchScript code record and one byte of data.pkl

@@ -1,7 +1,7 @@
 // python/src/learn.cc — posewatch.HmrEstimator: the learned `posewatch-hmr` estimator (LibTorch builds only).
 //
 // The network posewatch trains and then watches (learn/hmr_estimator.h), as an ImageEstimator: (image, box) in,
-// GraphCMR's outputs out — the arrays `posewatch estimate` writes (estimator/predictions_file.h), with the same
+// GraphCMR's outputs out — the arrays `posewatch estimate` writes (data/predictions_file.h), with the same
 // names: pred_vertices, pred_camera, pred_rotmat, pred_betas, pred_pose. A request the network cannot process
 // (an unusable box) is not an error: its `valid` is False, `reason` says why and its arrays are NaN, as the
 // CLI's rows are. Only this file includes posewatch/learn headers that mention the estimator; none of them
@@ -130,7 +130,7 @@ std::vector<estimator::Estimate> Run(const learn::HmrEstimator& est,
                                      const std::vector<estimator::EstimateRequest>& requests) {
   py::gil_scoped_release release;
   // EstimateBatch takes up to max_batch() requests at a time (ImageEstimator's contract); chunk as
-  // estimator::EstimateDataset does, so a batch gives the numbers `posewatch estimate` gives.
+  // data::EstimateDataset does, so a batch gives the numbers `posewatch estimate` gives.
   std::vector<estimator::Estimate> out;
   out.reserve(requests.size());
   const size_t chunk = static_cast<size_t>(std::max(1, est.max_batch()));

@@ -1,4 +1,4 @@
-#include "posewatch/estimator/estimate_dataset.h"
+#include "posewatch/data/estimate_dataset.h"
 
 #include <algorithm>
 #include <chrono>
@@ -7,7 +7,7 @@
 
 #include "posewatch/base/threads.h"
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 
 base::Status EstimateDatasetOptions::Validate() const {
   if (batch < 0) {
@@ -31,7 +31,7 @@ std::string DatasetEstimates::BriefReport() const {
   return s;
 }
 
-base::StatusOr<DatasetEstimates> EstimateDataset(const data::Dataset& dataset, const ImageEstimator& estimator,
+base::StatusOr<DatasetEstimates> EstimateDataset(const Dataset& dataset, const estimator::ImageEstimator& estimator,
                                                  const EstimateDatasetOptions& options) {
   const auto t0 = std::chrono::steady_clock::now();
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
@@ -48,14 +48,14 @@ base::StatusOr<DatasetEstimates> EstimateDataset(const data::Dataset& dataset, c
   DatasetEstimates out;
   out.estimator_name = estimator.name();
   out.estimates.reserve(static_cast<size_t>(n));
-  std::vector<EstimateRequest> requests;
+  std::vector<estimator::EstimateRequest> requests;
   std::vector<std::string> load_errors;
   for (int64_t begin = 0; begin < n; begin += batch) {
     if (base::CancellationRequested()) {
       return base::CancelledError("estimate: cancelled after " + std::to_string(begin) + " samples");
     }
     const int64_t count = std::min(batch, n - begin);
-    requests.assign(static_cast<size_t>(count), EstimateRequest{});
+    requests.assign(static_cast<size_t>(count), estimator::EstimateRequest{});
     load_errors.assign(static_cast<size_t>(count), std::string());
     // Only the image and the box: the estimator's whole view of a sample.
     base::ParallelFor(
@@ -71,17 +71,17 @@ base::StatusOr<DatasetEstimates> EstimateDataset(const data::Dataset& dataset, c
           }
         },
         options.threads);
-    std::vector<Estimate> got = estimator.EstimateBatch(requests);
+    std::vector<estimator::Estimate> got = estimator.EstimateBatch(requests);
     if (static_cast<int64_t>(got.size()) != count) {
       return base::InternalError("estimate: " + estimator.name() + " returned " + std::to_string(got.size()) +
                                  " outputs for " + std::to_string(count) + " requests (samples " +
                                  std::to_string(begin) + ".." + std::to_string(begin + count - 1) + ")");
     }
     for (int64_t k = 0; k < count; ++k) {
-      Estimate& e = got[static_cast<size_t>(k)];
+      estimator::Estimate& e = got[static_cast<size_t>(k)];
       const std::string& load_error = load_errors[static_cast<size_t>(k)];
       if (!load_error.empty()) {  // the estimator saw an empty image; say why it was empty
-        e = Estimate{};
+        e = estimator::Estimate{};
         e.reason = "image: " + load_error;
       }
       if (!e.valid) {
@@ -99,4 +99,4 @@ base::StatusOr<DatasetEstimates> EstimateDataset(const data::Dataset& dataset, c
   return out;
 }
 
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data

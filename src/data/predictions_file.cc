@@ -1,10 +1,10 @@
-#include "posewatch/estimator/predictions_file.h"
+#include "posewatch/data/predictions_file.h"
 
 #include <limits>
 
 #include "posewatch/io/npy.h"
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 namespace {
 
 std::string Extents(int64_t v, int64_t b, int64_t f) {
@@ -13,11 +13,11 @@ std::string Extents(int64_t v, int64_t b, int64_t f) {
 
 }  // namespace
 
-base::StatusOr<PredictionsShape> InferPredictionsShape(const std::vector<Estimate>& estimates) {
+base::StatusOr<PredictionsShape> InferPredictionsShape(const std::vector<estimator::Estimate>& estimates) {
   int64_t first = -1;
   PredictionsShape shape;
   for (size_t i = 0; i < estimates.size(); ++i) {
-    const Estimate& e = estimates[i];
+    const estimator::Estimate& e = estimates[i];
     if (!e.valid) continue;
     const int64_t v = e.vertices.rows();
     const int b = static_cast<int>(e.betas.size());
@@ -39,7 +39,7 @@ base::StatusOr<PredictionsShape> InferPredictionsShape(const std::vector<Estimat
   return shape;
 }
 
-base::Status WritePredictionsNpz(const std::string& path, const std::vector<Estimate>& estimates,
+base::Status WritePredictionsNpz(const std::string& path, const std::vector<estimator::Estimate>& estimates,
                                  const PredictionsShape& shape) {
   if (shape.num_vertices <= 0 || shape.num_betas <= 0 || shape.num_features < 0) {
     return base::InvalidArgumentError(path + ": PredictionsShape: expected V > 0, B > 0 and F >= 0, found " +
@@ -53,7 +53,7 @@ base::Status WritePredictionsNpz(const std::string& path, const std::vector<Esti
       rotmat(static_cast<size_t>(n * 216), kNaN), betas(static_cast<size_t>(n * B), kNaN),
       pose(static_cast<size_t>(n * 72), kNaN), features(static_cast<size_t>(n * F), kNaN);
   for (int64_t i = 0; i < n; ++i) {
-    const Estimate& e = estimates[static_cast<size_t>(i)];
+    const estimator::Estimate& e = estimates[static_cast<size_t>(i)];
     if (!e.valid) continue;
     if (e.vertices.rows() != V || static_cast<int64_t>(e.betas.size()) != B ||
         static_cast<int64_t>(e.features.size()) != F) {
@@ -85,9 +85,9 @@ base::Status WritePredictionsNpz(const std::string& path, const std::vector<Esti
   return out.Write(path, /*compressed=*/false);
 }
 
-base::Status WritePredictionsNpz(const std::string& path, const std::vector<Estimate>& estimates) {
+base::Status WritePredictionsNpz(const std::string& path, const std::vector<estimator::Estimate>& estimates) {
   POSEWATCH_ASSIGN_OR_RETURN(PredictionsShape shape, InferPredictionsShape(estimates));
   return WritePredictionsNpz(path, estimates, shape);
 }
 
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data

@@ -12,13 +12,13 @@
 #include <sstream>
 
 #include "deploy/onnx_graph.h"
-#include "learn/atom_net.h"
-#include "learn/hmr_net.h"
-#include "learn/probe_net.h"
-#include "learn/segmenter_net.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/probe/probe_net.h"
+#include "learn/segmenter/segmenter_net.h"
 #include "posewatch/base/file.h"
-#include "posewatch/io/npy.h"
 #include "posewatch/base/version.h"
+#include "posewatch/io/npy.h"
 
 namespace posewatch::deploy {
 namespace {

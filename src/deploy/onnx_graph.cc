@@ -2,7 +2,7 @@
 
 #include <stdexcept>
 
-#include "learn/atom_net.h"
+#include "learn/nn/atom_net.h"
 
 namespace posewatch::deploy::internal {
 namespace {

@@ -13,10 +13,10 @@
 #include <map>
 #include <sstream>
 
-#include "learn/atom_net.h"
-#include "learn/hmr_net.h"
-#include "learn/segmenter_net.h"
-#include "learn/torch_body.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/torch_body.h"
+#include "learn/segmenter/segmenter_net.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/range_check.h"
 #include "posewatch/data/dataset.h"

@@ -632,7 +632,7 @@ SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int 
     for (int k = 0; k < B; ++k) a.shape[u * static_cast<size_t>(B) + static_cast<size_t>(k)] = r.betas[static_cast<size_t>(k)];
     for (size_t k = 0; k < kHiddenFactorNames.size(); ++k) a.factors[k][u] = r.factors[k];
     a.total[u] = r.difficulty;
-    if (!r.pred_valid) {  // a NaN row, never zeros (estimator/predictions_file.h)
+    if (!r.pred_valid) {  // a NaN row, never zeros (data/predictions_file.h)
       ++summary->invalid_estimates;
       continue;
     }

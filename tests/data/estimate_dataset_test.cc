@@ -1,6 +1,6 @@
 // EstimateDataset: row order, batching, invalid samples, errors, cancellation, and that only the image and the
 // box reach the estimator.
-#include "posewatch/estimator/estimate_dataset.h"
+#include "posewatch/data/estimate_dataset.h"
 
 #include <gtest/gtest.h>
 
@@ -8,12 +8,14 @@
 #include <fstream>
 
 #include "body/tiny_model.h"
-#include "estimator/fake_estimator.h"
-#include "estimator/ground_truth_util.h"
+#include "data/fake_estimator.h"
+#include "data/ground_truth_util.h"
 #include "posewatch/data/dataset.h"
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 namespace {
+
+using estimator::Estimate;
 
 using testing::FakeImageEstimator;
 using testing::TinySplit;
@@ -168,4 +170,4 @@ TEST(EstimateDataset, OutputsAreBitIdenticalWhenEveryGroundTruthArrayIsZeroed) {
 }
 
 }  // namespace
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data

@@ -1,4 +1,4 @@
-// tests/estimator/fake_estimator.h — an ImageEstimator test double and a tiny synthetic split for the estimator
+// tests/data/fake_estimator.h — an ImageEstimator test double and a tiny synthetic split for the estimator
 // tests.
 //
 // FakeImageEstimator's outputs are a fixed function of the pixels inside the box and of the box: the built-in
@@ -25,7 +25,11 @@
 #include "posewatch/render/crop_image.h"
 #include "posewatch/synth/generate.h"
 
-namespace posewatch::estimator::testing {
+namespace posewatch::data::testing {
+
+using estimator::Estimate;
+using estimator::EstimateRequest;
+using estimator::ImageEstimator;
 
 class FakeImageEstimator : public ImageEstimator {
  public:
@@ -102,4 +106,4 @@ inline std::string TinySplit(const std::string& tag, int sequences = 2, int fram
   return dir;
 }
 
-}  // namespace posewatch::estimator::testing
+}  // namespace posewatch::data::testing

@@ -1,4 +1,4 @@
-// tests/estimator/ground_truth_util.h — blanking every ground-truth array of a split, for the "the estimator never
+// tests/data/ground_truth_util.h — blanking every ground-truth array of a split, for the "the estimator never
 // reads ground truth" tests.
 #pragma once
 
@@ -11,7 +11,7 @@
 
 #include "posewatch/io/npy.h"
 
-namespace posewatch::estimator::testing {
+namespace posewatch::data::testing {
 
 /// Rewrites DIR/dataset.npz with S, part, pose and shape set to zero, and every mask PNG listed in `maskname`
 /// with an all-black image of the same size. Returns the number of arrays zeroed (4 for a synthetic split).
@@ -46,4 +46,4 @@ inline int ZeroGroundTruth(const std::string& dir) {
   return zeroed;
 }
 
-}  // namespace posewatch::estimator::testing
+}  // namespace posewatch::data::testing

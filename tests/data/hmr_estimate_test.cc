@@ -11,18 +11,20 @@
 #include <filesystem>
 #include <fstream>
 
-#include "estimator/fake_estimator.h"
-#include "estimator/ground_truth_util.h"
+#include "data/fake_estimator.h"
+#include "data/ground_truth_util.h"
 #include "posewatch/base/file.h"
 #include "posewatch/data/dataset.h"
-#include "posewatch/estimator/estimate_dataset.h"
+#include "posewatch/data/estimate_dataset.h"
 #include "posewatch/io/npy.h"
 #include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/hmr_estimator.h"
 #include "testing/cli_runner.h"
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 namespace {
+
+using estimator::Estimate;
 namespace fs = std::filesystem;
 using testing::FreshTempDir;
 using testing::TinySplit;
@@ -188,4 +190,4 @@ TEST_F(EstimateCli, SynthWithTheEstimatorFileNamesPosewatchHmrInMeta) {
 }
 
 }  // namespace
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data

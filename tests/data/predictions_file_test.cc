@@ -1,20 +1,22 @@
 // The predictions file: keys, dtypes, shapes, row order, NaN rows for invalid estimates, and the data module
 // reading it back through the --predictions override.
-#include "posewatch/estimator/predictions_file.h"
+#include "posewatch/data/predictions_file.h"
 
 #include <gtest/gtest.h>
 
 #include <cmath>
 #include <filesystem>
 
-#include "estimator/fake_estimator.h"
+#include "data/fake_estimator.h"
 #include "posewatch/data/dataset.h"
+#include "posewatch/data/estimate_dataset.h"
 #include "posewatch/data/true_losses.h"
-#include "posewatch/estimator/estimate_dataset.h"
 #include "posewatch/io/npy.h"
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 namespace {
+
+using estimator::Estimate;
 
 using testing::FakeImageEstimator;
 using testing::FreshTempDir;
@@ -150,10 +152,12 @@ TEST(WritePredictionsNpz, ReadsBackThroughThePredictionsOverrideWithNaNRowsAsNoO
 }
 
 }  // namespace
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 namespace {
+
+using estimator::Estimate;
 
 TEST(WritePredictionsNpz, WritesFeaturesWhenTheEstimatesCarryThemWithNaNRowsForInvalid) {
   const std::string path = FreshTempDir("features") + "/pred.npz";
@@ -176,4 +180,4 @@ TEST(WritePredictionsNpz, WritesFeaturesWhenTheEstimatesCarryThemWithNaNRowsForI
 }
 
 }  // namespace
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data

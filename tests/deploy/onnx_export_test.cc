@@ -13,13 +13,13 @@
 #include <map>
 #include <random>
 
-#include "learn/atom_net.h"
-#include "learn/hmr_net.h"
-#include "learn/probe_net.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/torch_body.h"
+#include "learn/probe/probe_net.h"
 #include "learn/scoped_dir.h"
-#include "learn/segmenter_net.h"
+#include "learn/segmenter/segmenter_net.h"
 #include "learn/tiny_split.h"
-#include "learn/torch_body.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/deploy/onnx_export.h"
 #include "posewatch/learn/atom_model.h"

@@ -7,7 +7,7 @@
 #include <filesystem>
 #include <fstream>
 
-#include "learn/atom_net.h"
+#include "learn/nn/atom_net.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/learn/torch_runtime.h"
 

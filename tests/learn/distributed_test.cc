@@ -1,7 +1,8 @@
-// Tests of data-parallel training (learn/distributed.h, src/learn/process_group.h, sync_batch_norm.h): the options
-// and torchrun's environment, the collectives and their failures, synchronised BatchNorm against one BatchNorm
-// over the whole batch, and 2 ranks × batch 8 against 1 process × batch 16. The ranks are threads of this process
-// (each with its own c10d process group over 127.0.0.1); tests/cli runs real processes through `posewatch launch`.
+// Tests of data-parallel training (learn/distributed.h, src/learn/distributed/process_group.h, sync_batch_norm.h):
+// the options and torchrun's environment, the collectives and their failures, synchronised BatchNorm against one
+// BatchNorm over the whole batch, and 2 ranks × batch 8 against 1 process × batch 16. The ranks are threads of this
+// process (each with its own c10d process group over 127.0.0.1); tests/cli runs real processes through
+// `posewatch launch`.
 #include "posewatch/learn/distributed.h"
 
 #include <gtest/gtest.h>
@@ -15,10 +16,10 @@
 #include <thread>
 #include <vector>
 
-#include "learn/atom_net.h"
-#include "learn/hmr_net.h"
-#include "learn/process_group.h"
-#include "learn/sync_batch_norm.h"
+#include "learn/distributed/process_group.h"
+#include "learn/distributed/sync_batch_norm.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/atom_net.h"
 #include "learn/tiny_hmr_options.h"
 #include "learn/toy_examples.h"
 #include "posewatch/learn/atom_model.h"

@@ -8,8 +8,8 @@
 #include <fstream>
 #include <unistd.h>
 
-#include "learn/hmr_net.h"
-#include "learn/torch_body.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/torch_body.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/body/rotation.h"

@@ -7,8 +7,8 @@
 #include <filesystem>
 #include <unistd.h>
 
-#include "learn/hmr_data.h"
-#include "learn/torch_body.h"
+#include "learn/hmr/hmr_data.h"
+#include "learn/nn/torch_body.h"
 #include "learn/tiny_hmr_options.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/hmr_training.h"

@@ -20,10 +20,10 @@
 #include <filesystem>
 #include <optional>
 
-#include "learn/atom_net.h"
-#include "learn/autocast.h"
-#include "learn/hmr_net.h"
-#include "learn/segmenter_net.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/autocast.h"
+#include "learn/segmenter/segmenter_net.h"
 #include "learn/tiny_hmr_options.h"
 #include "learn/toy_examples.h"
 #include "posewatch/base/rng.h"

@@ -9,11 +9,11 @@
 #include <sstream>
 #include <unistd.h>
 
-#include "learn/probe_net.h"
+#include "learn/probe/probe_net.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/body/builtin_model.h"
 #include "posewatch/data/dataset.h"
-#include "posewatch/estimator/predictions_file.h"
+#include "posewatch/data/predictions_file.h"
 #include "posewatch/learn/hmr_estimator.h"
 #include "posewatch/learn/probe_model.h"
 #include "posewatch/learn/probe_monitor.h"

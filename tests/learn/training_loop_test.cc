@@ -1,6 +1,6 @@
-// Tests of the machinery every trainer shares (src/learn/training_loop.h), the checkpoint fingerprint
-// (src/learn/checkpoint.h) and StopReason's names (learn/stop_reason.h).
-#include "learn/training_loop.h"
+// Tests of the machinery every trainer shares (src/learn/training/training_loop.h), the checkpoint fingerprint
+// (src/learn/training/checkpoint.h) and StopReason's names (learn/stop_reason.h).
+#include "learn/training/training_loop.h"
 
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
@@ -8,7 +8,7 @@
 #include <cmath>
 #include <stdexcept>
 
-#include "learn/checkpoint.h"
+#include "learn/training/checkpoint.h"
 #include "posewatch/learn/stop_reason.h"
 
 namespace posewatch::learn {

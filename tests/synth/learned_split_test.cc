@@ -9,7 +9,7 @@
 #include <filesystem>
 
 #include "body/tiny_model.h"
-#include "estimator/fake_estimator.h"
+#include "data/fake_estimator.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/npy.h"
 #include "posewatch/synth/generate.h"
@@ -19,7 +19,7 @@
 namespace posewatch::synth {
 namespace {
 namespace fs = std::filesystem;
-using estimator::testing::FakeImageEstimator;
+using data::testing::FakeImageEstimator;
 using testing::FreshTempDir;
 
 SynthOptions Small(uint64_t seed = 21) {

@@ -5,7 +5,7 @@
 //   posewatch estimate --model est.pt --data h36m_valid_protocol2.npz --image-root /data/h36m --out h36m_hmr.npz
 //
 // Reads only each sample's image (`imgname`) and box (`center`, `scale`); the output's row i is sample i
-// (estimator/predictions_file.h: pred_vertices, pred_camera, pred_rotmat, pred_betas, pred_pose; a sample whose
+// (data/predictions_file.h: pred_vertices, pred_camera, pred_rotmat, pred_betas, pred_pose; a sample whose
 // image cannot be decoded is a row of NaN, counted on stdout). The dataset flags are those of `losses`.
 #include <cstdio>
 
@@ -14,8 +14,8 @@
 #include "posewatch/base/file.h"
 #include "posewatch/data/dataset.h"
 #include "posewatch/data/dataset_flags.h"
-#include "posewatch/estimator/estimate_dataset.h"
-#include "posewatch/estimator/predictions_file.h"
+#include "posewatch/data/estimate_dataset.h"
+#include "posewatch/data/predictions_file.h"
 #include "posewatch/learn/hmr_estimator.h"
 
 namespace posewatch::cli {
@@ -56,20 +56,20 @@ class EstimateCommand : public Command {
     }
     POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open(data_, overrides_));
     base::ConsoleProgressBar bar(ProgressOptions(global));
-    estimator::EstimateDatasetOptions options;
+    data::EstimateDatasetOptions options;
     options.batch = batch_;
     options.threads = global.threads;
     options.progress = bar.Callback();
-    base::StatusOr<estimator::DatasetEstimates> r = estimator::EstimateDataset(ds, **est, options);
+    base::StatusOr<data::DatasetEstimates> r = data::EstimateDataset(ds, **est, options);
     bar.Finish();
     if (!r.ok()) return r.status();
     // The shape of the outputs; from the model when no output is valid, so that such a dataset still gives a
     // (NaN) file.
-    estimator::PredictionsShape shape{(*est)->body_model().num_vertices(), (*est)->info().architecture.num_betas};
+    data::PredictionsShape shape{(*est)->body_model().num_vertices(), (*est)->info().architecture.num_betas};
     if (r->invalid < static_cast<int64_t>(r->estimates.size())) {
-      POSEWATCH_ASSIGN_OR_RETURN(shape, estimator::InferPredictionsShape(r->estimates));
+      POSEWATCH_ASSIGN_OR_RETURN(shape, data::InferPredictionsShape(r->estimates));
     }
-    POSEWATCH_RETURN_IF_ERROR(estimator::WritePredictionsNpz(out_, r->estimates, shape));
+    POSEWATCH_RETURN_IF_ERROR(data::WritePredictionsNpz(out_, r->estimates, shape));
     std::printf("%s -> %s\n", r->BriefReport().c_str(), out_.c_str());
     std::printf("dataset %s (%lld samples), model %s, body model %s (%d vertices)\n", ds.spec().name.c_str(),
                 static_cast<long long>(ds.size()), model_.c_str(), (*est)->body_model().name().c_str(),

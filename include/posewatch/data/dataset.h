@@ -78,7 +78,7 @@ struct Prediction {
   geometry::WeakPerspectiveCamera camera;       ///< pred_camera [s, tx, ty] (SPIN: camera)
   std::optional<body::RotationSet> rotmat;      ///< pred_rotmat [24,3,3] (SPIN: pose, converted)
   std::optional<std::vector<float>> betas;      ///< pred_betas [B] (SPIN: betas)
-  /// pred_features [F]: the estimator's internals for white-box monitors (estimator/predictions_file.h); absent
+  /// pred_features [F]: the estimator's internals for white-box monitors (data/predictions_file.h); absent
   /// when the file has no such array.
   std::optional<std::vector<float>> features;
 };

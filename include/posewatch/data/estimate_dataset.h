@@ -1,4 +1,4 @@
-// posewatch/estimator/estimate_dataset.h — batched inference of an ImageEstimator over a whole dataset.
+// posewatch/data/estimate_dataset.h — batched inference of an ImageEstimator over a whole dataset.
 //
 // What `posewatch estimate` does: for every sample, in row order, the image named by `imgname` and the box
 // (`center`, `scale`) go to the estimator; nothing else of the sample is read. The estimator sees exactly what it
@@ -7,10 +7,10 @@
 //
 //   POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open("out/demo/street"));
 //   POSEWATCH_ASSIGN_OR_RETURN(auto est, learn::HmrEstimator::Load("out/demo/models/estimator.pt"));
-//   estimator::EstimateDatasetOptions o;
+//   data::EstimateDatasetOptions o;
 //   o.progress = bar.Callback();
-//   POSEWATCH_ASSIGN_OR_RETURN(estimator::DatasetEstimates r, estimator::EstimateDataset(ds, *est, o));
-//   POSEWATCH_RETURN_IF_ERROR(estimator::WritePredictionsNpz("street_pred.npz", r.estimates));
+//   POSEWATCH_ASSIGN_OR_RETURN(data::DatasetEstimates r, data::EstimateDataset(ds, *est, o));
+//   POSEWATCH_RETURN_IF_ERROR(data::WritePredictionsNpz("street_pred.npz", r.estimates));
 //
 // A sample whose image cannot be decoded, or whose box is unusable, is not an error: its Estimate has
 // valid = false and a reason, and the run carries on (an online loop would do the same). Images that do not exist
@@ -29,7 +29,7 @@
 #include "posewatch/data/dataset.h"
 #include "posewatch/estimator/image_estimator.h"
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 
 struct EstimateDatasetOptions {
   /// Samples per EstimateBatch call, >= 0; 0 = the estimator's max_batch() (32 for posewatch-hmr). Larger
@@ -49,7 +49,7 @@ struct EstimateDatasetOptions {
 /// The estimates of a dataset and what the run cost.
 struct DatasetEstimates {
   /// One per sample, row i = sample i (not SequenceOrder).
-  std::vector<Estimate> estimates;
+  std::vector<estimator::Estimate> estimates;
   /// The estimator's name() ("posewatch-hmr").
   std::string estimator_name;
   /// Samples with valid = false, and the first such sample's reason ("" when none).
@@ -67,7 +67,7 @@ struct DatasetEstimates {
 /// the first missing image and the count); kInvalidArgument when the dataset's body model and the estimator's
 /// have different vertex counts (the predictions could not be read back with this dataset); kCancelled;
 /// kInternal when the estimator breaks its contract (returns another number of outputs than requests).
-base::StatusOr<DatasetEstimates> EstimateDataset(const data::Dataset& dataset, const ImageEstimator& estimator,
+base::StatusOr<DatasetEstimates> EstimateDataset(const Dataset& dataset, const estimator::ImageEstimator& estimator,
                                                  const EstimateDatasetOptions& options = {});
 
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data

@@ -1,7 +1,7 @@
-// posewatch/estimator/predictions_file.h — writing an estimator's outputs as a predictions .npz in GraphCMR's
+// posewatch/data/predictions_file.h — writing an estimator's outputs as a predictions .npz in GraphCMR's
 // names, which every command reads back through `--predictions` (data/dataset.h).
 //
-//   POSEWATCH_RETURN_IF_ERROR(estimator::WritePredictionsNpz("pred.npz", estimates));
+//   POSEWATCH_RETURN_IF_ERROR(data::WritePredictionsNpz("pred.npz", estimates));
 //   // posewatch score --data out/demo/street --predictions pred.npz ...
 //
 // File contract (row i = estimates[i]; numpy.savez layout, uncompressed, written atomically):
@@ -28,7 +28,7 @@
 #include "posewatch/base/status.h"
 #include "posewatch/estimator/image_estimator.h"
 
-namespace posewatch::estimator {
+namespace posewatch::data {
 
 /// The per-row extents of a predictions file.
 struct PredictionsShape {
@@ -39,14 +39,14 @@ struct PredictionsShape {
 
 /// The shape of the valid estimates. Errors: kInvalidArgument when there is no valid estimate (nothing to take
 /// the shape from) or when two valid estimates differ (naming both rows and their V / B / F).
-base::StatusOr<PredictionsShape> InferPredictionsShape(const std::vector<Estimate>& estimates);
+base::StatusOr<PredictionsShape> InferPredictionsShape(const std::vector<estimator::Estimate>& estimates);
 
 /// Writes the file described above. Every valid estimate must have `shape`'s V, B and F (kInvalidArgument naming
 /// the row, the expected and the found extents); N = 0 is allowed. Errors also: kInvalidArgument for a shape
 /// with V or B <= 0; kNotFound (missing directory), kInternal (I/O) from the npz writer.
-base::Status WritePredictionsNpz(const std::string& path, const std::vector<Estimate>& estimates,
+base::Status WritePredictionsNpz(const std::string& path, const std::vector<estimator::Estimate>& estimates,
                                  const PredictionsShape& shape);
 /// As above with InferPredictionsShape(estimates).
-base::Status WritePredictionsNpz(const std::string& path, const std::vector<Estimate>& estimates);
+base::Status WritePredictionsNpz(const std::string& path, const std::vector<estimator::Estimate>& estimates);
 
-}  // namespace posewatch::estimator
+}  // namespace posewatch::data

@@ -165,7 +165,7 @@ struct AtomModelInfo {
 };
 
 namespace internal {
-struct AtomModelAccess;  // the trainer's door to the torch module (src/learn/atom_net.h)
+struct AtomModelAccess;  // the trainer's door to the torch module (src/learn/nn/atom_net.h)
 }
 
 /// The network plus its metadata. Move-only.

@@ -7,7 +7,7 @@
 //   POSEWATCH_RETURN_IF_ERROR(options.Validate());        // kInvalidArgument naming the field, range and value
 //
 // ToJson() is what the model file and the checkpoint record; the checkpoint's resume fingerprint is an allow-list
-// of its fields (src/learn/atom_train_loop.cc): a field added to ToJson must be classified there, or every
+// of its fields (src/learn/atom/atom_train_loop.cc): a field added to ToJson must be classified there, or every
 // training run fails with an internal error naming it.
 #pragma once
 

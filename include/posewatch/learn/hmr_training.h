@@ -24,7 +24,7 @@
 // Losses (weights in HmrLossWeights) on the last regressor iteration: pelvis-centred H36M-17 joints (mean
 // Euclidean distance, m — what MPJPE measures), their 2D reprojection with the predicted camera (mean absolute,
 // crop half-widths), vertices (mean absolute, m), rotation matrices (MSE), betas (MSE), camera (MSE).
-// The mesh comes from a differentiable copy of the body model (src/learn/torch_body.h).
+// The mesh comes from a differentiable copy of the body model (src/learn/nn/torch_body.h).
 //
 // Schedule: AdamW, linear warm-up then cosine decay over `epochs` (or the steps a time budget allows, when set);
 // the held-out MPJPE is measured after every epoch (the learning curve) and the last epoch's weights are the

@@ -86,7 +86,7 @@ struct SynthOptions {
   /// post-hoc class of each prediction (ClassifyPrediction against the truth, with the split's mean GT pose as
   /// the collapse reference). Not owned; must outlive the call; its body model must have the split's body
   /// model's vertex count (kInvalidArgument otherwise). An output the network could not produce (valid = false)
-  /// is a NaN row (estimator/predictions_file.h), classified `none`.
+  /// is a NaN row (data/predictions_file.h), classified `none`.
   const estimator::ImageEstimator* image_estimator = nullptr;
   /// Thresholds of the post-hoc classification (with image_estimator).
   FailureClassOptions failure_classes;

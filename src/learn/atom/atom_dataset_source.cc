@@ -1,4 +1,5 @@
-// src/learn/atom_dataset_source.cc — the cached, augmented ATOM examples of a dataset (learn/atom_dataset_source.h).
+// src/learn/atom/atom_dataset_source.cc — the cached, augmented ATOM examples of a dataset
+// (learn/atom_dataset_source.h).
 #include "posewatch/learn/atom_dataset_source.h"
 
 #include <opencv2/imgproc.hpp>
@@ -9,14 +10,14 @@
 #include <cmath>
 #include <mutex>
 
+#include "learn/atom/masks.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/joint_sets.h"
 #include "posewatch/body/rotation.h"
+#include "posewatch/learn/torch_runtime.h"
 #include "posewatch/monitors/frame_prep.h"
 #include "posewatch/render/rasterizer.h"
-#include "learn/masks.h"
-#include "posewatch/learn/torch_runtime.h"
 
 namespace posewatch::learn {
 namespace {

@@ -1,4 +1,4 @@
-// src/learn/atom_examples.cc — the per-example random stream of ATOM training (learn/atom_examples.h).
+// src/learn/atom/atom_examples.cc — the per-example random stream of ATOM training (learn/atom_examples.h).
 #include "posewatch/learn/atom_examples.h"
 
 namespace posewatch::learn {

@@ -1,4 +1,5 @@
-// src/learn/atom_image_augment.cc — the photometric augmentation of ATOM's grey crop (learn/atom_image_augment.h).
+// src/learn/atom/atom_image_augment.cc — the photometric augmentation of ATOM's grey crop
+// (learn/atom_image_augment.h).
 #include "posewatch/learn/atom_image_augment.h"
 
 #include <opencv2/imgproc.hpp>

@@ -7,8 +7,8 @@
 #include <cctype>
 #include <sstream>
 
-#include "learn/atom_net.h"
-#include "learn/json_fields.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/json_fields.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/quote.h"
 #include "posewatch/learn/torch_runtime.h"

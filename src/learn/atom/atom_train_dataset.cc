@@ -1,10 +1,10 @@
-// src/learn/atom_train_dataset.cc — training ATOM on a dataset split (learn/atom_train_dataset.h).
+// src/learn/atom/atom_train_dataset.cc — training ATOM on a dataset split (learn/atom_train_dataset.h).
 #include "posewatch/learn/atom_train_dataset.h"
 
 #include <chrono>
 
+#include "learn/training/training_loop.h"
 #include "posewatch/base/logging.h"
-#include "learn/training_loop.h"
 #include "posewatch/geometry/camera.h"
 #include "posewatch/learn/atom_dataset_source.h"
 #include "posewatch/learn/torch_runtime.h"

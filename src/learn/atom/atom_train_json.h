@@ -1,4 +1,4 @@
-// src/learn/atom_train_json.h — JSON of ATOM's per-epoch rows and target vectors, shared by the training summary
+// src/learn/atom/atom_train_json.h — JSON of ATOM's per-epoch rows and target vectors, shared by the training summary
 // (atom_train_summary.cc) and the checkpoint state (atom_train_loop.cc). Internal. Non-finite numbers are null.
 #pragma once
 

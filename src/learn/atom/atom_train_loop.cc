@@ -1,4 +1,4 @@
-// src/learn/atom_train_loop.cc — the ATOM training loop (learn/atom_train_loop.h): an AtomTrainer object whose
+// src/learn/atom/atom_train_loop.cc — the ATOM training loop (learn/atom_train_loop.h): an AtomTrainer object whose
 // named steps are the loop — load the unaugmented data, resume, then per epoch: prepare batches (ahead, in worker
 // threads), train the steps, validate, select and decide whether to stop, checkpoint.
 #include "posewatch/learn/atom_train_loop.h"
@@ -13,13 +13,13 @@
 #include <limits>
 #include <sstream>
 
-#include "learn/atom_net.h"
-#include "learn/atom_train_json.h"
-#include "learn/checkpoint.h"
-#include "learn/json_fields.h"
-#include "learn/process_group.h"
-#include "learn/sync_batch_norm.h"
-#include "learn/training_loop.h"
+#include "learn/atom/atom_train_json.h"
+#include "learn/distributed/process_group.h"
+#include "learn/distributed/sync_batch_norm.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/json_fields.h"
+#include "learn/training/checkpoint.h"
+#include "learn/training/training_loop.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/threads.h"

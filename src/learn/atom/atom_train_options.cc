@@ -1,4 +1,4 @@
-// src/learn/atom_train_options.cc — validation and JSON of ATOM's training options (learn/atom_train_options.h).
+// src/learn/atom/atom_train_options.cc — validation and JSON of ATOM's training options (learn/atom_train_options.h).
 #include "posewatch/learn/atom_train_options.h"
 
 #include <nlohmann/json.hpp>

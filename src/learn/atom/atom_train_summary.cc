@@ -1,4 +1,4 @@
-// src/learn/atom_train_summary.cc — ATOM's training summary: reports and JSON (learn/atom_train_loop.h), and the
+// src/learn/atom/atom_train_summary.cc — ATOM's training summary: reports and JSON (learn/atom_train_loop.h), and the
 // JSON of its rows shared with the checkpoint (atom_train_json.h).
 #include <nlohmann/json.hpp>
 
@@ -7,8 +7,8 @@
 #include <iomanip>
 #include <sstream>
 
-#include "learn/atom_train_json.h"
-#include "learn/json_fields.h"
+#include "learn/atom/atom_train_json.h"
+#include "learn/nn/json_fields.h"
 #include "posewatch/learn/atom_train_loop.h"
 
 namespace posewatch::learn {

@@ -1,4 +1,4 @@
-#include "learn/masks.h"
+#include "learn/atom/masks.h"
 
 #include <algorithm>
 #include <cmath>

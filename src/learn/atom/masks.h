@@ -1,4 +1,4 @@
-// src/learn/masks.h — private: ground-truth masks in the crop frame, and the crop-space IoU of ATOM's labels.
+// src/learn/atom/masks.h — private: ground-truth masks in the crop frame, and the crop-space IoU of ATOM's labels.
 #pragma once
 
 #include <opencv2/core.hpp>

@@ -1,4 +1,5 @@
-// src/learn/distributed.cc — DistributedOptions: validation, JSON, torchrun's environment, --master parsing.
+// src/learn/distributed/distributed.cc — DistributedOptions: validation, JSON, torchrun's environment, --master
+// parsing.
 #include "posewatch/learn/distributed.h"
 
 #include <nlohmann/json.hpp>

@@ -1,5 +1,6 @@
-// src/learn/process_group.cc — c10d (TCPStore + ProcessGroupGloo) behind learn's Communicator; see process_group.h.
-#include "learn/process_group.h"
+// src/learn/distributed/process_group.cc — c10d (TCPStore + ProcessGroupGloo) behind learn's Communicator; see
+// process_group.h.
+#include "learn/distributed/process_group.h"
 
 #include <torch/csrc/distributed/c10d/ProcessGroupGloo.hpp>
 #include <torch/csrc/distributed/c10d/TCPStore.hpp>

@@ -1,4 +1,4 @@
-// src/learn/process_group.h — the trainers' view of c10d (internal): one ProcessGroupGloo over a TCPStore
+// src/learn/distributed/process_group.h — the trainers' view of c10d (internal): one ProcessGroupGloo over a TCPStore
 // rendezvous, the collectives the training loops need, the distributed sampler's slice of a global batch, and
 // gradient averaging in buckets overlapped with backward.
 //

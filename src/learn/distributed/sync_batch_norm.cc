@@ -1,13 +1,13 @@
-// src/learn/sync_batch_norm.cc — see sync_batch_norm.h. The forward combines each rank's per-channel count, sum and
-// sum of squares (in double) into the global mean and biased variance; the backward is BatchNorm's
+// src/learn/distributed/sync_batch_norm.cc — see sync_batch_norm.h. The forward combines each rank's per-channel
+// count, sum and sum of squares (in double) into the global mean and biased variance; the backward is BatchNorm's
 //   dx = (dy − mean(dy) − x̂ · mean(dy · x̂)) · invstd · γ
 // with both means over the global batch (one all-reduce of the two per-channel sums).
-#include "learn/sync_batch_norm.h"
+#include "learn/distributed/sync_batch_norm.h"
 
 #include <string>
 #include <vector>
 
-#include "learn/process_group.h"
+#include "learn/distributed/process_group.h"
 
 namespace posewatch::learn::internal {
 namespace {

@@ -1,4 +1,4 @@
-// src/learn/sync_batch_norm.h — BatchNorm synchronised across distributed ranks (internal).
+// src/learn/distributed/sync_batch_norm.h — BatchNorm synchronised across distributed ranks (internal).
 //
 // The networks call Normalize(bn, x) where they would call bn->forward(x). Without a synchroniser installed on
 // the calling thread, or in eval mode, that is exactly bn->forward(x). While a ScopedSyncBatchNorm is alive on

@@ -1,5 +1,5 @@
-// src/learn/hmr_data.cc — the estimator's training samples, augmentation and batches (see hmr_data.h).
-#include "hmr_data.h"
+// src/learn/hmr/hmr_data.cc — the estimator's training samples, augmentation and batches (see hmr_data.h).
+#include "learn/hmr/hmr_data.h"
 
 #include <opencv2/imgproc.hpp>
 
@@ -7,7 +7,7 @@
 #include <cmath>
 #include <mutex>
 
-#include "hmr_net.h"
+#include "learn/hmr/hmr_net.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/joint_sets.h"
 #include "posewatch/body/rotation.h"

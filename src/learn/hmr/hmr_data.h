@@ -1,4 +1,4 @@
-// src/learn/hmr_data.h — private: the estimator's training samples (rendered or read from datasets), their
+// src/learn/hmr/hmr_data.h — private: the estimator's training samples (rendered or read from datasets), their
 // augmentation, and batches of tensors.
 //
 // A sample keeps the crop of a window `context` times the person's box (same centre) at `context_px` pixels

@@ -1,4 +1,4 @@
-// src/learn/hmr_estimator.cc — posewatch-hmr: architecture, model file, network and inference.
+// src/learn/hmr/hmr_estimator.cc — posewatch-hmr: architecture, model file, network and inference.
 #include "posewatch/learn/hmr_estimator.h"
 
 #include <nlohmann/json.hpp>
@@ -10,9 +10,9 @@
 #include <cstdio>
 #include <utility>
 
-#include "hmr_net.h"
-#include "learn/autocast.h"
-#include "learn/json_fields.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/autocast.h"
+#include "learn/nn/json_fields.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/quote.h"
 #include "posewatch/body/rotation.h"

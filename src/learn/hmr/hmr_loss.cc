@@ -1,5 +1,5 @@
-// src/learn/hmr_loss.cc — the estimator's training loss (see hmr_loss.h).
-#include "hmr_loss.h"
+// src/learn/hmr/hmr_loss.cc — the estimator's training loss (see hmr_loss.h).
+#include "learn/hmr/hmr_loss.h"
 
 #include <algorithm>
 

@@ -1,12 +1,12 @@
-// src/learn/hmr_loss.h — private: the estimator's weighted training loss on one batch (learn/hmr_training.h
+// src/learn/hmr/hmr_loss.h — private: the estimator's weighted training loss on one batch (learn/hmr_training.h
 // lists the terms).
 #pragma once
 
 #include <torch/torch.h>
 
-#include "hmr_data.h"
-#include "hmr_net.h"
-#include "torch_body.h"
+#include "learn/hmr/hmr_data.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/torch_body.h"
 
 namespace posewatch::learn::internal {
 

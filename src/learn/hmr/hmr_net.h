@@ -1,4 +1,4 @@
-// src/learn/hmr_net.h — private: the LibTorch modules behind HmrEstimator (ResNet encoder + iterative
+// src/learn/hmr/hmr_net.h — private: the LibTorch modules behind HmrEstimator (ResNet encoder + iterative
 // error-feedback regressor) and the image packing shared by training and inference.
 #pragma once
 
@@ -10,9 +10,9 @@
 #include <mutex>
 #include <vector>
 
-#include "atom_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/torch_body.h"
 #include "posewatch/learn/hmr_estimator.h"
-#include "torch_body.h"
 
 namespace posewatch::learn::internal {
 

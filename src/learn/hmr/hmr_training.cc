@@ -1,4 +1,4 @@
-// src/learn/hmr_training.cc — training posewatch-hmr (see learn/hmr_training.h).
+// src/learn/hmr/hmr_training.cc — training posewatch-hmr (see learn/hmr_training.h).
 #include "posewatch/learn/hmr_training.h"
 
 #include <nlohmann/json.hpp>
@@ -10,14 +10,14 @@
 #include <numeric>
 #include <sstream>
 
-#include "hmr_data.h"
-#include "hmr_loss.h"
-#include "hmr_net.h"
-#include "learn/checkpoint.h"
-#include "learn/json_fields.h"
-#include "learn/process_group.h"
-#include "learn/sync_batch_norm.h"
-#include "learn/training_loop.h"
+#include "learn/distributed/process_group.h"
+#include "learn/distributed/sync_batch_norm.h"
+#include "learn/hmr/hmr_data.h"
+#include "learn/hmr/hmr_loss.h"
+#include "learn/hmr/hmr_net.h"
+#include "learn/nn/json_fields.h"
+#include "learn/training/checkpoint.h"
+#include "learn/training/training_loop.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/range_check.h"

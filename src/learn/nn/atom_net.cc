@@ -1,9 +1,9 @@
-#include "learn/atom_net.h"
+#include "learn/nn/atom_net.h"
 
-#include "learn/autocast.h"
-#include "learn/json_fields.h"
-#include "learn/process_group.h"
-#include "learn/sync_batch_norm.h"
+#include "learn/distributed/process_group.h"
+#include "learn/distributed/sync_batch_norm.h"
+#include "learn/nn/autocast.h"
+#include "learn/nn/json_fields.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/npy.h"
 

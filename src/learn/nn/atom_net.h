@@ -1,4 +1,4 @@
-// src/learn/atom_net.h — private: the LibTorch modules behind AtomModel (ResNet encoder + regression head).
+// src/learn/nn/atom_net.h — private: the LibTorch modules behind AtomModel (ResNet encoder + regression head).
 //
 // Included only by the learn module's .cc files (torch headers compile slowly; the public headers stay free of
 // them). The ResNet follows He et al. 2016 / torchvision's layout (7x7 stem, max-pool, four stages, global

@@ -1,4 +1,4 @@
-// src/learn/autocast.h — private: a scope in which LibTorch's CPU autocast runs eligible operations in bfloat16.
+// src/learn/nn/autocast.h — private: a scope in which LibTorch's CPU autocast runs eligible operations in bfloat16.
 //
 // Autocast is thread-local state: the guard sets it for the calling thread only and restores what was there.
 // Inside, oneDNN runs convolutions and matrix products in bfloat16 (their float32 weights are cast on the way

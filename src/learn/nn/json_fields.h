@@ -1,4 +1,4 @@
-// src/learn/json_fields.h — numbers and strings from the metadata and state JSON of model and checkpoint files,
+// src/learn/nn/json_fields.h — numbers and strings from the metadata and state JSON of model and checkpoint files,
 // read without undefined behaviour or stray exceptions. Internal.
 //
 //   info.architecture.input_size = internal::JsonInteger<int>(a.at("input_size"));  // throws std::out_of_range

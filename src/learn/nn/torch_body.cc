@@ -1,5 +1,5 @@
-// src/learn/torch_body.cc — the differentiable body model (see torch_body.h).
-#include "torch_body.h"
+// src/learn/nn/torch_body.cc — the differentiable body model (see torch_body.h).
+#include "learn/nn/torch_body.h"
 
 #include <Eigen/Core>
 

@@ -1,4 +1,4 @@
-// src/learn/torch_body.h — private: a differentiable copy of a body::BodyModel in LibTorch, and the 6-D rotation
+// src/learn/nn/torch_body.h — private: a differentiable copy of a body::BodyModel in LibTorch, and the 6-D rotation
 // representation, for the estimator's training losses and its inference.
 //
 //   internal::TorchBody body(model);                                   // tensors copied once

@@ -1,4 +1,4 @@
-// src/learn/probe_model.cc — the probe's input vector, network, model file and inference.
+// src/learn/probe/probe_model.cc — the probe's input vector, network, model file and inference.
 #include "posewatch/learn/probe_model.h"
 
 #include <torch/torch.h>
@@ -10,9 +10,9 @@
 #include <cmath>
 #include <utility>
 
-#include "atom_net.h"  // SaveArchive, LoadArchive, TorchError
-#include "learn/json_fields.h"
-#include "learn/probe_net.h"
+#include "learn/nn/atom_net.h"  // SaveArchive, LoadArchive, TorchError
+#include "learn/nn/json_fields.h"
+#include "learn/probe/probe_net.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/range_check.h"
 #include "posewatch/learn/torch_runtime.h"

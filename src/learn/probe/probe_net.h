@@ -1,4 +1,4 @@
-// src/learn/probe_net.h — private: the probe's MLP and the trainer's access to it.
+// src/learn/probe/probe_net.h — private: the probe's MLP and the trainer's access to it.
 #pragma once
 
 #include <torch/torch.h>

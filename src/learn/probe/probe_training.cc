@@ -1,4 +1,4 @@
-// src/learn/probe_training.cc — labelled examples from datasets, the compatibility checks, the training loop.
+// src/learn/probe/probe_training.cc — labelled examples from datasets, the compatibility checks, the training loop.
 #include "posewatch/learn/probe_training.h"
 
 #include <torch/torch.h>
@@ -14,9 +14,10 @@
 #include <sstream>
 #include <unordered_map>
 
-#include "atom_net.h"  // TorchError
-#include "learn/json_fields.h"
-#include "learn/probe_net.h"
+#include "learn/nn/atom_net.h"  // TorchError
+#include "learn/nn/json_fields.h"
+#include "learn/probe/probe_net.h"
+#include "learn/training/training_loop.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/progress.h"
 #include "posewatch/base/range_check.h"
@@ -25,9 +26,8 @@
 #include "posewatch/data/true_losses.h"
 #include "posewatch/eval/correlation.h"
 #include "posewatch/io/image_header.h"
-#include "posewatch/monitors/motion_monitor.h"
 #include "posewatch/learn/torch_runtime.h"
-#include "training_loop.h"
+#include "posewatch/monitors/motion_monitor.h"
 
 namespace posewatch::learn {
 namespace {

@@ -1,4 +1,4 @@
-// src/learn/segmentation_sources.cc — the torch-based segmentation sources (learn/segmentation_sources.h).
+// src/learn/segmenter/segmentation_sources.cc — the torch-based segmentation sources (learn/segmentation_sources.h).
 #include "posewatch/learn/segmentation_sources.h"
 
 #include <opencv2/imgproc.hpp>
@@ -9,7 +9,7 @@
 #include <cmath>
 #include <mutex>
 
-#include "learn/atom_net.h"
+#include "learn/nn/atom_net.h"
 #include "posewatch/base/file.h"
 #include "posewatch/io/npy.h"
 #include "posewatch/learn/torch_runtime.h"

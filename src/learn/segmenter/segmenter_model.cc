@@ -1,4 +1,4 @@
-// src/learn/segmenter_model.cc — the built-in person segmenter: architecture, file, inference
+// src/learn/segmenter/segmenter_model.cc — the built-in person segmenter: architecture, file, inference
 // (learn/segmenter_model.h).
 #include "posewatch/learn/segmenter_model.h"
 
@@ -9,9 +9,9 @@
 #include <algorithm>
 #include <cmath>
 
-#include "learn/atom_net.h"
-#include "learn/json_fields.h"
-#include "learn/segmenter_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/json_fields.h"
+#include "learn/segmenter/segmenter_net.h"
 #include "posewatch/base/file.h"
 #include "posewatch/learn/torch_runtime.h"
 

@@ -1,10 +1,10 @@
-// src/learn/segmenter_net.h — the segmenter's network and the model's private parts, shared by the model
+// src/learn/segmenter/segmenter_net.h — the segmenter's network and the model's private parts, shared by the model
 // (segmenter_model.cc) and its training (segmenter_training.cc). Internal.
 #pragma once
 
 #include <torch/torch.h>
 
-#include "learn/autocast.h"
+#include "learn/nn/autocast.h"
 #include "posewatch/learn/segmenter_model.h"
 
 namespace posewatch::learn {

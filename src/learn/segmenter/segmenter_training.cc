@@ -1,4 +1,4 @@
-// src/learn/segmenter_training.cc — training the built-in person segmenter (learn/segmenter_training.h).
+// src/learn/segmenter/segmenter_training.cc — training the built-in person segmenter (learn/segmenter_training.h).
 #include "posewatch/learn/segmenter_training.h"
 
 #include <nlohmann/json.hpp>
@@ -13,10 +13,10 @@
 #include <set>
 #include <sstream>
 
-#include "learn/atom_net.h"
-#include "learn/masks.h"
-#include "learn/segmenter_net.h"
-#include "learn/training_loop.h"
+#include "learn/atom/masks.h"
+#include "learn/nn/atom_net.h"
+#include "learn/segmenter/segmenter_net.h"
+#include "learn/training/training_loop.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/range_check.h"
 #include "posewatch/base/rng.h"

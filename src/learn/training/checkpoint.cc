@@ -1,11 +1,11 @@
-// src/learn/checkpoint.cc — trainer checkpoints and fingerprints (checkpoint.h).
-#include "learn/checkpoint.h"
+// src/learn/training/checkpoint.cc — trainer checkpoints and fingerprints (checkpoint.h).
+#include "learn/training/checkpoint.h"
 
 #include <algorithm>
 #include <stdexcept>
 
-#include "learn/atom_net.h"
-#include "learn/json_fields.h"
+#include "learn/nn/atom_net.h"
+#include "learn/nn/json_fields.h"
 #include "posewatch/base/file.h"
 
 namespace posewatch::learn::internal {

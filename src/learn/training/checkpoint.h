@@ -1,4 +1,4 @@
-// src/learn/checkpoint.h — trainer checkpoints and the run fingerprint that guards `--resume`. Internal.
+// src/learn/training/checkpoint.h — trainer checkpoints and the run fingerprint that guards `--resume`. Internal.
 //
 // A checkpoint is one LibTorch archive: "model" (the network), "optimizer" (its state), optionally "extra" (more
 // tensors: ATOM's best-epoch weights) and "state", a JSON object text with "format", "fingerprint" and whatever

@@ -1,4 +1,4 @@
-// src/learn/stop_reason.cc — StopReason names (learn/stop_reason.h).
+// src/learn/training/stop_reason.cc — StopReason names (learn/stop_reason.h).
 #include "posewatch/learn/stop_reason.h"
 
 #include <string>

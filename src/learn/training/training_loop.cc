@@ -1,5 +1,5 @@
-// src/learn/training_loop.cc — the trainers' shared machinery (training_loop.h).
-#include "learn/training_loop.h"
+// src/learn/training/training_loop.cc — the trainers' shared machinery (training_loop.h).
+#include "learn/training/training_loop.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,6 +1,7 @@
-// src/learn/training_loop.h — the machinery every trainer of `learn` shares (ATOM, the segmenter, posewatch-hmr):
-// the learning-rate schedules, the steps of an epoch, the optimizer's learning rate, wall-clock timing, the
-// progress-or-cancel check with its message, and why a run stopped. Internal: no public header includes it.
+// src/learn/training/training_loop.h — the machinery every trainer of `learn` shares (ATOM, the segmenter,
+// posewatch-hmr): the learning-rate schedules, the steps of an epoch, the optimizer's learning rate, wall-clock
+// timing, the progress-or-cancel check with its message, and why a run stopped. Internal: no public header
+// includes it.
 //
 //   const internal::EpochPlan plan = internal::PlanEpoch(n_train, options.batch_size);
 //   for (int e = 0; e < options.epochs; ++e) {
