@@ -146,7 +146,7 @@ void BM_AugmentExample(benchmark::State& state) {
   const data::Dataset& ds = BenchSplit();
   std::vector<int64_t> idx;
   for (int64_t i = 0; i < ds.size(); ++i) idx.push_back(i);
-  auto src = DatasetExampleSource::Create(ds, idx, AtomArchitecture{}, AugmentOptions{}, 1);
+  auto src = DatasetExampleSource::Create(ds, idx, AtomArchitecture{}, MeshAugmentOptions{}, 1);
   if (!src.ok() || (*src)->size() == 0) {
     state.SkipWithError("could not build the example source");
     return;

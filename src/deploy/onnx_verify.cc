@@ -84,7 +84,7 @@ base::StatusOr<Cases> AtomCases(const std::string& path, const data::Dataset& ds
   std::vector<int64_t> indices;
   for (int64_t i = 0; i < std::min<int64_t>(ds.size(), 2 * static_cast<int64_t>(n)); ++i) indices.push_back(i);
   POSEWATCH_ASSIGN_OR_RETURN(auto source, learn::DatasetExampleSource::Create(ds, indices, model.info().architecture,
-                                                                             learn::AugmentOptions{}));
+                                                                             learn::MeshAugmentOptions{}));
   Cases out;
   const learn::AtomArchitecture& a = model.info().architecture;
   const int64_t S = a.input_size, C = a.image_channels();

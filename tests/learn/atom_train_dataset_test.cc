@@ -40,7 +40,7 @@ std::vector<int64_t> AllIndices(const data::Dataset& ds) {
   return v;
 }
 
-std::unique_ptr<DatasetExampleSource> MakeSource(const AugmentOptions& aug, AtomArchitecture arch = SmallArch()) {
+std::unique_ptr<DatasetExampleSource> MakeSource(const MeshAugmentOptions& aug, AtomArchitecture arch = SmallArch()) {
   auto src = DatasetExampleSource::Create(TinySplit(), AllIndices(TinySplit()), arch, aug);
   EXPECT_TRUE(src.ok()) << src.status().ToString();
   return src.ok() ? std::move(src).value() : nullptr;
@@ -87,7 +87,7 @@ TEST(DatasetExampleSource, LabelsAgreeWithTheLossComputer) {
 }
 
 TEST(DatasetExampleSource, ZeroNoisePerturbationReproducesTheOriginalLabels) {
-  AugmentOptions zero;
+  MeshAugmentOptions zero;
   zero.pose_sigma_rad = 0.0;
   zero.global_sigma_rad = 0.0;
   zero.betas_sigma = 0.0;
@@ -130,7 +130,7 @@ TEST(DatasetExampleSource, PerturbationChangesTheMeshAndUsuallyWorsensIt) {
 }
 
 TEST(DatasetExampleSource, CameraOnlyPerturbationChangesTheIoUButNotThe3dErrors) {
-  AugmentOptions cam;
+  MeshAugmentOptions cam;
   cam.pose_sigma_rad = 0.0;
   cam.global_sigma_rad = 0.0;
   cam.betas_sigma = 0.0;
@@ -153,7 +153,7 @@ TEST(DatasetExampleSource, CameraOnlyPerturbationChangesTheIoUButNotThe3dErrors)
 }
 
 TEST(DatasetExampleSource, TurnAugmentationRaisesMpjpeWhileTheSilhouetteStaysAlike) {
-  AugmentOptions turn;
+  MeshAugmentOptions turn;
   turn.pose_sigma_rad = 0.0;
   turn.global_sigma_rad = 0.0;
   turn.betas_sigma = 0.0;
@@ -204,16 +204,16 @@ TEST(DatasetExampleSource, UnaugmentedGetIgnoresTheStream) {
   EXPECT_EQ(ea.input.pixels, eb.input.pixels);
 }
 
-TEST(AtomTrainingOptions, DefaultsAndPresetAreValid) {
-  EXPECT_TRUE(AtomTrainingOptions{}.Validate().ok());
-  AtomTrainingOptions full = AtomTrainingOptions::PaperPreset();
+TEST(AtomDatasetTrainOptions, DefaultsAndPresetAreValid) {
+  EXPECT_TRUE(AtomDatasetTrainOptions{}.Validate().ok());
+  AtomDatasetTrainOptions full = AtomDatasetTrainOptions::PaperPreset();
   EXPECT_TRUE(full.Validate().ok());
   EXPECT_EQ(full.train.architecture.backbone, Backbone::kResNet50);
   EXPECT_EQ(full.train.architecture.input_size, 224);
-  AtomTrainingOptions bad;
+  AtomDatasetTrainOptions bad;
   bad.max_train_samples = -1;
   EXPECT_EQ(bad.Validate().code(), StatusCode::kInvalidArgument);
-  bad = AtomTrainingOptions{};
+  bad = AtomDatasetTrainOptions{};
   bad.device = "tpu";
   EXPECT_EQ(bad.Validate().code(), StatusCode::kInvalidArgument);
 }
@@ -235,7 +235,7 @@ struct TrainedTiny {
 const TrainedTiny& Trained() {
   static TrainedTiny t = [] {
     TrainedTiny r;
-    AtomTrainingOptions o;
+    AtomDatasetTrainOptions o;
     o.train.architecture = SmallArch();
     o.train.epochs = 2;
     o.train.batch_size = 4;

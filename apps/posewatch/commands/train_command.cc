@@ -47,7 +47,7 @@ class TrainCommand : public Command {
            "and camera, with mesh augmentation)";
   }
   void Configure(CLI::App& app) override {
-    const learn::AtomTrainingOptions d;
+    const learn::AtomDatasetTrainOptions d;
     app.add_option("--data", data_, "Dataset directory, posewatch.json or dataset .npz (with predictions)")
         ->required();
     data::AddDatasetOverrideFlags(app, &overrides_);
@@ -144,8 +144,8 @@ class TrainCommand : public Command {
     const bool writes = dist.rank == 0;  // only rank 0 writes the model and the summary
     const int threads = learn::ConfigureTorchThreads();
     POSEWATCH_RETURN_IF_ERROR(learn::CheckDevice(device_));
-    learn::AtomTrainingOptions o =
-        preset_ == "full" ? learn::AtomTrainingOptions::PaperPreset() : learn::AtomTrainingOptions{};
+    learn::AtomDatasetTrainOptions o =
+        preset_ == "full" ? learn::AtomDatasetTrainOptions::PaperPreset() : learn::AtomDatasetTrainOptions{};
     learn::AtomTrainOptions& t = o.train;
     if (backbone_opt_->count() > 0) {
       POSEWATCH_ASSIGN_OR_RETURN(t.architecture.backbone, learn::BackboneFromString(backbone_));
@@ -185,7 +185,7 @@ class TrainCommand : public Command {
                          << (dist.enabled() ? ", rank 0 of " + std::to_string(dist.world_size) + " (global batch " +
                                                   std::to_string(t.batch_size * dist.world_size) + ")"
                                             : std::string());
-    base::StatusOr<learn::AtomTrainingResult> result = learn::TrainAtom(ds, o);
+    base::StatusOr<learn::AtomDatasetTrainResult> result = learn::TrainAtom(ds, o);
     bar.Finish();
     if (!result.ok()) return result.status();
     if (!writes) return base::Status::Ok();
@@ -253,8 +253,8 @@ class TrainCommand : public Command {
   double lr_ = learn::AtomTrainOptions{}.learning_rate;
   std::string ablation_ = "none";
   uint64_t seed_ = 0;
-  double aug_prob_ = learn::AugmentOptions{}.probability;
-  double aug_turn_ = learn::AugmentOptions{}.turn_probability;
+  double aug_prob_ = learn::MeshAugmentOptions{}.probability;
+  double aug_turn_ = learn::MeshAugmentOptions{}.turn_probability;
   int patience_ = 4;
   double time_budget_s_ = 0.0;
   int64_t max_train_ = 0;

@@ -21,7 +21,7 @@
 //  3. Augmentation (with probability options.train.augmentation.probability per sample and epoch, noise from the
 //     trainer's per-(epoch, sample) stream): local joint rotations R_k <- R_k Exp(n_k), n_k ~ N(0, sigma^2 I),
 //     betas += N(0, sigma_b^2); the body model is re-run and the residual added back; the camera's scale and
-//     translation are jittered (our extension, AugmentOptions::camera_*); the silhouette is re-rendered
+//     translation are jittered (our extension, MeshAugmentOptions::camera_*); the silhouette is re-rendered
 //     (render::RenderSilhouetteWeak), the joints regressed, and the four labels recomputed. Samples without
 //     pred_rotmat are never perturbed.
 //
@@ -81,7 +81,7 @@ class DatasetExampleSource : public AtomExampleSource {
   /// errors reading images/masks (kNotFound naming the file), kCancelled (progress returned false).
   static base::StatusOr<std::unique_ptr<DatasetExampleSource>> Create(
       const data::Dataset& dataset, const std::vector<int64_t>& indices, const AtomArchitecture& architecture,
-      const AugmentOptions& augmentation, int threads = 0, const base::ProgressCallback& progress = nullptr,
+      const MeshAugmentOptions& augmentation, int threads = 0, const base::ProgressCallback& progress = nullptr,
       const std::string& stage = "prepare");
 
   int64_t size() const override { return static_cast<int64_t>(cache_.size()); }
@@ -92,7 +92,7 @@ class DatasetExampleSource : public AtomExampleSource {
   /// The mesh of cached sample i perturbed with the noise of `rng` (the residual added back). `strength` (0..1)
   /// scales the sigmas; rng is not advanced for a strength draw (callers draw it).
   base::StatusOr<geometry::Points3f> PerturbMesh(int64_t i, double strength, base::Rng& rng) const;
-  /// The camera perturbed with the noise of `rng` (AugmentOptions::camera_*; three draws).
+  /// The camera perturbed with the noise of `rng` (MeshAugmentOptions::camera_*; three draws).
   geometry::WeakPerspectiveCamera PerturbCamera(const geometry::WeakPerspectiveCamera& camera, double strength,
                                                 base::Rng& rng) const;
 
@@ -113,7 +113,7 @@ class DatasetExampleSource : public AtomExampleSource {
   const data::Dataset* dataset_ = nullptr;
   std::unique_ptr<data::LossComputer> losses_;
   AtomArchitecture architecture_;
-  AugmentOptions augmentation_;
+  MeshAugmentOptions augmentation_;
   std::vector<CachedSample> cache_;
   int64_t skipped_ = 0;
   mutable std::atomic<int64_t> augment_count_{0};

@@ -2,10 +2,10 @@
 // the cached and augmented examples of learn/atom_dataset_source.h and the loop of learn/atom_train_loop.h.
 //
 //   POSEWATCH_ASSIGN_OR_RETURN(data::Dataset ds, data::Dataset::Open("out/demo/studio"));
-//   learn::AtomTrainingOptions options;                       // CPU default: ResNet-18 at 128 px
+//   learn::AtomDatasetTrainOptions options;                   // CPU default: ResNet-18 at 128 px
 //   options.train.checkpoint_path = "out/demo/atom.pt.ckpt";
 //   options.train.progress = bar.Callback();
-//   POSEWATCH_ASSIGN_OR_RETURN(learn::AtomTrainingResult result, learn::TrainAtom(ds, options));
+//   POSEWATCH_ASSIGN_OR_RETURN(learn::AtomDatasetTrainResult result, learn::TrainAtom(ds, options));
 //   POSEWATCH_RETURN_IF_ERROR(result.model.Save("out/demo/atom.pt"));
 //
 // The dataset is split by sequence (data::SplitBySequence: first 50 % train, next 10 % validation, rest test);
@@ -26,7 +26,9 @@
 
 namespace posewatch::learn {
 
-struct AtomTrainingOptions {
+/// What TrainAtom takes: the training run itself (AtomTrainOptions, what TrainOnExamples takes) and what
+/// training on a dataset adds to it (the split, sample caps, cache threads, device).
+struct AtomDatasetTrainOptions {
   /// The training loop, the architecture and the augmentation. Defaults: the CPU default.
   AtomTrainOptions train;
   /// The paper's split fractions (50 % / 10 %, §V-A).
@@ -40,12 +42,12 @@ struct AtomTrainingOptions {
   /// Where the network trains: "cpu", "cuda", "cuda:N" (learn::CheckDevice). Default "cpu".
   std::string device = "cpu";
   /// `--preset full`: ResNet-50 at 224 px as in the paper (§IV), for machines with a GPU or time to spare.
-  static AtomTrainingOptions PaperPreset();
+  static AtomDatasetTrainOptions PaperPreset();
   base::Status Validate() const;
 };
 
 /// What TrainAtom returns.
-struct AtomTrainingResult {
+struct AtomDatasetTrainResult {
   AtomModel model;
   AtomTrainSummary summary;
   int64_t train_samples = 0;       ///< cached training samples (after skips and max_train_samples)
@@ -58,7 +60,8 @@ struct AtomTrainingResult {
 /// Splits, caches, trains; the returned model carries the split, the dataset's identity, the body model's name
 /// and vertex count, and the options. Errors: those of DatasetExampleSource::Create and TrainOnExamples;
 /// kFailedPrecondition when a split has too few usable samples (message names the split and the counts).
-base::StatusOr<AtomTrainingResult> TrainAtom(const data::Dataset& dataset, const AtomTrainingOptions& options);
+base::StatusOr<AtomDatasetTrainResult> TrainAtom(const data::Dataset& dataset,
+                                                 const AtomDatasetTrainOptions& options);
 
 /// The sample indices of one split label, in dataset order.
 std::vector<int64_t> SplitIndices(const std::vector<data::Split>& split, data::Split which);

@@ -33,7 +33,7 @@ base::StatusOr<Ablation> AblationFromString(std::string_view name);
 /// Mesh augmentation (paper §IV-3): with `probability` per training example and epoch, Gaussian noise is added
 /// to the predicted pose and shape parameters, the body model re-run, the silhouette re-rendered, the joints
 /// recomputed and all four true losses recomputed against the sample's ground truth.
-struct AugmentOptions {
+struct MeshAugmentOptions {
   /// Probability that a training example is perturbed in an epoch. Range [0, 1]. Default 0.6 (the paper's
   /// reported model, §IV-3).
   double probability = 0.6;
@@ -89,13 +89,15 @@ struct ImageAugmentOptions {
   base::Status Validate() const;
 };
 
+/// One training run on examples (what TrainOnExamples takes); training on a dataset wraps it with the split and
+/// the cache (AtomDatasetTrainOptions, learn/atom_train_dataset.h).
 struct AtomTrainOptions {
   /// The network to train. Defaults: the CPU default (ResNet-18 at 128 px). Ablations set use_mask/use_joints.
   AtomArchitecture architecture;
   /// Paper name of the run; kNoAug turns augmentation off, kNoJoint / kNoMask clear the architecture flags
   /// (ApplyAblation does both). Recorded in the model file.
   Ablation ablation = Ablation::kNone;
-  AugmentOptions augmentation;
+  MeshAugmentOptions augmentation;
   /// Photometric augmentation of the grey crop (ablation-independent: noAug keeps it, so that the ablation measures
   /// the paper's mesh augmentation alone).
   ImageAugmentOptions image_augmentation;

@@ -30,7 +30,7 @@ using Clock = std::chrono::steady_clock;
 
 base::StatusOr<std::unique_ptr<DatasetExampleSource>> DatasetExampleSource::Create(
     const data::Dataset& dataset, const std::vector<int64_t>& indices, const AtomArchitecture& architecture,
-    const AugmentOptions& augmentation, int threads, const base::ProgressCallback& progress,
+    const MeshAugmentOptions& augmentation, int threads, const base::ProgressCallback& progress,
     const std::string& stage) {
   POSEWATCH_RETURN_IF_ERROR(architecture.Validate());
   POSEWATCH_RETURN_IF_ERROR(augmentation.Validate());

@@ -22,8 +22,8 @@ std::vector<int64_t> SplitIndices(const std::vector<data::Split>& split, data::S
   return out;
 }
 
-AtomTrainingOptions AtomTrainingOptions::PaperPreset() {
-  AtomTrainingOptions o;
+AtomDatasetTrainOptions AtomDatasetTrainOptions::PaperPreset() {
+  AtomDatasetTrainOptions o;
   o.train.architecture.backbone = Backbone::kResNet50;
   o.train.architecture.input_size = geometry::kDefaultCropSize;  // the paper's input: the crop itself
   o.train.architecture.head_hidden = {512, 128};
@@ -32,26 +32,27 @@ AtomTrainingOptions AtomTrainingOptions::PaperPreset() {
   return o;
 }
 
-base::Status AtomTrainingOptions::Validate() const {
+base::Status AtomDatasetTrainOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(train.Validate());
   POSEWATCH_RETURN_IF_ERROR(split.Validate());
   if (max_train_samples < 0) {
-    return base::InvalidArgumentError("AtomTrainingOptions.max_train_samples: expected >= 0, found " +
+    return base::InvalidArgumentError("AtomDatasetTrainOptions.max_train_samples: expected >= 0, found " +
                                       std::to_string(max_train_samples));
   }
   if (max_validation_samples < 0) {
-    return base::InvalidArgumentError("AtomTrainingOptions.max_validation_samples: expected >= 0, found " +
+    return base::InvalidArgumentError("AtomDatasetTrainOptions.max_validation_samples: expected >= 0, found " +
                                       std::to_string(max_validation_samples));
   }
   POSEWATCH_RETURN_IF_ERROR(CheckDevice(device));
   if (cache_threads < 0 || cache_threads > 256) {
-    return base::InvalidArgumentError("AtomTrainingOptions.cache_threads: expected [0, 256], found " +
+    return base::InvalidArgumentError("AtomDatasetTrainOptions.cache_threads: expected [0, 256], found " +
                                       std::to_string(cache_threads));
   }
   return base::Status::Ok();
 }
 
-base::StatusOr<AtomTrainingResult> TrainAtom(const data::Dataset& dataset, const AtomTrainingOptions& options) {
+base::StatusOr<AtomDatasetTrainResult> TrainAtom(const data::Dataset& dataset,
+                                                 const AtomDatasetTrainOptions& options) {
   POSEWATCH_RETURN_IF_ERROR(options.Validate());
   const Clock::time_point t0 = Clock::now();
   const std::vector<data::Split> split = data::SplitBySequence(dataset, options.split);
@@ -96,7 +97,7 @@ base::StatusOr<AtomTrainingResult> TrainAtom(const data::Dataset& dataset, const
 
   base::StatusOr<AtomTrainSummary> summary = TrainOnExamples(*train, *validation, to, &model);
   if (!summary.ok()) return summary.status();
-  AtomTrainingResult result{std::move(model), std::move(summary).value()};
+  AtomDatasetTrainResult result{std::move(model), std::move(summary).value()};
   result.train_samples = train->size();
   result.validation_samples = validation->size();
   result.skipped_samples = train->skipped() + validation->skipped();

@@ -34,8 +34,8 @@ base::StatusOr<Ablation> AblationFromString(std::string_view name) {
   return base::InvalidArgumentError("ablation '" + std::string(name) + "' is not one of none, noAug, noJoint, noMask");
 }
 
-base::Status AugmentOptions::Validate() const {
-  constexpr const char* o = "AugmentOptions";
+base::Status MeshAugmentOptions::Validate() const {
+  constexpr const char* o = "MeshAugmentOptions";
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "probability", probability, 0.0, 1.0));
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "pose_sigma_rad", pose_sigma_rad, 0.0, 1.0));
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "global_sigma_rad", global_sigma_rad, 0.0, 1.0));
