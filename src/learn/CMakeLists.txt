@@ -14,6 +14,7 @@ posewatch_add_module(learn
     nn/torch_runtime.cc
     nn/precision.cc
     nn/atom_net.cc
+    nn/fast_encoder.cc
     nn/torch_body.cc
     training/stop_reason.cc
     training/training_loop.cc

@@ -380,16 +380,8 @@ base::StatusOr<std::vector<TargetVector>> AtomModel::PredictPacked(
         internal::CollateInputs(inputs, arch.input_size, arch.image_channels(), impl_->device);
     // On CPU in eval mode the encoder runs through the folded, prepacked copy (internal::FastEncoder), rebuilt
     // whenever the weights changed since it was made.
-    std::shared_ptr<const internal::FastEncoder> fast;
-    if (impl_->device.is_cpu() && !impl_->net->is_training()) {
-      const int64_t version = internal::StateVersion(*impl_->net->encoder);
-      std::lock_guard<std::mutex> lock(impl_->fast_mutex);
-      if (impl_->fast == nullptr || impl_->fast_version != version || impl_->fast->bf16() != impl_->net->bf16) {
-        impl_->fast = internal::FastEncoder::Build(*impl_->net->encoder, impl_->net->bf16);
-        impl_->fast_version = version;
-      }
-      fast = impl_->fast;
-    }
+    const std::shared_ptr<const internal::FastEncoder> fast = impl_->fast.ForInference(
+        *impl_->net->encoder, impl_->net->bf16, impl_->net->is_training(), impl_->device);
     torch::Tensor out = impl_->net->forward(images, vector, fast.get()).to(torch::kCPU).to(torch::kFloat64).contiguous();
     const double* p = out.data_ptr<double>();
     const TargetStats& st = impl_->info.target_stats;

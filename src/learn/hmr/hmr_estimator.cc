@@ -445,16 +445,8 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
   int64_t D = 0;
   try {
     c10::InferenceMode guard;
-    std::shared_ptr<const internal::FastEncoder> fast;
-    if (impl_->device.is_cpu() && !impl_->net->is_training()) {
-      const int64_t version = internal::StateVersion(*impl_->net->encoder);
-      std::lock_guard<std::mutex> lock(impl_->fast_mutex);
-      if (impl_->fast == nullptr || impl_->fast_version != version || impl_->fast->bf16() != impl_->net->bf16) {
-        impl_->fast = internal::FastEncoder::Build(*impl_->net->encoder, impl_->net->bf16);
-        impl_->fast_version = version;
-      }
-      fast = impl_->fast;
-    }
+    const std::shared_ptr<const internal::FastEncoder> fast = impl_->fast.ForInference(
+        *impl_->net->encoder, impl_->net->bf16, impl_->net->is_training(), impl_->device);
     const torch::Tensor px = torch::from_blob(pixels.data(), {passes * n, 3, S, S}, torch::kUInt8);
     const torch::Tensor x = internal::ImagesToFloat(px, impl_->device);
     torch::Tensor feat;

@@ -54,9 +54,8 @@ struct HmrEstimator::Impl {
   internal::HmrNet net{nullptr};
   std::unique_ptr<internal::TorchBody> body;  // training losses
   torch::Device device{torch::kCPU};
-  std::mutex fast_mutex;
-  std::shared_ptr<const internal::FastEncoder> fast;
-  int64_t fast_version = -1;
+  // The fast inference encoder for CPU, rebuilt when the weights change (after training steps).
+  internal::FastEncoderCache fast;
 };
 
 namespace internal {

@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "learn/nn/fast_encoder.h"
 #include "posewatch/learn/atom_model.h"
 
 namespace posewatch::learn::internal {
@@ -52,42 +53,6 @@ TORCH_MODULE(ResNet);
 /// The full ATOM network. forward(images [B,C,S,S] float in [0,1], vector [B,54] float) -> [B,4] standardised
 /// losses. The grey channel is normalised with the single-channel ImageNet statistics and the silhouette
 /// channel to [-1, 1] inside forward; the vector goes through a BatchNorm1d so joints (m) and camera share a scale.
-// An inference-only copy of a ResNet encoder in eval mode: every BatchNorm folded into the convolution before
-// it, the weights reordered once into oneDNN's blocked layout, activations kept as oneDNN tensors. Same results
-// as ResNetImpl::forward in eval mode to float rounding (~1e-7), about twice as fast at batch 1 on CPU (the
-// regular path reorders every weight on every call). Immutable; a copy: weights changed later are not seen
-// (StateVersion tells when to rebuild). With `bf16`, the folded weights and the activations are bfloat16 oneDNN
-// tensors (the folding itself is float32, the biases stay float32): the bf16 variant of the same path.
-class FastEncoder {
- public:
-  /// nullptr when this LibTorch has no oneDNN (MKLDNN) support.
-  static std::shared_ptr<const FastEncoder> Build(ResNetImpl& encoder, bool bf16 = false);
-  /// x: [B, C, H, W] float32 dense, CPU. Returns the pooled features [B, feature_dim], float32 dense.
-  torch::Tensor forward(const torch::Tensor& x) const;
-  bool bf16() const { return bf16_; }
-
- private:
-  struct Conv {
-    torch::Tensor weight;  // oneDNN layout
-    torch::Tensor bias;    // dense
-    std::vector<int64_t> stride, padding;
-  };
-  struct Block {
-    std::vector<Conv> convs;  // 2 (basic) or 3 (bottleneck), ReLU after all but the last
-    bool has_downsample = false;
-    Conv downsample;
-  };
-  static Conv Fold(torch::nn::Conv2dImpl& conv, torch::nn::BatchNorm2dImpl& bn, bool bf16);
-  torch::Tensor Apply(const Conv& c, const torch::Tensor& x) const;
-  bool bf16_ = false;
-  Conv stem_;
-  std::vector<Block> blocks_;
-};
-
-/// Sum of the version counters of a module's parameters and buffers: changes whenever any of them is modified in
-/// place (an optimiser step, BatchNorm statistics, loading or restoring weights).
-int64_t StateVersion(torch::nn::Module& module);
-
 struct AtomNetImpl : torch::nn::Module {
   explicit AtomNetImpl(const AtomArchitecture& architecture);
   /// With `fast` (eval mode, CPU only), the encoder part runs through it instead of `encoder`.
@@ -110,10 +75,8 @@ struct AtomModel::Impl {
   AtomModelInfo info;
   internal::AtomNet net{nullptr};
   torch::Device device{torch::kCPU};
-  // The fast inference encoder for CPU, rebuilt when the weights' StateVersion changes (after training steps).
-  std::mutex fast_mutex;
-  std::shared_ptr<const internal::FastEncoder> fast;
-  int64_t fast_version = -1;
+  // The fast inference encoder for CPU, rebuilt when the weights change (after training steps).
+  internal::FastEncoderCache fast;
 };
 
 namespace internal {
