@@ -108,6 +108,11 @@ if(POSEWATCH_BUILD_TESTS)
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check-doc-paths.py
                      ${CMAKE_CURRENT_SOURCE_DIR}/docs/ARCHITECTURE.md ${CMAKE_CURRENT_SOURCE_DIR}/docs/STYLE.md)
     set_tests_properties(docs.paths_exist PROPERTIES LABELS docs)
+    # The layering stays as docs/ARCHITECTURE.md says: no module includes or links one above it, and monitors
+    # (the online API) links neither data nor pipeline.
+    add_test(NAME layering.modules_use_only_lower_layers
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check-layering.py)
+    set_tests_properties(layering.modules_use_only_lower_layers PROPERTIES LABELS docs)
   endif()
   # The header-only helpers every test program may use (tests/testing/: the CLI runner, temporary folders).
   add_library(posewatch_testing INTERFACE)

@@ -11,6 +11,10 @@ add_test(NAME scripts.compare_reports
          COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_compare_reports.py)
 set_tests_properties(scripts.compare_reports PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
                      ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
+add_test(NAME scripts.check_layering
+         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_check_layering.py)
+set_tests_properties(scripts.check_layering PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
+                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
 execute_process(COMMAND ${_pw_script_python} -c "import numpy" RESULT_VARIABLE _pw_script_np_ok OUTPUT_QUIET ERROR_QUIET)
 if(NOT _pw_script_np_ok EQUAL 0)
   message(WARNING "posewatch: scripts.monitor_diagnostics skipped: ${_pw_script_python} lacks numpy (Debian: python3-numpy)")
