@@ -8,6 +8,7 @@
 #include <fstream>
 
 #include "learn/nn/atom_net.h"
+#include "learn/nn/fast_encoder.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/learn/torch_runtime.h"
 
@@ -253,6 +254,47 @@ TEST_P(FastEncoderCase, MatchesTheRegularEvalForward) {
 INSTANTIATE_TEST_SUITE_P(Backbones, FastEncoderCase,
                          ::testing::Values(Backbone::kResNet18, Backbone::kResNet50),
                          [](const auto& info) { return std::string(ToString(info.param)); });
+
+TEST(FastEncoderCache, KeepsOneCopyUntilTheWeightsOrThePrecisionChange) {
+  AtomArchitecture a;
+  a.input_size = 32;
+  a.base_width = 8;
+  auto model = AtomModel::Create(a, 5);
+  ASSERT_TRUE(model.ok());
+  auto& impl = internal::AtomModelAccess::impl(*model);
+  impl.net->eval();
+  internal::ResNetImpl& encoder = *impl.net->encoder;
+  internal::FastEncoderCache cache;
+  const torch::Device cpu(torch::kCPU);
+  const auto first = cache.ForInference(encoder, /*bf16=*/false, /*training=*/false, cpu);
+  if (first == nullptr) GTEST_SKIP() << "this LibTorch has no oneDNN";
+  EXPECT_EQ(cache.ForInference(encoder, false, false, cpu), first) << "unchanged weights: the same copy";
+
+  {
+    torch::NoGradGuard no_grad;
+    encoder.stem->weight.mul_(2.0);  // in place, as an optimiser step changes them
+  }
+  const auto changed = cache.ForInference(encoder, false, false, cpu);
+  ASSERT_NE(changed, nullptr);
+  EXPECT_NE(changed, first) << "changed weights: a new copy";
+  {
+    c10::InferenceMode guard;
+    const torch::Tensor x = torch::rand({2, a.image_channels(), 32, 32});
+    const torch::Tensor ref = encoder.forward(x);
+    const double scale = ref.abs().max().item<double>();
+    EXPECT_LT((changed->forward(x) - ref).abs().max().item<double>(), 1e-4 * scale) << "the copy has the new weights";
+    EXPECT_GT((first->forward(x) - ref).abs().max().item<double>(), 1e-4 * scale) << "the old copy, still held, not";
+  }
+
+  const auto bf16 = cache.ForInference(encoder, /*bf16=*/true, false, cpu);
+  ASSERT_NE(bf16, nullptr);
+  EXPECT_TRUE(bf16->bf16());
+  EXPECT_FALSE(cache.ForInference(encoder, false, false, cpu)->bf16()) << "back to float32: rebuilt again";
+
+  EXPECT_EQ(cache.ForInference(encoder, false, /*training=*/true, cpu), nullptr) << "training: the regular path";
+  EXPECT_EQ(cache.ForInference(encoder, false, false, torch::Device(torch::kCUDA, 0)), nullptr)
+      << "not the CPU: the regular path";
+}
 
 TEST(AtomModel, PredictSeesWeightsChangedAfterAnEarlierPrediction) {
   // PredictPacked caches the fast encoder; changing the weights in place (as a training step does) must not leave
