@@ -77,7 +77,7 @@ endif()
 
 # Modules in dependency order (a module may depend only on modules before it). A module folder that does not
 # exist yet, or whose posewatch:: dependencies are not built, is skipped with a warning.
-set(POSEWATCH_MODULES base io geometry body render metrics data estimator synth monitors eval learn deploy report pipeline video)
+set(POSEWATCH_MODULES base io geometry body render metrics estimator data synth monitors eval learn deploy report pipeline video)
 foreach(module IN LISTS POSEWATCH_MODULES)
   if((module STREQUAL "learn" OR module STREQUAL "deploy") AND NOT POSEWATCH_WITH_TORCH)
     continue()
@@ -114,6 +114,11 @@ if(POSEWATCH_BUILD_TESTS)
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/longest-functions.py --check
                      ${CMAKE_CURRENT_SOURCE_DIR})
     set_tests_properties(style.function_length PROPERTIES LABELS style ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
+    # The layering stays as docs/ARCHITECTURE.md says: no module includes or links one above it, and monitors
+    # (the online API) links neither data nor pipeline.
+    add_test(NAME layering.modules_use_only_lower_layers
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check-layering.py)
+    set_tests_properties(layering.modules_use_only_lower_layers PROPERTIES LABELS docs)
   endif()
   # The header-only helpers every test program may use (tests/testing/: the CLI runner, temporary folders).
   add_library(posewatch_testing INTERFACE)

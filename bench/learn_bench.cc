@@ -17,13 +17,13 @@
 #include <memory>
 #include <unistd.h>
 
-#include "learn/atom_net.h"
-#include "learn/segmenter_net.h"
+#include "learn/nn/atom_net.h"
+#include "learn/segmenter/segmenter_net.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
-#include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_dataset_source.h"
+#include "posewatch/learn/atom_model.h"
 #include "posewatch/learn/atom_train_dataset.h"
 #include "posewatch/learn/precision.h"
 #include "posewatch/learn/segmentation_sources.h"
@@ -146,7 +146,7 @@ void BM_AugmentExample(benchmark::State& state) {
   const data::Dataset& ds = BenchSplit();
   std::vector<int64_t> idx;
   for (int64_t i = 0; i < ds.size(); ++i) idx.push_back(i);
-  auto src = DatasetExampleSource::Create(ds, idx, AtomArchitecture{}, AugmentOptions{}, 1);
+  auto src = DatasetExampleSource::Create(ds, idx, AtomArchitecture{}, MeshAugmentOptions{}, 1);
   if (!src.ok() || (*src)->size() == 0) {
     state.SkipWithError("could not build the example source");
     return;

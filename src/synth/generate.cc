@@ -669,7 +669,7 @@ SplitArrays AssembleArrays(const std::vector<SampleRecord>& records, int F, int 
     const SampleRecord& r = records[static_cast<size_t>(i)];
     CopyTruth(r, i, F, learned, &a);
     ++summary->failure_counts[a.failure[static_cast<size_t>(i)]];
-    if (!r.pred_valid) {  // a NaN row, never zeros (estimator/predictions_file.h)
+    if (!r.pred_valid) {  // a NaN row, never zeros (data/predictions_file.h)
       ++summary->invalid_estimates;
       continue;
     }
