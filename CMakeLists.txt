@@ -109,7 +109,7 @@ if(POSEWATCH_BUILD_TESTS)
                      ${CMAKE_CURRENT_SOURCE_DIR}/docs/ARCHITECTURE.md ${CMAKE_CURRENT_SOURCE_DIR}/docs/STYLE.md)
     set_tests_properties(docs.paths_exist PROPERTIES LABELS docs)
     # No function in src/ or apps/ over 80 lines without a reason in a comment above it (the script's
-    # allow-list names the code other work is splitting); scripts.longest_functions tests the check itself.
+    # allow-list names the functions not split yet, one by one); scripts.longest_functions tests the check itself.
     add_test(NAME style.function_length
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/longest-functions.py --check
                      ${CMAKE_CURRENT_SOURCE_DIR})

@@ -17,11 +17,10 @@ it (namespace, class/struct/union/enum, function, or an initializer such as a ta
 
 --check fails for every function longer than --max-lines whose comment just above it does not start a line with
 `Long on purpose:` and a reason (a table, a flat list of flags: code that reads better in one piece), except the
-functions of ALLOWED below, whose owners are splitting them. A file the scanner cannot balance fails the check too,
+functions ALLOWED names below, which are not split yet. A file the scanner cannot balance fails the check too,
 so that a construct it misreads is seen rather than passed.
 """
 import argparse
-import fnmatch
 import os
 import re
 import sys
@@ -29,20 +28,22 @@ import sys
 # Functions owned by other work that is splitting them now; each entry is a path glob (relative to the root) or a
 # qualified function name (without the `posewatch::` prefix). The check passes them over; the table still lists them.
 ALLOWED = [
-    # Being split by the work that owns them now:
-    "video::WatchVideo",           # the online watch loop becomes a small class of steps ...
-    "src/video/*",                 # ... with the rest of src/video
-    "cli::CalibrateCommand::Run",  # its calibration logic moves into the library (pipeline)
-    "src/learn/*",                 # learn moves into subfolders
-    "src/pipeline/*",              # receives calibration and the study request
-    "src/eval/*",                  # eval's request and JSON reader; guarantee.cc is covered (NOT_ALLOWED)
-    # In files that other work owns and is editing, so not split here:
-    "data::Dataset::Open",         # src/data
-    "cli::EvaluateCommand::Run",   # binds its flags to the evaluate request
-    "main",                        # apps/posewatch/main.cc, whose command tables become generated
+    # Not split yet: each is a function waiting to become named steps. Named one by one (no folder globs), so
+    # that a new long function anywhere fails the check; remove a name when its function is split.
+    "learn::TrainProbe",
+    "learn::HmrEstimator::EstimateBatch",
+    "learn::internal::MakeBatch",
+    "learn::AtomMonitor::EvaluateBatch",
+    "pipeline::ScoreDataset",
+    "pipeline::MergeScoreShards",
+    "pipeline::internal::AddDatasetFigures",
+    "data::Dataset::Open",
+    "video::WriteWatchReport",
+    "video::IouTracker::Update",
+    "eval::CalibrateThreshold",
+    "eval::RejectionImprovement",
+    "main",  # apps/posewatch/main.cc: the launcher's dispatch
 ]
-# Exceptions to ALLOWED: files inside an allowed folder that this check does cover.
-NOT_ALLOWED = ["src/eval/guarantee.cc"]
 
 REASON = re.compile(r"^\s*//+\s*Long on purpose:\s*\S")
 SOURCE_ENDINGS = (".cc", ".h", ".cpp", ".hpp")
@@ -336,9 +337,7 @@ def scan_tree(root):
 
 
 def allowed(fn):
-    if any(fnmatch.fnmatch(fn.path, p) for p in NOT_ALLOWED):
-        return False
-    return any(fnmatch.fnmatch(fn.path, p) or fn.name == p for p in ALLOWED)
+    return fn.name in ALLOWED
 
 
 def table(functions, top, min_lines):

@@ -100,10 +100,11 @@ def test_a_reason_comment_with_no_reason_does_not_count():
     assert run_check({"src/io/t.cc": text}) == 1
 
 
-def test_the_allow_list_covers_its_folders_but_not_the_file_excepted_from_them():
-    long_fn = "void Long() {\n" + body(90) + "}\n"
-    assert run_check({"src/learn/a.cc": long_fn, "src/eval/other.cc": long_fn}) == 0
-    assert run_check({"src/eval/guarantee.cc": long_fn}) == 1
+def test_the_allow_list_passes_the_functions_it_names_and_no_other():
+    named = "namespace posewatch::eval {\nvoid CalibrateThreshold() {\n" + body(90) + "}\n}\n"
+    other = "namespace posewatch::eval {\nvoid Other() {\n" + body(90) + "}\n}\n"
+    assert run_check({"src/eval/thresholds.cc": named}) == 0
+    assert run_check({"src/eval/thresholds.cc": other}) == 1
 
 
 def test_check_fails_for_a_file_it_cannot_balance(capsys):
