@@ -7,28 +7,20 @@ if(NOT _pw_script_py_ok EQUAL 0)
   message(WARNING "posewatch: script tests skipped: ${_pw_script_python} lacks pytest (Debian: python3-pytest)")
   return()
 endif()
-add_test(NAME scripts.compare_reports
-         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_compare_reports.py)
-set_tests_properties(scripts.compare_reports PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
-                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
-add_test(NAME scripts.longest_functions
-         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_longest_functions.py)
-set_tests_properties(scripts.longest_functions PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
-                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
-add_test(NAME scripts.check_layering
-         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_check_layering.py)
-set_tests_properties(scripts.check_layering PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
-                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
+# scripts.<name>: the pytest suite test_<name>.py, in the test temporary folder.
+function(pw_add_script_test name)
+  add_test(NAME scripts.${name}
+           COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_${name}.py)
+  set_tests_properties(scripts.${name} PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
+                       ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
+endfunction()
+pw_add_script_test(compare_reports)
+pw_add_script_test(longest_functions)
+pw_add_script_test(check_layering)
 execute_process(COMMAND ${_pw_script_python} -c "import numpy" RESULT_VARIABLE _pw_script_np_ok OUTPUT_QUIET ERROR_QUIET)
 if(NOT _pw_script_np_ok EQUAL 0)
   message(WARNING "posewatch: scripts.monitor_diagnostics skipped: ${_pw_script_python} lacks numpy (Debian: python3-numpy)")
   return()
 endif()
-add_test(NAME scripts.monitor_diagnostics
-         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_monitor_diagnostics.py)
-set_tests_properties(scripts.monitor_diagnostics PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
-                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
-add_test(NAME scripts.rejection_outcome
-         COMMAND ${_pw_script_python} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/test_rejection_outcome.py)
-set_tests_properties(scripts.rejection_outcome PROPERTIES LABELS scripts FIXTURES_REQUIRED posewatch_tmp
-                     ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1;TMPDIR=${POSEWATCH_TEST_TMPDIR}")
+pw_add_script_test(monitor_diagnostics)
+pw_add_script_test(rejection_outcome)
