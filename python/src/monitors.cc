@@ -94,7 +94,8 @@ SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const bo
                         const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
                         const py::handle& seg_model, const py::handle& reject, int time_history,
                         const std::string& time_shape_average, int crop_size, const py::handle& expected_image_size,
-                        const std::string& domain, const std::string& precision, const py::handle& ema) {
+                        const std::string& domain, const std::string& precision, const py::handle& ema,
+                        int feature_levels) {
   SuiteArgs a;
   a.domain = domain;
   a.precision = precision;
@@ -141,6 +142,7 @@ SuiteArgs SuiteArgsFrom(const py::handle& monitors_obj, std::shared_ptr<const bo
       a.reject.push_back(Rule(t[0].cast<std::string>(), t[1].cast<double>(), t.size() == 3 ? t[2].cast<bool>() : true));
     }
   }
+  a.feature_orb_levels = feature_levels;
   a.time_history = time_history;
   a.time_shape_average = time_shape_average;
   a.crop_size = crop_size;
@@ -439,7 +441,8 @@ ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_ob
                        const py::handle& atom, const py::handle& seg_masks, const std::string& seg_mask_space,
                        const py::handle& seg_model, int time_history, const std::string& time_shape_average,
                        int threads, bool check_images, const py::handle& out, const py::handle& reject,
-                       const std::string& domain, const std::string& precision, const py::handle& ema) {
+                       const std::string& domain, const std::string& precision, const py::handle& ema,
+                       int feature_levels) {
   DatasetHandle ds = py::isinstance<DatasetHandle>(dataset_obj) ? dataset_obj.cast<DatasetHandle>()
                                                                  : OpenDataset(dataset_obj, py::kwargs());
   std::shared_ptr<const monitors::MonitorSuite> suite;
@@ -452,7 +455,8 @@ ScoreTableHandle Score(const py::handle& dataset_obj, const py::handle& suite_ob
     // As `score --domain`: domain-binned rules default to the dataset's domain.
     SuiteArgs a = SuiteArgsFrom(monitors_obj, ds.dataset->body_model_ptr(), atom, seg_masks, seg_mask_space, seg_model,
                                 reject, time_history, time_shape_average, geometry::kDefaultCropSize, py::none(),
-                                domain.empty() ? ds.dataset->spec().domain : domain, precision, ema);
+                                domain.empty() ? ds.dataset->spec().domain : domain, precision, ema,
+                                feature_levels);
     base::StatusOr<monitors::MonitorSuite> s = [&] {
       py::gil_scoped_release release;
       return monitors::BuildSuite(a);
@@ -584,10 +588,10 @@ void DefineMonitors(py::module_& m) {
                        const py::handle& seg_masks, const std::string& seg_mask_space, const py::handle& seg_model,
                        const py::handle& reject, int time_history, const std::string& time_shape_average,
                        int crop_size, const py::handle& expected_image_size, const std::string& domain,
-                       const std::string& precision, const py::handle& ema) {
+                       const std::string& precision, const py::handle& ema, int feature_levels) {
              SuiteArgs a = SuiteArgsFrom(monitors_obj, BodyModelArg(body_model), atom, seg_masks, seg_mask_space,
                                          seg_model, reject, time_history, time_shape_average, crop_size,
-                                         expected_image_size, domain, precision, ema);
+                                         expected_image_size, domain, precision, ema, feature_levels);
              base::StatusOr<monitors::MonitorSuite> s = [&] {
                py::gil_scoped_release release;
                return monitors::BuildSuite(a);
@@ -601,13 +605,14 @@ void DefineMonitors(py::module_& m) {
            py::arg("time_shape_average") = monitors::SuiteSpec{}.time_shape_average,
            py::arg("crop_size") = monitors::SuiteSpec{}.crop_size, py::arg("expected_image_size") = py::none(),
            py::arg("domain") = monitors::SuiteSpec{}.domain, py::arg("precision") = monitors::SuiteSpec{}.precision,
-           py::arg("ema") = py::none(),
+           py::arg("ema") = py::none(), py::arg("feature_levels") = monitors::SuiteSpec{}.feature_orb_levels,
            R"doc(A suite configured as `posewatch score` / `watch` configure theirs. reject: a RULES.json path or a
 RejectRules (calibrate's rules, as `score --reject`), {monitor: max_badness} or [(monitor, max_badness[,
 reject_if_invalid]), ...]; domain: the deployment's domain for rules binned by domain ("studio", "street"; ""
 = such rules apply to no frame); precision: the learned monitors' arithmetic, 'fp32', 'bf16' or 'auto' (the
 CLI's default); ema: causal per-track averages of atom monitors, as `score --ema` ("NAME", "NAME=ALPHA", a list
-of those, or {name: alpha}), each added as the monitor NAME_ema.)doc")
+of those, or {name: alpha}), each added as the monitor NAME_ema; feature_levels: FeatureM's ORB pyramid levels, as
+`score --feature-levels` (fewer: faster; scores and thresholds hold for the level count they came from).)doc")
       .def("evaluate", &Evaluate, py::arg("image"), py::arg("center"), py::arg("scale"), py::arg("pred_vertices"),
            py::arg("pred_camera"), py::arg("pred_betas") = py::none(), py::arg("person_id") = -1,
            py::arg("state") = py::none(), py::kw_only(), py::arg("pred_rotmat") = py::none(),
@@ -701,7 +706,7 @@ order (the batched networks to float rounding). The GIL is released.)doc")
         py::arg("time_shape_average") = monitors::SuiteSpec{}.time_shape_average, py::arg("threads") = 0,
         py::arg("check_images") = true, py::arg("out") = py::none(), py::arg("reject") = py::none(),
         py::arg("domain") = monitors::SuiteSpec{}.domain, py::arg("precision") = monitors::SuiteSpec{}.precision,
-        py::arg("ema") = py::none(),
+        py::arg("ema") = py::none(), py::arg("feature_levels") = monitors::SuiteSpec{}.feature_orb_levels,
         R"doc(Runs the monitors over every sample of a dataset, as `posewatch score` (sequences in parallel,
 the frames of a sequence in order so TimeM sees time). dataset: a Dataset or a path. Either a MonitorSuite or
 the suite arguments of the CLI (monitors, atom, seg_masks, reject = a RULES.json path or RejectRules, domain,

@@ -138,6 +138,7 @@ base::StatusOr<MonitorSuite> BuildSuite(const SuiteSpec& spec) {
     POSEWATCH_LOG(kWarning) << n.seg_masks << " / " << n.seg_model << " given but 'seg' is not in " << n.monitors
                             << "; ignored";
   }
+  o.feature.orb_levels = spec.feature_orb_levels;
   o.time.history = spec.time_history;
   POSEWATCH_ASSIGN_OR_RETURN(o.time.shape_average, ShapeAverageFromString(spec.time_shape_average));
   o.prepare.crop_size = spec.crop_size;

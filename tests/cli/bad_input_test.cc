@@ -482,6 +482,9 @@ void AddReliabilityCases(const std::function<void(Case)>& add) {
   add({"WatchRejectForAMonitorThatIsNotRunning", [](const CaseDir& c) { WatchInputs(c, 10); },
        [](const CaseDir& c) { return WatchArgs(c, {"--reject", "atom=0.5"}); }, Expect::kRuntimeError,
        {"--reject", "'atom'", "running: canny, feature, time"}, "{DIR}/out", "", 0, {}, nullptr, true});
+  add({"WatchFeatureLevelsAboveSixteen", [](const CaseDir& c) { WatchInputs(c, 10); },
+       [](const CaseDir& c) { return WatchArgs(c, {"--feature-levels", "17"}); }, Expect::kUsageError,
+       {"--feature-levels"}, "{DIR}/out", "", 0, {}, nullptr, true});
   // ---------------------------------------------------------------- late failures and leftovers
   add({"ScoreOutputFolderMissingFailsBeforeTheWork", nullptr, score_to("{DIR}/nope/s.csv"), Expect::kRuntimeError,
        {"--out", "{DIR}/nope/s.csv", "does not exist"}, "{DIR}/nope"});
@@ -755,6 +758,9 @@ std::vector<Case> AllCases() {
          return Args{"score", "--data", c.split, "--time-history", "99999999999999999999", "--out", c.Path("s.csv")};
        },
        Expect::kUsageError, {"--time-history"}, "{DIR}/s.csv"});
+  add({"ScoreFeatureLevelsZero", nullptr,
+       [](const CaseDir& c) { return Args{"score", "--data", c.split, "--feature-levels", "0", "--out", c.Path("s.csv")}; },
+       Expect::kUsageError, {"--feature-levels"}, "{DIR}/s.csv"});
   add({"ScoreNegativeThreads", nullptr,
        [](const CaseDir& c) { return Args{"--threads", "-3", "score", "--data", c.split, "--out", c.Path("s.csv")}; },
        Expect::kUsageError, {"--threads"}, "{DIR}/s.csv"});

@@ -57,6 +57,20 @@ TEST(SuiteSpec, DefaultsBuildThePapersClassicalMonitors) {
   EXPECT_EQ(suite->monitor_names(), (std::vector<std::string>{"feature", "canny", "time"}));
 }
 
+TEST(SuiteSpec, FeatureLevelsReachFeatureMAndAreChecked) {
+  SuiteSpec spec = Spec({"feature"});
+  EXPECT_EQ(spec.feature_orb_levels, FeatureMonitor::Options{}.orb_levels);
+  spec.feature_orb_levels = 3;
+  auto suite = BuildSuite(spec);
+  ASSERT_TRUE(suite.ok()) << suite.status().ToString();
+  EXPECT_EQ(suite->options().feature.orb_levels, 3);
+  spec.feature_orb_levels = 0;
+  auto bad = BuildSuite(spec);
+  ASSERT_FALSE(bad.ok());
+  EXPECT_EQ(bad.status().code(), base::StatusCode::kInvalidArgument);
+  EXPECT_NE(bad.status().message().find("orb_levels"), std::string::npos) << bad.status().message();
+}
+
 TEST(SuiteSpec, ErrorsSpellTheFieldsAsTheFrontEndDoes) {
   SuiteSpec python = Spec({"canny", "canny"});
   auto e = BuildSuite(python);

@@ -280,3 +280,15 @@ def test_ema_takes_the_clis_names_and_says_what_is_wrong_in_python_terms():
         posewatch.MonitorSuite(monitors=["canny"], ema="probe=fast")
     with pytest.raises(posewatch.InvalidArgumentError, match="'probe' is not a running atom monitor"):
         posewatch.MonitorSuite(monitors=["canny"], ema={"probe": 0.5})
+
+
+def test_feature_levels_score_as_the_cli_does(studio, studio_split, tmp_dir):
+    out = tmp_dir / "levels3.csv"
+    run_cli("score", "--data", studio_split, "--monitors", "feature", "--feature-levels", "3", "--out", out)
+    cli = read_csv(out)
+    py = posewatch.score(studio, monitors=["feature"], feature_levels=3)
+    assert_same(py["feature_badness"], cli["feature_badness"], "feature_badness")
+    default = posewatch.score(studio, monitors=["feature"])
+    assert not np.array_equal(np.nan_to_num(default["feature_badness"]), np.nan_to_num(py["feature_badness"]))
+    with pytest.raises(posewatch.InvalidArgumentError, match="orb_levels"):
+        posewatch.MonitorSuite(monitors=["feature"], feature_levels=0)

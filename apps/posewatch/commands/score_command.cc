@@ -56,6 +56,7 @@ struct ScoreFlags {
   /// Causal per-track averages (monitors/temporal_monitor.h): "NAME" or "NAME=ALPHA" of an --atom monitor; each
   /// adds the monitor NAME_ema beside NAME.
   std::vector<std::string> ema;
+  int feature_levels = monitors::SuiteSpec{}.feature_orb_levels;
   int time_history = monitors::TimeMonitor::Options{}.history;
   std::string time_shape_average = "paper_half";
   std::string reject;  ///< rules file from `posewatch calibrate` ("" = no decisions)
@@ -86,6 +87,8 @@ std::string ShardSettingsJson(const ScoreFlags& flags, const data::DatasetOverri
       {"times", !flags.no_times},
   };
   if (!flags.ema.empty()) j["ema"] = flags.ema;
+  // Listed only when changed, so that shards at the default keep their settings line as it was.
+  if (flags.feature_levels != monitors::SuiteSpec{}.feature_orb_levels) j["feature_levels"] = flags.feature_levels;
   // bf16 changes a network's numbers; shards without a network keep their settings line as it was.
   if (!flags.atom.empty() || !flags.seg_model.empty()) j["precision"] = flags.precision;
   return j.dump();
@@ -107,6 +110,7 @@ base::StatusOr<monitors::MonitorSuite> BuildSuiteFromFlags(const ScoreFlags& fla
   spec.seg_masks = flags.seg_masks;
   spec.seg_mask_space = flags.seg_mask_space;
   spec.seg_model = flags.seg_model;
+  spec.feature_orb_levels = flags.feature_levels;
   spec.time_history = flags.time_history;
   spec.time_shape_average = flags.time_shape_average;
   if (!flags.reject.empty()) {
@@ -164,6 +168,11 @@ class ScoreCommand : public Command {
                    "NAME or NAME=ALPHA: also run the causal per-track moving average of the --atom monitor NAME "
                    "(alpha default 0.3) as the monitor NAME_ema; repeatable")
         ->expected(1, -1);
+    app.add_option("--feature-levels", f_.feature_levels,
+                   "FeatureM's ORB pyramid levels (fewer: faster; scores and calibrated thresholds hold for the "
+                   "level count they were computed with)")
+        ->check(CLI::Range(1, 16))
+        ->capture_default_str();
     app.add_option("--time-history", f_.time_history, "TimeM history length h (frames)")
         ->check(CLI::Range(1, 1000))
         ->capture_default_str();

@@ -85,6 +85,10 @@ class WatchCommand : public Command {
     app.add_option("--atom", atom_, "Also run this learned monitor (posewatch train's .pt: the paper's ATOM or a probe; the file says which)");
     app.add_option("--monitors", monitors_, "Built-in monitors, comma-separated (feature,canny,time,seg)")
         ->capture_default_str();
+    app.add_option("--feature-levels", feature_levels_,
+                   "FeatureM's ORB pyramid levels (fewer: faster; README \"Real video\" compares 3 with 8)")
+        ->check(CLI::Range(1, 16))
+        ->capture_default_str();
     app.add_option("--seg", seg_, "Segmentation for SegIoU: none or bgsub (the background-subtraction foreground; "
                                   "adds seg to --monitors)")
         ->check(CLI::IsMember({"none", "bgsub"}))
@@ -130,6 +134,7 @@ class WatchCommand : public Command {
     spec.names = monitors::SuiteSpecNames::CommandLine();
     spec.body_model = (*est)->body_model_ptr();
     spec.monitors = SplitCommaList(monitors_);
+    spec.feature_orb_levels = feature_levels_;
     if (seg_ == "bgsub") {
       o.segmentation = std::make_shared<video::ForegroundSegmentation>();
       spec.segmentation = o.segmentation;
@@ -174,6 +179,7 @@ class WatchCommand : public Command {
  private:
   std::string video_, estimator_, atom_, out_, frames_, boxes_;
   std::string monitors_ = "feature,canny,time";
+  int feature_levels_ = monitors::SuiteSpec{}.feature_orb_levels;
   std::string seg_ = "none";
   std::string detector_ = "bgsub+hog";
   std::string device_ = "cpu";

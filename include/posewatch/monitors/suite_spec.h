@@ -29,6 +29,7 @@
 
 #include "posewatch/base/status.h"
 #include "posewatch/body/body_model.h"
+#include "posewatch/monitors/feature_monitor.h"
 #include "posewatch/monitors/reject_rules.h"
 #include "posewatch/monitors/segmentation.h"
 #include "posewatch/monitors/suite.h"
@@ -75,6 +76,10 @@ struct SuiteSpec {
   std::string seg_mask_space = "original";
   std::string seg_model;
   std::shared_ptr<const SegmentationSource> segmentation;
+  /// FeatureM's ORB pyramid levels (feature_monitor.h). Default: FeatureMonitor's (8, OpenCV's and the paper's).
+  /// Fewer levels make FeatureM faster; a suite's scores and the thresholds calibrated on them hold only for the
+  /// level count they were computed with (README "Real video" measures 3 levels against 8).
+  int feature_orb_levels = FeatureMonitor::Options{}.orb_levels;
   /// TimeM's options (time_monitor.h): its history and how the shape average is formed.
   int time_history = TimeMonitor::Options{}.history;
   std::string time_shape_average = "paper_half";
