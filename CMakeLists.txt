@@ -106,7 +106,8 @@ if(POSEWATCH_BUILD_TESTS)
   if(EXISTS /usr/bin/python3)
     add_test(NAME docs.paths_exist
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check-doc-paths.py
-                     ${CMAKE_CURRENT_SOURCE_DIR}/docs/ARCHITECTURE.md ${CMAKE_CURRENT_SOURCE_DIR}/docs/STYLE.md)
+                     ${CMAKE_CURRENT_SOURCE_DIR}/docs/ARCHITECTURE.md ${CMAKE_CURRENT_SOURCE_DIR}/docs/STYLE.md
+                     ${CMAKE_CURRENT_SOURCE_DIR}/docs/HISTORY.md)
     set_tests_properties(docs.paths_exist PROPERTIES LABELS docs)
     # No function in src/ or apps/ over 80 lines without a reason in a comment above it (the script's
     # allow-list names the functions not split yet, one by one); scripts.longest_functions tests the check itself.
