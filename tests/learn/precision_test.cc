@@ -346,6 +346,41 @@ TEST(Bf16Hmr, EstimatesAndFeaturesAgreeWithFp32) {
   }
 }
 
+TEST(Bf16Hmr, TheBf16RegressorAgreesWithFp32AndFollowsTheWeights) {
+  SKIP_WITHOUT_BF16();
+  ConfigureTorchThreads(1);
+  auto est = HmrEstimator::Create(TinyHmrInfo(), Builtin(), 12);
+  ASSERT_TRUE(est.ok()) << est.status().ToString();
+  internal::HmrNetImpl& net = *internal::HmrAccess::impl(**est).net;
+  net.eval();
+  torch::manual_seed(13);
+  const torch::Tensor features = torch::randn({4, 8 * 16});
+  const torch::Tensor params = net.mean_params.expand({4, net.mean_params.size(1)});
+  torch::NoGradGuard no_grad;
+  const torch::Tensor fp32 =
+      torch::relu(net.fc2->forward(torch::relu(net.fc1->forward(torch::cat({features, params}, 1)))));
+  const auto regressor = internal::Bf16Regressor::Build(net);
+  const torch::Tensor bf16 = regressor->Hidden(features, params);
+  ASSERT_EQ(bf16.scalar_type(), torch::kFloat32);
+  const double err = RelativeL2(bf16, fp32);
+  RecordProperty("hidden_relative_l2", std::to_string(err));
+  EXPECT_GT(err, 0.0);
+  EXPECT_LT(err, kFeatureTolerance);
+  // A weight changed in place after a bf16 estimate (a training step, a restored snapshot) reaches the next one.
+  (*est)->set_precision(Precision::kBf16);
+  cv::Mat img(120, 160, CV_8UC3, cv::Scalar(90, 120, 150));
+  std::vector<estimator::EstimateRequest> reqs(1);
+  reqs[0].image = img;
+  reqs[0].box.center_px = Eigen::Vector2d(80, 60);
+  reqs[0].box.scale = 0.5;
+  net.decoder->weight.normal_(0.0, 0.02);
+  const auto before = (*est)->EstimateBatch(reqs);
+  net.fc2->weight.mul_(-1.0);
+  const auto after = (*est)->EstimateBatch(reqs);
+  ASSERT_TRUE(before[0].valid && after[0].valid);
+  EXPECT_GT((before[0].vertices - after[0].vertices).cwiseAbs().maxCoeff(), 0.0f);
+}
+
 TEST(Bf16Segmenter, ProbabilitiesAgreeWithFp32) {
   SKIP_WITHOUT_BF16();
   ConfigureTorchThreads(1);

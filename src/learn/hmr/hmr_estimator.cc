@@ -154,7 +154,8 @@ HmrNetImpl::HmrNetImpl(const HmrArchitecture& architecture, const HmrMeanParamet
   mean_params = register_buffer("mean_params", torch::tensor(m, torch::kFloat32).reshape({1, P}));
 }
 
-std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastEncoder* fast, torch::Tensor* pooled) {
+std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastEncoder* fast, torch::Tensor* pooled,
+                                               const Bf16Regressor* regressor) {
   static const float kMean[3] = {0.485f, 0.456f, 0.406f};
   static const float kStd[3] = {0.229f, 0.224f, 0.225f};
   const torch::Tensor mean = torch::tensor({kMean[0], kMean[1], kMean[2]}, images.options()).reshape({1, 3, 1, 1});
@@ -172,12 +173,33 @@ std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastE
   torch::Tensor params = mean_params.expand({images.size(0), mean_params.size(1)});
   std::vector<torch::Tensor> out;
   for (int it = 0; it < arch.iterations; ++it) {
-    torch::Tensor h = torch::relu(fc1->forward(torch::cat({features, params}, 1)));
-    h = torch::relu(fc2->forward(h));
+    torch::Tensor h;
+    if (regressor != nullptr) {
+      h = regressor->Hidden(features, params);
+    } else {
+      h = torch::relu(fc1->forward(torch::cat({features, params}, 1)));
+      h = torch::relu(fc2->forward(h));
+    }
     params = params + decoder->forward(h);
     out.push_back(params);
   }
   return out;
+}
+
+std::shared_ptr<const Bf16Regressor> Bf16Regressor::Build(HmrNetImpl& net) {
+  torch::NoGradGuard no_grad;
+  auto r = std::make_shared<Bf16Regressor>();
+  r->w1 = net.fc1->weight.detach().to(torch::kBFloat16).contiguous();
+  r->b1 = net.fc1->bias.detach().to(torch::kBFloat16).contiguous();
+  r->w2 = net.fc2->weight.detach().to(torch::kBFloat16).contiguous();
+  r->b2 = net.fc2->bias.detach().to(torch::kBFloat16).contiguous();
+  return r;
+}
+
+torch::Tensor Bf16Regressor::Hidden(const torch::Tensor& features, const torch::Tensor& params) const {
+  const torch::Tensor x = torch::cat({features, params}, 1).to(torch::kBFloat16);
+  const torch::Tensor h = torch::relu(torch::nn::functional::linear(x, w1, b1));
+  return torch::relu(torch::nn::functional::linear(h, w2, b2)).to(torch::kFloat32);
 }
 
 void PackRgb(const cv::Mat& crop_bgr, int size, uint8_t* out) {
@@ -447,10 +469,15 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
     c10::InferenceMode guard;
     const std::shared_ptr<const internal::FastEncoder> fast = impl_->fast.ForInference(
         *impl_->net->encoder, impl_->net->bf16, impl_->net->is_training(), impl_->device);
+    internal::HmrNetImpl& net = *impl_->net;
+    const std::shared_ptr<const internal::Bf16Regressor> regressor =
+        net.bf16 ? impl_->regressor.ForInference(net, true, net.is_training(), impl_->device,
+                                                 [&] { return internal::Bf16Regressor::Build(net); })
+                 : nullptr;
     const torch::Tensor px = torch::from_blob(pixels.data(), {passes * n, 3, S, S}, torch::kUInt8);
     const torch::Tensor x = internal::ImagesToFloat(px, impl_->device);
     torch::Tensor feat;
-    const std::vector<torch::Tensor> out = impl_->net->forward(x, fast.get(), &feat);
+    const std::vector<torch::Tensor> out = net.forward(x, fast.get(), &feat, regressor.get());
     for (size_t it = 0; it < out.size(); ++it) {
       const torch::Tensor o = out[it].to(torch::kCPU).contiguous();
       iterations[it].assign(o.data_ptr<float>(), o.data_ptr<float>() + passes * n * P);

@@ -84,14 +84,7 @@ int64_t StateVersion(nn::Module& module) {
 
 std::shared_ptr<const FastEncoder> FastEncoderCache::ForInference(ResNetImpl& encoder, bool bf16, bool training,
                                                                   const torch::Device& device) {
-  if (!device.is_cpu() || training) return nullptr;
-  const int64_t version = StateVersion(encoder);
-  std::lock_guard<std::mutex> lock(mutex_);
-  if (fast_ == nullptr || version_ != version || fast_->bf16() != bf16) {
-    fast_ = FastEncoder::Build(encoder, bf16);
-    version_ = version;
-  }
-  return fast_;
+  return cache_.ForInference(encoder, bf16, training, device, [&] { return FastEncoder::Build(encoder, bf16); });
 }
 
 }  // namespace posewatch::learn::internal

@@ -58,24 +58,47 @@ class FastEncoder {
 /// place (an optimiser step, BatchNorm statistics, loading or restoring weights).
 int64_t StateVersion(torch::nn::Module& module);
 
-// The FastEncoder of one network's encoder, for a model that runs inference with it (ATOM, posewatch-hmr). A
-// FastEncoder is a copy, so a model that keeps one must notice when its weights change (a training step, a
-// restored snapshot) or its precision does (set_precision): this is the one place that does, so that every
-// model rebuilds under the same rule.
+// An inference-only copy of part of a network (a FastEncoder, posewatch-hmr's bf16 regressor), kept in step with
+// the weights: a copy does not see weights changed later (a training step, a restored snapshot) or a precision
+// changed by set_precision, so this is the one place that notices, and every model rebuilds under the same rule.
+template <typename Copy>
+class InferenceCopyCache {
+ public:
+  /// The copy of `source` to run with, or nullptr where the regular path must run: `device` is not the CPU,
+  /// `training` (the owning network's mode: a copy folds eval-mode statistics) is true, or `build` returns nullptr.
+  /// Rebuilt with `build()` when source's StateVersion or `bf16` differ from the cached copy's. The returned copy
+  /// stays valid while the caller holds it, even when another call rebuilds. Throws what `build` throws (callers
+  /// turn it into a Status).
+  template <typename Build>
+  std::shared_ptr<const Copy> ForInference(torch::nn::Module& source, bool bf16, bool training,
+                                           const torch::Device& device, Build build) {
+    if (!device.is_cpu() || training) return nullptr;
+    const int64_t version = StateVersion(source);
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (copy_ == nullptr || version_ != version || bf16_ != bf16) {
+      copy_ = build();
+      version_ = version;
+      bf16_ = bf16;
+    }
+    return copy_;
+  }
+
+ private:
+  std::mutex mutex_;
+  std::shared_ptr<const Copy> copy_;
+  int64_t version_ = -1;
+  bool bf16_ = false;
+};
+
+// The FastEncoder of one network's encoder, for a model that runs inference with it (ATOM, posewatch-hmr).
 class FastEncoderCache {
  public:
-  /// The copy to run `encoder` with, or nullptr where the regular path must run: `device` is not the CPU,
-  /// `training` (the owning network's mode: the copy folds eval-mode BatchNorm statistics) is true, or this
-  /// LibTorch has no oneDNN. Rebuilt when the encoder's StateVersion or `bf16` differ from the cached copy's. The
-  /// returned copy stays valid while the caller holds it, even when another call rebuilds. Throws what LibTorch
-  /// throws (callers turn it into a Status).
+  /// InferenceCopyCache::ForInference with FastEncoder::Build (nullptr also where LibTorch has no oneDNN).
   std::shared_ptr<const FastEncoder> ForInference(ResNetImpl& encoder, bool bf16, bool training,
                                                   const torch::Device& device);
 
  private:
-  std::mutex mutex_;
-  std::shared_ptr<const FastEncoder> fast_;
-  int64_t version_ = -1;
+  InferenceCopyCache<FastEncoder> cache_;
 };
 
 }  // namespace posewatch::learn::internal
