@@ -12,6 +12,7 @@ posewatch_add_module(video
     video_output.cc
     frame_source.cc
     annotation.cc
+    thread_priority.cc
     watch.cc
     watch_report.cc
   DEPS posewatch::base posewatch::io posewatch::geometry posewatch::render posewatch::estimator posewatch::monitors

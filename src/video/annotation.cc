@@ -3,39 +3,16 @@
 #include <opencv2/highgui.hpp>
 #include <opencv2/imgproc.hpp>
 
-#if defined(__linux__)
-#include <sys/resource.h>
-#include <sys/syscall.h>
-#include <unistd.h>
-#endif
-
 #include <algorithm>
-#include <cerrno>
 #include <chrono>
 #include <cmath>
-#include <cstring>
 
 #include "posewatch/base/logging.h"
 #include "posewatch/render/crop_image.h"
+#include "video/thread_priority.h"
 #include "video/video_output.h"
 
 namespace posewatch::video {
-namespace {
-
-// The drawing thread yields the cores to the loop's own threads: on a machine with as many busy threads as cores,
-// the networks' OpenMP teams stall at every barrier while one of their threads waits behind the drawing, and the
-// drawing only has to keep up on average (its queue is bounded, so the loop waits for it when it falls behind).
-// Linux gives each thread its own nice value; elsewhere, or when refused, the thread keeps the default priority.
-void LowerThisThreadsPriority() {
-#if defined(__linux__)
-  errno = 0;
-  if (setpriority(PRIO_PROCESS, static_cast<id_t>(syscall(SYS_gettid)), 10) != 0) {
-    POSEWATCH_LOG(kDebug) << "watch: the drawing thread keeps its priority (" << std::strerror(errno) << ")";
-  }
-#endif
-}
-
-}  // namespace
 
 cv::Scalar DecisionColour(bool estimate_valid, monitors::Decision d) {
   if (!estimate_valid) return {160, 160, 160};
@@ -148,7 +125,7 @@ base::Status AnnotationWorker::DrawAndWrite(const FrameDrawing& d) {
 }
 
 void AnnotationWorker::Run() {
-  LowerThisThreadsPriority();
+  LowerThisThreadsPriority("drawing");
   while (true) {
     FrameDrawing d;
     {

@@ -2,6 +2,8 @@
 
 #include <chrono>
 
+#include "video/thread_priority.h"
+
 namespace posewatch::video {
 
 namespace {
@@ -98,6 +100,7 @@ DetectedFrame DetectedFrames::Produce() {
 }
 
 void DetectedFrames::Run() {
+  LowerThisThreadsPriority("detection");
   while (true) {
     {
       std::unique_lock<std::mutex> lock(mutex_);
