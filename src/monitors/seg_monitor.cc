@@ -4,6 +4,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <sstream>
 #include <stdexcept>
 #include <string>
@@ -163,18 +165,44 @@ void CountInCrop(const cv::Mat& layer, const cv::Mat& silhouette, const CropSamp
   }
 }
 
-// Whole-layer and in-window counts (original space), for the pixels outside the crop window.
-void CountWholeLayer(const cv::Mat& layer, const geometry::CropWindow::Bounds& bounds, LabelCounts* counts) {
+// Whole-layer and in-window counts (original space), for the pixels outside the crop window. Typed per label
+// depth: it reads every pixel of the image for every person, so it is the costly step of SegIoU on large frames.
+template <typename Label>
+void CountWholeLayerOf(const cv::Mat& layer, const geometry::CropWindow::Bounds& bounds, LabelCounts* counts) {
+  int64_t* full = counts->full.data();
+  int64_t* window = counts->window.data();
+  // Most of a foreground layer is background (0): skip it eight bytes at a time.
+  constexpr int kPerWord = static_cast<int>(sizeof(uint64_t) / sizeof(Label));
+  for (int r = 0; r < layer.rows; ++r) {
+    const Label* row = layer.ptr<Label>(r);
+    int c = 0;
+    for (; c + kPerWord <= layer.cols; c += kPerWord) {
+      uint64_t word;
+      std::memcpy(&word, row + c, sizeof(word));
+      if (word == 0) continue;
+      for (int k = c; k < c + kPerWord; ++k) {
+        if (row[k] != 0) ++full[row[k]];
+      }
+    }
+    for (; c < layer.cols; ++c) {
+      if (row[c] != 0) ++full[row[c]];
+    }
+  }
   const int wx0 = std::max(bounds.x0, 0), wx1 = std::min(bounds.x1, layer.cols);
   const int wy0 = std::max(bounds.y0, 0), wy1 = std::min(bounds.y1, layer.rows);
-  for (int r = 0; r < layer.rows; ++r) {
-    const bool row_in = r >= wy0 && r < wy1;
-    for (int c = 0; c < layer.cols; ++c) {
-      const int64_t label = LabelAt(layer, r, c);
-      if (label == 0) continue;
-      ++counts->full[static_cast<size_t>(label)];
-      if (row_in && c >= wx0 && c < wx1) ++counts->window[static_cast<size_t>(label)];
+  for (int r = wy0; r < wy1; ++r) {
+    const Label* row = layer.ptr<Label>(r);
+    for (int c = wx0; c < wx1; ++c) {
+      if (row[c] != 0) ++window[row[c]];
     }
+  }
+}
+
+void CountWholeLayer(const cv::Mat& layer, const geometry::CropWindow::Bounds& bounds, LabelCounts* counts) {
+  switch (layer.depth()) {
+    case CV_8U: return CountWholeLayerOf<uint8_t>(layer, bounds, counts);
+    case CV_16U: return CountWholeLayerOf<uint16_t>(layer, bounds, counts);
+    default: return CountWholeLayerOf<int32_t>(layer, bounds, counts);  // CheckLayer allows only these three
   }
 }
 
