@@ -7,7 +7,6 @@
 #endif
 
 #include <cerrno>
-#include <cstdlib>
 #include <cstring>
 
 #include "posewatch/base/logging.h"
