@@ -14,6 +14,7 @@
 #include "learn/nn/autocast.h"
 #include "learn/nn/json_fields.h"
 #include "posewatch/base/file.h"
+#include "posewatch/base/threads.h"
 #include "posewatch/base/quote.h"
 #include "posewatch/body/rotation.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -385,6 +386,128 @@ void FlipBlock(const body::RotationSet& r, const float* p, const float* pf, int 
   }
 }
 
+
+// The crops of the requests the network can run (the others get their reason), packed as its input: the crops,
+// then, for the flip features, their mirror images. Cropping and packing run in parallel over the requests: at
+// batch 32 they are a fifth of the call, and nothing else runs on the cores meanwhile.
+struct PackedBatch {
+  std::vector<size_t> rows;     // the request of each packed crop
+  std::vector<uint8_t> pixels;  // [passes * rows, 3, S, S]
+  int size = 0;                 // S
+};
+
+PackedBatch PackRequests(const std::vector<estimator::EstimateRequest>& requests, int crop_size, int S,
+                         bool mirrored, std::vector<estimator::Estimate>* result) {
+  auto runnable = [](const estimator::EstimateRequest& r) {
+    return !r.image.empty() && r.image.type() == CV_8UC3 && r.box.IsValid();
+  };
+  std::vector<cv::Mat> crops(requests.size());
+  base::ParallelFor(static_cast<int64_t>(requests.size()), [&](int64_t i) {
+    const estimator::EstimateRequest& r = requests[static_cast<size_t>(i)];
+    if (runnable(r)) crops[static_cast<size_t>(i)] = render::CropImage(r.image, r.box, crop_size);
+  });
+  PackedBatch b;
+  b.size = S;
+  for (size_t i = 0; i < requests.size(); ++i) {
+    const estimator::EstimateRequest& r = requests[i];
+    std::string& reason = (*result)[i].reason;
+    if (r.image.empty() || r.image.type() != CV_8UC3) {
+      reason = r.image.empty() ? "empty image" : "image is not 8-bit BGR (CV_8UC3)";
+    } else if (!r.box.IsValid()) {
+      reason = "invalid box (center/scale not finite or scale <= 0)";
+    } else if (crops[i].empty()) {
+      reason = "the box's crop window is empty";
+    } else {
+      b.rows.push_back(i);
+    }
+  }
+  const int64_t n = static_cast<int64_t>(b.rows.size());
+  const int64_t image = 3 * static_cast<int64_t>(S) * S;
+  b.pixels.resize(static_cast<size_t>((mirrored ? 2 : 1) * n * image));
+  base::ParallelFor(n, [&](int64_t k) {
+    const cv::Mat& crop = crops[b.rows[static_cast<size_t>(k)]];
+    internal::PackRgb(crop, S, b.pixels.data() + k * image);
+    if (!mirrored) return;
+    cv::Mat flipped;
+    cv::flip(crop, flipped, 1);
+    internal::PackRgb(flipped, S, b.pixels.data() + (n + k) * image);
+  });
+  return b;
+}
+
+// What one network call returns, per pass row: the parameters after each iteration, and the pooled features of
+// the first pass.
+struct NetworkOutputs {
+  std::vector<std::vector<float>> iterations;
+  std::vector<float> pooled;
+  int64_t feature_dim = 0;
+};
+
+// The network over the packed batch: its fast inference copies on CPU (the encoder, and the regressor in bf16).
+// Throws what LibTorch throws.
+NetworkOutputs RunNetwork(HmrEstimator::Impl& impl, const PackedBatch& batch, int64_t passes) {
+  c10::InferenceMode guard;
+  internal::HmrNetImpl& net = *impl.net;
+  const std::shared_ptr<const internal::FastEncoder> fast =
+      impl.fast.ForInference(*net.encoder, net.bf16, net.is_training(), impl.device);
+  const std::shared_ptr<const internal::Bf16Regressor> regressor =
+      net.bf16 ? impl.regressor.ForInference(net, true, net.is_training(), impl.device,
+                                             [&] { return internal::Bf16Regressor::Build(net); })
+               : nullptr;
+  const int64_t n = static_cast<int64_t>(batch.rows.size());
+  const int S = batch.size;
+  const torch::Tensor px =
+      torch::from_blob(const_cast<uint8_t*>(batch.pixels.data()), {passes * n, 3, S, S}, torch::kUInt8);
+  const torch::Tensor x = internal::ImagesToFloat(px, impl.device);
+  torch::Tensor feat;
+  const std::vector<torch::Tensor> out = net.forward(x, fast.get(), &feat, regressor.get());
+  NetworkOutputs o;
+  for (const torch::Tensor& it : out) {
+    const torch::Tensor c = it.to(torch::kCPU).contiguous();
+    o.iterations.emplace_back(c.data_ptr<float>(), c.data_ptr<float>() + c.numel());
+  }
+  const torch::Tensor f = feat.to(torch::kCPU).to(torch::kFloat32).contiguous();
+  o.feature_dim = f.size(1);
+  o.pooled.assign(f.data_ptr<float>(), f.data_ptr<float>() + n * o.feature_dim);
+  return o;
+}
+
+// Axis-angle pose, betas, camera and mesh of one output row `p` (the network's last iteration).
+void FillEstimate(const float* p, body::RotationSet rotmat, int nb, int64_t P, geometry::Points3f vertices,
+                  estimator::Estimate* e) {
+  e->valid = true;
+  e->rotmat = std::move(rotmat);
+  for (int j = 0; j < 24; ++j) {
+    const Eigen::Vector3f aa = body::MatrixToAxisAngle(e->rotmat[static_cast<size_t>(j)]);
+    for (int c = 0; c < 3; ++c) e->pose[static_cast<size_t>(3 * j + c)] = aa(c);
+  }
+  e->betas.assign(p + internal::kRot6dSize, p + internal::kRot6dSize + nb);
+  e->camera.s = p[P - 3];
+  e->camera.tx = p[P - 2];
+  e->camera.ty = p[P - 1];
+  e->vertices = std::move(vertices);
+}
+
+// The white-box features of row k (features_layout()): pooled encoder output, each iteration's update, the flip
+// block from the mirrored pass (row n + k).
+void WriteFeatures(const NetworkOutputs& net, const std::vector<float>& mean, int64_t k, int64_t n,
+                   const HmrArchitecture& arch, const body::RotationSet& rotmat, std::vector<float>* features) {
+  const int64_t P = arch.num_parameters();
+  const int64_t D = net.feature_dim;
+  features->resize(static_cast<size_t>(D + arch.iterations * P + HmrEstimator::kFlipFeatures));
+  float* out = features->data();
+  std::copy_n(net.pooled.data() + k * D, D, out);
+  out += D;
+  for (int it = 0; it < arch.iterations; ++it) {
+    const float* cur = net.iterations[static_cast<size_t>(it)].data() + k * P;
+    const float* prev = it == 0 ? mean.data() : net.iterations[static_cast<size_t>(it - 1)].data() + k * P;
+    for (int64_t q = 0; q < P; ++q) out[q] = cur[q] - prev[q];
+    out += P;
+  }
+  const std::vector<float>& params = net.iterations.back();
+  FlipBlock(rotmat, params.data() + k * P, params.data() + (n + k) * P, arch.num_betas, P, out);
+}
+
 }  // namespace
 
 int HmrEstimator::num_features() const {
@@ -425,74 +548,21 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
     const std::vector<estimator::EstimateRequest>& requests) const {
   std::vector<estimator::Estimate> result(requests.size());
   const HmrArchitecture& arch = info_.architecture;
-  const int S = arch.input_size;
-  const int64_t plane = static_cast<int64_t>(S) * S;
-  // Pack the valid requests; their mirrored crops follow them in the same batch (the flip features).
-  std::vector<size_t> rows;
-  std::vector<uint8_t> pixels, mirrored;
-  for (size_t i = 0; i < requests.size(); ++i) {
-    const estimator::EstimateRequest& r = requests[i];
-    if (r.image.empty() || r.image.type() != CV_8UC3) {
-      result[i].reason = r.image.empty() ? "empty image" : "image is not 8-bit BGR (CV_8UC3)";
-      continue;
-    }
-    if (!r.box.IsValid()) {
-      result[i].reason = "invalid box (center/scale not finite or scale <= 0)";
-      continue;
-    }
-    const cv::Mat crop = render::CropImage(r.image, r.box, info_.crop_size);
-    if (crop.empty()) {
-      result[i].reason = "the box's crop window is empty";
-      continue;
-    }
-    rows.push_back(i);
-    pixels.resize(rows.size() * 3 * plane);
-    internal::PackRgb(crop, S, pixels.data() + (rows.size() - 1) * 3 * plane);
-    if (flip_features_) {
-      cv::Mat flipped;
-      cv::flip(crop, flipped, 1);
-      mirrored.resize(rows.size() * 3 * plane);
-      internal::PackRgb(flipped, S, mirrored.data() + (rows.size() - 1) * 3 * plane);
-    }
-  }
-  const int64_t n = static_cast<int64_t>(rows.size());
+  const PackedBatch batch = PackRequests(requests, info_.crop_size, arch.input_size, flip_features_, &result);
+  const int64_t n = static_cast<int64_t>(batch.rows.size());
   if (n == 0) return result;
-  const int64_t P = arch.num_parameters();
-  const int nb = arch.num_betas;
-  const int64_t passes = flip_features_ ? 2 : 1;
-  pixels.insert(pixels.end(), mirrored.begin(), mirrored.end());
-  // Per pass row: the parameters after each iteration, then the pooled features.
-  std::vector<std::vector<float>> iterations(static_cast<size_t>(arch.iterations));
-  std::vector<float> pooled;
-  int64_t D = 0;
+  NetworkOutputs net;
   try {
-    c10::InferenceMode guard;
-    const std::shared_ptr<const internal::FastEncoder> fast = impl_->fast.ForInference(
-        *impl_->net->encoder, impl_->net->bf16, impl_->net->is_training(), impl_->device);
-    internal::HmrNetImpl& net = *impl_->net;
-    const std::shared_ptr<const internal::Bf16Regressor> regressor =
-        net.bf16 ? impl_->regressor.ForInference(net, true, net.is_training(), impl_->device,
-                                                 [&] { return internal::Bf16Regressor::Build(net); })
-                 : nullptr;
-    const torch::Tensor px = torch::from_blob(pixels.data(), {passes * n, 3, S, S}, torch::kUInt8);
-    const torch::Tensor x = internal::ImagesToFloat(px, impl_->device);
-    torch::Tensor feat;
-    const std::vector<torch::Tensor> out = net.forward(x, fast.get(), &feat, regressor.get());
-    for (size_t it = 0; it < out.size(); ++it) {
-      const torch::Tensor o = out[it].to(torch::kCPU).contiguous();
-      iterations[it].assign(o.data_ptr<float>(), o.data_ptr<float>() + passes * n * P);
-    }
-    const torch::Tensor f = feat.to(torch::kCPU).to(torch::kFloat32).contiguous();
-    D = f.size(1);
-    pooled.assign(f.data_ptr<float>(), f.data_ptr<float>() + n * D);
+    net = RunNetwork(*impl_, batch, flip_features_ ? 2 : 1);
   } catch (const std::exception& e) {
     const std::string why = internal::TorchError("HmrEstimator::EstimateBatch", e).message();
-    for (size_t i : rows) result[i].reason = why;
+    for (size_t i : batch.rows) result[i].reason = why;
     return result;
   }
-  const std::vector<float>& params = iterations.back();
-  const std::vector<float> mean = internal::MeanParameterVector(info_.mean, nb);
-  // Rotations (Gram–Schmidt in double as body/rotation.h does), axis-angle, betas, camera, mesh.
+  const int64_t P = arch.num_parameters();
+  const int nb = arch.num_betas;
+  const std::vector<float>& params = net.iterations.back();
+  // Rotations (Gram–Schmidt in double as body/rotation.h does), betas, then the meshes in one batch.
   std::vector<body::RotationSet> rotsets(static_cast<size_t>(n));
   std::vector<float> betas(static_cast<size_t>(n * nb));
   for (int64_t k = 0; k < n; ++k) {
@@ -502,37 +572,16 @@ std::vector<estimator::Estimate> HmrEstimator::EstimateBatch(
   }
   std::vector<body::BodyOutput> meshes(static_cast<size_t>(n));
   const base::Status fs = body_model_->ForwardBatch(rotsets.data(), n, betas.data(), nb, meshes.data());
+  const std::vector<float> mean = internal::MeanParameterVector(info_.mean, nb);
   for (int64_t k = 0; k < n; ++k) {
-    estimator::Estimate& e = result[rows[static_cast<size_t>(k)]];
+    estimator::Estimate& e = result[batch.rows[static_cast<size_t>(k)]];
     if (!fs.ok()) {
       e.reason = "body model: " + fs.message();
       continue;
     }
-    const float* p = params.data() + k * P;
-    e.valid = true;
-    e.rotmat = rotsets[static_cast<size_t>(k)];
-    for (int j = 0; j < 24; ++j) {
-      const Eigen::Vector3f aa = body::MatrixToAxisAngle(e.rotmat[static_cast<size_t>(j)]);
-      for (int c = 0; c < 3; ++c) e.pose[static_cast<size_t>(3 * j + c)] = aa(c);
-    }
-    e.betas.assign(betas.begin() + k * nb, betas.begin() + (k + 1) * nb);
-    e.camera.s = p[P - 3];
-    e.camera.tx = p[P - 2];
-    e.camera.ty = p[P - 1];
-    e.vertices = std::move(meshes[static_cast<size_t>(k)].vertices);
-    if (!flip_features_) continue;
-    // Features: pooled encoder output, each iteration's update, the flip block (features_layout()).
-    e.features.resize(static_cast<size_t>(D + arch.iterations * P + kFlipFeatures));
-    float* out = e.features.data();
-    std::copy_n(pooled.data() + k * D, D, out);
-    out += D;
-    for (int it = 0; it < arch.iterations; ++it) {
-      const float* cur = iterations[static_cast<size_t>(it)].data() + k * P;
-      const float* prev = it == 0 ? mean.data() : iterations[static_cast<size_t>(it - 1)].data() + k * P;
-      for (int64_t q = 0; q < P; ++q) out[q] = cur[q] - prev[q];
-      out += P;
-    }
-    FlipBlock(e.rotmat, p, params.data() + (n + k) * P, nb, P, out);
+    FillEstimate(params.data() + k * P, std::move(rotsets[static_cast<size_t>(k)]), nb, P,
+                 std::move(meshes[static_cast<size_t>(k)].vertices), &e);
+    if (flip_features_) WriteFeatures(net, mean, k, n, arch, e.rotmat, &e.features);
   }
   return result;
 }
