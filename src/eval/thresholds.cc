@@ -108,28 +108,21 @@ ThresholdRates RatesAtThreshold(const std::vector<double>& badness, const std::v
   return Rates(static_cast<int64_t>(l.badness.size()), l.failures, rejected, rejected_failures);
 }
 
-base::StatusOr<CalibratedThreshold> CalibrateThreshold(const std::vector<double>& badness,
-                                                       const std::vector<uint8_t>& failure,
-                                                       const ThresholdRule& rule) {
-  POSEWATCH_RETURN_IF_ERROR(rule.Validate());
-  if (badness.size() != failure.size()) {
-    return base::InvalidArgumentError("CalibrateThreshold: badness has " + std::to_string(badness.size()) +
-                                      " values but failure has " + std::to_string(failure.size()));
-  }
-  const Labeled l = Filter(badness, failure);
-  const int64_t n = static_cast<int64_t>(l.badness.size());
-  if (n == 0) return base::InvalidArgumentError("CalibrateThreshold: no sample with a non-NaN badness");
+namespace {
 
-  // Candidate thresholds from high to low: +inf (reject nothing), then, after each tie group of badness in
-  // decreasing order, the next lower distinct value (or -inf after the last group): threshold t rejects the
-  // samples with badness > t, i.e. exactly the groups swept so far.
-  std::vector<size_t> order(static_cast<size_t>(n));
+// A threshold of the sweep with what it rejects: the samples with badness > threshold.
+struct Candidate {
+  double threshold;
+  int64_t rejected, rejected_failures;
+};
+
+// Candidate thresholds from high to low: +inf (reject nothing), then, after each tie group of badness in
+// decreasing order, the next lower distinct value (or -inf after the last group): threshold t rejects the
+// samples with badness > t, i.e. exactly the groups swept so far.
+std::vector<Candidate> SweepCandidates(const Labeled& l) {
+  std::vector<size_t> order(l.badness.size());
   for (size_t i = 0; i < order.size(); ++i) order[i] = i;
   std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return l.badness[a] > l.badness[b]; });
-  struct Candidate {
-    double threshold;
-    int64_t rejected, rejected_failures;
-  };
   std::vector<Candidate> candidates;
   candidates.push_back({kInf, 0, 0});
   int64_t rej = 0, rej_f = 0;
@@ -146,44 +139,75 @@ base::StatusOr<CalibratedThreshold> CalibrateThreshold(const std::vector<double>
     candidates.push_back({next, rej, rej_f});
     i = j;
   }
+  return candidates;
+}
+
+// Fewest rejections (first in the sweep) whose TPR reaches the level; none without failures.
+const Candidate* FirstReachingTpr(const std::vector<Candidate>& candidates, const Labeled& l, double level) {
+  if (l.failures == 0) return nullptr;
+  for (const Candidate& c : candidates) {
+    if (static_cast<double>(c.rejected_failures) / l.failures >= level - 1e-12) return &c;
+  }
+  return nullptr;
+}
+
+// Fewest rejections whose kept set is non-empty and has failure rate <= level.
+const Candidate* FirstKeptFailureRateAtMost(const std::vector<Candidate>& candidates, const Labeled& l,
+                                            double level) {
+  const int64_t n = static_cast<int64_t>(l.badness.size());
+  for (const Candidate& c : candidates) {
+    const int64_t kept = n - c.rejected;
+    if (kept > 0 && static_cast<double>(l.failures - c.rejected_failures) / kept <= level + 1e-12) return &c;
+  }
+  return nullptr;
+}
+
+// Most rejections not exceeding the level (the sweep rejects more and more).
+const Candidate* LastRejectFractionAtMost(const std::vector<Candidate>& candidates, const Labeled& l,
+                                          double level) {
+  const int64_t n = static_cast<int64_t>(l.badness.size());
+  const Candidate* chosen = nullptr;
+  for (const Candidate& c : candidates) {
+    if (static_cast<double>(c.rejected) / n <= level + 1e-12) chosen = &c; else break;
+  }
+  return chosen;
+}
+
+}  // namespace
+
+base::StatusOr<CalibratedThreshold> CalibrateThreshold(const std::vector<double>& badness,
+                                                       const std::vector<uint8_t>& failure,
+                                                       const ThresholdRule& rule) {
+  POSEWATCH_RETURN_IF_ERROR(rule.Validate());
+  if (badness.size() != failure.size()) {
+    return base::InvalidArgumentError("CalibrateThreshold: badness has " + std::to_string(badness.size()) +
+                                      " values but failure has " + std::to_string(failure.size()));
+  }
+  const Labeled l = Filter(badness, failure);
+  if (l.badness.empty()) return base::InvalidArgumentError("CalibrateThreshold: no sample with a non-NaN badness");
+
+  const std::vector<Candidate> candidates = SweepCandidates(l);
   CalibratedThreshold out;
   out.rule = rule;
   const Candidate* chosen = nullptr;
+  // Without a candidate meeting the target, the threshold is the closest one can get (see the header).
   switch (rule.target) {
     case ThresholdTarget::kFailureTpr:
-      // Fewest rejections (first in the sweep) whose TPR reaches the level.
-      if (l.failures > 0) {
-        for (const Candidate& c : candidates) {
-          if (static_cast<double>(c.rejected_failures) / l.failures >= rule.level - 1e-12) {
-            chosen = &c;
-            break;
-          }
-        }
-      }
+      chosen = FirstReachingTpr(candidates, l, rule.level);
       if (chosen == nullptr) {
         out.threshold = kInf;
         out.achievable = false;
       }
       break;
     case ThresholdTarget::kKeptFailureRate:
-      // Fewest rejections whose kept set is non-empty and has failure rate <= level.
-      for (const Candidate& c : candidates) {
-        const int64_t kept = n - c.rejected;
-        if (kept > 0 && static_cast<double>(l.failures - c.rejected_failures) / kept <= rule.level + 1e-12) {
-          chosen = &c;
-          break;
-        }
-      }
+      chosen = FirstKeptFailureRateAtMost(candidates, l, rule.level);
       if (chosen == nullptr) {
         out.threshold = -kInf;
         out.achievable = false;
       }
       break;
     case ThresholdTarget::kRejectFraction:
-      // Most rejections not exceeding the level (the sweep rejects more and more).
-      for (const Candidate& c : candidates) {
-        if (static_cast<double>(c.rejected) / n <= rule.level + 1e-12) chosen = &c; else break;
-      }
+      chosen = LastRejectFractionAtMost(candidates, l, rule.level);
       break;
   }
   if (chosen != nullptr) {
