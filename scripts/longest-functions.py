@@ -40,7 +40,6 @@ ALLOWED = [
     "data::Dataset::Open",
     "video::WriteWatchReport",
     "video::IouTracker::Update",
-    "eval::RejectionImprovement",
     "main",  # apps/posewatch/main.cc: the launcher's dispatch
 ]
 

@@ -143,6 +143,86 @@ double Ause(const std::vector<double>& badness, const std::vector<double>& risk,
   return static_cast<double>(area);
 }
 
+namespace {
+
+// The samples from most to least bad.
+std::vector<size_t> OrderByBadnessDescending(const Pairs& p) {
+  std::vector<size_t> order(p.badness.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return p.badness[a] > p.badness[b]; });
+  return order;
+}
+
+// What the kept samples add up to when the first `cut` of `order` are rejected. The worst case is kept in the
+// oriented value (higher = worse), the sum in natural units.
+struct KeptSide {
+  long double sum = 0;
+  double worst_sure = -kInf;    // over groups kept entirely
+  std::vector<double> partial;  // oriented values of the group straddling the cut
+  int64_t partial_kept = 0;
+};
+
+KeptSide KeptAfterCut(const Pairs& p, LossKind kind, const std::vector<size_t>& order, size_t cut) {
+  KeptSide kept;
+  size_t i = 0;
+  while (i < order.size()) {
+    size_t j = i;
+    while (j < order.size() && p.badness[order[j]] == p.badness[order[i]]) ++j;
+    if (i >= cut) {  // kept entirely
+      for (size_t k = i; k < j; ++k) {
+        kept.sum += p.value[order[k]];
+        kept.worst_sure = std::max(kept.worst_sure, Oriented(kind, p.value[order[k]]));
+      }
+    } else if (j > cut) {  // straddles: (j - cut) of its (j - i) members are kept, uniformly at random
+      long double group = 0;
+      for (size_t k = i; k < j; ++k) {
+        group += p.value[order[k]];
+        kept.partial.push_back(Oriented(kind, p.value[order[k]]));
+      }
+      kept.partial_kept = static_cast<int64_t>(j - cut);
+      kept.sum += group * static_cast<long double>(kept.partial_kept) / static_cast<long double>(j - i);
+    }
+    i = j;
+  }
+  return kept;
+}
+
+// The expected oriented worst case of the kept samples over random order within the straddling group.
+double ExpectedWorstKept(KeptSide kept) {
+  if (kept.partial.empty()) return kept.worst_sure;
+  // E[max(L, max of a uniform m-subset of g values)]: with v_1 >= ... >= v_g, P(max = v_j) =
+  // C(g-j, m-1) / C(g, m); P_1 = m/g and P_{j+1} = P_j (g-j-m+1) / (g-j).
+  std::vector<double>& partial = kept.partial;
+  std::sort(partial.begin(), partial.end(), std::greater<double>());
+  const int64_t g = static_cast<int64_t>(partial.size()), m = kept.partial_kept;
+  long double prob = static_cast<long double>(m) / static_cast<long double>(g), expected = 0;
+  for (int64_t jj = 1; jj <= g - m + 1; ++jj) {
+    expected += prob * std::max(kept.worst_sure, partial[static_cast<size_t>(jj - 1)]);
+    if (jj < g) prob *= static_cast<long double>(g - jj - m + 1) / static_cast<long double>(g - jj);
+  }
+  return static_cast<double>(expected);
+}
+
+// A relative change in percent. A worst case that starts at 0 (an IoU of 0: an empty silhouette) has no
+// relative change: +inf for an improvement from 0, 0 for none.
+double ChangePct(double num, double den) {
+  if (den != 0.0) return num / den * 100.0;
+  return num == 0.0 ? 0.0 : (num > 0 ? kInf : -kInf);
+}
+
+// The improvements of r's means and worst cases, each signed so that better is positive.
+void SetImprovements(LossKind kind, RejectionResult& r) {
+  if (HigherIsWorse(kind)) {
+    r.avg_improvement_pct = ChangePct(r.mean_before - r.mean_after, r.mean_before);
+    r.worst_improvement_pct = ChangePct(r.worst_before - r.worst_after, r.worst_before);
+  } else {
+    r.avg_improvement_pct = ChangePct(r.mean_after - r.mean_before, r.mean_before);
+    r.worst_improvement_pct = ChangePct(r.worst_after - r.worst_before, r.worst_before);
+  }
+}
+
+}  // namespace
+
 RejectionResult RejectionImprovement(const std::vector<double>& loss, LossKind kind,
                                      const std::vector<double>& badness, double reject_fraction) {
   if (!(reject_fraction >= 0.0 && reject_fraction < 1.0)) {
@@ -156,74 +236,21 @@ RejectionResult RejectionImprovement(const std::vector<double>& loss, LossKind k
   if (n == 0) return r;
   r.num_rejected = NumRejected(reject_fraction, n);
 
-  // Work in the oriented value w (higher = worse) for the worst case; means in natural units.
-  auto w = [&](double v) { return Oriented(kind, v); };
-  std::vector<size_t> order(static_cast<size_t>(n));
-  std::iota(order.begin(), order.end(), size_t{0});
-  std::sort(order.begin(), order.end(), [&](size_t a, size_t b) { return p.badness[a] > p.badness[b]; });
-
   long double sum_all = 0;
-  double worst_all = -kInf;
+  double worst_all = -kInf;  // oriented
   for (size_t i = 0; i < p.value.size(); ++i) {
     sum_all += p.value[i];
-    worst_all = std::max(worst_all, w(p.value[i]));
+    worst_all = std::max(worst_all, Oriented(kind, p.value[i]));
   }
-  long double sum_kept = 0;
-  double worst_kept_sure = -kInf;       // over groups kept entirely
-  std::vector<double> partial;          // oriented values of the group straddling the cut
-  int64_t partial_kept = 0;
-  const size_t cut = static_cast<size_t>(r.num_rejected);
-  size_t i = 0;
-  while (i < order.size()) {
-    size_t j = i;
-    while (j < order.size() && p.badness[order[j]] == p.badness[order[i]]) ++j;
-    if (i >= cut) {  // kept entirely
-      for (size_t k = i; k < j; ++k) {
-        sum_kept += p.value[order[k]];
-        worst_kept_sure = std::max(worst_kept_sure, w(p.value[order[k]]));
-      }
-    } else if (j > cut) {  // straddles: (j - cut) of its (j - i) members are kept, uniformly at random
-      long double group = 0;
-      for (size_t k = i; k < j; ++k) {
-        group += p.value[order[k]];
-        partial.push_back(w(p.value[order[k]]));
-      }
-      partial_kept = static_cast<int64_t>(j - cut);
-      sum_kept += group * static_cast<long double>(partial_kept) / static_cast<long double>(j - i);
-    }
-    i = j;
-  }
-  double worst_kept = worst_kept_sure;
-  if (!partial.empty()) {
-    // E[max(L, max of a uniform m-subset of g values)]: with v_1 >= ... >= v_g, P(max = v_j) =
-    // C(g-j, m-1) / C(g, m); P_1 = m/g and P_{j+1} = P_j (g-j-m+1) / (g-j).
-    std::sort(partial.begin(), partial.end(), std::greater<double>());
-    const int64_t g = static_cast<int64_t>(partial.size()), m = partial_kept;
-    long double prob = static_cast<long double>(m) / static_cast<long double>(g), expected = 0;
-    for (int64_t jj = 1; jj <= g - m + 1; ++jj) {
-      expected += prob * std::max(worst_kept_sure, partial[static_cast<size_t>(jj - 1)]);
-      if (jj < g) prob *= static_cast<long double>(g - jj - m + 1) / static_cast<long double>(g - jj);
-    }
-    worst_kept = static_cast<double>(expected);
-  }
+  const KeptSide kept_side =
+      KeptAfterCut(p, kind, OrderByBadnessDescending(p), static_cast<size_t>(r.num_rejected));
+  const double worst_kept = ExpectedWorstKept(kept_side);
   const int64_t kept = n - r.num_rejected;
   r.mean_before = static_cast<double>(sum_all / n);
-  r.mean_after = static_cast<double>(sum_kept / kept);
+  r.mean_after = static_cast<double>(kept_side.sum / kept);
   r.worst_before = HigherIsWorse(kind) ? worst_all : -worst_all;
   r.worst_after = HigherIsWorse(kind) ? worst_kept : -worst_kept;
-  // A worst case that starts at 0 (an IoU of 0: an empty silhouette) has no relative change: report +inf for an
-  // improvement from 0, 0 for none.
-  auto pct = [](double num, double den) {
-    if (den != 0.0) return num / den * 100.0;
-    return num == 0.0 ? 0.0 : (num > 0 ? kInf : -kInf);
-  };
-  if (HigherIsWorse(kind)) {
-    r.avg_improvement_pct = pct(r.mean_before - r.mean_after, r.mean_before);
-    r.worst_improvement_pct = pct(r.worst_before - r.worst_after, r.worst_before);
-  } else {
-    r.avg_improvement_pct = pct(r.mean_after - r.mean_before, r.mean_before);
-    r.worst_improvement_pct = pct(r.worst_after - r.worst_before, r.worst_before);
-  }
+  SetImprovements(kind, r);
   return r;
 }
 
