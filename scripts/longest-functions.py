@@ -37,7 +37,6 @@ ALLOWED = [
     "pipeline::ScoreDataset",
     "pipeline::MergeScoreShards",
     "pipeline::internal::AddDatasetFigures",
-    "data::Dataset::Open",
     "video::WriteWatchReport",
     "video::IouTracker::Update",
     "main",  # apps/posewatch/main.cc: the launcher's dispatch

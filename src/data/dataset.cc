@@ -546,99 +546,148 @@ StatusOr<Dataset> Dataset::Open(const std::string& dir_or_json, const DatasetOve
   return Open(spec);
 }
 
+namespace {
+
+// The per-sample keys of a dataset.npz, each read with its shape checked against the N of `imgname`.
+struct SampleArrays {
+  // Required keys.
+  std::vector<std::string> imgname;
+  io::Array<double> center, scale;
+  // Optional keys (GraphCMR/SPIN layout, conventions §1).
+  bool has_s = false, has_part = false, has_pose = false, has_shape = false, has_flag = false;
+  io::Array<float> s_arr, part_arr, pose_arr, shape_arr;
+  io::Array<double> flag_arr;
+  std::vector<std::string> maskname, partname, gender, failure;
+  bool has_seq = false, has_frame = false;
+  io::Array<int64_t> seq, frame;
+  std::map<std::string, std::vector<double>> hidden;  // difficulty_<name> keys, by <name>
+
+  int64_t num_samples() const { return static_cast<int64_t>(imgname.size()); }
+  int64_t num_betas() const { return has_shape ? shape_arr.dim(1) : 0; }
+};
+
+Status ReadRequiredKeys(const io::NpzReader& npz, SampleArrays* a) {
+  POSEWATCH_ASSIGN_OR_RETURN(a->imgname, npz.GetStrings("imgname", {-1}));
+  const int64_t n = a->num_samples();
+  POSEWATCH_ASSIGN_OR_RETURN(a->center, npz.GetFloat64("center", {n, 2}));  // int64 in some files
+  POSEWATCH_ASSIGN_OR_RETURN(a->scale, npz.GetFloat64("scale", {n}));
+  return Status::Ok();
+}
+
+Status ReadOptionalArrays(const io::NpzReader& npz, const std::string& path, SampleArrays* a) {
+  const int64_t n = a->num_samples();
+  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "S", {n, 24, 4}, &a->has_s, &a->s_arr));
+  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "part", {n, 24, 3}, &a->has_part, &a->part_arr));
+  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "pose", {n, 72}, &a->has_pose, &a->pose_arr));
+  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "shape", {n, -1}, &a->has_shape, &a->shape_arr));
+  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "has_smpl", {n}, &a->has_flag, &a->flag_arr));
+  if (a->has_pose != a->has_shape) {
+    return base::InvalidArgumentError(path + ": keys 'pose' and 'shape' must come together; found only '" +
+                                      std::string(a->has_pose ? "pose" : "shape") + "'");
+  }
+  return Status::Ok();
+}
+
+Status ReadOptionalLabels(const io::NpzReader& npz, SampleArrays* a) {
+  const int64_t n = a->num_samples();
+  if (npz.Has("maskname")) { POSEWATCH_ASSIGN_OR_RETURN(a->maskname, npz.GetStrings("maskname", {n})); }
+  if (npz.Has("partname")) { POSEWATCH_ASSIGN_OR_RETURN(a->partname, npz.GetStrings("partname", {n})); }
+  if (npz.Has("gender")) { POSEWATCH_ASSIGN_OR_RETURN(a->gender, npz.GetStrings("gender", {n})); }
+  if (npz.Has("failure_mode")) { POSEWATCH_ASSIGN_OR_RETURN(a->failure, npz.GetStrings("failure_mode", {n})); }
+  a->has_seq = npz.Has("seq_id");
+  a->has_frame = npz.Has("frame");
+  if (a->has_seq) { POSEWATCH_ASSIGN_OR_RETURN(a->seq, npz.GetInt64("seq_id", {n})); }
+  if (a->has_frame) { POSEWATCH_ASSIGN_OR_RETURN(a->frame, npz.GetInt64("frame", {n})); }
+  for (const std::string& key : npz.keys()) {
+    if (key.rfind("difficulty_", 0) == 0) {
+      POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> f, npz.GetFloat64(key, {n}));
+      a->hidden[key.substr(11)] = std::move(f.data);
+    }
+  }
+  return Status::Ok();
+}
+
+StatusOr<SampleArrays> ReadSampleArrays(const io::NpzReader& npz, const std::string& path) {
+  SampleArrays a;
+  POSEWATCH_RETURN_IF_ERROR(ReadRequiredKeys(npz, &a));
+  POSEWATCH_RETURN_IF_ERROR(ReadOptionalArrays(npz, path, &a));
+  POSEWATCH_RETURN_IF_ERROR(ReadOptionalLabels(npz, &a));
+  return a;
+}
+
+// The samples of the arrays, moving their strings out.
+std::vector<Sample> MakeSamples(SampleArrays& a) {
+  const int64_t n = a.num_samples(), k_betas = a.num_betas();
+  std::vector<Sample> samples(static_cast<size_t>(n));
+  for (int64_t i = 0; i < n; ++i) {
+    Sample& s = samples[static_cast<size_t>(i)];
+    const size_t u = static_cast<size_t>(i);
+    s.index = i;
+    s.imgname = std::move(a.imgname[u]);
+    s.crop.center_px = Eigen::Vector2d(a.center.data[2 * u], a.center.data[2 * u + 1]);
+    s.crop.scale = a.scale.data[u];
+    if (a.has_s) {
+      s.has_joints3d = true;
+      std::copy_n(a.s_arr.data.data() + i * 96, 96, s.joints3d.data());
+    }
+    if (a.has_part) {
+      s.has_joints2d = true;
+      std::copy_n(a.part_arr.data.data() + i * 72, 72, s.joints2d.data());
+    }
+    if (a.has_pose) {
+      s.has_smpl = a.has_flag ? a.flag_arr.data[u] != 0 : true;
+      std::copy_n(a.pose_arr.data.data() + i * 72, 72, s.pose.data());
+      s.betas.assign(a.shape_arr.data.begin() + i * k_betas, a.shape_arr.data.begin() + (i + 1) * k_betas);
+    }
+    if (!a.maskname.empty()) s.maskname = std::move(a.maskname[u]);
+    if (!a.partname.empty()) s.partname = std::move(a.partname[u]);
+    if (!a.gender.empty()) s.gender = std::move(a.gender[u]);
+    if (a.has_seq) s.seq_id = a.seq.data[u];
+    if (a.has_frame) s.frame = a.frame.data[u];
+  }
+  return samples;
+}
+
+// Loads a gendered body model when its path is set; it must match the main model's vertices and hold the
+// dataset's betas (k_betas, 0 without 'shape').
+Status LoadGenderedModel(const DatasetSpec& spec, const std::string& p, const char* which, int num_vertices,
+                         int64_t k_betas, std::shared_ptr<const body::BodyModel>* out) {
+  if (p.empty()) return Status::Ok();
+  POSEWATCH_ASSIGN_OR_RETURN(*out, LoadModel(p, spec.regressor));
+  if ((*out)->num_vertices() != num_vertices) {
+    return base::InvalidArgumentError(p + ": the " + std::string(which) + " body model has " +
+                                      std::to_string((*out)->num_vertices()) + " vertices, the body model '" +
+                                      spec.body_model + "' has " + std::to_string(num_vertices));
+  }
+  if (k_betas > (*out)->num_betas()) {
+    return base::InvalidArgumentError(spec.dataset_npz + ": key 'shape' has " + std::to_string(k_betas) +
+                                      " betas, the " + which + " body model '" + p + "' has only " +
+                                      std::to_string((*out)->num_betas()));
+  }
+  return Status::Ok();
+}
+
+}  // namespace
+
 StatusOr<Dataset> Dataset::Open(const DatasetSpec& spec_in) {
   Dataset ds;
   ds.spec_ = spec_in;
   const std::string& path = ds.spec_.dataset_npz;
   POSEWATCH_ASSIGN_OR_RETURN(io::NpzReader npz, io::NpzReader::Open(path));
-
-  // Required keys.
-  POSEWATCH_ASSIGN_OR_RETURN(std::vector<std::string> imgname, npz.GetStrings("imgname", {-1}));
-  const int64_t n = static_cast<int64_t>(imgname.size());
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> center, npz.GetFloat64("center", {n, 2}));  // int64 in some files
-  POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> scale, npz.GetFloat64("scale", {n}));
-
-  // Optional keys (GraphCMR/SPIN layout, conventions §1).
-  bool has_s = false, has_part = false, has_pose = false, has_shape = false, has_flag = false;
-  io::Array<float> s_arr, part_arr, pose_arr, shape_arr;
-  io::Array<double> flag_arr;
-  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "S", {n, 24, 4}, &has_s, &s_arr));
-  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "part", {n, 24, 3}, &has_part, &part_arr));
-  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "pose", {n, 72}, &has_pose, &pose_arr));
-  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "shape", {n, -1}, &has_shape, &shape_arr));
-  POSEWATCH_RETURN_IF_ERROR(ReadOptional(npz, "has_smpl", {n}, &has_flag, &flag_arr));
-  if (has_pose != has_shape) {
-    return base::InvalidArgumentError(path + ": keys 'pose' and 'shape' must come together; found only '" +
-                                      std::string(has_pose ? "pose" : "shape") + "'");
-  }
-  std::vector<std::string> maskname, partname, gender, failure;
-  if (npz.Has("maskname")) { POSEWATCH_ASSIGN_OR_RETURN(maskname, npz.GetStrings("maskname", {n})); }
-  if (npz.Has("partname")) { POSEWATCH_ASSIGN_OR_RETURN(partname, npz.GetStrings("partname", {n})); }
-  if (npz.Has("gender")) { POSEWATCH_ASSIGN_OR_RETURN(gender, npz.GetStrings("gender", {n})); }
-  if (npz.Has("failure_mode")) { POSEWATCH_ASSIGN_OR_RETURN(failure, npz.GetStrings("failure_mode", {n})); }
-  io::Array<int64_t> seq, frame;
-  const bool has_seq = npz.Has("seq_id"), has_frame = npz.Has("frame");
-  if (has_seq) { POSEWATCH_ASSIGN_OR_RETURN(seq, npz.GetInt64("seq_id", {n})); }
-  if (has_frame) { POSEWATCH_ASSIGN_OR_RETURN(frame, npz.GetInt64("frame", {n})); }
-  for (const std::string& key : npz.keys()) {
-    if (key.rfind("difficulty_", 0) == 0) {
-      POSEWATCH_ASSIGN_OR_RETURN(io::Array<double> f, npz.GetFloat64(key, {n}));
-      ds.hidden_[key.substr(11)] = std::move(f.data);
-    }
-  }
-  ds.failure_modes_ = std::move(failure);
-
-  const int64_t k_betas = has_shape ? shape_arr.dim(1) : 0;
-  ds.samples_.resize(static_cast<size_t>(n));
-  for (int64_t i = 0; i < n; ++i) {
-    Sample& s = ds.samples_[static_cast<size_t>(i)];
-    const size_t u = static_cast<size_t>(i);
-    s.index = i;
-    s.imgname = std::move(imgname[u]);
-    s.crop.center_px = Eigen::Vector2d(center.data[2 * u], center.data[2 * u + 1]);
-    s.crop.scale = scale.data[u];
-    if (has_s) {
-      s.has_joints3d = true;
-      std::copy_n(s_arr.data.data() + i * 96, 96, s.joints3d.data());
-    }
-    if (has_part) {
-      s.has_joints2d = true;
-      std::copy_n(part_arr.data.data() + i * 72, 72, s.joints2d.data());
-    }
-    if (has_pose) {
-      s.has_smpl = has_flag ? flag_arr.data[u] != 0 : true;
-      std::copy_n(pose_arr.data.data() + i * 72, 72, s.pose.data());
-      s.betas.assign(shape_arr.data.begin() + i * k_betas, shape_arr.data.begin() + (i + 1) * k_betas);
-    }
-    if (!maskname.empty()) s.maskname = std::move(maskname[u]);
-    if (!partname.empty()) s.partname = std::move(partname[u]);
-    if (!gender.empty()) s.gender = std::move(gender[u]);
-    if (has_seq) s.seq_id = seq.data[u];
-    if (has_frame) s.frame = frame.data[u];
-  }
+  POSEWATCH_ASSIGN_OR_RETURN(SampleArrays arrays, ReadSampleArrays(npz, path));
+  const int64_t n = arrays.num_samples();
+  const int64_t k_betas = arrays.has_pose ? arrays.num_betas() : 0;  // the betas the body models must hold
+  ds.hidden_ = std::move(arrays.hidden);
+  ds.failure_modes_ = std::move(arrays.failure);
+  ds.samples_ = MakeSamples(arrays);
 
   // Body models (+ optional regressor override, applied to every model so GT joints can come from GT meshes).
   POSEWATCH_ASSIGN_OR_RETURN(ds.body_model_, LoadModel(ds.spec_.body_model, ds.spec_.regressor));
   const int v = ds.body_model_->num_vertices();
-  auto load_gendered = [&](const std::string& p, const char* which,
-                           std::shared_ptr<const body::BodyModel>* out) -> Status {
-    if (p.empty()) return Status::Ok();
-    POSEWATCH_ASSIGN_OR_RETURN(*out, LoadModel(p, ds.spec_.regressor));
-    if ((*out)->num_vertices() != v) {
-      return base::InvalidArgumentError(p + ": the " + std::string(which) + " body model has " +
-                                        std::to_string((*out)->num_vertices()) + " vertices, the body model '" +
-                                        ds.spec_.body_model + "' has " + std::to_string(v));
-    }
-    if (has_pose && k_betas > (*out)->num_betas()) {
-      return base::InvalidArgumentError(path + ": key 'shape' has " + std::to_string(k_betas) + " betas, the " +
-                                        which + " body model '" + p + "' has only " +
-                                        std::to_string((*out)->num_betas()));
-    }
-    return Status::Ok();
-  };
-  POSEWATCH_RETURN_IF_ERROR(load_gendered(ds.spec_.body_model_male, "male", &ds.male_model_));
-  POSEWATCH_RETURN_IF_ERROR(load_gendered(ds.spec_.body_model_female, "female", &ds.female_model_));
-  if (has_pose && k_betas > ds.body_model_->num_betas()) {
+  POSEWATCH_RETURN_IF_ERROR(LoadGenderedModel(ds.spec_, ds.spec_.body_model_male, "male", v, k_betas, &ds.male_model_));
+  POSEWATCH_RETURN_IF_ERROR(
+      LoadGenderedModel(ds.spec_, ds.spec_.body_model_female, "female", v, k_betas, &ds.female_model_));
+  if (k_betas > ds.body_model_->num_betas()) {
     return base::InvalidArgumentError(path + ": key 'shape' has " + std::to_string(k_betas) +
                                       " betas, the body model '" + ds.spec_.body_model + "' has only " +
                                       std::to_string(ds.body_model_->num_betas()));
