@@ -34,7 +34,6 @@ ALLOWED = [
     "learn::HmrEstimator::EstimateBatch",
     "learn::internal::MakeBatch",
     "learn::AtomMonitor::EvaluateBatch",
-    "pipeline::MergeScoreShards",
     "pipeline::internal::AddDatasetFigures",
     "video::WriteWatchReport",
     "video::IouTracker::Update",

@@ -127,10 +127,8 @@ base::Status CheckSameRun(const Shard& a, const Shard& b) {
   return base::Status::Ok();
 }
 
-}  // namespace
-
-base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& paths) {
-  if (paths.empty()) return base::InvalidArgumentError("merge-scores: no shard files given");
+// Reads every shard file, each checked against the first: the shards of one `posewatch score` run.
+base::StatusOr<std::vector<Shard>> ReadShardsOfOneRun(const std::vector<std::string>& paths) {
   std::vector<Shard> shards;
   shards.reserve(paths.size());
   for (const std::string& path : paths) {
@@ -138,8 +136,11 @@ base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& pa
     if (!shards.empty()) POSEWATCH_RETURN_IF_ERROR(CheckSameRun(shards.front(), shard));
     shards.push_back(std::move(shard));
   }
+  return shards;
+}
 
-  // Shard indices: 0..N-1, each once.
+// The file of each shard index: 0..N-1, each once.
+base::StatusOr<std::vector<int>> FileOfEachShard(const std::vector<Shard>& shards) {
   const int count = shards.front().info.shard.count;
   std::vector<int> file_of_shard(static_cast<size_t>(count), -1);
   for (size_t f = 0; f < shards.size(); ++f) {
@@ -157,11 +158,13 @@ base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& pa
     return base::InvalidArgumentError("merge-scores: shard " + std::to_string(k) + "/" + std::to_string(count) +
                                       " is missing; given " + given);
   }
+  return file_of_shard;
+}
 
-  // Sample indices and sequences: each in one file. The sample count sizes a table below, so it is checked
-  // against the rows the files hold first (a count in a file is a claim, the rows are the data): more samples
-  // than rows means some sample is in no shard. (Fewer is found below, as a sample given twice.)
-  const int64_t samples = shards.front().info.samples;
+// The sample count sizes a table, so it is checked against the rows the files hold first (a count in a file is a
+// claim, the rows are the data): more samples than rows means some sample is in no shard. (Fewer is found later,
+// as a sample given twice.)
+base::Status CheckRowsCoverSamples(const std::vector<Shard>& shards, int64_t samples) {
   int64_t total_rows = 0;
   for (const Shard& s : shards) total_rows += s.table.num_rows();
   if (samples > total_rows) {
@@ -170,35 +173,63 @@ base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& pa
                                std::to_string(total_rows) + " rows in all (first file " + shards.front().path +
                                "; edited or truncated files?)");
   }
-  std::vector<std::pair<int, int64_t>> source(static_cast<size_t>(samples), {-1, -1});  // (file, row)
-  std::map<int64_t, int> file_of_sequence;
-  for (size_t f = 0; f < shards.size(); ++f) {
-    const Shard& s = shards[f];
-    for (int64_t seq : s.info.sequences) {
-      auto [it, inserted] = file_of_sequence.emplace(seq, static_cast<int>(f));
-      if (!inserted) {
-        return base::InvalidArgumentError(s.path + ": sequence " + std::to_string(seq) + " is also in " +
-                                          shards[static_cast<size_t>(it->second)].path);
-      }
-    }
-    POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> index, s.table.GetColumnDouble("index"));
-    for (size_t r = 0; r < index.size(); ++r) {
-      const double i = index[r];
-      if (!(i >= 0 && i < static_cast<double>(samples)) || std::floor(i) != i) {
-        return base::InvalidArgumentError(s.path + ": row " + std::to_string(r + 1) + ": column 'index': expected "
-                                          "a sample index in [0, " + std::to_string(samples) + "), found " +
-                                          base::QuoteForMessage(s.table.row(static_cast<int64_t>(r))[0]));
-      }
-      auto& slot = source[static_cast<size_t>(i)];
-      if (slot.first >= 0) {
-        return base::InvalidArgumentError(s.path + ": row " + std::to_string(r + 1) + ": sample " +
-                                          io::FormatCsvDouble(i) + " is also in " +
-                                          shards[static_cast<size_t>(slot.first)].path);
-      }
-      slot = {static_cast<int>(f), static_cast<int64_t>(r)};
+  return base::Status::Ok();
+}
+
+// Records the sequences of file f, each of which must be in no file before it.
+base::Status ClaimSequences(const std::vector<Shard>& shards, size_t f, std::map<int64_t, int>* file_of_sequence) {
+  const Shard& s = shards[f];
+  for (int64_t seq : s.info.sequences) {
+    auto [it, inserted] = file_of_sequence->emplace(seq, static_cast<int>(f));
+    if (!inserted) {
+      return base::InvalidArgumentError(s.path + ": sequence " + std::to_string(seq) + " is also in " +
+                                        shards[static_cast<size_t>(it->second)].path);
     }
   }
+  return base::Status::Ok();
+}
 
+// Records (file, row) for each sample of file f, each a sample index in [0, samples) in no file before it.
+base::Status ClaimSamples(const std::vector<Shard>& shards, size_t f, int64_t samples,
+                          std::vector<std::pair<int, int64_t>>* source) {
+  const Shard& s = shards[f];
+  POSEWATCH_ASSIGN_OR_RETURN(std::vector<double> index, s.table.GetColumnDouble("index"));
+  for (size_t r = 0; r < index.size(); ++r) {
+    const double i = index[r];
+    if (!(i >= 0 && i < static_cast<double>(samples)) || std::floor(i) != i) {
+      return base::InvalidArgumentError(s.path + ": row " + std::to_string(r + 1) + ": column 'index': expected "
+                                        "a sample index in [0, " + std::to_string(samples) + "), found " +
+                                        base::QuoteForMessage(s.table.row(static_cast<int64_t>(r))[0]));
+    }
+    auto& slot = (*source)[static_cast<size_t>(i)];
+    if (slot.first >= 0) {
+      return base::InvalidArgumentError(s.path + ": row " + std::to_string(r + 1) + ": sample " +
+                                        io::FormatCsvDouble(i) + " is also in " +
+                                        shards[static_cast<size_t>(slot.first)].path);
+    }
+    slot = {static_cast<int>(f), static_cast<int64_t>(r)};
+  }
+  return base::Status::Ok();
+}
+
+// The (file, row) of each sample index ((-1, -1) for a sample in no file): sample indices and sequences each in
+// one file.
+base::StatusOr<std::vector<std::pair<int, int64_t>>> SourceOfEachSample(const std::vector<Shard>& shards,
+                                                                         int64_t samples) {
+  std::vector<std::pair<int, int64_t>> source(static_cast<size_t>(samples), {-1, -1});
+  std::map<int64_t, int> file_of_sequence;
+  for (size_t f = 0; f < shards.size(); ++f) {
+    POSEWATCH_RETURN_IF_ERROR(ClaimSequences(shards, f, &file_of_sequence));
+    POSEWATCH_RETURN_IF_ERROR(ClaimSamples(shards, f, samples, &source));
+  }
+  return source;
+}
+
+// The merged table: the rows in sample order, each sample present, with shard 0's metadata.
+base::StatusOr<MergedScores> JoinRows(const std::vector<Shard>& shards, const std::vector<int>& file_of_shard,
+                                      const std::vector<std::pair<int, int64_t>>& source) {
+  const int count = static_cast<int>(file_of_shard.size());
+  const int64_t samples = static_cast<int64_t>(source.size());
   MergedScores out;
   out.first = shards[static_cast<size_t>(file_of_shard[0])].info;
   out.rows_per_shard.resize(static_cast<size_t>(count));
@@ -215,6 +246,18 @@ base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& pa
     POSEWATCH_RETURN_IF_ERROR(out.table.AddRow(shards[static_cast<size_t>(f)].table.row(r)));
   }
   return out;
+}
+
+}  // namespace
+
+base::StatusOr<MergedScores> MergeScoreShards(const std::vector<std::string>& paths) {
+  if (paths.empty()) return base::InvalidArgumentError("merge-scores: no shard files given");
+  POSEWATCH_ASSIGN_OR_RETURN(const std::vector<Shard> shards, ReadShardsOfOneRun(paths));
+  POSEWATCH_ASSIGN_OR_RETURN(const std::vector<int> file_of_shard, FileOfEachShard(shards));
+  const int64_t samples = shards.front().info.samples;
+  POSEWATCH_RETURN_IF_ERROR(CheckRowsCoverSamples(shards, samples));
+  POSEWATCH_ASSIGN_OR_RETURN(const auto source, SourceOfEachSample(shards, samples));
+  return JoinRows(shards, file_of_shard, source);
 }
 
 }  // namespace posewatch::pipeline
