@@ -162,13 +162,8 @@ Status AddGuaranteeFigure(report::ReportBuilder& page, const StudyDataset& sd, c
                               "selective risk; methods: " + methods + "). Dashed: the oracle.");
 }
 
-Status AddDatasetFigures(report::ReportBuilder& page, const StudyDataset& sd, const data::Dataset& ds,
-                         const StudyOptions& options) {
-  page.AddSection(sd.name + ": predicted vs true loss, rejection");
-  page.AddParagraph(std::to_string(sd.test_indices.size()) + " evaluated samples (" +
-                    (sd.in_distribution ? "the test split, last 40 % by sequence" :
-                                          "all samples: out-of-distribution set") + ").");
-  // Scatter plots for every monitor that predicts a loss.
+// Scatter plots for every monitor that predicts a loss.
+Status AddPredictedVsTrueFigures(report::ReportBuilder& page, const StudyDataset& sd, const StudyOptions& options) {
   for (const auto& m : sd.monitors) {
     for (const auto& [kind, pred] : m.predicted) {
       auto truth = sd.losses.values.find(kind);
@@ -181,16 +176,26 @@ Status AddDatasetFigures(report::ReportBuilder& page, const StudyDataset& sd, co
                                                          " of " + title + " (test samples; the line is y = x)."));
     }
   }
-  // Histograms before/after rejection by the gallery monitor.
+  return Status::Ok();
+}
+
+// The monitor whose rejection the histograms and the gallery show: options.gallery_monitor, else the first one
+// (nullptr without monitors).
+const eval::MonitorArrays* GalleryMonitor(const StudyDataset& sd, const StudyOptions& options) {
   const eval::MonitorArrays* gm = FindMonitor(sd, options.gallery_monitor);
   if (gm == nullptr && !sd.monitors.empty()) gm = &sd.monitors.front();
-  if (gm == nullptr) return Status::Ok();
-  const std::string gname = DisplayName(options.tables, gm->name);
+  return gm;
+}
+
+// Histograms before/after rejection by the gallery monitor gm, one per loss.
+Status AddRejectionHistograms(report::ReportBuilder& page, const StudyDataset& sd, const eval::MonitorArrays& gm,
+                              const StudyOptions& options) {
+  const std::string gname = DisplayName(options.tables, gm.name);
   for (const auto& [kind, truth] : sd.losses.values) {
-    std::vector<double> score = gm->ScoreFor(kind);
-    if (!gm->valid.empty()) {
+    std::vector<double> score = gm.ScoreFor(kind);
+    if (!gm.valid.empty()) {
       for (size_t i = 0; i < score.size(); ++i) {
-        if (!gm->valid[i]) score[i] = std::nan("");  // unjudged: rejected first, as the evaluation does
+        if (!gm.valid[i]) score[i] = std::nan("");  // unjudged: rejected first, as the evaluation does
       }
     }
     const std::vector<double> test_score = Select(score, sd.test_indices);
@@ -205,36 +210,58 @@ Status AddDatasetFigures(report::ReportBuilder& page, const StudyDataset& sd, co
                                                          " rejects its worst " + frac + "."));
     }
   }
-  // The Fig. 3-style gallery: worst outputs before and after rejection.
-  if (options.gallery_size <= 0) return Status::Ok();
-  const eval::LossKind kind = PrimaryLoss(sd);
-  const std::vector<double> truth = Select(sd.losses.values.at(kind), sd.test_indices);
-  std::vector<double> score = Select(gm->ScoreFor(kind), sd.test_indices);
-  if (!gm->valid.empty()) {
+  return Status::Ok();
+}
+
+// The test samples gm keeps when it rejects its worst options.evaluate.reject_fraction by its score for `kind`
+// (unjudged samples rejected first).
+std::vector<uint8_t> KeptTestSamples(const StudyDataset& sd, const eval::MonitorArrays& gm, eval::LossKind kind,
+                                     const StudyOptions& options) {
+  std::vector<double> score = Select(gm.ScoreFor(kind), sd.test_indices);
+  if (!gm.valid.empty()) {
     for (size_t j = 0; j < sd.test_indices.size(); ++j) {
-      if (!gm->valid[static_cast<size_t>(sd.test_indices[j])]) score[j] = std::nan("");
+      if (!gm.valid[static_cast<size_t>(sd.test_indices[j])]) score[j] = std::nan("");
     }
   }
-  const std::vector<uint8_t> kept = eval::KeptMask(score, options.evaluate.reject_fraction);
-  const std::string thumbs_dir = options.out_dir + "/thumbs";
-  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(thumbs_dir));
+  return eval::KeptMask(score, options.evaluate.reject_fraction);
+}
+
+// The thumbnails of the given test positions (worst first), written under out_dir/thumbs; a sample whose
+// thumbnail cannot be made is left out with a warning.
+StatusOr<std::vector<report::GalleryImage>> WriteThumbnails(const StudyDataset& sd, const data::Dataset& ds,
+                                                            const std::vector<int64_t>& worst,
+                                                            const std::vector<double>& truth, eval::LossKind kind,
+                                                            const StudyOptions& options) {
+  std::vector<report::GalleryImage> images;
+  for (int64_t j : worst) {
+    const int64_t i = sd.test_indices[static_cast<size_t>(j)];
+    StatusOr<cv::Mat> thumb = Thumbnail(ds, i);
+    if (!thumb.ok()) {
+      POSEWATCH_LOG(kWarning) << "report: no thumbnail for " << sd.name << " sample " << i << ": "
+                              << thumb.status().message();
+      continue;
+    }
+    char rel[128];
+    std::snprintf(rel, sizeof(rel), "thumbs/%s_%06lld.png", SafeName(sd.name).c_str(), static_cast<long long>(i));
+    POSEWATCH_RETURN_IF_ERROR(WritePng(options.out_dir + "/" + rel, *thumb));
+    images.push_back({rel, FormatLoss(kind, truth[static_cast<size_t>(j)]) + " (#" + std::to_string(i) + ")"});
+  }
+  return images;
+}
+
+// The Fig. 3-style gallery: worst outputs before and after rejection by gm.
+Status AddWorstOutputsGallery(report::ReportBuilder& page, const StudyDataset& sd, const data::Dataset& ds,
+                              const eval::MonitorArrays& gm, const StudyOptions& options) {
+  const std::string gname = DisplayName(options.tables, gm.name);
+  const eval::LossKind kind = PrimaryLoss(sd);
+  const std::vector<double> truth = Select(sd.losses.values.at(kind), sd.test_indices);
+  const std::vector<uint8_t> kept = KeptTestSamples(sd, gm, kind, options);
+  POSEWATCH_RETURN_IF_ERROR(base::CreateDirectories(options.out_dir + "/thumbs"));
   for (int pass = 0; pass < 2; ++pass) {
     const std::vector<int64_t> worst =
         eval::WorstIndices(truth, kind, options.gallery_size, pass == 0 ? std::vector<uint8_t>{} : kept);
-    std::vector<report::GalleryImage> images;
-    for (int64_t j : worst) {
-      const int64_t i = sd.test_indices[static_cast<size_t>(j)];
-      StatusOr<cv::Mat> thumb = Thumbnail(ds, i);
-      if (!thumb.ok()) {
-        POSEWATCH_LOG(kWarning) << "report: no thumbnail for " << sd.name << " sample " << i << ": "
-                                << thumb.status().message();
-        continue;
-      }
-      char rel[128];
-      std::snprintf(rel, sizeof(rel), "thumbs/%s_%06lld.png", SafeName(sd.name).c_str(), static_cast<long long>(i));
-      POSEWATCH_RETURN_IF_ERROR(WritePng(options.out_dir + "/" + rel, *thumb));
-      images.push_back({rel, FormatLoss(kind, truth[static_cast<size_t>(j)]) + " (#" + std::to_string(i) + ")"});
-    }
+    POSEWATCH_ASSIGN_OR_RETURN(std::vector<report::GalleryImage> images,
+                               WriteThumbnails(sd, ds, worst, truth, kind, options));
     const std::string title =
         pass == 0 ? "Worst " + std::to_string(images.size()) + " outputs on " + sd.name + " by true " +
                         std::string(eval::DisplayName(kind)) + ", before monitoring"
@@ -243,6 +270,20 @@ Status AddDatasetFigures(report::ReportBuilder& page, const StudyDataset& sd, co
     if (!images.empty()) POSEWATCH_RETURN_IF_ERROR(page.AddGallery(title, std::move(images)));
   }
   return Status::Ok();
+}
+
+Status AddDatasetFigures(report::ReportBuilder& page, const StudyDataset& sd, const data::Dataset& ds,
+                         const StudyOptions& options) {
+  page.AddSection(sd.name + ": predicted vs true loss, rejection");
+  page.AddParagraph(std::to_string(sd.test_indices.size()) + " evaluated samples (" +
+                    (sd.in_distribution ? "the test split, last 40 % by sequence" :
+                                          "all samples: out-of-distribution set") + ").");
+  POSEWATCH_RETURN_IF_ERROR(AddPredictedVsTrueFigures(page, sd, options));
+  const eval::MonitorArrays* gm = GalleryMonitor(sd, options);
+  if (gm == nullptr) return Status::Ok();
+  POSEWATCH_RETURN_IF_ERROR(AddRejectionHistograms(page, sd, *gm, options));
+  if (options.gallery_size <= 0) return Status::Ok();
+  return AddWorstOutputsGallery(page, sd, ds, *gm, options);
 }
 
 }  // namespace
