@@ -41,12 +41,7 @@ base::StatusOr<std::vector<report::GalleryImage>> WriteCrops(const std::string& 
   return images;
 }
 
-}  // namespace
-
-base::Status WriteWatchReport(const WatchOptions& options, const WatchSummary& summary,
-                              const std::vector<PersonRow>& rows, const std::vector<GalleryCrop>& accepted,
-                              const std::vector<GalleryCrop>& rejected) {
-  report::ReportBuilder page("posewatch watch — " + summary.video_path);
+void AddRunInfo(report::ReportBuilder& page, const WatchSummary& summary) {
   page.AddRunInfo("video", summary.video_path + " (" + std::to_string(summary.width) + "×" +
                                std::to_string(summary.height) + ", " + Fmt(summary.video_fps, 1) + " fps)");
   page.AddRunInfo("detector", summary.detector);
@@ -55,7 +50,9 @@ base::Status WriteWatchReport(const WatchOptions& options, const WatchSummary& s
   page.AddRunInfo("monitors", ms);
   page.AddRunInfo("result", summary.BriefReport());
   for (const auto& [k, v] : report::MachineInfo()) page.AddRunInfo(k, v);
+}
 
+base::Status AddSpeedSection(report::ReportBuilder& page, const WatchSummary& summary) {
   page.AddSection("Speed");
   eval::Table t;
   t.id = "stages";
@@ -75,8 +72,11 @@ base::Status WriteWatchReport(const WatchOptions& options, const WatchSummary& s
   t.note = "Wall time averaged over the " + std::to_string(summary.frames) + " watched frames (up to " +
            Fmt(summary.max_persons_per_frame, 0) + " people per frame). The whole loop includes everything (CSV " +
            "rows, gallery), so it is a little more than the sum of the stages.";
-  POSEWATCH_RETURN_IF_ERROR(page.AddTable(t));
+  return page.AddTable(t);
+}
 
+base::Status AddReferenceSection(report::ReportBuilder& page, const WatchOptions& options,
+                                 const WatchSummary& summary) {
   page.AddSection("Monitors against the real-video Mask IoU");
   eval::Table c;
   c.id = "reference";
@@ -99,8 +99,11 @@ base::Status WriteWatchReport(const WatchOptions& options, const WatchSummary& s
            std::to_string(options.bootstrap_replicates) +
            ") are optimistic. seg (SegIoU on the same foreground) is shown but not ranked: it is compared with its "
            "own input.";
-  POSEWATCH_RETURN_IF_ERROR(page.AddTable(c));
+  return page.AddTable(c);
+}
 
+base::Status AddGalleries(report::ReportBuilder& page, const WatchOptions& options,
+                          const std::vector<GalleryCrop>& accepted, const std::vector<GalleryCrop>& rejected) {
   page.AddSection("Accepted and rejected people");
   if (accepted.empty() && rejected.empty()) {
     page.AddParagraph("No reject rule was given (--reject), so no person was accepted or rejected.");
@@ -109,25 +112,42 @@ base::Status WriteWatchReport(const WatchOptions& options, const WatchSummary& s
   POSEWATCH_ASSIGN_OR_RETURN(std::vector<report::GalleryImage> rej, WriteCrops(options.out_dir, "rejected", rejected));
   if (!acc.empty()) POSEWATCH_RETURN_IF_ERROR(page.AddGallery("Accepted (a uniform sample)", acc));
   if (!rej.empty()) POSEWATCH_RETURN_IF_ERROR(page.AddGallery("Rejected (a uniform sample)", rej));
+  return base::Status::Ok();
+}
 
-  page.AddSection("Per-track badness timelines");
+// The (track id, rows) of the `max_tracks` tracks with the most rows, longest first (ties by id).
+std::vector<std::pair<int64_t, int64_t>> LongestTracks(const std::vector<PersonRow>& rows, int max_tracks) {
   std::map<int64_t, int64_t> length;
   for (const PersonRow& r : rows) ++length[r.track_id];
   std::vector<std::pair<int64_t, int64_t>> by_length(length.begin(), length.end());
   std::stable_sort(by_length.begin(), by_length.end(), [](auto& a, auto& b) { return a.second > b.second; });
-  if (static_cast<int>(by_length.size()) > options.timeline_tracks) by_length.resize(options.timeline_tracks);
-  for (size_t m = 0; m < summary.monitors.size(); ++m) {
-    std::vector<report::LineSeries> series;
-    for (const auto& [id, n] : by_length) {
-      report::LineSeries ls;
-      ls.label = "id " + std::to_string(id);
-      for (const PersonRow& r : rows) {
-        if (r.track_id != id) continue;
-        ls.x.push_back(static_cast<double>(r.frame));
-        ls.y.push_back(m < r.badness.size() ? r.badness[m] : NAN);
-      }
-      series.push_back(std::move(ls));
+  if (static_cast<int>(by_length.size()) > max_tracks) by_length.resize(max_tracks);
+  return by_length;
+}
+
+// Monitor m's badness over the frames of each track, one line each.
+std::vector<report::LineSeries> BadnessTimelines(const std::vector<PersonRow>& rows,
+                                                 const std::vector<std::pair<int64_t, int64_t>>& tracks, size_t m) {
+  std::vector<report::LineSeries> series;
+  for (const auto& [id, n] : tracks) {
+    report::LineSeries ls;
+    ls.label = "id " + std::to_string(id);
+    for (const PersonRow& r : rows) {
+      if (r.track_id != id) continue;
+      ls.x.push_back(static_cast<double>(r.frame));
+      ls.y.push_back(m < r.badness.size() ? r.badness[m] : NAN);
     }
+    series.push_back(std::move(ls));
+  }
+  return series;
+}
+
+base::Status AddTimelines(report::ReportBuilder& page, const WatchOptions& options, const WatchSummary& summary,
+                          const std::vector<PersonRow>& rows) {
+  page.AddSection("Per-track badness timelines");
+  const std::vector<std::pair<int64_t, int64_t>> tracks = LongestTracks(rows, options.timeline_tracks);
+  for (size_t m = 0; m < summary.monitors.size(); ++m) {
+    const std::vector<report::LineSeries> series = BadnessTimelines(rows, tracks, m);
     if (series.empty()) continue;
     report::LinePlotOptions lo;
     lo.plot.title = summary.monitors[m] + " badness per track";
@@ -139,6 +159,20 @@ base::Status WriteWatchReport(const WatchOptions& options, const WatchSummary& s
     POSEWATCH_RETURN_IF_ERROR(page.AddFigure(svg, summary.monitors[m] + ": the " + std::to_string(series.size()) +
                                                       " longest tracks (gaps: frames the track was not detected)"));
   }
+  return base::Status::Ok();
+}
+
+}  // namespace
+
+base::Status WriteWatchReport(const WatchOptions& options, const WatchSummary& summary,
+                              const std::vector<PersonRow>& rows, const std::vector<GalleryCrop>& accepted,
+                              const std::vector<GalleryCrop>& rejected) {
+  report::ReportBuilder page("posewatch watch — " + summary.video_path);
+  AddRunInfo(page, summary);
+  POSEWATCH_RETURN_IF_ERROR(AddSpeedSection(page, summary));
+  POSEWATCH_RETURN_IF_ERROR(AddReferenceSection(page, options, summary));
+  POSEWATCH_RETURN_IF_ERROR(AddGalleries(page, options, accepted, rejected));
+  POSEWATCH_RETURN_IF_ERROR(AddTimelines(page, options, summary, rows));
   return page.Write(options.out_dir + "/index.html");
 }
 
