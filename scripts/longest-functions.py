@@ -34,7 +34,6 @@ ALLOWED = [
     "learn::HmrEstimator::EstimateBatch",
     "learn::internal::MakeBatch",
     "learn::AtomMonitor::EvaluateBatch",
-    "video::IouTracker::Update",
     "main",  # apps/posewatch/main.cc: the launcher's dispatch
 ]
 

@@ -81,6 +81,14 @@ class IouTracker : public Tracker {
     Box Predicted() const;
   };
   explicit IouTracker(Options options) : options_(options) {}
+  // The steps of Update: the cost of matching each track to each usable detection, the track each detection
+  // is assigned to (-1: none), a detection's new track, the update of a matched track, the coasting or end of
+  // the unmatched ones.
+  std::vector<std::vector<double>> MatchCosts(const std::vector<Box>& detections, const std::vector<int>& dets) const;
+  std::vector<int> AssignDetections(const std::vector<std::vector<double>>& cost, size_t num_dets) const;
+  Track StartTrack(const Box& b);
+  void FollowDetection(const Box& b, Track& tr) const;
+  void CoastOrEndUnmatched(const std::vector<bool>& matched);
   Options options_;
   std::vector<Track> tracks_;
   int64_t next_id_ = 1;
