@@ -34,7 +34,6 @@ ALLOWED = [
     "learn::HmrEstimator::EstimateBatch",
     "learn::internal::MakeBatch",
     "learn::AtomMonitor::EvaluateBatch",
-    "main",  # apps/posewatch/main.cc: the launcher's dispatch
 ]
 
 REASON = re.compile(r"^\s*//+\s*Long on purpose:\s*\S")

@@ -21,6 +21,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 #include <sstream>
 #include <string_view>
 #include <vector>
@@ -174,33 +175,23 @@ base::ConsoleProgressBar::Options ProgressOptions(const GlobalFlags& global) {
   return o;
 }
 
-}  // namespace posewatch::cli
+namespace {
 
-int main(int argc, char** argv) {
-  using namespace posewatch;
-  // A write beyond a file-size limit (ulimit -f) then fails with EFBIG, which the writers report naming the file,
-  // instead of killing the process with SIGXFSZ mid-write. Inherited by posewatch-full across the exec.
-  std::signal(SIGXFSZ, SIG_IGN);
-#ifdef POSEWATCH_CLI_FULL
-#ifdef POSEWATCH_CLI_HAS_LEARN
-  learn::RegisterLearnFactories();  // ATOM ("atom") and the model segmenters ("model") for score / watch
-#endif
-#else
-  {
-    const cli::CommandLine line = cli::Inspect(argc, argv);
-    if (cli::Contains(cli::kFullCommands, line.command)) return cli::ExecFull(argc, argv, "'" + line.command + "'", line.command);
-    if (line.command == "score" && line.full_score_flag) return cli::ExecFull(argc, argv, "score with a network");
-    if (line.top_level_help && access(cli::FullBinaryPath().c_str(), X_OK) == 0) {
-      return cli::ExecFull(argc, argv, "the full --help");
-    }
+#ifndef POSEWATCH_CLI_FULL
+// A command line that needs posewatch-full execs it; the exit code when that exec failed, nothing when the core
+// runs the command itself.
+std::optional<int> HandOverToFull(int argc, char** argv) {
+  const CommandLine line = Inspect(argc, argv);
+  if (Contains(kFullCommands, line.command)) return ExecFull(argc, argv, "'" + line.command + "'", line.command);
+  if (line.command == "score" && line.full_score_flag) return ExecFull(argc, argv, "score with a network");
+  if (line.top_level_help && access(FullBinaryPath().c_str(), X_OK) == 0) {
+    return ExecFull(argc, argv, "the full --help");
   }
+  return std::nullopt;
+}
 #endif
-  base::TuneMalloc();
-  cli::GlobalFlags global;
-  CLI::App app{"posewatch " POSEWATCH_VERSION
-               " — online monitoring of neural 3D human pose-and-shape estimators "
-               "(Gupta & Carlone, ITSC 2020)",
-               "posewatch"};
+
+void AddGlobalFlags(CLI::App& app, GlobalFlags& global) {
   app.set_version_flag("--version", std::string("posewatch ") + POSEWATCH_VERSION);
   app.add_option("--threads", global.threads, "Worker threads (0 = POSEWATCH_THREADS or all cores)")
       ->check(CLI::Range(0, 4096));
@@ -208,16 +199,23 @@ int main(int argc, char** argv) {
   app.add_option("--log-level", global.log_level, "debug|info|warning|error|silent");
   app.require_subcommand(1);
   app.fallthrough();
+}
 
-  std::vector<std::unique_ptr<cli::Command>> commands;
-  for (const auto& factory : cli::CommandRegistry()) {
+// Every registered command, each configured as a subcommand of app.
+std::vector<std::unique_ptr<Command>> AddCommands(CLI::App& app) {
+  std::vector<std::unique_ptr<Command>> commands;
+  for (const auto& factory : CommandRegistry()) {
     auto cmd = factory();
     CLI::App* sub = app.add_subcommand(cmd->name(), cmd->help());
     cmd->app = sub;
     cmd->Configure(*sub);
     commands.push_back(std::move(cmd));
   }
+  return commands;
+}
 
+// Parses the command line; the exit code when parsing ends the run (help or version: 0, a usage error: 2).
+std::optional<int> Parse(CLI::App& app, int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::CallForHelp& e) {
@@ -232,7 +230,12 @@ int main(int argc, char** argv) {
     std::cerr << "Run 'posewatch --help' (or 'posewatch <command> --help') for usage.\n";
     return 2;
   }
+  return std::nullopt;
+}
 
+// Sets the log level, the threads and the interrupt handler from the global flags; exit code 2 for an unknown
+// --log-level.
+std::optional<int> ApplyGlobalFlags(const GlobalFlags& global) {
   auto level = base::LogLevelFromString(global.log_level);
   if (!level.ok()) {
     std::cerr << "posewatch: error: --log-level: " << level.status().message() << "\n";
@@ -241,7 +244,11 @@ int main(int argc, char** argv) {
   base::SetLogLevel(global.quiet && *level < base::LogLevel::kWarning ? base::LogLevel::kWarning : *level);
   base::ConfigureThreads(global.threads);
   base::InstallInterruptHandler();
+  return std::nullopt;
+}
 
+// Runs the parsed command; its exit code (an exception is an internal error).
+int RunParsedCommand(const std::vector<std::unique_ptr<Command>>& commands, const GlobalFlags& global) {
   for (auto& cmd : commands) {
     if (!cmd->app->parsed()) continue;
     base::Status status;
@@ -258,4 +265,32 @@ int main(int argc, char** argv) {
   }
   std::cerr << "posewatch: error: no command given\n";
   return 2;
+}
+
+}  // namespace
+}  // namespace posewatch::cli
+
+int main(int argc, char** argv) {
+  using namespace posewatch;
+  // A write beyond a file-size limit (ulimit -f) then fails with EFBIG, which the writers report naming the file,
+  // instead of killing the process with SIGXFSZ mid-write. Inherited by posewatch-full across the exec.
+  std::signal(SIGXFSZ, SIG_IGN);
+#ifdef POSEWATCH_CLI_FULL
+#ifdef POSEWATCH_CLI_HAS_LEARN
+  learn::RegisterLearnFactories();  // ATOM ("atom") and the model segmenters ("model") for score / watch
+#endif
+#else
+  if (const std::optional<int> exit_code = cli::HandOverToFull(argc, argv)) return *exit_code;
+#endif
+  base::TuneMalloc();
+  cli::GlobalFlags global;
+  CLI::App app{"posewatch " POSEWATCH_VERSION
+               " — online monitoring of neural 3D human pose-and-shape estimators "
+               "(Gupta & Carlone, ITSC 2020)",
+               "posewatch"};
+  cli::AddGlobalFlags(app, global);
+  const std::vector<std::unique_ptr<cli::Command>> commands = cli::AddCommands(app);
+  if (const std::optional<int> exit_code = cli::Parse(app, argc, argv)) return *exit_code;
+  if (const std::optional<int> exit_code = cli::ApplyGlobalFlags(global)) return *exit_code;
+  return cli::RunParsedCommand(commands, global);
 }
