@@ -311,13 +311,11 @@ std::string ProbeTrainSummary::ToJson() const {
   return j.dump(2);
 }
 
-base::StatusOr<ProbeTrainingResult> TrainProbe(const data::Dataset& main, const std::vector<const data::Dataset*>& extra,
-                                               const ProbeTrainOptions& options_in) {
-  POSEWATCH_RETURN_IF_ERROR(options_in.Validate());
-  ProbeTrainOptions options = options_in;
-  ProbeArchitecture& arch = options.architecture;
-  const auto t0 = std::chrono::steady_clock::now();
-  const Labeller main_l = ReadLabeller(main);
+namespace {
+
+// The extra datasets must be given and compatible with the main one, which must have predictions.
+base::Status CheckDatasets(const data::Dataset& main, const Labeller& main_l,
+                           const std::vector<const data::Dataset*>& extra) {
   for (const data::Dataset* e : extra) {
     if (e == nullptr) return base::InvalidArgumentError("TrainProbe: a null extra dataset");
     POSEWATCH_RETURN_IF_ERROR(CheckCompatible(main, main_l, *e));
@@ -325,85 +323,109 @@ base::StatusOr<ProbeTrainingResult> TrainProbe(const data::Dataset& main, const 
   if (!main.has_predictions()) {
     return base::InvalidArgumentError(main.spec().dataset_npz + ": the dataset has no predictions");
   }
+  return base::Status::Ok();
+}
+
+// The sizes the data decides: the estimator's features (a features probe only) and the number of betas.
+base::Status SizeArchitectureFromData(const data::Dataset& main, ProbeArchitecture* arch) {
   POSEWATCH_ASSIGN_OR_RETURN(const int64_t F, main.NumPredictionFeatures());
-  if (arch.inputs == ProbeInputs::kFeatures) {
+  if (arch->inputs == ProbeInputs::kFeatures) {
     if (F == 0) {
       return base::InvalidArgumentError(
           main.spec().predictions + ": no 'pred_features' array (a features probe reads the estimator's features: "
                                     "write the predictions with `posewatch estimate` or `synth --estimator` of "
                                     "posewatch-hmr, or train with --arch outputs)");
     }
-    arch.num_features = static_cast<int>(F);
+    arch->num_features = static_cast<int>(F);
   } else {
-    arch.num_features = 0;
+    arch->num_features = 0;
   }
-  {
-    int betas = 10;
-    POSEWATCH_ASSIGN_OR_RETURN(data::Prediction p0, main.prediction(0));
-    if (p0.betas && !p0.betas->empty()) betas = static_cast<int>(p0.betas->size());
-    arch.num_betas = std::clamp(betas, 1, 300);
-  }
-  POSEWATCH_RETURN_IF_ERROR(arch.Validate());
+  int betas = 10;
+  POSEWATCH_ASSIGN_OR_RETURN(data::Prediction p0, main.prediction(0));
+  if (p0.betas && !p0.betas->empty()) betas = static_cast<int>(p0.betas->size());
+  arch->num_betas = std::clamp(betas, 1, 300);
+  return arch->Validate();
+}
 
-  // Which samples train and which select the epoch.
-  Examples train, val;
+// The training and validation samples of the main dataset: its split by sequence.
+std::pair<std::vector<int64_t>, std::vector<int64_t>> SplitMainSamples(const data::Dataset& main,
+                                                                       const ProbeTrainOptions& options) {
+  const std::vector<data::Split> split = data::SplitBySequence(main, options.split);
+  std::vector<int64_t> tr, va;
+  for (int64_t i = 0; i < main.size(); ++i) {
+    if (split[static_cast<size_t>(i)] == data::Split::kTrain) tr.push_back(i);
+    if (split[static_cast<size_t>(i)] == data::Split::kValidation) va.push_back(i);
+  }
+  return {std::move(tr), std::move(va)};
+}
+
+// The training and validation samples of an extra dataset: its last validation_fraction of sequences validate.
+std::pair<std::vector<int64_t>, std::vector<int64_t>> SplitExtraSamples(const data::Dataset& ds,
+                                                                        double validation_fraction) {
+  const std::vector<std::vector<int64_t>> seqs = Sequences(ds);
+  const size_t n_val = static_cast<size_t>(std::floor(validation_fraction * seqs.size()));
+  std::vector<int64_t> tr, va;
+  for (size_t s = 0; s < seqs.size(); ++s) {
+    std::vector<int64_t>& dst = s + n_val >= seqs.size() ? va : tr;
+    dst.insert(dst.end(), seqs[s].begin(), seqs[s].end());
+  }
+  return {std::move(tr), std::move(va)};
+}
+
+// Which samples train and which select the epoch, as labelled examples; extra dataset k's sequence keys are
+// offset by (k + 1) << 44 so that they are unique across datasets.
+base::Status SplitExamples(const data::Dataset& main, const std::vector<const data::Dataset*>& extra,
+                           const ProbeTrainOptions& options, Examples* train, Examples* val) {
+  const ProbeArchitecture& arch = options.architecture;
   {
-    const std::vector<data::Split> split = data::SplitBySequence(main, options.split);
-    std::vector<int64_t> tr, va;
-    for (int64_t i = 0; i < main.size(); ++i) {
-      if (split[static_cast<size_t>(i)] == data::Split::kTrain) tr.push_back(i);
-      if (split[static_cast<size_t>(i)] == data::Split::kValidation) va.push_back(i);
-    }
-    POSEWATCH_RETURN_IF_ERROR(AddExamples(main, tr, arch, 0, &train));
-    POSEWATCH_RETURN_IF_ERROR(AddExamples(main, va, arch, 0, &val));
+    const auto [tr, va] = SplitMainSamples(main, options);
+    POSEWATCH_RETURN_IF_ERROR(AddExamples(main, tr, arch, 0, train));
+    POSEWATCH_RETURN_IF_ERROR(AddExamples(main, va, arch, 0, val));
   }
   for (size_t k = 0; k < extra.size(); ++k) {
-    const std::vector<std::vector<int64_t>> seqs = Sequences(*extra[k]);
-    const size_t n_val = static_cast<size_t>(std::floor(options.extra_validation_fraction * seqs.size()));
-    std::vector<int64_t> tr, va;
-    for (size_t s = 0; s < seqs.size(); ++s) {
-      std::vector<int64_t>& dst = s + n_val >= seqs.size() ? va : tr;
-      dst.insert(dst.end(), seqs[s].begin(), seqs[s].end());
-    }
+    const auto [tr, va] = SplitExtraSamples(*extra[k], options.extra_validation_fraction);
     const int64_t offset = static_cast<int64_t>(k + 1) << 44;
-    POSEWATCH_RETURN_IF_ERROR(AddExamples(*extra[k], tr, arch, offset, &train));
-    POSEWATCH_RETURN_IF_ERROR(AddExamples(*extra[k], va, arch, offset, &val));
+    POSEWATCH_RETURN_IF_ERROR(AddExamples(*extra[k], tr, arch, offset, train));
+    POSEWATCH_RETURN_IF_ERROR(AddExamples(*extra[k], va, arch, offset, val));
   }
-  if (train.n < 2) {
-    return base::InvalidArgumentError(main.spec().dataset_npz + ": fewer than 2 usable training outputs (" +
-                                      std::to_string(train.n) + ")");
-  }
+  return base::Status::Ok();
+}
+
+// The summary's counts of the examples, with a warning when few sequences select the epoch.
+ProbeTrainSummary SummariseExamples(const Examples& train, const Examples& val, const ProbeTrainOptions& options) {
   ProbeTrainSummary summary;
   summary.train_samples = train.n;
   summary.validation_samples = val.n;
   summary.skipped_samples = train.skipped + val.skipped;
-  {
-    std::vector<int64_t> s = val.seq;
-    std::sort(s.begin(), s.end());
-    summary.validation_sequences = std::unique(s.begin(), s.end()) - s.begin();
-  }
+  std::vector<int64_t> s = val.seq;
+  std::sort(s.begin(), s.end());
+  summary.validation_sequences = std::unique(s.begin(), s.end()) - s.begin();
   if (summary.validation_sequences < options.min_validation_sequences) {
     POSEWATCH_LOG(kWarning) << "probe: the epoch is selected on " << summary.validation_sequences
                             << " validation sequences (fewer than " << options.min_validation_sequences
                             << "): add --extra-data splits";
   }
-  summary.label_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  return summary;
+}
 
-  // Standardisation from the training outputs.
-  const int64_t D = arch.input_size();
-  ProbeModelInfo info;
-  info.architecture = arch;
-  info.input_mean.assign(static_cast<size_t>(D), 0.f);
-  info.input_std.assign(static_cast<size_t>(D), 1.f);
+// Standardisation of the inputs from the training outputs: mean and stddev per input (1 for a constant one).
+void SetInputStandardisation(const Examples& train, ProbeModelInfo* info) {
+  const int64_t D = info->architecture.input_size();
+  info->input_mean.assign(static_cast<size_t>(D), 0.f);
+  info->input_std.assign(static_cast<size_t>(D), 1.f);
   for (int64_t d = 0; d < D; ++d) {
     double sum = 0.0, sq = 0.0;
     for (int64_t i = 0; i < train.n; ++i) sum += train.x[static_cast<size_t>(i * D + d)];
     const double mean = sum / static_cast<double>(train.n);
     for (int64_t i = 0; i < train.n; ++i) sq += std::pow(train.x[static_cast<size_t>(i * D + d)] - mean, 2);
     const double sd = std::sqrt(sq / static_cast<double>(train.n));
-    info.input_mean[static_cast<size_t>(d)] = static_cast<float>(mean);
-    info.input_std[static_cast<size_t>(d)] = sd > 1e-6 ? static_cast<float>(sd) : 1.f;
+    info->input_mean[static_cast<size_t>(d)] = static_cast<float>(mean);
+    info->input_std[static_cast<size_t>(d)] = sd > 1e-6 ? static_cast<float>(sd) : 1.f;
   }
+}
+
+// Standardisation of the targets from the training labels they have (stddev 1 for fewer than two or a constant).
+void SetTargetStandardisation(const Examples& train, ProbeModelInfo* info) {
   for (int t = 0; t < kNumTargets; ++t) {
     double sum = 0.0, sq = 0.0;
     int64_t c = 0;
@@ -417,124 +439,226 @@ base::StatusOr<ProbeTrainingResult> TrainProbe(const data::Dataset& main, const 
       if (std::isfinite(y)) sq += (y - mean) * (y - mean);
     }
     const double sd = c > 1 ? std::sqrt(sq / static_cast<double>(c)) : 0.0;
-    info.target_stats.mean[static_cast<size_t>(t)] = mean;
-    info.target_stats.stddev[static_cast<size_t>(t)] = sd > 1e-9 ? sd : 1.0;
+    info->target_stats.mean[static_cast<size_t>(t)] = mean;
+    info->target_stats.stddev[static_cast<size_t>(t)] = sd > 1e-9 ? sd : 1.0;
   }
-  info.body_model = main.spec().body_model;
-  info.body_model_vertices = main.body_model().num_vertices();
-  info.estimator = main_l.estimator;
-  info.estimator_fingerprint = main_l.fingerprint;
-  info.features_layout = main_l.features_layout;
-  info.dataset_name = main.spec().name;
-  info.dataset_path = main.spec().dataset_npz;
-  info.dataset_samples = main.size();
-  for (const data::Dataset* e : extra) info.extra_datasets.push_back(e->spec().dataset_npz);
-  info.training_options_json = options.ToJson();
-  POSEWATCH_ASSIGN_OR_RETURN(ProbeModel model, ProbeModel::Create(info, options.seed));
+}
 
-  auto standardise = [&](const Examples& ex, torch::Tensor* x, torch::Tensor* y, torch::Tensor* mask) {
-    std::vector<float> z(ex.x.size()), yy(ex.y.size()), mm(ex.y.size());
-    for (int64_t i = 0; i < ex.n; ++i) {
-      for (int64_t d = 0; d < D; ++d) {
-        const size_t k = static_cast<size_t>(i * D + d);
-        z[k] = (ex.x[k] - info.input_mean[static_cast<size_t>(d)]) / info.input_std[static_cast<size_t>(d)];
-      }
-      for (int t = 0; t < kNumTargets; ++t) {
-        const size_t k = static_cast<size_t>(i * kNumTargets + t);
-        const bool ok = std::isfinite(ex.y[k]);
-        yy[k] = ok ? static_cast<float>((ex.y[k] - info.target_stats.mean[static_cast<size_t>(t)]) /
-                                        info.target_stats.stddev[static_cast<size_t>(t)])
-                   : 0.f;
-        mm[k] = ok ? 1.f : 0.f;
-      }
+// What the model records of the data and the options it was trained with.
+void SetProvenance(const data::Dataset& main, const std::vector<const data::Dataset*>& extra,
+                   const Labeller& main_l, const ProbeTrainOptions& options, ProbeModelInfo* info) {
+  info->body_model = main.spec().body_model;
+  info->body_model_vertices = main.body_model().num_vertices();
+  info->estimator = main_l.estimator;
+  info->estimator_fingerprint = main_l.fingerprint;
+  info->features_layout = main_l.features_layout;
+  info->dataset_name = main.spec().name;
+  info->dataset_path = main.spec().dataset_npz;
+  info->dataset_samples = main.size();
+  for (const data::Dataset* e : extra) info->extra_datasets.push_back(e->spec().dataset_npz);
+  info->training_options_json = options.ToJson();
+}
+
+// Examples standardised as the model's info says, as tensors: x [n, D], y [n, kNumTargets] (0 where missing) and
+// mask [n, kNumTargets] (1 where a label is).
+struct ExampleTensors {
+  torch::Tensor x, y, mask;
+};
+
+ExampleTensors Standardise(const Examples& ex, const ProbeModelInfo& info) {
+  const int64_t D = info.architecture.input_size();
+  std::vector<float> z(ex.x.size()), yy(ex.y.size()), mm(ex.y.size());
+  for (int64_t i = 0; i < ex.n; ++i) {
+    for (int64_t d = 0; d < D; ++d) {
+      const size_t k = static_cast<size_t>(i * D + d);
+      z[k] = (ex.x[k] - info.input_mean[static_cast<size_t>(d)]) / info.input_std[static_cast<size_t>(d)];
     }
-    *x = torch::tensor(z).reshape({ex.n, D});
-    *y = torch::tensor(yy).reshape({ex.n, kNumTargets});
-    *mask = torch::tensor(mm).reshape({ex.n, kNumTargets});
-  };
+    for (int t = 0; t < kNumTargets; ++t) {
+      const size_t k = static_cast<size_t>(i * kNumTargets + t);
+      const bool ok = std::isfinite(ex.y[k]);
+      yy[k] = ok ? static_cast<float>((ex.y[k] - info.target_stats.mean[static_cast<size_t>(t)]) /
+                                      info.target_stats.stddev[static_cast<size_t>(t)])
+                 : 0.f;
+      mm[k] = ok ? 1.f : 0.f;
+    }
+  }
+  ExampleTensors out;
+  out.x = torch::tensor(z).reshape({ex.n, D});
+  out.y = torch::tensor(yy).reshape({ex.n, kNumTargets});
+  out.mask = torch::tensor(mm).reshape({ex.n, kNumTargets});
+  return out;
+}
 
-  const auto t_train = std::chrono::steady_clock::now();
-  try {
-    internal::ProbeNet& net = internal::ProbeAccess::impl(model).net;
-    torch::Tensor xt, yt, mt, xv, yv, mv;
-    standardise(train, &xt, &yt, &mt);
-    if (val.n > 0) standardise(val, &xv, &yv, &mv);
-    torch::optim::AdamW opt(net->parameters(),
-                            torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay));
-    base::Rng rng(options.seed ^ 0x9e3779b97f4a7c15ull);
-    const int64_t B = std::min<int64_t>(options.batch_size, train.n);
-    const int64_t steps_per_epoch = std::max<int64_t>(1, train.n / B);
-    const int64_t total_steps = steps_per_epoch * options.epochs;
-    const int selection_start = static_cast<int>(std::floor(options.selection_start_fraction * options.epochs)) + 1;
+// The optimisation of a probe's network: AdamW on a cosine learning rate over shuffled batches, the epoch chosen
+// on the validation examples (from selection_start_fraction of the epochs on), one method per step. May throw
+// LibTorch's exceptions.
+class ProbeTrainer {
+ public:
+  ProbeTrainer(internal::ProbeNet& net, const ProbeTrainOptions& options, const ProbeModelInfo& info,
+               const Examples& train, const Examples& val)
+      : net_(net),
+        options_(options),
+        info_(info),
+        train_(train),
+        val_(val),
+        train_tensors_(Standardise(train, info)),
+        val_tensors_(val.n > 0 ? Standardise(val, info) : ExampleTensors{}),
+        opt_(net->parameters(),
+             torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay)),
+        rng_(options.seed ^ 0x9e3779b97f4a7c15ull),
+        batch_size_(std::min<int64_t>(options.batch_size, train.n)),
+        steps_per_epoch_(std::max<int64_t>(1, train.n / batch_size_)),
+        total_steps_(steps_per_epoch_ * options.epochs),
+        selection_start_(static_cast<int>(std::floor(options.selection_start_fraction * options.epochs)) + 1) {}
+
+  // Trains every epoch into summary->epochs, leaves the network at the best epoch (summary->best_epoch) in eval
+  // mode. Errors: kCancelled after an epoch.
+  base::Status Run(ProbeTrainSummary* summary) {
     std::vector<torch::Tensor> best_state;
     double best_score = -std::numeric_limits<double>::infinity();
-    int64_t step = 0;
-    const int mpjpe = static_cast<int>(Target::kMpjpe);
-    for (int epoch = 1; epoch <= options.epochs; ++epoch) {
-      std::vector<int64_t> order(static_cast<size_t>(train.n));
-      std::iota(order.begin(), order.end(), 0);
-      for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng.UniformInt(static_cast<uint64_t>(i))]);
-      net->train();
-      double loss_sum = 0.0;
-      for (int64_t s = 0; s < steps_per_epoch; ++s, ++step) {
-        const double lr = options.learning_rate * 0.5 *
-                          (1.0 + std::cos(3.141592653589793 * static_cast<double>(step) / static_cast<double>(total_steps)));
-        for (auto& group : opt.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
-        const torch::Tensor idx =
-            torch::tensor(std::vector<int64_t>(order.begin() + s * B, order.begin() + (s + 1) * B));
-        const torch::Tensor x = xt.index_select(0, idx), y = yt.index_select(0, idx), m = mt.index_select(0, idx);
-        const torch::Tensor p = net->forward(x);
-        torch::Tensor loss = ((p - y).pow(2) * m).sum() / m.sum().clamp_min(1.0);
-        if (options.ranking_weight > 0.0) {
-          // All ordered pairs of the batch with both MPJPE labels; the sign of the label difference says which
-          // prediction should be larger.
-          const torch::Tensor pm = p.select(1, mpjpe), ym = y.select(1, mpjpe), mm = m.select(1, mpjpe);
-          const torch::Tensor dp = pm.unsqueeze(1) - pm.unsqueeze(0);
-          const torch::Tensor dy = ym.unsqueeze(1) - ym.unsqueeze(0);
-          const torch::Tensor pair = mm.unsqueeze(1) * mm.unsqueeze(0) * (dy.abs() > 1e-6).to(torch::kFloat32);
-          const torch::Tensor hinge = torch::relu(options.ranking_margin - torch::sign(dy) * dp) * pair;
-          loss = loss + options.ranking_weight * hinge.sum() / pair.sum().clamp_min(1.0);
-        }
-        opt.zero_grad();
-        loss.backward();
-        opt.step();
-        loss_sum += loss.item<double>();
-      }
+    for (int epoch = 1; epoch <= options_.epochs; ++epoch) {
+      const std::vector<int64_t> order = ShuffledOrder();
       ProbeEpoch e;
       e.epoch = epoch;
-      e.train_loss = loss_sum / static_cast<double>(steps_per_epoch);
-      if (val.n > 0) {
-        net->eval();
-        torch::NoGradGuard no_grad;
-        const torch::Tensor pv = net->forward(xv).contiguous();
-        const std::vector<float> pred(pv.data_ptr<float>(), pv.data_ptr<float>() + pv.numel());
-        e.validation_r = Correlations(pred, val, info.target_stats);
-        double sum = 0.0;
-        int c = 0;
-        for (double r : e.validation_r) {
-          if (std::isfinite(r)) sum += r, ++c;
-        }
-        e.validation_score = c > 0 ? sum / c : std::numeric_limits<double>::quiet_NaN();
-      } else {
-        e.validation_score = -e.train_loss;  // no validation part: the last epoch wins
-      }
-      summary.epochs.push_back(e);
-      if (epoch >= std::min(selection_start, options.epochs) && std::isfinite(e.validation_score) &&
+      e.train_loss = TrainEpoch(order);
+      ScoreOnValidation(&e);
+      summary->epochs.push_back(e);
+      if (epoch >= std::min(selection_start_, options_.epochs) && std::isfinite(e.validation_score) &&
           e.validation_score > best_score) {
         best_score = e.validation_score;
-        summary.best_epoch = epoch;
-        best_state = internal::SnapshotState(*net);
+        summary->best_epoch = epoch;
+        best_state = internal::SnapshotState(*net_);
       }
-      if (!base::ReportProgress(options.progress, {"probe", epoch, options.epochs, ""})) {
+      if (!base::ReportProgress(options_.progress, {"probe", epoch, options_.epochs, ""})) {
         return base::CancelledError("probe training cancelled after epoch " + std::to_string(epoch));
       }
       if (base::CancellationRequested()) {
         return base::CancelledError("probe training cancelled after epoch " + std::to_string(epoch));
       }
     }
-    if (!best_state.empty()) internal::RestoreState(*net, best_state);
-    if (summary.best_epoch == 0) summary.best_epoch = options.epochs;
-    net->eval();
+    if (!best_state.empty()) internal::RestoreState(*net_, best_state);
+    if (summary->best_epoch == 0) summary->best_epoch = options_.epochs;
+    net_->eval();
+    return base::Status::Ok();
+  }
+
+ private:
+  // A Fisher-Yates shuffle of the training examples.
+  std::vector<int64_t> ShuffledOrder() {
+    std::vector<int64_t> order(static_cast<size_t>(train_.n));
+    std::iota(order.begin(), order.end(), 0);
+    for (size_t i = order.size(); i > 1; --i) std::swap(order[i - 1], order[rng_.UniformInt(static_cast<uint64_t>(i))]);
+    return order;
+  }
+
+  // One pass over the batches of `order`; the mean batch loss.
+  double TrainEpoch(const std::vector<int64_t>& order) {
+    net_->train();
+    double loss_sum = 0.0;
+    for (int64_t s = 0; s < steps_per_epoch_; ++s, ++step_) {
+      SetCosineLearningRate();
+      const int64_t B = batch_size_;
+      const torch::Tensor idx =
+          torch::tensor(std::vector<int64_t>(order.begin() + s * B, order.begin() + (s + 1) * B));
+      const torch::Tensor x = train_tensors_.x.index_select(0, idx), y = train_tensors_.y.index_select(0, idx),
+                          m = train_tensors_.mask.index_select(0, idx);
+      torch::Tensor loss = BatchLoss(net_->forward(x), y, m);
+      opt_.zero_grad();
+      loss.backward();
+      opt_.step();
+      loss_sum += loss.item<double>();
+    }
+    return loss_sum / static_cast<double>(steps_per_epoch_);
+  }
+
+  void SetCosineLearningRate() {
+    const double lr =
+        options_.learning_rate * 0.5 *
+        (1.0 + std::cos(3.141592653589793 * static_cast<double>(step_) / static_cast<double>(total_steps_)));
+    for (auto& group : opt_.param_groups()) static_cast<torch::optim::AdamWOptions&>(group.options()).lr(lr);
+  }
+
+  // The masked squared error of the standardised targets, plus the weighted MPJPE ranking hinge.
+  torch::Tensor BatchLoss(const torch::Tensor& p, const torch::Tensor& y, const torch::Tensor& m) const {
+    torch::Tensor loss = ((p - y).pow(2) * m).sum() / m.sum().clamp_min(1.0);
+    if (options_.ranking_weight > 0.0) {
+      // All ordered pairs of the batch with both MPJPE labels; the sign of the label difference says which
+      // prediction should be larger.
+      const int mpjpe = static_cast<int>(Target::kMpjpe);
+      const torch::Tensor pm = p.select(1, mpjpe), ym = y.select(1, mpjpe), mm = m.select(1, mpjpe);
+      const torch::Tensor dp = pm.unsqueeze(1) - pm.unsqueeze(0);
+      const torch::Tensor dy = ym.unsqueeze(1) - ym.unsqueeze(0);
+      const torch::Tensor pair = mm.unsqueeze(1) * mm.unsqueeze(0) * (dy.abs() > 1e-6).to(torch::kFloat32);
+      const torch::Tensor hinge = torch::relu(options_.ranking_margin - torch::sign(dy) * dp) * pair;
+      loss = loss + options_.ranking_weight * hinge.sum() / pair.sum().clamp_min(1.0);
+    }
+    return loss;
+  }
+
+  // The epoch's validation correlations and their mean (the selection score); without validation examples the
+  // score is -train loss, so that the last epoch wins.
+  void ScoreOnValidation(ProbeEpoch* e) {
+    if (val_.n == 0) {
+      e->validation_score = -e->train_loss;
+      return;
+    }
+    net_->eval();
+    torch::NoGradGuard no_grad;
+    const torch::Tensor pv = net_->forward(val_tensors_.x).contiguous();
+    const std::vector<float> pred(pv.data_ptr<float>(), pv.data_ptr<float>() + pv.numel());
+    e->validation_r = Correlations(pred, val_, info_.target_stats);
+    double sum = 0.0;
+    int c = 0;
+    for (double r : e->validation_r) {
+      if (std::isfinite(r)) sum += r, ++c;
+    }
+    e->validation_score = c > 0 ? sum / c : std::numeric_limits<double>::quiet_NaN();
+  }
+
+  internal::ProbeNet& net_;
+  const ProbeTrainOptions& options_;
+  const ProbeModelInfo& info_;
+  const Examples& train_;
+  const Examples& val_;
+  const ExampleTensors train_tensors_, val_tensors_;
+  torch::optim::AdamW opt_;
+  base::Rng rng_;
+  const int64_t batch_size_, steps_per_epoch_, total_steps_;
+  const int selection_start_;
+  int64_t step_ = 0;
+};
+
+}  // namespace
+
+base::StatusOr<ProbeTrainingResult> TrainProbe(const data::Dataset& main, const std::vector<const data::Dataset*>& extra,
+                                               const ProbeTrainOptions& options_in) {
+  POSEWATCH_RETURN_IF_ERROR(options_in.Validate());
+  ProbeTrainOptions options = options_in;
+  const auto t0 = std::chrono::steady_clock::now();
+  const Labeller main_l = ReadLabeller(main);
+  POSEWATCH_RETURN_IF_ERROR(CheckDatasets(main, main_l, extra));
+  POSEWATCH_RETURN_IF_ERROR(SizeArchitectureFromData(main, &options.architecture));
+
+  Examples train, val;
+  POSEWATCH_RETURN_IF_ERROR(SplitExamples(main, extra, options, &train, &val));
+  if (train.n < 2) {
+    return base::InvalidArgumentError(main.spec().dataset_npz + ": fewer than 2 usable training outputs (" +
+                                      std::to_string(train.n) + ")");
+  }
+  ProbeTrainSummary summary = SummariseExamples(train, val, options);
+  summary.label_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+
+  ProbeModelInfo info;
+  info.architecture = options.architecture;
+  SetInputStandardisation(train, &info);
+  SetTargetStandardisation(train, &info);
+  SetProvenance(main, extra, main_l, options, &info);
+  POSEWATCH_ASSIGN_OR_RETURN(ProbeModel model, ProbeModel::Create(info, options.seed));
+
+  const auto t_train = std::chrono::steady_clock::now();
+  try {
+    ProbeTrainer trainer(internal::ProbeAccess::impl(model).net, options, info, train, val);
+    POSEWATCH_RETURN_IF_ERROR(trainer.Run(&summary));
   } catch (const std::exception& e) {
     return internal::TorchError("TrainProbe", e);
   }
