@@ -247,11 +247,120 @@ HmrMeanParameters ComputeMeanParameters(const HmrSampleSet& set, int num_betas) 
   return mean;
 }
 
-HmrBatch MakeBatch(const HmrSampleSet& set, const std::vector<int64_t>& idx, int input_size,
-                   const HmrAugmentOptions* augment, uint64_t seed, int epoch) {
-  const int64_t B = static_cast<int64_t>(idx.size());
-  const int S = input_size;
-  const int nb = set.num_betas;
+namespace {
+
+// A sample's random similarity (hmr_data.h): scale sigma, shift (dx, dy) in crop units, rotation theta in
+// radians. The default is the identity (no augmentation).
+struct Similarity {
+  double sigma = 1.0, dx = 0.0, dy = 0.0, theta = 0.0;
+};
+
+Similarity DrawSimilarity(const HmrAugmentOptions& augment, base::Rng& rng) {
+  Similarity g;
+  g.sigma = 1.0 + rng.Uniform(-augment.scale_jitter, augment.scale_jitter);
+  g.dx = 2.0 * rng.Uniform(-augment.translation_jitter, augment.translation_jitter);
+  g.dy = 2.0 * rng.Uniform(-augment.translation_jitter, augment.translation_jitter);
+  if (rng.Uniform() < augment.rotation_probability) {
+    g.theta = rng.Uniform(-augment.rotation_deg, augment.rotation_deg) * M_PI / 180.0;
+  }
+  return g;
+}
+
+// The sample's context crop seen through the similarity g, at S x S pixels (black outside the crop).
+cv::Mat WarpCrop(const HmrSampleSet& set, const HmrSample& s, const Similarity& g, int S) {
+  const double R = set.context_px;
+  const double ctx = set.context;
+  const double c = std::cos(g.theta), sn = std::sin(g.theta);
+  // Output pixel (x, y) -> source pixel: src = k1 (sigma R^T ((2/S)(x + 0.5) - 1) + d) + k0 (hmr_data.h).
+  const double k1 = R / (2.0 * ctx), k0 = R / 2.0 - 0.5;
+  const double a = 2.0 / S, v = 1.0 / S - 1.0;
+  const double sigma = g.sigma, dx = g.dx, dy = g.dy;
+  // R^T = [[c, s], [-s, c]]
+  cv::Matx23d M(k1 * sigma * c * a, k1 * sigma * sn * a, k1 * (sigma * (c * v + sn * v) + dx) + k0,
+                k1 * sigma * -sn * a, k1 * sigma * c * a, k1 * (sigma * (-sn * v + c * v) + dy) + k0);
+  const cv::Mat src(set.context_px, set.context_px, CV_8UC3, const_cast<uint8_t*>(s.crop.data()));
+  cv::Mat dst;
+  cv::warpAffine(src, dst, M, cv::Size(S, S), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT,
+                 cv::Scalar(0, 0, 0));
+  return dst;
+}
+
+// The pixel augmentations, drawn from rng in this order: colour gains, then maybe a down-and-up sampling, a
+// blur, Gaussian noise.
+void JitterPixels(const HmrAugmentOptions& augment, int S, base::Rng& rng, cv::Mat& dst) {
+  const double cj = augment.colour_jitter;
+  const cv::Scalar gains(rng.Uniform(1 - cj, 1 + cj), rng.Uniform(1 - cj, 1 + cj), rng.Uniform(1 - cj, 1 + cj));
+  cv::multiply(dst, gains, dst);
+  if (rng.Uniform() < augment.downsample_probability) {
+    const double f = rng.Uniform(augment.min_downsample, 1.0);
+    const int small = std::max(8, static_cast<int>(std::lround(S * f)));
+    cv::Mat tiny;
+    cv::resize(dst, tiny, cv::Size(small, small), 0, 0, cv::INTER_AREA);
+    cv::resize(tiny, dst, cv::Size(S, S), 0, 0, cv::INTER_LINEAR);
+  }
+  if (rng.Uniform() < augment.blur_probability) {
+    const double bs = rng.Uniform(0.3, std::max(0.31, augment.max_blur_px));
+    cv::GaussianBlur(dst, dst, cv::Size(0, 0), bs);
+  }
+  const double ns = rng.Uniform(0.0, augment.max_noise);
+  if (ns > 0.05) {
+    cv::Mat noise(dst.size(), CV_16SC3);
+    cv::RNG cvrng(rng.NextU64());
+    cvrng.fill(noise, cv::RNG::NORMAL, cv::Scalar::all(0), cv::Scalar::all(ns));
+    cv::Mat d16;
+    dst.convertTo(d16, CV_16SC3);
+    d16 += noise;
+    d16.convertTo(dst, CV_8UC3);
+  }
+}
+
+// The label tensors' data of a batch with nb betas.
+struct LabelData {
+  float* rot;
+  float* bet;
+  float* j3;
+  float* j2;
+  float* cam;
+  int nb;
+};
+
+// Sample s's labels under the similarity g, into row k of the label tensors. Under u' = (1/sigma) R2 (u - d):
+// R0' = Rz R0 turns the mesh about the root joint J0, X' = Rz X + (I - Rz) J0, so s' = s / sigma and
+// t' = R2 (t - d/s) - ((I - Rz) J0)_xy; pelvis-centred 3D joints are simply turned.
+void WriteLabels(const HmrSample& s, const Similarity& g, int64_t k, const LabelData& out) {
+  const double c = std::cos(g.theta), sn = std::sin(g.theta);
+  const double sigma = g.sigma, dx = g.dx, dy = g.dy;
+  Eigen::Matrix3f Rz = Eigen::Matrix3f::Identity();
+  Rz << static_cast<float>(c), static_cast<float>(-sn), 0.f, static_cast<float>(sn), static_cast<float>(c), 0.f,
+      0.f, 0.f, 1.f;
+  for (int j = 0; j < 24; ++j) {
+    Eigen::Matrix3f Rj;
+    for (int r = 0; r < 3; ++r)
+      for (int q = 0; q < 3; ++q) Rj(r, q) = s.rotmat[static_cast<size_t>(9 * j + 3 * r + q)];
+    if (j == 0) Rj = (Rz * Rj).eval();
+    for (int r = 0; r < 3; ++r)
+      for (int q = 0; q < 3; ++q) out.rot[k * 216 + 9 * j + 3 * r + q] = Rj(r, q);
+  }
+  for (int q = 0; q < out.nb; ++q) out.bet[k * out.nb + q] = s.betas[static_cast<size_t>(q)];
+  for (int j = 0; j < 17; ++j) {
+    const Eigen::Vector3f X(s.joints3d[3 * j], s.joints3d[3 * j + 1], s.joints3d[3 * j + 2]);
+    const Eigen::Vector3f Xr = Rz * X;
+    for (int q = 0; q < 3; ++q) out.j3[k * 51 + 3 * j + q] = Xr(q);
+    const double ux = s.joints2d[3 * j] - dx, uy = s.joints2d[3 * j + 1] - dy;
+    out.j2[k * 51 + 3 * j + 0] = static_cast<float>((c * ux - sn * uy) / sigma);
+    out.j2[k * 51 + 3 * j + 1] = static_cast<float>((sn * ux + c * uy) / sigma);
+    out.j2[k * 51 + 3 * j + 2] = s.joints2d[3 * j + 2];
+  }
+  const double s0 = s.camera[0];
+  const double tx = s.camera[1] - dx / s0, ty = s.camera[2] - dy / s0;
+  out.cam[k * 3 + 0] = static_cast<float>(s0 / sigma);
+  const double jx = s.root[0], jy = s.root[1];
+  const double shift_x = jx - (c * jx - sn * jy), shift_y = jy - (sn * jx + c * jy);
+  out.cam[k * 3 + 1] = static_cast<float>(c * tx - sn * ty - shift_x);
+  out.cam[k * 3 + 2] = static_cast<float>(sn * tx + c * ty - shift_y);
+}
+
+HmrBatch EmptyBatch(int64_t B, int S, int nb) {
   HmrBatch b;
   b.images = torch::empty({B, 3, S, S}, torch::kUInt8);
   b.rotmat = torch::empty({B, 24, 3, 3}, torch::kFloat32);
@@ -259,97 +368,29 @@ HmrBatch MakeBatch(const HmrSampleSet& set, const std::vector<int64_t>& idx, int
   b.joints3d = torch::empty({B, 17, 3}, torch::kFloat32);
   b.joints2d = torch::empty({B, 17, 3}, torch::kFloat32);
   b.camera = torch::empty({B, 3}, torch::kFloat32);
+  return b;
+}
+
+}  // namespace
+
+HmrBatch MakeBatch(const HmrSampleSet& set, const std::vector<int64_t>& idx, int input_size,
+                   const HmrAugmentOptions* augment, uint64_t seed, int epoch) {
+  const int64_t B = static_cast<int64_t>(idx.size());
+  const int S = input_size;
+  HmrBatch b = EmptyBatch(B, S, set.num_betas);
   uint8_t* img = b.images.data_ptr<uint8_t>();
-  float* rot = b.rotmat.data_ptr<float>();
-  float* bet = b.betas.data_ptr<float>();
-  float* j3 = b.joints3d.data_ptr<float>();
-  float* j2 = b.joints2d.data_ptr<float>();
-  float* cam = b.camera.data_ptr<float>();
+  const LabelData labels{b.rotmat.data_ptr<float>(), b.betas.data_ptr<float>(), b.joints3d.data_ptr<float>(),
+                         b.joints2d.data_ptr<float>(), b.camera.data_ptr<float>(), set.num_betas};
   const bool aug = augment != nullptr && augment->enabled;
   const base::Rng epoch_rng = base::Rng(seed).Fork(static_cast<uint64_t>(epoch));
-  const double R = set.context_px;
-  const double ctx = set.context;
   base::ParallelFor(B, [&](int64_t k) {
     const HmrSample& s = set.samples[static_cast<size_t>(idx[static_cast<size_t>(k)])];
     base::Rng rng = epoch_rng.Fork(static_cast<uint64_t>(idx[static_cast<size_t>(k)]));
-    double sigma = 1.0, dx = 0.0, dy = 0.0, theta = 0.0;
-    if (aug) {
-      sigma = 1.0 + rng.Uniform(-augment->scale_jitter, augment->scale_jitter);
-      dx = 2.0 * rng.Uniform(-augment->translation_jitter, augment->translation_jitter);
-      dy = 2.0 * rng.Uniform(-augment->translation_jitter, augment->translation_jitter);
-      if (rng.Uniform() < augment->rotation_probability) {
-        theta = rng.Uniform(-augment->rotation_deg, augment->rotation_deg) * M_PI / 180.0;
-      }
-    }
-    const double c = std::cos(theta), sn = std::sin(theta);
-    // Output pixel (x, y) -> source pixel: src = k1 (sigma R^T ((2/S)(x + 0.5) - 1) + d) + k0 (hmr_data.h).
-    const double k1 = R / (2.0 * ctx), k0 = R / 2.0 - 0.5;
-    const double a = 2.0 / S, v = 1.0 / S - 1.0;
-    // R^T = [[c, s], [-s, c]]
-    cv::Matx23d M(k1 * sigma * c * a, k1 * sigma * sn * a, k1 * (sigma * (c * v + sn * v) + dx) + k0,
-                  k1 * sigma * -sn * a, k1 * sigma * c * a, k1 * (sigma * (-sn * v + c * v) + dy) + k0);
-    const cv::Mat src(set.context_px, set.context_px, CV_8UC3, const_cast<uint8_t*>(s.crop.data()));
-    cv::Mat dst;
-    cv::warpAffine(src, dst, M, cv::Size(S, S), cv::INTER_LINEAR | cv::WARP_INVERSE_MAP, cv::BORDER_CONSTANT,
-                   cv::Scalar(0, 0, 0));
-    if (aug) {
-      const double cj = augment->colour_jitter;
-      const cv::Scalar gains(rng.Uniform(1 - cj, 1 + cj), rng.Uniform(1 - cj, 1 + cj), rng.Uniform(1 - cj, 1 + cj));
-      cv::multiply(dst, gains, dst);
-      if (rng.Uniform() < augment->downsample_probability) {
-        const double f = rng.Uniform(augment->min_downsample, 1.0);
-        const int small = std::max(8, static_cast<int>(std::lround(S * f)));
-        cv::Mat tiny;
-        cv::resize(dst, tiny, cv::Size(small, small), 0, 0, cv::INTER_AREA);
-        cv::resize(tiny, dst, cv::Size(S, S), 0, 0, cv::INTER_LINEAR);
-      }
-      if (rng.Uniform() < augment->blur_probability) {
-        const double bs = rng.Uniform(0.3, std::max(0.31, augment->max_blur_px));
-        cv::GaussianBlur(dst, dst, cv::Size(0, 0), bs);
-      }
-      const double ns = rng.Uniform(0.0, augment->max_noise);
-      if (ns > 0.05) {
-        cv::Mat noise(dst.size(), CV_16SC3);
-        cv::RNG cvrng(rng.NextU64());
-        cvrng.fill(noise, cv::RNG::NORMAL, cv::Scalar::all(0), cv::Scalar::all(ns));
-        cv::Mat d16;
-        dst.convertTo(d16, CV_16SC3);
-        d16 += noise;
-        d16.convertTo(dst, CV_8UC3);
-      }
-    }
+    const Similarity g = aug ? DrawSimilarity(*augment, rng) : Similarity{};
+    cv::Mat dst = WarpCrop(set, s, g, S);
+    if (aug) JitterPixels(*augment, S, rng, dst);
     PackRgb(dst, S, img + k * 3 * S * S);
-    // Labels under the similarity u' = (1/sigma) R2 (u - d): R0' = Rz R0 turns the mesh about the root joint J0,
-    // X' = Rz X + (I - Rz) J0, so s' = s / sigma and t' = R2 (t - d/s) - ((I - Rz) J0)_xy; pelvis-centred 3D
-    // joints are simply turned.
-    Eigen::Matrix3f Rz = Eigen::Matrix3f::Identity();
-    Rz << static_cast<float>(c), static_cast<float>(-sn), 0.f, static_cast<float>(sn), static_cast<float>(c), 0.f,
-        0.f, 0.f, 1.f;
-    for (int j = 0; j < 24; ++j) {
-      Eigen::Matrix3f Rj;
-      for (int r = 0; r < 3; ++r)
-        for (int q = 0; q < 3; ++q) Rj(r, q) = s.rotmat[static_cast<size_t>(9 * j + 3 * r + q)];
-      if (j == 0) Rj = (Rz * Rj).eval();
-      for (int r = 0; r < 3; ++r)
-        for (int q = 0; q < 3; ++q) rot[k * 216 + 9 * j + 3 * r + q] = Rj(r, q);
-    }
-    for (int q = 0; q < nb; ++q) bet[k * nb + q] = s.betas[static_cast<size_t>(q)];
-    for (int j = 0; j < 17; ++j) {
-      const Eigen::Vector3f X(s.joints3d[3 * j], s.joints3d[3 * j + 1], s.joints3d[3 * j + 2]);
-      const Eigen::Vector3f Xr = Rz * X;
-      for (int q = 0; q < 3; ++q) j3[k * 51 + 3 * j + q] = Xr(q);
-      const double ux = s.joints2d[3 * j] - dx, uy = s.joints2d[3 * j + 1] - dy;
-      j2[k * 51 + 3 * j + 0] = static_cast<float>((c * ux - sn * uy) / sigma);
-      j2[k * 51 + 3 * j + 1] = static_cast<float>((sn * ux + c * uy) / sigma);
-      j2[k * 51 + 3 * j + 2] = s.joints2d[3 * j + 2];
-    }
-    const double s0 = s.camera[0];
-    const double tx = s.camera[1] - dx / s0, ty = s.camera[2] - dy / s0;
-    cam[k * 3 + 0] = static_cast<float>(s0 / sigma);
-    const double jx = s.root[0], jy = s.root[1];
-    const double shift_x = jx - (c * jx - sn * jy), shift_y = jy - (sn * jx + c * jy);
-    cam[k * 3 + 1] = static_cast<float>(c * tx - sn * ty - shift_x);
-    cam[k * 3 + 2] = static_cast<float>(sn * tx + c * ty - shift_y);
+    WriteLabels(s, g, k, labels);
   });
   return b;
 }
