@@ -31,7 +31,6 @@ ALLOWED = [
     # Not split yet: each is a function waiting to become named steps. Named one by one (no folder globs), so
     # that a new long function anywhere fails the check; remove a name when its function is split.
     "learn::HmrEstimator::EstimateBatch",
-    "learn::AtomMonitor::EvaluateBatch",
 ]
 
 REASON = re.compile(r"^\s*//+\s*Long on purpose:\s*\S")

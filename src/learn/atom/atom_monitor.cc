@@ -17,6 +17,100 @@ monitors::MonitorOutput Invalid(const std::string& name, std::string reason) {
   return out;
 }
 
+bool AnyWeight(const TargetVector& weights) {
+  bool weighted = false;
+  for (double w : weights) weighted = weighted || w != 0.0;
+  return weighted;
+}
+
+// Why frame i of a batch cannot be judged ("" when it can): the batch's shape, a null frame, or a frame without
+// a grey crop, a valid mesh or a finite camera.
+std::string WhyNotJudged(const monitors::PreparedFrame* pf, size_t i, size_t num_frames, size_t num_states) {
+  if (num_states != num_frames) {
+    return "EvaluateBatch: " + std::to_string(num_frames) + " frames but " + std::to_string(num_states) + " states";
+  }
+  if (pf == nullptr) return "EvaluateBatch: frame " + std::to_string(i) + " is null";
+  const monitors::PreparedFrame& frame = *pf;
+  const bool camera_finite = frame.frame != nullptr && frame.frame->pred_camera.IsFinite();
+  if (!frame.has_image || !frame.crop_ok || !frame.mesh_ok || !camera_finite || frame.crop_grey.empty()) {
+    std::string reason = frame.reason;
+    if (reason.empty()) reason = "the frame lacks a grey crop, a valid mesh or a finite camera";
+    return reason;
+  }
+  return "";
+}
+
+AtomInput InputOf(const monitors::PreparedFrame& frame) {
+  const geometry::WeakPerspectiveCamera& cam = frame.frame->pred_camera;
+  AtomInput in;
+  in.crop_grey = frame.crop_grey;
+  in.silhouette = frame.silhouette;
+  in.joints_h36m = frame.joints_h36m;
+  in.camera = {static_cast<float>(cam.s), static_cast<float>(cam.tx), static_cast<float>(cam.ty)};
+  return in;
+}
+
+// The frames of a batch that can be judged, packed: `batch` points into `packed` (one slot per frame) and
+// `index` is each one's frame.
+struct PackedBatch {
+  std::vector<PackedInput> packed;
+  std::vector<const PackedInput*> batch;
+  std::vector<size_t> index;
+};
+
+// Packs the frames that can be judged; the others' outputs get their reason now.
+PackedBatch PackJudgeable(const std::vector<const monitors::PreparedFrame*>& frames, size_t num_states,
+                          const std::string& name, const AtomArchitecture& arch,
+                          std::vector<monitors::MonitorOutput>* outs) {
+  PackedBatch b;
+  b.packed.resize(frames.size());
+  b.batch.reserve(frames.size());
+  b.index.reserve(frames.size());
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const std::string why = WhyNotJudged(frames[i], i, frames.size(), num_states);
+    if (!why.empty()) {
+      (*outs)[i] = Invalid(name, why);
+      continue;
+    }
+    const base::Status s = PackInput(InputOf(*frames[i]), arch.input_size, arch.use_mask, &b.packed[i]);
+    if (!s.ok()) {
+      (*outs)[i] = Invalid(name, s.message());
+      continue;
+    }
+    b.batch.push_back(&b.packed[i]);
+    b.index.push_back(i);
+  }
+  return b;
+}
+
+// The output of a prediction p: the predicted losses, the badness and (unweighted) the score; invalid when the
+// badness is not finite.
+monitors::MonitorOutput OutputOf(const AtomMonitor& monitor, const TargetVector& p, bool weighted) {
+  const AtomMonitor::Options& options = monitor.options();
+  monitors::MonitorOutput out;
+  out.monitor = options.name;
+  out.valid = true;
+  out.predicted.mask_iou = p[static_cast<int>(Target::kMaskIou)];
+  out.predicted.mpjpe_mm = p[static_cast<int>(Target::kMpjpe)];
+  out.predicted.rec_mm = p[static_cast<int>(Target::kRec)];
+  out.predicted.shape_mm = p[static_cast<int>(Target::kShape)];
+  out.badness = monitor.Badness(p);
+  out.score = weighted ? monitors::kNaN : p[static_cast<int>(options.badness_target)];
+  if (!std::isfinite(out.badness)) out = Invalid(options.name, "the network's prediction is not finite");
+  return out;
+}
+
+// NaN badness and score for the invalid outputs; the call's time spread evenly over them all.
+void FinishOutputs(double ms, std::vector<monitors::MonitorOutput>* outs) {
+  for (monitors::MonitorOutput& out : *outs) {
+    if (!out.valid) {
+      out.badness = monitors::kNaN;
+      out.score = monitors::kNaN;
+    }
+    out.time_ms = ms / static_cast<double>(outs->size());
+  }
+}
+
 }  // namespace
 
 base::Status AtomMonitor::Options::Validate() const {
@@ -84,48 +178,9 @@ std::vector<monitors::MonitorOutput> AtomMonitor::EvaluateBatch(
   std::vector<monitors::MonitorOutput> outs;
   try {
     outs.resize(frames.size());
-    const AtomArchitecture& arch = model_->info().architecture;
-    // Pack the frames that can be judged; the others get their reason now.
-    std::vector<PackedInput> packed(frames.size());
-    std::vector<const PackedInput*> batch;
-    std::vector<size_t> batch_index;
-    batch.reserve(frames.size());
-    batch_index.reserve(frames.size());
-    for (size_t i = 0; i < frames.size(); ++i) {
-      const monitors::PreparedFrame* pf = frames[i];
-      if (states.size() != frames.size()) {
-        outs[i] = Invalid(options_.name, "EvaluateBatch: " + std::to_string(frames.size()) + " frames but " +
-                                             std::to_string(states.size()) + " states");
-        continue;
-      }
-      if (pf == nullptr) {
-        outs[i] = Invalid(options_.name, "EvaluateBatch: frame " + std::to_string(i) + " is null");
-        continue;
-      }
-      const monitors::PreparedFrame& frame = *pf;
-      const bool camera_finite = frame.frame != nullptr && frame.frame->pred_camera.IsFinite();
-      if (!frame.has_image || !frame.crop_ok || !frame.mesh_ok || !camera_finite || frame.crop_grey.empty()) {
-        std::string reason = frame.reason;
-        if (reason.empty()) reason = "the frame lacks a grey crop, a valid mesh or a finite camera";
-        outs[i] = Invalid(options_.name, reason);
-        continue;
-      }
-      const geometry::WeakPerspectiveCamera& cam = frame.frame->pred_camera;
-      AtomInput in;
-      in.crop_grey = frame.crop_grey;
-      in.silhouette = frame.silhouette;
-      in.joints_h36m = frame.joints_h36m;
-      in.camera = {static_cast<float>(cam.s), static_cast<float>(cam.tx), static_cast<float>(cam.ty)};
-      const base::Status s = PackInput(in, arch.input_size, arch.use_mask, &packed[i]);
-      if (!s.ok()) {
-        outs[i] = Invalid(options_.name, s.message());
-        continue;
-      }
-      batch.push_back(&packed[i]);
-      batch_index.push_back(i);
-    }
+    const PackedBatch in = PackJudgeable(frames, states.size(), options_.name, model_->info().architecture, &outs);
     // One forward pass over all of them.
-    if (!batch.empty()) {
+    if (!in.batch.empty()) {
       std::unique_lock<std::mutex> lock(inference_mutex_, std::defer_lock);
       if (options_.serialize_inference) {
         // Time spent waiting for another thread's inference is not this prediction's cost.
@@ -133,26 +188,12 @@ std::vector<monitors::MonitorOutput> AtomMonitor::EvaluateBatch(
         lock.lock();
         waited = std::chrono::steady_clock::now() - wait_start;
       }
-      base::StatusOr<std::vector<TargetVector>> pred = model_->PredictPacked(batch);
+      base::StatusOr<std::vector<TargetVector>> pred = model_->PredictPacked(in.batch);
       if (lock.owns_lock()) lock.unlock();
-      bool weighted = false;
-      for (double w : options_.weights) weighted = weighted || w != 0.0;
-      for (size_t k = 0; k < batch.size(); ++k) {
-        monitors::MonitorOutput& out = outs[batch_index[k]];
-        if (!pred.ok()) {
-          out = Invalid(options_.name, pred.status().message());
-          continue;
-        }
-        const TargetVector& p = (*pred)[k];
-        out.monitor = options_.name;
-        out.valid = true;
-        out.predicted.mask_iou = p[static_cast<int>(Target::kMaskIou)];
-        out.predicted.mpjpe_mm = p[static_cast<int>(Target::kMpjpe)];
-        out.predicted.rec_mm = p[static_cast<int>(Target::kRec)];
-        out.predicted.shape_mm = p[static_cast<int>(Target::kShape)];
-        out.badness = Badness(p);
-        out.score = weighted ? monitors::kNaN : p[static_cast<int>(options_.badness_target)];
-        if (!std::isfinite(out.badness)) out = Invalid(options_.name, "the network's prediction is not finite");
+      const bool weighted = AnyWeight(options_.weights);
+      for (size_t k = 0; k < in.batch.size(); ++k) {
+        outs[in.index[k]] =
+            pred.ok() ? OutputOf(*this, (*pred)[k], weighted) : Invalid(options_.name, pred.status().message());
       }
     }
   } catch (const std::exception& e) {
@@ -160,14 +201,8 @@ std::vector<monitors::MonitorOutput> AtomMonitor::EvaluateBatch(
   } catch (...) {
     outs.assign(frames.size(), Invalid(options_.name, "internal error: unknown exception"));
   }
-  const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start - waited).count();
-  for (monitors::MonitorOutput& out : outs) {
-    if (!out.valid) {
-      out.badness = monitors::kNaN;
-      out.score = monitors::kNaN;
-    }
-    out.time_ms = ms / static_cast<double>(outs.size());
-  }
+  FinishOutputs(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start - waited).count(),
+                &outs);
   return outs;
 }
 
