@@ -100,7 +100,9 @@ def test_a_reason_comment_with_no_reason_does_not_count():
     assert run_check({"src/io/t.cc": text}) == 1
 
 
-def test_the_allow_list_passes_the_functions_it_names_and_no_other():
+def test_the_allow_list_passes_the_functions_it_names_and_no_other(monkeypatch):
+    # An allow-list of its own: the real one shrinks as functions are split, and may end up empty.
+    monkeypatch.setattr(lf, "ALLOWED", ["eval::CalibrateThreshold"])
     named = "namespace posewatch::eval {\nvoid CalibrateThreshold() {\n" + body(90) + "}\n}\n"
     other = "namespace posewatch::eval {\nvoid Other() {\n" + body(90) + "}\n}\n"
     assert run_check({"src/eval/thresholds.cc": named}) == 0
