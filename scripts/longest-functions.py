@@ -25,24 +25,11 @@ import os
 import re
 import sys
 
-# Functions owned by other work that is splitting them now; each entry is a path glob (relative to the root) or a
-# qualified function name (without the `posewatch::` prefix). The check passes them over; the table still lists them.
-ALLOWED = [
-    # Not split yet: each is a function waiting to become named steps. Named one by one (no folder globs), so
-    # that a new long function anywhere fails the check; remove a name when its function is split.
-    "learn::TrainProbe",
-    "learn::internal::MakeBatch",
-    "learn::AtomMonitor::EvaluateBatch",
-    "pipeline::ScoreDataset",
-    "pipeline::MergeScoreShards",
-    "pipeline::internal::AddDatasetFigures",
-    "data::Dataset::Open",
-    "video::WriteWatchReport",
-    "video::IouTracker::Update",
-    "eval::CalibrateThreshold",
-    "eval::RejectionImprovement",
-    "main",  # apps/posewatch/main.cc: the launcher's dispatch
-]
+# Functions that may stay over the limit although no comment says why; each entry is a path glob (relative to the
+# root) or a qualified function name (without the `posewatch::` prefix). The check passes them over; the table still
+# lists them. Empty: every long function is split or carries its reason ("Long on purpose:") above it, and a name
+# belongs here only while work that is splitting it is under way.
+ALLOWED = []
 
 REASON = re.compile(r"^\s*//+\s*Long on purpose:\s*\S")
 SOURCE_ENDINGS = (".cc", ".h", ".cpp", ".hpp")

@@ -744,7 +744,7 @@ base::StatusOr<EvaluationResults> EvaluationResults::FromJson(const nlohmann::js
           d.monitors.push_back(ReadMonitor(in, (*ms)[k], p + ".monitors[" + std::to_string(k) + "]"));
         }
       }
-      // Optional: files written before issue #13 have no "guarantees".
+      // Optional: files written before calibrated guarantees existed have no "guarantees".
       if (in.ok() && dj.is_object() && dj.contains("guarantees")) {
         if (const json* gs = in.Array(dj, "guarantees", p)) {
           for (size_t k = 0; k < gs->size() && in.ok(); ++k) {

@@ -82,8 +82,8 @@ base::StatusOr<SamplingUnit> SamplingUnitFromString(std::string_view name);
 
 struct ConformalOptions {
   GuaranteeKind guarantee = GuaranteeKind::kFailureRecall;
-  /// kFailureRecall: the largest share of failures that may be accepted. Default 0.1 (issue #13's example:
-  /// at most 10 % of the outputs with MPJPE > 150 mm get through). Valid: (0, 1).
+  /// kFailureRecall: the largest share of failures that may be accepted. Default 0.1 (at most 10 % of
+  /// the outputs with MPJPE > 150 mm get through: a typical target of a safety case). Valid: (0, 1).
   double epsilon = 0.1;
   /// kSelectiveRisk: the largest failure rate among accepted outputs. Default 0.05. Valid: (0, 1).
   double alpha = 0.05;

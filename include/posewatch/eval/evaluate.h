@@ -90,7 +90,7 @@ struct EvaluateOptions {
   /// Valid: [0, 1).
   double reject_fraction = 0.2;
   /// Failure thresholds per loss, natural units (failure: error > t, IoU < t). Defaults: MPJPE 150 mm and
-  /// Mask IoU 0.5 (issue #7); REC 100 mm (about twice GraphCMR's mean REC on Human3.6M); shape 150 mm (same
+  /// Mask IoU 0.5 (outputs a perception stack should drop); REC 100 mm (about twice GraphCMR's mean REC on Human3.6M); shape 150 mm (same
   /// scale as MPJPE, its unaligned per-vertex counterpart). A missing kind or NaN disables failure detection
   /// and the failure-based threshold rules for that loss. Valid: finite or NaN; IoU thresholds in (0, 1).
   std::map<LossKind, double> failure_thresholds = {

@@ -111,7 +111,8 @@ struct GuaranteeStats {
 };
 
 struct GuaranteeOptions {
-  /// Random calibration/test partitions of the validation + test pool, by sequence. Default 200 (issue #13).
+  /// Random calibration/test partitions of the validation + test pool, by sequence. Default 200 (enough for the
+  /// spread of the realised failure rate to be read to about a percent).
   /// 0 = only the fixed split. Valid: [0, 100000].
   int partitions = 200;
   /// Share of the pool's sequences that calibrate in each partition. Default 0.2 = 10 / (10 + 40), the

@@ -28,7 +28,9 @@ namespace posewatch::pipeline {
 /// What counts as a failure: loss > threshold (errors) or loss < threshold (Mask IoU).
 struct FailureSpec {
   eval::LossKind loss = eval::LossKind::kMpjpe;
-  double threshold = 150.0;  ///< natural units (mm, or IoU); default MPJPE > 150 mm (issue #7)
+  /// Natural units (mm, or IoU). Default MPJPE > 150 mm: a pedestrian's joints off by more than a hand's width on
+  /// average, an output a perception stack should drop.
+  double threshold = 150.0;
 
   /// "mpjpe_mm>150", "mpjpe>150", "rec_mm>100", "shape_mm>150", "mask_iou<0.5". Errors: kInvalidArgument
   /// naming the text (no comparison, unknown loss, a comparison against the loss's direction, a bad number).
@@ -42,7 +44,7 @@ struct BinSpec {
   enum class Feature { kNone, kBoxHeightPx, kDomain };
   Feature feature = Feature::kNone;
   /// kBoxHeightPx: increasing edges; bin k is [edges[k], edges[k+1]). Default for "height": 0, 80, 150, inf
-  /// (issue #13's example: people below 80 px are the small pedestrians of street scenes).
+  /// (people below 80 px are the small pedestrians of street scenes, where estimators fail most).
   std::vector<double> edges;
   /// kDomain: the domain of each bin (filled by the caller from the datasets, one bin per dataset).
   std::vector<std::string> domains;

@@ -71,11 +71,11 @@ struct StudyOptions {
   /// What was run, for the report header: (label, value) pairs in order (data, seeds, versions, timings, ...).
   std::vector<std::pair<std::string, std::string>> run_info;
   std::string title = "posewatch evaluation";
-  /// Calibrated rejection with a guarantee (issue #13), evaluated per monitor of each dataset on its own split
+  /// Calibrated rejection with a guarantee (eval/conformal.h), evaluated per monitor of each dataset on its own split
   /// by sequence (out-of-distribution sets included: a guarantee holds for the population it is calibrated on):
   /// calibrate on validation, test on test, and over random partitions by sequence of validation + test
   /// (eval::EvaluateGuarantee; the train split is the unlabelled reference). One entry per method. Default:
-  /// failure recall with epsilon 0.1 and selective risk with alpha 0.05, delta 0.1 (issue #13's examples), unit
+  /// failure recall with epsilon 0.1 and selective risk with alpha 0.05, delta 0.1 (typical targets of a safety case), unit
   /// sequence (frames of a video are not exchangeable). Empty = none. The grid of each is filled per bin.
   std::vector<eval::ConformalOptions> guarantees = DefaultGuarantees();
   /// The loss whose failure (EvaluateOptions::failure_thresholds) the guarantees are about. Default MPJPE.
