@@ -110,7 +110,12 @@ if(POSEWATCH_BUILD_TESTS)
                      ${CMAKE_CURRENT_SOURCE_DIR}/docs/HISTORY.md)
     set_tests_properties(docs.paths_exist PROPERTIES LABELS docs)
     # No function in src/ or apps/ over 80 lines without a reason in a comment above it (the script's
-    # allow-list names the functions not split yet, one by one); scripts.longest_functions tests the check itself.
+    # allow-list may name a function only while it is being split); scripts.longest_functions tests the check.
+    # No source cites an issue number where a reason belongs.
+    add_test(NAME style.comments_give_reasons
+             COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/check-comment-reasons.py
+                     ${CMAKE_CURRENT_SOURCE_DIR})
+    set_tests_properties(style.comments_give_reasons PROPERTIES LABELS style ENVIRONMENT "PYTHONDONTWRITEBYTECODE=1")
     add_test(NAME style.function_length
              COMMAND /usr/bin/python3 ${CMAKE_CURRENT_SOURCE_DIR}/scripts/longest-functions.py --check
                      ${CMAKE_CURRENT_SOURCE_DIR})

@@ -70,7 +70,7 @@ void BM_EvaluateMonitorOneLoss(benchmark::State& state) {
 }
 BENCHMARK(BM_EvaluateMonitorOneLoss)->Arg(0)->Arg(1000)->Unit(benchmark::kMillisecond);
 
-// Issue #13: calibrating 200 random partitions by sequence x 5 monitors on a 2000-sample validation + test pool
+// Calibrating 200 random partitions by sequence x 5 monitors on a 2000-sample validation + test pool
 // (100 sequences of 20 frames; 400 validation, 1600 test; a 2000-sample train reference), sequence unit, per
 // method (0 = failure recall, 1 = selective risk with its 100-point grid). Goal: <= 1 s.
 eval::CalibrationPool MakePool(int monitor, int first_seq, int sequences, uint64_t seed) {

@@ -2,8 +2,8 @@
 //
 //   build/bin/bench_monitors            (OpenCV's own threading is switched off: numbers are single-core)
 //
-// Goals (issue #5): frame preparation (crop + silhouette + joints) <= 1 ms, CannyM <= 0.5 ms, FeatureM <= 3 ms,
-// TimeM <= 10 us. The paper (GTX 1060 laptop): FeatureM 12 ms, CannyM 430 ms, TimeM 1.5 ms, MRcnnM 1.25 s.
+// Goals (what a 30 Hz loop with several people leaves each monitor): frame preparation (crop + silhouette +
+// joints) <= 1 ms, CannyM <= 0.5 ms, FeatureM <= 3 ms, TimeM <= 10 us. The paper (GTX 1060 laptop): FeatureM 12 ms, CannyM 430 ms, TimeM 1.5 ms, MRcnnM 1.25 s.
 //
 // The frame: the built-in body model in a walking-like pose, s = 0.9, in a 640 x 480 image with a textured
 // background and a person filled with a textured colour where the mesh projects (so both edge images are busy).
