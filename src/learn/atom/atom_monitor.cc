@@ -4,6 +4,7 @@
 #include <cmath>
 #include <sstream>
 
+#include "learn/atom/target_losses.h"
 #include "posewatch/learn/torch_runtime.h"
 
 namespace posewatch::learn {
@@ -90,10 +91,7 @@ monitors::MonitorOutput OutputOf(const AtomMonitor& monitor, const TargetVector&
   monitors::MonitorOutput out;
   out.monitor = options.name;
   out.valid = true;
-  out.predicted.mask_iou = p[static_cast<int>(Target::kMaskIou)];
-  out.predicted.mpjpe_mm = p[static_cast<int>(Target::kMpjpe)];
-  out.predicted.rec_mm = p[static_cast<int>(Target::kRec)];
-  out.predicted.shape_mm = p[static_cast<int>(Target::kShape)];
+  out.predicted = internal::PredictedLossesOf(p);
   out.badness = monitor.Badness(p);
   out.score = weighted ? monitors::kNaN : p[static_cast<int>(options.badness_target)];
   if (!std::isfinite(out.badness)) out = Invalid(options.name, "the network's prediction is not finite");

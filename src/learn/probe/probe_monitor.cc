@@ -3,6 +3,8 @@
 #include <chrono>
 #include <cmath>
 
+#include "learn/atom/target_losses.h"
+
 namespace posewatch::learn {
 namespace {
 
@@ -103,10 +105,7 @@ std::vector<monitors::MonitorOutput> ProbeMonitor::EvaluateBatch(
         const TargetVector& p = (*pred)[k];
         out.monitor = options_.name;
         out.valid = true;
-        out.predicted.mask_iou = p[static_cast<int>(Target::kMaskIou)];
-        out.predicted.mpjpe_mm = p[static_cast<int>(Target::kMpjpe)];
-        out.predicted.rec_mm = p[static_cast<int>(Target::kRec)];
-        out.predicted.shape_mm = p[static_cast<int>(Target::kShape)];
+        out.predicted = internal::PredictedLossesOf(p);
         out.score = p[static_cast<size_t>(t)];
         out.badness = options_.badness_target == Target::kMaskIou ? 1.0 - out.score : out.score;
         if (!std::isfinite(out.badness)) out = Invalid(options_.name, "the probe's prediction is not finite");
