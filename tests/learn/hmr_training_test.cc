@@ -147,6 +147,7 @@ TEST(TrainHmr, ResumeAfterCancelGivesTheSameWeights) {
   ScopedDir dir("hmrtrain");
   HmrTrainOptions o = TinyOptions();
   o.epochs = 3;
+  o.gradient_clip_norm = 0.5;  // below the tiny network's gradient norms: the clipping resumes exactly too
   auto full = TrainHmr(o, {});
   ASSERT_TRUE(full.ok()) << full.status().ToString();
 
@@ -166,6 +167,11 @@ TEST(TrainHmr, ResumeAfterCancelGivesTheSameWeights) {
   ASSERT_TRUE(resumed.ok()) << resumed.status().ToString();
   ASSERT_EQ(resumed->summary.epochs.size(), 3u);
   EXPECT_EQ(resumed->summary.epochs.back().train_loss, full->summary.epochs.back().train_loss);
+  for (size_t e = 0; e < 3; ++e) {  // the epoch cut in the middle included
+    EXPECT_EQ(resumed->summary.epochs[e].grad_norm_median, full->summary.epochs[e].grad_norm_median) << e;
+    EXPECT_EQ(resumed->summary.epochs[e].grad_norm_max, full->summary.epochs[e].grad_norm_max) << e;
+    EXPECT_EQ(resumed->summary.epochs[e].clipped_fraction, full->summary.epochs[e].clipped_fraction) << e;
+  }
   cv::Mat img(120, 160, CV_8UC3, cv::Scalar(90, 120, 150));
   estimator::EstimateRequest req{img, {}};
   req.box.center_px = Eigen::Vector2d(80, 60);
@@ -179,6 +185,29 @@ TEST(TrainHmr, ResumeAfterCancelGivesTheSameWeights) {
   o.learning_rate = 1e-3;
   auto other = TrainHmr(o, {});
   EXPECT_EQ(other.status().code(), base::StatusCode::kFailedPrecondition);
+}
+
+TEST(TrainHmr, GradientClippingBoundsTheStepsAndTheCurveRecordsTheNorms) {
+  ConfigureTorchThreads(1);
+  HmrTrainOptions o = TinyOptions();
+  o.epochs = 2;
+  auto unclipped = TrainHmr(o, {});
+  ASSERT_TRUE(unclipped.ok()) << unclipped.status().ToString();
+  for (const HmrEpochRecord& e : unclipped->summary.epochs) {
+    EXPECT_GT(e.grad_norm_median, 0.0);
+    EXPECT_GE(e.grad_norm_max, e.grad_norm_median);
+    EXPECT_EQ(e.clipped_fraction, 0.0);  // no limit: nothing clipped
+  }
+  // A limit far below every step's norm clips them all, and the weights take another path.
+  o.gradient_clip_norm = 1e-3 * unclipped->summary.epochs.back().grad_norm_median;
+  ASSERT_GT(o.gradient_clip_norm, 0.0);
+  auto clipped = TrainHmr(o, {});
+  ASSERT_TRUE(clipped.ok()) << clipped.status().ToString();
+  for (const HmrEpochRecord& e : clipped->summary.epochs) EXPECT_EQ(e.clipped_fraction, 1.0);
+  EXPECT_NE(clipped->summary.epochs.back().train_loss, unclipped->summary.epochs.back().train_loss);
+  const std::string json = clipped->summary.ToJson();
+  EXPECT_NE(json.find("\"grad_norm_median\""), std::string::npos);
+  EXPECT_NE(json.find("\"clipped_fraction\": 1.0"), std::string::npos);
 }
 
 TEST(HmrTrainOptions, DefaultsAreValidAndEachConstraintIsChecked) {
@@ -196,6 +225,7 @@ TEST(HmrTrainOptions, DefaultsAreValidAndEachConstraintIsChecked) {
   EXPECT_EQ(bad([](HmrTrainOptions& o) { o.learning_rate = 0; }), base::StatusCode::kInvalidArgument);
   EXPECT_EQ(bad([](HmrTrainOptions& o) { o.context = 0.9; }), base::StatusCode::kInvalidArgument);
   EXPECT_EQ(bad([](HmrTrainOptions& o) { o.time_budget_s = -1; }), base::StatusCode::kInvalidArgument);
+  EXPECT_EQ(bad([](HmrTrainOptions& o) { o.gradient_clip_norm = -1; }), base::StatusCode::kInvalidArgument);
   EXPECT_EQ(bad([](HmrTrainOptions& o) { o.resume = true; }), base::StatusCode::kInvalidArgument);
   EXPECT_EQ(bad([](HmrTrainOptions& o) { o.loss = {0, 0, 0, 0, 0, 0}; }), base::StatusCode::kInvalidArgument);
   EXPECT_EQ(bad([](HmrTrainOptions& o) { o.augment.rotation_probability = 2; }), base::StatusCode::kInvalidArgument);

@@ -54,6 +54,23 @@ TEST(EvenlySpaced, PicksEvenlyAndKeepsShortLists) {
   EXPECT_EQ(internal::EvenlySpaced(v, 20), v);
 }
 
+TEST(ClipGradientNorm, ScalesALongGradientToTheLimitAndLeavesAShortOneAlone) {
+  torch::Tensor a = torch::zeros({2}, torch::requires_grad()), b = torch::zeros({1}, torch::requires_grad());
+  torch::Tensor unused = torch::zeros({3}, torch::requires_grad());  // no gradient: counts as zero
+  a.mutable_grad() = torch::tensor({3.0f, 0.0f});
+  b.mutable_grad() = torch::tensor({4.0f});
+  const std::vector<torch::Tensor> params = {a, b, unused};
+  EXPECT_NEAR(internal::ClipGradientNorm(params, 10.0), 5.0, 1e-6);  // shorter than the limit: unchanged
+  EXPECT_FLOAT_EQ(a.grad()[0].item<float>(), 3.0f);
+  EXPECT_NEAR(internal::ClipGradientNorm(params, 0.0), 5.0, 1e-6);  // 0: measured, never clipped
+  EXPECT_FLOAT_EQ(b.grad()[0].item<float>(), 4.0f);
+  EXPECT_NEAR(internal::ClipGradientNorm(params, 2.5), 5.0, 1e-6);  // returns the norm before clipping
+  EXPECT_FLOAT_EQ(a.grad()[0].item<float>(), 1.5f);
+  EXPECT_FLOAT_EQ(b.grad()[0].item<float>(), 2.0f);
+  EXPECT_NEAR(internal::ClipGradientNorm(params, 0.0), 2.5, 1e-6);
+  EXPECT_FALSE(unused.grad().defined());
+}
+
 TEST(CheckpointHint, SaysWhereTheCheckpointIsOrThatProgressIsLost) {
   EXPECT_EQ(internal::CheckpointHint("a.ckpt"), "; checkpoint saved to a.ckpt, rerun with --resume");
   EXPECT_EQ(internal::CheckpointHint(""), " (no checkpoint path: progress is lost)");

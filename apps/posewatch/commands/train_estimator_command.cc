@@ -53,6 +53,9 @@ class TrainEstimatorCommand : public Command {
     app.add_option("--lr", lr_, "Peak learning rate (warm-up, then cosine)")
         ->check(CLI::Range(1e-7, 1.0))
         ->capture_default_str();
+    app.add_option("--clip-grad-norm", clip_grad_norm_, "Largest global gradient norm of a step (0 = no clipping)")
+        ->check(CLI::Range(0.0, 1e6))
+        ->capture_default_str();
     app.add_option("--time-budget", time_budget_, "Optimisation budget in seconds (0 = none): the cosine schedule "
                                                   "is fitted to the steps that fit")
         ->check(CLI::Range(0.0, 1e7))
@@ -83,6 +86,7 @@ class TrainEstimatorCommand : public Command {
     o.epochs = epochs_;
     o.batch_size = batch_;
     o.learning_rate = lr_;
+    o.gradient_clip_norm = clip_grad_norm_;
     o.time_budget_s = time_budget_;
     o.augment.enabled = !no_augment_;
     o.seed = seed_;
@@ -139,6 +143,7 @@ class TrainEstimatorCommand : public Command {
   int epochs_ = learn::HmrTrainOptions{}.epochs;
   int batch_ = learn::HmrTrainOptions{}.batch_size;
   double lr_ = learn::HmrTrainOptions{}.learning_rate;
+  double clip_grad_norm_ = learn::HmrTrainOptions{}.gradient_clip_norm;
   double time_budget_ = 0.0;
   bool no_augment_ = false;
   uint64_t seed_ = 0;

@@ -122,6 +122,10 @@ struct HmrTrainOptions {
   double warmup_fraction = 0.03;
   /// Learning rate at the end of the cosine, as a fraction of the peak, [0, 1]. Default 0.02.
   double final_lr_fraction = 0.02;
+  /// Largest global L2 norm of the gradient, [0, 1e6] (0 = no clipping): a step whose gradient is longer is
+  /// scaled down to this length before AdamW sees it. Default 0. Whatever the setting, every epoch records the
+  /// median and largest norm and the share of steps clipped (HmrEpochRecord).
+  double gradient_clip_norm = 0.0;
   /// Wall-clock budget for the optimisation, s (0 = none). With a budget the schedule is stretched over the
   /// steps the first epoch's speed says fit into it (at most `epochs`), so the cosine still ends at its floor.
   double time_budget_s = 0.0;
@@ -169,6 +173,9 @@ struct HmrEpochRecord {
   double val_rec_median_mm = 0.0;
   double seconds = 0.0;            ///< cumulative optimisation time at the end of the epoch (data excluded)
   int64_t samples_seen = 0;        ///< cumulative
+  double grad_norm_median = 0.0;   ///< global L2 norm of the steps' gradients before clipping, median / largest
+  double grad_norm_max = 0.0;
+  double clipped_fraction = 0.0;   ///< share of the epoch's steps whose gradient was clipped
 };
 
 struct HmrTrainSummary {

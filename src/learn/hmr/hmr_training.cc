@@ -56,7 +56,10 @@ json EpochJson(const HmrEpochRecord& r) {
           {"val_mpjpe_mean_mm", NumberOrNull(r.val_mpjpe_mean_mm)},
           {"val_rec_median_mm", NumberOrNull(r.val_rec_median_mm)},
           {"seconds", r.seconds},
-          {"samples_seen", r.samples_seen}};
+          {"samples_seen", r.samples_seen},
+          {"grad_norm_median", NumberOrNull(r.grad_norm_median)},
+          {"grad_norm_max", NumberOrNull(r.grad_norm_max)},
+          {"clipped_fraction", NumberOrNull(r.clipped_fraction)}};
 }
 
 HmrEpochRecord EpochFrom(const json& j) {
@@ -71,6 +74,9 @@ HmrEpochRecord EpochFrom(const json& j) {
   r.val_rec_median_mm = NumberOr(j.at("val_rec_median_mm"), nan);
   r.seconds = j.at("seconds").get<double>();
   r.samples_seen = internal::JsonInteger<int64_t>(j.at("samples_seen"));
+  r.grad_norm_median = NumberOr(j.at("grad_norm_median"), nan);
+  r.grad_norm_max = NumberOr(j.at("grad_norm_max"), nan);
+  r.clipped_fraction = NumberOr(j.at("clipped_fraction"), nan);
   return r;
 }
 
@@ -90,7 +96,7 @@ double Median(std::vector<double> v) {
 const internal::FingerprintFields kFingerprintFields = {
     /*trajectory=*/{"architecture", "samples", "frames_per_sequence", "validation_samples", "validation_fraction",
                     "context", "epochs", "batch_size", "learning_rate", "weight_decay", "warmup_fraction",
-                    "final_lr_fraction", "time_budget_s", "seed", "body_model", "loss", "augment",
+                    "final_lr_fraction", "gradient_clip_norm", "time_budget_s", "seed", "body_model", "loss", "augment",
                     "procedural_backgrounds"},
     /*bookkeeping=*/{"checkpoint_path", "resume", "distributed", "precision"}};
 
@@ -101,6 +107,8 @@ struct TrainerState {
   double epoch_loss_sum = 0.0;
   double epoch_mpjpe_sum = 0.0;
   int64_t epoch_steps = 0;
+  std::vector<double> epoch_grad_norms;  // this epoch's, before clipping
+  int64_t epoch_clipped = 0;
   int64_t seen = 0;
   std::vector<HmrEpochRecord> history;
 };
@@ -169,6 +177,8 @@ json StateToJson(const json& fingerprint, const TrainerState& s, const HmrMeanPa
   state["epoch_loss_sum"] = s.epoch_loss_sum;
   state["epoch_mpjpe_sum"] = s.epoch_mpjpe_sum;
   state["epoch_steps"] = s.epoch_steps;
+  state["epoch_grad_norms"] = s.epoch_grad_norms;
+  state["epoch_clipped"] = s.epoch_clipped;
   state["seen"] = s.seen;
   state["mean"] = {{"rot6d", std::vector<float>(mean.rot6d.begin(), mean.rot6d.end())},
                    {"betas", mean.betas},
@@ -187,6 +197,8 @@ void StateFromJson(const json& state, TrainerState* s) {
   s->epoch_loss_sum = state.at("epoch_loss_sum").get<double>();
   s->epoch_mpjpe_sum = state.at("epoch_mpjpe_sum").get<double>();
   s->epoch_steps = internal::JsonInteger<int64_t>(state.at("epoch_steps"));
+  s->epoch_grad_norms = state.at("epoch_grad_norms").get<std::vector<double>>();
+  s->epoch_clipped = internal::JsonInteger<int64_t>(state.at("epoch_clipped"));
   s->seen = internal::JsonInteger<int64_t>(state.at("seen"));
   s->history.clear();
   for (const json& r : state.at("history")) s->history.push_back(EpochFrom(r));
@@ -237,6 +249,7 @@ base::Status HmrTrainOptions::Validate() const {
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "weight_decay", weight_decay, 0, 1));
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "warmup_fraction", warmup_fraction, 0, 0.5));
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "final_lr_fraction", final_lr_fraction, 0, 1));
+  POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "gradient_clip_norm", gradient_clip_norm, 0, 1e6));
   POSEWATCH_RETURN_IF_ERROR(base::CheckRange(o, "time_budget_s", time_budget_s, 0, 1e7));
   if (body_model.empty()) return base::InvalidArgumentError("HmrTrainOptions.body_model: expected 'builtin' or a path, found ''");
   POSEWATCH_RETURN_IF_ERROR(loss.Validate());
@@ -268,6 +281,7 @@ std::string HmrTrainOptions::ToJson() const {
   j["weight_decay"] = weight_decay;
   j["warmup_fraction"] = warmup_fraction;
   j["final_lr_fraction"] = final_lr_fraction;
+  j["gradient_clip_norm"] = gradient_clip_norm;
   j["time_budget_s"] = time_budget_s;
   j["seed"] = seed;
   j["body_model"] = body_model;
@@ -502,6 +516,10 @@ class HmrTrainer {
     optimizer_.zero_grad();
     l.total.backward();
     POSEWATCH_RETURN_IF_ERROR(averager_.Finish());
+    // After the averaging: every rank sees the same gradient, so every rank clips alike.
+    const double grad_norm = internal::ClipGradientNorm(net_.parameters(), options_.gradient_clip_norm);
+    st_.epoch_grad_norms.push_back(grad_norm);
+    if (options_.gradient_clip_norm > 0.0 && grad_norm > options_.gradient_clip_norm) ++st_.epoch_clipped;
     optimizer_.step();
     // Distributed: the ranks' mean loss and MPJPE, and one vote to go on (Ctrl-C here, or the callback's false
     // at the previous step), so that every rank stops after the same step.
@@ -619,6 +637,11 @@ class HmrTrainer {
     r.learning_rate = lr;
     r.train_loss = st_.epoch_loss_sum / static_cast<double>(st_.epoch_steps);
     r.train_mpjpe_mm = st_.epoch_mpjpe_sum / static_cast<double>(st_.epoch_steps);
+    r.grad_norm_median = Median(st_.epoch_grad_norms);
+    r.grad_norm_max = st_.epoch_grad_norms.empty()
+                          ? std::nan("")
+                          : *std::max_element(st_.epoch_grad_norms.begin(), st_.epoch_grad_norms.end());
+    r.clipped_fraction = static_cast<double>(st_.epoch_clipped) / static_cast<double>(st_.epoch_steps);
     if (!options_.distributed.sync_batch_norm) POSEWATCH_RETURN_IF_ERROR(internal::BroadcastBuffers(comm_, net_));
     POSEWATCH_RETURN_IF_ERROR(Validate(net_, body_, validation_, options_.architecture.input_size, comm_, &r));
     st_.train_seconds += Seconds(tv, Clock::now());
@@ -627,9 +650,12 @@ class HmrTrainer {
     st_.history.push_back(r);
     st_.epoch_loss_sum = st_.epoch_mpjpe_sum = 0.0;
     st_.epoch_steps = 0;
+    st_.epoch_grad_norms.clear();
+    st_.epoch_clipped = 0;
     POSEWATCH_LOG(kInfo) << "train-estimator epoch " << r.epoch << ": loss " << r.train_loss
                          << ", held-out MPJPE median " << r.val_mpjpe_median_mm << " mm (mean " << r.val_mpjpe_mean_mm
-                         << "), " << r.seconds << " s";
+                         << "), gradient norm median " << r.grad_norm_median << " (largest " << r.grad_norm_max
+                         << ", " << 100.0 * r.clipped_fraction << " % clipped), " << r.seconds << " s";
     return base::Status::Ok();
   }
 

@@ -51,6 +51,24 @@ std::vector<int64_t> EvenlySpaced(const std::vector<int64_t>& indices, int64_t m
   return out;
 }
 
+double ClipGradientNorm(const std::vector<torch::Tensor>& parameters, double max_norm) {
+  torch::NoGradGuard no_grad;
+  double sum_sq = 0.0;
+  for (const torch::Tensor& p : parameters) {
+    if (!p.grad().defined()) continue;
+    const double n = p.grad().norm().item<double>();
+    sum_sq += n * n;
+  }
+  const double norm = std::sqrt(sum_sq);
+  if (max_norm > 0.0 && norm > max_norm) {
+    const double scale = max_norm / norm;
+    for (const torch::Tensor& p : parameters) {
+      if (p.grad().defined()) p.mutable_grad().mul_(scale);
+    }
+  }
+  return norm;
+}
+
 std::string CheckpointHint(const std::string& checkpoint_path) {
   if (checkpoint_path.empty()) return " (no checkpoint path: progress is lost)";
   return "; checkpoint saved to " + checkpoint_path + ", rerun with --resume";

@@ -68,6 +68,11 @@ double WarmupCosineLearningRate(double peak, double final_fraction, double warmu
 /// Sets the learning rate of every parameter group of an AdamW optimizer (the optimizer of every trainer here).
 void SetLearningRate(torch::optim::Optimizer& optimizer, double learning_rate);
 
+/// The global L2 norm of the parameters' gradients (those without a gradient count as zero); when max_norm > 0
+/// and the norm is larger, every gradient is scaled by max_norm / norm so that the global norm becomes max_norm.
+/// Returns the norm before scaling (each parameter's norm by LibTorch, combined in double).
+double ClipGradientNorm(const std::vector<torch::Tensor>& parameters, double max_norm);
+
 /// At most max_count of `indices`, evenly spaced (index floor(k · size / max_count) for k < max_count); all of
 /// them when max_count <= 0 or there are no more than max_count.
 std::vector<int64_t> EvenlySpaced(const std::vector<int64_t>& indices, int64_t max_count);
