@@ -191,6 +191,7 @@ TEST(TrainHmr, GradientClippingBoundsTheStepsAndTheCurveRecordsTheNorms) {
   ConfigureTorchThreads(1);
   HmrTrainOptions o = TinyOptions();
   o.epochs = 2;
+  o.gradient_clip_norm = 0;
   auto unclipped = TrainHmr(o, {});
   ASSERT_TRUE(unclipped.ok()) << unclipped.status().ToString();
   for (const HmrEpochRecord& e : unclipped->summary.epochs) {

@@ -46,6 +46,7 @@ struct EstimatorSchedule {
   int epochs = 0;         ///< --epochs
   int time_budget_s = 0;  ///< --time-budget in seconds; 0 = no budget (the flag is not passed)
   double learning_rate = 0.0;  ///< --lr (peak); 0 = train-estimator's default (the flag is not passed)
+  double gradient_clip_norm = -1.0;  ///< --clip-grad-norm (0 = none); < 0 = train-estimator's default (not passed)
 };
 
 // The sizes and schedules of one demo run. Every field is set by name in QuickPreset() / FullPreset().
@@ -71,8 +72,8 @@ struct Preset {
 // quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples.
 // The whole demo must fit 18 minutes on a 2-core CPU. The estimator is what the rest is judged on, so it gets
 // the largest share: 5 000 renders, 12 epochs within a 660 s optimisation budget (its learning-rate schedule is
-// fitted to the budget), in bf16 where the CPU has it, at twice train-estimator's default peak learning rate: on
-// so short a schedule the network under-fits (training and held-out errors are equal), and the higher rate took
+// fitted to the budget), in bf16 where the CPU has it, at a 1.2e-3 peak learning rate without clipping: on so
+// short a schedule the network under-fits (training and held-out errors are equal), and the higher rate took
 // the held-out median from 128 mm (10 epochs at 6e-4) to 107 mm (README "What the demo's short schedule
 // reaches"). ATOM's three ablations (Table II) would cost as much again and are trained by the full preset only. `train-estimator`'s own defaults are the longer schedule that
 // meets the accuracy goal; `demo --estimator FILE.pt` watches such a model instead.
@@ -82,6 +83,7 @@ Preset QuickPreset() {
   p.estimator.epochs = 12;
   p.estimator.time_budget_s = 660;
   p.estimator.learning_rate = 1.2e-3;
+  p.estimator.gradient_clip_norm = 0;  // the schedule above was measured without clipping
   p.studio_sequences = 100;
   p.studio_frames = 20;
   p.street_sequences = 40;
@@ -126,10 +128,10 @@ Preset FullPreset() {
   return p;
 }
 
-// "0.0012", not std::to_string's "0.001200" (six significant digits are more than a learning rate needs).
-std::string FormatLearningRate(double lr) {
+// "0.0012", not std::to_string's "0.001200" (six significant digits are more than these flags need).
+std::string FormatFlagNumber(double v) {
   std::ostringstream out;
-  out << lr;
+  out << v;
   return out.str();
 }
 
@@ -239,9 +241,12 @@ class DemoCommand : public Command {
         std::vector<std::string> args = {"train-estimator", "--out", plan->estimator_file, "--samples",
                                          std::to_string(e.samples), "--epochs", std::to_string(e.epochs)};
         if (e.time_budget_s > 0) args.insert(args.end(), {"--time-budget", std::to_string(e.time_budget_s)});
-        if (e.learning_rate > 0) args.insert(args.end(), {"--lr", FormatLearningRate(e.learning_rate)});
-        // bf16 explicitly: measured stable (and 1.5x faster) on this short schedule, unlike on train-estimator's
-        // default one, where `auto` therefore trains in fp32.
+        if (e.learning_rate > 0) args.insert(args.end(), {"--lr", FormatFlagNumber(e.learning_rate)});
+        if (e.gradient_clip_norm >= 0) {
+          args.insert(args.end(), {"--clip-grad-norm", FormatFlagNumber(e.gradient_clip_norm)});
+        }
+        // bf16 explicitly, as the schedules were measured (`auto` would fall back to fp32 on a CPU without it
+        // just the same, with one info line).
         args.insert(args.end(), {"--seed", Seed(5), "--precision", "bf16"});
         plan->stages.push_back(
             {"train-estimator", args,

@@ -66,8 +66,8 @@ class TrainEstimatorCommand : public Command {
     app.add_flag("--procedural-backgrounds", procedural_, "Render over procedural rooms, not the opencv-doc photos");
     app.add_option("--body-model", body_model_, "builtin or an SMPL-layout .npz with J_regressor_h36m")
         ->capture_default_str();
-    precision_.Add(app, "training (the encoder's forward and backward; auto trains in fp32 here, see README "
-                        "\"Mixed precision\")");
+    precision_.Add(app, "training (the encoder's forward and backward; the default schedule was measured in bf16, "
+                        "see README \"Mixed precision\")");
     distributed_.Add(app);
   }
 

@@ -98,9 +98,10 @@ struct HmrAugmentOptions {
 
 struct HmrTrainOptions {
   HmrArchitecture architecture;
-  /// Generated training samples (without datasets), >= 32. Default 16 000: about 80 s of rendering on 2 cores,
-  /// 1.5 GB in memory; enough variety that 12 epochs do not over-fit (README learning curve).
-  int64_t samples = 16000;
+  /// Generated training samples (without datasets), >= 32. Default 20 000: ~40 s of rendering on 2 cores, ~2 GB
+  /// in memory. For the same minutes of training, more distinct renders seen fewer times reached a better held-out
+  /// error than fewer renders seen more often (README learning curve).
+  int64_t samples = 20000;
   /// Frames per generated sequence, [1, 100]. Default 4 (many short sequences: more people, poses, scenes).
   int frames_per_sequence = 4;
   /// Generated held-out samples for the learning curve, [0, 100000]. Default 500 (another seed).
@@ -109,13 +110,13 @@ struct HmrTrainOptions {
   double validation_fraction = 0.05;
   /// Context around the box kept per sample, [1, 2]: the jitter and rotation stay inside it. Default 1.35.
   double context = 1.35;
-  /// Epochs over the training samples, [1, 1000]. Default 12 (about an hour on the 2-core development machine;
-  /// README learning curve).
-  int epochs = 12;
+  /// Epochs over the training samples, [1, 1000]. Default 8 (about 27 min in bf16 on the 2-core development
+  /// machine, ~45 min in fp32; README learning curve).
+  int epochs = 8;
   /// Batch size per rank, [2, 1024] (a distributed step trains distributed.world_size · batch_size). Default 32.
   int batch_size = 32;
-  /// Peak learning rate, (0, 1]. Default 6e-4 (AdamW).
-  double learning_rate = 6e-4;
+  /// Peak learning rate, (0, 1]. Default 1e-3 (AdamW; with the clipping below, on the default schedule).
+  double learning_rate = 1e-3;
   /// Decoupled weight decay, [0, 1]. Default 1e-4.
   double weight_decay = 1e-4;
   /// Share of the steps spent warming up linearly, [0, 0.5]. Default 0.03.
@@ -123,9 +124,11 @@ struct HmrTrainOptions {
   /// Learning rate at the end of the cosine, as a fraction of the peak, [0, 1]. Default 0.02.
   double final_lr_fraction = 0.02;
   /// Largest global L2 norm of the gradient, [0, 1e6] (0 = no clipping): a step whose gradient is longer is
-  /// scaled down to this length before AdamW sees it. Default 0. Whatever the setting, every epoch records the
-  /// median and largest norm and the share of steps clipped (HmrEpochRecord).
-  double gradient_clip_norm = 0.0;
+  /// scaled down to this length before AdamW sees it. Default 10: about three times the typical norm, so ~1 % of
+  /// the steps after the first epoch are clipped — the rare steps of norm 30–130 that made the unclipped bf16
+  /// runs' loss rise mid-run. Whatever the setting, every epoch records the median and largest norm and the share
+  /// of steps clipped (HmrEpochRecord).
+  double gradient_clip_norm = 10.0;
   /// Wall-clock budget for the optimisation, s (0 = none). With a budget the schedule is stretched over the
   /// steps the first epoch's speed says fit into it (at most `epochs`), so the cosine still ends at its floor.
   double time_budget_s = 0.0;
@@ -139,10 +142,10 @@ struct HmrTrainOptions {
   HmrLossWeights loss;
   HmrAugmentOptions augment;
   /// Arithmetic of training (learn/precision.h): bf16 runs the encoder's forward and backward under bf16 autocast
-  /// with float32 master weights, a float32 regressor and float32 losses. kAuto trains in float32: on the
-  /// 16 000-render schedule bf16 training was unstable here (the loss rose for two epochs mid-run and the network
-  /// ended worse; README "Mixed precision"), so bf16 is for a caller who asks for it (the demo's short schedule,
-  /// measured stable). Default kFp32. The resolved precision is part of the resume fingerprint (a bf16
+  /// with float32 master weights, a float32 regressor and float32 losses. kAuto (train-estimator's default) is
+  /// bf16 where the CPU has it, else fp32 with one info line (learn/precision.h): the default schedule was
+  /// measured in bf16 (README "Mixed precision"). Default kFp32, as every Options of the library, so that a
+  /// library caller gets float32 unless it asks. The resolved precision is part of the resume fingerprint (a bf16
   /// checkpoint continues only in bf16) and stays with the returned model.
   Precision precision = Precision::kFp32;
   /// Checkpoint file ("" = none), written atomically after every epoch and when cancelled.

@@ -29,9 +29,9 @@
 namespace posewatch::learn {
 namespace {
 
-// kAuto trains in float32 (HmrTrainOptions::precision says why); kBf16 and kFp32 are what they say.
+// kAuto trains in bf16 where the CPU has it (HmrTrainOptions::precision); ResolvePrecision falls back to fp32.
 Precision TrainingPrecision(Precision requested) {
-  return requested == Precision::kAuto ? Precision::kFp32 : requested;
+  return requested == Precision::kAuto ? Precision::kBf16 : requested;
 }
 
 
