@@ -1,5 +1,5 @@
 // bench_learn: ATOM inference latency (batch 1, input preparation included), ATOM training throughput, the cost of
-// one mesh-augmented training example, and the built-in segmenter.
+// one mesh-augmented training example, the built-in segmenter, and the trainers' AdamW update.
 //
 //   build/bin/bench_learn                                  # all; LibTorch threads = POSEWATCH_THREADS or all cores
 //   build/bin/bench_learn --benchmark_filter=AtomInference
@@ -18,7 +18,9 @@
 #include <unistd.h>
 
 #include "learn/nn/atom_net.h"
+#include "learn/nn/channels_last.h"
 #include "learn/segmenter/segmenter_net.h"
+#include "learn/training/fused_adamw.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/data/dataset.h"
@@ -82,8 +84,9 @@ BENCHMARK(BM_AtomInference)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-// One optimisation step (forward, masked MSE, backward, AdamW) on a batch. Args: backbone, input size, batch,
-// precision.
+// One optimisation step (forward, masked MSE, backward, the trainers' AdamW) on a batch. Args: backbone, input
+// size, batch, precision, layout (1 = channels-last convolution weights and images, what `train` does in bf16 in
+// one process; 0 = NCHW).
 void BM_AtomTrainStep(benchmark::State& state) {
   ConfigureTorchThreads();
   AtomArchitecture a;
@@ -94,8 +97,11 @@ void BM_AtomTrainStep(benchmark::State& state) {
   internal::AtomNet net(a);
   net->bf16 = ResolvePrecision(PrecisionArg(state.range(3))) == Precision::kBf16;
   net->train();
-  torch::optim::AdamW opt(net->parameters(), torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
+  const bool channels_last = state.range(4) != 0;
+  if (channels_last) internal::SetConvolutionLayout(*net, torch::MemoryFormat::ChannelsLast);
+  internal::FusedAdamW opt(net->parameters(), torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
   torch::Tensor images = torch::rand({b, 2, a.input_size, a.input_size});
+  if (channels_last) images = images.contiguous(torch::MemoryFormat::ChannelsLast);
   torch::Tensor vec = torch::randn({b, kNumVectorInputs});
   torch::Tensor target = torch::randn({b, kNumTargets});
   auto step = [&] {
@@ -110,15 +116,45 @@ void BM_AtomTrainStep(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * b);  // items/s = training images per second
   state.SetLabel(std::string(ToString(a.backbone)) + " @" + std::to_string(a.input_size) + " px, batch " +
                  std::to_string(b) + ", " + std::to_string(at::get_num_threads()) + " threads, " +
-                 (net->bf16 ? "bf16" : "fp32"));
+                 (net->bf16 ? "bf16" : "fp32") + (channels_last ? ", channels-last" : ""));
 }
 BENCHMARK(BM_AtomTrainStep)
-    ->Args({0, 128, 32, 0})
-    ->Args({0, 128, 32, 1})
-    ->Args({2, 224, 8, 0})
-    ->Args({2, 224, 8, 1})
+    ->Args({0, 128, 32, 0, 0})
+    ->Args({0, 128, 32, 1, 0})
+    ->Args({0, 128, 32, 1, 1})
+    ->Args({2, 224, 8, 0, 0})
+    ->Args({2, 224, 8, 1, 0})
+    ->Args({2, 224, 8, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// AdamW's update of a ResNet-18 encoder's parameters (11.2 M, their gradients set once): LibTorch's
+// torch::optim::AdamW (arg 0) against the trainers' single pass (arg 1, learn/training/fused_adamw.h). The update
+// is the same in fp32 and bf16 training (float32 master weights), so it is a fixed part of every step.
+void BM_AdamWStep(benchmark::State& state) {
+  ConfigureTorchThreads();
+  torch::manual_seed(2);
+  internal::ResNet encoder(Backbone::kResNet18, 3, 64);
+  std::vector<torch::Tensor> params = encoder->parameters();
+  int64_t count = 0;
+  for (torch::Tensor& p : params) {
+    p.mutable_grad() = torch::randn_like(p) * 1e-3;
+    count += p.numel();
+  }
+  const auto options = torch::optim::AdamWOptions(1e-3).weight_decay(1e-4);
+  std::unique_ptr<torch::optim::Optimizer> opt;
+  if (state.range(0) == 0) {
+    opt = std::make_unique<torch::optim::AdamW>(params, options);
+  } else {
+    opt = std::make_unique<internal::FusedAdamW>(params, options);
+  }
+  opt->step();
+  for (auto _ : state) opt->step();
+  state.SetItemsProcessed(state.iterations() * count);  // items/s = parameters updated per second
+  state.SetLabel(std::string(state.range(0) == 0 ? "torch::optim::AdamW" : "FusedAdamW") + ", " +
+                 std::to_string(count) + " parameters, " + std::to_string(at::get_num_threads()) + " threads");
+}
+BENCHMARK(BM_AdamWStep)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // A small studio split at the default image size (generated once, procedural backgrounds).
 const data::Dataset& BenchSplit() {

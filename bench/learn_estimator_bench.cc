@@ -17,6 +17,7 @@
 #include "learn/hmr/hmr_data.h"
 #include "learn/hmr/hmr_loss.h"
 #include "learn/hmr/hmr_net.h"
+#include "learn/training/fused_adamw.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/learn/hmr_estimator.h"
@@ -54,7 +55,8 @@ const internal::HmrSampleSet& Samples(int input_size) {
   return *set;
 }
 
-// One training step: augmented batch, forward, loss (body model included), backward, AdamW.
+// One training step: augmented batch, forward, loss (body model included), backward, AdamW (the trainers' single-pass
+// one, learn/training/fused_adamw.h).
 // Args: backbone, input size, batch, precision, layout (1 = channels-last weights and images, what
 // train-estimator does in bf16 in one process; 0 = NCHW).
 void BM_HmrTrainStep(benchmark::State& state) {
@@ -74,7 +76,7 @@ void BM_HmrTrainStep(benchmark::State& state) {
       if (p.dim() == 4) p.set_data(p.contiguous(torch::MemoryFormat::ChannelsLast));
     }
   }
-  torch::optim::AdamW opt(impl.net->parameters(), torch::optim::AdamWOptions(6e-4).weight_decay(1e-4));
+  internal::FusedAdamW opt(impl.net->parameters(), torch::optim::AdamWOptions(6e-4).weight_decay(1e-4));
   const internal::HmrSampleSet& set = Samples(S);
   const HmrAugmentOptions aug;
   const HmrLossWeights weights;

@@ -2,8 +2,9 @@
 # probe), their training, and the torch-based person segmentation sources. The only module that links LibTorch
 # (built when POSEWATCH_WITH_TORCH=ON). One target, its sources in one folder per product:
 #   nn/           LibTorch plumbing every network shares: the ResNet encoders, the fast inference encoder and its
-#                 cache, autocast, the torch body model, model-file archives and their JSON fields, precision
-#   training/     the trainers' shared loop pieces: schedules, checkpoints, stop reasons
+#                 cache, autocast, channels-last training, the torch body model, model-file archives and their
+#                 JSON fields, precision
+#   training/     the trainers' shared loop pieces: schedules, checkpoints, stop reasons, the optimizer
 #   distributed/  several processes training one network: process group, gradient averaging, sync batch norm
 #   atom/ hmr/ segmenter/ probe/   one product each: its network, model file, training and monitor
 #   registry.cc   plugs the learned monitors and segmenter into monitors' factory registry
@@ -19,6 +20,7 @@ posewatch_add_module(learn
     training/stop_reason.cc
     training/training_loop.cc
     training/checkpoint.cc
+    training/fused_adamw.cc
     distributed/distributed.cc
     distributed/process_group.cc
     distributed/sync_batch_norm.cc
@@ -48,4 +50,8 @@ posewatch_add_module(learn
 if(TARGET posewatch_learn)
   # LibTorch headers take ~20 s per file to parse on 2 cores; one precompiled header for the module.
   target_precompile_headers(posewatch_learn PRIVATE <torch/torch.h>)
+  # The optimizer's single pass vectorises its square root only without errno (its argument is never negative);
+  # the flag changes predefined macros, so this file does without the precompiled header (it includes little).
+  set_source_files_properties(training/fused_adamw.cc PROPERTIES COMPILE_OPTIONS -fno-math-errno
+                              SKIP_PRECOMPILE_HEADERS ON)
 endif()

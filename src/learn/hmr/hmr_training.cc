@@ -15,8 +15,10 @@
 #include "learn/hmr/hmr_data.h"
 #include "learn/hmr/hmr_loss.h"
 #include "learn/hmr/hmr_net.h"
+#include "learn/nn/channels_last.h"
 #include "learn/nn/json_fields.h"
 #include "learn/training/checkpoint.h"
+#include "learn/training/fused_adamw.h"
 #include "learn/training/training_loop.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
@@ -426,15 +428,6 @@ base::Status PrepareHmrSamples(const HmrTrainOptions& options, const std::vector
 }
 
 // One run's optimisation: Resume, then Step until done() (or kCancelled), then the summary's totals.
-// Every convolution weight (the 4-D parameters) of `net` in `format`, in place: the parameters stay the same
-// variables, so the optimiser keeps tracking them, and their values do not change.
-void SetConvolutionLayout(torch::nn::Module& net, torch::MemoryFormat format) {
-  torch::NoGradGuard no_grad;
-  for (torch::Tensor& p : net.parameters()) {
-    if (p.dim() == 4) p.set_data(p.contiguous(format));
-  }
-}
-
 class HmrTrainer {
  public:
   HmrTrainer(const HmrTrainOptions& options, const internal::HmrSampleSet& train,
@@ -468,12 +461,10 @@ class HmrTrainer {
         internal::StartTogether(comm_, net_, {static_cast<double>(st_.step), static_cast<double>(st_.total_steps)},
                                 "step " + std::to_string(st_.step) + " of " + std::to_string(st_.total_steps),
                                 options_.checkpoint_path));
-    // oneDNN's bf16 convolutions run natively on channels-last (NHWC) tensors: with the weights and the images in
-    // that layout a training step is 10-15 % faster than NCHW, where every convolution reorders its operands
-    // (bench_learn BM_HmrTrainStep; fp32 was slower in channels-last, so it stays NCHW). One process only: the
-    // collectives want the default layout. After the checkpoint is read, which may bring either layout back.
+    // bf16 in one process trains in channels-last (learn/nn/channels_last.h); distributed, the collectives want
+    // the default layout. After the checkpoint is read, which may bring either layout back.
     channels_last_ = comm_ == nullptr && net_.bf16;
-    if (channels_last_) SetConvolutionLayout(net_, torch::MemoryFormat::ChannelsLast);
+    if (channels_last_) internal::SetConvolutionLayout(net_, torch::MemoryFormat::ChannelsLast);
     return base::Status::Ok();
   }
 
@@ -562,7 +553,7 @@ class HmrTrainer {
 
   void Finish(HmrTrainSummary* summary) {
     // The model leaves training in the default layout, which every reader of its weights expects.
-    if (channels_last_) SetConvolutionLayout(net_, torch::MemoryFormat::Contiguous);
+    if (channels_last_) internal::SetConvolutionLayout(net_, torch::MemoryFormat::Contiguous);
     net_.eval();
     summary->stop_reason = st_.total_steps < steps_per_epoch_ * options_.epochs ? StopReason::kTimeBudget
                                                                                  : StopReason::kCompleted;
@@ -672,7 +663,7 @@ class HmrTrainer {
   const int64_t n_;
   const int64_t steps_per_epoch_;
   const json fingerprint_;
-  torch::optim::AdamW optimizer_;
+  internal::FusedAdamW optimizer_;
   internal::GradientAverager averager_;
   bool pending_stop_ = false;  // distributed: the callback asked to stop; voted at the next step
   bool channels_last_ = false;  // the convolutions' weights and the images in NHWC (see Resume)

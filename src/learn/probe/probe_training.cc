@@ -17,6 +17,7 @@
 #include "learn/nn/atom_net.h"  // TorchError
 #include "learn/nn/json_fields.h"
 #include "learn/probe/probe_net.h"
+#include "learn/training/fused_adamw.h"
 #include "learn/training/training_loop.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/progress.h"
@@ -621,7 +622,7 @@ class ProbeTrainer {
   const Examples& train_;
   const Examples& val_;
   const ExampleTensors train_tensors_, val_tensors_;
-  torch::optim::AdamW opt_;
+  internal::FusedAdamW opt_;
   base::Rng rng_;
   const int64_t batch_size_, steps_per_epoch_, total_steps_;
   const int selection_start_;

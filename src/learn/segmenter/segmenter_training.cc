@@ -16,6 +16,7 @@
 #include "learn/atom/masks.h"
 #include "learn/nn/atom_net.h"
 #include "learn/segmenter/segmenter_net.h"
+#include "learn/training/fused_adamw.h"
 #include "learn/training/training_loop.h"
 #include "posewatch/base/logging.h"
 #include "posewatch/base/range_check.h"
@@ -359,7 +360,7 @@ base::StatusOr<SegmenterTrainResult> TrainSegmenter(const std::vector<const data
   const base::Rng base_rng(base::Mix64(options.seed ^ kSegmenterSalt));
   const int64_t n = static_cast<int64_t>(data.train.size());
   try {
-    torch::optim::AdamW optimizer(net.parameters(), torch::optim::AdamWOptions(options.learning_rate)
+    internal::FusedAdamW optimizer(net.parameters(), torch::optim::AdamWOptions(options.learning_rate)
                                                         .weight_decay(options.weight_decay));
     for (int e = 0; e < options.epochs; ++e) {
       const Clock::time_point te = Clock::now();
