@@ -199,7 +199,7 @@ TEST(TrainOnExamples, SameSeedGivesIdenticalWeightsWhateverThePrepareThreads) {
   o.image_augmentation.probability = 0.5;  // both augmentations draw from per-example streams
   ToyExampleSource train(24, 32, 2, 0), val(8, 32, 2, 1000);
   std::vector<std::vector<TargetVector>> results;
-  for (int threads : {1, 3}) {
+  for (int threads : {0, 1, 3}) {  // 0: just before each step, with every thread; else during the previous one
     o.prepare_threads = threads;
     auto model = AtomModel::Create(o.architecture, o.seed);
     ASSERT_TRUE(model.ok());
@@ -209,6 +209,7 @@ TEST(TrainOnExamples, SameSeedGivesIdenticalWeightsWhateverThePrepareThreads) {
     results.push_back(*pred);
   }
   EXPECT_EQ(results[0], results[1]);
+  EXPECT_EQ(results[0], results[2]);
 }
 
 TEST(TrainOnExamples, AugmentsAboutTheRequestedFraction) {

@@ -132,8 +132,11 @@ struct AtomTrainOptions {
   std::vector<Target> selection_targets;
   /// The seed of initialisation, batch order and augmentation noise. Default 0.
   uint64_t seed = 0;
-  /// Threads that prepare (augment) the next batch while the network trains on the current one. 0 = automatic
-  /// (max(1, base::NumThreads() / 2)). Range [0, 256]. Results do not depend on it.
+  /// Threads that prepare (augment) the next batch while the network trains on the current one. 0 = automatic:
+  /// the cores LibTorch's threads leave free do it during the step; when they leave none (the default, LibTorch
+  /// on every core), each batch is prepared just before its step with base::NumThreads() threads, since an
+  /// overlapping preparation would slow the step by more than it saves. Range [0, 256]. Results do not depend on
+  /// it.
   int prepare_threads = 0;
   /// Batch size for validation inference. Range [1, 4096]. Default 64.
   int eval_batch_size = 64;

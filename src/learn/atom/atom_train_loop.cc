@@ -17,8 +17,10 @@
 #include "learn/distributed/process_group.h"
 #include "learn/distributed/sync_batch_norm.h"
 #include "learn/nn/atom_net.h"
+#include "learn/nn/channels_last.h"
 #include "learn/nn/json_fields.h"
 #include "learn/training/checkpoint.h"
+#include "learn/training/fused_adamw.h"
 #include "learn/training/training_loop.h"
 #include "posewatch/base/file.h"
 #include "posewatch/base/logging.h"
@@ -279,8 +281,10 @@ class AtomTrainer {
         validation_targets_(TargetsOf(validation_)),
         stats_(stats),
         plan_(internal::PlanEpoch(train.size(), static_cast<int64_t>(options.batch_size) * world_, world_)),
+        overlap_preparation_(options.prepare_threads > 0 || base::NumThreads() > at::get_num_threads()),
         prepare_threads_(options.prepare_threads > 0 ? options.prepare_threads
-                                                     : std::max(1, base::NumThreads() / 2)),
+                         : overlap_preparation_      ? base::NumThreads() - at::get_num_threads()
+                                                     : base::NumThreads()),
         fingerprint_(MakeFingerprint(options, train.size(), static_cast<int64_t>(validation_.size()))),
         optimizer_(net_.parameters(),
                    torch::optim::AdamWOptions(options.learning_rate).weight_decay(options.weight_decay)),
@@ -306,6 +310,10 @@ class AtomTrainer {
     }
     impl_.info.target_stats = stats_;
     POSEWATCH_RETURN_IF_ERROR(AgreeOnStart());
+    // bf16 in one process trains in channels-last (learn/nn/channels_last.h); distributed, the collectives want
+    // the default layout. After the checkpoint is read, which may bring either layout back.
+    channels_last_ = comm_ == nullptr && net_.bf16;
+    if (channels_last_) internal::SetConvolutionLayout(net_, torch::MemoryFormat::ChannelsLast);
     summary_.stop_reason = StopReason::kCompleted;
     stop_ = state_.epoch >= options_.epochs;
     // A checkpoint taken after an early stop: nothing left to do.
@@ -354,6 +362,8 @@ class AtomTrainer {
 
   // The model gets the best epoch's weights, the summary and the options.
   AtomTrainSummary Finish() {
+    // The model leaves training in the default layout, which every reader of its weights expects.
+    if (channels_last_) internal::SetConvolutionLayout(net_, torch::MemoryFormat::Contiguous);
     if (!state_.best_state.empty()) internal::RestoreState(net_, state_.best_state);
     net_.eval();
     summary_.epochs = state_.history;
@@ -487,18 +497,21 @@ class AtomTrainer {
     return base::Status::Ok();
   }
 
-  // The remaining steps of `epoch`, the next batch prepared while the current one trains.
+  // The remaining steps of `epoch`, each batch prepared while the previous one trains (overlap_preparation_) or
+  // just before its step.
   base::Status TrainSteps(int epoch, const std::string& stage, StepTimes* times) {
     const std::vector<int64_t> order = ExampleOrder(epoch);
     net_.train();
     auto prepare = [this, &order, epoch](int64_t step) { return PrepareBatch(order, epoch, step); };
     std::future<Batch> next;
-    if (state_.step < plan_.steps) next = std::async(std::launch::async, prepare, state_.step);
+    if (overlap_preparation_ && state_.step < plan_.steps) next = std::async(std::launch::async, prepare, state_.step);
     while (state_.step < plan_.steps) {
       const Clock::time_point t0 = Clock::now();
-      Batch batch = next.get();
+      Batch batch = overlap_preparation_ ? next.get() : prepare(state_.step);
       POSEWATCH_RETURN_IF_ERROR(batch.status);
-      if (state_.step + 1 < plan_.steps) next = std::async(std::launch::async, prepare, state_.step + 1);
+      if (overlap_preparation_ && state_.step + 1 < plan_.steps) {
+        next = std::async(std::launch::async, prepare, state_.step + 1);
+      }
       POSEWATCH_ASSIGN_OR_RETURN(const double local_loss, OptimiseStep(batch));
       // Distributed, a stop (Ctrl-C, or the callback's false at the previous step) is this step's vote, so that
       // every rank stops after the same step.
@@ -532,7 +545,9 @@ class AtomTrainer {
   // the global batch's loss).
   base::StatusOr<double> OptimiseStep(const Batch& batch) {
     optimizer_.zero_grad();
-    torch::Tensor pred = net_.forward(batch.images, batch.vector);
+    const torch::Tensor images =
+        channels_last_ ? batch.images.contiguous(torch::MemoryFormat::ChannelsLast) : batch.images;
+    torch::Tensor pred = net_.forward(images, batch.vector);
     POSEWATCH_ASSIGN_OR_RETURN(torch::Tensor loss, GlobalMaskedMse(comm_, pred, batch.targets, batch.mask));
     loss.backward();
     POSEWATCH_RETURN_IF_ERROR(averager_.Finish());
@@ -653,15 +668,21 @@ class AtomTrainer {
   const std::vector<TargetVector> validation_targets_;
   TargetStats stats_;
   const internal::EpochPlan plan_;
+  // Whether the next batch is prepared while a step runs: only on cores that LibTorch's threads leave free. When
+  // they use every core (the default), an overlapping preparation takes cores from the step's threads, which
+  // then wait for each other at every operation, and the step slows by more than the preparation costs (README
+  // "Mixed precision").
+  const bool overlap_preparation_;
   const int prepare_threads_;
   const json fingerprint_;
-  torch::optim::AdamW optimizer_;
+  internal::FusedAdamW optimizer_;
   const Clock::time_point run_start_ = Clock::now();
   internal::GradientAverager averager_;
   TrainerState state_;
   AtomTrainSummary summary_;
   bool stop_ = false;
   bool pending_stop_ = false;  // distributed: the callback asked to stop; voted at the next agreement
+  bool channels_last_ = false;  // the convolutions' weights and the images in NHWC (see Resume)
 };
 
 }  // namespace
