@@ -130,7 +130,8 @@ struct HmrTrainOptions {
   /// of steps clipped (HmrEpochRecord).
   double gradient_clip_norm = 10.0;
   /// Wall-clock budget for the optimisation, s (0 = none). With a budget the schedule is stretched over the
-  /// steps the first epoch's speed says fit into it (at most `epochs`), so the cosine still ends at its floor.
+  /// steps that fit into it at the speed of the first run's steps 6-20 (the first five warm up; at most
+  /// `epochs`), so the cosine still ends at its floor.
   double time_budget_s = 0.0;
   /// Seed of data, initialisation, order and augmentation.
   uint64_t seed = 0;

@@ -602,10 +602,15 @@ class HmrTrainer {
   }
 
   // A time budget fixes the plan once, after 20 steps of the first run: the steps that fit, at most the epochs.
+  // The speed is that of steps 6-20 when this process ran them: the first steps also create oneDNN's kernels and
+  // touch fresh memory, and counting them made the plan stop schedules early with part of the budget unused.
   // Distributed, rank 0's clock decides for every rank.
   base::Status PlanBudget() {
+    if (st_.step == kWarmupSteps) seconds_after_warmup_ = st_.train_seconds;
     if (!(options_.time_budget_s > 0.0) || st_.step != 20 || !st_.history.empty()) return base::Status::Ok();
-    const double per_step = st_.train_seconds / 20.0;
+    const double per_step = seconds_after_warmup_ >= 0.0
+                                ? (st_.train_seconds - seconds_after_warmup_) / static_cast<double>(20 - kWarmupSteps)
+                                : st_.train_seconds / 20.0;
     const int64_t fit = static_cast<int64_t>(options_.time_budget_s / (per_step * 1.04));  // 4 % for validation
     st_.total_steps = std::max<int64_t>(20, std::min(st_.total_steps, fit));
     if (comm_ != nullptr) {
@@ -667,6 +672,9 @@ class HmrTrainer {
   internal::GradientAverager averager_;
   bool pending_stop_ = false;  // distributed: the callback asked to stop; voted at the next step
   bool channels_last_ = false;  // the convolutions' weights and the images in NHWC (see Resume)
+  // PlanBudget's clock: the training seconds after the first kWarmupSteps steps, when this process ran them.
+  static constexpr int64_t kWarmupSteps = 5;
+  double seconds_after_warmup_ = -1.0;
   TrainerState st_;
   int64_t total_samples_hint_ = 0;
   std::vector<int64_t> order_;
