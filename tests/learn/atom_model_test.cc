@@ -226,6 +226,43 @@ void RandomiseBatchNorms(torch::nn::Module& net) {
   }
 }
 
+// The stem max-pools before its ReLU (a quarter of the elements); max commutes with ReLU, so the outputs and
+// every gradient must be bit for bit those of ReLU-then-pool, the usual ResNet order.
+TEST(ResNet, StemPoolingBeforeTheReluGivesTheValuesAndGradientsOfReluThenPool) {
+  torch::manual_seed(11);
+  internal::ResNet net(Backbone::kResNet18, 2, 16);
+  RandomiseBatchNorms(*net);
+  net->train();
+  const torch::Tensor x = torch::randn({3, 2, 64, 64});
+  const torch::Tensor w = torch::randn({3, net->feature_dim});
+  auto grads = [&] {
+    std::vector<torch::Tensor> g;
+    for (const torch::Tensor& p : net->parameters()) g.push_back(p.grad().clone());
+    return g;
+  };
+  net->zero_grad();
+  const torch::Tensor got = net->forward(x);
+  (got * w).sum().backward();
+  const std::vector<torch::Tensor> got_grads = grads();
+
+  net->zero_grad();
+  torch::Tensor y = torch::relu(net->stem_bn->forward(net->stem->forward(x)));
+  y = torch::max_pool2d(y, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
+  y = net->layer4->forward(net->layer3->forward(net->layer2->forward(net->layer1->forward(y))));
+  const torch::Tensor ref = torch::adaptive_avg_pool2d(y, {1, 1}).flatten(1);
+  (ref * w).sum().backward();
+  const std::vector<torch::Tensor> ref_grads = grads();
+
+  EXPECT_TRUE(torch::equal(got, ref));
+  ASSERT_EQ(got_grads.size(), ref_grads.size());
+  int nonzero = 0;
+  for (size_t k = 0; k < got_grads.size(); ++k) {
+    EXPECT_TRUE(torch::equal(got_grads[k], ref_grads[k])) << "parameter " << k;
+    nonzero += ref_grads[k].abs().sum().item<double>() > 0 ? 1 : 0;
+  }
+  EXPECT_GT(nonzero, static_cast<int>(ref_grads.size()) / 2);  // the comparison covers real gradients
+}
+
 class FastEncoderCase : public ::testing::TestWithParam<Backbone> {};
 
 TEST_P(FastEncoderCase, MatchesTheRegularEvalForward) {

@@ -129,8 +129,10 @@ ResNetImpl::ResNetImpl(Backbone backbone, int64_t in_channels, int64_t w) {
 }
 
 torch::Tensor ResNetImpl::forward(torch::Tensor x) {
-  x = torch::relu(Normalize(*stem_bn, stem->forward(x)));
-  x = torch::max_pool2d(x, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
+  // The stem pools before its ReLU: max commutes with a monotone function, so values and gradients are those of
+  // ReLU-then-pool (tested), and the ReLU and its backward touch a quarter of the elements.
+  x = torch::max_pool2d(Normalize(*stem_bn, stem->forward(x)), /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
+  x = torch::relu(x);
   x = layer4->forward(layer3->forward(layer2->forward(layer1->forward(x))));
   return torch::adaptive_avg_pool2d(x, {1, 1}).flatten(1);
 }

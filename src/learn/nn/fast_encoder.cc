@@ -60,8 +60,7 @@ torch::Tensor FastEncoder::Apply(const Conv& c, const torch::Tensor& x) const {
 
 torch::Tensor FastEncoder::forward(const torch::Tensor& input) const {
   torch::Tensor x = bf16_ ? input.contiguous().to_mkldnn(at::kBFloat16) : input.contiguous().to_mkldnn();
-  x = at::relu(Apply(stem_, x));
-  x = at::max_pool2d(x, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
+  x = at::relu(at::max_pool2d(Apply(stem_, x), /*kernel_size=*/3, /*stride=*/2, /*padding=*/1));  // as ResNet's
   for (const Block& b : blocks_) {
     const torch::Tensor identity = b.has_downsample ? Apply(b.downsample, x) : x;
     torch::Tensor y = x;
