@@ -8,6 +8,8 @@
 #include <fstream>
 
 #include "learn/nn/atom_net.h"
+#include "learn/nn/autocast.h"
+#include "learn/nn/channels_last.h"
 #include "learn/nn/fast_encoder.h"
 #include "posewatch/base/rng.h"
 #include "posewatch/learn/torch_runtime.h"
@@ -228,12 +230,21 @@ void RandomiseBatchNorms(torch::nn::Module& net) {
 
 // The stem max-pools before its ReLU (a quarter of the elements); max commutes with ReLU, so the outputs and
 // every gradient must be bit for bit those of ReLU-then-pool, the usual ResNet order.
-TEST(ResNet, StemPoolingBeforeTheReluGivesTheValuesAndGradientsOfReluThenPool) {
+// In bf16 (autocast, channels-last, as the trainers run it) too: nothing is rounded differently.
+class ResNetStem : public ::testing::TestWithParam<bool> {};
+
+TEST_P(ResNetStem, PoolingBeforeTheReluGivesTheValuesAndGradientsOfReluThenPool) {
+  const bool bf16 = GetParam();
   torch::manual_seed(11);
   internal::ResNet net(Backbone::kResNet18, 2, 16);
   RandomiseBatchNorms(*net);
   net->train();
-  const torch::Tensor x = torch::randn({3, 2, 64, 64});
+  torch::Tensor x = torch::randn({3, 2, 64, 64});
+  if (bf16) {
+    internal::SetConvolutionLayout(*net, torch::MemoryFormat::ChannelsLast);
+    x = x.contiguous(torch::MemoryFormat::ChannelsLast);
+  }
+  internal::ScopedAutocast autocast(bf16);
   const torch::Tensor w = torch::randn({3, net->feature_dim});
   auto grads = [&] {
     std::vector<torch::Tensor> g;
@@ -262,6 +273,9 @@ TEST(ResNet, StemPoolingBeforeTheReluGivesTheValuesAndGradientsOfReluThenPool) {
   }
   EXPECT_GT(nonzero, static_cast<int>(ref_grads.size()) / 2);  // the comparison covers real gradients
 }
+
+INSTANTIATE_TEST_SUITE_P(Precisions, ResNetStem, ::testing::Values(false, true),
+                         [](const auto& info) { return std::string(info.param ? "bf16" : "fp32"); });
 
 class FastEncoderCase : public ::testing::TestWithParam<Backbone> {};
 

@@ -178,11 +178,8 @@ std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastE
     if (regressor != nullptr) {
       h = regressor->Hidden(features, params);
     } else {
-      // The hidden layers in bf16 when the encoder is (as Bf16Regressor does in inference); the decoder and the
-      // parameters it updates stay float32, so the rounding does not accumulate over the iterations.
-      internal::ScopedAutocast autocast(bf16);
       h = torch::relu(fc1->forward(torch::cat({features, params}, 1)));
-      h = torch::relu(fc2->forward(h)).to(torch::kFloat32);
+      h = torch::relu(fc2->forward(h));
     }
     params = params + decoder->forward(h);
     out.push_back(params);

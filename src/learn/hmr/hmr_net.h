@@ -30,9 +30,9 @@ struct HmrNetImpl : torch::nn::Module {
   std::vector<torch::Tensor> forward(torch::Tensor images, const FastEncoder* fast = nullptr,
                                      torch::Tensor* pooled = nullptr, const Bf16Regressor* regressor = nullptr);
   HmrArchitecture arch;
-  /// Run the encoder and the IEF regressor's two hidden layers under bf16 autocast (learn/precision.h; in
-  /// inference the hidden layers through Bf16Regressor). The decoder, the parameters and the losses stay float32.
-  /// Not part of the weights or the file.
+  /// Run the encoder under bf16 autocast (learn/precision.h). In training the IEF regressor and the losses stay
+  /// float32; in inference its two hidden layers run in bf16 too (Bf16Regressor). Not part of the weights or the
+  /// file.
   bool bf16 = false;
   ResNet encoder{nullptr};
   torch::nn::Linear fc1{nullptr}, fc2{nullptr}, decoder{nullptr};
