@@ -4,6 +4,7 @@
 //   build/bin/bench_learn                                  # all; LibTorch threads = POSEWATCH_THREADS or all cores
 //   build/bin/bench_learn --benchmark_filter=AtomInference
 //   build/bin/bench_learn --benchmark_filter='Atom(Inference|TrainStep)|Segmenter'   # fp32 and bf16 side by side
+//   build/bin/bench_learn --benchmark_filter=AtomTrainStepFp32VsBf16   # both steps in turn in one run: their ratio
 //
 // The last argument of the network benchmarks is the precision: 0 = fp32, 1 = bf16 (learn/precision.h; without
 // AVX-512 BF16 the bf16 rows run in fp32 and the label says so).
@@ -17,6 +18,7 @@
 #include <memory>
 #include <unistd.h>
 
+#include "interleaved_times.h"
 #include "learn/nn/atom_net.h"
 #include "learn/nn/channels_last.h"
 #include "learn/segmenter/segmenter_net.h"
@@ -84,39 +86,70 @@ BENCHMARK(BM_AtomInference)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
-// One optimisation step (forward, masked MSE, backward, the trainers' AdamW) on a batch. Args: backbone, input
-// size, batch, precision, layout (1 = channels-last convolution weights and images, what `train` does in bf16 in
-// one process; 0 = NCHW).
-void BM_AtomTrainStep(benchmark::State& state) {
-  ConfigureTorchThreads();
+// One ATOM optimisation step (forward, MSE, backward, the trainers' AdamW) on a fixed batch. `channels_last`:
+// convolution weights and images channels-last, what `train` does in bf16 in one process.
+class AtomStepper {
+ public:
+  AtomStepper(const AtomArchitecture& a, int64_t batch, Precision precision, bool channels_last)
+      : net_(MakeNet(a, precision, channels_last)),
+        opt_(net_->parameters(), torch::optim::AdamWOptions(1e-3).weight_decay(1e-4)),
+        channels_last_(channels_last) {
+    images_ = torch::rand({batch, 2, a.input_size, a.input_size});
+    if (channels_last) images_ = images_.contiguous(torch::MemoryFormat::ChannelsLast);
+    vec_ = torch::randn({batch, kNumVectorInputs});
+    target_ = torch::randn({batch, kNumTargets});
+  }
+
+  float Step() {
+    opt_.zero_grad();
+    torch::Tensor loss = (net_->forward(images_, vec_) - target_).pow(2).mean();
+    loss.backward();
+    opt_.step();
+    return loss.item<float>();
+  }
+
+  std::string Label() const {
+    return std::string(net_->bf16 ? "bf16" : "fp32") + (channels_last_ ? ", channels-last" : "");
+  }
+
+ private:
+  static internal::AtomNet MakeNet(const AtomArchitecture& a, Precision precision, bool channels_last) {
+    torch::manual_seed(1);
+    internal::AtomNet net(a);
+    net->bf16 = ResolvePrecision(precision) == Precision::kBf16;
+    net->train();
+    if (channels_last) internal::SetConvolutionLayout(*net, torch::MemoryFormat::ChannelsLast);
+    return net;
+  }
+
+  internal::AtomNet net_;
+  internal::FusedAdamW opt_;
+  const bool channels_last_;
+  torch::Tensor images_, vec_, target_;
+};
+
+AtomArchitecture ArchitectureArgs(const benchmark::State& state) {
   AtomArchitecture a;
   a.backbone = static_cast<Backbone>(state.range(0));
   a.input_size = static_cast<int>(state.range(1));
+  return a;
+}
+
+std::string StepLabel(const AtomArchitecture& a, int64_t batch) {
+  return std::string(ToString(a.backbone)) + " @" + std::to_string(a.input_size) + " px, batch " +
+         std::to_string(batch) + ", " + std::to_string(at::get_num_threads()) + " threads, ";
+}
+
+// Args: backbone, input size, batch, precision, layout (1 = channels-last, 0 = NCHW).
+void BM_AtomTrainStep(benchmark::State& state) {
+  ConfigureTorchThreads();
+  const AtomArchitecture a = ArchitectureArgs(state);
   const int64_t b = state.range(2);
-  torch::manual_seed(1);
-  internal::AtomNet net(a);
-  net->bf16 = ResolvePrecision(PrecisionArg(state.range(3))) == Precision::kBf16;
-  net->train();
-  const bool channels_last = state.range(4) != 0;
-  if (channels_last) internal::SetConvolutionLayout(*net, torch::MemoryFormat::ChannelsLast);
-  internal::FusedAdamW opt(net->parameters(), torch::optim::AdamWOptions(1e-3).weight_decay(1e-4));
-  torch::Tensor images = torch::rand({b, 2, a.input_size, a.input_size});
-  if (channels_last) images = images.contiguous(torch::MemoryFormat::ChannelsLast);
-  torch::Tensor vec = torch::randn({b, kNumVectorInputs});
-  torch::Tensor target = torch::randn({b, kNumTargets});
-  auto step = [&] {
-    opt.zero_grad();
-    torch::Tensor loss = (net->forward(images, vec) - target).pow(2).mean();
-    loss.backward();
-    opt.step();
-    return loss.item<float>();
-  };
-  step();
-  for (auto _ : state) benchmark::DoNotOptimize(step());
+  AtomStepper stepper(a, b, PrecisionArg(state.range(3)), state.range(4) != 0);
+  stepper.Step();
+  for (auto _ : state) benchmark::DoNotOptimize(stepper.Step());
   state.SetItemsProcessed(state.iterations() * b);  // items/s = training images per second
-  state.SetLabel(std::string(ToString(a.backbone)) + " @" + std::to_string(a.input_size) + " px, batch " +
-                 std::to_string(b) + ", " + std::to_string(at::get_num_threads()) + " threads, " +
-                 (net->bf16 ? "bf16" : "fp32") + (channels_last ? ", channels-last" : ""));
+  state.SetLabel(StepLabel(a, b) + stepper.Label());
 }
 BENCHMARK(BM_AtomTrainStep)
     ->Args({0, 128, 32, 0, 0})
@@ -127,6 +160,22 @@ BENCHMARK(BM_AtomTrainStep)
     ->Args({2, 224, 8, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
+
+// The fp32 step (NCHW, as `train` runs it in fp32) and the bf16 step (channels-last) in turn in one process
+// (bench/interleaved_times.h): `ratio` = fp32 time / bf16 time, bf16's images/s over fp32's, free of the
+// machine's drift between runs. The reported time is the pair's. Args: backbone, input size, batch.
+void BM_AtomTrainStepFp32VsBf16(benchmark::State& state) {
+  ConfigureTorchThreads();
+  const AtomArchitecture a = ArchitectureArgs(state);
+  const int64_t b = state.range(2);
+  AtomStepper fp32(a, b, Precision::kFp32, false);
+  AtomStepper bf16(a, b, Precision::kBf16, true);
+  bench::InterleavedTimes times;
+  times.Run(state, "fp32", [&] { return fp32.Step(); }, "bf16", [&] { return bf16.Step(); });
+  state.SetItemsProcessed(state.iterations() * b);  // items/s = pairs of images per second
+  state.SetLabel(StepLabel(a, b) + fp32.Label() + " vs " + bf16.Label());
+}
+BENCHMARK(BM_AtomTrainStepFp32VsBf16)->Args({0, 128, 32})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(20.0);
 
 // AdamW's update of a ResNet-18 encoder's parameters (11.2 M, their gradients set once): LibTorch's
 // torch::optim::AdamW (arg 0) against the trainers' single pass (arg 1, learn/training/fused_adamw.h). The update

@@ -4,6 +4,7 @@
 //   build/bin/bench_learn --benchmark_filter=Hmr        # LibTorch threads = POSEWATCH_THREADS or all cores
 //   build/bin/bench_learn --benchmark_filter=HmrEstimateOne
 //   build/bin/bench_learn --benchmark_filter='Hmr(TrainStep|Estimate)'   # fp32 and bf16 rows side by side
+//   build/bin/bench_learn --benchmark_filter=HmrTrainStepFp32VsBf16   # both steps in turn in one run: their ratio
 //
 // The last argument of each benchmark is the precision: 0 = fp32, 1 = bf16 (learn/precision.h; a CPU without
 // AVX-512 BF16 runs the bf16 rows in fp32 and says so in the label).
@@ -14,9 +15,11 @@
 
 #include <memory>
 
+#include "interleaved_times.h"
 #include "learn/hmr/hmr_data.h"
 #include "learn/hmr/hmr_loss.h"
 #include "learn/hmr/hmr_net.h"
+#include "learn/nn/channels_last.h"
 #include "learn/training/fused_adamw.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/body_model.h"
@@ -55,49 +58,74 @@ const internal::HmrSampleSet& Samples(int input_size) {
   return *set;
 }
 
-// One training step: augmented batch, forward, loss (body model included), backward, AdamW (the trainers' single-pass
-// one, learn/training/fused_adamw.h).
-// Args: backbone, input size, batch, precision, layout (1 = channels-last weights and images, what
-// train-estimator does in bf16 in one process; 0 = NCHW).
+// One posewatch-hmr training step as the trainer runs it: augmented batch, forward, loss (body model included),
+// backward, AdamW (the trainers' single-pass one, learn/training/fused_adamw.h). `channels_last`: convolution
+// weights and images channels-last, what train-estimator does in bf16 in one process.
+class HmrStepper {
+ public:
+  static base::StatusOr<std::unique_ptr<HmrStepper>> Create(int backbone, int input_size, int64_t batch,
+                                                            Precision precision, bool channels_last) {
+    POSEWATCH_ASSIGN_OR_RETURN(std::unique_ptr<HmrEstimator> est,
+                               HmrEstimator::Create(InfoFor(backbone, input_size), Builtin(), 1));
+    est->set_precision(precision);
+    HmrEstimator::Impl& impl = internal::HmrAccess::impl(*est);
+    impl.net->train();
+    if (channels_last) internal::SetConvolutionLayout(*impl.net, torch::MemoryFormat::ChannelsLast);
+    return std::unique_ptr<HmrStepper>(new HmrStepper(std::move(est), input_size, batch, channels_last));
+  }
+
+  double Step() {
+    std::vector<int64_t> idx;
+    for (int64_t k = 0; k < batch_; ++k) idx.push_back(k % static_cast<int64_t>(set_.samples.size()));
+    internal::HmrBatch b = internal::MakeBatch(set_, idx, input_size_, &aug_, 7, epoch_++);
+    if (channels_last_) b.images = b.images.contiguous(torch::MemoryFormat::ChannelsLast);
+    const internal::HmrLoss l = internal::ComputeHmrLoss(weights_, *impl_.net, *impl_.body, b);
+    opt_.zero_grad();
+    l.total.backward();
+    opt_.step();
+    return l.mpjpe_mm;
+  }
+
+  std::string Label() const {
+    return std::string(ToString(est_->precision())) + (channels_last_ ? ", channels-last" : "");
+  }
+
+ private:
+  HmrStepper(std::unique_ptr<HmrEstimator> est, int input_size, int64_t batch, bool channels_last)
+      : est_(std::move(est)),
+        impl_(internal::HmrAccess::impl(*est_)),
+        input_size_(input_size),
+        batch_(batch),
+        channels_last_(channels_last),
+        set_(Samples(input_size)),
+        opt_(impl_.net->parameters(), torch::optim::AdamWOptions(6e-4).weight_decay(1e-4)) {}
+
+  std::unique_ptr<HmrEstimator> est_;
+  HmrEstimator::Impl& impl_;
+  const int input_size_;
+  const int64_t batch_;
+  const bool channels_last_;
+  const internal::HmrSampleSet& set_;
+  internal::FusedAdamW opt_;
+  const HmrAugmentOptions aug_;
+  const HmrLossWeights weights_;
+  int epoch_ = 0;
+};
+
+// Args: backbone, input size, batch, precision, layout (1 = channels-last, 0 = NCHW).
 void BM_HmrTrainStep(benchmark::State& state) {
   ConfigureTorchThreads();
   const int S = static_cast<int>(state.range(1));
   const int64_t B = state.range(2);
-  auto est = HmrEstimator::Create(InfoFor(static_cast<int>(state.range(0)), S), Builtin(), 1);
-  if (!est.ok()) return state.SkipWithError(est.status().ToString().c_str());
-  (*est)->set_precision(PrecisionArg(state.range(3)));
-  HmrEstimator::Impl& impl = internal::HmrAccess::impl(**est);
-  impl.net->train();
-  const bool channels_last = state.range(4) != 0;
-  // Arg 4 = 1: what train-estimator does in bf16 (one process): convolution weights and images channels-last.
-  if (channels_last) {
-    torch::NoGradGuard ng;
-    for (torch::Tensor& p : impl.net->parameters()) {
-      if (p.dim() == 4) p.set_data(p.contiguous(torch::MemoryFormat::ChannelsLast));
-    }
-  }
-  internal::FusedAdamW opt(impl.net->parameters(), torch::optim::AdamWOptions(6e-4).weight_decay(1e-4));
-  const internal::HmrSampleSet& set = Samples(S);
-  const HmrAugmentOptions aug;
-  const HmrLossWeights weights;
-  int epoch = 0;
-  auto step = [&] {
-    std::vector<int64_t> idx;
-    for (int64_t k = 0; k < B; ++k) idx.push_back(k % static_cast<int64_t>(set.samples.size()));
-    internal::HmrBatch b = internal::MakeBatch(set, idx, S, &aug, 7, epoch++);
-    if (channels_last) b.images = b.images.contiguous(torch::MemoryFormat::ChannelsLast);
-    const internal::HmrLoss l = internal::ComputeHmrLoss(weights, *impl.net, *impl.body, b);
-    opt.zero_grad();
-    l.total.backward();
-    opt.step();
-    return l.mpjpe_mm;
-  };
-  step();
-  for (auto _ : state) benchmark::DoNotOptimize(step());
+  auto stepper = HmrStepper::Create(static_cast<int>(state.range(0)), S, B, PrecisionArg(state.range(3)),
+                                    state.range(4) != 0);
+  if (!stepper.ok()) return state.SkipWithError(stepper.status().ToString().c_str());
+  (*stepper)->Step();
+  for (auto _ : state) benchmark::DoNotOptimize((*stepper)->Step());
   state.SetItemsProcessed(state.iterations() * B);  // items/s = training images per second
   state.SetLabel(std::string(ToString(static_cast<Backbone>(state.range(0)))) + " @" + std::to_string(S) +
                  " px, batch " + std::to_string(B) + ", " + std::to_string(at::get_num_threads()) + " threads, " +
-                 std::string(ToString((*est)->precision())) + (channels_last ? ", channels-last" : ""));
+                 (*stepper)->Label());
 }
 BENCHMARK(BM_HmrTrainStep)
     ->Args({0, 128, 32, 0, 0})
@@ -106,6 +134,29 @@ BENCHMARK(BM_HmrTrainStep)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MinTime(20.0);
+
+// The fp32 step (NCHW, as train-estimator runs it in fp32) and the bf16 step (channels-last) in turn in one
+// process, each iteration one of each, the order swapped every iteration: the machine's drift over a run (several
+// per cent here between separate runs of BM_HmrTrainStep) falls on both alike, so `ratio` (fp32 time / bf16 time
+// = bf16's images/s over fp32's) is the side-by-side measurement. The reported time is the pair's.
+// Args: backbone, input size, batch.
+void BM_HmrTrainStepFp32VsBf16(benchmark::State& state) {
+  ConfigureTorchThreads();
+  const int S = static_cast<int>(state.range(1));
+  const int64_t B = state.range(2);
+  const int backbone = static_cast<int>(state.range(0));
+  auto fp32 = HmrStepper::Create(backbone, S, B, Precision::kFp32, false);
+  auto bf16 = HmrStepper::Create(backbone, S, B, Precision::kBf16, true);
+  if (!fp32.ok()) return state.SkipWithError(fp32.status().ToString().c_str());
+  if (!bf16.ok()) return state.SkipWithError(bf16.status().ToString().c_str());
+  bench::InterleavedTimes times;
+  times.Run(state, "fp32", [&] { return (*fp32)->Step(); }, "bf16", [&] { return (*bf16)->Step(); });
+  state.SetItemsProcessed(state.iterations() * B);  // items/s = pairs of images per second
+  state.SetLabel(std::string(ToString(static_cast<Backbone>(backbone))) + " @" + std::to_string(S) + " px, batch " +
+                 std::to_string(B) + ", " + std::to_string(at::get_num_threads()) + " threads, " +
+                 (*fp32)->Label() + " vs " + (*bf16)->Label());
+}
+BENCHMARK(BM_HmrTrainStepFp32VsBf16)->Args({0, 128, 32})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(40.0);
 
 // The augmented batch alone (warp, colour, blur, down-sampling, noise, labels) for 32 samples.
 void BM_HmrMakeBatch(benchmark::State& state) {
