@@ -20,6 +20,7 @@
 #include "learn/hmr/hmr_loss.h"
 #include "learn/hmr/hmr_net.h"
 #include "learn/nn/channels_last.h"
+#include "learn/nn/torch_body.h"
 #include "learn/training/fused_adamw.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/body_model.h"
@@ -157,6 +158,64 @@ void BM_HmrTrainStepFp32VsBf16(benchmark::State& state) {
                  (*fp32)->Label() + " vs " + (*bf16)->Label());
 }
 BENCHMARK(BM_HmrTrainStepFp32VsBf16)->Args({0, 128, 32})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(40.0);
+
+// The body model's part of a training step on a batch of 32: forward from rotations and betas, H36M regression,
+// a loss on joints and vertices, backward to rotations and betas; and the ground truth's forward without
+// gradients, as the vertex loss needs it. Precision-independent (the body model runs in float32 either way).
+void BM_TorchBodyTrainingPass(benchmark::State& state) {
+  ConfigureTorchThreads();
+  const internal::TorchBody body(body::BodyModel::Builtin());
+  torch::manual_seed(3);
+  const int64_t n = 32;
+  const torch::Tensor six0 = torch::randn({n, 24, 6});
+  const torch::Tensor betas0 = torch::randn({n, 10});
+  const torch::Tensor gt_rot = internal::SixDToRotmat(torch::randn({n, 24, 6}));
+  auto pass = [&] {
+    torch::Tensor six = six0.clone().requires_grad_(true), betas = betas0.clone().requires_grad_(true);
+    const internal::TorchBodyOutput out = body.Forward(internal::SixDToRotmat(six), betas);
+    torch::Tensor gt;
+    {
+      torch::NoGradGuard no_grad;
+      gt = body.Forward(gt_rot, betas0).vertices;
+    }
+    const torch::Tensor loss = body.RegressH36m(out.vertices).pow(2).mean() + (out.vertices - gt).abs().mean();
+    loss.backward();
+    return loss.item<double>();
+  };
+  pass();
+  for (auto _ : state) benchmark::DoNotOptimize(pass());
+  state.SetItemsProcessed(state.iterations() * n);
+  state.SetLabel(std::to_string(body.num_vertices()) + " vertices, batch 32, " + std::to_string(at::get_num_threads()) +
+                 " threads");
+}
+BENCHMARK(BM_TorchBodyTrainingPass)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// Skinning alone, forward and backward to transforms and rest vertices, batch 32 on the built-in model's weights:
+// arg 0 = the dense product, 1 = over the weights' non-zeros (learn/nn/torch_body.h).
+void BM_Skinning(benchmark::State& state) {
+  ConfigureTorchThreads();
+  const body::BodyModel& model = body::BodyModel::Builtin();
+  const torch::Tensor weights =
+      torch::from_blob(const_cast<float*>(model.data().weights.data()), {model.num_vertices(), 24}, torch::kFloat32)
+          .clone();
+  const internal::SkinningRows rows = internal::CompressSkinningWeights(weights);
+  torch::manual_seed(4);
+  const torch::Tensor A0 = torch::randn({32, 24, 12});
+  const torch::Tensor x0 = torch::randn({32, model.num_vertices(), 3});
+  const bool sparse = state.range(0) != 0;
+  auto pass = [&] {
+    torch::Tensor A = A0.clone().requires_grad_(true), x = x0.clone().requires_grad_(true);
+    const torch::Tensor posed = sparse ? internal::SparseSkinning(rows, A, x) : internal::DenseSkinning(weights, A, x);
+    const torch::Tensor loss = posed.abs().mean();
+    loss.backward();
+    return loss.item<double>();
+  };
+  pass();
+  for (auto _ : state) benchmark::DoNotOptimize(pass());
+  state.SetLabel(std::string(sparse ? "sparse, " : "dense, ") + std::to_string(rows.joints.numel()) +
+                 " non-zero weights of " + std::to_string(weights.numel()));
+}
+BENCHMARK(BM_Skinning)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 // The augmented batch alone (warp, colour, blur, down-sampling, noise, labels) for 32 samples.
 void BM_HmrMakeBatch(benchmark::State& state) {

@@ -128,6 +128,107 @@ TEST(TorchBody, H36mRegressionEqualsCxxRegress) {
   for (int k = 0; k < 51; ++k) EXPECT_NEAR(t.data_ptr<float>()[k], j->data()[k], 1e-5);
 }
 
+// Weights [V,J] with `per_row` non-zeros per row summing to 1 (as a body model's), the rest exactly zero.
+torch::Tensor SparseRandomWeights(int64_t V, int64_t J, int per_row, uint64_t seed) {
+  base::Rng rng(seed);
+  torch::Tensor w = torch::zeros({V, J});
+  for (int64_t v = 0; v < V; ++v) {
+    double sum = 0.0;
+    std::vector<double> vals(static_cast<size_t>(per_row));
+    for (double& x : vals) sum += (x = rng.Uniform(0.05, 1.0));
+    for (int q = 0; q < per_row; ++q) {
+      w[v][static_cast<int64_t>(rng.UniformInt(static_cast<uint64_t>(J)))] += static_cast<float>(vals[q] / sum);
+    }
+  }
+  return w;
+}
+
+TEST(TorchBody, SparseSkinningGivesTheDenseValuesAndGradients) {
+  torch::manual_seed(21);
+  const int64_t n = 3, V = 257, J = 24;
+  const torch::Tensor weights = SparseRandomWeights(V, J, 4, 22);
+  const internal::SkinningRows rows = internal::CompressSkinningWeights(weights);
+  EXPECT_LE(rows.joints.numel(), 4 * V);
+  const torch::Tensor A0 = torch::randn({n, J, 12});
+  const torch::Tensor x0 = torch::randn({n, V, 3});
+  const torch::Tensor upstream = torch::randn({n, V, 3});
+  torch::Tensor A_s = A0.clone().requires_grad_(true), x_s = x0.clone().requires_grad_(true);
+  torch::Tensor A_d = A0.clone().requires_grad_(true), x_d = x0.clone().requires_grad_(true);
+  const torch::Tensor sparse = internal::SparseSkinning(rows, A_s, x_s);
+  const torch::Tensor dense = internal::DenseSkinning(weights, A_d, x_d);
+  EXPECT_LT((sparse - dense).abs().max().item<double>(), 1e-5);
+  (sparse * upstream).sum().backward();
+  (dense * upstream).sum().backward();
+  EXPECT_LT((A_s.grad() - A_d.grad()).abs().max().item<double>(), 1e-4);
+  EXPECT_LT((x_s.grad() - x_d.grad()).abs().max().item<double>(), 1e-5);
+  EXPECT_GT(A_s.grad().abs().sum().item<double>(), 0.0);
+}
+
+TEST(TorchBody, SparseSkinningOfTransformsAloneLeavesTheVerticesWithoutGradient) {
+  torch::manual_seed(23);
+  const torch::Tensor weights = SparseRandomWeights(40, 24, 3, 24);
+  const internal::SkinningRows rows = internal::CompressSkinningWeights(weights);
+  torch::Tensor A = torch::randn({2, 24, 12}).requires_grad_(true);
+  const torch::Tensor x = torch::randn({2, 40, 3});
+  internal::SparseSkinning(rows, A, x).sum().backward();
+  torch::Tensor A_d = A.detach().clone().requires_grad_(true);
+  internal::DenseSkinning(weights, A_d, x).sum().backward();
+  EXPECT_LT((A.grad() - A_d.grad()).abs().max().item<double>(), 1e-4);
+}
+
+TEST(TorchBody, SparseSkinningRejectsMismatchedShapesAndTypes) {
+  const internal::SkinningRows rows = internal::CompressSkinningWeights(SparseRandomWeights(10, 24, 3, 25));
+  EXPECT_THROW(internal::SparseSkinning(rows, torch::zeros({1, 24, 12}), torch::zeros({1, 11, 3})),
+               std::invalid_argument);
+  EXPECT_THROW(internal::SparseSkinning(rows, torch::zeros({1, 23, 12}), torch::zeros({1, 10, 3})),
+               std::invalid_argument);
+  EXPECT_THROW(internal::SparseSkinning(rows, torch::zeros({1, 24, 12}, torch::kFloat64), torch::zeros({1, 10, 3})),
+               std::invalid_argument);
+  EXPECT_THROW(internal::CompressSkinningWeights(torch::zeros({10, 24}, torch::kFloat64)), std::invalid_argument);
+}
+
+TEST(TorchBody, FusedKinematicChainGivesTheValuesAndGradientsOfTensorOperations) {
+  torch::manual_seed(26);
+  const std::array<int, 24> parents = body::BodyModel::Builtin().data().parents;
+  const int64_t n = 5;
+  // Any matrices, not only rotations: the gradient formulas must not lean on orthogonality.
+  const torch::Tensor R0 = torch::randn({n, 24, 3, 3});
+  const torch::Tensor J0 = torch::randn({n, 24, 3});
+  const torch::Tensor up_a = torch::randn({n, 24, 12});
+  const torch::Tensor up_j = torch::randn({n, 24, 3});
+  torch::Tensor R_f = R0.clone().requires_grad_(true), J_f = J0.clone().requires_grad_(true);
+  torch::Tensor R_o = R0.clone().requires_grad_(true), J_o = J0.clone().requires_grad_(true);
+  const internal::ChainOutput fused = internal::KinematicChain(parents, R_f, J_f);
+  const internal::ChainOutput ops = internal::KinematicChainByOps(parents, R_o, J_o);
+  const double scale = ops.transforms.abs().max().item<double>();
+  EXPECT_LT((fused.transforms - ops.transforms).abs().max().item<double>(), 1e-5 * scale);
+  EXPECT_LT((fused.joints - ops.joints).abs().max().item<double>(), 1e-5 * scale);
+  ((fused.transforms * up_a).sum() + (fused.joints * up_j).sum()).backward();
+  ((ops.transforms * up_a).sum() + (ops.joints * up_j).sum()).backward();
+  const double gscale = R_o.grad().abs().max().item<double>();
+  EXPECT_GT(gscale, 0.0);
+  EXPECT_LT((R_f.grad() - R_o.grad()).abs().max().item<double>(), 1e-5 * gscale);
+  EXPECT_LT((J_f.grad() - J_o.grad()).abs().max().item<double>(), 1e-5 * J_o.grad().abs().max().item<double>());
+}
+
+TEST(TorchBody, FusedKinematicChainWithOnlyTheJointsUsedHasTheirGradient) {
+  torch::manual_seed(27);
+  const std::array<int, 24> parents = body::BodyModel::Builtin().data().parents;
+  torch::Tensor R = torch::randn({2, 24, 3, 3}).requires_grad_(true);
+  const torch::Tensor J = torch::randn({2, 24, 3});
+  internal::KinematicChain(parents, R, J).joints.pow(2).sum().backward();
+  torch::Tensor R_o = R.detach().clone().requires_grad_(true);
+  internal::KinematicChainByOps(parents, R_o, J).joints.pow(2).sum().backward();
+  EXPECT_LT((R.grad() - R_o.grad()).abs().max().item<double>(), 1e-4 * R_o.grad().abs().max().item<double>());
+}
+
+TEST(TorchBody, FusedKinematicChainRejectsAParentAfterItsChild) {
+  std::array<int, 24> parents = body::BodyModel::Builtin().data().parents;
+  parents[1] = 5;
+  EXPECT_THROW(internal::KinematicChain(parents, torch::zeros({1, 24, 3, 3}), torch::zeros({1, 24, 3})),
+               std::invalid_argument);
+}
+
 TEST(TorchBody, GradientsReachRotationsAndBetas) {
   internal::TorchBody tb(body::BodyModel::Builtin());
   torch::Tensor six = internal::RotmatToSixD(torch::eye(3).expand({1, 24, 3, 3})).clone().requires_grad_(true);

@@ -8,8 +8,15 @@
 //
 // Forward is linear blend skinning exactly as body::BodyModel::Forward (graphcmr-conventions.md §4): shaped
 // template, joints from the precomputed linear form J = J_template + J_shapedirs * beta, pose blend shapes when
-// the model has non-zero posedirs, the kinematic chain, skinning with the dense weights. It equals the C++ forward
-// pass to float rounding (a test holds it to 1e-5 m). Gradients flow to rotations and betas.
+// the model has non-zero posedirs, the kinematic chain, skinning. It equals the C++ forward pass to float rounding
+// (a test holds it to 1e-5 m). Gradients flow to rotations and betas.
+//
+// On the CPU in float32 the kinematic chain and the skinning are hand-written autograd nodes (elsewhere the same
+// through tensor operations): the chain is 24 3x3 products per body, far below what one tensor operation each is
+// worth, and skinning runs over the weights' non-zeros only (the built-in model keeps three influences per
+// vertex, SMPL about four of 24), forward and backward each one pass over the vertices. Both forms give the same
+// values and gradients to float rounding (tested); the hand-written ones make the body model a small part of an
+// estimator training step (bench_learn BM_TorchBodyTrainingPass, BM_Skinning).
 //
 // Thread-safety: immutable after construction; Forward may run concurrently (autograd graphs are per call).
 #pragma once
@@ -27,6 +34,36 @@ namespace posewatch::learn::internal {
 torch::Tensor SixDToRotmat(const torch::Tensor& six);
 /// Rotation matrices [..., 3, 3] -> 6-D [..., 6] (their first two columns).
 torch::Tensor RotmatToSixD(const torch::Tensor& rotmat);
+
+/// Skinning weights [V,J] in compressed rows: row v's non-zeros are joints[offsets[v] .. offsets[v+1]) with
+/// their weights (int64 offsets [V+1] and joints [nnz], float32 weights [nnz]).
+struct SkinningRows {
+  torch::Tensor offsets;
+  torch::Tensor joints;
+  torch::Tensor weights;
+  int64_t num_joints = 0;
+};
+/// Throws std::invalid_argument unless `weights` is a 2-D float32 CPU tensor.
+SkinningRows CompressSkinningWeights(const torch::Tensor& weights);
+
+/// Linear blend skinning: posed[n,v] = M [x; 1] with M = sum_k w_vk A[n,k], for per-joint transforms A [N,J,12]
+/// (each a row-major 3x4 [R | t]) and rest vertices x [N,V,3]. Differentiable in A and x.
+/// SparseSkinning wants float32 CPU tensors (std::invalid_argument otherwise); DenseSkinning takes any.
+torch::Tensor SparseSkinning(const SkinningRows& rows, const torch::Tensor& A, const torch::Tensor& x);
+torch::Tensor DenseSkinning(const torch::Tensor& weights, const torch::Tensor& A, const torch::Tensor& x);
+
+/// The kinematic chain from local rotations [N,24,3,3] ([:,0] global) and rest joints [N,24,3]: the skinning
+/// transforms A_k = [Rw_k | tw_k - Rw_k J_k] [N,24,12] (row-major 3x4) and the posed joints tw [N,24,3].
+struct ChainOutput {
+  torch::Tensor transforms;
+  torch::Tensor joints;
+};
+/// KinematicChain runs on float32 CPU tensors as one autograd node with hand-written loops, and needs every
+/// parent to precede its children (std::invalid_argument otherwise); KinematicChainByOps is the same through
+/// tensor operations (any device or type). Same values and gradients to float rounding (tested).
+ChainOutput KinematicChain(const std::array<int, 24>& parents, const torch::Tensor& rotmat, const torch::Tensor& J);
+ChainOutput KinematicChainByOps(const std::array<int, 24>& parents, const torch::Tensor& rotmat,
+                                const torch::Tensor& J);
 
 struct TorchBodyOutput {
   torch::Tensor vertices;  ///< [N,V,3] m, model frame, no translation
@@ -52,12 +89,14 @@ class TorchBody {
   int64_t num_vertices_ = 0;
   int64_t num_betas_ = 0;
   std::array<int, 24> parents_{};
+  bool parents_ordered_ = true;  // every parent precedes its children (KinematicChain's condition)
   torch::Tensor v_template_;   // [V,3]
   torch::Tensor shapedirs_;    // [V*3, B]
   torch::Tensor posedirs_;     // [207, V*3] (transposed) or undefined when zero
   torch::Tensor j_template_;   // [24,3]
   torch::Tensor j_shapedirs_;  // [72, B]
   torch::Tensor weights_;      // [V,24]
+  SkinningRows weight_rows_;   // weights_'s non-zeros (CPU); undefined after To(non-CPU)
   torch::Tensor h36m_;         // [17,V] or undefined
 };
 
