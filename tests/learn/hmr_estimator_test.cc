@@ -229,6 +229,47 @@ TEST(TorchBody, FusedKinematicChainRejectsAParentAfterItsChild) {
                std::invalid_argument);
 }
 
+// The training loss's body-model terms (H36M joints, vertices against a ground truth's) and their gradients to the
+// network's outputs, through `body`.
+struct BodyLossGradients {
+  torch::Tensor loss, six, betas;
+};
+BodyLossGradients BodyLoss(const internal::TorchBody& body, const torch::Tensor& six0, const torch::Tensor& betas0,
+                           const torch::Tensor& gt_rot, const torch::Tensor& gt_betas) {
+  torch::Tensor six = six0.clone().requires_grad_(true), betas = betas0.clone().requires_grad_(true);
+  const internal::TorchBodyOutput out = body.Forward(internal::SixDToRotmat(six), betas);
+  torch::Tensor gt;
+  {
+    torch::NoGradGuard no_grad;
+    gt = body.Forward(gt_rot, gt_betas).vertices;
+  }
+  const torch::Tensor j17 = body.RegressH36m(out.vertices);
+  const torch::Tensor loss = (j17 - j17.narrow(1, 0, 1)).norm(2, -1).mean() + (out.vertices - gt).abs().mean() +
+                             out.joints.pow(2).mean();
+  loss.backward();
+  return {loss.detach(), six.grad(), betas.grad()};
+}
+
+TEST(TorchBody, HandWrittenNodesGiveTheTrainingLossAndGradientsOfTensorOperations) {
+  const body::BodyModel& model = body::BodyModel::Builtin();
+  const internal::TorchBody fast(model);
+  const internal::TorchBody reference(model, /*tensor_operations_only=*/true);
+  torch::manual_seed(28);
+  const int64_t n = 6;
+  const torch::Tensor six = torch::randn({n, 24, 6});
+  const torch::Tensor betas = torch::randn({n, 10});
+  const torch::Tensor gt_rot = internal::SixDToRotmat(torch::randn({n, 24, 6}));
+  const torch::Tensor gt_betas = torch::randn({n, 10});
+  const BodyLossGradients a = BodyLoss(fast, six, betas, gt_rot, gt_betas);
+  const BodyLossGradients b = BodyLoss(reference, six, betas, gt_rot, gt_betas);
+  EXPECT_NEAR(a.loss.item<double>(), b.loss.item<double>(), 1e-6 * b.loss.abs().item<double>());
+  const double gs = b.six.abs().max().item<double>(), gb = b.betas.abs().max().item<double>();
+  ASSERT_GT(gs, 0.0);
+  ASSERT_GT(gb, 0.0);
+  EXPECT_LT((a.six - b.six).abs().max().item<double>(), 1e-4 * gs);
+  EXPECT_LT((a.betas - b.betas).abs().max().item<double>(), 1e-4 * gb);
+}
+
 TEST(TorchBody, GradientsReachRotationsAndBetas) {
   internal::TorchBody tb(body::BodyModel::Builtin());
   torch::Tensor six = internal::RotmatToSixD(torch::eye(3).expand({1, 24, 3, 3})).clone().requires_grad_(true);

@@ -358,7 +358,8 @@ torch::Tensor RotmatToSixD(const torch::Tensor& rotmat) {
   return rotmat.narrow(-1, 0, 2).transpose(-1, -2).reshape(sizes);
 }
 
-TorchBody::TorchBody(const body::BodyModel& model) {
+TorchBody::TorchBody(const body::BodyModel& model, bool tensor_operations_only)
+    : tensor_operations_only_(tensor_operations_only) {
   const body::BodyModelData& d = model.data();
   num_vertices_ = model.num_vertices();
   num_betas_ = model.num_betas();
@@ -421,12 +422,12 @@ TorchBodyOutput TorchBody::Forward(const torch::Tensor& rotmat, const torch::Ten
   }
   v = v.reshape({n, V, 3});
   // 5-6. Kinematic chain: world rotations and joint positions, then A_k = [R_w | t_w - R_w J_k].
-  const bool fused = parents_ordered_ && rotmat.device().is_cpu() && rotmat.scalar_type() == torch::kFloat32 &&
+  const bool fused = !tensor_operations_only_ && parents_ordered_ && rotmat.device().is_cpu() && rotmat.scalar_type() == torch::kFloat32 &&
                      J.scalar_type() == torch::kFloat32;
   const ChainOutput chain = fused ? KinematicChain(parents_, rotmat, J) : KinematicChainByOps(parents_, rotmat, J);
   const torch::Tensor& A = chain.transforms;
   // 7. Skinning: M_v = sum_k w_vk A_k, v' = M_v [v; 1].
-  const bool sparse = weight_rows_.offsets.defined() && A.device().is_cpu() && A.scalar_type() == torch::kFloat32 &&
+  const bool sparse = !tensor_operations_only_ && weight_rows_.offsets.defined() && A.device().is_cpu() && A.scalar_type() == torch::kFloat32 &&
                       v.scalar_type() == torch::kFloat32;
   const torch::Tensor posed = sparse ? SparseSkinning(weight_rows_, A, v) : DenseSkinning(weights_, A, v);
   return {posed, chain.joints};

@@ -73,7 +73,8 @@ struct TorchBodyOutput {
 class TorchBody {
  public:
   /// Copies the model's arrays (float32, CPU). The model must have the "h36m" regressor for RegressH36m.
-  explicit TorchBody(const body::BodyModel& model);
+  /// `tensor_operations_only`: never the hand-written nodes (the reference the tests compare them with).
+  explicit TorchBody(const body::BodyModel& model, bool tensor_operations_only = false);
 
   /// rotmat [N,24,3,3] local rotations ([:,0] global), betas [N,B'] with B' <= num_betas (missing ones 0).
   TorchBodyOutput Forward(const torch::Tensor& rotmat, const torch::Tensor& betas) const;
@@ -90,6 +91,7 @@ class TorchBody {
   int64_t num_betas_ = 0;
   std::array<int, 24> parents_{};
   bool parents_ordered_ = true;  // every parent precedes its children (KinematicChain's condition)
+  bool tensor_operations_only_ = false;
   torch::Tensor v_template_;   // [V,3]
   torch::Tensor shapedirs_;    // [V*3, B]
   torch::Tensor posedirs_;     // [207, V*3] (transposed) or undefined when zero
