@@ -65,7 +65,9 @@ class SparseSkinningFunction : public torch::autograd::Function<SparseSkinningFu
       for (int64_t i = begin; i < end; ++i) {
         BlendTransform(off, jt, wt, a + b * J * 12, v, m);
         const float* p = xp + 3 * i;
-        for (int r = 0; r < 3; ++r) out[3 * i + r] = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
+        for (int r = 0; r < 3; ++r) {
+          out[3 * i + r] = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
+        }
         if (++v == V) {
           v = 0;
           ++b;
@@ -422,13 +424,13 @@ TorchBodyOutput TorchBody::Forward(const torch::Tensor& rotmat, const torch::Ten
   }
   v = v.reshape({n, V, 3});
   // 5-6. Kinematic chain: world rotations and joint positions, then A_k = [R_w | t_w - R_w J_k].
-  const bool fused = !tensor_operations_only_ && parents_ordered_ && rotmat.device().is_cpu() && rotmat.scalar_type() == torch::kFloat32 &&
-                     J.scalar_type() == torch::kFloat32;
+  const bool fused = !tensor_operations_only_ && parents_ordered_ && rotmat.device().is_cpu() &&
+                     rotmat.scalar_type() == torch::kFloat32 && J.scalar_type() == torch::kFloat32;
   const ChainOutput chain = fused ? KinematicChain(parents_, rotmat, J) : KinematicChainByOps(parents_, rotmat, J);
   const torch::Tensor& A = chain.transforms;
   // 7. Skinning: M_v = sum_k w_vk A_k, v' = M_v [v; 1].
-  const bool sparse = !tensor_operations_only_ && weight_rows_.offsets.defined() && A.device().is_cpu() && A.scalar_type() == torch::kFloat32 &&
-                      v.scalar_type() == torch::kFloat32;
+  const bool sparse = !tensor_operations_only_ && weight_rows_.offsets.defined() && A.device().is_cpu() &&
+                      A.scalar_type() == torch::kFloat32 && v.scalar_type() == torch::kFloat32;
   const torch::Tensor posed = sparse ? SparseSkinning(weight_rows_, A, v) : DenseSkinning(weights_, A, v);
   return {posed, chain.joints};
 }
