@@ -37,12 +37,6 @@ constexpr KindKey kKindKeys[] = {{ModelKind::kAtom, "posewatch_metadata"},
                                  {ModelKind::kSegmenter, "posewatch_segmenter_metadata"},
                                  {ModelKind::kProbe, "posewatch_probe_metadata"}};
 
-std::string ShapeText(const std::vector<int64_t>& shape) {
-  std::string s = "[";
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? "," : "") + std::to_string(shape[i]);
-  return s + "]";
-}
-
 // A graph under construction with its interface and metadata.
 struct Export {
   ::onnx::ModelProto model;
