@@ -1,6 +1,7 @@
 # tests/scripts: pytest suites of the helper scripts in scripts/. Debian's interpreter, which has python3-pytest;
 # skipped with a warning where it lacks pytest. monitor-diagnostics.py also needs numpy (python3-numpy); its suite is
-# skipped with a warning where that is missing, so that the stdlib scripts are still tested.
+# skipped with a warning where that is missing, so that the stdlib scripts are still tested (so are rejection_outcome
+# and compare_estimators).
 set(_pw_script_python /usr/bin/python3)
 execute_process(COMMAND ${_pw_script_python} -c "import pytest" RESULT_VARIABLE _pw_script_py_ok OUTPUT_QUIET ERROR_QUIET)
 if(NOT _pw_script_py_ok EQUAL 0)
@@ -24,3 +25,4 @@ if(NOT _pw_script_np_ok EQUAL 0)
 endif()
 pw_add_script_test(monitor_diagnostics)
 pw_add_script_test(rejection_outcome)
+pw_add_script_test(compare_estimators)
