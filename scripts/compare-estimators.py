@@ -7,18 +7,22 @@ Usage (README "Mixed precision", the demo's schedule): every network predicts th
     posewatch synth --domain studio --sequences 150 --frames 4 --seed 1 --estimator A1.pt --out eval/A1
     posewatch losses --data eval/A1 --out eval/A1.csv
     ...
-    /usr/bin/python3 scripts/compare-estimators.py --run A=eval/A1:eval/A1.csv --run A=eval/A2:eval/A2.csv \\
-        --run B=eval/B1:eval/B1.csv --run B=eval/B2:eval/B2.csv [--bootstrap 1000] [--seed 0]
+    /usr/bin/python3 scripts/compare-estimators.py --run A@1=eval/A1:eval/A1.csv --run A@2=eval/A2:eval/A2.csv \\
+        --run B@1=eval/B1:eval/B1.csv --run B@2=eval/B2:eval/B2.csv [--bootstrap 1000] [--seed 0]
 
-Each --run is RECIPE=SPLIT_DIR:LOSSES_CSV; several runs of one recipe are networks trained with different seeds
-(or anything else the recipe leaves free). Prints markdown:
+Each --run is RECIPE[@KEY]=SPLIT_DIR:LOSSES_CSV; several runs of one recipe are networks trained with different
+seeds (or anything else the recipe leaves free). KEY (the training seed, say) pairs runs across recipes: a seed
+that is hard for one recipe is often hard for the others, and pairing takes that out of the difference. Prints
+markdown:
   - per run: N, sequences, median MPJPE with a 95 % percentile bootstrap interval over sequences (frames of one
     sequence are not independent; `seq_id` of SPLIT_DIR/dataset.npz), mean;
   - per recipe: the mean of its runs' medians, the spread between runs (standard deviation, range), and an interval
     that resamples both the runs (within the recipe) and the sequences — on a short schedule one run's float
     rounding moves the median by many mm, so the runs' spread, not the split's, is usually the wider part;
   - per recipe after the first: its mean median minus the first recipe's, with the same two-level interval (the
-    sequences resampled once for both: every run saw the same frames).
+    sequences resampled once for both: every run saw the same frames); when both recipes have one run for each of
+    the same KEYs, the difference is paired: the mean over keys of the two runs' difference, the keys resampled
+    together.
 
 Why the same frames: a recipe judged on each run's own held-out renders mixes the recipe with the difficulty of
 the renders its seed drew (one seed's 500 held-out renders read ~20 mm harder than another's for every network);
@@ -40,14 +44,15 @@ class InputError(Exception):
 
 
 def parse_run(text):
-    recipe, sep, rest = text.partition("=")
+    head, sep, rest = text.partition("=")
     split, sep2, losses = rest.rpartition(":")
-    if not sep or not sep2 or not recipe or not split or not losses:
-        raise InputError(f"--run '{text}': expected RECIPE=SPLIT_DIR:LOSSES_CSV")
-    return recipe, split, losses
+    recipe, at, key = head.partition("@")
+    if not sep or not sep2 or not recipe or not split or not losses or (at and not key):
+        raise InputError(f"--run '{text}': expected RECIPE[@KEY]=SPLIT_DIR:LOSSES_CSV")
+    return recipe, key, split, losses
 
 
-def read_run(recipe, split, losses):
+def read_run(recipe, key, split, losses):
     import numpy as np
     ds_path = os.path.join(split, "dataset.npz")
     if not os.path.isfile(ds_path):
@@ -72,8 +77,8 @@ def read_run(recipe, split, losses):
                              "samples")
         if r["mpjpe_mm"] != "":
             mpjpe[i] = float(r["mpjpe_mm"])
-    return {"recipe": recipe, "name": os.path.basename(os.path.normpath(split)), "seq": seq, "imgname": names,
-            "mpjpe": mpjpe}
+    return {"recipe": recipe, "key": key, "name": os.path.basename(os.path.normpath(split)), "seq": seq,
+            "imgname": names, "mpjpe": mpjpe}
 
 
 class RunMedian:
@@ -108,6 +113,16 @@ def interval(draws):
     return float(np.percentile(d, 2.5)), float(np.percentile(d, 97.5))
 
 
+def paired_runs(runs, first, other):
+    """[(index in first, index in other)] by KEY when both recipes have exactly one run per key, the same keys;
+    else None (the difference is then unpaired)."""
+    a = {runs[i]["key"]: i for i in first}
+    o = {runs[i]["key"]: i for i in other}
+    if "" in a or "" in o or len(a) != len(first) or len(o) != len(other) or set(a) != set(o):
+        return None
+    return [(a[k], o[k]) for k in sorted(a)]
+
+
 def compare(runs, b, seed):
     import numpy as np
     first = runs[0]
@@ -128,9 +143,12 @@ def compare(runs, b, seed):
             recipes.append(r["recipe"])
     members = {k: [i for i, r in enumerate(runs) if r["recipe"] == k] for k in recipes}
 
+    pairs = {k: paired_runs(runs, members[recipes[0]], members[k]) for k in recipes[1:]}
+
     rng = np.random.default_rng(seed)
     run_draws = [[] for _ in runs]
     recipe_draws = {k: [] for k in recipes}
+    diff_draws = {k: [] for k in recipes[1:]}
     for _ in range(b):
         w = np.bincount(rng.integers(0, S, S), minlength=S)
         values = [m(w) for m in medians]
@@ -139,6 +157,12 @@ def compare(runs, b, seed):
         for k in recipes:
             pick = rng.choice(members[k], len(members[k]))
             recipe_draws[k].append(float(np.mean([values[i] for i in pick])))
+        for k in recipes[1:]:
+            if pairs[k] is None:
+                diff_draws[k].append(recipe_draws[k][-1] - recipe_draws[recipes[0]][-1])
+            else:
+                pick = rng.integers(0, len(pairs[k]), len(pairs[k]))
+                diff_draws[k].append(float(np.mean([values[pairs[k][j][1]] - values[pairs[k][j][0]] for j in pick])))
 
     out = []
     out.append(f"{len(runs)} runs, {len(recipes)} recipes; the same {len(first['seq'])} frames of {S} sequences; "
@@ -152,7 +176,8 @@ def compare(runs, b, seed):
         point.append(p)
         lo, hi = interval(run_draws[i])
         n = int(np.sum(~np.isnan(r["mpjpe"])))
-        out.append(f"| {r['recipe']} | {r['name']} | {n} | {p:.1f} [{lo:.1f}, {hi:.1f}] | "
+        label = r["name"] + (f" ({r['key']})" if r["key"] else "")
+        out.append(f"| {r['recipe']} | {label} | {n} | {p:.1f} [{lo:.1f}, {hi:.1f}] | "
                    f"{np.nanmean(r['mpjpe']):.1f} |")
     out.append("")
     out.append("| recipe | runs | mean of the runs' medians (mm) [95 % over runs and sequences] | between runs: sd, "
@@ -166,9 +191,14 @@ def compare(runs, b, seed):
         if k == recipes[0]:
             diff = "—"
         else:
-            base = float(np.mean([point[i] for i in members[recipes[0]]]))
-            dlo, dhi = interval(np.asarray(recipe_draws[k]) - np.asarray(recipe_draws[recipes[0]]))
-            diff = f"{mean - base:+.1f} [{dlo:+.1f}, {dhi:+.1f}]"
+            if pairs[k] is None:
+                d = mean - float(np.mean([point[i] for i in members[recipes[0]]]))
+                how = ""
+            else:
+                d = float(np.mean([point[j] - point[i] for i, j in pairs[k]]))
+                how = f", paired by {len(pairs[k])} keys"
+            dlo, dhi = interval(diff_draws[k])
+            diff = f"{d:+.1f} [{dlo:+.1f}, {dhi:+.1f}]{how}"
         sd_text = "—" if math.isnan(sd) else f"{sd:.1f}"
         out.append(f"| {k} | {len(vals)} | {mean:.1f} [{lo:.1f}, {hi:.1f}] | {sd_text}, {min(vals):.1f}–{max(vals):.1f} "
                    f"| {diff} |")
@@ -177,13 +207,13 @@ def compare(runs, b, seed):
 
 def main(argv):
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--run", action="append", default=[], help="RECIPE=SPLIT_DIR:LOSSES_CSV (repeatable)")
+    ap.add_argument("--run", action="append", default=[], help="RECIPE[@KEY]=SPLIT_DIR:LOSSES_CSV (repeatable)")
     ap.add_argument("--bootstrap", type=int, default=1000, help="bootstrap replicates (default 1000)")
     ap.add_argument("--seed", type=int, default=0, help="seed of the resampling (default 0)")
     a = ap.parse_args(argv)
     try:
         if not a.run:
-            raise InputError("--run: expected at least one RECIPE=SPLIT_DIR:LOSSES_CSV")
+            raise InputError("--run: expected at least one RECIPE[@KEY]=SPLIT_DIR:LOSSES_CSV")
         if a.bootstrap < 1:
             raise InputError(f"--bootstrap: expected at least 1, found {a.bootstrap}")
         runs = [read_run(*parse_run(t)) for t in a.run]

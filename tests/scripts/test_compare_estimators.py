@@ -88,7 +88,7 @@ def test_runs_on_different_frames_are_refused(tmp_path):
 
 
 def test_bad_arguments_exit_2_naming_them(tmp_path):
-    assert "expected RECIPE=SPLIT_DIR:LOSSES_CSV" in run(["--run", "nonsense"]).stderr
+    assert "expected RECIPE[@KEY]=SPLIT_DIR:LOSSES_CSV" in run(["--run", "nonsense"]).stderr
     r = run(["--run", f"A={tmp_path}/missing:{tmp_path}/missing.csv"])
     assert r.returncode == 2 and "dataset.npz: no such file" in r.stderr
     d = tmp_path / "s"
@@ -98,3 +98,25 @@ def test_bad_arguments_exit_2_naming_them(tmp_path):
     r = run(["--run", f"A={d}:{tmp_path}/bad.csv"])
     assert r.returncode == 2 and "expected the columns 'index' and 'mpjpe_mm'" in r.stderr
     assert run([]).returncode == 2
+
+
+def test_runs_keyed_alike_are_compared_in_pairs(tmp_path):
+    # Seed 2 is hard for both recipes; B is 5 mm better than A on every frame of every seed.
+    rng = np.random.default_rng(0)
+    seq = list(np.arange(80) // 4)
+    base = {1: rng.uniform(60, 160, 80), 2: rng.uniform(120, 260, 80)}
+    args = []
+    for key, v in base.items():
+        args += ["--run", f"A@{key}=" + write_run(tmp_path, f"a{key}", list(v), seq)]
+        args += ["--run", f"B@{key}=" + write_run(tmp_path, f"b{key}", list(v - 5.0), seq)]
+    paired = run(args + ["--bootstrap", "300"])
+    assert paired.returncode == 0, paired.stderr
+    assert row(paired.stdout, "A | a1 (1)")[1] == "a1 (1)"
+    assert row(paired.stdout, "B | 2")[4] == "-5.0 [-5.0, -5.0], paired by 2 keys"
+    # Without keys the same runs are compared as two independent samples: the seeds' spread widens the interval.
+    unkeyed = [a.replace("@1=", "=").replace("@2=", "=") for a in args]
+    loose = run(unkeyed + ["--bootstrap", "300"])
+    cell = row(loose.stdout, "B | 2")[4]
+    assert cell.startswith("-5.0 [") and "paired" not in cell
+    lo, hi = (float(x) for x in cell.split("[")[1].split("]")[0].split(","))
+    assert hi - lo > 20.0
