@@ -248,7 +248,8 @@ void BM_AugmentExample(benchmark::State& state) {
 }
 BENCHMARK(BM_AugmentExample)->Unit(benchmark::kMillisecond)->UseRealTime();
 
-// The built-in segmenter on one 224 RGB crop (resize in and out included). Args: input size, precision.
+// The built-in segmenter on one 224 RGB crop (resize in and out included). Args: input size, precision, layout
+// (1 = the model's own: in bf16 its activations channels-last; 0 = NCHW).
 void BM_SegmenterInference(benchmark::State& state) {
   ConfigureTorchThreads();
   SegmenterArchitecture a;
@@ -259,18 +260,25 @@ void BM_SegmenterInference(benchmark::State& state) {
     return;
   }
   model->set_precision(PrecisionArg(state.range(1)));
+  SegmenterAccess::impl(*model).net->bf16_channels_last = state.range(2) != 0;
   cv::Mat crop(224, 224, CV_8UC3);
   cv::randu(crop, 0, 255);
   const std::vector<cv::Mat> in = {crop};
   for (int i = 0; i < 3; ++i) benchmark::DoNotOptimize(model->PersonProbability(in));
   for (auto _ : state) benchmark::DoNotOptimize(model->PersonProbability(in));
   state.SetLabel(std::to_string(a.input_size) + " px, " + std::to_string(model->NumParameters()) + " parameters, " +
-                 std::string(ToString(model->precision())));
+                 std::string(ToString(model->precision())) + (state.range(2) != 0 ? "" : ", NCHW"));
 }
-BENCHMARK(BM_SegmenterInference)->Args({96, 0})->Args({96, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SegmenterInference)
+    ->Args({96, 0, 1})
+    ->Args({96, 1, 0})
+    ->Args({96, 1, 1})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // One segmenter optimisation step (forward, binary cross-entropy, backward, AdamW) on a batch of 16 at the
-// default input size. Args: precision.
+// default input size. Args: precision, layout (0 = NCHW throughout; 1 = the model's own: in bf16 its activations
+// channels-last; 2 = its weights channels-last too, as the ResNet trainers do).
 void BM_SegmenterTrainStep(benchmark::State& state) {
   ConfigureTorchThreads();
   const SegmenterArchitecture a;
@@ -279,6 +287,9 @@ void BM_SegmenterTrainStep(benchmark::State& state) {
   model->set_precision(PrecisionArg(state.range(0)));
   internal::SegNetImpl& net = *SegmenterAccess::impl(*model).net;
   net.train();
+  const int64_t layout = state.range(1);
+  net.bf16_channels_last = layout != 0;
+  if (layout == 2) internal::SetConvolutionLayout(net, torch::MemoryFormat::ChannelsLast);
   torch::optim::AdamW opt(net.parameters(), torch::optim::AdamWOptions(4e-3).weight_decay(1e-4));
   const int64_t b = 16;
   torch::manual_seed(2);
@@ -294,9 +305,16 @@ void BM_SegmenterTrainStep(benchmark::State& state) {
   step();
   for (auto _ : state) benchmark::DoNotOptimize(step());
   state.SetItemsProcessed(state.iterations() * b);
-  state.SetLabel(std::to_string(a.input_size) + " px, batch 16, " + std::string(ToString(model->precision())));
+  state.SetLabel(std::to_string(a.input_size) + " px, batch 16, " + std::string(ToString(model->precision())) +
+                 (layout == 0 ? ", NCHW" : layout == 1 ? ", bf16 activations channels-last" : ", weights channels-last"));
 }
-BENCHMARK(BM_SegmenterTrainStep)->Arg(0)->Arg(1)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_SegmenterTrainStep)
+    ->Args({0, 0})
+    ->Args({1, 0})
+    ->Args({1, 1})
+    ->Args({1, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 }  // namespace
 }  // namespace posewatch::learn

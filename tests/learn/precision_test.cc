@@ -405,6 +405,48 @@ TEST(Bf16Segmenter, ProbabilitiesAgreeWithFp32) {
   EXPECT_LT(worst, kSegmenterTolerance);
 }
 
+TEST(Bf16Segmenter, AutoIsBf16WhereTheCpuHasItAndFp32WhereNot) {
+  SegmenterArchitecture arch;
+  arch.input_size = 32;
+  arch.base_width = 8;
+  auto model = SegmenterModel::Create(arch, 19);
+  ASSERT_TRUE(model.ok());
+  model->set_precision(Precision::kAuto);
+  EXPECT_EQ(model->precision(), Bf16Available() ? Precision::kBf16 : Precision::kFp32);
+  ScopedEnv env("POSEWATCH_DISABLE_BF16", "1");
+  model->set_precision(Precision::kAuto);
+  EXPECT_EQ(model->precision(), Precision::kFp32);
+  model->set_precision(Precision::kBf16);
+  EXPECT_EQ(model->precision(), Precision::kFp32);
+}
+
+TEST(Bf16Segmenter, ChannelsLastActivationsGiveTheNchwLogits) {
+  SKIP_WITHOUT_BF16();
+  ConfigureTorchThreads(1);
+  SegmenterArchitecture arch;
+  arch.input_size = 64;
+  arch.base_width = 8;
+  auto model = SegmenterModel::Create(arch, 17);
+  ASSERT_TRUE(model.ok());
+  model->set_precision(Precision::kBf16);
+  internal::SegNetImpl& net = *SegmenterAccess::impl(*model).net;
+  torch::manual_seed(18);
+  RandomiseBatchNorms(net);
+  net.eval();
+  const torch::Tensor x = torch::rand({2, 3, 64, 64});
+  torch::NoGradGuard no_grad;
+  net.bf16_channels_last = false;
+  const torch::Tensor nchw = net.forward(x);
+  net.bf16_channels_last = true;
+  const torch::Tensor nhwc = net.forward(x);
+  // The caller reads the logits as a dense [B,1,S,S] buffer, whatever layout ran inside.
+  EXPECT_TRUE(nhwc.is_contiguous());
+  EXPECT_EQ(nhwc.sizes(), nchw.sizes());
+  const double worst = (torch::sigmoid(nhwc) - torch::sigmoid(nchw)).abs().max().item<double>();
+  RecordProperty("segmenter_layout_max", std::to_string(worst));
+  EXPECT_LT(worst, kSegmenterTolerance);
+}
+
 TEST(Bf16Segmenter, TrainingStepRunsAndKeepsFloat32Weights) {
   SKIP_WITHOUT_BF16();
   ConfigureTorchThreads(1);

@@ -70,9 +70,9 @@ class SegmenterModel {
   const SegmenterInfo& info() const;
   SegmenterInfo& mutable_info();
   int64_t NumParameters() const;
-  /// The arithmetic of PersonProbability and of training's forward (learn/precision.h): kBf16 where the CPU has
-  /// it, else kFp32; kAuto is kFp32 for the segmenter (bf16 measured slower for it). Default kFp32. Not thread-safe against concurrent
-  /// PersonProbability calls. precision() is the resolved one.
+  /// The arithmetic of PersonProbability and of training's forward (learn/precision.h): kBf16 and kAuto are bf16
+  /// (activations channels-last) where the CPU has it, else kFp32. Default kFp32. Not thread-safe against
+  /// concurrent PersonProbability calls. precision() is the resolved one.
   void set_precision(Precision precision);
   Precision precision() const;
 

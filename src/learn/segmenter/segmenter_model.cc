@@ -144,10 +144,9 @@ base::StatusOr<SegmenterModel> SegmenterModel::Create(const SegmenterArchitectur
 }
 
 void SegmenterModel::set_precision(Precision precision) {
-  // kAuto is float32 for this network: its narrow U-Net at 96 px ran slower in bf16 than in float32 on oneDNN 2.6
-  // (inference and training, bench_learn BM_Segmenter*), the format conversions costing more than the
-  // convolutions save. An explicit kBf16 still gets bf16.
-  impl_->net->bf16 = precision != Precision::kAuto && ResolvePrecision(precision) == Precision::kBf16;
+  // kAuto is bf16 where the CPU has it, as for the other networks: with its activations channels-last the U-Net
+  // is faster in bf16 than in float32 (bench_learn BM_Segmenter*); in NCHW it was slower.
+  impl_->net->bf16 = ResolvePrecision(precision) == Precision::kBf16;
 }
 
 Precision SegmenterModel::precision() const { return impl_->net->bf16 ? Precision::kBf16 : Precision::kFp32; }

@@ -52,8 +52,12 @@ struct SegNetImpl : nn::Module {
   }
   // With `bf16`, everything after the input normalisation runs under bf16 autocast (learn/precision.h); the
   // logits come back float32, so the losses and probabilities stay float32.
+  // In bf16 the activations are channels-last (NHWC), where oneDNN's bf16 convolutions run natively; in NCHW
+  // every convolution of this narrow network reorders its activations, which made bf16 slower than float32. The
+  // weights keep their layout (they are small, and readers of the weights expect the default one).
   torch::Tensor forward(torch::Tensor x) {
     x = (x - mean) / stddev;
+    if (bf16 && bf16_channels_last) x = x.contiguous(torch::MemoryFormat::ChannelsLast);
     ScopedAutocast autocast(bf16);
     torch::Tensor s0 = e0b->forward(e0a->forward(x));
     torch::Tensor s1 = e1b->forward(e1a->forward(s0));
@@ -62,10 +66,12 @@ struct SegNetImpl : nn::Module {
     torch::Tensor y = d2->forward(torch::cat({Up(s3, s2), s2}, 1));
     y = d1->forward(torch::cat({Up(y, s1), s1}, 1));
     y = d0->forward(torch::cat({Up(y, s0), s0}, 1));
-    return head->forward(y).to(torch::kFloat32);  // [B,1,S,S] logits
+    return head->forward(y).to(torch::kFloat32).contiguous();  // [B,1,S,S] logits
   }
   /// The model's precision (not part of the weights or the file).
   bool bf16 = false;
+  /// With bf16, the activations in channels-last (above). Off only to measure what the layout is worth.
+  bool bf16_channels_last = true;
   ConvBnRelu e0a{nullptr}, e0b{nullptr}, e1a{nullptr}, e1b{nullptr}, e2a{nullptr}, e2b{nullptr}, e3a{nullptr},
       e3b{nullptr}, d2{nullptr}, d1{nullptr}, d0{nullptr};
   nn::Conv2d head{nullptr};
