@@ -93,7 +93,7 @@ TEST(DemoCli, DryRunLearnedTrainsTheEstimatorFirstAndSynthUsesItForTheEvaluation
   const std::string model = out + "/models/estimator.pt";
   const size_t train = r.out.find("train-estimator --out " + model);
   ASSERT_NE(train, std::string::npos) << r.out;
-  EXPECT_NE(r.out.find("--samples 5000 --epochs 12 --time-budget 660 --lr 0.0012 --clip-grad-norm 0"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("--samples 5000 --epochs 15 --time-budget 780 --lr 0.0012 --clip-grad-norm 0"), std::string::npos) << r.out;
   // The quick preset trains the paper's ATOM and the probes; the ablations are the full preset's.
   EXPECT_NE(r.out.find("--arch paper --ablation none"), std::string::npos) << r.out;
   EXPECT_EQ(r.out.find("--ablation noAug"), std::string::npos) << r.out;

@@ -71,17 +71,20 @@ struct Preset {
 
 // quick: the CPU default; a 2 000-sample studio split (ATOM trains on its first 1 000) and 800 street samples.
 // The whole demo must fit 18 minutes on a 2-core CPU. The estimator is what the rest is judged on, so it gets
-// the largest share: 5 000 renders, 12 epochs within a 660 s optimisation budget (its learning-rate schedule is
-// fitted to the budget), in bf16 where the CPU has it, at a 1.2e-3 peak learning rate without clipping: on so
-// short a schedule the network under-fits (training and held-out errors are equal), and the higher rate took
-// the held-out median from 128 mm (10 epochs at 6e-4) to 107 mm (README "What the demo's short schedule
-// reaches"). ATOM's three ablations (Table II) would cost as much again and are trained by the full preset only. `train-estimator`'s own defaults are the longer schedule that
-// meets the accuracy goal; `demo --estimator FILE.pt` watches such a model instead.
+// the largest share: 5 000 renders, 15 epochs within a 780 s optimisation budget (its learning-rate schedule is
+// fitted to the budget, so a slower CPU trains fewer steps rather than overrunning), in bf16 where the CPU has
+// it, at a 1.2e-3 peak learning rate without clipping. On so short a schedule the network under-fits (its
+// training error is as high as its held-out one): the higher rate took the held-out median from 128 mm (10 epochs
+// at 6e-4) to 107 mm, and 15 epochs rather than 12 lowered the mean of four seeds' medians on a common split by
+// 6 mm — within the runs' spread, which is tens of mm (README "What the demo's short schedule reaches"). ATOM's
+// three ablations (Table II) would cost as much again and are trained by the full preset only.
+// `train-estimator`'s own defaults are the longer schedule that meets the accuracy goal; `demo --estimator
+// FILE.pt` watches such a model instead.
 Preset QuickPreset() {
   Preset p;
   p.estimator.samples = 5000;
-  p.estimator.epochs = 12;
-  p.estimator.time_budget_s = 660;
+  p.estimator.epochs = 15;
+  p.estimator.time_budget_s = 780;
   p.estimator.learning_rate = 1.2e-3;
   p.estimator.gradient_clip_norm = 0;  // the schedule above was measured without clipping
   p.studio_sequences = 100;
