@@ -75,8 +75,8 @@ struct Preset {
 // fitted to the budget, so a slower CPU trains fewer steps rather than overrunning), in bf16 where the CPU has
 // it, at a 1.2e-3 peak learning rate without clipping. On so short a schedule the network under-fits (its
 // training error is as high as its held-out one): the higher rate took the held-out median from 128 mm (10 epochs
-// at 6e-4) to 107 mm, and 15 epochs rather than 12 lowered the mean of four seeds' medians on a common split by
-// 6 mm — within the runs' spread, which is tens of mm (README "What the demo's short schedule reaches"). ATOM's
+// at 6e-4) to 107 mm, and 15 epochs rather than 12 lowered the mean of five seeds' medians on a common split by
+// 5 mm — within the runs' spread, which is tens of mm (README "What the demo's short schedule reaches"). ATOM's
 // three ablations (Table II) would cost as much again and are trained by the full preset only.
 // `train-estimator`'s own defaults are the longer schedule that meets the accuracy goal; `demo --estimator
 // FILE.pt` watches such a model instead.
