@@ -381,13 +381,20 @@ TEST(Bf16Hmr, TheBf16RegressorAgreesWithFp32AndFollowsTheWeights) {
   EXPECT_GT((before[0].vertices - after[0].vertices).cwiseAbs().maxCoeff(), 0.0f);
 }
 
+// The small built-in segmenter these tests use (base width 8) at `size` px, in `precision`.
+base::StatusOr<SegmenterModel> TinySegmenter(int size, uint64_t seed, Precision precision) {
+  SegmenterArchitecture arch;
+  arch.input_size = size;
+  arch.base_width = 8;
+  POSEWATCH_ASSIGN_OR_RETURN(SegmenterModel model, SegmenterModel::Create(arch, seed));
+  model.set_precision(precision);
+  return model;
+}
+
 TEST(Bf16Segmenter, ProbabilitiesAgreeWithFp32) {
   SKIP_WITHOUT_BF16();
   ConfigureTorchThreads(1);
-  SegmenterArchitecture arch;
-  arch.input_size = 64;
-  arch.base_width = 8;
-  auto model = SegmenterModel::Create(arch, 12);
+  auto model = TinySegmenter(64, 12, Precision::kFp32);
   ASSERT_TRUE(model.ok());
   torch::manual_seed(13);
   RandomiseBatchNorms(*SegmenterAccess::impl(*model).net);
@@ -406,12 +413,8 @@ TEST(Bf16Segmenter, ProbabilitiesAgreeWithFp32) {
 }
 
 TEST(Bf16Segmenter, AutoIsBf16WhereTheCpuHasItAndFp32WhereNot) {
-  SegmenterArchitecture arch;
-  arch.input_size = 32;
-  arch.base_width = 8;
-  auto model = SegmenterModel::Create(arch, 19);
+  auto model = TinySegmenter(32, 19, Precision::kAuto);
   ASSERT_TRUE(model.ok());
-  model->set_precision(Precision::kAuto);
   EXPECT_EQ(model->precision(), Bf16Available() ? Precision::kBf16 : Precision::kFp32);
   ScopedEnv env("POSEWATCH_DISABLE_BF16", "1");
   model->set_precision(Precision::kAuto);
@@ -423,12 +426,8 @@ TEST(Bf16Segmenter, AutoIsBf16WhereTheCpuHasItAndFp32WhereNot) {
 TEST(Bf16Segmenter, ChannelsLastActivationsGiveTheNchwLogits) {
   SKIP_WITHOUT_BF16();
   ConfigureTorchThreads(1);
-  SegmenterArchitecture arch;
-  arch.input_size = 64;
-  arch.base_width = 8;
-  auto model = SegmenterModel::Create(arch, 17);
+  auto model = TinySegmenter(64, 17, Precision::kBf16);
   ASSERT_TRUE(model.ok());
-  model->set_precision(Precision::kBf16);
   internal::SegNetImpl& net = *SegmenterAccess::impl(*model).net;
   torch::manual_seed(18);
   RandomiseBatchNorms(net);
@@ -450,12 +449,8 @@ TEST(Bf16Segmenter, ChannelsLastActivationsGiveTheNchwLogits) {
 TEST(Bf16Segmenter, TrainingStepRunsAndKeepsFloat32Weights) {
   SKIP_WITHOUT_BF16();
   ConfigureTorchThreads(1);
-  SegmenterArchitecture arch;
-  arch.input_size = 32;
-  arch.base_width = 8;
-  auto model = SegmenterModel::Create(arch, 15);
+  auto model = TinySegmenter(32, 15, Precision::kBf16);
   ASSERT_TRUE(model.ok());
-  model->set_precision(Precision::kBf16);
   internal::SegNetImpl& net = *SegmenterAccess::impl(*model).net;
   net.train();
   torch::optim::AdamW opt(net.parameters(), torch::optim::AdamWOptions(1e-2));
