@@ -5,6 +5,7 @@
 //   build/bin/bench_learn --benchmark_filter=AtomInference
 //   build/bin/bench_learn --benchmark_filter='Atom(Inference|TrainStep)|Segmenter'   # fp32 and bf16 side by side
 //   build/bin/bench_learn --benchmark_filter=AtomTrainStepFp32VsBf16   # both steps in turn in one run: their ratio
+//   build/bin/bench_learn --benchmark_filter=ConvolutionLayout         # NCHW against channels-last per stage
 //
 // The last argument of the network benchmarks is the precision: 0 = fp32, 1 = bf16 (learn/precision.h; without
 // AVX-512 BF16 the bf16 rows run in fp32 and the label says so).
@@ -20,6 +21,7 @@
 
 #include "interleaved_times.h"
 #include "learn/nn/atom_net.h"
+#include "learn/nn/autocast.h"
 #include "learn/nn/channels_last.h"
 #include "learn/segmenter/segmenter_net.h"
 #include "learn/training/fused_adamw.h"
@@ -176,6 +178,44 @@ void BM_AtomTrainStepFp32VsBf16(benchmark::State& state) {
   state.SetLabel(StepLabel(a, b) + fp32.Label() + " vs " + bf16.Label());
 }
 BENCHMARK(BM_AtomTrainStepFp32VsBf16)->Args({0, 128, 32})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(20.0);
+
+// One 3 x 3 convolution (stride 1, padding 1, C -> C channels, batch 32, S x S maps) forward and backward (input
+// and weight gradients) under bf16 autocast, in NCHW (layout 0) or channels-last (1): the measurement behind
+// SetConvolutionLayout's choice (learn/nn/channels_last.h) of NCHW for a ResNet's last stage. The rows are the
+// stages of ResNet-18 at 128 px (64 ch 32 x 32 ... 512 ch 4 x 4) and the last stage at 96, 160 and 224 px.
+// Args: channels, side, layout, precision (0 = fp32, 1 = bf16).
+void BM_ConvolutionLayout(benchmark::State& state) {
+  ConfigureTorchThreads();
+  const int64_t C = state.range(0), S = state.range(1);
+  const torch::MemoryFormat format =
+      state.range(2) != 0 ? torch::MemoryFormat::ChannelsLast : torch::MemoryFormat::Contiguous;
+  const Precision precision = ResolvePrecision(state.range(3) != 0 ? Precision::kBf16 : Precision::kFp32);
+  torch::manual_seed(5);
+  const torch::Tensor weight = (torch::randn({C, C, 3, 3}) * 0.02).contiguous(format).requires_grad_(true);
+  const torch::Tensor input = torch::randn({32, C, S, S}).contiguous(format);
+  auto pass = [&] {
+    const torch::Tensor x = input.clone().requires_grad_(true);
+    torch::Tensor y;
+    {
+      internal::ScopedAutocast autocast(precision == Precision::kBf16);
+      y = torch::conv2d(x, weight, {}, 1, 1);
+    }
+    y.to(torch::kFloat32).sum().backward();
+    return weight.grad().sum().item<float>();
+  };
+  pass();
+  for (auto _ : state) benchmark::DoNotOptimize(pass());
+  state.SetLabel(std::to_string(C) + " ch " + std::to_string(S) + " x " + std::to_string(S) + ", " +
+                 (state.range(2) != 0 ? "channels-last, " : "NCHW, ") + std::string(ToString(precision)));
+}
+BENCHMARK(BM_ConvolutionLayout)
+    ->ArgsProduct({{64}, {32}, {0, 1}, {1}})
+    ->ArgsProduct({{128}, {16}, {0, 1}, {1}})
+    ->ArgsProduct({{256}, {8}, {0, 1}, {1}})
+    ->ArgsProduct({{512}, {3, 4, 5, 7}, {0, 1}, {1}})
+    ->ArgsProduct({{512}, {4}, {0, 1}, {0}})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 // AdamW's update of a ResNet-18 encoder's parameters (11.2 M, their gradients set once): LibTorch's
 // torch::optim::AdamW (arg 0) against the trainers' single pass (arg 1, learn/training/fused_adamw.h). The update

@@ -78,8 +78,9 @@ class HmrStepper {
   double Step() {
     std::vector<int64_t> idx;
     for (int64_t k = 0; k < batch_; ++k) idx.push_back(k % static_cast<int64_t>(set_.samples.size()));
-    internal::HmrBatch b = internal::MakeBatch(set_, idx, input_size_, &aug_, 7, epoch_++);
-    if (channels_last_) b.images = b.images.contiguous(torch::MemoryFormat::ChannelsLast);
+    internal::HmrBatch b =
+        internal::MakeBatch(set_, idx, input_size_, &aug_, 7, epoch_++,
+                            channels_last_ ? torch::MemoryFormat::ChannelsLast : torch::MemoryFormat::Contiguous);
     const internal::HmrLoss l = internal::ComputeHmrLoss(weights_, *impl_.net, *impl_.body, b);
     opt_.zero_grad();
     l.total.backward();

@@ -259,7 +259,9 @@ TEST_P(ResNetStem, PoolingBeforeTheReluGivesTheValuesAndGradientsOfReluThenPool)
   net->zero_grad();
   torch::Tensor y = torch::relu(net->stem_bn->forward(net->stem->forward(x)));
   y = torch::max_pool2d(y, /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
-  y = net->layer4->forward(net->layer3->forward(net->layer2->forward(net->layer1->forward(y))));
+  y = net->layer3->forward(net->layer2->forward(net->layer1->forward(y)));
+  if (net->last_stage_nchw) y = y.contiguous();
+  y = net->layer4->forward(y);
   const torch::Tensor ref = torch::adaptive_avg_pool2d(y, {1, 1}).flatten(1);
   (ref * w).sum().backward();
   const std::vector<torch::Tensor> ref_grads = grads();
@@ -276,6 +278,49 @@ TEST_P(ResNetStem, PoolingBeforeTheReluGivesTheValuesAndGradientsOfReluThenPool)
 
 INSTANTIATE_TEST_SUITE_P(Precisions, ResNetStem, ::testing::Values(false, true),
                          [](const auto& info) { return std::string(info.param ? "bf16" : "fp32"); });
+
+// Channels-last for bf16 training leaves a ResNet's last stage in NCHW (learn/nn/channels_last.h: faster there);
+// every other convolution weight goes channels-last, the values do not change, the forward gives the NCHW
+// network's outputs, and the default layout comes back whole.
+TEST(ChannelsLastLayout, LeavesTheLastStageNchwAndComesBackToTheDefault) {
+  torch::manual_seed(12);
+  internal::ResNet net(Backbone::kResNet18, 3, 16);
+  RandomiseBatchNorms(*net);
+  net->eval();
+  const torch::Tensor x = torch::randn({2, 3, 64, 64});
+  torch::NoGradGuard no_grad;
+  const torch::Tensor ref = net->forward(x);
+  std::vector<torch::Tensor> before;
+  for (const torch::Tensor& p : net->parameters()) before.push_back(p.clone());
+
+  internal::SetConvolutionLayout(*net, torch::MemoryFormat::ChannelsLast);
+  EXPECT_TRUE(net->last_stage_nchw);
+  int channels_last = 0, nchw = 0;
+  for (const auto& named : net->named_parameters()) {
+    const torch::Tensor& p = named.value();
+    if (p.dim() != 4 || p.size(2) == 1) continue;  // 1 x 1 kernels are both layouts at once
+    const bool last_stage = named.key().rfind("layer4.", 0) == 0;
+    if (last_stage) {
+      EXPECT_TRUE(p.is_contiguous()) << named.key();
+      ++nchw;
+    } else {
+      EXPECT_TRUE(p.is_contiguous(torch::MemoryFormat::ChannelsLast) && !p.is_contiguous()) << named.key();
+      ++channels_last;
+    }
+  }
+  EXPECT_EQ(nchw, 4);             // layer4's two blocks, two 3 x 3 convolutions each
+  EXPECT_EQ(channels_last, 1 + 12);  // the stem and layers 1-3
+  const torch::Tensor got = net->forward(x.contiguous(torch::MemoryFormat::ChannelsLast));
+  EXPECT_LT((got - ref).abs().max().item<double>(), 1e-4 * ref.abs().max().item<double>());
+
+  internal::SetConvolutionLayout(*net, torch::MemoryFormat::Contiguous);
+  EXPECT_FALSE(net->last_stage_nchw);
+  size_t k = 0;
+  for (const torch::Tensor& p : net->parameters()) {
+    EXPECT_TRUE(p.is_contiguous());
+    EXPECT_TRUE(torch::equal(p, before[k++]));
+  }
+}
 
 class FastEncoderCase : public ::testing::TestWithParam<Backbone> {};
 

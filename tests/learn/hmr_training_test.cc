@@ -78,6 +78,30 @@ TEST(HmrData, AugmentedLabelsFollowTheCropTransform) {
   EXPECT_FALSE(torch::equal(other.images, b.images));
 }
 
+// bf16 training asks for channels-last images: the same pixels as the planar batch, already in that layout (so
+// no reordering copy follows), labels untouched.
+TEST(HmrData, AChannelsLastBatchHoldsThePlanarBatchsPixels) {
+  const internal::HmrSampleSet& set = RenderedSamples();
+  const HmrAugmentOptions aug;
+  const std::vector<int64_t> idx = {0, 3, 7};
+  const internal::HmrBatch planar = internal::MakeBatch(set, idx, 64, &aug, 5, 2);
+  const internal::HmrBatch cl =
+      internal::MakeBatch(set, idx, 64, &aug, 5, 2, torch::MemoryFormat::ChannelsLast);
+  ASSERT_EQ(cl.images.sizes(), planar.images.sizes());
+  EXPECT_TRUE(planar.images.is_contiguous());
+  EXPECT_TRUE(cl.images.is_contiguous(torch::MemoryFormat::ChannelsLast));
+  EXPECT_FALSE(cl.images.is_contiguous());
+  EXPECT_TRUE(torch::equal(cl.images, planar.images));
+  EXPECT_TRUE(torch::equal(cl.joints2d, planar.joints2d));
+  EXPECT_TRUE(torch::equal(cl.camera, planar.camera));
+  // A real image, not a blank one: the channels differ somewhere.
+  EXPECT_GT((planar.images.select(1, 0).to(torch::kInt32) - planar.images.select(1, 2).to(torch::kInt32))
+                .abs()
+                .max()
+                .item<int>(),
+            0);
+}
+
 TEST(HmrData, TheImageMovesWithTheTwoDimensionalLabels) {
   // A bright dot at the first joint's crop position must end up where the augmented label says.
   internal::HmrSampleSet set;

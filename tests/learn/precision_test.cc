@@ -381,6 +381,73 @@ TEST(Bf16Hmr, TheBf16RegressorAgreesWithFp32AndFollowsTheWeights) {
   EXPECT_GT((before[0].vertices - after[0].vertices).cwiseAbs().maxCoeff(), 0.0f);
 }
 
+// Training in bf16 (no inference copies, train mode) runs the regressor's hidden layers in bf16 as inference
+// does, on casts of the float32 weights that stay on the tape. Against the same bf16 encoder followed by the
+// float32 regressor, the outputs and the float32 gradients of fc1, fc2 and the decoder agree to the encoder's
+// tolerance: the bf16 regressor adds little to what the bf16 encoder already rounds.
+TEST(Bf16Hmr, TrainingRunsTheHiddenLayersInBf16AndTheirGradientsReachTheFloat32Weights) {
+  SKIP_WITHOUT_BF16();
+  ConfigureTorchThreads(1);
+  auto est = HmrEstimator::Create(TinyHmrInfo(), Builtin(), 14);
+  ASSERT_TRUE(est.ok()) << est.status().ToString();
+  internal::HmrNetImpl& net = *internal::HmrAccess::impl(**est).net;
+  RandomiseBatchNorms(*net.encoder);
+  net.train();
+  net.bf16 = true;
+  torch::manual_seed(15);
+  {
+    torch::NoGradGuard no_grad;
+    net.decoder->weight.normal_(0.0, 0.05);  // a decoder near zero would hide the later iterations
+  }
+  const torch::Tensor images = torch::rand({4, 3, 64, 64});
+  const torch::Tensor w = torch::randn({4, net.mean_params.size(1)});
+  struct Pass {
+    torch::Tensor out, g1, g2, gd;
+  };
+  auto finish = [&](const torch::Tensor& out) {
+    (out * w).sum().backward();
+    Pass p{out.detach(), net.fc1->weight.grad().clone(), net.fc2->weight.grad().clone(),
+           net.decoder->weight.grad().clone()};
+    net.zero_grad();
+    return p;
+  };
+  net.zero_grad();
+  const Pass got = finish(net.forward(images).back());
+  // The reference: the same bf16 encoder, then HMR's regressor in float32.
+  const torch::Tensor mean = torch::tensor({0.485f, 0.456f, 0.406f}).reshape({1, 3, 1, 1});
+  const torch::Tensor sd = torch::tensor({0.229f, 0.224f, 0.225f}).reshape({1, 3, 1, 1});
+  torch::Tensor features;
+  {
+    internal::ScopedAutocast autocast(true);
+    features = net.encoder->forward((images - mean) / sd);
+  }
+  features = features.to(torch::kFloat32);
+  torch::Tensor params = net.mean_params.expand({4, net.mean_params.size(1)});
+  for (int it = 0; it < net.arch.iterations; ++it) {
+    const torch::Tensor h =
+        torch::relu(net.fc2->forward(torch::relu(net.fc1->forward(torch::cat({features, params}, 1)))));
+    params = params + net.decoder->forward(h);
+  }
+  const Pass ref = finish(params);
+  net.bf16 = false;
+
+  ASSERT_EQ(got.out.scalar_type(), torch::kFloat32);
+  ASSERT_EQ(got.g1.scalar_type(), torch::kFloat32);
+  ASSERT_EQ(got.g2.scalar_type(), torch::kFloat32);
+  const double e_out = RelativeL2(got.out - net.mean_params, ref.out - net.mean_params);
+  const double e_g1 = RelativeL2(got.g1, ref.g1), e_g2 = RelativeL2(got.g2, ref.g2);
+  const double e_gd = RelativeL2(got.gd, ref.gd);
+  RecordProperty("update_relative_l2", std::to_string(e_out));
+  RecordProperty("fc1_grad_relative_l2", std::to_string(e_g1));
+  RecordProperty("fc2_grad_relative_l2", std::to_string(e_g2));
+  RecordProperty("decoder_grad_relative_l2", std::to_string(e_gd));
+  EXPECT_GT(e_g1, 0.0);  // the hidden layers did run in bf16
+  EXPECT_LT(e_out, kFeatureTolerance);
+  EXPECT_LT(e_g1, kFeatureTolerance);
+  EXPECT_LT(e_g2, kFeatureTolerance);
+  EXPECT_LT(e_gd, kFeatureTolerance);
+}
+
 // The small built-in segmenter these tests use (base width 8) at `size` px, in `precision`.
 base::StatusOr<SegmenterModel> TinySegmenter(int size, uint64_t seed, Precision precision) {
   SegmenterArchitecture arch;

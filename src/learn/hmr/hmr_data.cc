@@ -360,9 +360,10 @@ void WriteLabels(const HmrSample& s, const Similarity& g, int64_t k, const Label
   out.cam[k * 3 + 2] = static_cast<float>(sn * tx + c * ty - shift_y);
 }
 
-HmrBatch EmptyBatch(int64_t B, int S, int nb) {
+HmrBatch EmptyBatch(int64_t B, int S, int nb, bool channels_last) {
   HmrBatch b;
-  b.images = torch::empty({B, 3, S, S}, torch::kUInt8);
+  b.images = channels_last ? torch::empty({B, S, S, 3}, torch::kUInt8).permute({0, 3, 1, 2})
+                           : torch::empty({B, 3, S, S}, torch::kUInt8);
   b.rotmat = torch::empty({B, 24, 3, 3}, torch::kFloat32);
   b.betas = torch::empty({B, nb}, torch::kFloat32);
   b.joints3d = torch::empty({B, 17, 3}, torch::kFloat32);
@@ -374,10 +375,11 @@ HmrBatch EmptyBatch(int64_t B, int S, int nb) {
 }  // namespace
 
 HmrBatch MakeBatch(const HmrSampleSet& set, const std::vector<int64_t>& idx, int input_size,
-                   const HmrAugmentOptions* augment, uint64_t seed, int epoch) {
+                   const HmrAugmentOptions* augment, uint64_t seed, int epoch, torch::MemoryFormat layout) {
   const int64_t B = static_cast<int64_t>(idx.size());
   const int S = input_size;
-  HmrBatch b = EmptyBatch(B, S, set.num_betas);
+  const bool channels_last = layout == torch::MemoryFormat::ChannelsLast;
+  HmrBatch b = EmptyBatch(B, S, set.num_betas, channels_last);
   uint8_t* img = b.images.data_ptr<uint8_t>();
   const LabelData labels{b.rotmat.data_ptr<float>(), b.betas.data_ptr<float>(), b.joints3d.data_ptr<float>(),
                          b.joints2d.data_ptr<float>(), b.camera.data_ptr<float>(), set.num_betas};
@@ -389,7 +391,7 @@ HmrBatch MakeBatch(const HmrSampleSet& set, const std::vector<int64_t>& idx, int
     const Similarity g = aug ? DrawSimilarity(*augment, rng) : Similarity{};
     cv::Mat dst = WarpCrop(set, s, g, S);
     if (aug) JitterPixels(*augment, S, rng, dst);
-    PackRgb(dst, S, img + k * 3 * S * S);
+    PackRgb(dst, S, img + k * 3 * S * S, channels_last);
     WriteLabels(s, g, k, labels);
   });
   return b;

@@ -62,7 +62,10 @@ struct HmrBatch {
 
 /// Builds a batch from samples `idx`; with augmentation, sample k uses Rng(seed).Fork(epoch).Fork(idx[k]).
 /// Without it, the centre box of each crop (no jitter, no pixel changes). Runs on `threads` threads.
+/// `layout` ChannelsLast: the images are written channels-last (the same values; what bf16 training feeds, so
+/// no reordering copy follows).
 HmrBatch MakeBatch(const HmrSampleSet& set, const std::vector<int64_t>& idx, int input_size,
-                   const HmrAugmentOptions* augment, uint64_t seed, int epoch);
+                   const HmrAugmentOptions* augment, uint64_t seed, int epoch,
+                   torch::MemoryFormat layout = torch::MemoryFormat::Contiguous);
 
 }  // namespace posewatch::learn::internal

@@ -172,6 +172,17 @@ std::vector<torch::Tensor> HmrNetImpl::forward(torch::Tensor images, const FastE
   features = features.to(torch::kFloat32);  // the same tensor in fp32
   if (pooled != nullptr) *pooled = features;
   torch::Tensor params = mean_params.expand({images.size(0), mean_params.size(1)});
+  // bf16 without an inference copy (training): the hidden layers run in bf16 as Bf16Regressor's do, on weights
+  // cast once per forward for the three iterations; the casts are on the tape, so the float32 weights get the
+  // gradients. The decoder and the parameters it updates stay float32.
+  Bf16Regressor cast;
+  if (bf16 && regressor == nullptr) {
+    cast.w1 = fc1->weight.to(torch::kBFloat16);
+    cast.b1 = fc1->bias.to(torch::kBFloat16);
+    cast.w2 = fc2->weight.to(torch::kBFloat16);
+    cast.b2 = fc2->bias.to(torch::kBFloat16);
+    regressor = &cast;
+  }
   std::vector<torch::Tensor> out;
   for (int it = 0; it < arch.iterations; ++it) {
     torch::Tensor h;
@@ -203,12 +214,17 @@ torch::Tensor Bf16Regressor::Hidden(const torch::Tensor& features, const torch::
   return torch::relu(torch::nn::functional::linear(h, w2, b2)).to(torch::kFloat32);
 }
 
-void PackRgb(const cv::Mat& crop_bgr, int size, uint8_t* out) {
+void PackRgb(const cv::Mat& crop_bgr, int size, uint8_t* out, bool interleaved) {
   cv::Mat resized;
   if (crop_bgr.cols == size && crop_bgr.rows == size) {
     resized = crop_bgr;
   } else {
     cv::resize(crop_bgr, resized, cv::Size(size, size), 0, 0, crop_bgr.cols > size ? cv::INTER_AREA : cv::INTER_LINEAR);
+  }
+  if (interleaved) {
+    cv::Mat rgb(size, size, CV_8UC3, out);
+    cv::cvtColor(resized, rgb, cv::COLOR_BGR2RGB);
+    return;
   }
   const int64_t plane = static_cast<int64_t>(size) * size;
   for (int r = 0; r < size; ++r) {

@@ -30,8 +30,9 @@ struct HmrNetImpl : torch::nn::Module {
   std::vector<torch::Tensor> forward(torch::Tensor images, const FastEncoder* fast = nullptr,
                                      torch::Tensor* pooled = nullptr, const Bf16Regressor* regressor = nullptr);
   HmrArchitecture arch;
-  /// Run the encoder under bf16 autocast (learn/precision.h). In training the IEF regressor and the losses stay
-  /// float32; in inference its two hidden layers run in bf16 too (Bf16Regressor). Not part of the weights or the
+  /// Run the encoder under bf16 autocast (learn/precision.h) and the IEF regressor's two hidden layers in bf16
+  /// (in inference through Bf16Regressor's copies; in training on casts of the weights that carry the gradients
+  /// back). The decoder, the parameters it updates and the losses stay float32. Not part of the weights or the
   /// file.
   bool bf16 = false;
   ResNet encoder{nullptr};
@@ -57,8 +58,9 @@ struct Bf16Regressor {
 std::vector<float> MeanParameterVector(const HmrMeanParameters& mean, int num_betas);
 
 /// A 224 BGR crop (CV_8UC3, any square side) -> RGB planar uint8 [3,S,S] at `size` (cv::INTER_AREA when
-/// shrinking, INTER_LINEAR when enlarging) written to `out` (3*S*S bytes).
-void PackRgb(const cv::Mat& crop_bgr, int size, uint8_t* out);
+/// shrinking, INTER_LINEAR when enlarging) written to `out` (3*S*S bytes); `interleaved`: RGB [S,S,3] instead,
+/// one image of a channels-last batch.
+void PackRgb(const cv::Mat& crop_bgr, int size, uint8_t* out, bool interleaved = false);
 
 /// uint8 [B,3,S,S] -> float [0,1] on `device`.
 torch::Tensor ImagesToFloat(const torch::Tensor& pixels, const torch::Device& device);

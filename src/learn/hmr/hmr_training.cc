@@ -491,7 +491,9 @@ class HmrTrainer {
     const auto t0 = Clock::now();
     internal::HmrBatch batch = internal::MakeBatch(train_, BatchIndices(epoch), options_.architecture.input_size,
                                                          &options_.augment, options_.seed ^ kAugmentSalt,
-                                                         static_cast<int>(epoch));
+                                                         static_cast<int>(epoch),
+                                                         channels_last_ ? torch::MemoryFormat::ChannelsLast
+                                                                        : torch::MemoryFormat::Contiguous);
     const double lr = internal::WarmupCosineLearningRate(options_.learning_rate, options_.final_lr_fraction,
                                                          options_.warmup_fraction, st_.step, st_.total_steps);
     internal::SetLearningRate(optimizer_, lr);
@@ -502,7 +504,6 @@ class HmrTrainer {
                                  internal::SumAcrossRanks(comm_, {mine}, "counting the batch's visible joints"));
       visible_per_rank = total[0] / world_;
     }
-    if (channels_last_) batch.images = batch.images.contiguous(torch::MemoryFormat::ChannelsLast);
     const internal::HmrLoss l = internal::ComputeHmrLoss(options_.loss, net_, body_, batch, visible_per_rank);
     optimizer_.zero_grad();
     l.total.backward();

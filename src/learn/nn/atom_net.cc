@@ -133,7 +133,9 @@ torch::Tensor ResNetImpl::forward(torch::Tensor x) {
   // ReLU-then-pool (tested), and the ReLU and its backward touch a quarter of the elements.
   x = torch::max_pool2d(Normalize(*stem_bn, stem->forward(x)), /*kernel_size=*/3, /*stride=*/2, /*padding=*/1);
   x = torch::relu(x);
-  x = layer4->forward(layer3->forward(layer2->forward(layer1->forward(x))));
+  x = layer3->forward(layer2->forward(layer1->forward(x)));
+  if (last_stage_nchw) x = x.contiguous();
+  x = layer4->forward(x);
   return torch::adaptive_avg_pool2d(x, {1, 1}).flatten(1);
 }
 

@@ -47,6 +47,9 @@ struct ResNetImpl : torch::nn::Module {
   torch::nn::Conv2d stem{nullptr};
   torch::nn::BatchNorm2d stem_bn{nullptr};
   torch::nn::Sequential layer1{nullptr}, layer2{nullptr}, layer3{nullptr}, layer4{nullptr};
+  /// The activations enter the last stage in NCHW (its weights are NCHW then too): set with the layout of the
+  /// other weights by SetConvolutionLayout (learn/nn/channels_last.h), which says why. Not part of the weights.
+  bool last_stage_nchw = false;
 };
 TORCH_MODULE(ResNet);
 
