@@ -235,6 +235,34 @@ TEST(TrainHmr, GradientClippingBoundsTheStepsAndTheCurveRecordsTheNorms) {
   EXPECT_NE(json.find("\"clipped_fraction\": 1.0"), std::string::npos);
 }
 
+// The held-out renders follow validation_seed where it is set: the run's own seed set explicitly changes nothing;
+// another one leaves the training trajectory bit for bit alone and changes only the held-out curve.
+TEST(TrainHmr, TheHeldOutRendersFollowTheValidationSeedAndTrainingDoesNot) {
+  ConfigureTorchThreads(1);
+  HmrTrainOptions o = TinyOptions();
+  o.epochs = 1;
+  o.samples = 32;
+  auto own = TrainHmr(o, {});
+  ASSERT_TRUE(own.ok()) << own.status().ToString();
+  o.validation_seed = o.seed;
+  auto same = TrainHmr(o, {});
+  ASSERT_TRUE(same.ok()) << same.status().ToString();
+  o.validation_seed = o.seed + 100;
+  auto other = TrainHmr(o, {});
+  ASSERT_TRUE(other.ok()) << other.status().ToString();
+  const HmrEpochRecord &a = own->summary.epochs.back(), &b = same->summary.epochs.back(),
+                       &c = other->summary.epochs.back();
+  EXPECT_EQ(b.train_loss, a.train_loss);
+  EXPECT_EQ(b.val_mpjpe_median_mm, a.val_mpjpe_median_mm);
+  EXPECT_EQ(b.val_mpjpe_mean_mm, a.val_mpjpe_mean_mm);
+  EXPECT_EQ(c.train_loss, a.train_loss);  // training is untouched
+  EXPECT_EQ(c.grad_norm_median, a.grad_norm_median);
+  EXPECT_NE(c.val_mpjpe_mean_mm, a.val_mpjpe_mean_mm);  // other renders held out
+  // Recorded in the options, and only when set.
+  EXPECT_NE(other->summary.ToJson().find("\"validation_seed\": 103"), std::string::npos);
+  EXPECT_EQ(own->summary.ToJson().find("validation_seed"), std::string::npos);
+}
+
 TEST(HmrTrainOptions, DefaultsAreValidAndEachConstraintIsChecked) {
   EXPECT_TRUE(HmrTrainOptions{}.Validate().ok());
   EXPECT_TRUE(HmrLossWeights{}.Validate().ok());

@@ -4,11 +4,13 @@
 //   posewatch train-estimator --out est.pt --data h36m_train.json           # or trains on datasets
 //
 // Without --data it renders --samples studio people from the synthetic benchmark's *train* background pool with
-// seeds of its own (never an evaluation pool) and holds --validation-samples more out for the learning curve.
+// seeds of its own (never an evaluation pool) and holds --validation-samples more out for the learning curve
+// (rendered with --validation-seed, default --seed).
 // Writes EST.pt, <stem>.train.json (the learning curve, also printed) and, while it runs, EST.pt.ckpt (atomic,
 // every epoch); Ctrl-C saves the checkpoint and exits with 130, --resume continues to the same weights.
 #include <filesystem>
 #include <iostream>
+#include <optional>
 
 #include "../command.h"
 #include "../distributed_flags.h"
@@ -62,6 +64,9 @@ class TrainEstimatorCommand : public Command {
         ->capture_default_str();
     app.add_flag("--no-augment", no_augment_, "Train on the crops as rendered (no jitter, rotation, colour, blur)");
     app.add_option("--seed", seed_, "Seed of data, initialisation, order and augmentation")->capture_default_str();
+    app.add_option("--validation-seed", validation_seed_,
+                   "Hold out the renders a run with this seed holds out (default: --seed), so that runs of "
+                   "different seeds print comparable learning curves");
     app.add_flag("--resume", resume_, "Continue from <out>.ckpt when it exists");
     app.add_flag("--procedural-backgrounds", procedural_, "Render over procedural rooms, not the opencv-doc photos");
     app.add_option("--body-model", body_model_, "builtin or an SMPL-layout .npz with J_regressor_h36m")
@@ -90,6 +95,7 @@ class TrainEstimatorCommand : public Command {
     o.time_budget_s = time_budget_;
     o.augment.enabled = !no_augment_;
     o.seed = seed_;
+    o.validation_seed = validation_seed_;
     o.body_model = body_model_;
     o.procedural_backgrounds = procedural_;
     o.checkpoint_path = out_ + ".ckpt";
@@ -147,6 +153,7 @@ class TrainEstimatorCommand : public Command {
   double time_budget_ = 0.0;
   bool no_augment_ = false;
   uint64_t seed_ = 0;
+  std::optional<uint64_t> validation_seed_;
   bool resume_ = false;
   bool procedural_ = false;
   std::string body_model_ = "builtin";

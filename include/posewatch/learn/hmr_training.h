@@ -36,6 +36,7 @@
 
 #include <cstdint>
 #include <memory>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -135,6 +136,11 @@ struct HmrTrainOptions {
   double time_budget_s = 0.0;
   /// Seed of data, initialisation, order and augmentation.
   uint64_t seed = 0;
+  /// Seed of the generated held-out samples, as if `seed` were this: unset (the default), each run holds out
+  /// renders of its own seed. Set, runs of different seeds print their learning curves on the same held-out
+  /// renders — comparable, where seeds' own held-out sets differ in difficulty by ~20 mm of median MPJPE
+  /// (README, the recipe comparison). Setting it to `seed` changes nothing. Not used with datasets.
+  std::optional<uint64_t> validation_seed;
   /// Body model: "builtin" or an SMPL-layout .npz (needs a J_regressor_h36m).
   std::string body_model = "builtin";
   /// Render the generated samples over procedural rooms instead of the opencv-doc photographs (tests; machines

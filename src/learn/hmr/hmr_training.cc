@@ -98,8 +98,8 @@ double Median(std::vector<double> v) {
 const internal::FingerprintFields kFingerprintFields = {
     /*trajectory=*/{"architecture", "samples", "frames_per_sequence", "validation_samples", "validation_fraction",
                     "context", "epochs", "batch_size", "learning_rate", "weight_decay", "warmup_fraction",
-                    "final_lr_fraction", "gradient_clip_norm", "time_budget_s", "seed", "body_model", "loss", "augment",
-                    "procedural_backgrounds"},
+                    "final_lr_fraction", "gradient_clip_norm", "time_budget_s", "seed", "validation_seed", "body_model", "loss",
+                    "augment", "procedural_backgrounds"},
     /*bookkeeping=*/{"checkpoint_path", "resume", "distributed", "precision"}};
 
 struct TrainerState {
@@ -286,6 +286,8 @@ std::string HmrTrainOptions::ToJson() const {
   j["gradient_clip_norm"] = gradient_clip_norm;
   j["time_budget_s"] = time_budget_s;
   j["seed"] = seed;
+  // Only when set, so that the files and checkpoints of runs without it are unchanged.
+  if (validation_seed) j["validation_seed"] = *validation_seed;
   j["body_model"] = body_model;
   j["procedural_backgrounds"] = procedural_backgrounds;
   j["loss"] = {{"joints3d", loss.joints3d}, {"joints2d", loss.joints2d}, {"vertices", loss.vertices},
@@ -410,7 +412,8 @@ base::Status PrepareHmrSamples(const HmrTrainOptions& options, const std::vector
                                                                    options.progress));
     POSEWATCH_ASSIGN_OR_RETURN(*validation,
                                internal::RenderHmrSamples(model, options.validation_samples,
-                                                          options.frames_per_sequence, options.seed ^ kValidationSalt,
+                                                          options.frames_per_sequence,
+                                                          options.validation_seed.value_or(options.seed) ^ kValidationSalt,
                                                           arch.input_size, options.context, arch.num_betas,
                                                           options.procedural_backgrounds, options.progress));
     return base::Status::Ok();
