@@ -5,10 +5,11 @@
 //   learn::Precision used = learn::ResolvePrecision(p);   // kBf16 or kFp32, never kAuto
 //
 // bf16 is mixed precision: the convolutional encoders (and the whole U-Net segmenter) run under LibTorch's CPU
-// autocast, which computes convolutions and matrix products in bfloat16 through oneDNN; the weights stay float32
-// (the optimiser's master copy), the regressor heads, the losses and everything the library returns stay
-// float32. It pays only on CPUs with AVX-512 BF16 instructions; elsewhere oneDNN emulates bfloat16 and is slower
-// than float32, so kAuto and kBf16 both fall back to kFp32 there. The environment variable
+// autocast, which computes convolutions and matrix products in bfloat16 through oneDNN, and posewatch-hmr's
+// regressor runs its two hidden layers in bfloat16 too; the weights stay float32 (the optimiser's master copy),
+// and that regressor's decoder, ATOM's head, the losses and everything the library returns stay float32. It pays
+// only on CPUs with AVX-512 BF16 instructions; elsewhere oneDNN emulates bfloat16 and is slower than float32, so
+// kAuto and kBf16 both fall back to kFp32 there. The environment variable
 // POSEWATCH_DISABLE_BF16=1 forces that fallback (tests, or a machine where bf16 misbehaves).
 //
 // Thread-safety: all functions are safe to call from any thread.
