@@ -150,11 +150,10 @@ struct HmrTrainOptions {
   HmrAugmentOptions augment;
   /// Arithmetic of training (learn/precision.h): bf16 runs the encoder's forward and backward under bf16 autocast
   /// and the regressor's two hidden layers in bf16, with float32 master weights, a float32 decoder and float32
-  /// losses. kAuto (train-estimator's default) is
-  /// bf16 where the CPU has it, else fp32 with one info line (learn/precision.h): the default schedule was
-  /// measured in bf16 (README "Mixed precision"). Default kFp32, as every Options of the library, so that a
-  /// library caller gets float32 unless it asks. The resolved precision is part of the resume fingerprint (a bf16
-  /// checkpoint continues only in bf16) and stays with the returned model.
+  /// losses. kAuto (train-estimator's default) is bf16 where the CPU has it, else fp32 with one info line
+  /// (learn/precision.h): the default schedule was measured in bf16 (README "Mixed precision"). Default kFp32, as
+  /// every Options of the library, so that a library caller gets float32 unless it asks. The resolved precision is
+  /// part of the resume fingerprint (a bf16 checkpoint continues only in bf16) and stays with the returned model.
   Precision precision = Precision::kFp32;
   /// Checkpoint file ("" = none), written atomically after every epoch and when cancelled.
   std::string checkpoint_path;

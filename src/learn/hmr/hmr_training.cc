@@ -98,8 +98,8 @@ double Median(std::vector<double> v) {
 const internal::FingerprintFields kFingerprintFields = {
     /*trajectory=*/{"architecture", "samples", "frames_per_sequence", "validation_samples", "validation_fraction",
                     "context", "epochs", "batch_size", "learning_rate", "weight_decay", "warmup_fraction",
-                    "final_lr_fraction", "gradient_clip_norm", "time_budget_s", "seed", "validation_seed", "body_model", "loss",
-                    "augment", "procedural_backgrounds"},
+                    "final_lr_fraction", "gradient_clip_norm", "time_budget_s", "seed", "validation_seed",
+                    "body_model", "loss", "augment", "procedural_backgrounds"},
     /*bookkeeping=*/{"checkpoint_path", "resume", "distributed", "precision"}};
 
 struct TrainerState {
@@ -410,10 +410,10 @@ base::Status PrepareHmrSamples(const HmrTrainOptions& options, const std::vector
                                                                    options.seed, arch.input_size, options.context,
                                                                    arch.num_betas, options.procedural_backgrounds,
                                                                    options.progress));
+    const uint64_t validation_seed = options.validation_seed.value_or(options.seed) ^ kValidationSalt;
     POSEWATCH_ASSIGN_OR_RETURN(*validation,
                                internal::RenderHmrSamples(model, options.validation_samples,
-                                                          options.frames_per_sequence,
-                                                          options.validation_seed.value_or(options.seed) ^ kValidationSalt,
+                                                          options.frames_per_sequence, validation_seed,
                                                           arch.input_size, options.context, arch.num_betas,
                                                           options.procedural_backgrounds, options.progress));
     return base::Status::Ok();
