@@ -5,6 +5,8 @@
 #include <torch/torch.h>
 
 #include <filesystem>
+#include <optional>
+#include <vector>
 #include <unistd.h>
 
 #include "learn/hmr/hmr_data.h"
@@ -242,16 +244,16 @@ TEST(TrainHmr, TheHeldOutRendersFollowTheValidationSeedAndTrainingDoesNot) {
   HmrTrainOptions o = TinyOptions();
   o.epochs = 1;
   o.samples = 32;
-  auto own = TrainHmr(o, {});
-  ASSERT_TRUE(own.ok()) << own.status().ToString();
-  o.validation_seed = o.seed;
-  auto same = TrainHmr(o, {});
-  ASSERT_TRUE(same.ok()) << same.status().ToString();
-  o.validation_seed = o.seed + 100;
-  auto other = TrainHmr(o, {});
-  ASSERT_TRUE(other.ok()) << other.status().ToString();
-  const HmrEpochRecord &a = own->summary.epochs.back(), &b = same->summary.epochs.back(),
-                       &c = other->summary.epochs.back();
+  // Three runs that differ only in the validation seed: unset, the run's own seed, another one.
+  const std::vector<std::optional<uint64_t>> validation_seeds = {std::nullopt, o.seed, o.seed + 100};
+  std::vector<HmrTrainSummary> runs;
+  for (const std::optional<uint64_t>& v : validation_seeds) {
+    o.validation_seed = v;
+    auto r = TrainHmr(o, {});
+    ASSERT_TRUE(r.ok()) << r.status().ToString();
+    runs.push_back(r->summary);
+  }
+  const HmrEpochRecord &a = runs[0].epochs.back(), &b = runs[1].epochs.back(), &c = runs[2].epochs.back();
   EXPECT_EQ(b.train_loss, a.train_loss);
   EXPECT_EQ(b.val_mpjpe_median_mm, a.val_mpjpe_median_mm);
   EXPECT_EQ(b.val_mpjpe_mean_mm, a.val_mpjpe_mean_mm);
@@ -259,8 +261,8 @@ TEST(TrainHmr, TheHeldOutRendersFollowTheValidationSeedAndTrainingDoesNot) {
   EXPECT_EQ(c.grad_norm_median, a.grad_norm_median);
   EXPECT_NE(c.val_mpjpe_mean_mm, a.val_mpjpe_mean_mm);  // other renders held out
   // Recorded in the options, and only when set.
-  EXPECT_NE(other->summary.ToJson().find("\"validation_seed\": 103"), std::string::npos);
-  EXPECT_EQ(own->summary.ToJson().find("validation_seed"), std::string::npos);
+  EXPECT_NE(runs[2].ToJson().find("\"validation_seed\": 103"), std::string::npos);
+  EXPECT_EQ(runs[0].ToJson().find("validation_seed"), std::string::npos);
 }
 
 TEST(HmrTrainOptions, DefaultsAreValidAndEachConstraintIsChecked) {
