@@ -10,6 +10,7 @@
 #include <sys/socket.h>
 #include <unistd.h>
 
+#include <atomic>
 #include <chrono>
 #include <cstdlib>
 #include <functional>
@@ -186,6 +187,30 @@ TEST(Communicator, SumsMaxesAndBroadcastsAcrossRanks) {
     return comm->Barrier("test barrier");
   });
   for (const base::Status& st : s) EXPECT_TRUE(st.ok()) << st.message();
+}
+
+TEST(Communicator, RanksThatLeaveRightAfterTheRendezvousNeverFailASlowerOne) {
+  // A rank that closes its communicator at once must not fail a peer whose side of their connection is still
+  // being set up. The race needs the peers' event threads starved, so busy threads load the cores; it stays a
+  // race: without the rendezvous's closing barrier this test failed in about half of its runs, never with it.
+  std::atomic<bool> stop{false};
+  std::vector<std::thread> load;
+  for (int i = 0; i < 8; ++i) {
+    load.emplace_back([&stop] {
+      volatile uint64_t x = 0;
+      while (!stop.load(std::memory_order_relaxed)) x = x + 1;
+    });
+  }
+  int failed = 0;
+  std::string first;
+  for (int round = 0; round < 40; ++round) {
+    for (const base::Status& st : RunRanks(3, [](int, Communicator*) { return base::Status::Ok(); })) {
+      if (!st.ok() && failed++ == 0) first = st.message();
+    }
+  }
+  stop = true;
+  for (std::thread& t : load) t.join();
+  EXPECT_EQ(failed, 0) << first;
 }
 
 TEST(Communicator, APeerThatLeavesMakesTheNextCollectiveUnavailable) {

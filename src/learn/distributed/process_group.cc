@@ -84,6 +84,10 @@ base::StatusOr<std::unique_ptr<Communicator>> Communicator::Connect(const Distri
     gloo->devices.push_back(MakeDevice(options));
     groups->group = c10::make_intrusive<c10d::ProcessGroupGloo>(groups->store, options.rank, options.world_size,
                                                                gloo);
+    // Gloo's full mesh returns on a rank once its own pairs are connected; a peer that has not yet seen the same
+    // connection fails with "closed by peer" if this rank leaves and closes it first. The barrier needs every
+    // rank's every pair, so after it no rank's rendezvous can still be in flight.
+    groups->group->barrier()->wait(Timeout(options));
   } catch (const std::exception& e) {
     return base::UnavailableError("distributed rank " + std::to_string(options.rank) + " of " +
                                   std::to_string(options.world_size) + ": rendezvous of the ranks (Gloo, master " +

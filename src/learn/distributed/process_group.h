@@ -38,8 +38,10 @@ class DistributedError : public std::runtime_error {
 class Communicator {
  public:
   /// Null for a single-process run (options.world_size == 1); otherwise the rendezvous (rank 0 serves it and
-  /// waits for every rank) and a Gloo process group. Errors: Validate()'s; kUnavailable naming the address when
-  /// the rendezvous fails or times out (rank 0's port in use, an unreachable master, a missing rank).
+  /// waits for every rank) and a Gloo process group, ended by a barrier: it returns only once every rank holds
+  /// every connection, so a rank may close its communicator at once without failing a slower peer's rendezvous.
+  /// Errors: Validate()'s; kUnavailable naming the address when the rendezvous fails or times out (rank 0's port
+  /// in use, an unreachable master, a missing rank).
   static base::StatusOr<std::unique_ptr<Communicator>> Connect(const DistributedOptions& options);
   ~Communicator();
 
