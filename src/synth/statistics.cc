@@ -8,14 +8,17 @@
 #include <cmath>
 #include <iomanip>
 #include <limits>
+#include <map>
 #include <memory>
 #include <mutex>
 #include <sstream>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "posewatch/base/file.h"
 #include "posewatch/base/json_reader.h"
+#include "posewatch/base/rng.h"
 #include "posewatch/base/threads.h"
 #include "posewatch/body/body_model.h"
 #include "posewatch/geometry/camera.h"
@@ -48,6 +51,44 @@ double SplitStatistics::Quantile(const std::vector<double>& values, double q) {
   std::sort(v.begin(), v.end());
   const double pos = std::min(1.0, std::max(0.0, q)) * static_cast<double>(v.size() - 1);
   return v[static_cast<size_t>(std::lround(pos))];
+}
+
+MedianInterval MedianOverSequences(const std::vector<double>& values, const std::vector<int64_t>& sequence,
+                                   int replicates, uint64_t seed) {
+  if (!sequence.empty() && sequence.size() != values.size()) {
+    throw std::invalid_argument("MedianOverSequences: " + std::to_string(values.size()) + " values but " +
+                                std::to_string(sequence.size()) + " sequence ids");
+  }
+  MedianInterval out;
+  out.median = SplitStatistics::Quantile(values, 0.5);
+  if (sequence.empty()) return out;
+  // The non-NaN values grouped by sequence, in the order the ids first appear.
+  std::map<int64_t, size_t> group_of;
+  std::vector<std::vector<double>> groups;
+  for (size_t i = 0; i < values.size(); ++i) {
+    if (std::isnan(values[i])) continue;
+    const auto [it, added] = group_of.emplace(sequence[i], groups.size());
+    if (added) groups.emplace_back();
+    groups[it->second].push_back(values[i]);
+  }
+  out.sequences = static_cast<int64_t>(groups.size());
+  if (groups.size() < 2 || replicates < 1) return out;
+  const base::Rng rng(seed);
+  std::vector<double> medians;
+  medians.reserve(static_cast<size_t>(replicates));
+  std::vector<double> drawn;
+  for (int b = 0; b < replicates; ++b) {
+    base::Rng r = rng.Fork(static_cast<uint64_t>(b));
+    drawn.clear();
+    for (size_t k = 0; k < groups.size(); ++k) {
+      const std::vector<double>& g = groups[r.UniformInt(static_cast<uint64_t>(groups.size()))];
+      drawn.insert(drawn.end(), g.begin(), g.end());
+    }
+    medians.push_back(SplitStatistics::Quantile(drawn, 0.5));
+  }
+  out.lo = SplitStatistics::Quantile(medians, 0.025);
+  out.hi = SplitStatistics::Quantile(medians, 0.975);
+  return out;
 }
 
 double SplitStatistics::FailureRate() const {
@@ -100,6 +141,10 @@ base::Status ReadSplitInputs(const std::string& dir, int64_t V, SplitInputs* in,
   POSEWATCH_ASSIGN_OR_RETURN(in->scale, ds.GetFloat64("scale", {n}));
   POSEWATCH_ASSIGN_OR_RETURN(in->S, ds.GetFloat32("S", {n, 24, 4}));
   if (ds.Has("failure_mode")) { POSEWATCH_ASSIGN_OR_RETURN(st->failure, ds.GetStrings("failure_mode", {n})); }
+  if (ds.Has("seq_id")) {
+    POSEWATCH_ASSIGN_OR_RETURN(const io::Array<int64_t> seq, ds.GetInt64("seq_id", {n}));
+    st->sequence = seq.data;
+  }
   POSEWATCH_ASSIGN_OR_RETURN(in->cams, pr.GetFloat32("pred_camera", {n, 3}));
   POSEWATCH_ASSIGN_OR_RETURN(in->verts, pr.GetFloat32("pred_vertices", {n, V, 3}));
   in->classify = ds.Has("pose") && pr.Has("pred_rotmat");
@@ -196,7 +241,8 @@ base::StatusOr<SplitStatistics> ComputeSplitStatistics(const std::string& dir, c
 
 std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits) {
   std::ostringstream os;
-  os << "| split | N | MPJPE median / q90 / q99 (mm) | REC median (mm) | mask IoU median | failures |";
+  os << "| split | N | MPJPE median [95 % CI] / q90 / q99 (mm) | REC median (mm) | mask IoU median [95 % CI] "
+        "| failures |";
   // Columns: sim-graphcmr's failure modes for its splits, the post-hoc classes for a learned estimator's.
   bool any_sim = false, any_posthoc = false;
   for (const SplitStatistics& s : splits) (s.posthoc() ? any_posthoc : any_sim) = true;
@@ -212,13 +258,23 @@ std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits) 
   for (size_t k = 0; k < modes.size(); ++k) os << "---|";
   os << "\n";
   os << std::fixed;
+  // "m [lo, hi]", or "m" where there is no interval.
+  const auto median_cell = [](const MedianInterval& m, int digits) {
+    std::ostringstream c;
+    c << std::fixed << std::setprecision(digits) << m.median;
+    if (!std::isnan(m.lo)) c << " [" << m.lo << ", " << m.hi << "]";
+    return c.str();
+  };
+  bool any_interval = false;
   for (const SplitStatistics& s : splits) {
     std::string name = s.domain.empty() ? s.dir : s.domain;
     if (s.posthoc()) name += " (" + s.estimator + ")";  // sim-graphcmr splits keep their plain name
-    os << "| " << name << " | " << s.size() << " | " << std::setprecision(0)
-       << SplitStatistics::Quantile(s.mpjpe_mm, 0.5) << " / " << SplitStatistics::Quantile(s.mpjpe_mm, 0.9) << " / "
-       << SplitStatistics::Quantile(s.mpjpe_mm, 0.99) << " | " << SplitStatistics::Quantile(s.rec_mm, 0.5) << " | "
-       << std::setprecision(2) << SplitStatistics::Quantile(s.mask_iou, 0.5) << " | " << std::setprecision(1)
+    const MedianInterval mpjpe = MedianOverSequences(s.mpjpe_mm, s.sequence);
+    const MedianInterval iou = MedianOverSequences(s.mask_iou, s.sequence);
+    any_interval = any_interval || !std::isnan(mpjpe.lo);
+    os << "| " << name << " | " << s.size() << " | " << median_cell(mpjpe, 0) << " / " << std::setprecision(0)
+       << SplitStatistics::Quantile(s.mpjpe_mm, 0.9) << " / " << SplitStatistics::Quantile(s.mpjpe_mm, 0.99) << " | "
+       << SplitStatistics::Quantile(s.rec_mm, 0.5) << " | " << median_cell(iou, 2) << " | " << std::setprecision(1)
        << 100.0 * s.FailureRate() << " % |";
     for (const std::string& m : modes) {
       const auto it = s.failure_counts.find(m);
@@ -226,6 +282,10 @@ std::string StatisticsTableMarkdown(const std::vector<SplitStatistics>& splits) 
       os << " " << std::setprecision(1) << 100.0 * c / std::max<int64_t>(1, s.size()) << " % |";
     }
     os << "\n";
+  }
+  if (any_interval) {
+    os << "\nIntervals: 95 % percentile bootstrap of the median over each split's sequences (1 000 resamples of whole "
+          "sequences; frames of one sequence are not independent).\n";
   }
   return os.str();
 }
